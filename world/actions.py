@@ -1,0 +1,189 @@
+"""Agents' actions: the one validation gate between the bus and the integrator.
+
+An action is a MessagePack map with these keys (all optional):
+
+- ``thrust``: ``[x, y, z]`` numbers in [-1, 1], fractions of the kind's ``thrust_max`` along the
+  body axes (x forward, y left, z up);
+- ``fins``: ``[yaw, pitch]`` numbers in [-1, 1];
+- ``emit``: bool, switches the signal emitter on or off (it stays as last set);
+- ``dock``: int, the id of an anchored node to transfer battery energy to, or -1 (none).
+
+Within a tick, thrust, fins and dock act only for the tick they are sent in: a key left out
+means zero thrust, centred fins, no docking. ``emit`` is a switch that keeps its last value.
+
+:func:`validate_action` is the only function that turns such a map into values the physics
+uses. A finite value outside its range is clipped and noted; a non-finite number, a wrong type,
+a list of the wrong length or an unknown agent id rejects the whole action with the reason.
+Envelope keys added by the protocol (``v``, ``tick``, ``t``, ``id``) are ignored; other unknown
+keys are ignored with a note. :class:`ActionBuffer` collects the latest valid action per agent
+during a cycle; :meth:`ActionBuffer.take` hands them to ``step`` as :class:`Actions` arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+ENVELOPE_KEYS = frozenset({"v", "tick", "t", "id"})
+ACTION_KEYS = frozenset({"thrust", "fins", "emit", "dock"})
+
+
+@dataclass(frozen=True)
+class ActionFields:
+    """One agent's validated action for one tick (``emit`` None: leave the emitter as it is)."""
+
+    thrust: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    fins: tuple[float, float] = (0.0, 0.0)
+    emit: bool | None = None
+    dock: int = -1
+
+
+@dataclass(frozen=True, eq=False)
+class Actions:
+    """All agents' actions for one tick, as arrays over the N agents.
+
+    ``present (N,)`` marks agents that sent an action this tick (the others have no effect);
+    ``emit_set (N,)`` marks agents whose action set the emitter to ``emit (N,)``.
+    """
+
+    thrust: np.ndarray  # (N, 3) in [-1, 1]
+    fins: np.ndarray  # (N, 2) in [-1, 1]
+    emit: np.ndarray  # (N,) bool
+    emit_set: np.ndarray  # (N,) bool
+    dock: np.ndarray  # (N,) int, -1 for none
+    present: np.ndarray  # (N,) bool
+
+    @classmethod
+    def none(cls, n: int) -> Actions:
+        """No agent acts."""
+        return cls(
+            thrust=np.zeros((n, 3)),
+            fins=np.zeros((n, 2)),
+            emit=np.zeros(n, bool),
+            emit_set=np.zeros(n, bool),
+            dock=np.full(n, -1, dtype=np.int64),
+            present=np.zeros(n, bool),
+        )
+
+    @classmethod
+    def from_fields(cls, n: int, fields: Mapping[int, ActionFields]) -> Actions:
+        """Arrays from validated per-agent fields keyed by agent id."""
+        actions = cls.none(n)
+        for i, f in fields.items():
+            actions.thrust[i] = f.thrust
+            actions.fins[i] = f.fins
+            actions.dock[i] = f.dock
+            actions.present[i] = True
+            if f.emit is not None:
+                actions.emit_set[i] = True
+                actions.emit[i] = f.emit
+        return actions
+
+
+class _Rejected(Exception):
+    """Raised inside validation to reject the whole action with a reason."""
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+
+
+def _unit_vector(key: str, value: object, length: int, problems: list[str]) -> tuple:
+    if isinstance(value, np.ndarray):
+        if value.ndim != 1 or value.dtype.kind not in "iuf":
+            raise _Rejected(f"{key}: expected {length} numbers, got an array of {value.dtype}")
+        value = value.tolist()
+    if not isinstance(value, (list, tuple)):
+        raise _Rejected(f"{key}: expected a list of {length} numbers, got {type(value).__name__}")
+    if len(value) != length:
+        raise _Rejected(f"{key}: expected {length} numbers, got {len(value)} items")
+    out = []
+    for k, v in enumerate(value):
+        if not _is_number(v):
+            raise _Rejected(f"{key}[{k}]: expected a number, got {type(v).__name__}")
+        x = float(v)
+        if not math.isfinite(x):
+            raise _Rejected(f"{key}[{k}]: expected a finite number, got {x}")
+        if not -1.0 <= x <= 1.0:
+            clipped = min(1.0, max(-1.0, x))
+            problems.append(f"{key}[{k}]: {x} is outside [-1, 1], clipped to {clipped}")
+            x = clipped
+        out.append(x)
+    return tuple(out)
+
+
+def validate_action(fields: object, n_agents: int) -> tuple[ActionFields | None, list[str]]:
+    """Check one action map; return the validated fields (None if rejected) and the problems.
+
+    Every problem is a short sentence naming the key. Clipping keeps the action; a rejection
+    returns ``(None, [reason])``.
+    """
+    problems: list[str] = []
+    if not isinstance(fields, Mapping):
+        return None, [f"action: expected a map, got {type(fields).__name__}"]
+    try:
+        for key in fields:
+            if not isinstance(key, str):
+                raise _Rejected(f"action: keys must be strings, got {key!r:.40}")
+        for key in sorted(set(fields) - ACTION_KEYS - ENVELOPE_KEYS):
+            problems.append(f"{key:.40}: unknown action key, ignored")
+        thrust = (0.0, 0.0, 0.0)
+        fins = (0.0, 0.0)
+        emit = None
+        dock = -1
+        if "thrust" in fields:
+            thrust = _unit_vector("thrust", fields["thrust"], 3, problems)
+        if "fins" in fields:
+            fins = _unit_vector("fins", fields["fins"], 2, problems)
+        if "emit" in fields:
+            value = fields["emit"]
+            if not isinstance(value, (bool, np.bool_)):
+                raise _Rejected(f"emit: expected true or false, got {type(value).__name__}")
+            emit = bool(value)
+        if "dock" in fields and fields["dock"] is not None:
+            value = fields["dock"]
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+                raise _Rejected(f"dock: expected an agent id (integer) or -1, got {value!r:.40}")
+            dock = int(value)
+            if not -1 <= dock < n_agents:
+                raise _Rejected(f"dock: no agent {dock} (ids are 0..{n_agents - 1}, or -1)")
+    except _Rejected as rejected:
+        return None, [str(rejected)]
+    return ActionFields(thrust=thrust, fins=fins, emit=emit, dock=dock), problems
+
+
+class ActionBuffer:
+    """The latest valid action of each agent during one cycle (a later one replaces it).
+
+    A rejected action leaves the agent's earlier valid action of the cycle in place.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.n = int(n)
+        self._fields: dict[int, ActionFields] = {}
+
+    def put(self, agent_id: int, fields: object) -> list[str]:
+        """Validate and store ``fields`` for ``agent_id``; return the problems (empty if clean)."""
+        if (
+            isinstance(agent_id, (bool, np.bool_))
+            or not isinstance(agent_id, (int, np.integer))
+            or not 0 <= agent_id < self.n
+        ):
+            return [f"agent id: no agent {agent_id!r:.40} (ids are 0..{self.n - 1})"]
+        validated, problems = validate_action(fields, self.n)
+        if validated is not None:
+            self._fields[int(agent_id)] = validated
+        return problems
+
+    def __len__(self) -> int:
+        return len(self._fields)
+
+    def take(self) -> Actions:
+        """Return the cycle's actions as arrays and empty the buffer."""
+        fields, self._fields = self._fields, {}
+        return Actions.from_fields(self.n, fields)

@@ -1,0 +1,371 @@
+"""Agent bodies: kinds declared in a scenario, per-agent constant arrays and per-tick state.
+
+A *kind* (``[kinds.<name>]`` in a scenario) describes one type of agent: a mobile vehicle (an
+AUV with three body-axis thrusters and two fins) or an anchored sensor node (no thrust; held on
+the seabed or moored on a tether). :class:`KindSpec` parses and checks one such table.
+
+:class:`BodyModel` spreads the kinds over the agents as arrays (structure of arrays, shape
+``(N,)`` or ``(N, 3)``), so that physics is a handful of vectorised numpy operations whatever the
+number of agents. :class:`BodyState` holds what changes each tick. A dead agent is masked by
+``agent_alive``; its body stays in the arrays and drifts.
+
+Units: kilograms, metres, seconds, newtons, watts, joules; angles in radians.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from shoal.errors import ScenarioError
+
+#: Reference sea-water density (kg/m³) used to turn a ``buoyancy`` fraction into a volume.
+REFERENCE_DENSITY = 1025.0
+
+_FLOAT_KEYS = (
+    "mass",
+    "radius",
+    "volume",
+    "buoyancy",
+    "drag_coefficient",
+    "drag_area",
+    "speed_max",
+    "fin_gain",
+    "pitch_max",
+    "battery_capacity",
+    "battery_initial",
+    "drain_coefficient",
+    "thrust_power_speed",
+    "hotel_power",
+    "emit_power",
+    "dock_range",
+    "dock_rate",
+    "dock_efficiency",
+    "tether_length",
+)
+_BOOL_KEYS = ("mobile", "anchored", "emits_signal")
+_KNOWN_KEYS = frozenset((*_FLOAT_KEYS, *_BOOL_KEYS, "thrust_max", "sensors"))
+
+
+@dataclass(frozen=True)
+class KindSpec:
+    """One agent kind. Defaults describe a small, slightly positively buoyant AUV.
+
+    ``volume`` is the displaced volume (m³) for buoyancy; when the scenario gives ``buoyancy``
+    instead (net buoyancy as a fraction of weight at 1025 kg/m³), the volume is
+    ``mass * (1 + buoyancy) / 1025``. ``drag_area`` defaults to the sphere's frontal area
+    ``pi * radius**2``; ``battery_initial`` defaults to ``battery_capacity`` (a full charge); a
+    directly constructed spec with ``volume`` None gets 1 % positive buoyancy.
+    ``tether_length`` only matters for anchored kinds: 0 holds the node at its position, > 0
+    moors it with a slack line of that length to an anchor point.
+    """
+
+    name: str
+    mobile: bool = True
+    anchored: bool = False
+    mass: float = 20.0
+    radius: float = 0.3
+    volume: float | None = None
+    drag_coefficient: float = 0.5
+    drag_area: float | None = None
+    thrust_max: tuple[float, float, float] = (40.0, 20.0, 20.0)
+    speed_max: float = 2.0
+    fin_gain: float = 0.5
+    pitch_max: float = math.radians(60.0)
+    battery_capacity: float = 360_000.0
+    battery_initial: float | None = None
+    drain_coefficient: float = 2.0
+    thrust_power_speed: float = 0.5
+    hotel_power: float = 5.0
+    emit_power: float = 1.0
+    emits_signal: bool = False
+    dock_range: float = 1.0
+    dock_rate: float = 100.0
+    dock_efficiency: float = 1.0
+    tether_length: float = 0.0
+    sensors: tuple[str, ...] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        if self.volume is None:
+            object.__setattr__(self, "volume", self.mass * 1.01 / REFERENCE_DENSITY)
+        if self.drag_area is None:
+            object.__setattr__(self, "drag_area", math.pi * self.radius**2)
+        if self.battery_initial is None:
+            object.__setattr__(self, "battery_initial", self.battery_capacity)
+
+    @classmethod
+    def from_config(cls, name: str, table: Mapping, *, where: str) -> KindSpec:
+        """Parse one ``[kinds.<name>]`` table; ``where`` is e.g. ``"x.toml: kinds.auv"``."""
+        if not isinstance(table, Mapping):
+            raise ScenarioError(where, f"expected a table, got {type(table).__name__}")
+        unknown = sorted(set(table) - _KNOWN_KEYS)
+        if unknown:
+            raise ScenarioError(
+                f"{where}.{unknown[0]}",
+                f"unknown key; known keys are {', '.join(sorted(_KNOWN_KEYS))}",
+            )
+        values: dict = {"name": str(name)}
+        for key in _BOOL_KEYS:
+            if key in table:
+                if not isinstance(table[key], bool):
+                    raise ScenarioError(
+                        f"{where}.{key}", f"expected true or false, got {table[key]!r}"
+                    )
+                values[key] = table[key]
+        for key in _FLOAT_KEYS:
+            if key in table:
+                values[key] = _number(table[key], f"{where}.{key}")
+        anchored = values.get("anchored", False)
+        mobile = values.setdefault("mobile", not anchored)
+        if mobile and anchored:
+            raise ScenarioError(f"{where}.mobile", "a kind cannot be both mobile and anchored")
+        if "thrust_max" in table:
+            values["thrust_max"] = _thrust(table["thrust_max"], f"{where}.thrust_max")
+        elif not mobile:
+            values["thrust_max"] = (0.0, 0.0, 0.0)
+        if "sensors" in table:
+            values["sensors"] = _names(table["sensors"], f"{where}.sensors")
+        _check_ranges(values, where)
+        mass = values.get("mass", cls.mass)
+        if "volume" in values and "buoyancy" in values:
+            raise ScenarioError(f"{where}.buoyancy", "give either volume or buoyancy, not both")
+        buoyancy = values.pop("buoyancy", 0.01)
+        values.setdefault("volume", mass * (1.0 + buoyancy) / REFERENCE_DENSITY)
+        capacity = values.get("battery_capacity", cls.battery_capacity)
+        initial = values.get("battery_initial", capacity)
+        if initial > capacity:
+            raise ScenarioError(
+                f"{where}.battery_initial", f"expected at most battery_capacity ({capacity} J)"
+            )
+        return cls(**values)
+
+
+def _number(value: object, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ScenarioError(where, f"expected a finite number, got {value!r}")
+    return float(value)
+
+
+def _thrust(value: object, where: str) -> tuple[float, float, float]:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        values = [value] * 3
+    elif isinstance(value, Sequence) and not isinstance(value, str) and len(value) == 3:
+        values = list(value)
+    else:
+        raise ScenarioError(where, f"expected a number or [x, y, z] newtons, got {value!r}")
+    out = tuple(_number(v, where) for v in values)
+    if min(out) < 0:
+        raise ScenarioError(where, f"expected non-negative forces, got {value!r}")
+    return out  # type: ignore[return-value]
+
+
+def _names(value: object, where: str) -> tuple[str, ...]:
+    if not isinstance(value, Sequence) or isinstance(value, str):
+        raise ScenarioError(where, f"expected a list of sensor names, got {value!r}")
+    if not all(isinstance(v, str) for v in value):
+        raise ScenarioError(where, f"expected sensor names as strings, got {value!r}")
+    return tuple(value)
+
+
+_POSITIVE = ("mass", "radius", "volume", "speed_max", "dock_efficiency")
+_NON_NEGATIVE = (
+    "drag_coefficient",
+    "drag_area",
+    "fin_gain",
+    "battery_capacity",
+    "battery_initial",
+    "drain_coefficient",
+    "thrust_power_speed",
+    "hotel_power",
+    "emit_power",
+    "dock_range",
+    "dock_rate",
+    "tether_length",
+)
+
+
+def _check_ranges(values: Mapping, where: str) -> None:
+    for key in _POSITIVE:
+        if key in values and values[key] <= 0:
+            raise ScenarioError(f"{where}.{key}", f"expected a positive number, got {values[key]}")
+    for key in _NON_NEGATIVE:
+        if key in values and values[key] < 0:
+            raise ScenarioError(f"{where}.{key}", f"expected a number >= 0, got {values[key]}")
+    if "buoyancy" in values and values["buoyancy"] <= -1:
+        raise ScenarioError(f"{where}.buoyancy", "expected a fraction > -1")
+    if "dock_efficiency" in values and values["dock_efficiency"] > 1:
+        raise ScenarioError(f"{where}.dock_efficiency", "expected a fraction in (0, 1]")
+    if "pitch_max" in values and not 0 <= values["pitch_max"] <= math.pi / 2:
+        raise ScenarioError(f"{where}.pitch_max", "expected radians in [0, pi/2]")
+
+
+@dataclass(frozen=True, eq=False)
+class BodyModel:
+    """Per-agent constants, one entry per agent id (arrays of shape ``(N,)`` or ``(N, 3)``).
+
+    ``agent_drag_factor = 0.5 * C_d * A`` (m²): the drag force is
+    ``-rho * agent_drag_factor * |u| * u``.
+    """
+
+    kinds: tuple[KindSpec, ...]
+    kind_names: tuple[str, ...]
+    agent_kind: np.ndarray  # (N,) int index into kinds
+    agent_mass: np.ndarray
+    agent_radius: np.ndarray
+    agent_volume: np.ndarray
+    agent_drag_area: np.ndarray
+    agent_drag_coefficient: np.ndarray
+    agent_drag_factor: np.ndarray
+    agent_thrust_max: np.ndarray  # (N, 3) N along body x (forward), y (left), z (up)
+    agent_speed_max: np.ndarray
+    agent_fin_gain: np.ndarray
+    agent_pitch_max: np.ndarray
+    agent_battery_capacity: np.ndarray
+    agent_battery_initial: np.ndarray
+    agent_drain_coefficient: np.ndarray
+    agent_thrust_power_speed: np.ndarray
+    agent_hotel_power: np.ndarray
+    agent_emit_power: np.ndarray
+    agent_mobile: np.ndarray  # (N,) bool
+    agent_anchored: np.ndarray  # (N,) bool
+    agent_held: np.ndarray  # (N,) bool: anchored with tether_length 0
+    agent_tethered: np.ndarray  # (N,) bool: anchored with tether_length > 0
+    agent_emitter: np.ndarray  # (N,) bool
+    agent_dock_range: np.ndarray
+    agent_dock_rate: np.ndarray
+    agent_dock_efficiency: np.ndarray
+    agent_tether_length: np.ndarray
+
+    @property
+    def num_agents(self) -> int:
+        return int(self.agent_mass.shape[0])
+
+    @classmethod
+    def from_kinds(cls, kinds: Sequence[KindSpec], agent_kind_names: Sequence[str]) -> BodyModel:
+        """Lay ``kinds`` out over agents; ``agent_kind_names[i]`` is agent ``i``'s kind."""
+        kinds = tuple(kinds)
+        names = tuple(k.name for k in kinds)
+        if len(set(names)) != len(names):
+            raise ValueError(f"duplicate kind names in {names}")
+        index = {n: k for k, n in enumerate(names)}
+        missing = sorted({n for n in agent_kind_names if n not in index})
+        if missing:
+            raise ValueError(f"agents use undeclared kinds {missing}; declared: {list(names)}")
+        agent_kind = np.array([index[n] for n in agent_kind_names], dtype=np.int64)
+
+        def per_agent(attr: str, dtype: type = np.float64) -> np.ndarray:
+            table = np.array([getattr(k, attr) for k in kinds], dtype=dtype)
+            if not kinds:
+                table = table.reshape((0, 3) if attr == "thrust_max" else (0,))
+            return np.ascontiguousarray(table[agent_kind])
+
+        anchored = per_agent("anchored", bool)
+        tether = per_agent("tether_length")
+        return cls(
+            kinds=kinds,
+            kind_names=names,
+            agent_kind=agent_kind,
+            agent_mass=per_agent("mass"),
+            agent_radius=per_agent("radius"),
+            agent_volume=per_agent("volume"),
+            agent_drag_area=per_agent("drag_area"),
+            agent_drag_coefficient=per_agent("drag_coefficient"),
+            agent_drag_factor=0.5 * per_agent("drag_coefficient") * per_agent("drag_area"),
+            agent_thrust_max=per_agent("thrust_max"),
+            agent_speed_max=per_agent("speed_max"),
+            agent_fin_gain=per_agent("fin_gain"),
+            agent_pitch_max=per_agent("pitch_max"),
+            agent_battery_capacity=per_agent("battery_capacity"),
+            agent_battery_initial=per_agent("battery_initial"),
+            agent_drain_coefficient=per_agent("drain_coefficient"),
+            agent_thrust_power_speed=per_agent("thrust_power_speed"),
+            agent_hotel_power=per_agent("hotel_power"),
+            agent_emit_power=per_agent("emit_power"),
+            agent_mobile=per_agent("mobile", bool),
+            agent_anchored=anchored,
+            agent_held=anchored & (tether <= 0),
+            agent_tethered=anchored & (tether > 0),
+            agent_emitter=per_agent("emits_signal", bool),
+            agent_dock_range=per_agent("dock_range"),
+            agent_dock_rate=per_agent("dock_rate"),
+            agent_dock_efficiency=per_agent("dock_efficiency"),
+            agent_tether_length=tether,
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class BodyState:
+    """Per-tick body state (arrays over all N agents; never mutate an input state's arrays).
+
+    ``agent_heading`` is yaw in radians counter-clockwise from east, ``agent_pitch`` nose-up
+    positive. ``agent_acc`` is the last step's mean acceleration ``(v_new - v_old) / dt``
+    (collisions included). ``agent_impact`` / ``agent_impact_normal`` record a terrain impact in
+    the last step and the struck triangle's upward unit normal (zeros otherwise).
+    ``agent_anchor`` is the mooring point of tethered nodes (unused for other kinds).
+    ``agent_power`` is the electrical power drawn in the last step (W).
+    """
+
+    agent_pos: np.ndarray  # (N, 3) m
+    agent_vel: np.ndarray  # (N, 3) m/s
+    agent_heading: np.ndarray  # (N,) rad
+    agent_pitch: np.ndarray  # (N,) rad
+    agent_battery: np.ndarray  # (N,) J
+    agent_alive: np.ndarray  # (N,) bool
+    agent_acc: np.ndarray  # (N, 3) m/s²
+    agent_impact: np.ndarray  # (N,) bool
+    agent_impact_normal: np.ndarray  # (N, 3)
+    agent_emitting: np.ndarray  # (N,) bool
+    agent_docked: np.ndarray  # (N,) int: node a vehicle transferred energy to, or -1
+    agent_anchor: np.ndarray  # (N, 3) m
+    agent_power: np.ndarray  # (N,) W
+
+
+def initial_bodies(
+    model_b: BodyModel,
+    pos: np.ndarray,
+    heading: np.ndarray | None = None,
+    *,
+    pitch: np.ndarray | None = None,
+    vel: np.ndarray | None = None,
+    battery: np.ndarray | None = None,
+    alive: np.ndarray | None = None,
+    anchor: np.ndarray | None = None,
+    terrain: object | None = None,
+) -> BodyState:
+    """The bodies at tick 0: at ``pos (N, 3)``, at rest, batteries at each kind's initial charge.
+
+    Tethered nodes are moored at ``anchor (N, 3)`` when given, else on the seabed below their
+    position when ``terrain`` is given (``terrain.height_at``), else at their position.
+    """
+    n = model_b.num_agents
+    pos = np.array(pos, dtype=np.float64).reshape(n, 3)
+    if not np.all(np.isfinite(pos)):
+        raise ValueError("initial positions must be finite")
+
+    def vector(value: np.ndarray | None, shape: tuple, default: float | np.ndarray) -> np.ndarray:
+        if value is None:
+            return np.broadcast_to(np.asarray(default, dtype=np.float64), shape).copy()
+        return np.array(value, dtype=np.float64).reshape(shape)
+
+    if anchor is None:
+        anchor = pos.copy()
+        if terrain is not None and n:
+            anchor[:, 2] = terrain.height_at(pos[:, :2])  # type: ignore[attr-defined]
+    return BodyState(
+        agent_pos=pos,
+        agent_vel=vector(vel, (n, 3), 0.0),
+        agent_heading=vector(heading, (n,), 0.0),
+        agent_pitch=vector(pitch, (n,), 0.0),
+        agent_battery=vector(battery, (n,), model_b.agent_battery_initial),
+        agent_alive=np.ones(n, bool) if alive is None else np.array(alive, bool).reshape(n),
+        agent_acc=np.zeros((n, 3)),
+        agent_impact=np.zeros(n, bool),
+        agent_impact_normal=np.zeros((n, 3)),
+        agent_emitting=np.zeros(n, bool),
+        agent_docked=np.full(n, -1, dtype=np.int64),
+        agent_anchor=np.array(anchor, dtype=np.float64).reshape(n, 3),
+        agent_power=np.zeros(n),
+    )
