@@ -1,0 +1,56 @@
+"""Rotations between the world frame and each body's frame, vectorised over agents.
+
+World: x east, y north, z up. Body: x forward, y left, z up (the thrusters' axes). A body is
+rotated from the world by its heading ``h`` (yaw, CCW from east, about world z) and then its
+pitch ``p`` (nose up positive), with no roll: ``world = Rz(h) @ Ry(-p) @ body``, so the body's
+x axis is ``(cos h cos p, sin h cos p, sin p)`` in the world.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _trig(heading: np.ndarray, pitch: np.ndarray, ndim: int) -> tuple[np.ndarray, ...]:
+    shape = heading.shape + (1,) * (ndim - 2)
+    ch = np.cos(heading).reshape(shape)
+    sh = np.sin(heading).reshape(shape)
+    cp = np.cos(pitch).reshape(shape)
+    sp = np.sin(pitch).reshape(shape)
+    return ch, sh, cp, sp
+
+
+def world_to_body(vectors: np.ndarray, heading: np.ndarray, pitch: np.ndarray) -> np.ndarray:
+    """World-frame ``vectors`` ``(N, 3)`` or ``(N, K, 3)`` into each agent's body frame."""
+    ch, sh, cp, sp = _trig(heading, pitch, vectors.ndim)
+    wx, wy, wz = vectors[..., 0], vectors[..., 1], vectors[..., 2]
+    xr = ch * wx + sh * wy
+    out = np.empty(vectors.shape, dtype=np.float64)
+    out[..., 0] = cp * xr + sp * wz
+    out[..., 1] = ch * wy - sh * wx
+    out[..., 2] = cp * wz - sp * xr
+    return out
+
+
+def body_to_world(vectors: np.ndarray, heading: np.ndarray, pitch: np.ndarray) -> np.ndarray:
+    """Body-frame ``vectors`` ``(N, 3)`` or ``(N, K, 3)`` of each agent into the world frame."""
+    ch, sh, cp, sp = _trig(heading, pitch, vectors.ndim)
+    bx, by, bz = vectors[..., 0], vectors[..., 1], vectors[..., 2]
+    xr = cp * bx - sp * bz
+    out = np.empty(vectors.shape, dtype=np.float64)
+    out[..., 0] = ch * xr - sh * by
+    out[..., 1] = sh * xr + ch * by
+    out[..., 2] = sp * bx + cp * bz
+    return out
+
+
+def beam_vectors(azimuth_deg: np.ndarray, elevation_deg: np.ndarray) -> np.ndarray:
+    """``(B, 3)`` unit body-frame beams: azimuth CCW from forward (towards left), elevation up."""
+    az = np.radians(np.asarray(azimuth_deg, dtype=np.float64))
+    el = np.radians(np.asarray(elevation_deg, dtype=np.float64))
+    return np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
+
+
+def compass_bearing_deg(heading: np.ndarray) -> np.ndarray:
+    """Bearing in degrees clockwise from north, in ``[0, 360)``, of a CCW-from-east yaw (rad)."""
+    return np.mod(90.0 - np.degrees(heading), 360.0)

@@ -1,0 +1,132 @@
+"""One tick of sensor readings for all agents, and the per-agent dicts the world publishes.
+
+:class:`SensorReadings` holds arrays over all N agents (``pressure (N,)``, ``flow (N, 3)``,
+``sonar (N, B)``, ...) and the signal's detections as flat arrays sorted by receiver.
+:meth:`SensorReadings.encode_all` turns them into one plain-Python dict per agent (floats,
+ints, bools, lists; msgpack-ready, no numpy scalars) holding only the keys of that agent's
+kind's suite: each array is converted with ``tolist()`` once, then indexed per agent.
+Dropped readings (``NaN``) become ``None``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+READING_KEYS: dict[str, tuple[str, ...]] = {
+    "chemical": ("chemical",),
+    "slick": ("slick",),
+    "temperature": ("temperature",),
+    "pressure": ("pressure",),
+    "conductance": ("conductance",),
+    "flow": ("flow",),
+    "battery": ("battery", "battery_j"),
+    "accelerometer": ("accelerometer",),
+    "compass": ("compass", "compass_pitch"),
+    "collision": ("collision", "collision_normal"),
+    "sonar": ("sonar",),
+    "signal": ("signal_id", "signal_dir", "signal_strength"),
+}
+"""The keys each sensor contributes to an agent's dict (docs/sensors.md has units)."""
+
+_SIGNAL_FLAT = ("signal_receiver", "signal_emitter", "signal_dir", "signal_strength",
+                "signal_emitters")
+
+
+@dataclass(frozen=True, eq=False)
+class SensorReadings:
+    """Readings of one tick. ``fields`` maps reading keys to ``(N, ...)`` arrays.
+
+    ``computed`` names the sensors computed this tick (those some alive agent carries);
+    ``kind_suites[k]`` the sensors kind ``k`` (index into ``model.bodies.kinds``) carries.
+    """
+
+    tick: int
+    time: float
+    agent_kind: np.ndarray
+    kind_suites: tuple[frozenset[str], ...]
+    computed: frozenset[str]
+    fields: Mapping[str, np.ndarray]
+    signal: Mapping[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def num_agents(self) -> int:
+        return int(self.agent_kind.shape[0])
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        """The array of one reading key, e.g. ``readings["pressure"]`` ``(N,)``."""
+        if key in self.fields:
+            return self.fields[key]
+        return self.signal[key]
+
+    def keys_for_kind(self, kind: int) -> tuple[str, ...]:
+        """The dict keys an agent of kind index ``kind`` receives, in the documented order."""
+        suite = self.kind_suites[kind] & self.computed
+        return tuple(k for name, keys in READING_KEYS.items() if name in suite for k in keys)
+
+    def signal_padded(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The signal as padded arrays over all emitters of the tick.
+
+        Returns ``(emitters (E,), mask (N, E), dir (N, E, 3), strength (N, E))``; entries
+        where ``mask`` is False are 0.
+        """
+        n = self.num_agents
+        emitters = self.signal.get("signal_emitters", np.zeros(0, dtype=np.int64))
+        e = emitters.shape[0]
+        mask = np.zeros((n, e), dtype=bool)
+        direction = np.zeros((n, e, 3))
+        strength = np.zeros((n, e))
+        if e and self.signal["signal_receiver"].size:
+            col = np.searchsorted(emitters, self.signal["signal_emitter"])
+            row = self.signal["signal_receiver"]
+            mask[row, col] = True
+            direction[row, col] = self.signal["signal_dir"]
+            strength[row, col] = self.signal["signal_strength"]
+        return emitters, mask, direction, strength
+
+    def for_agent(self, i: int) -> dict[str, object]:
+        """Agent ``i``'s readings as plain Python values, only its kind's sensors."""
+        return self.encode_all([i])[0]
+
+    def encode_all(self, ids: Iterable[int]) -> list[dict[str, object]]:
+        """One dict per agent id in ``ids`` (the same layout as :meth:`for_agent`)."""
+        ids = [int(i) for i in ids]
+        kinds = self.agent_kind.tolist()
+        wanted = {kinds[i] for i in ids}
+        key_sets = {k: self.keys_for_kind(k) for k in wanted}
+        needed = {key for keys in key_sets.values() for key in keys}
+        columns = {key: _column(self.fields[key]) for key in needed if key in self.fields}
+        plain = {k: tuple(key for key in keys if key in columns) for k, keys in key_sets.items()}
+        with_signal = {k for k, keys in key_sets.items() if "signal_id" in keys}
+        if with_signal:
+            receiver = self.signal["signal_receiver"]
+            offsets = np.searchsorted(receiver, np.arange(self.num_agents + 1)).tolist()
+            sid = self.signal["signal_emitter"].tolist()
+            sdir = self.signal["signal_dir"].tolist()
+            sstr = self.signal["signal_strength"].tolist()
+        out: list[dict[str, object]] = []
+        append = out.append
+        for i in ids:
+            k = kinds[i]
+            reading = {key: columns[key][i] for key in plain[k]}
+            if k in with_signal:
+                lo, hi = offsets[i], offsets[i + 1]
+                reading["signal_id"] = sid[lo:hi]
+                reading["signal_dir"] = sdir[lo:hi]
+                reading["signal_strength"] = sstr[lo:hi]
+            append(reading)
+        return out
+
+
+def _column(values: np.ndarray) -> list:
+    """``values.tolist()`` with rows holding a NaN (a dropped reading) replaced by ``None``."""
+    column = values.tolist()
+    if values.dtype.kind == "f":
+        lost = np.isnan(values)
+        if lost.ndim > 1:
+            lost = lost.any(axis=tuple(range(1, lost.ndim)))
+        for i in np.flatnonzero(lost).tolist():
+            column[i] = None
+    return column
