@@ -1,0 +1,395 @@
+"""The world process: ``shoal world SCENARIO`` runs the model as a Zenoh peer.
+
+One :class:`WorldProcess` owns the :class:`~shoal.world.runtime_engine.Engine` (model and state)
+and runs the discrete action model. Every cycle, for tick ``t``:
+
+1. apply what happened since the last cycle: joins, deaths (liveliness tokens gone), ``ctl set``;
+2. publish ``sense/<id>`` of tick ``t`` to every joined, alive agent, then ``world/state``,
+   ``world/clock`` and (if anything happened) one ``world/events`` message;
+3. collect actions: *lockstep* waits until every live agent has sent its act for tick ``t`` (or
+   died, or ``lockstep_timeout`` passed); *realtime* sleeps until the cycle's wall-clock
+   deadline (a cycle whose work overran it is a counted ``deadline_miss``);
+4. take the latest valid action per agent (none: no effect) and step to ``t + 1``.
+
+Inbound work (decoding and validating acts, joins, ctl, sense queries) runs on Zenoh's callback
+threads (:mod:`.runtime_ingress`, :mod:`.runtime_roster`, :mod:`.runtime_ctl`); the loop itself
+only swaps buffers, steps and puts. It stops on SIGINT/SIGTERM, ``ctl stop`` or the scenario's
+duration, publishes a final clock with ``running = false``, undeclares and closes the session.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import signal
+import threading
+import time as wallclock
+from collections.abc import Callable
+from typing import Any
+
+import zenoh
+from shoal.protocol import keys
+from shoal.world.runtime_clock import LockstepGate, RealtimePacer
+from shoal.world.runtime_ctl import CtlDesk
+from shoal.world.runtime_engine import ClockSettings, Engine
+from shoal.world.runtime_ingress import ActInbox, Rejections, parse_id
+from shoal.world.runtime_publish import ENCODING, Outbox, state_message
+from shoal.world.runtime_roster import Roster
+
+from shoal import protocol
+
+log = logging.getLogger("shoal.world")
+
+CLOCK_PARAMS = ("cycle", "lockstep_timeout")
+
+
+class WorldProcess:
+    """The running world: session-side declarations plus the cycle loop."""
+
+    def __init__(self, engine: Engine, settings: ClockSettings, session: zenoh.Session) -> None:
+        self.engine = engine
+        self.settings = settings
+        self.session = session
+        self.mode = settings.mode
+        self.lockstep = settings.mode == "lockstep"
+        self.cycle = float(settings.cycle)
+        self.lockstep_timeout = float(settings.lockstep_timeout)
+        self.prefix = keys.prefix(settings.sim)
+        n = engine.n_agents
+        self.stop_event = threading.Event()
+        self.gate = LockstepGate()
+        self.pacer = RealtimePacer(self.cycle)
+        self.roster = Roster(engine.slot_kinds, on_death=self.gate.gone)
+        self.ctl = CtlDesk(self._check_set)
+        self.outbox = Outbox(session, self.prefix, n, protocol.encode, protocol.encode_sense,
+                             lockstep=self.lockstep)
+        self.rejections = Rejections(n, self._send_error)
+        self.inbox = ActInbox(n, protocol.decode_act, self.rejections, self.roster.is_live,
+                              self.gate.arrived, lockstep=self.lockstep)
+        self._events: list[dict[str, Any]] = []
+        self._events_lock = threading.Lock()
+        self.started = False
+        self.cycles = 0
+        self.lockstep_timeouts = 0
+        self.deadline_misses = 0
+        self._rate_t0 = wallclock.perf_counter()
+        self._rate_n = 0
+        self.cycle_rate = 0.0
+        self.last_state: bytes | None = None
+        self._terrain: bytes | None = None
+        self._declared: list[Any] = []
+
+    # -- set-up ------------------------------------------------------------------------------
+    def declare(self) -> None:
+        """Declare the subscribers and queryables (publishers are declared by the Outbox)."""
+        s, p = self.session, self.prefix
+        self._declared = [
+            s.declare_subscriber(f"{p}/act/*", self.inbox.on_sample),
+            s.liveliness().declare_subscriber(f"{p}/alive/*", self.roster.on_liveliness,
+                                              history=True),
+            s.declare_queryable(f"{p}/world/join", self._on_join),
+            s.declare_queryable(f"{p}/world/ctl", self._on_ctl),
+            s.declare_queryable(f"{p}/world/terrain", self._on_terrain),
+            s.declare_queryable(f"{p}/sense/*", self._on_sense_query),
+        ]
+
+    def _send_error(self, agent_id: int, message: dict[str, Any]) -> None:
+        try:
+            self.outbox.error(agent_id, message)
+        except Exception as exc:  # noqa: BLE001 - an error reply must never raise into ingress
+            log.debug("error reply to %s failed: %s", agent_id, exc)
+
+    def _event(self, event: dict[str, Any]) -> None:
+        with self._events_lock:
+            self._events.append(event)
+
+    # -- queryables (Zenoh threads) ----------------------------------------------------------
+    def _on_join(self, query: zenoh.Query) -> None:
+        try:
+            reply = self._join_reply(query.payload)
+        except Exception as exc:  # noqa: BLE001 - the world must answer and keep going
+            reply = {"v": 1, "ok": False, "error": f"join: {exc}"[:1000]}
+        try:
+            query.reply(query.key_expr, protocol.encode("join_reply", reply), encoding=ENCODING)
+        except Exception as exc:  # noqa: BLE001
+            log.warning("join reply failed: %s", exc)
+
+    def _join_reply(self, payload: zenoh.ZBytes | None) -> dict[str, Any]:
+        key = f"{self.prefix}/world/join"
+        if payload is None:
+            self.rejections.reject(key, "join: empty request (expected {v, kind, id?})", None)
+            return {"v": 1, "ok": False, "error": "join: empty request (expected {v, kind, id?})"}
+        try:
+            request = protocol.decode("join_request", payload.to_bytes())
+        except protocol.ProtocolError as exc:
+            self.rejections.reject(key, str(exc), None)
+            return {"v": 1, "ok": False, "error": str(exc)[:1000]}
+        result = self.roster.join(request["kind"], request.get("id"))
+        if result.id is None:
+            self.rejections.reject(key, result.error or "join refused", None)
+            return {"v": 1, "ok": False, "error": result.error}
+        info = self.engine.slot_info(result.id)
+        reply = {
+            "v": 1, "ok": True, "id": result.id, "kind": request["kind"],
+            "sim": self.settings.sim, "pos": info["pos"], "heading": info["heading"],
+            "dt": self.engine.dt, "tick": self.engine.tick, "mode": self.mode,
+            "sensors": info["sensors"],
+        }
+        if info.get("params"):
+            reply["params"] = info["params"]
+        return reply
+
+    def _on_ctl(self, query: zenoh.Query) -> None:
+        try:
+            payload = query.payload
+            if payload is None:
+                ok, error = False, "ctl: empty request (expected {v, cmd, ...})"
+            else:
+                try:
+                    request = protocol.decode("ctl_request", payload.to_bytes())
+                except protocol.ProtocolError as exc:
+                    ok, error = False, str(exc)
+                else:
+                    ok, error = self.ctl.handle(request)
+            if ok and self.ctl.stop_requested.is_set():
+                self.request_stop()
+            reply = {"v": 1, "ok": ok, "status": self.status()}
+            if error:
+                reply["error"] = error[:1000]
+            data = protocol.encode("ctl_reply", reply)
+        except Exception as exc:  # noqa: BLE001
+            data = protocol.encode("ctl_reply", {"v": 1, "ok": False,
+                                                 "error": f"ctl: {exc}"[:1000]})
+        try:
+            query.reply(query.key_expr, data, encoding=ENCODING)
+        except Exception as exc:  # noqa: BLE001
+            log.warning("ctl reply failed: %s", exc)
+
+    def _on_terrain(self, query: zenoh.Query) -> None:
+        try:
+            if self._terrain is None:
+                self._terrain = protocol.encode("terrain", self.engine.terrain_message())
+            query.reply(query.key_expr, self._terrain, encoding=ENCODING)
+        except Exception as exc:  # noqa: BLE001
+            log.warning("terrain reply failed: %s", exc)
+
+    def _on_sense_query(self, query: zenoh.Query) -> None:
+        """Answer ``sense/<id>`` (or ``sense/*``) with the latest sense published."""
+        try:
+            key = str(query.key_expr)
+            latest = self.outbox.latest_sense
+            if key.endswith("/*") or key.endswith("/**"):
+                for i, data in enumerate(latest):
+                    if data is not None:
+                        query.reply(f"{self.prefix}/sense/{i}", data, encoding=ENCODING)
+                return
+            agent_id = parse_id(key)
+            if agent_id is None or agent_id >= self.engine.n_agents:
+                reason = f"sense query: no agent {key.rpartition('/')[2][:20]!r}"
+                self.rejections.reject(key, reason, None)
+                query.reply_err(reason.encode())
+                return
+            data = latest[agent_id]
+            if data is None:
+                query.reply_err(f"sense query: no sense published yet for agent {agent_id}"
+                                .encode())
+                return
+            query.reply(query.key_expr, data, encoding=ENCODING)
+        except Exception as exc:  # noqa: BLE001
+            log.warning("sense query failed: %s", exc)
+
+    # -- ctl helpers -------------------------------------------------------------------------
+    def _check_set(self, param: str, value: Any) -> str | None:
+        if param in CLOCK_PARAMS:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                return f"expected a number of seconds, got {type(value).__name__}"
+            if not math.isfinite(float(value)) or not 1e-4 <= float(value) <= 3600.0:
+                return f"expected seconds in [0.0001, 3600], got {value}"
+            return None
+        return self.engine.check_param(param, value)
+
+    def _apply_sets(self) -> None:
+        for param, value in self.ctl.take_sets():
+            if param == "cycle":
+                self.cycle = float(value)
+                self.pacer.set_cycle(self.cycle)
+            elif param == "lockstep_timeout":
+                self.lockstep_timeout = float(value)
+            else:
+                try:
+                    self.engine.set_param(param, value)
+                except Exception as exc:  # noqa: BLE001 - checked already; report, go on
+                    self._event({"type": "set_failed", "param": param, "reason": str(exc)[:300]})
+                    continue
+            self._event({"type": "set", "param": param, "value": value})
+
+    def status(self) -> dict[str, Any]:
+        """A readable snapshot for ``world/ctl`` replies and logs (safe from any thread)."""
+        counts = self.roster.counts()
+        return {
+            "sim": self.settings.sim,
+            "tick": self.engine.tick,
+            "time": self.engine.time,
+            "dt": self.engine.dt,
+            "mode": self.mode,
+            "cycle": self.cycle,
+            "running": self.started and not self.ctl.paused and not self.stop_event.is_set(),
+            "paused": self.ctl.paused,
+            "started": self.started,
+            "agents": counts["agents"],
+            "joined": counts["joined"],
+            "alive": counts["alive"],
+            "dead": counts["dead"],
+            "cycles": self.cycles,
+            "cycle_rate": round(self.cycle_rate, 3),
+            "deadline_misses": self.deadline_misses,
+            "lockstep_timeouts": self.lockstep_timeouts,
+            "rejected": self.rejections.total,
+            "acts_accepted": self.inbox.accepted,
+            "senses_sent": self.outbox.senses_sent,
+        }
+
+    def request_stop(self) -> None:
+        """Stop at the next cycle boundary (signal handlers and ``ctl stop`` call this)."""
+        self.stop_event.set()
+        self.ctl.wake.set()
+        self.gate.interrupt()
+
+    # -- the loop ----------------------------------------------------------------------------
+    def _apply_roster(self) -> None:
+        joins, deaths = self.roster.take_changes()
+        tick = self.engine.tick
+        if joins:
+            self.engine.set_alive(joins, True)
+            for i in joins:
+                self._event({"type": "join", "id": i, "kind": self.engine.slot_kinds[i]})
+        if deaths:
+            self.engine.set_alive([i for i, _ in deaths], False)
+            for i, detected in deaths:
+                self._event({"type": "death", "id": i, "detected_tick": detected,
+                             "cycles_to_mark": tick - detected})
+
+    def _publish(self) -> None:
+        e = self.engine
+        tick, time = e.tick, e.time
+        alive = e.state_arrays()["alive"]
+        roster = self.roster
+        ids = [i for i in range(e.n_agents) if roster.joined[i] and alive[i]]
+        if self.lockstep:
+            self.gate.arm(tick, roster.live_ids())
+        self.outbox.sense(tick, time, ids, e.sense(ids))
+        self.last_state = self.outbox.state(state_message(tick, time, e.kind_names,
+                                                          e.state_arrays()))
+        self.outbox.clock(tick, time, e.dt, self.mode, True)
+        with self._events_lock:
+            events, self._events = self._events, []
+        events.extend(self.rejections.take_events())
+        self.outbox.events(tick, time, events)
+
+    def _collect(self) -> None:
+        if self.lockstep:
+            missing = self.gate.wait(self.lockstep_timeout)
+            if missing and not self.stop_event.is_set():
+                self.lockstep_timeouts += 1
+                self._event({"type": "lockstep_timeout", "missing": missing[:64],
+                             "count": len(missing)})
+        else:
+            overrun = self.pacer.wait_next(self.stop_event)
+            if overrun > 0.0:
+                self.deadline_misses += 1
+                self._event({"type": "deadline_miss", "overrun": overrun,
+                             "misses": self.deadline_misses})
+
+    def _wait_paused(self) -> None:
+        self.outbox.clock(self.engine.tick, self.engine.time, self.engine.dt, self.mode, False)
+        while not self.stop_event.is_set() and not self.ctl.may_run():
+            self.ctl.wake.wait(0.25)
+        self.pacer.restart()
+
+    def run(self) -> int:
+        """Wait for joins, then cycle until stopped; always publishes the final clock."""
+        try:
+            self.roster.wait_all_ready(self.settings.join_timeout, self.stop_event)
+            self.started = True
+            self.pacer.restart()
+            max_ticks = self.settings.max_ticks
+            while not self.stop_event.is_set():
+                if self.ctl.stop_requested.is_set():
+                    break
+                self._apply_sets()
+                self._apply_roster()
+                if not self.ctl.may_run():
+                    self._wait_paused()
+                    continue
+                self.roster.tick = self.engine.tick
+                self._publish()
+                if max_ticks is not None and self.engine.tick >= max_ticks:
+                    break
+                self._collect()
+                if self.stop_event.is_set():
+                    break
+                self._apply_roster()  # deaths seen while waiting are applied before the step
+                actions = self.inbox.take(self.engine.tick + 1)
+                self.engine.step(actions)
+                self.cycles += 1
+                self._rate_n += 1
+                now = wallclock.perf_counter()
+                if now - self._rate_t0 >= 1.0:
+                    self.cycle_rate = self._rate_n / (now - self._rate_t0)
+                    self._rate_t0, self._rate_n = now, 0
+                for event in self.engine.collisions():
+                    self._event(event)
+        finally:
+            self._finish()
+        return 0
+
+    def _finish(self) -> None:
+        e = self.engine
+        try:
+            with self._events_lock:
+                events, self._events = self._events, []
+            events.extend(self.rejections.take_events())
+            events.append({"type": "stop", "cycles": self.cycles,
+                           "deadline_misses": self.deadline_misses,
+                           "lockstep_timeouts": self.lockstep_timeouts})
+            self.outbox.events(e.tick, e.time, events)
+            self.outbox.clock(e.tick, e.time, e.dt, self.mode, False)
+        except Exception as exc:  # noqa: BLE001 - shutting down anyway
+            log.warning("final publish failed: %s", exc)
+
+    def close(self) -> None:
+        """Undeclare everything this process declared."""
+        for entity in self._declared:
+            try:
+                entity.undeclare()
+            except Exception:  # noqa: BLE001, S110
+                pass
+        self._declared = []
+        self.outbox.close()
+
+
+def install_signal_handlers(stop: Callable[[], None]) -> None:
+    """SIGINT and SIGTERM stop the world at its next cycle boundary."""
+
+    def handler(signum: int, frame: object) -> None:
+        stop()
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+
+
+def serve(engine: Engine, settings: ClockSettings, config: zenoh.Config,
+          on_ready: Callable[[WorldProcess], None] | None = None) -> int:
+    """Open a session, run the world until it stops, close everything; return the exit code."""
+    zenoh.init_log_from_env_or("error")
+    session = zenoh.open(config)
+    world = WorldProcess(engine, settings, session)
+    try:
+        install_signal_handlers(world.request_stop)
+        world.declare()
+        if on_ready is not None:
+            on_ready(world)
+        return world.run()
+    finally:
+        world.close()
+        session.close()

@@ -1,0 +1,120 @@
+"""The world's two clocks: wall-clock pacing (realtime) and the lockstep gate.
+
+Realtime: :class:`RealtimePacer` schedules cycle ``k`` to start at ``start + k * cycle`` on the
+monotonic clock. A cycle whose work ends after the next cycle's start is a *deadline miss*: it
+is counted, and the schedule restarts from now (the world never tries to "catch up" with a
+burst of short cycles, which would break the one-action-per-cycle model).
+
+Lockstep: :class:`LockstepGate` is armed at the start of tick ``t`` with the set of live agents
+the world waits for; the act ingress calls :meth:`LockstepGate.arrived` for each agent's first
+act with tick ``t`` and the liveliness tracker calls :meth:`LockstepGate.gone` when a token
+disappears. :meth:`LockstepGate.wait` returns as soon as nobody is pending, or after the
+timeout, or when :meth:`LockstepGate.interrupt` is called (ctl stop, a signal).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterable
+
+
+class RealtimePacer:
+    """Paces cycles of ``cycle`` seconds against ``time.perf_counter`` and counts misses."""
+
+    def __init__(self, cycle: float, clock=time.perf_counter, sleep=time.sleep) -> None:
+        self.cycle = float(cycle)
+        self._clock = clock
+        self._sleep = sleep
+        self.deadline_misses = 0
+        self.cycles = 0
+        self.worst_overrun = 0.0
+        self._next = self._clock() + self.cycle
+
+    def restart(self) -> None:
+        """Start a fresh schedule from now (after a pause, or when the cycle length changes)."""
+        self._next = self._clock() + self.cycle
+
+    def set_cycle(self, cycle: float) -> None:
+        self.cycle = float(cycle)
+        self.restart()
+
+    def wait_next(self, interrupted: threading.Event | None = None) -> float:
+        """End the current cycle: sleep until the next one starts; return the overrun (s, ≥ 0).
+
+        An overrun > 0 is a deadline miss: the work of this cycle ended after the next cycle
+        should have started. The schedule then restarts from now.
+        """
+        self.cycles += 1
+        now = self._clock()
+        overrun = now - self._next
+        if overrun > 0.0:
+            self.deadline_misses += 1
+            self.worst_overrun = max(self.worst_overrun, overrun)
+            self._next = now + self.cycle
+            return overrun
+        remaining = self._next - now
+        if interrupted is not None:
+            interrupted.wait(remaining)
+        else:
+            self._sleep(remaining)
+        self._next += self.cycle
+        return 0.0
+
+    @property
+    def miss_fraction(self) -> float:
+        return self.deadline_misses / self.cycles if self.cycles else 0.0
+
+
+class LockstepGate:
+    """Waits, for one tick, until every live agent has sent an act for that tick."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._done = threading.Event()
+        self._pending: set[int] = set()
+        self._tick = -1
+        self.timeouts = 0
+        self.late_agents = 0
+
+    def arm(self, tick: int, waiting_for: Iterable[int]) -> None:
+        """Start waiting for ``waiting_for``'s acts with ``tick``."""
+        with self._lock:
+            self._tick = int(tick)
+            self._pending = set(waiting_for)
+            if self._pending:
+                self._done.clear()
+            else:
+                self._done.set()
+
+    def arrived(self, agent_id: int, tick: int) -> None:
+        """An act with ``tick`` from ``agent_id`` arrived (callback thread)."""
+        with self._lock:
+            if tick != self._tick or agent_id not in self._pending:
+                return
+            self._pending.discard(agent_id)
+            if not self._pending:
+                self._done.set()
+
+    def gone(self, agent_id: int) -> None:
+        """``agent_id`` died: stop waiting for it (callback thread)."""
+        with self._lock:
+            self._pending.discard(agent_id)
+            if not self._pending:
+                self._done.set()
+
+    def interrupt(self) -> None:
+        """Wake a waiting :meth:`wait` at once (stop, pause, signal)."""
+        self._done.set()
+
+    def wait(self, timeout: float) -> list[int]:
+        """Block until nobody is pending or ``timeout`` passes; return who never answered."""
+        self._done.wait(timeout)
+        with self._lock:
+            missing = sorted(self._pending)
+            self._pending = set()
+            self._tick = -1
+        if missing:
+            self.timeouts += 1
+            self.late_agents += len(missing)
+        return missing

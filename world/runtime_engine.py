@@ -1,0 +1,207 @@
+"""The world model as the runtime sees it: one small interface over build, step and sensors.
+
+:class:`Engine` is everything the world process needs from the model library; the process never
+touches ``Model``/``State`` fields itself. :class:`ModelEngine` implements it with
+``shoal.world.build`` (scenario -> model and initial state), ``shoal.world.step.step`` and
+``shoal.world.sensors.compute_sensors``; the random streams are ``shoal.rng.stream(seed,
+"world")`` for the step and ``stream(seed, "sensors")`` for the readings, so a lockstep run with
+the same seed and the same actions gives the same states.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from shoal.world.actions import Actions
+
+
+@dataclass(frozen=True)
+class ClockSettings:
+    """The scenario's ``[simulation]`` and ``[clock]`` values the world process runs by."""
+
+    sim: str
+    seed: int
+    mode: str  # "lockstep" | "realtime"
+    cycle: float  # wall-clock seconds per cycle in realtime; also the simulated dt
+    lockstep_timeout: float
+    join_timeout: float
+    max_ticks: int | None  # stop after this many ticks (the scenario's duration), None: never
+
+
+class Engine(Protocol):
+    """The model library behind one world process (see :class:`ModelEngine`)."""
+
+    n_agents: int
+    dt: float
+    kind_names: tuple[str, ...]  # every kind, index = the kind code in world/state
+    slot_kinds: tuple[str, ...]  # the kind name of each agent slot (N,)
+    tick: int
+    time: float
+
+    def slot_info(self, agent_id: int) -> dict[str, Any]:
+        """Join data for a slot: ``pos``, ``heading``, ``sensors``, ``params``."""
+
+    def sense(self, ids: Sequence[int]) -> list[dict[str, Any]]:
+        """Readings of the current state for ``ids`` (each restricted to that kind's suite)."""
+
+    def step(self, actions: Actions) -> None:
+        """Advance one tick with ``actions``."""
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """Arrays for ``world/state`` (see :func:`shoal.world.runtime_publish.state_message`)."""
+
+    def collisions(self) -> list[dict[str, Any]]:
+        """``collision`` events of the last step."""
+
+    def set_alive(self, ids: Sequence[int], alive: bool) -> None:
+        """Mark bodies alive or dead (a dead body gets no actuation and drifts)."""
+
+    def terrain_message(self) -> dict[str, Any]:
+        """The ``world/terrain`` payload."""
+
+    def check_param(self, path: str, value: Any) -> str | None:
+        """Why ``path = value`` cannot be set (None if it can)."""
+
+    def set_param(self, path: str, value: Any) -> None:
+        """Set a model parameter by dotted path (checked first with :meth:`check_param`)."""
+
+
+class ModelEngine:
+    """:class:`Engine` over the real model library, built from a scenario file."""
+
+    def __init__(self, scenario: Any, seed: int | None = None) -> None:
+        from shoal.world.build import build_initial_state, build_model
+        from shoal.world.sensors import compute_sensors
+        from shoal.world.step import step
+
+        from shoal.rng import stream
+
+        self.scenario = scenario
+        self.seed = int(scenario.simulation.seed if seed is None else seed)
+        self.model = build_model(scenario)
+        self.state = build_initial_state(self.model, scenario, stream(self.seed, "initial"))
+        self._step = step
+        self._compute_sensors = compute_sensors
+        self._rng_step = stream(self.seed, "world")
+        self._rng_sense = stream(self.seed, "sensors")
+        bodies = self.model.bodies
+        self.n_agents = self.model.num_agents
+        self.dt = float(self.model.dt)
+        self.kind_names = tuple(bodies.kind_names)
+        self.slot_kinds = tuple(self.kind_names[k] for k in np.asarray(bodies.agent_kind))
+        self._slot_params = _slot_params(scenario, self.n_agents)
+
+    @property
+    def tick(self) -> int:
+        return int(self.state.tick)
+
+    @property
+    def time(self) -> float:
+        return float(self.state.time)
+
+    def slot_info(self, agent_id: int) -> dict[str, Any]:
+        b = self.state.bodies
+        kind = self.model.bodies.kinds[int(self.model.bodies.agent_kind[agent_id])]
+        return {
+            "pos": [float(x) for x in b.agent_pos[agent_id]],
+            "heading": float(b.agent_heading[agent_id]),
+            "sensors": list(kind.sensors),
+            "params": self._slot_params[agent_id],
+        }
+
+    def sense(self, ids: Sequence[int]) -> list[dict[str, Any]]:
+        if not len(ids):
+            return []
+        readings = self._compute_sensors(self.model, self.state, self._rng_sense)
+        return list(readings.encode_all(ids))
+
+    def step(self, actions: Actions) -> None:
+        self.state = self._step(self.model, self.state, actions, self._rng_step)
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        b = self.state.bodies
+        return {
+            "kind": self.model.bodies.agent_kind,
+            "pos": b.agent_pos,
+            "vel": b.agent_vel,
+            "heading": b.agent_heading,
+            "battery": b.agent_battery,
+            "alive": b.agent_alive,
+            "emitting": b.agent_emitting,
+            "droplets": _droplets(self.state.particles),
+            "slick": _slick_nodes(self.state.slick),
+        }
+
+    def collisions(self) -> list[dict[str, Any]]:
+        b = self.state.bodies
+        hit = np.flatnonzero(np.asarray(b.agent_impact) & np.asarray(b.agent_alive))
+        return [
+            {"type": "collision", "id": int(i),
+             "normal": [float(x) for x in b.agent_impact_normal[i]]}
+            for i in hit
+        ]
+
+    def set_alive(self, ids: Sequence[int], alive: bool) -> None:
+        if not len(ids):
+            return
+        b = self.state.bodies
+        mask = np.array(b.agent_alive, dtype=bool, copy=True)
+        mask[list(ids)] = alive
+        bodies = dataclasses.replace(b, agent_alive=mask)
+        self.state = dataclasses.replace(self.state, bodies=bodies)
+
+    def terrain_message(self) -> dict[str, Any]:
+        t = self.model.terrain
+        ny, nx = t.heights.shape
+        return {
+            "v": 1, "nx": int(nx), "ny": int(ny),
+            "origin": [float(t.origin[0]), float(t.origin[1])],
+            "spacing": [float(t.spacing[0]), float(t.spacing[1])],
+            "heights": np.ascontiguousarray(t.heights, dtype="<f8").tobytes(),
+        }
+
+    def check_param(self, path: str, value: Any) -> str | None:
+        from shoal.world.runtime_params import ParamError, replace_path
+
+        if path.split(".", 1)[0] in ("terrain", "bodies", "collision", "dt"):
+            return f"{path.split('.', 1)[0]} cannot change during a run"
+        try:
+            replace_path(self.model, path, value)
+        except ParamError as exc:
+            return str(exc)
+        return None
+
+    def set_param(self, path: str, value: Any) -> None:
+        from shoal.world.runtime_params import replace_path
+
+        self.model = replace_path(self.model, path, value)
+
+
+def _droplets(particles: Any) -> np.ndarray:
+    pos = getattr(particles, "particle_pos", None)
+    active = getattr(particles, "particle_active", None)
+    if pos is None or active is None:
+        return np.zeros((0, 3))
+    return np.asarray(pos)[np.asarray(active, dtype=bool)]
+
+
+def _slick_nodes(slick: Any) -> np.ndarray:
+    nodes = getattr(slick, "node_xy", None)
+    thickness = getattr(slick, "node_thickness", None)
+    if nodes is None or thickness is None:
+        return np.zeros((0, 3))
+    nodes = np.asarray(nodes).reshape(-1, 2)
+    return np.column_stack([nodes, np.asarray(thickness).reshape(-1)])
+
+
+def _slot_params(scenario: Any, n: int) -> list[dict[str, Any]]:
+    params: list[dict[str, Any]] = []
+    for group in getattr(scenario, "agents", ()):
+        count = int(getattr(group, "count", 1))
+        table = dict(getattr(group, "params", {}) or {})
+        params.extend([table] * count)
+    return (params + [{}] * n)[:n]

@@ -1,0 +1,135 @@
+"""Outbound streams: ``sense/<id>``, ``world/state``, ``world/clock``, ``world/events``, errors.
+
+Every key the world puts each cycle has one declared Publisher, made at start-up (one per agent
+slot for ``sense/<id>``), never per tick: the declared-publisher path is about twice as fast as
+``session.put`` and the routes are cached. In lockstep every per-tick stream is reliable with
+``CongestionControl.BLOCK`` (dropping would lose senses in bursts and stall the gate); in
+realtime the state stream uses ``DROP`` so a slow viewer cannot hold the clock back, while the
+senses stay ``BLOCK`` as SPEC.md asks (a dropped sense is a lost cycle for that agent).
+
+The latest encoded sense of every agent is kept, so the ``sense/*`` queryable can answer "on
+request" without recomputing anything.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any
+
+import numpy as np
+import zenoh
+
+ENCODING = "application/msgpack"
+Encode = Callable[[str, dict[str, Any]], bytes]
+EncodeSense = Callable[[int, int, float, dict[str, Any]], bytes]
+
+
+def _le(array: np.ndarray, dtype: str) -> bytes:
+    return np.ascontiguousarray(array, dtype=dtype).tobytes()
+
+
+def state_message(tick: int, time: float, kinds: Sequence[str], arrays: dict[str, np.ndarray]
+                  ) -> dict[str, Any]:
+    """The ``world/state`` payload: every body as packed little-endian arrays.
+
+    ``arrays`` holds ``kind (N,)``, ``pos (N,3)``, ``vel (N,3)``, ``heading (N,)``,
+    ``battery (N,)``, ``alive (N,)``, ``emitting (N,)``, ``droplets (P,3)``, ``slick (M,3)``.
+    """
+    return {
+        "v": 1,
+        "tick": tick,
+        "time": time,
+        "n": int(arrays["pos"].shape[0]),
+        "kinds": list(kinds),
+        "kind": _le(arrays["kind"], "<i2"),
+        "pos": _le(arrays["pos"], "<f8"),
+        "vel": _le(arrays["vel"], "<f8"),
+        "heading": _le(arrays["heading"], "<f8"),
+        "battery": _le(arrays["battery"], "<f8"),
+        "alive": _le(arrays["alive"], "u1"),
+        "emitting": _le(arrays["emitting"], "u1"),
+        "droplets": _le(arrays["droplets"], "<f8"),
+        "slick": _le(arrays["slick"], "<f8"),
+    }
+
+
+class Outbox:
+    """The world's declared publishers and the latest sense per agent."""
+
+    def __init__(self, session: zenoh.Session, prefix: str, n_agents: int, encode: Encode,
+                 encode_sense: EncodeSense, lockstep: bool) -> None:
+        self._session = session
+        self._prefix = prefix
+        self._encode = encode
+        self._encode_sense = encode_sense
+        self.n = n_agents
+        block = zenoh.CongestionControl.BLOCK
+        tick_cc = block if lockstep else zenoh.CongestionControl.DROP
+        reliable = zenoh.Reliability.RELIABLE
+
+        def declare(key: str, cc: zenoh.CongestionControl) -> zenoh.Publisher:
+            return session.declare_publisher(
+                f"{prefix}/{key}", encoding=ENCODING, congestion_control=cc, reliability=reliable
+            )
+
+        self._sense = [declare(f"sense/{i}", block) for i in range(n_agents)]
+        self._state = declare("world/state", tick_cc)
+        self._clock = declare("world/clock", block)
+        self._events = declare("world/events", block)
+        self._errors: dict[int, zenoh.Publisher] = {}
+        self._errors_lock = threading.Lock()
+        self.latest_sense: list[bytes | None] = [None] * n_agents
+        self.senses_sent = 0
+
+    def sense(self, tick: int, time: float, ids: Iterable[int],
+              readings: Iterable[dict[str, Any]]) -> None:
+        """Encode and put one ``sense/<id>`` per agent in ``ids`` (``readings`` in that order)."""
+        encode = self._encode_sense
+        pubs = self._sense
+        latest = self.latest_sense
+        count = 0
+        for i, sensors in zip(ids, readings, strict=True):
+            data = encode(i, tick, time, sensors)
+            latest[i] = data
+            pubs[i].put(data)
+            count += 1
+        self.senses_sent += count
+
+    def state(self, message: dict[str, Any]) -> bytes:
+        data = self._encode("state", message)
+        self._state.put(data)
+        return data
+
+    def clock(self, tick: int, time: float, dt: float, mode: str, running: bool) -> None:
+        self._clock.put(self._encode("clock", {"v": 1, "tick": tick, "time": time, "dt": dt,
+                                               "mode": mode, "running": running}))
+
+    def events(self, tick: int, time: float, events: list[dict[str, Any]]) -> None:
+        if events:
+            self._events.put(self._encode("events", {"v": 1, "tick": tick, "time": time,
+                                                     "events": events}))
+
+    def error(self, agent_id: int, message: dict[str, Any]) -> None:
+        """Put an ``error/<id>`` message (thread-safe; the publisher is declared on first use)."""
+        with self._errors_lock:
+            pub = self._errors.get(agent_id)
+            if pub is None:
+                pub = self._session.declare_publisher(
+                    f"{self._prefix}/error/{agent_id}", encoding=ENCODING,
+                    congestion_control=zenoh.CongestionControl.DROP,
+                )
+                self._errors[agent_id] = pub
+        pub.put(self._encode("error", message))
+
+    def close(self) -> None:
+        """Undeclare every publisher."""
+        pubs = [*self._sense, self._state, self._clock, self._events]
+        with self._errors_lock:
+            pubs.extend(self._errors.values())
+            self._errors.clear()
+        for pub in pubs:
+            try:
+                pub.undeclare()
+            except Exception:  # noqa: BLE001, S110 - already gone with the session
+                pass

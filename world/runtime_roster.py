@@ -1,0 +1,145 @@
+"""Who is in the simulation: join slots and liveliness tokens.
+
+Each scenario agent slot ``i`` (0..N-1, scenario order) has a kind. An agent joins by querying
+``world/join`` (:meth:`Roster.join`), which hands it a free slot of its kind (or the slot it
+asked for), then declares its liveliness token ``alive/<id>``. An agent is *live* while it has
+joined, holds its token and has not died; the lockstep gate waits only for live agents. When a
+joined agent's token disappears (its process ended or was killed), the agent is dead for good:
+:meth:`Roster.take_changes` hands the world the joins and deaths to apply at the next cycle
+boundary, and ``on_death`` is called at once (on the Zenoh thread) so a lockstep wait ends
+without waiting for the timeout. A dead slot is never handed out again (its body drifts on).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class JoinResult:
+    """The outcome of one join request: a slot id, or an error."""
+
+    id: int | None
+    error: str | None = None
+
+
+class Roster:
+    """Slots, joins and tokens; every method is thread-safe."""
+
+    def __init__(self, slot_kinds: Sequence[str], on_death: Callable[[int], None]) -> None:
+        self.slot_kinds = tuple(slot_kinds)
+        self.n = len(self.slot_kinds)
+        self._on_death = on_death
+        self._lock = threading.Lock()
+        self.joined = [False] * self.n
+        self.token = [False] * self.n
+        self.dead = [False] * self.n
+        self._new_joins: list[int] = []
+        self._new_deaths: list[tuple[int, int]] = []  # (id, tick at which the token went)
+        self._all_ready = threading.Event()
+        self.tick = 0  # the world's current tick, for stamping detections
+        if self.n == 0:
+            self._all_ready.set()
+
+    # -- joins (world/join queryable thread) ---------------------------------------------
+    def join(self, kind: str, wanted: int | None) -> JoinResult:
+        """Give ``kind`` a slot: ``wanted`` if it is free and of that kind, else the first free."""
+        with self._lock:
+            if wanted is not None:
+                if not 0 <= wanted < self.n:
+                    return JoinResult(None, f"join: no slot {wanted} (ids are 0..{self.n - 1})")
+                if self.slot_kinds[wanted] != kind:
+                    have = self.slot_kinds[wanted]
+                    return JoinResult(None, f"join: slot {wanted} is a {have!r}, not a {kind!r}")
+                if self.joined[wanted]:
+                    state = "dead" if self.dead[wanted] else "taken"
+                    return JoinResult(None, f"join: slot {wanted} is {state}")
+                slot = wanted
+            else:
+                kinds, joined = self.slot_kinds, self.joined
+                free = [i for i in range(self.n) if kinds[i] == kind and not joined[i]]
+                if not free:
+                    if kind not in self.slot_kinds:
+                        kinds = sorted(set(self.slot_kinds))
+                        return JoinResult(None, f"join: this scenario has no kind {kind!r:.40} "
+                                          f"(kinds: {kinds})")
+                    return JoinResult(None, f"join: every {kind!r} slot is taken")
+                slot = free[0]
+            self.joined[slot] = True
+            self._new_joins.append(slot)
+            self._check_ready()
+            return JoinResult(slot)
+
+    # -- liveliness (subscriber thread) --------------------------------------------------
+    def token_put(self, agent_id: int) -> None:
+        with self._lock:
+            if 0 <= agent_id < self.n and not self.dead[agent_id]:
+                self.token[agent_id] = True
+                self._check_ready()
+
+    def token_gone(self, agent_id: int) -> None:
+        with self._lock:
+            if not 0 <= agent_id < self.n or not self.token[agent_id]:
+                return
+            self.token[agent_id] = False
+            if not self.joined[agent_id] or self.dead[agent_id]:
+                return
+            self.dead[agent_id] = True
+            self._new_deaths.append((agent_id, self.tick))
+        self._on_death(agent_id)
+
+    def on_liveliness(self, sample) -> None:
+        """Liveliness subscriber callback for ``alive/*`` (PUT: token appeared, DELETE: gone)."""
+        try:
+            tail = str(sample.key_expr).rpartition("/")[2]
+            if not tail.isdigit() or len(tail) > 9:
+                return
+            agent_id = int(tail)
+            if str(sample.kind).upper().endswith("PUT"):
+                self.token_put(agent_id)
+            else:
+                self.token_gone(agent_id)
+        except Exception:  # noqa: BLE001, S110 - a bad token key must never break the world
+            return
+
+    # -- the world's thread ----------------------------------------------------------------
+    def _check_ready(self) -> None:
+        if all(j and (t or d) for j, t, d in zip(self.joined, self.token, self.dead, strict=True)):
+            self._all_ready.set()
+
+    def wait_all_ready(self, timeout: float, stop: threading.Event) -> bool:
+        """Wait until every slot has joined and shown its token (or ``stop``, or the timeout)."""
+        step = 0.05
+        waited = 0.0
+        while waited < timeout and not stop.is_set():
+            if self._all_ready.wait(min(step, timeout - waited)):
+                return True
+            waited += step
+        return self._all_ready.is_set()
+
+    def take_changes(self) -> tuple[list[int], list[tuple[int, int]]]:
+        """Joins and (death, detection tick) pairs since the last call."""
+        with self._lock:
+            joins, self._new_joins = self._new_joins, []
+            deaths, self._new_deaths = self._new_deaths, []
+        return joins, deaths
+
+    def is_live(self, agent_id: int) -> bool:
+        return self.joined[agent_id] and not self.dead[agent_id]
+
+    def live_ids(self) -> list[int]:
+        """Joined agents that hold a token and have not died (the lockstep gate waits for them)."""
+        with self._lock:
+            j, t, d = self.joined, self.token, self.dead
+            return [i for i in range(self.n) if j[i] and t[i] and not d[i]]
+
+    def counts(self) -> dict[str, int]:
+        with self._lock:
+            return {
+                "agents": self.n,
+                "joined": sum(self.joined),
+                "alive": sum(1 for i in range(self.n) if self.joined[i] and not self.dead[i]),
+                "dead": sum(self.dead),
+            }
