@@ -1,0 +1,186 @@
+"""Encode and decode shoal messages: MessagePack maps validated against :mod:`.schema`.
+
+``encode(kind, msg)`` validates ``msg``, orders its keys as the spec does (so the bytes equal what
+Rust's ``rmp_serde::to_vec_named`` writes for the same struct), fills ``v`` when absent and packs.
+``decode(kind, data)`` checks the size limit, unpacks, checks the version and every known field,
+drops unknown keys and returns a new dict in canonical key order. Both raise
+:class:`~shoal.errors.ProtocolError` whose message names the field.
+
+Hot paths have unvalidated fast variants for the world's own output (``encode_sense``) and a
+direct decoder for actions (``decode_act``), since the world handles one of each per agent per
+cycle.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import msgpack
+from shoal.protocol.checks import vector
+from shoal.protocol.schema import SPECS, VERSION, MessageSpec
+
+from shoal.errors import ProtocolError
+
+_packb = msgpack.packb
+_unpackb = msgpack.unpackb
+
+
+def _spec(kind: str) -> MessageSpec:
+    try:
+        return SPECS[kind]
+    except KeyError:
+        raise ProtocolError(f"unknown message kind {kind!r}; known: {', '.join(SPECS)}") from None
+
+
+def to_bytes(data: Any) -> bytes:
+    """``bytes`` from a payload: bytes, bytearray, memoryview or a zenoh ``ZBytes``."""
+    if type(data) is bytes:
+        return data
+    if isinstance(data, (bytearray, memoryview)):
+        return bytes(data)
+    to = getattr(data, "to_bytes", None)
+    if to is not None:
+        return to()
+    raise ProtocolError(f"payload must be bytes, got {type(data).__name__}")
+
+
+def unpack(kind: str, data: Any, max_size: int) -> dict[str, Any]:
+    """Unpack one payload to a map, enforcing the size limit; no field checks."""
+    data = to_bytes(data)
+    if len(data) > max_size:
+        raise ProtocolError(f"{kind}: {len(data)} bytes exceed the limit of {max_size}")
+    try:
+        obj = _unpackb(data)
+    except Exception as exc:  # msgpack raises several types; all mean "not one valid message"
+        problem = f"{type(exc).__name__}: {exc}"
+        raise ProtocolError(f"{kind}: not a MessagePack message ({problem})") from None
+    if type(obj) is not dict:
+        raise ProtocolError(f"{kind}: expected a map, got {type(obj).__name__}")
+    return obj
+
+
+def _check_version(kind: str, v: Any) -> None:
+    if v != VERSION or type(v) is not int:
+        if v is None:
+            raise ProtocolError(f"{kind}.v: required (protocol major version {VERSION})")
+        raise ProtocolError(f"{kind}.v: unsupported protocol version {v!r} (this side speaks "
+                            f"{VERSION})")
+
+
+def validate(kind: str, msg: dict[str, Any]) -> dict[str, Any]:
+    """Check a message map; return its known fields, canonical, in spec order."""
+    spec = _spec(kind)
+    _check_version(kind, msg.get("v"))
+    out: dict[str, Any] = {}
+    for field in spec.fields:
+        name = field.name
+        if name in msg:
+            value = msg[name]
+            if value is None and not field.required:
+                continue  # nil for an optional field means absent (serde's Option::None)
+            out[name] = field.check(value, field.path)
+        elif field.required:
+            raise ProtocolError(f"{field.path}: required")
+    if spec.post is not None:
+        spec.post(out, kind)
+    return out
+
+
+def encode(kind: str, msg: dict[str, Any]) -> bytes:
+    """Validate ``msg`` as a ``kind`` message and pack it (``v`` is filled in when absent)."""
+    if type(msg) is not dict:
+        raise ProtocolError(f"{kind}: expected a dict, got {type(msg).__name__}")
+    if "v" not in msg:
+        msg = {"v": VERSION, **msg}
+    data = _packb(validate(kind, msg), use_bin_type=True)
+    limit = SPECS[kind].max_size
+    if len(data) > limit:
+        raise ProtocolError(f"{kind}: {len(data)} bytes exceed the limit of {limit}")
+    return data
+
+
+def decode(kind: str, data: Any) -> dict[str, Any]:
+    """Unpack and validate a ``kind`` payload; unknown keys are dropped."""
+    if kind == "act":
+        return decode_act(data)
+    spec = _spec(kind)
+    return validate(kind, unpack(kind, data, spec.max_size))
+
+
+# --- fast paths ---------------------------------------------------------------------------------
+def encode_sense(agent_id: int, tick: int, time: float, sensors: dict[str, Any]) -> bytes:
+    """Pack a ``sense/<id>`` message with no validation (the world's own readings).
+
+    ``sensors`` must already be plain Python values (``SensorReadings.for_agent``).
+    """
+    return _packb({"v": VERSION, "id": agent_id, "tick": tick, "time": float(time),
+                   "sensors": sensors}, use_bin_type=True)
+
+
+_ACT_MAX = SPECS["act"].max_size
+_ACT_ORDER = ("thrust", "fins", "emit", "dock")
+
+
+_vector3 = vector(3)
+_vector2 = vector(2)
+
+
+def decode_act(data: Any, agent_id: int | None = None) -> dict[str, Any]:
+    """Decode an ``act/<id>`` payload; with ``agent_id``, its ``id`` must match the key's id.
+
+    Equivalent to ``decode("act", data)`` plus the id check, written out for speed.
+    """
+    obj = unpack("act", data, _ACT_MAX)
+    v = obj.get("v")
+    if v != VERSION or type(v) is not int:
+        _check_version("act", v)
+    ident = obj.get("id")
+    if type(ident) is not int or ident < 0 or ident > 2**31 - 1:
+        if ident is None:
+            raise ProtocolError("act.id: required")
+        raise ProtocolError(f"act.id: expected an agent id (integer >= 0), got {ident!r}")
+    if agent_id is not None and ident != agent_id:
+        raise ProtocolError(f"act.id: {ident} does not match the key's id {agent_id}")
+    tick = obj.get("tick")
+    if type(tick) is not int or tick < 0:
+        if tick is None:
+            raise ProtocolError("act.tick: required")
+        raise ProtocolError(f"act.tick: expected a tick (integer >= 0), got {tick!r}")
+    out: dict[str, Any] = {"v": VERSION, "id": ident, "tick": tick}
+    thrust = obj.get("thrust")
+    if thrust is not None:
+        if (type(thrust) is list and len(thrust) == 3 and type(thrust[0]) is float
+                and type(thrust[1]) is float and type(thrust[2]) is float
+                and _finite3(thrust)):
+            out["thrust"] = thrust
+        else:
+            out["thrust"] = _vector3(thrust, "act.thrust")
+    fins = obj.get("fins")
+    if fins is not None:
+        if (type(fins) is list and len(fins) == 2 and type(fins[0]) is float
+                and type(fins[1]) is float and _finite2(fins)):
+            out["fins"] = fins
+        else:
+            out["fins"] = _vector2(fins, "act.fins")
+    emit = obj.get("emit")
+    if emit is not None:
+        if emit is not True and emit is not False:
+            raise ProtocolError(f"act.emit: expected a boolean, got {type(emit).__name__} "
+                                f"{emit!r}"[:120])
+        out["emit"] = emit
+    dock = obj.get("dock")
+    if dock is not None:
+        if type(dock) is not int or dock < -1 or dock > 2**31 - 1:
+            raise ProtocolError(f"act.dock: expected an agent id or -1, got {dock!r}"[:120])
+        out["dock"] = dock
+    return out
+
+
+def _finite3(x: list[float]) -> bool:
+    s = x[0] + x[1] + x[2]
+    return s - s == 0.0 and x[0] - x[0] == 0.0 and x[1] - x[1] == 0.0
+
+
+def _finite2(x: list[float]) -> bool:
+    s = x[0] + x[1]
+    return s - s == 0.0 and x[0] - x[0] == 0.0

@@ -1,0 +1,281 @@
+"""The message schemas of ``protocol/SPEC.md``, one :class:`MessageSpec` per message kind.
+
+Field order here is the canonical map-key order on the wire (what ``rmp_serde::to_vec_named``
+writes for a struct declared in that order). Keep this file and SPEC.md in step: the test vectors
+are generated from these tables and checked against the spec's examples.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any
+
+from shoal.protocol import checks as c
+
+from shoal.errors import ProtocolError
+
+VERSION = 1
+"""The protocol major version every message carries as ``v``."""
+
+MAX_ID = 2**31 - 1
+MAX_TICK = 2**63 - 1
+MAX_BEAMS = 1024
+MAX_EMITTERS = 4096
+MAX_TX_DATA = 4096
+MODES = ("lockstep", "realtime")
+MEDIA = ("acoustic", "optical")
+CTL_COMMANDS = ("status", "pause", "resume", "step", "stop", "set")
+
+KiB = 1024
+MiB = 1024 * KiB
+
+
+@dataclass(frozen=True)
+class Field:
+    """One map entry: its key, its checker, whether it must be present, what it means."""
+
+    name: str
+    check: c.Check
+    required: bool
+    doc: str = ""
+    path: str = ""
+
+
+@dataclass(frozen=True)
+class MessageSpec:
+    """A message kind: its key (relative to ``shoal/<sim>/``), size limit and fields in order."""
+
+    kind: str
+    key: str
+    max_size: int
+    fields: tuple[Field, ...]
+    post: Callable[[dict[str, Any], str], None] | None = None
+
+    def __post_init__(self) -> None:
+        paths = tuple(replace(f, path=f"{self.kind}.{f.name}") for f in self.fields)
+        object.__setattr__(self, "fields", paths)
+
+
+def _f(name: str, check: c.Check, doc: str = "") -> Field:
+    return Field(name, check, True, doc)
+
+
+def _o(name: str, check: c.Check, doc: str = "") -> Field:
+    return Field(name, check, False, doc)
+
+
+_id = c.integer(0, MAX_ID)
+_tick = c.integer(0, MAX_TICK)
+_num = c.number()
+_mode = c.string(16, MODES)
+_medium = c.string(16, MEDIA)
+_kind_name = c.string(64)
+
+# --- sense: the per-agent reading (docs/sensors.md) ------------------------------------------
+_opt_num = c.optional_number()
+_vec3_or_nil = c.vector(3, allow_nil=True)
+SENSOR_FIELDS: dict[str, c.Check] = {
+    "chemical": _opt_num,
+    "slick": _opt_num,
+    "temperature": _opt_num,
+    "pressure": _opt_num,
+    "conductance": _opt_num,
+    "flow": _vec3_or_nil,
+    "battery": _opt_num,
+    "battery_j": _opt_num,
+    "accelerometer": _vec3_or_nil,
+    "compass": _opt_num,
+    "compass_pitch": _opt_num,
+    "collision": c.optional_boolean(),
+    "collision_normal": _vec3_or_nil,
+    "sonar": c.numbers(MAX_BEAMS),
+    "signal_id": c.integers(0, MAX_ID, MAX_EMITTERS),
+    "signal_dir": c.array_of(c.vector(3), MAX_EMITTERS),
+    "signal_strength": c.numbers(MAX_EMITTERS),
+}
+_SENSOR_CHECKS = {name: (check, f"sense.sensors.{name}") for name, check in SENSOR_FIELDS.items()}
+_unknown_sensor = c.any_value(MAX_BEAMS)
+
+
+def _check_sensors(value: Any, path: str) -> dict[str, Any]:
+    if type(value) is not dict:
+        raise c.fail(path, "a map of sensor readings", value)
+    out = {}
+    for key, item in value.items():
+        known = _SENSOR_CHECKS.get(key)
+        if known is not None:
+            out[key] = known[0](item, known[1])
+        elif type(key) is not str:
+            raise ProtocolError(f"{path}: sensor names must be strings")
+        else:
+            out[key] = _unknown_sensor(item, f"{path}.{key}")
+    n = len(out.get("signal_id", ()))
+    for key in ("signal_dir", "signal_strength"):
+        if key in out and len(out[key]) != n:
+            raise ProtocolError(f"{path}.{key}: {len(out[key])} entries but signal_id has {n}")
+    return out
+
+
+# --- post checks: cross-field rules ------------------------------------------------------------
+def _post_join_reply(msg: dict[str, Any], kind: str) -> None:
+    if msg["ok"]:
+        for name in ("id", "kind", "sim", "pos", "heading", "dt", "tick", "mode", "sensors"):
+            if name not in msg:
+                raise ProtocolError(f"{kind}.{name}: required when ok is true")
+    elif "error" not in msg:
+        raise ProtocolError(f"{kind}.error: required when ok is false")
+
+
+def _need_bin(msg: dict[str, Any], kind: str, name: str, nbytes: int, what: str) -> None:
+    if name in msg and len(msg[name]) != nbytes:
+        raise ProtocolError(f"{kind}.{name}: {len(msg[name])} bytes, expected {nbytes} ({what})")
+
+
+def _multiple(msg: dict[str, Any], kind: str, name: str, unit: int, what: str) -> None:
+    if name in msg and len(msg[name]) % unit:
+        raise ProtocolError(f"{kind}.{name}: {len(msg[name])} bytes is not a multiple of {unit} "
+                            f"({what})")
+
+
+def _post_state(msg: dict[str, Any], kind: str) -> None:
+    n = msg["n"]
+    _need_bin(msg, kind, "kind", 2 * n, "int16 per agent")
+    for name in ("pos", "vel"):
+        _need_bin(msg, kind, name, 24 * n, "3 float64 per agent")
+    for name in ("heading", "battery"):
+        _need_bin(msg, kind, name, 8 * n, "float64 per agent")
+    for name in ("alive", "emitting"):
+        _need_bin(msg, kind, name, n, "uint8 per agent")
+    _multiple(msg, kind, "droplets", 24, "x, y, z float64 per droplet")
+    _multiple(msg, kind, "slick", 24, "x, y, thickness float64 per slick node")
+
+
+def _post_terrain(msg: dict[str, Any], kind: str) -> None:
+    _need_bin(msg, kind, "heights", 8 * msg["nx"] * msg["ny"], "ny*nx float64")
+    for name in ("spacing",):
+        if any(s <= 0 for s in msg[name]):
+            raise ProtocolError(f"{kind}.{name}: spacings must be positive")
+
+
+def _post_links(msg: dict[str, Any], kind: str) -> None:
+    n = len(msg["delivered"])
+    _need_bin(msg, kind, "src", 4 * n, "int32 per link, as many as delivered")
+    _need_bin(msg, kind, "dst", 4 * n, "int32 per link, as many as delivered")
+    _need_bin(msg, kind, "snr_db", 8 * n, "float64 per link, as many as delivered")
+
+
+def _post_ctl_request(msg: dict[str, Any], kind: str) -> None:
+    if msg["cmd"] == "set":
+        for name in ("param", "value"):
+            if name not in msg:
+                raise ProtocolError(f"{kind}.{name}: required for cmd 'set'")
+
+
+def _post_events(msg: dict[str, Any], kind: str) -> None:
+    for i, event in enumerate(msg["events"]):
+        if type(event.get("type")) is not str:
+            raise ProtocolError(f"{kind}.events[{i}].type: required string")
+        if "id" in event and (type(event["id"]) is not int or event["id"] < 0):
+            raise ProtocolError(f"{kind}.events[{i}].id: expected a non-negative integer")
+
+
+_v = _f("v", c.integer(0, 2**31), "protocol major version, 1")
+_params = c.map_of(c.scalar_value(256), 64)
+
+SPECS: dict[str, MessageSpec] = {
+    s.kind: s
+    for s in (
+        MessageSpec("join_request", "world/join", 1 * KiB, (
+            _v,
+            _f("kind", _kind_name, "agent kind asked for, a [kinds.<name>] of the scenario"),
+            _o("id", _id, "a specific slot; absent: the first free slot of that kind"),
+            _o("lang", c.string(32), "implementation language, informative"),
+        )),
+        MessageSpec("join_reply", "world/join", 64 * KiB, (
+            _v,
+            _f("ok", c.boolean()),
+            _o("id", _id),
+            _o("kind", _kind_name),
+            _o("sim", c.string(128)),
+            _o("pos", c.vector(3), "initial position, m"),
+            _o("heading", _num, "initial yaw, rad CCW from east"),
+            _o("dt", _num, "cycle length, simulated s"),
+            _o("tick", _tick, "the world's current tick"),
+            _o("mode", _mode),
+            _o("sensors", c.array_of(c.string(64), 64), "the kind's sensor suite"),
+            _o("params", _params, "the agent group's behaviour parameters"),
+            _o("error", c.string(1024), "why the join was refused"),
+        ), _post_join_reply),
+        MessageSpec("sense", "sense/<id>", 256 * KiB, (
+            _v, _f("id", _id), _f("tick", _tick), _f("time", _num, "simulated s"),
+            _f("sensors", _check_sensors, "readings, layout in docs/sensors.md"),
+        )),
+        MessageSpec("act", "act/<id>", 1 * KiB, (
+            _v, _f("id", _id), _f("tick", _tick, "the sense tick this answers"),
+            _o("thrust", c.vector(3), "fraction of thrust_max along body x, y, z, [-1, 1]"),
+            _o("fins", c.vector(2), "yaw, pitch deflection, [-1, 1]"),
+            _o("emit", c.boolean(), "signal emitter on"),
+            _o("dock", c.integer(-1, MAX_ID), "agent id to dock with, -1 none"),
+        )),
+        MessageSpec("clock", "world/clock", 1 * KiB, (
+            _v, _f("tick", _tick), _f("time", _num), _f("dt", _num), _f("mode", _mode),
+            _f("running", c.boolean()),
+        )),
+        MessageSpec("state", "world/state", 256 * MiB, (
+            _v, _f("tick", _tick), _f("time", _num), _f("n", c.integer(0, MAX_ID)),
+            _f("kinds", c.array_of(_kind_name, 1024)),
+            _f("kind", c.binary(256 * MiB)), _f("pos", c.binary(256 * MiB)),
+            _f("vel", c.binary(256 * MiB)), _f("heading", c.binary(256 * MiB)),
+            _f("battery", c.binary(256 * MiB)), _f("alive", c.binary(256 * MiB)),
+            _f("emitting", c.binary(256 * MiB)),
+            _o("droplets", c.binary(256 * MiB)), _o("slick", c.binary(256 * MiB)),
+        ), _post_state),
+        MessageSpec("events", "world/events", 4 * MiB, (
+            _v, _f("tick", _tick), _f("time", _num),
+            _f("events", c.array_of(c.map_of(c.any_value(1024), 64), 100_000)),
+        ), _post_events),
+        MessageSpec("terrain", "world/terrain", 512 * MiB, (
+            _v, _f("nx", c.integer(2, 1 << 16)), _f("ny", c.integer(2, 1 << 16)),
+            _f("origin", c.vector(2)), _f("spacing", c.vector(2)),
+            _f("heights", c.binary(512 * MiB)),
+        ), _post_terrain),
+        MessageSpec("ctl_request", "world/ctl", 1 * KiB, (
+            _v, _f("cmd", c.string(16, CTL_COMMANDS)), _o("n", c.integer(1, 1 << 40)),
+            _o("param", c.string(128)), _o("value", c.scalar_value(256)),
+        ), _post_ctl_request),
+        MessageSpec("ctl_reply", "world/ctl", 1 * MiB, (
+            _v, _f("ok", c.boolean()), _o("status", c.map_of(c.any_value(4096), 256)),
+            _o("error", c.string(1024)),
+        )),
+        MessageSpec("error", "error/<id>", 8 * KiB, (
+            _v, _f("id", _id), _f("tick", _tick), _f("key", c.string(512)),
+            _f("reason", c.string(1024)),
+        )),
+        MessageSpec("tx", "tx/<id>", 8 * KiB, (
+            _v, _f("id", _id), _f("frame", c.integer(0, MAX_TICK)), _f("medium", _medium),
+            _f("dst", c.integer(-1, MAX_ID)), _f("data", c.binary(MAX_TX_DATA)),
+        )),
+        MessageSpec("rx", "rx/<id>", 8 * KiB, (
+            _v, _f("id", _id), _f("src", _id), _f("frame", c.integer(0, MAX_TICK)),
+            _f("medium", _medium), _f("data", c.binary(MAX_TX_DATA)),
+            _f("time_sent", _num), _f("time", _num), _f("snr_db", _num), _f("level_db", _num),
+            _f("corrupted", c.boolean()),
+        )),
+        MessageSpec("eval", "eval/<id>", 8 * KiB, (
+            _v, _f("id", _id), _f("tick", _tick), _f("params", _params),
+        )),
+        MessageSpec("metrics", "metrics", 256 * KiB, (
+            _v, _f("tick", _tick), _f("time", _num),
+            _f("values", c.map_of(c.optional_number(), 4096, 128)),
+        )),
+        MessageSpec("links", "router/links", 64 * MiB, (
+            _v, _f("tick", _tick), _f("time", _num),
+            _f("src", c.binary(64 * MiB)), _f("dst", c.binary(64 * MiB)),
+            _f("snr_db", c.binary(64 * MiB)), _f("delivered", c.binary(64 * MiB)),
+        ), _post_links),
+    )
+}
+"""Every message kind by name."""
+
+KINDS: tuple[str, ...] = tuple(SPECS)
