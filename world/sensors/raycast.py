@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-REFINE_ITERATIONS = 12
-"""Bisection steps after the march brackets a crossing: the error is step / 2**12."""
+REFINE_ITERATIONS = 10
+"""Bisection steps after the march brackets a crossing (then one secant step)."""
 
 
 @lru_cache(maxsize=8)
@@ -93,11 +93,20 @@ def ray_terrain_range(
     t_hi = ts[rows, first]
     t_lo = np.where(first > 0, ts[rows, np.maximum(first - 1, 0)], t_hi)
     o, d = o[rows], d[rows]
+
+    def gap(t: np.ndarray) -> np.ndarray:
+        p = o + d * t[:, None]
+        return p[:, 2] - terrain.height_at(p[:, :2])
+
     for _ in range(REFINE_ITERATIONS):
         mid = 0.5 * (t_lo + t_hi)
-        p = o + d * mid[:, None]
-        under = p[:, 2] <= terrain.height_at(p[:, :2])
+        under = gap(mid) <= 0.0
         t_hi = np.where(under, mid, t_hi)
         t_lo = np.where(under, t_lo, mid)
+    # a last secant step between the brackets: exact where the seabed is locally planar
+    g_lo, g_hi = gap(t_lo), gap(t_hi)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_sec = t_lo + (t_hi - t_lo) * g_lo / (g_lo - g_hi)
+    t_hi = np.where((g_lo > 0.0) & (g_hi <= 0.0), np.clip(t_sec, t_lo, t_hi), t_hi)
     result[live[rows]] = t_hi
     return result
