@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -242,6 +243,28 @@ class BodyModel:
     @property
     def num_agents(self) -> int:
         return int(self.agent_mass.shape[0])
+
+    @cached_property
+    def agent_inv_mass(self) -> np.ndarray:
+        """``1 / agent_mass`` ``(N,)``."""
+        return 1.0 / self.agent_mass
+
+    @cached_property
+    def any_held(self) -> bool:
+        return bool(self.agent_held.any())
+
+    @cached_property
+    def any_tethered(self) -> bool:
+        return bool(self.agent_tethered.any())
+
+    @cached_property
+    def any_mobile(self) -> bool:
+        return bool(self.agent_mobile.any())
+
+    @cached_property
+    def free_body(self) -> np.ndarray:
+        """``(N,)`` bool: bodies that move (every kind except nodes held in place)."""
+        return ~self.agent_held
 
     @classmethod
     def from_kinds(cls, kinds: Sequence[KindSpec], agent_kind_names: Sequence[str]) -> BodyModel:

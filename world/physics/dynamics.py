@@ -1,0 +1,82 @@
+"""The integrator: forces to a new velocity, semi-implicit (symplectic) Euler.
+
+Per step of ``dt``, from state ``(x_n, v_n)``:
+
+1. fins turn the body and its velocity through the water (:mod:`.fins`);
+2. ``a = (F_buoyancy + F_thrust) / m`` (:mod:`.buoyancy`, :mod:`.thrust`);
+3. ``v_{n+1} = (v_n + dt a + dt c w) / (1 + dt c)`` with the drag rate ``c`` of :mod:`.drag`
+   (drag is linearly implicit, the other forces explicit);
+4. the speed cap, then the position update ``x_{n+1} = x_n + dt v_{n+1}``, which the collision
+   phase carries out as a sweep.
+
+Semi-implicit Euler is first order but symplectic (no energy drift in free flight), costs one
+force evaluation per step, and — with implicit drag — is stable at any ``dt`` for the stiff
+drag of small bodies; terminal velocities are its exact fixed points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from shoal.world.bodies import BodyModel
+from shoal.world.physics import buoyancy, drag, fins, thrust
+from shoal.world.physics.bounds import cap_speed
+
+
+@dataclass(frozen=True, eq=False)
+class Motion:
+    """Result of the dynamics phase for all N bodies."""
+
+    vel: np.ndarray  # (N, 3) m/s, v_{n+1} (speed-capped)
+    heading: np.ndarray  # (N,) rad
+    pitch: np.ndarray  # (N,) rad
+    thrust_power: np.ndarray | None  # (N,) W, None when nothing thrusts
+
+
+def advance(
+    bodies: BodyModel,
+    vel: np.ndarray,
+    heading: np.ndarray,
+    pitch: np.ndarray,
+    density: np.ndarray,
+    current: np.ndarray | None,
+    thrust_cmd: np.ndarray | None,
+    fin_cmd: np.ndarray | None,
+    gravity: float,
+    dt: float,
+) -> Motion:
+    """One step of dynamics; commands are already masked (zero rows for agents that can't act).
+
+    ``current`` None means still water; ``thrust_cmd``/``fin_cmd`` None mean no actuation.
+    """
+    rel = vel if current is None else vel - current
+    rel_speed = np.sqrt(np.einsum("ij,ij->i", rel, rel))
+    if fin_cmd is not None:
+        heading, pitch, rel = fins.turn(
+            heading,
+            pitch,
+            rel,
+            rel_speed,
+            fin_cmd,
+            bodies.agent_fin_gain,
+            bodies.agent_pitch_max,
+            dt,
+        )
+        vel = rel if current is None else rel + current
+    inv_mass = bodies.agent_inv_mass
+    lift = buoyancy.net_buoyancy(bodies.agent_mass, bodies.agent_volume, density, gravity)
+    rhs = vel.copy()
+    rhs[:, 2] += dt * lift * inv_mass
+    power = None
+    if thrust_cmd is not None:
+        axes = thrust.body_axes(heading, pitch)
+        axis_force, force = thrust.thrust_forces(thrust_cmd, bodies.agent_thrust_max, axes)
+        rhs += (dt * inv_mass)[:, None] * force
+        power = thrust.thrust_power(axis_force, rel, axes, bodies.agent_thrust_power_speed)
+    rate = dt * drag.drag_rate(density, bodies.agent_drag_factor, inv_mass, rel_speed)
+    if current is not None:
+        rhs += rate[:, None] * current
+    new_vel = rhs / (1.0 + rate)[:, None]
+    cap_speed(new_vel, bodies.agent_speed_max)
+    return Motion(vel=new_vel, heading=heading, pitch=pitch, thrust_power=power)
