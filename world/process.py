@@ -151,6 +151,8 @@ class WorldProcess:
                     ok, error = False, str(exc)
                 else:
                     ok, error = self.ctl.handle(request)
+            if not ok:
+                self.rejections.reject(str(query.key_expr), error or "ctl refused", None)
             if ok and self.ctl.stop_requested.is_set():
                 self.request_stop()
             reply = {"v": 1, "ok": ok, "status": self.status()}
@@ -319,8 +321,11 @@ class WorldProcess:
                 self._apply_sets()
                 self._apply_roster()
                 if not self.ctl.may_run():
-                    self._wait_paused()
-                    continue
+                    self._wait_paused()  # returns with one cycle granted, or stopping
+                    if self.stop_event.is_set() or self.ctl.stop_requested.is_set():
+                        break
+                    self._apply_sets()
+                    self._apply_roster()
                 self.roster.tick = self.engine.tick
                 self._publish()
                 if max_ticks is not None and self.engine.tick >= max_ticks:

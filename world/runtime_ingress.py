@@ -39,7 +39,7 @@ class Rejection:
 class _PerCycle:
     replies: dict[int, int] = field(default_factory=dict)
     events: list[Rejection] = field(default_factory=list)
-    suppressed: int = 0
+    suppressed: dict[str, int] = field(default_factory=dict)
 
 
 class Rejections:
@@ -47,7 +47,8 @@ class Rejections:
 
     ``reply(agent_id, message_dict)`` is called on the receiving thread; it must be cheap and
     thread-safe (the world's publisher cache is). Rejections also become ``rejected`` events in
-    the next ``world/events`` message (at most ``events_per_cycle`` listed, the rest counted).
+    the next ``world/events`` message (at most ``events_per_cycle`` listed with their reason, the
+    rest counted per key).
     """
 
     def __init__(
@@ -86,7 +87,8 @@ class Rejections:
                               tick=tick)
                 )
             else:
-                cycle.suppressed += 1
+                short = key[:200] if len(cycle.suppressed) < 64 else "*"
+                cycle.suppressed[short] = cycle.suppressed.get(short, 0) + 1
             world_tick = self.tick
         if send:
             self._reply(
@@ -107,9 +109,9 @@ class Rejections:
             if r.tick is not None:
                 event["msg_tick"] = r.tick
             events.append(event)
-        if cycle.suppressed:
-            events.append({"type": "rejected", "key": "*", "reason": "more rejections",
-                           "count": cycle.suppressed})
+        for key, count in cycle.suppressed.items():
+            events.append({"type": "rejected", "key": key, "reason": "more rejections",
+                           "count": count})
         return events
 
 

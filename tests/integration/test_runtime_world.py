@@ -1,0 +1,188 @@
+"""The world process with real Zenoh peers in separate OS processes (loopback, no multicast).
+
+World + 11 agents in lockstep for 1000 ticks: one sense per agent per tick, the actions sent are
+the actions applied, same seed -> same world/state; kill -9 of two agents mid-run; realtime
+deadline-miss accounting; ctl commands.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+from runtime_world_support import HERE, Watcher, free_port, start, stop
+
+pytestmark = pytest.mark.integration
+
+SIM = "rtw"
+N = 11
+
+
+def world_args(listen: str, ticks: int, mode: str = "lockstep", extra: list[str] = ()) -> list:
+    return [str(HERE / "standin_world.py"), "--listen", listen, "--sim", SIM, "--ticks",
+            str(ticks), "--mode", mode, *extra]
+
+
+def agents_args(connect: str, ids: list[int], out) -> list:
+    return [str(HERE / "agent_host.py"), "--connect", connect, "--sim", SIM, "--ids",
+            *map(str, ids), "--out", str(out)]
+
+
+class Run:
+    """A world, a watcher and agent host processes; everything stopped on exit."""
+
+    def __init__(self, tmp_path, ticks: int, groups: list[list[int]], mode: str = "lockstep",
+                 extra: list[str] = ()) -> None:
+        port = free_port()
+        self.endpoint = f"tcp/127.0.0.1:{port}"
+        self.tmp = tmp_path
+        self.world = start(world_args(self.endpoint, ticks, mode, list(extra)),
+                           tmp_path / "world.log")
+        time.sleep(0.3)
+        self.watcher = Watcher(SIM, self.endpoint)
+        self.hosts = []
+        for k, ids in enumerate(groups):
+            out = tmp_path / f"agents{k}.json"
+            self.hosts.append((start(agents_args(self.endpoint, ids, out),
+                                     tmp_path / f"agents{k}.log"), out))
+
+    def wait_world(self, timeout: float = 60.0) -> int:
+        return self.world.wait(timeout)
+
+    def sense_ticks(self) -> dict[int, list[int]]:
+        ticks: dict[int, list[int]] = {}
+        for proc, out in self.hosts:
+            proc.wait(15)
+            if out.exists():
+                ticks.update({int(k): v for k, v in json.loads(out.read_text()).items()})
+        return ticks
+
+    def close(self) -> None:
+        for proc, _ in self.hosts:
+            stop(proc)
+        stop(self.world)
+        self.watcher.close()
+
+
+@pytest.fixture
+def run_factory(tmp_path):
+    runs = []
+
+    def make(*args, **kwargs) -> Run:
+        (tmp_path / f"run{len(runs)}").mkdir()
+        run = Run(tmp_path / f"run{len(runs)}", *args, **kwargs)
+        runs.append(run)
+        return run
+
+    yield make
+    for run in runs:
+        run.close()
+
+
+def positions(state: dict) -> np.ndarray:
+    return np.frombuffer(state["pos"], "<f8").reshape(-1, 3)
+
+
+def test_lockstep_1000_ticks_one_sense_per_tick_and_exact_actions(run_factory):
+    ticks = 1000
+    run = run_factory(ticks, [[0, 1, 2, 3, 4], [5, 6, 7, 8, 9, 10]])
+    assert run.wait_world(90) == 0
+    got = run.sense_ticks()
+    assert sorted(got) == list(range(N))
+    for agent_id, seen in got.items():
+        assert seen == list(range(ticks + 1)), f"agent {agent_id}"
+    w = run.watcher
+    assert w.wait_for(lambda w: any(e["type"] == "stop" for e in w.events), 5)
+    with w.lock:
+        final = w.states[-1]
+        clocks = list(w.clocks)
+    assert final["tick"] == ticks
+    assert clocks[-1]["running"] is False
+    assert not [e for e in w.events if e["type"] in ("rejected", "lockstep_timeout")]
+    assert sorted(e["id"] for e in w.events if e["type"] == "join") == list(range(N))
+    from agent_host import thrust_for
+
+    expected = np.zeros((N, 3))
+    expected[:, 0] = np.arange(N)
+    expected[:, 2] = -10.0
+    for t in range(ticks):
+        for i in range(N):
+            expected[i] += 0.01 * 2.0 * np.array(thrust_for(t, i))
+    np.testing.assert_array_equal(positions(final), expected)
+
+
+def test_kill_two_agents_mid_run_marks_them_dead_within_one_cycle(run_factory):
+    ticks = 1000
+    run = run_factory(ticks, [[0, 1, 2, 5, 6, 7, 8, 9, 10], [3], [4]])
+    w = run.watcher
+    assert w.wait_for(lambda w: w.clocks and w.clocks[-1]["tick"] >= 300, 60)
+    killed_at = w.last_tick()
+    for proc, _ in run.hosts[1:]:
+        os.kill(proc.pid, signal.SIGKILL)
+    assert run.wait_world(90) == 0
+    deaths = [e for e in w.events if e["type"] == "death"]
+    assert sorted(e["id"] for e in deaths) == [3, 4]
+    for e in deaths:
+        # the world's own detection: the tick it saw the token go vs the tick it marked death
+        assert e["cycles_to_mark"] <= 1
+        assert e["at_tick"] - e["detected_tick"] <= 1
+        assert e["at_tick"] >= killed_at
+    with w.lock:
+        final = w.states[-1]
+    assert final["tick"] == ticks
+    alive = np.frombuffer(final["alive"], "u1")
+    assert alive.tolist() == [0 if i in (3, 4) else 1 for i in range(N)]
+    got = run.sense_ticks()
+    for i in (0, 1, 2, 5, 6, 7, 8, 9, 10):
+        assert got[i] == list(range(ticks + 1))
+    # no timeout was needed: the gate stopped waiting for the dead at once
+    assert not [e for e in w.events if e["type"] == "lockstep_timeout"]
+
+
+def test_ctl_pause_step_resume_set_and_stop(run_factory):
+    run = run_factory(10**9, [list(range(N))])
+    w = run.watcher
+    assert w.wait_for(lambda w: w.clocks and w.clocks[-1]["tick"] >= 50, 60)
+    r = w.ctl({"cmd": "pause"})
+    assert r["ok"] and r["status"]["paused"] is True
+    time.sleep(0.2)
+    t0 = w.ctl({"cmd": "status"})["status"]["tick"]
+    time.sleep(0.2)
+    assert w.ctl({"cmd": "status"})["status"]["tick"] == t0
+    assert w.ctl({"cmd": "step", "n": 5})["ok"]
+    assert w.wait_for(lambda w: w.ctl({"cmd": "status"})["status"]["tick"] == t0 + 5, 5)
+    time.sleep(0.2)
+    assert w.ctl({"cmd": "status"})["status"]["tick"] == t0 + 5
+    r = w.ctl({"cmd": "set", "param": "noise.pressure", "value": 0.25})
+    assert r["ok"], r
+    r = w.ctl({"cmd": "set", "param": "no.such.param", "value": 1.0})
+    assert not r["ok"] and "unknown parameter" in r["error"]
+    r = w.ctl({"cmd": "set", "param": "cycle", "value": "fast"})
+    assert not r["ok"] and "cycle" in r["error"]
+    assert w.ctl({"cmd": "resume"})["ok"]
+    r = w.ctl({"cmd": "step", "n": 2})
+    assert not r["ok"] and "pause" in r["error"]
+    assert w.wait_for(lambda w: w.clocks[-1]["tick"] > t0 + 50, 30)
+    assert any(e["type"] == "set" and e["param"] == "noise.pressure" for e in w.events)
+    assert w.ctl({"cmd": "stop"})["ok"]
+    assert run.wait_world(20) == 0
+    assert w.wait_for(lambda w: w.clocks[-1]["running"] is False, 5)
+
+
+def test_realtime_reports_deadline_misses_consistently(run_factory):
+    ticks = 150
+    run = run_factory(ticks, [list(range(N))], mode="realtime")
+    assert run.wait_world(60) == 0
+    w = run.watcher
+    assert w.wait_for(lambda w: any(e["type"] == "stop" for e in w.events), 5)
+    stop_event = next(e for e in w.events if e["type"] == "stop")
+    misses = [e for e in w.events if e["type"] == "deadline_miss"]
+    assert stop_event["deadline_misses"] == len(misses)
+    assert stop_event["cycles"] == ticks
+    assert [e["misses"] for e in misses] == list(range(1, len(misses) + 1))
+    assert all(e["overrun"] > 0 for e in misses)
+    assert w.states[-1]["tick"] == ticks
