@@ -55,8 +55,9 @@ _KNOWN_KEYS = frozenset((*_FLOAT_KEYS, *_BOOL_KEYS, "thrust_max", "sensors"))
 class KindSpec:
     """One agent kind. Defaults describe a small, slightly positively buoyant AUV.
 
-    ``volume`` is the displaced volume (m³) for buoyancy; when the scenario gives ``buoyancy``
-    instead (net buoyancy as a fraction of weight at 1025 kg/m³), the volume is
+    ``mobile`` defaults to ``not anchored`` and ``thrust_max`` to (40, 20, 20) N for mobile
+    kinds, zero otherwise. ``volume`` is the displaced volume (m³) for buoyancy; when the
+    scenario gives ``buoyancy`` instead (net buoyancy as a fraction of weight at 1025 kg/m³), the volume is
     ``mass * (1 + buoyancy) / 1025``. ``drag_area`` defaults to the sphere's frontal area
     ``pi * radius**2``; ``battery_initial`` defaults to ``battery_capacity`` (a full charge); a
     directly constructed spec with ``volume`` None gets 1 % positive buoyancy.
@@ -65,14 +66,14 @@ class KindSpec:
     """
 
     name: str
-    mobile: bool = True
+    mobile: bool | None = None
     anchored: bool = False
     mass: float = 20.0
     radius: float = 0.3
     volume: float | None = None
     drag_coefficient: float = 0.5
     drag_area: float | None = None
-    thrust_max: tuple[float, float, float] = (40.0, 20.0, 20.0)
+    thrust_max: tuple[float, float, float] | None = None
     speed_max: float = 2.0
     fin_gain: float = 0.5
     pitch_max: float = math.radians(60.0)
@@ -90,6 +91,13 @@ class KindSpec:
     sensors: tuple[str, ...] = field(default_factory=tuple)
 
     def __post_init__(self) -> None:
+        if self.mobile is None:
+            object.__setattr__(self, "mobile", not self.anchored)
+        if self.mobile and self.anchored:
+            raise ValueError(f"kind {self.name!r} cannot be both mobile and anchored")
+        if self.thrust_max is None:
+            thrust = (40.0, 20.0, 20.0) if self.mobile else (0.0, 0.0, 0.0)
+            object.__setattr__(self, "thrust_max", thrust)
         if self.volume is None:
             object.__setattr__(self, "volume", self.mass * 1.01 / REFERENCE_DENSITY)
         if self.drag_area is None:
@@ -125,8 +133,6 @@ class KindSpec:
             raise ScenarioError(f"{where}.mobile", "a kind cannot be both mobile and anchored")
         if "thrust_max" in table:
             values["thrust_max"] = _thrust(table["thrust_max"], f"{where}.thrust_max")
-        elif not mobile:
-            values["thrust_max"] = (0.0, 0.0, 0.0)
         if "sensors" in table:
             values["sensors"] = _names(table["sensors"], f"{where}.sensors")
         _check_ranges(values, where)
