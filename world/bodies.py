@@ -57,12 +57,12 @@ class KindSpec:
 
     ``mobile`` defaults to ``not anchored`` and ``thrust_max`` to (40, 20, 20) N for mobile
     kinds, zero otherwise. ``volume`` is the displaced volume (m³) for buoyancy; when the
-    scenario gives ``buoyancy`` instead (net buoyancy as a fraction of weight at 1025 kg/m³), the volume is
-    ``mass * (1 + buoyancy) / 1025``. ``drag_area`` defaults to the sphere's frontal area
-    ``pi * radius**2``; ``battery_initial`` defaults to ``battery_capacity`` (a full charge); a
-    directly constructed spec with ``volume`` None gets 1 % positive buoyancy.
-    ``tether_length`` only matters for anchored kinds: 0 holds the node at its position, > 0
-    moors it with a slack line of that length to an anchor point.
+    scenario gives ``buoyancy`` instead (net buoyancy as a fraction of weight at 1025 kg/m³),
+    the volume is ``mass * (1 + buoyancy) / 1025`` (default ``buoyancy`` 0.01).
+    ``drag_area`` defaults to the sphere's frontal area ``pi * radius**2``, ``battery_initial``
+    to ``battery_capacity`` (a full charge). ``tether_length`` only matters for anchored kinds:
+    0 holds the node at its position, > 0 moors it with a slack line of that length to an
+    anchor point. See docs/physics.md for every key.
     """
 
     name: str
