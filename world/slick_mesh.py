@@ -1,0 +1,178 @@
+"""The slick mesh's state and its bookkeeping: nodes, springs, joining oil, thickness queries.
+
+:class:`SlickState` holds fixed-capacity arrays (M node slots, L = M × ``max_links`` spring
+slots) so that a step never reallocates; inactive slots are reused. The physics of the mesh is
+in :mod:`shoal.world.slick`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+if TYPE_CHECKING:
+    from shoal.world.slick import SlickModel
+
+ARRAY_FIELDS = (
+    "node_pos", "node_vel", "node_volume", "node_radius", "node_active",
+    "spring_nodes", "spring_length0", "spring_active",
+)
+
+
+@dataclass(frozen=True)
+class SlickState:
+    """The surface slick as fixed-capacity node and spring arrays.
+
+    ``node_pos (M, 2)`` m, ``node_vel (M, 2)`` m/s, ``node_volume (M,)`` m³, ``node_radius
+    (M,)`` m, ``node_active (M,)`` bool; springs ``spring_nodes (L, 2)`` node indices,
+    ``spring_length0 (L,)`` m (length when made), ``spring_active (L,)`` bool; ``time`` s;
+    running totals ``joined_volume`` and ``evaporated_volume`` (m³).
+    """
+
+    node_pos: np.ndarray
+    node_vel: np.ndarray
+    node_volume: np.ndarray
+    node_radius: np.ndarray
+    node_active: np.ndarray
+    spring_nodes: np.ndarray
+    spring_length0: np.ndarray
+    spring_active: np.ndarray
+    time: float = 0.0
+    joined_volume: float = 0.0
+    evaporated_volume: float = 0.0
+    _index: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    @property
+    def count(self) -> int:
+        """Number of active nodes."""
+        return int(np.count_nonzero(self.node_active))
+
+    @property
+    def spring_count(self) -> int:
+        return int(np.count_nonzero(self.spring_active))
+
+    def arrays_copy(self) -> dict[str, np.ndarray]:
+        """Copies of every array field, for building the next state without mutating this one."""
+        return {name: getattr(self, name).copy() for name in ARRAY_FIELDS}
+
+    def tree(self) -> tuple[cKDTree | None, np.ndarray]:
+        """A k-d tree over the active nodes and their slot indices (built once per state)."""
+        if "tree" not in self._index:
+            slots = np.flatnonzero(self.node_active)
+            tree = cKDTree(self.node_pos[slots]) if slots.size else None
+            self._index["tree"] = (tree, slots)
+        return self._index["tree"]
+
+
+def initial_slick(sm: SlickModel) -> SlickState:
+    """An empty slick with ``sm.capacity`` node slots (none when disabled)."""
+    m = sm.capacity if sm.active else 0
+    springs = m * sm.max_links
+    return SlickState(
+        node_pos=np.zeros((m, 2)),
+        node_vel=np.zeros((m, 2)),
+        node_volume=np.zeros(m),
+        node_radius=np.zeros(m),
+        node_active=np.zeros(m, dtype=bool),
+        spring_nodes=np.zeros((springs, 2), dtype=np.int32),
+        spring_length0=np.zeros(springs),
+        spring_active=np.zeros(springs, dtype=bool),
+    )
+
+
+def _nearest(pos: np.ndarray, idx: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest active node (slot index) to each point ``xy (S, 2)`` and the distance."""
+    if idx.size > 256 and xy.shape[0] > 8:
+        dist, k = cKDTree(pos[idx]).query(xy)
+        return idx[k], dist
+    d = xy[:, None, :] - pos[idx][None, :, :]
+    dist2 = np.einsum("ijk,ijk->ij", d, d)
+    k = np.argmin(dist2, axis=1)
+    return idx[k], np.sqrt(dist2[np.arange(xy.shape[0]), k])
+
+
+def join_oil(
+    sm: SlickModel,
+    arrays: dict[str, np.ndarray],
+    xy: np.ndarray,
+    volume: np.ndarray,
+    drift: Callable[[np.ndarray], np.ndarray],
+) -> float:
+    """Add surfaced oil ``xy (S, 2)``, ``volume (S,)`` to the mesh in ``arrays`` (in place).
+
+    Oil landing within a node's radius plus ``merge_distance`` joins that node; the rest makes
+    new nodes (moving with ``drift(xy)``) linked to their neighbours. Returns the volume added.
+    """
+    active = arrays["node_active"]
+    pos, radius, vol = arrays["node_pos"], arrays["node_radius"], arrays["node_volume"]
+    idx = np.flatnonzero(active)
+    pending = np.arange(xy.shape[0])
+    if idx.size:
+        node, dist = _nearest(pos, idx, xy)
+        merge = dist <= radius[node] + sm.merge_distance
+        np.add.at(vol, node[merge], volume[merge])
+        pending = pending[~merge]
+    for s in pending:
+        point = xy[s : s + 1]
+        idx = np.flatnonzero(active)
+        free = np.flatnonzero(~active)
+        if idx.size:
+            node, dist = _nearest(pos, idx, point)
+            if free.size == 0 or dist[0] <= radius[node[0]] + sm.merge_distance:
+                vol[node[0]] += volume[s]
+                continue
+        slot = int(free[0])
+        pos[slot] = point[0]
+        arrays["node_vel"][slot] = drift(point)[0]
+        vol[slot] = volume[s]
+        radius[slot] = (3.0 * volume[s] / (4.0 * math.pi)) ** (1.0 / 3.0)
+        active[slot] = True
+        _link(sm, arrays, slot, idx)
+    return float(np.sum(volume))
+
+
+def _link(sm: SlickModel, arrays: dict[str, np.ndarray], slot: int, others: np.ndarray) -> None:
+    """Springs from a new node to up to ``max_links`` nearest nodes within ``link_radius``."""
+    if sm.max_links == 0 or others.size == 0:
+        return
+    pos = arrays["node_pos"]
+    dist = np.hypot(*(pos[others] - pos[slot]).T)
+    near = np.flatnonzero(dist <= sm.link_radius)
+    if near.size == 0:
+        return
+    near = near[np.argsort(dist[near], kind="stable")[: sm.max_links]]
+    free = np.flatnonzero(~arrays["spring_active"])[: near.size]
+    near = near[: free.size]
+    arrays["spring_nodes"][free, 0] = slot
+    arrays["spring_nodes"][free, 1] = others[near]
+    arrays["spring_length0"][free] = dist[near]
+    arrays["spring_active"][free] = True
+
+
+def lens(volume: np.ndarray, radius: np.ndarray, dist2: np.ndarray) -> np.ndarray:
+    """Thickness of lens-shaped patches at squared distances ``dist2`` from their centres."""
+    r2 = np.maximum(radius * radius, 1e-300)
+    return np.where(dist2 < r2, 2.0 * volume / (math.pi * r2) * (1.0 - dist2 / r2), 0.0)
+
+
+def node_thickness(state: SlickState, xy: np.ndarray) -> np.ndarray:
+    """Summed lens thickness (m) of the active nodes at ``xy (K, 2)``, ``(K,)``."""
+    out = np.zeros(xy.shape[0])
+    tree, slots = state.tree()
+    if tree is None or xy.shape[0] == 0:
+        return out
+    volume, radius = state.node_volume[slots], state.node_radius[slots]
+    if slots.size * xy.shape[0] <= 200_000:
+        d = xy[:, None, :] - state.node_pos[slots][None, :, :]
+        return lens(volume[None, :], radius[None, :], np.einsum("ijk,ijk->ij", d, d)).sum(axis=1)
+    pairs = cKDTree(xy).sparse_distance_matrix(tree, float(radius.max()), output_type="ndarray")
+    if pairs.size == 0:
+        return out
+    j = pairs["j"]
+    h = lens(volume[j], radius[j], pairs["v"] ** 2)
+    return np.bincount(pairs["i"], weights=h, minlength=xy.shape[0])
