@@ -12,8 +12,11 @@ these closures, never interprets the schema.
 from __future__ import annotations
 
 import math
+import numbers as _numbers
 from collections.abc import Callable, Collection
 from typing import Any
+
+import numpy as _np
 
 from shoal.errors import ProtocolError
 
@@ -40,7 +43,8 @@ def _as_float(value: Any, path: str) -> float:
         raise ProtocolError(f"{path}: expected a finite number, got {value!r}")
     if kind is int:
         return float(value)
-    if kind is not bool and isinstance(value, (int, float)):  # numpy scalars on the encode side
+    if kind is not bool and isinstance(value, _numbers.Real) and not isinstance(value, _np.bool_):
+        # numpy scalars on the encode side
         return _as_float(float(value), path)
     raise fail(path, "a finite number", value)
 
@@ -64,7 +68,7 @@ def integer(lo: int | None = None, hi: int | None = None) -> Check:
 
     def check(value: Any, path: str) -> int:
         if type(value) is not int:
-            if type(value) is not bool and isinstance(value, int):  # numpy integers
+            if type(value) is not bool and isinstance(value, _numbers.Integral):  # numpy ints
                 value = int(value)
             else:
                 raise fail(path, "an integer", value)
@@ -81,7 +85,7 @@ def boolean() -> Check:
     def check(value: Any, path: str) -> bool:
         if value is True or value is False:
             return value
-        if type(value).__name__ == "bool_":  # numpy.bool_ on the encode side
+        if isinstance(value, _np.bool_):  # numpy booleans on the encode side
             return bool(value)
         raise fail(path, "a boolean", value)
 
@@ -285,7 +289,7 @@ def any_value(max_len: int = 4096) -> Check:
                     raise ProtocolError(f"{path}: keys must be strings")
                 out[key] = check(item, f"{path}.{key}")
             return out
-        if type(value).__name__ in ("float64", "float32", "int64", "int32", "bool_"):
+        if isinstance(value, _np.generic):
             return check(value.item(), path)
         raise fail(path, "plain data (nil, bool, number, string, bin, array, map)", value)
 
