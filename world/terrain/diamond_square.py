@@ -2,9 +2,11 @@
 
 :func:`diamond_square` refines a coarse grid of seed heights: each level halves the cell size,
 first setting every cell's centre to the mean of its four corners plus noise (diamond step),
-then every edge midpoint to the mean of its two corners and the one or two adjacent centres
-plus noise (square step). Seed values are never overwritten, so they stay exact at their
-vertices. Noise is uniform in ``[-a, a]`` with amplitude ``a = noise * roughness ** level``
+then every edge midpoint to the mean of its two corners and the two adjacent centres plus
+noise (square step; on the grid's border, where one centre is missing, the mean of the two
+corners, so that a plane without noise is reproduced exactly). Seed values are never
+overwritten, so they stay exact at their vertices. Noise is uniform in ``[-a, a]`` with
+amplitude ``a = noise * roughness ** level``
 (level 0 is the coarsest), so **roughness is the amplitude decay factor per level** in [0, 1]:
 0.5 halves the displacement with the cell size (Hurst exponent H = 1, smooth), 1.0 keeps it
 constant (H = 0, very rough); in general ``roughness = 2 ** -H``. Larger is rougher.
@@ -80,22 +82,15 @@ def diamond_square(
         centres = 0.25 * (corners[:-1, :-1] + corners[:-1, 1:] + corners[1:, :-1] + corners[1:, 1:])
         centres += rng.uniform(-amplitude, amplitude, centres.shape)
         grid[half::step, half::step] = centres
-        # Square, east-west edges: midpoints at corner rows between corner columns.
-        total = corners[:, :-1] + corners[:, 1:]
-        count = np.full(total.shape, 2.0)
-        total[1:] += centres
-        count[1:] += 1
-        total[:-1] += centres
-        count[:-1] += 1
-        grid[::step, half::step] = total / count + rng.uniform(-amplitude, amplitude, total.shape)
+        # Square, east-west edges: midpoints at corner rows between corner columns; inside,
+        # the mean of the two corners and the two centres, on the border of the two corners.
+        edges = 0.5 * (corners[:, :-1] + corners[:, 1:])
+        edges[1:-1] = 0.5 * edges[1:-1] + 0.25 * (centres[:-1] + centres[1:])
+        grid[::step, half::step] = edges + rng.uniform(-amplitude, amplitude, edges.shape)
         # Square, north-south edges: midpoints at corner columns between corner rows.
-        total = corners[:-1, :] + corners[1:, :]
-        count = np.full(total.shape, 2.0)
-        total[:, 1:] += centres
-        count[:, 1:] += 1
-        total[:, :-1] += centres
-        count[:, :-1] += 1
-        grid[half::step, ::step] = total / count + rng.uniform(-amplitude, amplitude, total.shape)
+        edges = 0.5 * (corners[:-1, :] + corners[1:, :])
+        edges[:, 1:-1] = 0.5 * edges[:, 1:-1] + 0.25 * (centres[:, :-1] + centres[:, 1:])
+        grid[half::step, ::step] = edges + rng.uniform(-amplitude, amplitude, edges.shape)
         amplitude *= roughness
         step = half
     return grid
