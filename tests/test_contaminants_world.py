@@ -55,8 +55,9 @@ def test_the_world_step_releases_droplets_that_surface_into_the_slick():
     plume = np.array([[20.0, 20.0, -2.0], [50.0, 50.0, -15.0]])
     conc = droplet_concentration_at(model, particles, plume, 1.0)
     assert conc[0] > 0 and conc[1] == 0
-    centre = slick.node_pos[slick.node_active].mean(axis=0)
-    assert slick_thickness_at(model, slick, centre[None])[0] > 0
+    biggest = slick.node_pos[np.argmax(slick.node_volume)]
+    assert slick_thickness_at(model, slick, biggest[None])[0] > 0
+    assert slick_thickness_at(model, slick, np.array([[55.0, 5.0]]))[0] == 0
 
 
 def test_features_switch_contaminants_and_slick_off():
