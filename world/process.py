@@ -61,8 +61,7 @@ class WorldProcess:
         self.pacer = RealtimePacer(self.cycle)
         self.roster = Roster(engine.slot_kinds, on_death=self.gate.gone)
         self.ctl = CtlDesk(self._check_set)
-        self.outbox = Outbox(session, self.prefix, n, protocol.encode, protocol.encode_sense,
-                             lockstep=self.lockstep)
+        self.outbox = Outbox(session, self.prefix, n, protocol.encode, protocol.encode_sense)
         self.rejections = Rejections(n, self._send_error)
         self.inbox = ActInbox(n, protocol.decode_act, self.rejections, self.roster.is_live,
                               self.gate.arrived, lockstep=self.lockstep)
@@ -268,17 +267,18 @@ class WorldProcess:
         if deaths:
             self.engine.set_alive([i for i, _ in deaths], False)
             for i, detected in deaths:
-                self._event({"type": "death", "id": i, "detected_tick": detected,
-                             "cycles_to_mark": tick - detected})
+                self._event({"type": "leave", "id": i})
+                self._event({"type": "death", "id": i, "reason": "token",
+                             "detected_tick": detected, "cycles_to_mark": tick - detected})
 
     def _publish(self) -> None:
         e = self.engine
         tick, time = e.tick, e.time
         alive = e.state_arrays()["alive"]
-        roster = self.roster
-        ids = [i for i in range(e.n_agents) if roster.joined[i] and alive[i]]
+        live = self.roster.live_ids()
+        ids = [i for i in live if alive[i]]
         if self.lockstep:
-            self.gate.arm(tick, roster.live_ids())
+            self.gate.arm(tick, live)
         self.outbox.sense(tick, time, ids, e.sense(ids))
         self.last_state = self.outbox.state(state_message(tick, time, e.kind_names,
                                                           e.state_arrays()))
@@ -299,8 +299,8 @@ class WorldProcess:
             overrun = self.pacer.wait_next(self.stop_event)
             if overrun > 0.0:
                 self.deadline_misses += 1
-                self._event({"type": "deadline_miss", "overrun": overrun,
-                             "misses": self.deadline_misses})
+                self._event({"type": "deadline_miss", "cycle_ms": 1e3 * (self.cycle + overrun),
+                             "overrun": overrun, "misses": self.deadline_misses})
 
     def _wait_paused(self) -> None:
         self.outbox.clock(self.engine.tick, self.engine.time, self.engine.dt, self.mode, False)
@@ -312,6 +312,8 @@ class WorldProcess:
         """Wait for joins, then cycle until stopped; always publishes the final clock."""
         try:
             self.roster.wait_all_ready(self.settings.join_timeout, self.stop_event)
+            absent = [i for i in range(self.engine.n_agents) if not self.roster.joined[i]]
+            self.engine.set_alive(absent, False)  # a slot nobody took has no live body
             self.started = True
             self.pacer.restart()
             max_ticks = self.settings.max_ticks
@@ -319,6 +321,7 @@ class WorldProcess:
                 if self.ctl.stop_requested.is_set():
                     break
                 self._apply_sets()
+                self.roster.release_stale(self.settings.join_timeout)
                 self._apply_roster()
                 if not self.ctl.may_run():
                     self._wait_paused()  # returns with one cycle granted, or stopping

@@ -1,13 +1,15 @@
 """Inbound actions: ``act/<id>`` samples -> validated per-agent actions for the next step.
 
 The subscriber callback (a Zenoh thread) does all the per-message work, so the world's cycle
-only swaps a dict at its end: it reads the id from the key, refuses oversized payloads before
-decoding, decodes with the protocol codec, checks that the id in the message is the key's id
-and that the tick is the one the world is collecting, validates the fields with the physics'
-one gate (:func:`shoal.world.actions.validate_action`) and stores the latest valid action per
-agent. Every rejection goes to :class:`Rejections`, which replies on ``error/<id>`` (at most
-``per_agent_per_cycle`` replies per agent per cycle; the rest are only counted) or, when the key
-carries no valid id, counts it for ``world/events``.
+only swaps a dict at its end: it reads the id from the key, decodes with the protocol codec
+(which refuses oversized payloads before unpacking and checks that the message's id is the
+key's id), checks the tick against the one the world is collecting, validates the fields with
+the physics' one gate (:func:`shoal.world.actions.validate_action`) and stores the latest valid
+action per agent. The rules are protocol/SPEC.md §6: a malformed, non-finite, oversized,
+mismatched or future act is answered on ``error/<id>`` (at most ``per_agent_per_cycle`` replies
+per agent per cycle, the rest counted) and listed as a ``rejected`` event; a key with no valid id
+and an act from an agent that is not alive only become ``rejected`` events; a late act becomes
+a ``late`` event; a clipped value is applied and reported on ``error/<id>`` and as ``clip``.
 
 Why decode in the callback: the lockstep gate must know, per message, which agent answered
 which tick; decoding later would only move the same work onto the world's own thread.
@@ -20,9 +22,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from shoal.protocol import keys
 from shoal.world.actions import ActionFields, Actions, validate_action
 
-MAX_ACT_BYTES = 4096  # an act is < 100 bytes; anything this big is refused before decoding
+from shoal.errors import ProtocolError
 
 
 @dataclass
@@ -33,12 +36,14 @@ class Rejection:
     reason: str
     id: int | None = None
     tick: int | None = None
+    type: str = "rejected"
 
 
 @dataclass
 class _PerCycle:
     replies: dict[int, int] = field(default_factory=dict)
     events: list[Rejection] = field(default_factory=list)
+    extra: list[dict[str, Any]] = field(default_factory=list)
     suppressed: dict[str, int] = field(default_factory=dict)
 
 
@@ -55,7 +60,7 @@ class Rejections:
         self,
         n_agents: int,
         reply: Callable[[int, dict[str, Any]], None],
-        per_agent_per_cycle: int = 4,
+        per_agent_per_cycle: int = 1,
         events_per_cycle: int = 32,
     ) -> None:
         self.n_agents = n_agents
@@ -68,7 +73,8 @@ class Rejections:
         self.total_without_id = 0
         self.tick = 0
 
-    def reject(self, key: str, reason: str, agent_id: int | None, tick: int | None = None) -> None:
+    def reject(self, key: str, reason: str, agent_id: int | None, tick: int | None = None,
+               reply: bool = True, event: str = "rejected") -> None:
         """Record one rejection; reply on ``error/<agent_id>`` unless over the limit."""
         valid_id = agent_id is not None and 0 <= agent_id < self.n_agents
         send = False
@@ -79,12 +85,12 @@ class Rejections:
                 self.total_without_id += 1
             else:
                 count = cycle.replies.get(agent_id, 0)
-                send = count < self.per_agent_per_cycle
+                send = reply and count < self.per_agent_per_cycle
                 cycle.replies[agent_id] = count + 1
             if len(cycle.events) < self.events_per_cycle:
                 cycle.events.append(
                     Rejection(key=key[:200], reason=reason[:300], id=agent_id if valid_id else None,
-                              tick=tick)
+                              tick=tick, type=event)
                 )
             else:
                 short = key[:200] if len(cycle.suppressed) < 64 else "*"
@@ -103,24 +109,35 @@ class Rejections:
             cycle, self._cycle = self._cycle, _PerCycle()
         events: list[dict[str, Any]] = []
         for r in cycle.events:
-            event: dict[str, Any] = {"type": "rejected", "key": r.key, "reason": r.reason}
+            event: dict[str, Any] = {"type": r.type, "key": r.key, "reason": r.reason}
             if r.id is not None:
                 event["id"] = r.id
             if r.tick is not None:
                 event["msg_tick"] = r.tick
             events.append(event)
+        events.extend(cycle.extra)
         for key, count in cycle.suppressed.items():
             events.append({"type": "rejected", "key": key, "reason": "more rejections",
                            "count": count})
         return events
 
 
+    def note(self, event: dict[str, Any]) -> None:
+        """Add a non-rejection event (``late``) to this cycle's events (bounded)."""
+        with self._lock:
+            if len(self._cycle.extra) < self.events_per_cycle:
+                self._cycle.extra.append(event)
+            else:
+                self._cycle.suppressed[event["type"]] = (
+                    self._cycle.suppressed.get(event["type"], 0) + 1)
+
+
 def parse_id(key: str) -> int | None:
-    """The agent id at the end of a key like ``shoal/sim/act/3`` (None if not a plain int)."""
-    tail = key.rpartition("/")[2]
-    if not tail.isdigit() or len(tail) > 9:
+    """The agent id at the end of a key like ``shoal/sim/act/3`` (None if not a valid id)."""
+    try:
+        return keys.parse_id(key)
+    except ProtocolError:
         return None
-    return int(tail)
 
 
 class ActInbox:
@@ -129,13 +146,13 @@ class ActInbox:
     ``lockstep``: only acts whose tick equals the tick being collected are taken (others are
     rejected as late or early). Realtime: any tick up to the current one is taken, the latest
     arrival wins. ``on_arrival(agent_id, tick)`` is told about every accepted act (the lockstep
-    gate); ``accepts(agent_id)`` says whether an id currently belongs to a joined, alive agent.
+    gate); ``accepts(agent_id)`` says whether an id currently belongs to a live agent.
     """
 
     def __init__(
         self,
         n_agents: int,
-        decode: Callable[[bytes], dict[str, Any]],
+        decode: Callable[[bytes, int], dict[str, Any]],
         rejections: Rejections,
         accepts: Callable[[int], bool],
         on_arrival: Callable[[int, int], None],
@@ -152,6 +169,7 @@ class ActInbox:
         self._tick = 0
         self.received = 0
         self.accepted = 0
+        self.late = 0
 
     def open_tick(self, tick: int) -> None:
         """Collect acts answering the sense of ``tick`` from now on."""
@@ -178,26 +196,14 @@ class ActInbox:
             reject(key, f"act: no agent with id {key.rpartition('/')[2][:20]!r} "
                    f"(ids are 0..{self.n_agents - 1})", None)
             return
-        if len(payload) > MAX_ACT_BYTES:
-            reject(key, f"act: {len(payload)} bytes exceed the limit of {MAX_ACT_BYTES}",
-                   agent_id)
-            return
         try:
-            msg = self._decode(payload)
+            msg = self._decode(payload, agent_id)
         except Exception as exc:  # noqa: BLE001 - ProtocolError, or anything a bad payload causes
             reject(key, str(exc) or type(exc).__name__, agent_id)
             return
-        msg_id = msg.get("id")
-        tick = msg.get("tick")
-        if msg_id != agent_id or type(msg_id) is not int:
-            reject(key, f"act: message id {msg_id!r:.20} does not match the key's id {agent_id}",
-                   agent_id, tick if type(tick) is int else None)
-            return
-        if type(tick) is not int:
-            reject(key, f"act: tick must be an integer, got {tick!r:.20}", agent_id)
-            return
+        tick = msg["tick"]
         if not self._accepts(agent_id):
-            reject(key, f"act: agent {agent_id} has not joined or is dead", agent_id, tick)
+            reject(key, f"act: agent {agent_id} is not alive", agent_id, tick, reply=False)
             return
         fields, problems = validate_action(msg, self.n_agents)
         if fields is None:
@@ -212,13 +218,16 @@ class ActInbox:
             else:
                 ok = False
         if not ok:
-            when = "late" if tick < current else "early"
-            reject(key, f"act: {when}: answers tick {tick}, the world is collecting tick "
-                   f"{current}", agent_id, tick)
+            if tick < current:
+                self.late += 1
+                self._rejections.note({"type": "late", "id": agent_id, "tick": tick})
+            else:
+                reject(key, f"act.tick: {tick} is ahead of the world's tick {current}",
+                       agent_id, tick)
             return
         self._on_arrival(agent_id, tick)
         if problems:
-            reject(key, "act accepted with changes: " + "; ".join(problems), agent_id, tick)
+            reject(key, "; ".join(problems), agent_id, tick, event="clip")
 
     def take(self, next_tick: int) -> Actions:
         """The cycle's actions as arrays; later acts are collected for ``next_tick``."""

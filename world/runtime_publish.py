@@ -3,9 +3,9 @@
 Every key the world puts each cycle has one declared Publisher, made at start-up (one per agent
 slot for ``sense/<id>``), never per tick: the declared-publisher path is about twice as fast as
 ``session.put`` and the routes are cached. In lockstep every per-tick stream is reliable with
-``CongestionControl.BLOCK`` (dropping would lose senses in bursts and stall the gate); in
-realtime the state stream uses ``DROP`` so a slow viewer cannot hold the clock back, while the
-senses stay ``BLOCK`` as SPEC.md asks (a dropped sense is a lost cycle for that agent).
+``CongestionControl.BLOCK`` in both clock modes, as protocol/SPEC.md §3 asks (dropping lost
+messages in bursts of ~1000 in a probe; a lost sense stalls a lockstep tick and costs an agent a
+cycle in realtime). ``error/<id>`` is a diagnostic and may be dropped.
 
 The latest encoded sense of every agent is kept, so the ``sense/*`` queryable can answer "on
 request" without recomputing anything.
@@ -58,14 +58,13 @@ class Outbox:
     """The world's declared publishers and the latest sense per agent."""
 
     def __init__(self, session: zenoh.Session, prefix: str, n_agents: int, encode: Encode,
-                 encode_sense: EncodeSense, lockstep: bool) -> None:
+                 encode_sense: EncodeSense) -> None:
         self._session = session
         self._prefix = prefix
         self._encode = encode
         self._encode_sense = encode_sense
         self.n = n_agents
         block = zenoh.CongestionControl.BLOCK
-        tick_cc = block if lockstep else zenoh.CongestionControl.DROP
         reliable = zenoh.Reliability.RELIABLE
 
         def declare(key: str, cc: zenoh.CongestionControl) -> zenoh.Publisher:
@@ -74,7 +73,7 @@ class Outbox:
             )
 
         self._sense = [declare(f"sense/{i}", block) for i in range(n_agents)]
-        self._state = declare("world/state", tick_cc)
+        self._state = declare("world/state", block)
         self._clock = declare("world/clock", block)
         self._events = declare("world/events", block)
         self._errors: dict[int, zenoh.Publisher] = {}

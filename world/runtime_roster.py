@@ -1,18 +1,22 @@
 """Who is in the simulation: join slots and liveliness tokens.
 
 Each scenario agent slot ``i`` (0..N-1, scenario order) has a kind. An agent joins by querying
-``world/join`` (:meth:`Roster.join`), which hands it a free slot of its kind (or the slot it
+``world/join`` (:meth:`Roster.join`), which reserves a free slot of its kind (or the slot it
 asked for), then declares its liveliness token ``alive/<id>``. An agent is *live* while it has
-joined, holds its token and has not died; the lockstep gate waits only for live agents. When a
-joined agent's token disappears (its process ended or was killed), the agent is dead for good:
-:meth:`Roster.take_changes` hands the world the joins and deaths to apply at the next cycle
-boundary, and ``on_death`` is called at once (on the Zenoh thread) so a lockstep wait ends
-without waiting for the timeout. A dead slot is never handed out again (its body drifts on).
+joined, holds its token and has not died; only live agents get senses, only their acts count,
+and the lockstep gate waits only for them. A reservation whose token does not appear within
+the join timeout is released (:meth:`Roster.release_stale`). When a live agent's token
+disappears (its process ended or was killed) the agent is dead: :meth:`Roster.take_changes`
+hands the world the joins and deaths to apply at the next cycle boundary, and ``on_death`` is
+called at once (on the Zenoh thread) so a lockstep wait ends without waiting for the timeout.
+A dead agent's body drifts on; its slot may be joined again by asking for that id
+(protocol/SPEC.md §5.1), which brings the body back to life.
 """
 
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -39,6 +43,7 @@ class Roster:
         self._new_joins: list[int] = []
         self._new_deaths: list[tuple[int, int]] = []  # (id, tick at which the token went)
         self._all_ready = threading.Event()
+        self._reserved: dict[int, float] = {}  # slot -> monotonic time of a join without token
         self.tick = 0  # the world's current tick, for stamping detections
         if self.n == 0:
             self._all_ready.set()
@@ -53,9 +58,8 @@ class Roster:
                 if self.slot_kinds[wanted] != kind:
                     have = self.slot_kinds[wanted]
                     return JoinResult(None, f"join: slot {wanted} is a {have!r}, not a {kind!r}")
-                if self.joined[wanted]:
-                    state = "dead" if self.dead[wanted] else "taken"
-                    return JoinResult(None, f"join: slot {wanted} is {state}")
+                if self.joined[wanted] and not self.dead[wanted]:
+                    return JoinResult(None, f"join: slot {wanted} is taken")
                 slot = wanted
             else:
                 kinds, joined = self.slot_kinds, self.joined
@@ -68,6 +72,9 @@ class Roster:
                     return JoinResult(None, f"join: every {kind!r} slot is taken")
                 slot = free[0]
             self.joined[slot] = True
+            self.dead[slot] = False
+            if not self.token[slot]:
+                self._reserved[slot] = time.monotonic()
             self._new_joins.append(slot)
             self._check_ready()
             return JoinResult(slot)
@@ -75,8 +82,9 @@ class Roster:
     # -- liveliness (subscriber thread) --------------------------------------------------
     def token_put(self, agent_id: int) -> None:
         with self._lock:
-            if 0 <= agent_id < self.n and not self.dead[agent_id]:
+            if 0 <= agent_id < self.n:
                 self.token[agent_id] = True
+                self._reserved.pop(agent_id, None)
                 self._check_ready()
 
     def token_gone(self, agent_id: int) -> None:
@@ -119,6 +127,19 @@ class Roster:
             waited += step
         return self._all_ready.is_set()
 
+    def release_stale(self, timeout: float) -> list[int]:
+        """Free reserved slots whose token has not appeared within ``timeout`` seconds."""
+        if not self._reserved:
+            return []
+        now = time.monotonic()
+        with self._lock:
+            stale = [i for i, t0 in self._reserved.items() if now - t0 > timeout]
+            for i in stale:
+                del self._reserved[i]
+                if not self.token[i]:
+                    self.joined[i] = False
+        return stale
+
     def take_changes(self) -> tuple[list[int], list[tuple[int, int]]]:
         """Joins and (death, detection tick) pairs since the last call."""
         with self._lock:
@@ -127,7 +148,7 @@ class Roster:
         return joins, deaths
 
     def is_live(self, agent_id: int) -> bool:
-        return self.joined[agent_id] and not self.dead[agent_id]
+        return self.joined[agent_id] and self.token[agent_id] and not self.dead[agent_id]
 
     def live_ids(self) -> list[int]:
         """Joined agents that hold a token and have not died (the lockstep gate waits for them)."""

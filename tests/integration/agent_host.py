@@ -76,6 +76,7 @@ def main() -> int:
     signal.signal(signal.SIGTERM, lambda *_: done.set())
     print("ready", flush=True)
     done.wait(300)
+    threading.Event().wait(0.3)  # let callbacks still running on zenoh threads finish
     Path(a.out).write_text(json.dumps({str(k): v for k, v in ticks.items()}))
     for t in tokens:
         t.undeclare()

@@ -50,9 +50,17 @@ def test_bad_input_on_every_inbound_key(tmp_path):
             msgpack.packb({"v": 1, "id": 3, "tick": 10**12}),  # far in the future
             b"\x93" * 2_000_000,
         ]
+        # an out-of-range value for the tick being collected: paused, so it cannot be late
+        assert w.ctl({"cmd": "pause"})["ok"]
+        paused_at = w.ctl({"cmd": "status"})["status"]["tick"]
+        s.put(f"{p}/act/3", msgpack.packb({"v": 1, "id": 3, "tick": paused_at,
+                                           "thrust": [3.0, 0.0, 0.0]}))
+        assert w.wait_for(lambda w: len(w.errors[3]) == 1, 5)
+        assert w.ctl({"cmd": "resume"})["ok"]
         for payload in bad_acts:
             s.put(f"{p}/act/3", payload)
             time.sleep(0.03)  # several cycles apart: below the per-cycle reply limit
+        s.put(f"{p}/act/3", msgpack.packb({"v": 1, "id": 3, "tick": 1}))  # late: no error
         no_id = ["act/999", "act/abc", "act/-1", "act/00x"]
         for key in no_id:
             s.put(f"{p}/{key}", msgpack.packb({"v": 1, "id": 999, "tick": 0}))
@@ -106,11 +114,14 @@ def test_bad_input_on_every_inbound_key(tmp_path):
             events = list(w.events)
             states = list(w.states)
         reasons = " | ".join(e["reason"] for e in errors3)
-        assert len(errors3) == len(bad_acts), reasons
+        assert len(errors3) == len(bad_acts) + 1, reasons
         for needle in ("MessagePack", "expected a map", "does not match", "finite",
-                       "thrust", "version", "tick", "early", "exceed"):
+                       "thrust", "version", "tick", "ahead", "exceed"):
             assert needle in reasons, needle
+        assert "clipped" in errors3[0]["reason"]  # out of range: applied, clipped, reported
         assert all(e["id"] == 3 and e["key"].endswith("act/3") for e in errors3)
+        assert any(e["type"] == "clip" and e["id"] == 3 for e in events)
+        assert any(e["type"] == "late" and e["id"] == 3 and e["tick"] == 1 for e in events)
         assert 0 < len(errors7) < 3000  # rate-limited
         without_id = [e for e in events if e["type"] == "rejected" and "id" not in e]
         keys = " ".join(e["key"] for e in without_id)
