@@ -1,0 +1,72 @@
+"""Scenario -> Model and initial State: every shipped scenario builds and steps."""
+
+import numpy as np
+import pytest
+from shoal.scenarios import load, packaged
+from shoal.world.actions import Actions
+from shoal.world.build import build_initial_state, build_model
+from shoal.world.sensors import compute_sensors
+from shoal.world.step import step
+
+from shoal.rng import stream
+
+
+@pytest.fixture(scope="module")
+def default():
+    scenario = load()
+    model = build_model(scenario)
+    return scenario, model, build_initial_state(model, scenario)
+
+
+def test_default_scenario_builds_the_declared_world(default):
+    scenario, model, state = default
+    assert model.num_agents == 11 and model.dt == 0.01
+    assert model.bodies.kind_names[model.bodies.agent_kind[0]] == "explorer"
+    assert model.terrain.shape == (129, 129)
+    assert model.terrain.size_x == pytest.approx(128.0)
+    assert not model.features.contaminants and not model.contaminants.active
+    assert state.tick == 0 and state.time == 0.0
+    assert state.bodies.agent_pos[0].tolist() == [64.0, 64.0, -10.0]
+
+
+def test_supporters_start_inside_their_box_above_the_seabed(default):
+    scenario, model, state = default
+    pos = state.bodies.agent_pos[1:]
+    box = scenario.agents[1].placement.table
+    assert (pos[:, :2] >= np.array(box["min"][:2])).all()
+    assert (pos[:, :2] <= np.array(box["max"][:2])).all()
+    assert (pos[:, 2] >= model.terrain.height_at(pos[:, :2]) + 1.0 - 1e-9).all()
+
+
+def test_same_seed_same_world(default):
+    scenario, model, state = default
+    model2 = build_model(scenario)
+    state2 = build_initial_state(model2, scenario)
+    assert np.array_equal(model.terrain.heights, model2.terrain.heights)
+    assert np.array_equal(state.bodies.agent_pos, state2.bodies.agent_pos)
+    assert np.array_equal(state.bodies.agent_heading, state2.bodies.agent_heading)
+
+
+def test_default_scenario_steps_and_senses(default):
+    scenario, model, state = default
+    rng = stream(scenario.simulation.seed, "world")
+    state1 = step(model, state, Actions.none(model.num_agents), rng)
+    assert state1.tick == 1 and state1.time == pytest.approx(0.01)
+    assert np.isfinite(state1.bodies.agent_pos).all()
+    readings = compute_sensors(model, state1, rng)
+    supporter = readings.for_agent(1)
+    assert "signal_id" in supporter and "pressure" in supporter
+    assert "signal_id" not in readings.for_agent(0)
+
+
+@pytest.mark.parametrize("name", packaged())
+def test_every_packaged_scenario_builds_and_steps(name):
+    scenario = load(name)
+    model = build_model(scenario)
+    state = build_initial_state(model, scenario)
+    assert model.num_agents == scenario.num_agents
+    rng = stream(scenario.simulation.seed, "world")
+    for _ in range(3):
+        state = step(model, state, Actions.none(model.num_agents), rng)
+    assert state.tick == 3 and np.isfinite(state.bodies.agent_pos).all()
+    compute_sensors(model, state, rng)
