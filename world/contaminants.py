@@ -301,13 +301,11 @@ def step_particles(
         oil_density = cm.source_oil_density[arrays["particle_source"][slots]]
         water_density = water.density_at(pos[:, 2])
         diameter = 2.0 * radius
-        terminal = droplets.terminal_velocity(
-            diameter, oil_density, water_density, gravity=float(model.gravity),
-            viscosity=water.viscosity, drag_coefficient=cm.drag_coefficient,
-        )
         alpha, beta = droplets.drag_rates(
             diameter, oil_density, water_density, water.viscosity, cm.drag_coefficient
         )
+        g = droplets.reduced_gravity(oil_density, water_density, float(model.gravity))
+        terminal = droplets.terminal_from_rates(alpha, beta, g)
         water_vel = _water_velocity(model, pos, state.time)
         vel, move = droplets.advance(vel, water_vel, terminal, alpha + beta * np.abs(terminal), dt)
         pos = pos + move

@@ -66,9 +66,13 @@ def terminal_velocity(
     oil_density = np.asarray(oil_density, dtype=np.float64)
     water_density = np.asarray(water_density, dtype=np.float64)
     alpha, beta = drag_rates(diameter, oil_density, water_density, viscosity, drag_coefficient)
-    g = reduced_gravity(oil_density, water_density, gravity)
+    return terminal_from_rates(alpha, beta, reduced_gravity(oil_density, water_density, gravity))
+
+
+def terminal_from_rates(alpha: np.ndarray, beta: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """Terminal slip velocity solving α u + β u² = |g′|, signed like g′, ``(P,)``."""
     speed = 2.0 * np.abs(g) / (alpha + np.sqrt(alpha * alpha + 4.0 * beta * np.abs(g)))
-    return np.sign(g) * speed
+    return np.copysign(speed, g)
 
 
 def advance(
@@ -88,8 +92,7 @@ def advance(
     excess = vel - water_vel - slip_t
     decay = np.exp(-rate * dt)[:, None]
     new_vel = water_vel + slip_t + excess * decay
-    kdt = rate * dt
-    # (1 - e^-k dt) / k, written to stay accurate when k dt is tiny
-    lag = np.where(kdt > 1e-8, -np.expm1(-kdt) / np.maximum(rate, 1e-300), dt)[:, None]
+    # (1 - e^-k dt) / k; k >= 18 μ / (ρ_o d²) > 0 always
+    lag = (-np.expm1(-rate * dt) / rate)[:, None]
     displacement = (water_vel + slip_t) * dt + excess * lag
     return new_vel, displacement

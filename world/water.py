@@ -19,7 +19,7 @@ excluding the atmosphere), Absolute Salinity ``SA_from_SP``, Conservative Temper
 ``CT_from_t``, in-situ density ``rho``, conductivity ``C_from_SP`` (mS/cm) and
 ``sound_speed``. Physics asks for density and current every step for every agent, so the
 column is tabulated once at construction every ``table_step`` metres down to ``max_depth`` and
-looked up with ``np.interp``; deeper points are computed with ``gsw`` directly, points above
+looked up by linear interpolation; deeper points are computed with ``gsw`` directly, points above
 the sea surface get the surface values. ``sound_speed`` may be fixed instead (e.g. 1500 m/s).
 
 The current is a :class:`~shoal.world.currents.CurrentField`; ``wind`` (m/s, 10 m above the
@@ -97,7 +97,7 @@ class WaterModel:
     _table: dict[str, np.ndarray] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        n = int(np.ceil(self.max_depth / self.table_step)) + 1
+        n = max(int(np.ceil(self.max_depth / self.table_step)) + 1, 2)
         depths = np.arange(n) * self.table_step
         table = self.column(depths)
         table["depth"] = depths
@@ -127,8 +127,13 @@ class WaterModel:
         }
 
     def _lookup(self, name: str, z: Any) -> np.ndarray:
+        """Linear interpolation in the uniform depth table (an index, not a search)."""
         depth = np.maximum(-np.asarray(z, dtype=np.float64), 0.0)
-        out = np.interp(depth, self._table["depth"], self._table[name])
+        values = self._table[name]
+        f = depth * (1.0 / self.table_step)
+        i = np.minimum(f.astype(np.intp), values.shape[0] - 2)
+        low = values[i]
+        out = low + (values[i + 1] - low) * (f - i)
         deep = depth > self._table["depth"][-1]
         if np.any(deep):
             out[deep] = self.column(depth[deep])[name]
