@@ -1,0 +1,270 @@
+"""Line of sight between many pairs of points over a bilinear heightfield, fast.
+
+The router decides, for every sender–receiver pair, whether the straight segment between them
+clears the seabed (optical links need it; blocked acoustic paths get a shadowing loss). At 1000
+agents that is half a million segments per tick, so the test is hierarchical and vectorised
+over all pairs at once:
+
+1. **Sea surface**: with ``surface=True`` a segment with an endpoint above the sea surface
+   (z > 0) is blocked (both endpoints below it means the whole segment is). A segment with a
+   non-finite endpoint is blocked; one entirely above the highest vertex is clear.
+2. **Coarse levels** (pieces of at most ``P`` cells along x and along y, ``P`` = 16, 4, 1):
+   each undecided piece is cut into equal sub-pieces of at most ``P`` cells. Every point of a
+   sub-piece lies within ``⌈P/2⌉`` cells of the cell under its midpoint, and a bilinear cell lies
+   between its lowest and highest vertex, so with the min and max vertex height over that
+   window of cells (precomputed per level with min/max filters): a sub-piece whose lower end is
+   above the window's max is certainly clear (dropped); one whose upper end is below the
+   window's min is certainly under the seabed (its pair is blocked). The rest go one level
+   finer. Pieces are bucketed by their sub-piece count so every bucket is a dense 2-D array.
+3. **Fine level**: only inside the pieces still undecided, the segment is sampled on its own
+   lattice ``t = k/n`` (``k = 0..n``, ``n = max(1, ⌈horizontal length / step⌉)``) against the
+   bilinear height; a sample strictly below the seabed blocks the pair.
+
+This is exactly the rule of :func:`shoal.world.terrain.line_of_sight` (the same lattice, the
+same bilinear heights, the same surface bound, endpoints included), so the router and the
+world's signal sensor agree; the coarse levels only skip samples whose answer they already
+know. ``tests/test_router_los.py`` checks the equality on random segments. The lattice is
+symmetric in the endpoints, so ``clear(a, b) == clear(b, a)`` and a broadcast needs each
+unordered pair once (:meth:`LineOfSight.clear_among`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.ndimage import maximum_filter, minimum_filter
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+_PAIRS_PER_CHUNK = 1 << 14
+_SAMPLES = 1 << 20
+
+
+@dataclass(frozen=True)
+class _Level:
+    block: int  # longest piece, in cells along x and along y
+    block_x: float  # the same in metres
+    block_y: float
+    dilated_max: FloatArray  # (ncy * ncx,) highest vertex in the window around each cell
+    dilated_min: FloatArray  # (ncy * ncx,) lowest vertex there
+
+
+def _level(heights: FloatArray, piece: int, dx: float, dy: float) -> _Level:
+    """Bounds for pieces spanning at most ``piece`` cells along x and y.
+
+    A piece whose midpoint lies in cell (i, j) touches only cells within ``ceil(piece / 2)``
+    of it, so the seabed under the piece lies between the min and max vertex of that window.
+    """
+    h = heights
+    cell_max = np.maximum(np.maximum(h[:-1, :-1], h[:-1, 1:]), np.maximum(h[1:, :-1], h[1:, 1:]))
+    cell_min = np.minimum(np.minimum(h[:-1, :-1], h[:-1, 1:]), np.minimum(h[1:, :-1], h[1:, 1:]))
+    window = 2 * (-(-piece // 2)) + 1
+    return _Level(
+        piece,
+        piece * dx,
+        piece * dy,
+        np.ascontiguousarray(maximum_filter(cell_max, size=window, mode="nearest")).ravel(),
+        np.ascontiguousarray(minimum_filter(cell_min, size=window, mode="nearest")).ravel(),
+    )
+
+
+@dataclass(frozen=True)
+class LineOfSight:
+    """Vectorised line-of-sight tests over one heightfield (build once per run)."""
+
+    heights: FloatArray  # (ny, nx), row j ↔ y, column i ↔ x
+    origin: tuple[float, float]
+    spacing: tuple[float, float]
+    step: float
+    levels: tuple[_Level, ...] = field(repr=False)
+
+    @classmethod
+    def build(
+        cls,
+        heights: FloatArray,
+        origin: tuple[float, float],
+        spacing: tuple[float, float],
+        step: float = 1.0,
+        blocks: tuple[int, ...] = (16, 4, 1),
+    ) -> LineOfSight:
+        """Precompute the coarse levels; ``step`` is the fine sampling step in metres."""
+        h = np.ascontiguousarray(heights, dtype=np.float64)
+        if h.ndim != 2 or h.shape[0] < 2 or h.shape[1] < 2:
+            raise ValueError(f"heights must be a 2-D grid of at least 2 × 2, got {h.shape}")
+        dx, dy = float(spacing[0]), float(spacing[1])
+        levels = tuple(_level(h, block, dx, dy) for block in sorted(blocks, reverse=True))
+        fine = float(step)
+        if not fine > 0:
+            raise ValueError(f"step must be positive, got {step}")
+        if fine > 0.5 * min(blocks) * min(dx, dy):
+            # a finest piece might then hold no lattice sample: the "under" shortcut would be
+            # unsound, so keep only the "clear" shortcut
+            levels = tuple(replace(lv, dilated_min=np.full_like(lv.dilated_min, -np.inf))
+                           for lv in levels)
+        return cls(h, (float(origin[0]), float(origin[1])), (dx, dy), fine, levels)
+
+    @classmethod
+    def from_terrain(cls, terrain: object, step: float = 1.0) -> LineOfSight:
+        """Build from anything with ``heights``, ``origin`` and ``spacing`` (a ``Terrain``)."""
+        return cls.build(terrain.heights, terrain.origin, terrain.spacing, step)  # type: ignore[attr-defined]
+
+    # -- public -------------------------------------------------------------------------------
+
+    def clear(self, a: FloatArray, b: FloatArray, surface: bool = True) -> BoolArray:
+        """``(K,)`` True where the segment ``a[k] → b[k]`` (``(K, 3)`` each) clears the seabed."""
+        a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
+        b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
+        k = a.shape[0]
+        visible = np.all(np.isfinite(a), axis=1) & np.all(np.isfinite(b), axis=1)
+        if surface:
+            visible &= (a[:, 2] <= 0.0) & (b[:, 2] <= 0.0)
+        # a segment entirely above the highest vertex is clear
+        top = float(self.heights.max())
+        todo = np.flatnonzero(visible & (np.minimum(a[:, 2], b[:, 2]) <= top))
+        for lo in range(0, todo.size, _PAIRS_PER_CHUNK):
+            idx = todo[lo : lo + _PAIRS_PER_CHUNK]
+            visible[idx] = self._clear_pairs(a[idx], b[idx])
+        return visible if k else np.zeros(0, dtype=bool)
+
+    def clear_among(self, pos: FloatArray, surface: bool = True) -> BoolArray:
+        """``(N, N)`` symmetric matrix: True where agents i and j see each other (diagonal True)."""
+        pos = np.asarray(pos, dtype=np.float64).reshape(-1, 3)
+        n = pos.shape[0]
+        iu, ju = np.triu_indices(n, k=1)
+        vis = np.ones((n, n), dtype=bool)
+        upper = self.clear(pos[iu], pos[ju], surface)
+        vis[iu, ju] = upper
+        vis[ju, iu] = upper
+        return vis
+
+    # -- internals ----------------------------------------------------------------------------
+
+    def _clear_pairs(self, a: FloatArray, b: FloatArray) -> BoolArray:
+        """Refine pieces level by level; evaluate fine samples only in the undecided pieces."""
+        d = b - a
+        blocked = np.zeros(a.shape[0], dtype=bool)
+        # pieces: owner, t0, t1 (half-open [t0, t1) partitions of [0, 1] per owner)
+        owner = np.arange(a.shape[0])
+        t0 = np.zeros(a.shape[0])
+        t1 = np.ones(a.shape[0])
+        dx, dy = self.spacing
+        au = (a[:, 0] - self.origin[0]) * (1.0 / dx)
+        av = (a[:, 1] - self.origin[1]) * (1.0 / dy)
+        grid = (au, av, d[:, 0] * (1.0 / dx), d[:, 1] * (1.0 / dy), a[:, 2], d[:, 2])
+        for level in self.levels:
+            owner, t0, t1 = self._refine(level, grid, owner, t0, t1, blocked)
+            if owner.size == 0:
+                break
+        if owner.size:
+            blocked |= self._fine(a, d, owner, t0, t1, blocked)
+        return ~blocked
+
+    def _refine(
+        self,
+        level: _Level,
+        grid: tuple[FloatArray, ...],
+        owner: NDArray[np.int64],
+        t0: FloatArray,
+        t1: FloatArray,
+        blocked: BoolArray,
+    ) -> tuple[NDArray[np.int64], FloatArray, FloatArray]:
+        """Cut pieces to ``level.block`` cells, test them, return the undecided ones.
+
+        Pieces are bucketed by how many sub-pieces they split into, so each bucket is a dense
+        2-D array (pieces × sub-pieces) handled with broadcasting.
+        """
+        au, av, du, dv, az, dz = grid
+        ncx = self.heights.shape[1] - 1
+        ncy = self.heights.shape[0] - 1
+        span = t1 - t0
+        cells = np.maximum(np.abs(du[owner]), np.abs(dv[owner])) * (span * (1.0 / level.block))
+        m = np.maximum(np.ceil(cells), 1.0).astype(np.int64)
+        order = np.argsort(m, kind="stable")
+        counts = np.bincount(m)
+        owners: list[NDArray[np.int64]] = []
+        starts: list[FloatArray] = []
+        ends: list[FloatArray] = []
+        pos = 0
+        for pieces in np.flatnonzero(counts):
+            rows_in = order[pos : pos + counts[pieces]]
+            pos += counts[pieces]
+            group = owner[rows_in]
+            frac = np.arange(pieces + 1) / pieces
+            k = t0[rows_in, None] + span[rows_in, None] * frac  # sub-piece edges
+            k[:, -1] = t1[rows_in]
+            tm = 0.5 * (k[:, :-1] + k[:, 1:])
+            u = au[group, None] + du[group, None] * tm
+            v = av[group, None] + dv[group, None] * tm
+            cell = np.clip(v.astype(np.int64), 0, ncy - 1) * ncx
+            cell += np.clip(u.astype(np.int64), 0, ncx - 1)
+            z = az[group, None] + dz[group, None] * k
+            zlo = np.minimum(z[:, :-1], z[:, 1:])
+            zhi = np.maximum(z[:, :-1], z[:, 1:])
+            under = (zhi < level.dilated_min[cell]).any(axis=1)
+            blocked[group[under]] = True
+            keep = zlo <= level.dilated_max[cell]
+            keep &= ~blocked[group, None]
+            rows, cols = np.nonzero(keep)
+            owners.append(group[rows])
+            starts.append(k[rows, cols])
+            ends.append(k[rows, cols + 1])
+        if not owners:
+            return np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+        return np.concatenate(owners), np.concatenate(starts), np.concatenate(ends)
+
+    def _fine(
+        self,
+        a: FloatArray,
+        d: FloatArray,
+        owner: NDArray[np.int64],
+        t0: FloatArray,
+        t1: FloatArray,
+        blocked: BoolArray,
+    ) -> BoolArray:
+        """Bilinear samples ``t = (i + ½)/n`` of each owner that fall in the pieces left."""
+        ny, nx = self.heights.shape
+        dx, dy = self.spacing
+        flat = self.heights.ravel()
+        length = np.hypot(d[:, 0], d[:, 1])
+        n_all = np.maximum(np.ceil(length / self.step), 1.0)
+        n = n_all[owner]
+        # lattice samples t = i / n (i = 0..n) inside [t0, t1]; neighbours share edge samples
+        first = np.maximum(np.ceil(t0 * n - 1e-9), 0.0)
+        last = np.minimum(np.floor(t1 * n + 1e-9), n)  # inclusive
+        count = np.maximum(last - first + 1, 0).astype(np.int64)
+        hit = np.zeros(a.shape[0], dtype=bool)
+        total = np.cumsum(count)
+        bounds = [0, *np.searchsorted(total, np.arange(_SAMPLES, total[-1] if total.size else 0,
+                                                       _SAMPLES)), owner.size]
+        for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+            if hi <= lo:
+                continue
+            c = count[lo:hi]
+            own = np.repeat(owner[lo:hi], c)
+            starts = np.cumsum(c) - c
+            i = np.repeat(first[lo:hi] - starts, c) + np.arange(own.size)
+            t = i / n_all[own]
+            u = (a[own, 0] + t * d[own, 0] - self.origin[0]) * (1.0 / dx)
+            v = (a[own, 1] + t * d[own, 1] - self.origin[1]) * (1.0 / dy)
+            np.clip(u, 0.0, nx - 1.0, out=u)
+            np.clip(v, 0.0, ny - 1.0, out=v)
+            ci = np.minimum(u.astype(np.int64), nx - 2)
+            cj = np.minimum(v.astype(np.int64), ny - 2)
+            fu = u - ci
+            fv = v - cj
+            k = cj * nx + ci
+            h00 = flat[k]
+            h10 = flat[k + 1]
+            k += nx
+            h01 = flat[k]
+            h11 = flat[k + 1]
+            south = h00 + fu * (h10 - h00)
+            north = h01 + fu * (h11 - h01)
+            h = south + fv * (north - south)
+            z = a[own, 2] + t * d[own, 2]
+            hit[own[z < h]] = True
+        return hit
+
