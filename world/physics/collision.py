@@ -78,6 +78,15 @@ class CollisionModel:
     _spheres: dict = field(default_factory=dict, repr=False)
 
     @property
+    def _inv_spacing(self) -> tuple[float, float]:
+        dx, dy = self.terrain.spacing
+        return 1.0 / dx, 1.0 / dy
+
+    @property
+    def _cell_size(self) -> float:
+        return float(min(self.terrain.spacing))
+
+    @property
     def _top(self) -> float:
         return float(self.terrain.max_height) + 1e-9
 
@@ -93,12 +102,13 @@ class CollisionModel:
         mesh.beginModel(len(vertices), len(triangles))
         mesh.addSubModel(vertices, triangles)
         mesh.endModel()
+        table = _range_max_table(np.asarray(terrain.heights))
         return cls(
             terrain=terrain,
             restitution=float(restitution),
             max_bounces=int(max_bounces),
             triangle_normals=_triangle_normals(vertices, triangles),
-            range_max=_range_max_table(np.asarray(terrain.heights)),
+            range_max=table,
             mesh_object=fcl.CollisionObject(mesh, fcl.Transform()),
         )
 
@@ -110,8 +120,31 @@ class CollisionModel:
         if not near.any():
             return near
         idx = np.flatnonzero(near)
-        near[idx] = low[idx] <= self.footprint_max(p0[idx], p1[idx], radius[idx]) + 1e-9
+        top = self.neighbourhood_max(p0[idx], p1[idx], radius[idx])
+        wide = np.isnan(top)
+        if wide.any():
+            k = np.flatnonzero(wide)
+            top[k] = self.footprint_max(p0[idx[k]], p1[idx[k]], radius[idx[k]])
+        near[idx] = low[idx] <= top + 1e-9
         return near
+
+    def neighbourhood_max(self, p0: np.ndarray, p1: np.ndarray, radius: np.ndarray) -> np.ndarray:
+        """Highest vertex of the 2 x 2 cells from the footprint's south-west corner.
+
+        A footprint at most one cell wide lies within those cells; wider ones get NaN (the
+        caller then asks :meth:`footprint_max`).
+        """
+        terrain = self.terrain
+        x = np.minimum(p0[:, 0], p1[:, 0]) - radius
+        y = np.minimum(p0[:, 1], p1[:, 1]) - radius
+        ny, nx = terrain.shape
+        inv_dx, inv_dy = self._inv_spacing
+        i = np.minimum(np.maximum(((x - terrain.origin[0]) * inv_dx).astype(np.intp), 0), nx - 2)
+        j = np.minimum(np.maximum(((y - terrain.origin[1]) * inv_dy).astype(np.intp), 0), ny - 2)
+        top = self.range_max[min(1, self.range_max.shape[0] - 1), j, i]
+        extent = np.abs(p1[:, :2] - p0[:, :2]).max(axis=1) + 2.0 * radius
+        top[extent > self._cell_size] = np.nan
+        return top
 
     def footprint_max(self, p0: np.ndarray, p1: np.ndarray, radius: np.ndarray) -> np.ndarray:
         """Highest vertex ``(K,)`` of the cells under each swept sphere's horizontal footprint."""

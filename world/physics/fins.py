@@ -35,11 +35,14 @@ def turn(
     c, s = np.cos(d_yaw), np.sin(d_yaw)
     ux = c * rel_vel[:, 0] - s * rel_vel[:, 1]
     uy = s * rel_vel[:, 0] + c * rel_vel[:, 1]
-    u = np.column_stack([ux, uy, rel_vel[:, 2]])
-    # pitch: nose up by d_pitch is a rotation by -d_pitch about the left axis (Rodrigues)
-    k = np.column_stack([-np.sin(new_heading), np.cos(new_heading), np.zeros_like(new_heading)])
-    a = -d_pitch
-    ca, sa = np.cos(a), np.sin(a)
-    kdotu = np.einsum("ij,ij->i", k, u)
-    u = ca[:, None] * u + sa[:, None] * np.cross(k, u) + ((1.0 - ca) * kdotu)[:, None] * k
-    return new_heading, new_pitch, u
+    uz = rel_vel[:, 2]
+    # pitch: nose up by d_pitch is a rotation by -d_pitch about the left axis
+    # k = (-sin psi, cos psi, 0) (Rodrigues: u' = u cos a + (k x u) sin a + k (k.u)(1 - cos a))
+    kx, ky = -np.sin(new_heading), np.cos(new_heading)
+    ca, sa = np.cos(d_pitch), -np.sin(d_pitch)
+    kdotu = (kx * ux + ky * uy) * (1.0 - ca)
+    out = np.empty_like(rel_vel)
+    out[:, 0] = ca * ux + sa * (ky * uz) + kdotu * kx
+    out[:, 1] = ca * uy - sa * (kx * uz) + kdotu * ky
+    out[:, 2] = ca * uz + sa * (kx * uy - ky * ux)
+    return new_heading, new_pitch, out

@@ -21,6 +21,7 @@ from shoal.world.contaminants import ContaminantModel, initial_particles
 from shoal.world.model import Features, Model
 from shoal.world.physics.collision import CollisionModel
 from shoal.world.sensors import SensorModel
+from shoal.world.slick import SlickModel, SlickState, initial_slick
 from shoal.world.state import State
 from shoal.world.terrain import Terrain
 from shoal.world.water import Profile, WaterModel
@@ -35,14 +36,9 @@ def uniform_water(temperature: float = 10.0, salinity: float = 35.0, **kw: Any) 
     )
 
 
-def _slick_pair(slick: Any) -> tuple[Any, Any]:
-    try:
-        from shoal.world import slick as slick_module
-    except ImportError:  # the slick module is optional for bodies-only models
-        return slick, None
-
-    model = slick if slick is not None else slick_module.SlickModel.disabled()
-    return model, slick_module.initial_slick(model)
+def _slick_pair(slick: SlickModel | None) -> tuple[SlickModel, SlickState]:
+    model = slick if slick is not None else SlickModel.disabled()
+    return model, initial_slick(model)
 
 
 def make_model(
@@ -58,7 +54,7 @@ def make_model(
     features: Features | None = None,
     sensors: SensorModel | None = None,
     contaminants: ContaminantModel | None = None,
-    slick: Any = None,
+    slick: SlickModel | None = None,
     collision: CollisionModel | None = None,
 ) -> Model:
     """A model of ``n`` agents of the first kind (or of ``agent_kinds``) over ``terrain``."""
