@@ -21,7 +21,7 @@ from shoal.world.bodies import KindSpec
 from shoal.world.contaminants import ContaminantModel
 from shoal.world.physics.collision import CollisionModel
 from shoal.world.physics.testing import make_model, make_state
-from shoal.world.sensors import SENSOR_NAMES, SensorModel, compute_sensors
+from shoal.world.sensors import SENSOR_FUNCTIONS, SENSOR_NAMES, SensorModel, compute_sensors
 from shoal.world.slick import SlickModel
 from shoal.world.step import step
 from shoal.world.terrain import random_terrain
@@ -42,6 +42,8 @@ def timed(name: str, fn):
 
 
 def instrument() -> None:
+    for name, fn in list(SENSOR_FUNCTIONS.items()):
+        SENSOR_FUNCTIONS[name] = timed(f"sensor:{name}", fn)
     CollisionModel.resolve = timed("collision", CollisionModel.resolve)
     contaminants_module.step_particles = timed("contaminants", contaminants_module.step_particles)
     slick_module.step_slick = timed("contaminants", slick_module.step_slick)
@@ -120,6 +122,11 @@ def measure(n: int, terrain, collision) -> dict[str, float]:
         "contaminants": TIMERS["contaminants"] / steps / total,
         "near_seabed": float(near.mean()),
         "droplets": int(state.particles.particle_active.sum()),
+        "per_sensor_ms": {
+            k.split(":", 1)[1]: v / steps * 1e3
+            for k, v in TIMERS.items()
+            if k.startswith("sensor:")
+        },
     }
 
 
@@ -138,8 +145,10 @@ def main(argv: list[str]) -> int:
     )
     print(header)
     print("-" * len(header))
+    rows = []
     for n in counts:
         r = measure(n, terrain, collision)
+        rows.append(r)
         print(
             f"{r['n']:>6} {r['steps']:>5} {r['total_ms']:>13.3f} {r['per_agent_us']:>9.2f} "
             f"{r['physics_ms']:>9.3f} {r['collision']:>9.1%} {r['sensors']:>8.1%} "
@@ -150,6 +159,11 @@ def main(argv: list[str]) -> int:
         "step without collision and contaminants; shares are of step+sense. Target: 1000 "
         "agents under 2 ms (at least under 5 ms)."
     )
+    names = sorted(rows[0]["per_sensor_ms"], key=lambda k: -rows[-1]["per_sensor_ms"][k])
+    print("\nsensor families, ms per tick:")
+    print(f"{'N':>6} " + " ".join(f"{k[:9]:>9}" for k in names))
+    for r in rows:
+        print(f"{r['n']:>6} " + " ".join(f"{r['per_sensor_ms'][k]:>9.3f}" for k in names))
     print(f"total {time.perf_counter() - t0:.1f} s")
     return 0
 
