@@ -115,3 +115,22 @@ def test_file_problems_name_the_table_and_the_file(tmp_path):
     np.save(tmp_path / "nan.npy", bad)
     with pytest.raises(TerrainError, match=r"nan\.npy.*NaN"):
         build({"kind": "npy", "path": "nan.npy"}, tmp_path)
+
+
+def test_committed_reef_map_is_reproducible_and_usable():
+    from pathlib import Path
+
+    import shoal.scenarios
+    from shoal.scenarios.make_reef import reef_gray
+
+    folder = Path(shoal.scenarios.__file__).parent
+    gray = np.asarray(Image.open(folder / "reef.png"))
+    assert gray.shape == (65, 65) and np.array_equal(gray, reef_gray())
+    assert gray.max() < 240  # entirely below sea level
+    # the worked example of docs/terrain.md
+    table = {"kind": "smoothed", "path": "reef.png", "size": [256.0, 256.0],
+             "origin": [0.0, 0.0], "levels": 2, "noise": 0.8, "roughness": 0.55, "seed": 7}
+    t = Terrain.from_config(table, where="reef.toml: terrain", base_dir=folder, rng=None)
+    assert t.shape == (257, 257) and t.spacing == (1.0, 1.0)
+    assert np.array_equal(t.heights[::4, ::4], (gray * 0.2 - 48.0)[::-1])
+    assert t.max_height < 0
