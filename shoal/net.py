@@ -1,0 +1,278 @@
+"""Zenoh networking shared by every shoal process: flags, session configuration, opening.
+
+Every command takes the same flags as Zenoh's own examples (``add_network_arguments``):
+
+- ``--mode peer|client|router`` (default ``peer``),
+- ``--connect ENDPOINT`` and ``--listen ENDPOINT`` (repeatable, e.g. ``tcp/10.0.0.5:7447``),
+- ``--config FILE`` (a Zenoh JSON5 configuration file, loaded first; the flags patch it),
+- ``--discover`` (turn LAN multicast scouting on: for several machines with no endpoints),
+- ``--sim NAME`` (all keys live under ``shoal/<NAME>/``; default ``$SHOAL_SIM`` or ``shoal``).
+
+Wiring on one machine (the default, no flags): the **world is the hub**: it listens on
+``tcp/127.0.0.1:<port>`` and every other process (agents, router, analyzer, ``shoal ctl``)
+connects to that endpoint and listens on an ephemeral loopback port of its own, so that gossip
+(on by default in peer mode) lets the peers connect to one another directly. Multicast scouting is
+off. ``<port>`` is the one a running ``shoal run`` of the same ``--sim`` recorded in its run-state
+file (see ``shoal.runstate``), else ``DEFAULT_PORT`` (7447). ``shoal run`` uses 7447 when it is
+free and any free port otherwise, and passes ``--listen``/``--connect`` to its children.
+
+Across machines: ``--discover`` on every process (multicast scouting finds the peers; everyone
+listens on all interfaces), or explicit ``--connect tcp/<world host>:7447`` with the world
+started with ``--listen tcp/0.0.0.0:7447``.
+
+Liveness: the session announces a 1000 ms lease with 4 keep-alives per lease, so a hung or cut-off
+peer is seen gone after about 0.8 s (a killed process's socket closes at once). Connect retries
+start at 100 ms, so a process started before the world reaches it soon after the world is up.
+
+With ``--config FILE``, shoal's defaults apply only where the file left Zenoh's own default in
+place; explicit flags always win.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import socket
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import zenoh
+
+from shoal.errors import ShoalError
+
+DEFAULT_PORT = 7447
+DEFAULT_SIM = "shoal"
+LOOPBACK = "127.0.0.1"
+LEASE_MS = 1000
+KEEP_ALIVE = 4
+RETRY = {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}
+MODES = ("peer", "client", "router")
+
+Role = Literal["hub", "member"]
+
+_SIM_NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
+
+
+class NetworkError(ShoalError):
+    """A networking option is invalid or a session cannot be opened; the message says which."""
+
+
+@dataclass(frozen=True)
+class NetworkOptions:
+    """The networking flags of one process (what ``add_network_arguments`` parses)."""
+
+    mode: str | None = None
+    connect: tuple[str, ...] = ()
+    listen: tuple[str, ...] = ()
+    config: str | None = None
+    discover: bool = False
+    sim: str = field(default_factory=lambda: os.environ.get("SHOAL_SIM", DEFAULT_SIM))
+
+    @classmethod
+    def coerce(
+        cls, source: NetworkOptions | argparse.Namespace | Mapping[str, Any]
+    ) -> NetworkOptions:
+        """Options from parsed arguments, a mapping of the same fields, or options themselves."""
+        if isinstance(source, NetworkOptions):
+            return source
+        get = source.get if isinstance(source, Mapping) else lambda k, d=None: getattr(source, k, d)
+        sim = get("sim") or os.environ.get("SHOAL_SIM", DEFAULT_SIM)
+        options = cls(
+            mode=get("mode"),
+            connect=tuple(get("connect") or ()),
+            listen=tuple(get("listen") or ()),
+            config=get("config"),
+            discover=bool(get("discover", False)),
+            sim=str(sim),
+        )
+        options.check()
+        return options
+
+    def check(self) -> None:
+        if self.mode is not None and self.mode not in MODES:
+            raise NetworkError(f"--mode: expected one of {', '.join(MODES)}, got {self.mode!r}")
+        check_sim_name(self.sim)
+        for flag, endpoints in (("--connect", self.connect), ("--listen", self.listen)):
+            for endpoint in endpoints:
+                if "/" not in endpoint:
+                    raise NetworkError(
+                        f"{flag}: expected an endpoint like tcp/127.0.0.1:7447, got {endpoint!r}"
+                    )
+
+    def to_argv(self) -> list[str]:
+        """These options as command-line flags (for starting a child process)."""
+        argv: list[str] = ["--sim", self.sim]
+        if self.mode:
+            argv += ["--mode", self.mode]
+        for endpoint in self.connect:
+            argv += ["--connect", endpoint]
+        for endpoint in self.listen:
+            argv += ["--listen", endpoint]
+        if self.config:
+            argv += ["--config", self.config]
+        if self.discover:
+            argv.append("--discover")
+        return argv
+
+
+def check_sim_name(sim: str) -> str:
+    """``sim`` if it is usable as one key chunk (letters, digits, ``_ . -``), else NetworkError."""
+    if not _SIM_NAME.match(sim):
+        raise NetworkError(
+            f"--sim: expected a name of letters, digits, '_', '.' or '-', got {sim!r}"
+        )
+    return sim
+
+
+def add_network_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add the shared networking flags (``--mode``, ``--connect``, ...) to ``parser``."""
+    group = parser.add_argument_group("networking (Zenoh)")
+    group.add_argument("--mode", choices=MODES, default=None, help="Zenoh session mode (peer)")
+    group.add_argument(
+        "--connect", action="append", default=[], metavar="ENDPOINT",
+        help="endpoint to connect to, e.g. tcp/10.0.0.5:7447 (repeatable)",
+    )
+    group.add_argument(
+        "--listen", action="append", default=[], metavar="ENDPOINT",
+        help="endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable)",
+    )
+    group.add_argument("--config", metavar="FILE", default=None, help="Zenoh JSON5 config file")
+    group.add_argument(
+        "--discover", action="store_true",
+        help="turn LAN multicast scouting on (several machines, no endpoints needed)",
+    )
+    group.add_argument(
+        "--sim", metavar="NAME", default=None,
+        help=f"simulation name: keys live under shoal/NAME/ (default $SHOAL_SIM or {DEFAULT_SIM})",
+    )
+    return parser
+
+
+def hub_endpoint(sim: str) -> str:
+    """The loopback endpoint of ``sim``'s world on this machine (run-state, else the default)."""
+    from shoal.runstate import read_run_state
+
+    state = read_run_state(sim)
+    if state is not None:
+        return state.endpoint
+    return f"tcp/{LOOPBACK}:{DEFAULT_PORT}"
+
+
+def port_free(port: int, host: str = LOOPBACK) -> bool:
+    """Whether a TCP listener could bind ``host:port`` now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        try:
+            sock.bind((host, port))
+        except OSError:
+            return False
+    return True
+
+
+def free_port(host: str = LOOPBACK) -> int:
+    """A TCP port the kernel says is free now (bind port 0)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind((host, 0))
+        return int(sock.getsockname()[1])
+
+
+def _default_json(key: str) -> Any:
+    return json.loads(zenoh.Config().get_json(key))
+
+
+def _untouched(config: zenoh.Config, key: str) -> bool:
+    """True when ``config`` still holds Zenoh's default at ``key`` (so shoal's may replace it)."""
+    try:
+        return json.loads(config.get_json(key)) == _default_json(key)
+    except (zenoh.ZError, ValueError):
+        return True
+
+
+def _set(config: zenoh.Config, key: str, value: Any) -> None:
+    config.insert_json5(key, json.dumps(value))
+
+
+def session_config(
+    source: NetworkOptions | argparse.Namespace | Mapping[str, Any], *, role: Role = "member"
+) -> zenoh.Config:
+    """The Zenoh configuration for a process of ``role`` with the given networking options.
+
+    ``role="hub"`` is the world: with no ``--listen`` it listens on the sim's loopback endpoint.
+    ``role="member"`` is everyone else: with no ``--connect`` it connects to that endpoint.
+    """
+    options = NetworkOptions.coerce(source)
+    if options.config:
+        try:
+            config = zenoh.Config.from_file(options.config)
+        except (zenoh.ZError, OSError, ValueError) as exc:
+            raise NetworkError(f"--config {options.config}: {exc}") from exc
+        from_file = True
+    else:
+        config = zenoh.Config()
+        from_file = False
+
+    def default(key: str, value: Any) -> None:
+        if not from_file or _untouched(config, key):
+            _set(config, key, value)
+
+    if options.mode:
+        _set(config, "mode", options.mode)
+    mode = json.loads(config.get_json("mode")) or "peer"
+
+    if options.discover:
+        _set(config, "scouting/multicast/enabled", True)
+    else:
+        default("scouting/multicast/enabled", False)
+    default("transport/link/tx/lease", LEASE_MS)
+    default("transport/link/tx/keep_alive", KEEP_ALIVE)
+    default("connect/retry", RETRY)
+
+    any_host = "0.0.0.0" if options.discover else LOOPBACK
+    if options.listen:
+        _set(config, "listen/endpoints", list(options.listen))
+    elif mode == "client":
+        default("listen/endpoints", [])
+    elif role == "hub" and not options.connect:
+        port = DEFAULT_PORT if options.discover else _hub_port(options.sim)
+        default("listen/endpoints", [f"tcp/{any_host}:{port}"])
+    else:
+        default("listen/endpoints", [f"tcp/{any_host}:0"])
+
+    if options.connect:
+        _set(config, "connect/endpoints", list(options.connect))
+    elif role == "member" and not options.discover:
+        default("connect/endpoints", [hub_endpoint(options.sim)])
+    return config
+
+
+def _hub_port(sim: str) -> int:
+    endpoint = hub_endpoint(sim)
+    return int(endpoint.rsplit(":", 1)[1])
+
+
+_log_ready = False
+
+
+def open_session(
+    source: NetworkOptions | argparse.Namespace | Mapping[str, Any] | zenoh.Config,
+    *,
+    role: Role = "member",
+) -> zenoh.Session:
+    """Open a Zenoh session (initialising Zenoh's log once, at ``error`` unless RUST_LOG says)."""
+    global _log_ready
+    if not _log_ready:
+        zenoh.init_log_from_env_or("error")
+        _log_ready = True
+    config = source if isinstance(source, zenoh.Config) else session_config(source, role=role)
+    try:
+        return zenoh.open(config)
+    except zenoh.ZError as exc:
+        raise NetworkError(f"cannot open a Zenoh session: {exc}") from exc
+
+
+def prefix(sim: str) -> str:
+    """The key prefix of ``sim``: ``shoal/<sim>``."""
+    return f"shoal/{check_sim_name(sim)}"
+
