@@ -49,7 +49,7 @@ EXTRA_KEYS: dict[str, tuple[str, ...]] = {
     "chemical": ("radius",),
     "slick": ("depth",),
     "accelerometer": ("include_gravity",),
-    "sonar": ("beams", "max_range", "bodies", "step"),
+    "sonar": ("beams", "max_range", "bodies", "neighbours", "step"),
 }
 SIGNAL_KEYS: tuple[str, ...] = (
     "source_level", "spreading", "absorption", "detection", "range_scale", "width",
@@ -76,8 +76,10 @@ class SonarSpec:
     beams_deg: tuple[tuple[float, float], ...] = DEFAULT_BEAMS
     max_range: float = 50.0
     bodies: bool = True
+    neighbours: int = 6
+    """Other bodies tested per agent: its nearest ``neighbours`` within reach."""
     step: float = 0.0
-    """Ray-march step (m); 0 picks half the terrain's grid spacing."""
+    """Sampling step (m) near the seabed; 0 picks half the terrain's grid spacing."""
 
     @property
     def beams(self) -> np.ndarray:
@@ -224,8 +226,16 @@ def _sonar(sub: Mapping[str, Any], where: str) -> SonarSpec:
         beams_deg=tuple(parsed),
         max_range=read_float(sub, "max_range", 50.0, where=where, low=0.0, strict_low=True),
         bodies=read_bool(sub, "bodies", True, where=where),
+        neighbours=_count(sub, "neighbours", 6, where),
         step=read_float(sub, "step", 0.0, where=where, low=0.0),
     )
+
+
+def _count(sub: Mapping[str, Any], key: str, default: int, where: str) -> int:
+    value = sub.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 1024:
+        raise ScenarioError(f"{where}.{key}", f"expected an integer in 0..1024, got {value!r}")
+    return value
 
 
 def _signal(sub: Mapping[str, Any], where: str) -> SignalSpec:

@@ -7,9 +7,10 @@ flat seabed reads 0 straight down and a body at depth ``d`` over a flat seabed a
 ``h - d - radius``. Ranges in metres; a beam with no echo within ``max_range`` (or a lost
 echo, with probability ``dropout``) reads ``max_range``.
 
-Terrain echoes come from :func:`~shoal.world.sensors.raycast.ray_terrain_range` (march +
-bisection); body echoes from a ray–sphere test over candidate pairs found by a k-d tree within
-``max_range`` plus the radii, so the cost stays linear in the number of agents.
+Terrain echoes come from :func:`~shoal.world.sensors.raycast.ray_terrain_range`
+(hierarchical bounds, samples every ``step`` metres near the seabed, bisection); body echoes
+from a ray–sphere test against each agent's ``neighbours`` nearest bodies within reach (a k-d
+tree query), so the cost stays linear in the number of agents even in a crowd.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
-from shoal.world.sensors.frames import body_to_world
+from shoal.world.sensors.frames import body_to_world, world_to_body
 from shoal.world.sensors.raycast import ray_terrain_range
 
 
@@ -33,32 +34,35 @@ def beam_rays(model: Any, state: Any) -> tuple[np.ndarray, np.ndarray]:
     return origin, dirs
 
 
-def body_ranges(
-    pos: np.ndarray, radius: np.ndarray, origin: np.ndarray, dirs: np.ndarray, max_range: float
-) -> np.ndarray:
-    """``(N, B)`` distance from each beam's hull origin to the first other sphere, or ``inf``."""
-    n, nb = origin.shape[:2]
-    out = np.full(n * nb, np.inf)
-    if n < 2:
-        return out.reshape(n, nb)
-    reach = max_range + 2.0 * float(radius.max())
-    pairs = cKDTree(pos).query_pairs(reach, output_type="ndarray")
-    if pairs.shape[0] == 0:
-        return out.reshape(n, nb)
-    src = np.concatenate([pairs[:, 0], pairs[:, 1]])
-    dst = np.concatenate([pairs[:, 1], pairs[:, 0]])
-    oc = origin[src] - pos[dst][:, None, :]  # (P, B, 3)
-    d = dirs[src]
-    half_b = np.einsum("pbk,pbk->pb", oc, d)
-    c = np.einsum("pbk,pbk->pb", oc, oc) - np.square(radius[dst])[:, None]
-    disc = half_b * half_b - c
-    with np.errstate(invalid="ignore"):
-        t = -half_b - np.sqrt(disc)
-    t = np.where(c <= 0.0, 0.0, t)  # the hull already touches the other sphere
-    ok = (c <= 0.0) | ((disc >= 0.0) & (t >= 0.0))
-    flat = (src[:, None] * nb + np.arange(nb)[None, :])[ok]
-    np.minimum.at(out, flat, t[ok])
-    return out.reshape(n, nb)
+def body_ranges(model: Any, state: Any) -> np.ndarray:
+    """``(N, B)`` distance from each beam's hull point to the nearest other sphere, or ``inf``.
+
+    Only the ``neighbours`` nearest bodies within reach of each agent are candidates (a k-d
+    tree query), which keeps the cost linear in N even in a crowd.
+    """
+    spec = model.sensors.sonar
+    b = state.bodies
+    pos = b.agent_pos
+    radius = model.bodies.agent_radius
+    beams = spec.beams
+    n, nb = pos.shape[0], beams.shape[0]
+    if n < 2 or spec.neighbours == 0:
+        return np.full((n, nb), np.inf)
+    reach = spec.max_range + 2.0 * float(radius.max())
+    k = min(spec.neighbours + 1, n)
+    _, idx = cKDTree(pos).query(pos, k=k, distance_upper_bound=reach)
+    idx = idx.reshape(n, k)
+    valid = (idx < n) & (idx != np.arange(n)[:, None])
+    dst = np.where(valid, idx, 0)
+    rel = world_to_body((pos[dst] - pos[:, None, :]).reshape(-1, 3),
+                        np.repeat(b.agent_heading, k), np.repeat(b.agent_pitch, k))
+    along = rel @ beams.T  # (N * k, B) distance of the closest approach along each beam
+    miss2 = np.einsum("pk,pk->p", rel, rel)[:, None] - along * along
+    inside = np.square(radius[dst]).reshape(-1, 1) - miss2
+    ok = (inside >= 0.0) & (along > 0.0) & valid.reshape(-1, 1)
+    t = along - np.sqrt(np.where(ok, inside, 0.0)) - np.repeat(radius, k)[:, None]
+    t = np.where(ok, np.maximum(t, 0.0), np.inf).reshape(n, k, nb)
+    return t.min(axis=1)
 
 
 def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -70,9 +74,7 @@ def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndar
     ranges = ray_terrain_range(terrain, origin.reshape(-1, 3), dirs.reshape(-1, 3),
                                spec.max_range, step)
     if spec.bodies:
-        ranges = np.minimum(ranges, body_ranges(state.bodies.agent_pos,
-                                                model.bodies.agent_radius, origin, dirs,
-                                                spec.max_range).ravel())
+        ranges = np.minimum(ranges, body_ranges(model, state).ravel())
     echo = ranges <= spec.max_range
     measured = model.sensors.noise["sonar"].apply(np.where(echo, ranges, spec.max_range), rng,
                                                   low=0.0, high=spec.max_range)
