@@ -125,6 +125,26 @@ def test_the_slick_drifts_with_the_wind_at_the_configured_factor(current):
     assert mean_vel == pytest.approx(want, rel=1e-3)
 
 
+def test_the_mesh_moves_every_mesh_dt_and_keeps_time():
+    water = {"wind": [10.0, 0.0]}
+    coarse = world({"merge_distance": 0.0}, dt=0.1, water=water)
+    fine = world({"merge_distance": 0.0, "mesh_dt": 0.1}, dt=0.01, water=water)
+    every = world({"merge_distance": 0.0, "mesh_dt": 0.0}, dt=0.01, water=water)
+    a = run(coarse, seeded(coarse, hexagon(1.0), 1e-4), 99)
+    b = seeded(fine, hexagon(1.0), 1e-4)
+    moved = []
+    for _ in range(999):
+        before = b.node_pos
+        b = step_slick(fine, b, None, None)
+        moved.append(b.node_pos is not before)
+    c = run(every, seeded(every, hexagon(1.0), 1e-4), 999)
+    assert b.time == pytest.approx(10.0) and a.time == pytest.approx(10.0)
+    assert 95 <= sum(moved) <= 101  # once per 0.1 s, sharing arrays in between
+    assert np.allclose(slick_centroid(b), slick_centroid(a), rtol=1e-6)
+    assert np.allclose(slick_centroid(c), slick_centroid(a), rtol=0.02)
+    assert slick_spread(c) == pytest.approx(slick_spread(a), rel=0.02)
+
+
 def test_thickness_integrates_to_the_total_volume():
     model = world({"merge_distance": 0.0, "terminal_thickness": 1e-7})
     state = run(model, seeded(model, hexagon(1.5) + [3.0, -2.0], [1e-3, 2e-3, 3e-4, 1e-3,

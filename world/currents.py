@@ -109,15 +109,19 @@ class CurrentGrid:
             k0 = np.clip(np.searchsorted(self.levels, z, side="right") - 1, 0, nz - 2)
             k1 = k0 + 1
             tz = (z - self.levels[k0]) / (self.levels[k1] - self.levels[k0])
-        v = self.velocities
-        tx, ty, tz = tx[:, None], ty[:, None], tz[:, None]
-
-        def layer(k: np.ndarray) -> np.ndarray:
-            south = v[k, j0, i0] * (1.0 - tx) + v[k, j0, i1] * tx
-            north = v[k, j1, i0] * (1.0 - tx) + v[k, j1, i1] * tx
-            return south * (1.0 - ty) + north * ty
-
-        return layer(k0) * (1.0 - tz) + layer(k1) * tz
+        flat = self.velocities.reshape(-1, 3)
+        base = (k0 * ny + j0) * nx + i0
+        steps = ((k1 - k0) * (ny * nx), (j1 - j0) * nx, i1 - i0)
+        weights = ((1.0 - tz, tz), (1.0 - ty, ty), (1.0 - tx, tx))
+        out = np.zeros((pos.shape[0], 3))
+        for ck in (0, 1):
+            for cj in (0, 1):
+                wkj = weights[0][ck] * weights[1][cj]
+                row = base + ck * steps[0] + cj * steps[1]
+                for ci in (0, 1):
+                    w = wkj * weights[2][ci]
+                    out += w[:, None] * np.take(flat, row + ci * steps[2], axis=0)
+        return out
 
 
 def _axis_weights(f: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

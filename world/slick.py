@@ -27,6 +27,10 @@ Per step of dt (the force–momentum–position cycle, see :func:`step_slick`):
    Then x += v dt. Springs are sub-stepped when κ dt² or c dt would make the step unstable.
 5. **evaporation** (off by default): ``V ← V e^(−λ dt)``, λ = ``evaporation_rate`` (1/s).
 
+Oil joins the mesh every step; steps 2–5 run once ``mesh_dt`` seconds (default 0.1 s, or
+every step if smaller than ``dt``) have passed since they last ran, over that whole interval:
+the slick moves centimetres per second, so a 10 ms world cycle need not pay for it each time.
+
 ``slick_thickness_at(model, state, xy (K, 2)) -> (K,)`` metres sums the nodes' lenses.
 The slick draws no random numbers; ``rng`` is accepted for the uniform step signature.
 """
@@ -50,7 +54,7 @@ __all__ = [
 SLICK_KEYS = (
     "enabled", "capacity", "max_links", "link_radius", "merge_distance", "spring_stiffness",
     "damping", "break_stretch", "drag", "wind_factor", "spreading_coefficient",
-    "terminal_thickness", "oil_density", "evaporation_rate",
+    "terminal_thickness", "oil_density", "evaporation_rate", "mesh_dt",
 )
 
 
@@ -72,6 +76,7 @@ class SlickModel:
     terminal_thickness: float = 1e-6
     oil_density: float = 850.0
     evaporation_rate: float = 0.0
+    mesh_dt: float = 0.1
 
     @classmethod
     def disabled(cls) -> SlickModel:
@@ -106,6 +111,7 @@ class SlickModel:
             terminal_thickness=num("terminal_thickness", 1e-6, positive=True),
             oil_density=num("oil_density", 850.0, positive=True),
             evaporation_rate=num("evaporation_rate", 0.0, minimum=0.0),
+            mesh_dt=num("mesh_dt", 0.1, minimum=0.0),
         )
 
 
@@ -148,34 +154,47 @@ def step_slick(
     if not sm.active or not _feature(model, "slick") or state.node_pos.shape[0] == 0:
         return state
     dt = float(model.dt)
+    lag = state.lag + dt
+    due = lag >= sm.mesh_dt * (1.0 - 1e-9)
+    has_oil = surfaced is not None and len(surfaced) > 0
+    if not has_oil and not due:
+        return replace(state, time=state.time + dt, lag=lag)
     arrays = state.arrays_copy()
     joined = 0.0
-    if surfaced is not None and len(surfaced):
+    if has_oil:
         joined = join_oil(sm, arrays, surfaced.xy, surfaced.volume,
                           lambda xy: drift_velocity(model, xy, state.time))
-    active = arrays["node_active"]
-    idx = np.flatnonzero(active)
     evaporated = 0.0
-    if idx.size:
-        _spread(model, arrays, idx, dt)
-        _move(model, arrays, idx, dt, state.time)
-        if sm.evaporation_rate > 0.0:
-            before = arrays["node_volume"][idx]
-            after = before * math.exp(-sm.evaporation_rate * dt)
-            arrays["node_volume"][idx] = after
-            evaporated = float(np.sum(before - after))
-            gone = idx[after < 1e-18]
-            if gone.size:
-                active[gone] = False
-                evaporated += float(np.sum(after[after < 1e-18]))
-                arrays["node_volume"][gone] = 0.0
-                dead = np.isin(arrays["spring_nodes"], gone).any(axis=1)
-                arrays["spring_active"][dead] = False
+    idx = np.flatnonzero(arrays["node_active"])
+    if due and idx.size:
+        start = state.time + dt - lag  # the mesh last moved at this time
+        _spread(model, arrays, idx, lag)
+        _move(model, arrays, idx, lag, start)
+        evaporated = _evaporate(sm, arrays, idx, lag)
     return replace(
-        state, **arrays, time=state.time + dt,
+        state, **arrays, time=state.time + dt, lag=0.0 if due else lag,
         joined_volume=state.joined_volume + joined,
         evaporated_volume=state.evaporated_volume + evaporated,
     )
+
+
+def _evaporate(sm: SlickModel, arrays: dict[str, np.ndarray], idx: np.ndarray,
+               dt: float) -> float:
+    """First-order evaporation ``V e^(−λ dt)``; returns the volume lost (m³)."""
+    if sm.evaporation_rate <= 0.0:
+        return 0.0
+    before = arrays["node_volume"][idx]
+    after = before * math.exp(-sm.evaporation_rate * dt)
+    arrays["node_volume"][idx] = after
+    lost = float(np.sum(before - after))
+    gone = idx[after < 1e-18]
+    if gone.size:  # a patch too thin to matter: drop it and its springs
+        lost += float(np.sum(arrays["node_volume"][gone]))
+        arrays["node_active"][gone] = False
+        arrays["node_volume"][gone] = 0.0
+        dead = np.isin(arrays["spring_nodes"], gone).any(axis=1)
+        arrays["spring_active"][dead] = False
+    return lost
 
 
 def _spread(model: Any, arrays: dict[str, np.ndarray], idx: np.ndarray, dt: float) -> None:
@@ -236,8 +255,8 @@ def _spring_kick(sm: SlickModel, arrays: dict[str, np.ndarray], springs: np.ndar
     for axis in (0, 1):
         total[:, axis] = (np.bincount(i, weights=f[:, axis], minlength=pos.shape[0])
                           - np.bincount(j, weights=f[:, axis], minlength=pos.shape[0]))
-    touched = np.unique(np.concatenate([i, j]))
-    vel[touched] += h * total[touched] / mass[touched, None]
+    ends = arrays["node_active"]
+    vel[ends] += h * total[ends] / mass[ends, None]
     return springs
 
 

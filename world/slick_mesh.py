@@ -31,7 +31,8 @@ class SlickState:
     ``node_pos (M, 2)`` m, ``node_vel (M, 2)`` m/s, ``node_volume (M,)`` m³, ``node_radius
     (M,)`` m, ``node_active (M,)`` bool; springs ``spring_nodes (L, 2)`` node indices,
     ``spring_length0 (L,)`` m (length when made), ``spring_active (L,)`` bool; ``time`` s;
-    running totals ``joined_volume`` and ``evaporated_volume`` (m³).
+    ``lag`` s since the mesh last moved; running totals ``joined_volume`` and
+    ``evaporated_volume`` (m³).
     """
 
     node_pos: np.ndarray
@@ -43,6 +44,7 @@ class SlickState:
     spring_length0: np.ndarray
     spring_active: np.ndarray
     time: float = 0.0
+    lag: float = 0.0
     joined_volume: float = 0.0
     evaporated_volume: float = 0.0
     _index: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
@@ -105,8 +107,10 @@ def join_oil(
 ) -> float:
     """Add surfaced oil ``xy (S, 2)``, ``volume (S,)`` to the mesh in ``arrays`` (in place).
 
-    Oil landing within a node's radius plus ``merge_distance`` joins that node; the rest makes
-    new nodes (moving with ``drift(xy)``) linked to their neighbours. Returns the volume added.
+    Oil landing within a node's radius plus ``merge_distance`` joins that node. The rest is
+    grouped (each group: the points within ``merge_distance`` of its first point) into new
+    nodes at the group's volume-weighted centre, moving with ``drift(xy)`` and linked to their
+    neighbours; groups beyond the capacity join the nearest node. Returns the volume added.
     """
     active = arrays["node_active"]
     pos, radius, vol = arrays["node_pos"], arrays["node_radius"], arrays["node_volume"]
@@ -117,40 +121,77 @@ def join_oil(
         merge = dist <= radius[node] + sm.merge_distance
         np.add.at(vol, node[merge], volume[merge])
         pending = pending[~merge]
-    for s in pending:
-        point = xy[s : s + 1]
-        idx = np.flatnonzero(active)
-        free = np.flatnonzero(~active)
-        if idx.size:
-            node, dist = _nearest(pos, idx, point)
-            if free.size == 0 or dist[0] <= radius[node[0]] + sm.merge_distance:
-                vol[node[0]] += volume[s]
-                continue
-        slot = int(free[0])
-        pos[slot] = point[0]
-        arrays["node_vel"][slot] = drift(point)[0]
-        vol[slot] = volume[s]
-        radius[slot] = (3.0 * volume[s] / (4.0 * math.pi)) ** (1.0 / 3.0)
-        active[slot] = True
-        _link(sm, arrays, slot, idx)
+    if pending.size == 0:
+        return float(np.sum(volume))
+    group = _groups(xy[pending], sm.merge_distance)
+    n_groups = int(group.max()) + 1
+    group_volume = np.bincount(group, weights=volume[pending], minlength=n_groups)
+    centre = np.column_stack([
+        np.bincount(group, weights=volume[pending] * xy[pending, axis], minlength=n_groups)
+        for axis in (0, 1)
+    ]) / group_volume[:, None]
+    free = np.flatnonzero(~active)
+    made = min(n_groups, free.size)
+    slots = free[:made]
+    pos[slots] = centre[:made]
+    arrays["node_vel"][slots] = drift(centre[:made])
+    vol[slots] = group_volume[:made]
+    radius[slots] = (3.0 * group_volume[:made] / (4.0 * math.pi)) ** (1.0 / 3.0)
+    active[slots] = True
+    if made < n_groups:  # the mesh is full: the rest joins the nearest node
+        node, _ = _nearest(pos, np.flatnonzero(active), centre[made:])
+        np.add.at(vol, node, group_volume[made:])
+    _link(sm, arrays, slots)
     return float(np.sum(volume))
 
 
-def _link(sm: SlickModel, arrays: dict[str, np.ndarray], slot: int, others: np.ndarray) -> None:
-    """Springs from a new node to up to ``max_links`` nearest nodes within ``link_radius``."""
-    if sm.max_links == 0 or others.size == 0:
+def _groups(xy: np.ndarray, reach: float) -> np.ndarray:
+    """Group label per point ``(S,)``.
+
+    In order, an ungrouped point starts a group that takes every ungrouped point within
+    ``reach`` of it.
+    """
+    label = np.full(xy.shape[0], -1, dtype=np.int64)
+    if xy.shape[0] == 1 or reach <= 0.0:
+        return np.arange(xy.shape[0])
+    neighbours = cKDTree(xy).query_ball_point(xy, r=reach)
+    n = 0
+    for i, near in enumerate(neighbours):
+        if label[i] >= 0:
+            continue
+        near = np.asarray(near, dtype=np.int64)
+        label[near[label[near] < 0]] = n
+        n += 1
+    return label
+
+
+def _link(sm: SlickModel, arrays: dict[str, np.ndarray], new: np.ndarray) -> None:
+    """Springs from each new node to up to ``max_links`` nearest nodes within ``link_radius``.
+
+    Partners are older nodes or new nodes made before it in this step, so no pair is linked
+    twice.
+    """
+    everyone = np.flatnonzero(arrays["node_active"])
+    if sm.max_links == 0 or new.size == 0 or everyone.size < 2 or sm.link_radius <= 0.0:
         return
     pos = arrays["node_pos"]
-    dist = np.hypot(*(pos[others] - pos[slot]).T)
-    near = np.flatnonzero(dist <= sm.link_radius)
-    if near.size == 0:
-        return
-    near = near[np.argsort(dist[near], kind="stable")[: sm.max_links]]
-    free = np.flatnonzero(~arrays["spring_active"])[: near.size]
-    near = near[: free.size]
-    arrays["spring_nodes"][free, 0] = slot
-    arrays["spring_nodes"][free, 1] = others[near]
-    arrays["spring_length0"][free] = dist[near]
+    k = min(sm.max_links + 1, everyone.size)
+    dist, near = cKDTree(pos[everyone]).query(pos[new], k=k, distance_upper_bound=sm.link_radius)
+    dist, near = dist.reshape(new.size, k), near.reshape(new.size, k)
+    found = np.isfinite(dist)
+    other = np.where(found, everyone[np.minimum(near, everyone.size - 1)], -1)
+    rank = np.full(pos.shape[0], -1)
+    rank[new] = np.arange(new.size)
+    this = np.repeat(new[:, None], k, axis=1)
+    ok = found & (other != this) & ((rank[np.maximum(other, 0)] < 0)
+                                    | (rank[np.maximum(other, 0)] < rank[this]))
+    ok &= np.cumsum(ok, axis=1) <= sm.max_links
+    a, b, length = this[ok], other[ok], dist[ok]
+    free = np.flatnonzero(~arrays["spring_active"])[: a.size]
+    count = free.size
+    arrays["spring_nodes"][free, 0] = a[:count]
+    arrays["spring_nodes"][free, 1] = b[:count]
+    arrays["spring_length0"][free] = length[:count]
     arrays["spring_active"][free] = True
 
 
