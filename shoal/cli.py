@@ -12,7 +12,7 @@ import importlib
 import sys
 
 # Modules that contribute subcommands, in the order ``--help`` lists them.
-COMMAND_MODULES: tuple[str, ...] = ()
+COMMAND_MODULES: tuple[str, ...] = ("shoal.protocol.conform",)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,263 @@
+"""``shoal conform``: check a running agent of any language against protocol/SPEC.md.
+
+The checker is a minimal world for one agent: it answers ``world/join``, watches
+``alive/<id>``, publishes ``sense/<id>`` for a few ticks (with every sensor of the suite, an
+unknown top-level key and an unknown sensor key that the agent must ignore), and checks every
+``act/<id>`` it receives: it decodes per SPEC, arrives on the assigned id's key, carries that id
+and the tick of the sense it answers, once per tick. Midway it sends an ``error/<id>`` message,
+which the agent must survive. It prints one line per check and exits 0 when none failed.
+
+    shoal conform --sim demo --listen tcp/127.0.0.1:7447 --ticks 20
+    # then start the agent with --connect tcp/127.0.0.1:7447 --sim demo
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import queue
+import sys
+import threading
+import time
+from typing import Any
+
+import msgpack
+from shoal.protocol import keys
+from shoal.protocol.codec import decode, decode_act, encode
+from shoal.protocol.conform_checks import (
+    SENSOR_SUITE,
+    ActLog,
+    Report,
+    synthetic_sensors,
+)
+from shoal.protocol.conform_net import add_network_arguments, session_config
+from shoal.protocol.qos import ENCODING
+from shoal.protocol.schema import VERSION
+
+from shoal.errors import ProtocolError
+
+
+class MinimalWorld:
+    """One agent's world: join, token, sense/act for ``ticks`` ticks, then a report."""
+
+    def __init__(self, session: Any, sim: str, *, ticks: int = 10, timeout: float = 10.0,
+                 tick_timeout: float = 2.0, agent_id: int | None = None, dt: float = 0.01,
+                 sensors: tuple[str, ...] = SENSOR_SUITE) -> None:
+        import zenoh
+
+        self.zenoh = zenoh
+        self.session = session
+        self.sim = sim
+        self.ticks = ticks
+        self.timeout = timeout
+        self.tick_timeout = tick_timeout
+        self.default_id = agent_id
+        self.dt = dt
+        self.sensors = tuple(sensors)
+        self.report = Report()
+        self.joins: queue.Queue[tuple[bytes | None, dict[str, Any] | None, str | None]] = (
+            queue.Queue())
+        self.acts: queue.Queue[tuple[str, bytes]] = queue.Queue()
+        self.alive: set[int] = set()
+        self.alive_changed = threading.Condition()
+        self.assigned: int | None = None
+        self.latest_sense: bytes | None = None
+
+    # -- callbacks (zenoh threads) ----------------------------------------------------------
+    def _on_join(self, query: Any) -> None:
+        payload = query.payload.to_bytes() if query.payload is not None else None
+        try:
+            request = decode("join_request", payload if payload is not None else b"")
+            problem = None
+        except ProtocolError as exc:
+            request, problem = None, str(exc)
+        if request is None or self.assigned is not None:
+            reason = problem or "the conformance checker serves one agent"
+            reply = {"v": VERSION, "ok": False, "error": reason}
+        else:
+            agent_id = request.get("id", self.default_id if self.default_id is not None else 0)
+            self.assigned = agent_id
+            reply = {"v": VERSION, "ok": True, "id": agent_id, "kind": request["kind"],
+                     "sim": self.sim, "pos": [10.0, 20.0, -15.0], "heading": 0.5, "dt": self.dt,
+                     "tick": 0, "mode": "lockstep", "sensors": list(self.sensors),
+                     "params": {"range": 10.0, "tolerance": 1.0}}
+        query.reply(query.key_expr, encode("join_reply", reply), encoding=ENCODING)
+        self.joins.put((payload, request, problem))
+
+    def _on_alive(self, sample: Any) -> None:
+        try:
+            agent_id = keys.parse_id(str(sample.key_expr), "alive")
+        except ProtocolError:
+            return
+        with self.alive_changed:
+            if sample.kind == self.zenoh.SampleKind.PUT:
+                self.alive.add(agent_id)
+            else:
+                self.alive.discard(agent_id)
+            self.alive_changed.notify_all()
+
+    def _on_act(self, sample: Any) -> None:
+        self.acts.put((str(sample.key_expr), sample.payload.to_bytes()))
+
+    def _on_sense_query(self, query: Any) -> None:
+        if self.latest_sense is not None:
+            query.reply(query.key_expr, self.latest_sense, encoding=ENCODING)
+
+    # -- the run ------------------------------------------------------------------------------
+    def run(self) -> Report:
+        s = self.session
+        declared = [
+            s.declare_queryable(keys.join(self.sim), self._on_join),
+            s.liveliness().declare_subscriber(keys.alive_wildcard(self.sim), self._on_alive,
+                                              history=True),
+            s.declare_subscriber(keys.act_wildcard(self.sim), self._on_act),
+        ]
+        try:
+            self._run()
+        finally:
+            for d in declared:
+                d.undeclare()
+        return self.report
+
+    def _run(self) -> None:
+        r = self.report
+        try:
+            payload, request, problem = self.joins.get(timeout=self.timeout)
+        except queue.Empty:
+            r.fail("join: a world/join query arrives", f"none within {self.timeout} s")
+            r.skip_rest("no join")
+            return
+        r.ok("join: a world/join query arrives")
+        if request is None:
+            r.fail("join: the request decodes per SPEC (join_request)", problem or "")
+            r.skip_rest("join refused")
+            return
+        r.ok("join: the request decodes per SPEC (join_request)",
+             f"kind {request['kind']!r}" + (f", id {request['id']}" if "id" in request else ""))
+        agent_id = self.assigned
+        assert agent_id is not None
+        if not self._wait_alive(agent_id, True):
+            r.fail(f"token: alive/{agent_id} is declared after the join",
+                   f"not within {self.timeout} s")
+            r.skip_rest("no token")
+            return
+        r.ok(f"token: alive/{agent_id} is declared after the join")
+        self._exchange(agent_id)
+
+    def _wait_alive(self, agent_id: int, present: bool) -> bool:
+        deadline = time.monotonic() + self.timeout
+        with self.alive_changed:
+            while (agent_id in self.alive) != present:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self.alive_changed.wait(left)
+        return True
+
+    def _exchange(self, agent_id: int) -> None:
+        zenoh = self.zenoh
+        s = self.session
+        pub = s.declare_publisher(keys.sense(self.sim, agent_id), encoding=ENCODING,
+                                  congestion_control=zenoh.CongestionControl.BLOCK,
+                                  reliability=zenoh.Reliability.RELIABLE)
+        sense_q = s.declare_queryable(keys.sense(self.sim, agent_id), self._on_sense_query)
+        log = ActLog(agent_id)
+        self._drain(log, None)
+        try:
+            for tick in range(self.ticks):
+                msg = {"v": VERSION, "id": agent_id, "tick": tick, "time": tick * self.dt,
+                       "sensors": synthetic_sensors(self.sensors, tick),
+                       "conformance_extra": "readers ignore unknown keys"}
+                self.latest_sense = msgpack.packb(msg, use_bin_type=True)
+                decode("sense", self.latest_sense)  # the checker's own output must conform
+                pub.put(self.latest_sense)
+                if tick == self.ticks // 2:
+                    s.put(keys.error(self.sim, agent_id), encode("error", {
+                        "id": agent_id, "tick": tick, "key": keys.act(self.sim, agent_id),
+                        "reason": "conformance check: agents must survive error messages"}),
+                        encoding=ENCODING)
+                deadline = time.monotonic() + self.tick_timeout
+                while not log.answered_tick(tick):
+                    left = deadline - time.monotonic()
+                    if left <= 0 or not self._take(log, tick, left):
+                        break
+            time.sleep(min(0.2, self.tick_timeout))
+            self._drain(log, self.ticks - 1)
+        finally:
+            sense_q.undeclare()
+            pub.undeclare()
+        log.report(self.report, self.ticks)
+
+    def _take(self, log: ActLog, tick: int | None, timeout: float) -> bool:
+        try:
+            key, payload = self.acts.get(timeout=timeout)
+        except queue.Empty:
+            return False
+        log.add(key, payload, tick, decode_act)
+        return True
+
+    def _drain(self, log: ActLog, tick: int | None) -> int:
+        count = 0
+        while self._take(log, tick, 0.0):
+            count += 1
+        return count
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the checker with parsed arguments; print the report; 0 when nothing failed."""
+    import zenoh
+
+    zenoh.init_log_from_env_or("error")
+    try:
+        keys.prefix(args.sim)
+    except ProtocolError as exc:
+        print(f"shoal conform: {exc}", file=sys.stderr)
+        return 2
+    sensors = tuple(args.sensors.split(",")) if args.sensors else SENSOR_SUITE
+    with zenoh.open(session_config(args)) as session:
+        world = MinimalWorld(session, args.sim, ticks=args.ticks, timeout=args.timeout,
+                             tick_timeout=args.tick_timeout, agent_id=args.id, sensors=sensors)
+        print(f"shoal conform: waiting for an agent to join {keys.join(args.sim)} "
+              f"(timeout {args.timeout} s)", flush=True)
+        report = world.run()
+    if args.json:
+        print(json.dumps(report.as_dict(), indent=1))
+    else:
+        print(report.render())
+    return 0 if report.passed else 1
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``shoal conform``."""
+    parser = subparsers.add_parser(
+        "conform", help="check a running agent of any language against protocol/SPEC.md",
+        description=__doc__.splitlines()[0])
+    _arguments(parser)
+    parser.set_defaults(func=run)
+    return parser
+
+
+def _arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--sim", required=True, help="simulation name (the <sim> of the keys)")
+    parser.add_argument("--ticks", type=int, default=10, help="sense/act exchanges (default 10)")
+    parser.add_argument("--timeout", type=float, default=20.0,
+                        help="seconds to wait for the join and the token (default 20)")
+    parser.add_argument("--tick-timeout", type=float, default=2.0,
+                        help="seconds to wait for each act (default 2)")
+    parser.add_argument("--id", type=int, default=None,
+                        help="id to assign when the join asks for none (default 0)")
+    parser.add_argument("--sensors", default="",
+                        help=f"comma-separated suite to send (default {','.join(SENSOR_SUITE)})")
+    parser.add_argument("--json", action="store_true", help="print the report as JSON")
+    add_network_arguments(parser)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m shoal.protocol.conform",
+                                     description=__doc__.splitlines()[0])
+    _arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

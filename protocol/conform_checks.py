@@ -1,0 +1,184 @@
+"""The conformance checker's bookkeeping: the report, the act log and synthetic readings.
+
+Pure logic with no networking, so the rules that decide pass or fail are unit-testable.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from shoal.protocol import keys
+
+from shoal.errors import ProtocolError
+
+SENSOR_SUITE: tuple[str, ...] = (
+    "chemical", "slick", "temperature", "pressure", "conductance", "flow", "battery",
+    "accelerometer", "compass", "collision", "sonar", "signal",
+)
+"""Every sensor name; the checker sends all of them unless told a suite."""
+
+PASS, FAIL, WARN, SKIP = "PASS", "FAIL", "WARN", "SKIP"
+
+
+@dataclass
+class Report:
+    """Checks in the order they ran: ``(status, name, detail)``."""
+
+    checks: list[tuple[str, str, str]] = field(default_factory=list)
+
+    def ok(self, name: str, detail: str = "") -> None:
+        self.checks.append((PASS, name, detail))
+
+    def fail(self, name: str, detail: str = "") -> None:
+        self.checks.append((FAIL, name, detail))
+
+    def warn(self, name: str, detail: str = "") -> None:
+        self.checks.append((WARN, name, detail))
+
+    def check(self, passed: bool, name: str, detail: str = "", *, soft: bool = False) -> None:
+        """PASS, or FAIL (WARN when ``soft``)."""
+        self.checks.append((PASS if passed else (WARN if soft else FAIL), name, detail))
+
+    def skip_rest(self, reason: str) -> None:
+        self.checks.append((SKIP, "sense/act exchange", f"not run: {reason}"))
+
+    @property
+    def passed(self) -> bool:
+        return bool(self.checks) and all(s != FAIL for s, _, _ in self.checks)
+
+    def counts(self) -> Counter[str]:
+        return Counter(s for s, _, _ in self.checks)
+
+    def render(self) -> str:
+        lines = [f"{s}  {n}" + (f" — {d}" if d else "") for s, n, d in self.checks]
+        c = self.counts()
+        verdict = "conforms" if self.passed else "DOES NOT CONFORM"
+        lines.append(f"{verdict}: {c[PASS]} passed, {c[FAIL]} failed, {c[WARN]} warnings, "
+                     f"{c[SKIP]} skipped")
+        return "\n".join(lines)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"passed": self.passed,
+                "checks": [{"status": s, "name": n, "detail": d} for s, n, d in self.checks]}
+
+
+def synthetic_sensors(suite: tuple[str, ...], tick: int) -> dict[str, Any]:
+    """Plausible readings for every sensor in ``suite`` (layout of docs/sensors.md).
+
+    Includes an unknown sensor key, which agents must ignore. Deterministic in ``tick``.
+    """
+    angle = 0.1 * tick
+    values: dict[str, dict[str, Any]] = {
+        "chemical": {"chemical": 0.25},
+        "slick": {"slick": 0.0},
+        "temperature": {"temperature": 12.5},
+        "pressure": {"pressure": 15.1 + 0.01 * tick},
+        "conductance": {"conductance": 41.2},
+        "flow": {"flow": [-0.1, 0.05, 0.0]},
+        "battery": {"battery": 0.99, "battery_j": 356400.0},
+        "accelerometer": {"accelerometer": [0.0, 0.0, 9.81]},
+        "compass": {"compass": (90.0 - math.degrees(angle)) % 360.0, "compass_pitch": 0.0},
+        "collision": {"collision": tick == 3, "collision_normal":
+                      [0.0, 0.0, 1.0] if tick == 3 else [0.0, 0.0, 0.0]},
+        "sonar": {"sonar": [50.0, 21.5, 12.25, 50.0, 50.0]},
+        "signal": {"signal_id": [0], "signal_dir": [[math.cos(angle), math.sin(angle), 0.0]],
+                   "signal_strength": [-40.0 - tick % 5]} if tick % 4 else
+                  {"signal_id": [], "signal_dir": [], "signal_strength": []},
+    }
+    out: dict[str, Any] = {}
+    for name in suite:
+        out.update(values.get(name, {}))
+    out["conformance_unknown_sensor"] = [1, "ignore me"]
+    return out
+
+
+@dataclass
+class ActLog:
+    """Everything received on ``act/*`` during a run, classified against the rules of SPEC §4.4."""
+
+    agent_id: int
+    answered: Counter[int] = field(default_factory=Counter)
+    decode_errors: list[str] = field(default_factory=list)
+    wrong_key: list[str] = field(default_factory=list)
+    id_mismatch: list[str] = field(default_factory=list)
+    bad_tick: list[str] = field(default_factory=list)
+    out_of_range: list[str] = field(default_factory=list)
+    early: int = 0
+    total: int = 0
+
+    def add(self, key: str, payload: bytes, tick: int | None,
+            decode_act: Callable[..., dict[str, Any]]) -> None:
+        """Classify one act received while the sense of ``tick`` was current (None: before)."""
+        self.total += 1
+        try:
+            key_id = keys.parse_id(key, "act")
+        except ProtocolError as exc:
+            self.wrong_key.append(str(exc))
+            return
+        if key_id != self.agent_id:
+            self.wrong_key.append(f"act on {key} (the agent was given id {self.agent_id})")
+        try:
+            msg = decode_act(payload)
+        except ProtocolError as exc:
+            self.decode_errors.append(str(exc))
+            return
+        if msg["id"] != key_id:
+            self.id_mismatch.append(f"id {msg['id']} on {key}")
+        if tick is None:
+            self.early += 1
+            return
+        if msg["tick"] != tick:
+            self.bad_tick.append(f"tick {msg['tick']} while the current sense was tick {tick}")
+            return
+        self.answered[tick] += 1
+        for name in ("thrust", "fins"):
+            if any(abs(x) > 1.0 for x in msg.get(name, ())):
+                self.out_of_range.append(f"{name} {msg[name]} at tick {tick}")
+
+    def answered_tick(self, tick: int) -> bool:
+        return self.answered[tick] > 0
+
+    def report(self, report: Report, ticks: int) -> None:
+        """Append the act checks to ``report`` for a run of ``ticks`` sense messages."""
+        got = [t for t in range(ticks) if self.answered[t]]
+        missing = [t for t in range(ticks) if not self.answered[t]]
+        report.check(not missing, "act: one arrives for every sense tick",
+                     f"{len(got)}/{ticks} ticks answered"
+                     + (f"; missing {_first(missing)}" if missing else ""))
+        report.check(not self.decode_errors, "act: every payload decodes per SPEC (act)",
+                     _summary(self.decode_errors, self.total))
+        report.check(not self.wrong_key, f"act: put on act/{self.agent_id}, the assigned id",
+                     _summary(self.wrong_key, self.total))
+        report.check(not self.id_mismatch, "act: the id field equals the key's id",
+                     _summary(self.id_mismatch, self.total))
+        report.check(not self.bad_tick, "act: tick is the tick of the sense it answers",
+                     _summary(self.bad_tick, self.total))
+        dups = sorted(t for t, n in self.answered.items() if n > 1)
+        report.check(not dups, "act: at most one per tick (duplicates: the latest wins)",
+                     f"duplicates at ticks {_first(dups)}" if dups else "", soft=True)
+        report.check(not self.out_of_range, "act: thrust and fins within [-1, 1]",
+                     _summary(self.out_of_range, self.total) + (" (the world clips them)"
+                                                               if self.out_of_range else ""),
+                     soft=True)
+        report.check(not self.early, "act: none before the first sense",
+                     f"{self.early} early" if self.early else "", soft=True)
+        if ticks >= 2:
+            after = [t for t in range(ticks // 2 + 1, ticks) if self.answered[t]]
+            report.check(bool(after) or ticks // 2 + 1 >= ticks,
+                         "error/<id>: the agent keeps acting after an error message",
+                         f"{len(after)} ticks answered after it")
+
+
+def _first(items: list[Any], n: int = 8) -> str:
+    text = ", ".join(str(x) for x in items[:n])
+    return text + (f", ... ({len(items)} in all)" if len(items) > n else "")
+
+
+def _summary(problems: list[str], total: int) -> str:
+    if not problems:
+        return f"{total} acts"
+    return f"{len(problems)} of {total}: {problems[0]}"

@@ -1,0 +1,108 @@
+"""The conformance checker against real agent processes: a conforming one and broken ones."""
+
+import socket
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+pytestmark = pytest.mark.integration
+
+AGENT = textwrap.dedent('''
+    """A tiny agent speaking the SPEC directly (zenoh + msgpack), with optional defects."""
+    import json, math, sys, threading, time
+    import msgpack, zenoh
+
+    endpoint, sim, defect = sys.argv[1], sys.argv[2], sys.argv[3]
+    zenoh.init_log_from_env_or("error")
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    session = zenoh.open(conf)
+    reply = None
+    for _ in range(100):
+        req = {"v": 1, "kind": "supporter", "lang": "python"}
+        replies = list(session.get(f"shoal/{sim}/world/join", payload=msgpack.packb(req),
+                                   timeout=2.0))
+        if replies and replies[0].ok:
+            reply = msgpack.unpackb(replies[0].ok.payload.to_bytes())
+            break
+        time.sleep(0.1)
+    assert reply and reply["ok"], reply
+    me = reply["id"]
+    act_id = me + 1 if defect == "wrong_key" else me
+    pub = session.declare_publisher(f"shoal/{sim}/act/{act_id}",
+                                    congestion_control=zenoh.CongestionControl.BLOCK)
+    done = threading.Event()
+
+    def on_sense(sample):
+        msg = msgpack.unpackb(sample.payload.to_bytes())
+        signal = msg["sensors"].get("signal_dir") or [[1.0, 0.0, 0.0]]
+        act = {"v": 1, "id": me, "tick": msg["tick"], "thrust": list(signal[0]),
+               "fins": [0.0, 0.0], "emit": False, "dock": -1}
+        if defect == "nan":
+            act["thrust"] = [math.nan, 0.0, 0.0]
+        elif defect == "wrong_tick":
+            act["tick"] = msg["tick"] + 1
+        elif defect == "float_tick":
+            act["tick"] = float(msg["tick"])
+        pub.put(msgpack.packb(act))
+
+    def on_error(sample):
+        msgpack.unpackb(sample.payload.to_bytes())
+
+    sub = session.declare_subscriber(f"shoal/{sim}/sense/{me}", on_sense)
+    err = session.declare_subscriber(f"shoal/{sim}/error/{me}", on_error)
+    token = session.liveliness().declare_token(f"shoal/{sim}/alive/{me}")
+    time.sleep(float(sys.argv[4]))
+''')
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def run_pair(tmp_path, defect, ticks=8):
+    script = tmp_path / "agent.py"
+    script.write_text(AGENT)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    checker = subprocess.Popen(
+        [sys.executable, "-m", "shoal.cli", "conform", "--sim", "conformtest", "--listen",
+         endpoint, "--ticks", str(ticks), "--timeout", "15", "--tick-timeout", "1.5"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    agent = subprocess.Popen([sys.executable, str(script), endpoint, "conformtest", defect,
+                              "30"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        out, err = checker.communicate(timeout=90)
+    finally:
+        agent.kill()
+        agent.wait()
+        if checker.poll() is None:
+            checker.kill()
+    return checker.returncode, out + err
+
+
+def test_a_conforming_agent_passes(tmp_path):
+    code, out = run_pair(tmp_path, "none")
+    assert code == 0, out
+    assert "conforms: " in out and "FAIL" not in out
+    assert "PASS  act: one arrives for every sense tick — 8/8 ticks answered" in out
+    assert "PASS  token: alive/0 is declared after the join" in out
+    assert "PASS  error/<id>: the agent keeps acting after an error message" in out
+
+
+@pytest.mark.parametrize(("defect", "failing"), [
+    ("nan", "FAIL  act: every payload decodes per SPEC (act) — 4 of 4: act.thrust[0]"),
+    ("wrong_tick", "FAIL  act: tick is the tick of the sense it answers"),
+    ("float_tick", "FAIL  act: every payload decodes per SPEC (act) — 4 of 4: act.tick"),
+    ("wrong_key", "FAIL  act: put on act/0, the assigned id"),
+])
+def test_a_broken_agent_fails_with_the_reason(tmp_path, defect, failing):
+    code, out = run_pair(tmp_path, defect, ticks=4)
+    assert code == 1, out
+    assert "DOES NOT CONFORM" in out
+    assert failing in out
