@@ -2,11 +2,13 @@
 
 Every command takes the same flags as Zenoh's own examples (``add_network_arguments``):
 
-- ``--mode peer|client|router`` (default ``peer``),
+- ``--mode peer|client|router`` (default ``peer``; also ``--zenoh-mode``, the only spelling on
+  commands whose ``--mode`` is the clock mode: ``shoal world``, ``shoal run``),
 - ``--connect ENDPOINT`` and ``--listen ENDPOINT`` (repeatable, e.g. ``tcp/10.0.0.5:7447``),
 - ``--config FILE`` (a Zenoh JSON5 configuration file, loaded first; the flags patch it),
 - ``--discover`` (turn LAN multicast scouting on: for several machines with no endpoints),
-- ``--sim NAME`` (all keys live under ``shoal/<NAME>/``; default ``$SHOAL_SIM`` or ``shoal``).
+- ``--sim NAME`` (all keys live under ``shoal/<NAME>/``; default ``$SHOAL_SIM``, else the
+  default scenario's name, as ``shoal world`` does with no scenario).
 
 Wiring on one machine (the default, no flags): the **world is the hub**: it listens on
 ``tcp/127.0.0.1:<port>`` and every other process (agents, router, analyzer, ``shoal ctl``)
@@ -44,7 +46,7 @@ import zenoh
 from shoal.errors import ShoalError
 
 DEFAULT_PORT = 7447
-DEFAULT_SIM = "shoal"
+DEFAULT_SIM = "shoal"  # only if the default scenario cannot be read
 LOOPBACK = "127.0.0.1"
 LEASE_MS = 1000
 KEEP_ALIVE = 4
@@ -69,7 +71,7 @@ class NetworkOptions:
     listen: tuple[str, ...] = ()
     config: str | None = None
     discover: bool = False
-    sim: str = field(default_factory=lambda: os.environ.get("SHOAL_SIM", DEFAULT_SIM))
+    sim: str = field(default_factory=lambda: default_sim())
 
     @classmethod
     def coerce(
@@ -79,9 +81,12 @@ class NetworkOptions:
         if isinstance(source, NetworkOptions):
             return source
         get = source.get if isinstance(source, Mapping) else lambda k, d=None: getattr(source, k, d)
-        sim = get("sim") or os.environ.get("SHOAL_SIM", DEFAULT_SIM)
+        sim = get("sim") or default_sim()
+        mode = get("zenoh_mode")
+        if mode is None and isinstance(source, Mapping):
+            mode = source.get("mode")
         options = cls(
-            mode=get("mode"),
+            mode=mode,
             connect=tuple(get("connect") or ()),
             listen=tuple(get("listen") or ()),
             config=get("config"),
@@ -106,7 +111,7 @@ class NetworkOptions:
         """These options as command-line flags (for starting a child process)."""
         argv: list[str] = ["--sim", self.sim]
         if self.mode:
-            argv += ["--mode", self.mode]
+            argv += ["--zenoh-mode", self.mode]
         for endpoint in self.connect:
             argv += ["--connect", endpoint]
         for endpoint in self.listen:
@@ -127,10 +132,24 @@ def check_sim_name(sim: str) -> str:
     return sim
 
 
-def add_network_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the shared networking flags (``--mode``, ``--connect``, ...) to ``parser``."""
+def add_network_arguments(
+    parser: argparse.ArgumentParser, *, role: Role | None = None
+) -> argparse.ArgumentParser:
+    """Add the shared networking flags (``--mode``, ``--connect``, ...) to ``parser``.
+
+    Flags the parser already has are left alone: a command whose ``--mode`` means something else
+    (``shoal world --mode lockstep``) gets the Zenoh mode as ``--zenoh-mode`` only, and one that
+    defines its own ``--sim`` keeps it. ``--zenoh-mode`` is accepted everywhere. ``role`` is what
+    :func:`config_from_args` configures (``"hub"`` for the world); by default it is ``"hub"`` for
+    the ``world`` command and ``"member"`` for every other.
+    """
+    taken = set(parser._option_string_actions)  # argparse has no public "has option"
     group = parser.add_argument_group("networking (Zenoh)")
-    group.add_argument("--mode", choices=MODES, default=None, help="Zenoh session mode (peer)")
+    mode_flags = ["--zenoh-mode"] if "--mode" in taken else ["--mode", "--zenoh-mode"]
+    group.add_argument(
+        *mode_flags, dest="zenoh_mode", choices=MODES, default=None,
+        help="Zenoh session mode (default peer)",
+    )
     group.add_argument(
         "--connect", action="append", default=[], metavar="ENDPOINT",
         help="endpoint to connect to, e.g. tcp/10.0.0.5:7447 (repeatable)",
@@ -144,11 +163,49 @@ def add_network_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentP
         "--discover", action="store_true",
         help="turn LAN multicast scouting on (several machines, no endpoints needed)",
     )
-    group.add_argument(
-        "--sim", metavar="NAME", default=None,
-        help=f"simulation name: keys live under shoal/NAME/ (default $SHOAL_SIM or {DEFAULT_SIM})",
-    )
+    if "--sim" not in taken:
+        group.add_argument(
+            "--sim", metavar="NAME", default=None,
+            help="simulation name: keys live under shoal/NAME/ "
+            "(default $SHOAL_SIM or the default scenario's name)",
+        )
+    if role is None:
+        role = "hub" if parser.prog.split()[-1] == "world" else "member"
+    parser.set_defaults(net_role=role)
     return parser
+
+
+add_arguments = add_network_arguments
+"""Alias of :func:`add_network_arguments`."""
+
+
+def config_from_args(args: argparse.Namespace, *, role: Role | None = None) -> zenoh.Config:
+    """The session configuration for parsed arguments (role as registered, unless given)."""
+    return session_config(args, role=role or getattr(args, "net_role", "member"))
+
+
+def default_config(*, role: Role = "hub") -> zenoh.Config:
+    """The configuration with no flags at all (for the world, unless ``role`` says otherwise)."""
+    return session_config(NetworkOptions(), role=role)
+
+
+_default_sim: str | None = None
+
+
+def default_sim() -> str:
+    """``$SHOAL_SIM``, else the default scenario's ``[simulation] name`` (what the world uses)."""
+    global _default_sim
+    env = os.environ.get("SHOAL_SIM")
+    if env:
+        return env
+    if _default_sim is None:
+        try:
+            from shoal.scenarios import load
+
+            _default_sim = load(None).simulation.name
+        except Exception:  # a broken default scenario must not break networking
+            _default_sim = DEFAULT_SIM
+    return _default_sim
 
 
 def hub_endpoint(sim: str) -> str:

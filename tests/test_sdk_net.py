@@ -103,3 +103,30 @@ def test_options_round_trip_through_argv():
     options = NetworkOptions.coerce(parse("--sim", "x", "--connect", "tcp/a:1", "--discover"))
     again = NetworkOptions.coerce(parse(*options.to_argv()))
     assert again == options
+
+
+def test_commands_with_their_own_mode_and_sim_keep_them():
+    parser = argparse.ArgumentParser(prog="shoal world")
+    parser.add_argument("--mode", choices=("lockstep", "realtime"))
+    parser.add_argument("--sim")
+    add_network_arguments(parser)
+    args = parser.parse_args(["--mode", "realtime", "--zenoh-mode", "client", "--sim", "w"])
+    assert args.mode == "realtime"
+    assert args.net_role == "hub"
+    options = NetworkOptions.coerce(args)
+    assert options.mode == "client" and options.sim == "w"
+
+
+def test_config_from_args_uses_the_registered_role():
+    from shoal.net import config_from_args
+
+    hub = argparse.ArgumentParser(prog="shoal world")
+    add_network_arguments(hub)
+    assert get(config_from_args(hub.parse_args([])), "listen/endpoints") == [
+        f"tcp/127.0.0.1:{DEFAULT_PORT}"
+    ]
+    member = argparse.ArgumentParser(prog="shoal ctl")
+    add_network_arguments(member)
+    assert get(config_from_args(member.parse_args([])), "connect/endpoints") == [
+        f"tcp/127.0.0.1:{DEFAULT_PORT}"
+    ]
