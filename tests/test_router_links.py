@@ -1,0 +1,231 @@
+"""Link evaluation and scheduling: loss grows with distance, interference, half-duplex, order."""
+
+import numpy as np
+import pytest
+from shoal.router import keyed, links
+from shoal.router.config import AcousticConfig, OpticalConfig
+from shoal.router.corrupt import error_count, flip_bits
+from shoal.router.los import LineOfSight
+from shoal.router.schedule import MediumSchedule
+from shoal.router.sound import SoundSpeed
+from shoal.world.terrain import Terrain
+
+WORD = keyed.seed_word(11)
+
+
+def flat(size=8000.0, depth=-200.0):
+    return LineOfSight.from_terrain(
+        Terrain(heights=np.full((9, 9), depth), origin=(0.0, 0.0), spacing=(size / 8, size / 8))
+    )
+
+
+def ridge():
+    x = np.linspace(0.0, 100.0, 101)
+    heights = np.tile(np.where(np.abs(x - 50.0) < 3.0, -5.0, -30.0), (51, 1))
+    return LineOfSight.from_terrain(Terrain(heights=heights, origin=(0, 0), spacing=(1.0, 1.0)))
+
+
+def one_to_many(distances, frames=1):
+    """Agent 0 at the origin, receivers along x at ``distances``; ``frames`` broadcasts."""
+    pos = np.zeros((len(distances) + 1, 3))
+    pos[:, 2] = -50.0
+    pos[1:, 0] = distances
+    tx = links.Transmissions(
+        src=np.zeros(frames, np.int64), frame=np.arange(frames), dst=np.full(frames, -1),
+        bits=np.full(frames, 288), start_s=np.zeros(frames),
+    )  # fmt: skip
+    return pos, tx
+
+
+def per_at(cfg, rec):
+    sinr = rec.snr_db
+    return np.where(
+        sinr < cfg.threshold_db,
+        1.0,
+        1 - (1 - links.ber_of(cfg, sinr)) ** rec.bits,
+    )
+
+
+def test_per_rises_with_distance_and_falls_with_source_level():
+    d = np.linspace(500.0, 12000.0, 60)
+    pos, tx = one_to_many(d)
+    alive = np.ones(pos.shape[0], bool)
+    pers = []
+    for sl in (160.0, 170.0, 180.0):
+        cfg = AcousticConfig(source_level_db=sl, threshold_db=-100.0)
+        rec = links.evaluate_acoustic(cfg, SoundSpeed.fixed(1500.0), flat(), tx, pos, alive, WORD)
+        per = per_at(cfg, rec)[np.argsort(rec.distance_m)]
+        assert np.all(np.diff(per) >= 0) and per[0] < 1e-6 and per[-1] > 0.99
+        pers.append(per)
+    assert np.all(pers[0] >= pers[1]) and np.all(pers[1] >= pers[2])
+    assert np.any(pers[0] > pers[1] + 0.1)
+
+
+def test_graded_loss_matches_per_statistically():
+    # many frames at a distance where PER is about one half: the delivered share follows PER
+    cfg = AcousticConfig(threshold_db=-100.0)
+    dist = np.linspace(4000, 9000, 200)
+    pos, _ = one_to_many(dist)
+    rec0 = links.evaluate_acoustic(
+        cfg, SoundSpeed.fixed(1500.0), flat(), one_to_many(dist)[1], pos,
+        np.ones(pos.shape[0], bool), WORD,
+    )  # fmt: skip
+    target = np.argmin(np.abs(per_at(cfg, rec0) - 0.5))
+    pos, tx = one_to_many([dist[target]], frames=4000)
+    rec = links.evaluate_acoustic(cfg, SoundSpeed.fixed(1500.0), flat(), tx, pos,
+                                  np.ones(2, bool), WORD)
+    outcome, _ = links.decide_acoustic(cfg, rec)
+    per = per_at(cfg, rec)[0]
+    lost = np.mean(outcome == links.BIT_ERRORS)
+    assert 0.2 < per < 0.8
+    assert lost == pytest.approx(per, abs=0.04)
+
+
+def test_fading_grades_threshold_losses():
+    pos, tx = one_to_many([3000.0], frames=2000)
+    base = AcousticConfig()
+    rec = links.evaluate_acoustic(base, SoundSpeed.fixed(1500.0), flat(), tx, pos,
+                                  np.ones(2, bool), WORD)
+    threshold = float(rec.snr_db[0])  # at the mean SNR: fading decides
+    faded = AcousticConfig(rician_k=2.0, threshold_db=threshold)
+    outcome, sinr = links.decide_acoustic(faded, rec)
+    share = np.mean(outcome == links.BELOW_THRESHOLD)
+    assert 0.3 < share < 0.8
+    assert np.std(sinr) > 1.0
+
+
+def test_delay_and_duration():
+    pos, tx = one_to_many([3000.0])
+    cfg = AcousticConfig(bit_rate=1000.0)
+    rec = links.evaluate_acoustic(cfg, SoundSpeed.fixed(1500.0), flat(), tx, pos,
+                                  np.ones(2, bool), WORD)
+    assert rec.start_s[0] == pytest.approx(2.0)
+    assert rec.end_s[0] - rec.start_s[0] == pytest.approx(288 / 1000.0)
+
+
+def test_gsw_profile_travel_time_between_fixed_bounds():
+    speed = SoundSpeed.profile(lambda z: 1480.0 + 0.1 * z, 200.0)  # slower with depth
+    t = speed.travel_time_s(np.array([100.0, 100.0]), np.array([-10.0, -10.0]),
+                            np.array([-10.0, -110.0]))
+    assert t[0] == pytest.approx(100.0 / 1479.0, rel=1e-6)
+    assert 100.0 / 1479.0 < t[1] < 100.0 / 1469.0
+
+
+def test_ridge_blocks_optical_and_shadows_acoustic():
+    los = ridge()
+    pos = np.array([[40.0, 25.0, -25.0], [60.0, 25.0, -25.0], [40.0, 45.0, -2.0],
+                    [60.0, 45.0, -2.0]])
+    alive = np.ones(4, bool)
+    tx = links.Transmissions(np.array([0, 2]), np.array([0, 0]), np.array([1, 3]),
+                             np.array([288, 288]), np.zeros(2))
+    ocfg = OpticalConfig()
+    orec = links.evaluate_optical(ocfg, los, tx, pos, alive, WORD)
+    pick = orec.addressed
+    oout, _ = links.decide_optical(ocfg, orec.take(np.flatnonzero(pick)))
+    assert list(oout) == [links.NO_LINE_OF_SIGHT, links.DELIVERED]
+    acfg = AcousticConfig(shadowing_db=25.0)
+    arec = links.evaluate_acoustic(acfg, SoundSpeed.fixed(1500.0), los, tx, pos, alive, WORD)
+    arec = arec.take(np.flatnonzero(arec.addressed))
+    assert list(arec.clear) == [False, True]
+    assert arec.snr_db[1] - arec.snr_db[0] == pytest.approx(25.0)
+    aout, _ = links.decide_acoustic(acfg, arec)
+    assert list(aout) == [links.DELIVERED, links.DELIVERED]
+
+
+def schedule(cfg, los, **kw):
+    def evaluate(tx, pos, alive):
+        return links.evaluate_acoustic(cfg, SoundSpeed.fixed(1500.0), los, tx, pos, alive, WORD)
+
+    def decide(rec, interference):
+        return links.decide_acoustic(cfg, rec, interference)
+
+    opts = dict(interference=cfg.interference, half_duplex=cfg.half_duplex, longest_s=1.0)
+    opts.update(kw)
+    return MediumSchedule(cfg.bit_rate, evaluate, decide, **opts)
+
+
+def test_interferer_lowers_delivery():
+    # 0 -> 1 at 3 km; agent 2, 3 km beyond 1, sends at the same time (same arrival)
+    pos = np.array([[0.0, 0, -50], [3000.0, 0, -50], [6000.0, 0, -50]])
+    alive = np.ones(3, bool)
+    cfg = AcousticConfig(threshold_db=5.0)
+    results = {}
+    for label, senders in (("alone", [0]), ("jammed", [0, 2])):
+        s = schedule(cfg, flat())
+        n = len(senders)
+        s.transmit(links.Transmissions(np.array(senders), np.zeros(n, np.int64),
+                                       np.array([1] * n), np.full(n, 288), np.zeros(n)),
+                   pos, alive)
+        d = s.settle(10.0)
+        results[label] = d
+    alone = results["alone"]
+    jammed = results["jammed"]
+    mine = jammed.src == 0
+    assert alone.outcome[0] == links.DELIVERED
+    assert jammed.snr_db[mine][0] < alone.snr_db[0] - 5.0
+    assert jammed.outcome[mine][0] == links.BELOW_THRESHOLD
+    # frames apart in time do not interfere
+    s = schedule(cfg, flat())
+    s.transmit(links.Transmissions(np.array([0, 2]), np.zeros(2, np.int64), np.array([1, 1]),
+                                   np.full(2, 288), np.array([0.0, 5.0])), pos, alive)
+    d = s.settle(20.0)
+    assert list(d.outcome) == [links.DELIVERED, links.DELIVERED]
+
+
+def test_half_duplex_and_modem_queue():
+    pos = np.array([[0.0, 0, -50], [1500.0, 0, -50]])
+    alive = np.ones(2, bool)
+    cfg = AcousticConfig(bit_rate=100.0)  # 288 bits -> 2.88 s on the air
+    s = schedule(cfg, flat())
+    # 1 transmits (2 .. 4.88 s) while 0's frame arrives (1 .. 3.88 s): 1 hears nothing;
+    # 1's frame reaches 0 (3 .. 5.88 s) after 0 stopped sending (2.88 s): 0 hears it
+    s.transmit(links.Transmissions(np.array([0, 1]), np.array([0, 0]), np.array([1, 0]),
+                                   np.full(2, 288), np.array([0.0, 2.0])), pos, alive)
+    d = s.settle(100.0)
+    assert list(zip(d.src.tolist(), d.outcome.tolist(), strict=True)) == [
+        (0, links.HALF_DUPLEX), (1, links.DELIVERED)]  # fmt: skip
+    # two frames from the same modem queue one after the other
+    s = schedule(cfg, flat(), half_duplex=False, interference=False)
+    s.transmit(links.Transmissions(np.array([0, 0]), np.array([0, 1]), np.array([1, 1]),
+                                   np.full(2, 288), np.zeros(2)), pos, alive)
+    d = s.settle(100.0)
+    assert d.time_sent.tolist() == pytest.approx([0.0, 2.88])
+    assert d.time.tolist() == pytest.approx([1.0 + 2.88, 1.0 + 5.76])
+
+
+def test_settle_waits_for_the_last_bit_and_is_order_independent():
+    rng = np.random.default_rng(4)
+    pos = np.column_stack([rng.uniform(0, 6000, (12, 2)), np.full(12, -60.0)])
+    alive = np.ones(12, bool)
+    cfg = AcousticConfig(rician_k=3.0, threshold_db=3.0)
+    frames = links.Transmissions(
+        src=rng.integers(0, 12, 30), frame=np.arange(30), dst=rng.integers(-1, 12, 30),
+        bits=np.full(30, 288), start_s=np.sort(rng.uniform(0, 4, 30)),
+    )  # fmt: skip
+
+    def run(batches, settle_times):
+        s = schedule(cfg, flat())
+        out = []
+        for idx in batches:
+            s.transmit(links.Transmissions(*(getattr(frames, f)[idx] for f in
+                       ("src", "frame", "dst", "bits", "start_s"))), pos, alive)
+        for t in settle_times:
+            d = s.settle(t)
+            assert np.all(d.time <= t)
+            out += list(zip(d.src.tolist(), d.dst.tolist(), d.frame.tolist(),
+                            d.outcome.tolist(), np.round(d.snr_db, 9).tolist(), strict=True))
+        return sorted(out)
+
+    all_at_once = run([np.arange(30)], [100.0])
+    one_by_one = run([np.array([k]) for k in range(30)], np.arange(0.5, 100, 0.5))
+    assert all_at_once == one_by_one
+    assert len({o[3] for o in all_at_once}) > 1  # a mix of outcomes
+
+
+def test_corruption_flips_bits_deterministically():
+    data = bytes(range(64))
+    a = flip_bits(data, 32, 0.01, 1, 2, 3, 4)
+    assert a == flip_bits(data, 32, 0.01, 1, 2, 3, 4)
+    assert len(a) == len(data)
+    assert error_count(10_000, 1e-6, 0.5) == 1
+    assert 40 < error_count(100, 0.5, 0.5) < 60
