@@ -19,9 +19,11 @@ duration, publishes a final clock with ``running = false``, undeclares and close
 
 from __future__ import annotations
 
+import argparse
 import logging
 import math
 import signal
+import sys
 import threading
 import time as wallclock
 from collections.abc import Callable
@@ -401,3 +403,117 @@ def serve(engine: Engine, settings: ClockSettings, config: zenoh.Config,
     finally:
         world.close()
         session.close()
+
+
+# -- command line -------------------------------------------------------------------------------
+def settings_for(scenario: Any, *, sim: str | None = None, mode: str | None = None,
+                 ticks: int | None = None, lockstep_timeout: float | None = None,
+                 join_timeout: float | None = None, dt: float) -> ClockSettings:
+    """The clock settings of a scenario with command-line overrides applied."""
+    clock = scenario.clock
+    return ClockSettings(
+        sim=sim or scenario.simulation.name,
+        seed=int(scenario.simulation.seed),
+        mode=mode or clock.mode,
+        cycle=float(clock.cycle),
+        lockstep_timeout=float(clock.lockstep_timeout if lockstep_timeout is None
+                               else lockstep_timeout),
+        join_timeout=float(clock.join_timeout if join_timeout is None else join_timeout),
+        max_ticks=int(ticks) if ticks is not None else scenario.simulation.total_ticks(dt),
+    )
+
+
+def main(scenario: str | None = None, *, sim: str | None = None, mode: str | None = None,
+         cycle: float | None = None, seed: int | None = None, ticks: int | None = None,
+         lockstep_timeout: float | None = None, join_timeout: float | None = None,
+         config: zenoh.Config | None = None, quiet: bool = False) -> int:
+    """Run the world for ``scenario`` (a path or packaged name; None: the default scenario).
+
+    ``cycle`` overrides ``[clock] cycle`` (the simulated dt and the realtime period), ``seed``
+    the scenario seed, ``ticks`` the run length (default: the scenario's duration).
+    """
+    import dataclasses
+
+    from shoal.scenarios import load
+    from shoal.world.runtime_engine import ModelEngine
+
+    from shoal.errors import ShoalError
+
+    try:
+        parsed = load(scenario)
+        if seed is not None:
+            parsed = dataclasses.replace(
+                parsed, simulation=dataclasses.replace(parsed.simulation, seed=int(seed)))
+        if cycle is not None:
+            if not math.isfinite(cycle) or cycle <= 0:
+                raise ShoalError(f"--cycle: expected a positive number of seconds, got {cycle}")
+            parsed = dataclasses.replace(
+                parsed, clock=dataclasses.replace(parsed.clock, cycle=float(cycle)))
+        if sim is not None:
+            keys.prefix(sim)  # checks the name
+        engine = ModelEngine(parsed)
+        settings = settings_for(parsed, sim=sim, mode=mode, ticks=ticks,
+                                lockstep_timeout=lockstep_timeout, join_timeout=join_timeout,
+                                dt=engine.dt)
+    except ShoalError as exc:
+        print(f"shoal world: {exc}", file=sys.stderr)
+        return 2
+    if config is None:
+        from shoal import net
+
+        config = net.default_config()
+
+    def announce(world: WorldProcess) -> None:
+        if not quiet:
+            print(f"world {settings.sim}: {engine.n_agents} agents, {settings.mode}, "
+                  f"dt {engine.dt:g} s, {settings.max_ticks} ticks; waiting for joins "
+                  f"(up to {settings.join_timeout:g} s)", flush=True)
+
+    world_box: list[WorldProcess] = []
+
+    def ready(world: WorldProcess) -> None:
+        world_box.append(world)
+        announce(world)
+
+    code = serve(engine, settings, config, on_ready=ready)
+    if world_box and not quiet:
+        st = world_box[0].status()
+        print(f"world {settings.sim}: stopped at tick {st['tick']} after {st['cycles']} cycles "
+              f"({st['deadline_misses']} deadline misses, {st['lockstep_timeouts']} lockstep "
+              f"timeouts, {st['rejected']} rejected messages)", flush=True)
+    return code
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``shoal world``."""
+    from shoal import net
+
+    p = subparsers.add_parser(
+        "world", help="run the world process for a scenario",
+        description="Run the world: owns the model, publishes sense/state/clock/events, "
+                    "collects acts, serves world/join, world/ctl, world/terrain.")
+    p.add_argument("scenario", nargs="?", default=None,
+                   help="scenario file or packaged name (default: explorer_supporters)")
+    p.add_argument("--sim", default=None, help="simulation name (default: the scenario's)")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
+                   help="clock mode (default: the scenario's [clock] mode)")
+    p.add_argument("--cycle", type=float, default=None, metavar="S",
+                   help="cycle length in seconds (simulated dt and realtime period)")
+    p.add_argument("--seed", type=int, default=None, help="override [simulation] seed")
+    p.add_argument("--ticks", type=int, default=None, metavar="N",
+                   help="stop after N ticks (default: the scenario's duration)")
+    p.add_argument("--lockstep-timeout", type=float, default=None, metavar="S")
+    p.add_argument("--join-timeout", type=float, default=None, metavar="S")
+    p.add_argument("--quiet", action="store_true", help="no start/stop lines on stdout")
+    net.add_arguments(p)
+    p.set_defaults(func=_run_cli)
+    return p
+
+
+def _run_cli(args: argparse.Namespace) -> int:
+    from shoal import net
+
+    return main(args.scenario, sim=args.sim, mode=args.mode, cycle=args.cycle, seed=args.seed,
+                ticks=args.ticks, lockstep_timeout=args.lockstep_timeout,
+                join_timeout=args.join_timeout, config=net.config_from_args(args),
+                quiet=args.quiet)

@@ -51,8 +51,11 @@ class Engine(Protocol):
     def step(self, actions: Actions) -> None:
         """Advance one tick with ``actions``."""
 
-    def state_arrays(self) -> dict[str, np.ndarray]:
-        """Arrays for ``world/state`` (see :func:`shoal.world.runtime_publish.state_message`)."""
+    def state_arrays(self) -> dict[str, np.ndarray | None]:
+        """Arrays for ``world/state`` (``droplets``/``slick`` None when that feature is off).
+
+        See :func:`shoal.world.runtime_publish.state_message` for the names and shapes.
+        """
 
     def collisions(self) -> list[dict[str, Any]]:
         """``collision`` events of the last step."""
@@ -71,9 +74,13 @@ class Engine(Protocol):
 
 
 class ModelEngine:
-    """:class:`Engine` over the real model library, built from a scenario file."""
+    """:class:`Engine` over the real model library, built from a parsed scenario.
 
-    def __init__(self, scenario: Any, seed: int | None = None) -> None:
+    The seed is the scenario's ``[simulation] seed`` (override it with ``dataclasses.replace``
+    on ``scenario.simulation`` before building).
+    """
+
+    def __init__(self, scenario: Any) -> None:
         from shoal.world.build import build_initial_state, build_model
         from shoal.world.sensors import compute_sensors
         from shoal.world.step import step
@@ -81,9 +88,9 @@ class ModelEngine:
         from shoal.rng import stream
 
         self.scenario = scenario
-        self.seed = int(scenario.simulation.seed if seed is None else seed)
+        self.seed = int(scenario.simulation.seed)
         self.model = build_model(scenario)
-        self.state = build_initial_state(self.model, scenario, stream(self.seed, "initial"))
+        self.state = build_initial_state(self.model, scenario)  # placements: stream "placement"
         self._step = step
         self._compute_sensors = compute_sensors
         self._rng_step = stream(self.seed, "world")
@@ -122,8 +129,9 @@ class ModelEngine:
     def step(self, actions: Actions) -> None:
         self.state = self._step(self.model, self.state, actions, self._rng_step)
 
-    def state_arrays(self) -> dict[str, np.ndarray]:
+    def state_arrays(self) -> dict[str, np.ndarray | None]:
         b = self.state.bodies
+        f = self.model.features
         return {
             "kind": self.model.bodies.agent_kind,
             "pos": b.agent_pos,
@@ -132,8 +140,8 @@ class ModelEngine:
             "battery": b.agent_battery,
             "alive": b.agent_alive,
             "emitting": b.agent_emitting,
-            "droplets": _droplets(self.state.particles),
-            "slick": _slick_nodes(self.state.slick),
+            "droplets": _droplets(self.state.particles) if f.contaminants else None,
+            "slick": _slick_nodes(self.state.slick) if f.slick else None,
         }
 
     def collisions(self) -> list[dict[str, Any]]:
@@ -182,20 +190,18 @@ class ModelEngine:
 
 
 def _droplets(particles: Any) -> np.ndarray:
-    pos = getattr(particles, "particle_pos", None)
-    active = getattr(particles, "particle_active", None)
-    if pos is None or active is None:
-        return np.zeros((0, 3))
-    return np.asarray(pos)[np.asarray(active, dtype=bool)]
+    """Active droplet positions ``(P, 3)``."""
+    return np.asarray(particles.particle_pos)[np.asarray(particles.particle_active, dtype=bool)]
 
 
 def _slick_nodes(slick: Any) -> np.ndarray:
-    nodes = getattr(slick, "node_xy", None)
-    thickness = getattr(slick, "node_thickness", None)
-    if nodes is None or thickness is None:
-        return np.zeros((0, 3))
-    nodes = np.asarray(nodes).reshape(-1, 2)
-    return np.column_stack([nodes, np.asarray(thickness).reshape(-1)])
+    """Active slick nodes as ``(M, 3)``: x, y and the lens thickness volume / (pi r^2)."""
+    active = np.asarray(slick.node_active, dtype=bool)
+    xy = np.asarray(slick.node_pos)[active]
+    radius = np.asarray(slick.node_radius)[active]
+    volume = np.asarray(slick.node_volume)[active]
+    thickness = np.divide(volume, np.pi * radius**2, out=np.zeros_like(volume), where=radius > 0)
+    return np.column_stack([xy.reshape(-1, 2), thickness])
 
 
 def _slot_params(scenario: Any, n: int) -> list[dict[str, Any]]:

@@ -29,14 +29,15 @@ def _le(array: np.ndarray, dtype: str) -> bytes:
     return np.ascontiguousarray(array, dtype=dtype).tobytes()
 
 
-def state_message(tick: int, time: float, kinds: Sequence[str], arrays: dict[str, np.ndarray]
-                  ) -> dict[str, Any]:
+def state_message(tick: int, time: float, kinds: Sequence[str],
+                  arrays: dict[str, np.ndarray | None]) -> dict[str, Any]:
     """The ``world/state`` payload: every body as packed little-endian arrays.
 
     ``arrays`` holds ``kind (N,)``, ``pos (N,3)``, ``vel (N,3)``, ``heading (N,)``,
-    ``battery (N,)``, ``alive (N,)``, ``emitting (N,)``, ``droplets (P,3)``, ``slick (M,3)``.
+    ``battery (N,)``, ``alive (N,)``, ``emitting (N,)``, ``droplets (P,3)``, ``slick (M,3)``
+    (the last two None when their feature is off).
     """
-    return {
+    message = {
         "v": 1,
         "tick": tick,
         "time": time,
@@ -49,9 +50,11 @@ def state_message(tick: int, time: float, kinds: Sequence[str], arrays: dict[str
         "battery": _le(arrays["battery"], "<f8"),
         "alive": _le(arrays["alive"], "u1"),
         "emitting": _le(arrays["emitting"], "u1"),
-        "droplets": _le(arrays["droplets"], "<f8"),
-        "slick": _le(arrays["slick"], "<f8"),
     }
+    for name in ("droplets", "slick"):  # absent when that feature is off
+        if arrays.get(name) is not None:
+            message[name] = _le(arrays[name], "<f8")
+    return message
 
 
 class Outbox:

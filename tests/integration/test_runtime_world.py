@@ -23,7 +23,7 @@ N = 11
 
 
 def world_args(listen: str, ticks: int, mode: str = "lockstep", extra: list[str] = ()) -> list:
-    return [str(HERE / "standin_world.py"), "--listen", listen, "--sim", SIM, "--ticks",
+    return [str(HERE / "world_entry.py"), "--listen", listen, "--sim", SIM, "--ticks",
             str(ticks), "--mode", mode, *extra]
 
 
@@ -44,6 +44,13 @@ class Run:
                            tmp_path / "world.log")
         time.sleep(0.3)
         self.watcher = Watcher(SIM, self.endpoint)
+        # the world answers ctl once it is up and linked to the watcher: its subscriptions
+        # are in place before any agent can join, so no tick is missed
+        deadline = time.monotonic() + 60
+        while not self.watcher.ctl({"cmd": "status"}, timeout=1.0).get("ok"):
+            assert time.monotonic() < deadline, "the world never answered world/ctl"
+            assert self.world.poll() is None, "the world exited"
+            time.sleep(0.1)
         self.hosts = []
         for k, ids in enumerate(groups):
             out = tmp_path / f"agents{k}.json"
@@ -83,8 +90,18 @@ def run_factory(tmp_path):
         run.close()
 
 
-def positions(state: dict) -> np.ndarray:
-    return np.frombuffer(state["pos"], "<f8").reshape(-1, 3)
+def reference_run(ticks: int) -> dict[str, np.ndarray]:
+    """The default scenario stepped in-process with the actions the test agents send."""
+    from agent_host import thrust_for
+    from shoal.scenarios import load
+    from shoal.world.actions import ActionFields, Actions
+    from shoal.world.runtime_engine import ModelEngine
+
+    engine = ModelEngine(load(None))
+    for t in range(ticks):
+        fields = {i: ActionFields(thrust=tuple(thrust_for(t, i))) for i in range(N)}
+        engine.step(Actions.from_fields(N, fields))
+    return engine.state_arrays()
 
 
 def test_lockstep_1000_ticks_one_sense_per_tick_and_exact_actions(run_factory):
@@ -104,15 +121,22 @@ def test_lockstep_1000_ticks_one_sense_per_tick_and_exact_actions(run_factory):
     assert clocks[-1]["running"] is False
     assert not [e for e in w.events if e["type"] in ("rejected", "lockstep_timeout")]
     assert sorted(e["id"] for e in w.events if e["type"] == "join") == list(range(N))
-    from agent_host import thrust_for
-
-    expected = np.zeros((N, 3))
-    expected[:, 0] = np.arange(N)
-    expected[:, 2] = -10.0
-    for t in range(ticks):
-        for i in range(N):
-            expected[i] += 0.01 * 2.0 * np.array(thrust_for(t, i))
-    np.testing.assert_array_equal(positions(final), expected)
+    # the world applied exactly the actions sent: an in-process run of the same model with
+    # the same actions and seed ends in the same state, bit for bit
+    reference = reference_run(ticks)
+    for name, dtype, shape in (("pos", "<f8", (N, 3)), ("vel", "<f8", (N, 3)),
+                               ("heading", "<f8", (N,)), ("battery", "<f8", (N,))):
+        got_array = np.frombuffer(final[name], dtype).reshape(shape)
+        np.testing.assert_array_equal(got_array, reference[name], err_msg=name)
+    # and a second run with the same seed publishes the same world/state, tick for tick
+    digest = w.state_hash.hexdigest()
+    count = len(w.states)
+    assert count == ticks + 1
+    again = run_factory(ticks, [[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10]])
+    assert again.wait_world(90) == 0
+    again.watcher.wait_for(lambda w: len(w.states) == count, 5)
+    assert [s["tick"] for s in again.watcher.states] == list(range(ticks + 1))
+    assert again.watcher.state_hash.hexdigest() == digest
 
 
 def test_kill_two_agents_mid_run_marks_them_dead_within_one_cycle(run_factory):
@@ -157,7 +181,7 @@ def test_ctl_pause_step_resume_set_and_stop(run_factory):
     assert w.wait_for(lambda w: w.ctl({"cmd": "status"})["status"]["tick"] == t0 + 5, 5)
     time.sleep(0.2)
     assert w.ctl({"cmd": "status"})["status"]["tick"] == t0 + 5
-    r = w.ctl({"cmd": "set", "param": "noise.pressure", "value": 0.25})
+    r = w.ctl({"cmd": "set", "param": "sensors.noise.pressure.sigma", "value": 0.25})
     assert r["ok"], r
     r = w.ctl({"cmd": "set", "param": "no.such.param", "value": 1.0})
     assert not r["ok"] and "unknown parameter" in r["error"]
@@ -167,7 +191,8 @@ def test_ctl_pause_step_resume_set_and_stop(run_factory):
     r = w.ctl({"cmd": "step", "n": 2})
     assert not r["ok"] and "pause" in r["error"]
     assert w.wait_for(lambda w: w.clocks[-1]["tick"] > t0 + 50, 30)
-    assert any(e["type"] == "set" and e["param"] == "noise.pressure" for e in w.events)
+    sigma = "sensors.noise.pressure.sigma"
+    assert any(e["type"] == "set" and e["param"] == sigma for e in w.events)
     assert w.ctl({"cmd": "stop"})["ok"]
     assert run.wait_world(20) == 0
     assert w.wait_for(lambda w: w.clocks[-1]["running"] is False, 5)

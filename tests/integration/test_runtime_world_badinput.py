@@ -14,6 +14,7 @@ pytestmark = pytest.mark.integration
 
 NAN = float("nan")
 INF = float("inf")
+SIGMA = "sensors.noise.pressure.sigma"
 
 
 def _get(session, key, payload=None, timeout=3.0):
@@ -57,6 +58,8 @@ def test_bad_input_on_every_inbound_key(tmp_path):
                                            "thrust": [3.0, 0.0, 0.0]}))
         assert w.wait_for(lambda w: len(w.errors[3]) == 1, 5)
         assert w.ctl({"cmd": "resume"})["ok"]
+        # the next replies to agent 3 come in later ticks (one reply per agent per tick)
+        assert w.wait_for(lambda w: w.clocks[-1]["tick"] > paused_at + 2, 10)
         for payload in bad_acts:
             s.put(f"{p}/act/3", payload)
             time.sleep(0.03)  # several cycles apart: below the per-cycle reply limit
@@ -83,8 +86,8 @@ def test_bad_input_on_every_inbound_key(tmp_path):
 
         ctls = [b"\xc1", msgpack.packb({"v": 1, "cmd": "explode"}),
                 msgpack.packb({"v": 1, "cmd": "set", "param": "cycle", "value": INF}),
-                msgpack.packb({"v": 1, "cmd": "set", "param": "noise.pressure", "value": NAN}),
-                msgpack.packb({"v": 1, "cmd": "set", "param": "noise.pressure", "value": "x"}),
+                msgpack.packb({"v": 1, "cmd": "set", "param": SIGMA, "value": NAN}),
+                msgpack.packb({"v": 1, "cmd": "set", "param": SIGMA, "value": "x"}),
                 msgpack.packb({"v": 1, "cmd": "step", "n": -3}),
                 msgpack.packb({"v": 1, "cmd": "set", "param": "x" * 5000, "value": 1}), None]
         for payload in ctls:
