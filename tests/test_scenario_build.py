@@ -70,3 +70,33 @@ def test_every_packaged_scenario_builds_and_steps(name):
         state = step(model, state, Actions.none(model.num_agents), rng)
     assert state.tick == 3 and np.isfinite(state.bodies.agent_pos).all()
     compute_sensors(model, state, rng)
+
+
+def test_symbiosis_nodes_are_anchored_on_the_seabed_plus_offset():
+    scenario = load("symbiosis")
+    model = build_model(scenario)
+    state = build_initial_state(model, scenario)
+    nodes = list(scenario.agents[0].ids)
+    pos = state.bodies.agent_pos[nodes]
+    assert pos[:, :2].tolist() == [[24.0, 24.0], [72.0, 24.0], [24.0, 72.0], [72.0, 72.0]]
+    assert np.allclose(pos[:, 2], model.terrain.height_at(pos[:, :2]) + 2.0)
+    assert model.bodies.agent_anchored[nodes].all()
+    assert not model.bodies.agent_anchored[scenario.agents[1].ids.start:].any()
+    assert model.features.docking
+
+
+def test_oil_spill_enables_droplets_and_slick_and_a_fault():
+    scenario = load("oil_spill")
+    model = build_model(scenario)
+    assert model.contaminants.active and model.slick.active
+    assert scenario.faults[0].at == 40.0 and scenario.faults[0].kill == (3, 4)
+
+
+def test_switching_a_feature_off_disables_its_model(tmp_path):
+    from shoal.scenarios import resolve
+
+    path, _ = resolve("oil_spill")
+    text = path.read_text().replace("contaminants = true", "contaminants = false")
+    (tmp_path / "off.toml").write_text(text)
+    model = build_model(load(tmp_path / "off.toml"))
+    assert not model.contaminants.active
