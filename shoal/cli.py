@@ -12,7 +12,11 @@ import importlib
 import sys
 
 # Modules that contribute subcommands, in the order ``--help`` lists them.
-COMMAND_MODULES: tuple[str, ...] = ("shoal.protocol.conform",)
+COMMAND_MODULES: tuple[str, ...] = (
+    "shoal.protocol.conform",
+    "shoal.world.process",
+    "shoal.world.runtime_ctlclient",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -116,7 +116,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("cmd", choices=("status", "pause", "resume", "step", "stop", "set"))
     p.add_argument("args", nargs="*", help="N for step; PARAM VALUE for set")
     p.add_argument("--sim", default=None,
-                   help="simulation name (default: the default scenario's name)")
+                   help="simulation name (default: $SHOAL_SIM or the default scenario's name)")
     p.add_argument("--timeout", type=float, default=5.0, metavar="S")
     net.add_arguments(p)
     p.set_defaults(func=_run_cli)
@@ -126,10 +126,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 def _run_cli(args: argparse.Namespace) -> int:
     from shoal import net
 
-    sim = args.sim
-    if sim is None:
-        from shoal.scenarios import load
-
-        sim = load(None).simulation.name
+    sim = args.sim or net.default_sim()
     return main(args.cmd, args.args, sim=sim, config=net.config_from_args(args),
                 timeout=args.timeout)
