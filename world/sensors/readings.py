@@ -10,6 +10,7 @@ Dropped readings (``NaN``) become ``None``.
 
 from __future__ import annotations
 
+import gc
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
@@ -91,14 +92,31 @@ class SensorReadings:
         return self.encode_all([i])[0]
 
     def encode_all(self, ids: Iterable[int]) -> list[dict[str, object]]:
-        """One dict per agent id in ``ids`` (the same layout as :meth:`for_agent`)."""
-        ids = [int(i) for i in ids]
+        """One dict per agent id in ``ids`` (the same layout as :meth:`for_agent`).
+
+        Each array is converted once (``tolist``); per agent the work is one ``dict(zip(...))``
+        over a row tuple built in C, plus three list slices for the signal.
+        """
+        collecting = gc.isenabled()
+        gc.disable()  # thousands of new lists would trigger collections that find no garbage
+        try:
+            return self._encode([int(i) for i in ids])
+        finally:
+            if collecting:
+                gc.enable()
+
+    def _encode(self, ids: list[int]) -> list[dict[str, object]]:
         kinds = self.agent_kind.tolist()
-        wanted = {kinds[i] for i in ids}
+        wanted = sorted({kinds[i] for i in ids})
         key_sets = {k: self.keys_for_kind(k) for k in wanted}
-        needed = {key for keys in key_sets.values() for key in keys}
-        columns = {key: _column(self.fields[key]) for key in needed if key in self.fields}
-        plain = {k: tuple(key for key in keys if key in columns) for k, keys in key_sets.items()}
+        needed = {key for keys in key_sets.values() for key in keys if key in self.fields}
+        columns = {key: _column(self.fields[key]) for key in needed}
+        names: dict[int, tuple[str, ...]] = {}
+        rows: dict[int, list[tuple]] = {}
+        for k, keys in key_sets.items():
+            names[k] = tuple(key for key in keys if key in columns)
+            rows[k] = (list(zip(*(columns[key] for key in names[k]), strict=True))
+                       if names[k] else [])
         with_signal = {k for k, keys in key_sets.items() if "signal_id" in keys}
         if with_signal:
             receiver = self.signal["signal_receiver"]
@@ -110,7 +128,7 @@ class SensorReadings:
         append = out.append
         for i in ids:
             k = kinds[i]
-            reading = {key: columns[key][i] for key in plain[k]}
+            reading = dict(zip(names[k], rows[k][i], strict=True)) if rows[k] else {}
             if k in with_signal:
                 lo, hi = offsets[i], offsets[i + 1]
                 reading["signal_id"] = sid[lo:hi]
