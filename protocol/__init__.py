@@ -13,7 +13,15 @@ Every decode error is a :class:`~shoal.errors.ProtocolError` whose message names
 
 from shoal.protocol import keys
 from shoal.protocol.arrays import pack_array, unpack_array
-from shoal.protocol.codec import decode, decode_act, encode, encode_sense, to_bytes, validate
+from shoal.protocol.codec import (
+    decode,
+    decode_act,
+    decode_sense,
+    encode,
+    encode_sense,
+    to_bytes,
+    validate,
+)
 from shoal.protocol.qos import ENCODING, per_tick_publisher_options
 from shoal.protocol.schema import KINDS, SPECS, VERSION
 
@@ -27,6 +35,7 @@ __all__ = [
     "ProtocolError",
     "decode",
     "decode_act",
+    "decode_sense",
     "encode",
     "encode_sense",
     "keys",

@@ -117,6 +117,29 @@ def encode_sense(agent_id: int, tick: int, time: float, sensors: dict[str, Any])
                    "sensors": sensors}, use_bin_type=True)
 
 
+_SENSE_MAX = SPECS["sense"].max_size
+
+
+def decode_sense(data: Any, agent_id: int | None = None, *, check: bool = True) -> dict[str, Any]:
+    """Decode a ``sense/<id>`` payload; with ``agent_id``, its ``id`` must match.
+
+    ``check=False`` skips the per-sensor checks (only the size, the map and ``v``/``id``/``tick``
+    are checked): for SDKs hosting many agents that trust their world.
+    """
+    if check:
+        msg = validate("sense", unpack("sense", data, _SENSE_MAX))
+    else:
+        msg = unpack("sense", data, _SENSE_MAX)
+        _check_version("sense", msg.get("v"))
+        if type(msg.get("id")) is not int or type(msg.get("tick")) is not int:
+            raise ProtocolError("sense: id and tick must be integers")
+        if type(msg.get("sensors")) is not dict:
+            raise ProtocolError("sense.sensors: expected a map")
+    if agent_id is not None and msg["id"] != agent_id:
+        raise ProtocolError(f"sense.id: {msg['id']} does not match the key's id {agent_id}")
+    return msg
+
+
 _ACT_MAX = SPECS["act"].max_size
 _ACT_ORDER = ("thrust", "fins", "emit", "dock")
 

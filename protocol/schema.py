@@ -98,23 +98,43 @@ _SENSOR_CHECKS = {name: (check, f"sense.sensors.{name}") for name, check in SENS
 _unknown_sensor = c.any_value(MAX_BEAMS)
 
 
+_SCALAR_SENSORS = frozenset(k for k, v in SENSOR_FIELDS.items() if v is _opt_num)
+_VECTOR_SENSORS = frozenset(k for k, v in SENSOR_FIELDS.items() if v is _vec3_or_nil)
+
+
 def _check_sensors(value: Any, path: str) -> dict[str, Any]:
+    """The ``sensors`` map: known keys checked (valid values pass without a call), others kept."""
     if type(value) is not dict:
         raise c.fail(path, "a map of sensor readings", value)
-    out = {}
+    changed: dict[str, Any] | None = None
     for key, item in value.items():
+        kind = type(item)
+        if kind is float and key in _SCALAR_SENSORS:
+            if item - item == 0.0:
+                continue
+        elif kind is list and key in _VECTOR_SENSORS and len(item) == 3:
+            x, y, z = item
+            if type(x) is float and type(y) is float and type(z) is float:
+                total = x + y + z
+                if total - total == 0.0:
+                    continue
         known = _SENSOR_CHECKS.get(key)
         if known is not None:
-            out[key] = known[0](item, known[1])
+            out = known[0](item, known[1])
         elif type(key) is not str:
             raise ProtocolError(f"{path}: sensor names must be strings")
         else:
-            out[key] = _unknown_sensor(item, f"{path}.{key}")
-    n = len(out.get("signal_id", ()))
+            out = _unknown_sensor(item, f"{path}.{key}")
+        if out is not item:
+            changed = changed if changed is not None else {}
+            changed[key] = out
+    if changed:
+        value = {**value, **changed}
+    n = len(value.get("signal_id", ()))
     for key in ("signal_dir", "signal_strength"):
-        if key in out and len(out[key]) != n:
-            raise ProtocolError(f"{path}.{key}: {len(out[key])} entries but signal_id has {n}")
-    return out
+        if key in value and len(value[key]) != n:
+            raise ProtocolError(f"{path}.{key}: {len(value[key])} entries but signal_id has {n}")
+    return value
 
 
 # --- post checks: cross-field rules ------------------------------------------------------------

@@ -9,6 +9,7 @@ from shoal.protocol import (
     SPECS,
     decode,
     decode_act,
+    decode_sense,
     encode,
     encode_sense,
     pack_array,
@@ -155,3 +156,14 @@ def test_garbage_never_escapes_as_another_exception(junk):
     for kind in SPECS:
         with pytest.raises(ProtocolError):
             decode(kind, junk)
+
+
+def test_decode_sense_checks_the_id_and_can_skip_sensor_checks():
+    data = encode("sense", {"id": 2, "tick": 7, "time": 0.07, "sensors": {"pressure": 1.0}})
+    assert decode_sense(data, 2) == decode("sense", data)
+    with pytest.raises(ProtocolError, match="sense.id: 2 does not match the key's id 3"):
+        decode_sense(data, 3)
+    odd = msgpack.packb({"v": 1, "id": 2, "tick": 7, "time": 0.0, "sensors": {"pressure": "x"}})
+    with pytest.raises(ProtocolError, match="sense.sensors.pressure"):
+        decode_sense(odd)
+    assert decode_sense(odd, check=False)["sensors"] == {"pressure": "x"}
