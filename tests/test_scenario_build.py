@@ -100,3 +100,21 @@ def test_switching_a_feature_off_disables_its_model(tmp_path):
     (tmp_path / "off.toml").write_text(text)
     model = build_model(load(tmp_path / "off.toml"))
     assert not model.contaminants.active
+
+
+def test_the_worked_example_in_docs_builds_as_described(tmp_path):
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "scenarios.md").read_text()
+    example = doc.split("## A worked example")[1].split("```toml")[1].split("```")[0]
+    (tmp_path / "two_beacons.toml").write_text(example)
+    scenario = load(tmp_path / "two_beacons.toml")
+    model = build_model(scenario)
+    state = build_initial_state(model, scenario)
+    pos = state.bodies.agent_pos
+    assert scenario.agent_kinds == ("beacon", "beacon", "auv", "auv", "auv", "auv")
+    assert pos[:2].tolist() == [[16.0, 32.0, -19.0], [48.0, 32.0, -19.0]]
+    assert pos[2:].tolist() == [[28.0, 28.0, -10.0], [32.0, 28.0, -10.0], [28.0, 32.0, -10.0],
+                                [32.0, 32.0, -10.0]]
+    assert scenario.simulation.total_ticks(model.dt) == 2000
+    assert scenario.faults[0].kill == (5,)
