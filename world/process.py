@@ -250,6 +250,9 @@ class WorldProcess:
             "rejected": self.rejections.total,
             "acts_accepted": self.inbox.accepted,
             "senses_sent": self.outbox.senses_sent,
+            "late_acts": self.inbox.late,
+            "params": {"cycle": self.cycle, "lockstep_timeout": self.lockstep_timeout,
+                       **self.engine.params()},
         }
 
     def request_stop(self) -> None:

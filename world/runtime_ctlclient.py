@@ -55,6 +55,8 @@ def format_status(status: dict[str, Any]) -> str:
     first = ("sim", "tick", "time", "mode", "running", "paused", "alive", "agents", "joined",
              "dead", "cycles", "cycle_rate", "cycle", "deadline_misses", "lockstep_timeouts",
              "rejected")
+    status = dict(status)
+    params = status.pop("params", None)
     names = [n for n in first if n in status] + sorted(set(status) - set(first))
     width = max((len(n) for n in names), default=0)
     lines = []
@@ -63,6 +65,10 @@ def format_status(status: dict[str, Any]) -> str:
         if isinstance(value, float):
             value = f"{value:.6g}"
         lines.append(f"{name.rjust(width)}: {value}")
+    if isinstance(params, dict) and params:
+        lines.append(f"{'params'.rjust(width)}: {len(params)} settable (shoal ctl set NAME VALUE)")
+        for name in sorted(params):
+            lines.append(f"{'':>{width}}  {name} = {params[name]}")
     return "\n".join(lines)
 
 

@@ -72,6 +72,9 @@ class Engine(Protocol):
     def set_param(self, path: str, value: Any) -> None:
         """Set a model parameter by dotted path (checked first with :meth:`check_param`)."""
 
+    def params(self) -> dict[str, Any]:
+        """The model parameters ``ctl set`` accepts, with their current values."""
+
 
 class ModelEngine:
     """:class:`Engine` over the real model library, built from a parsed scenario.
@@ -101,6 +104,7 @@ class ModelEngine:
         self.kind_names = tuple(bodies.kind_names)
         self.slot_kinds = tuple(self.kind_names[k] for k in np.asarray(bodies.agent_kind))
         self._slot_params = _slot_params(scenario, self.n_agents)
+        self._params: dict[str, Any] | None = None
 
     @property
     def tick(self) -> int:
@@ -181,12 +185,22 @@ class ModelEngine:
             replace_path(self.model, path, value)
         except ParamError as exc:
             return str(exc)
+        except Exception as exc:  # noqa: BLE001 - a sub-model's own check refused the value
+            return f"{path}: {exc}"
         return None
 
     def set_param(self, path: str, value: Any) -> None:
         from shoal.world.runtime_params import replace_path
 
         self.model = replace_path(self.model, path, value)
+        self._params = None
+
+    def params(self) -> dict[str, Any]:
+        if self._params is None:
+            from shoal.world.runtime_params import scalar_leaves
+
+            self._params = scalar_leaves(self.model.sensors, "sensors")
+        return self._params
 
 
 def _droplets(particles: Any) -> np.ndarray:

@@ -86,3 +86,33 @@ def replace_path(root: Any, path: str, value: Any) -> Any:
         else:
             new = dataclasses.replace(parent, **{name: new})
     return new
+
+
+def scalar_leaves(root: Any, prefix: str, max_depth: int = 4, limit: int = 200) -> dict[str, Any]:
+    """Every settable scalar under ``root`` as ``{"prefix.a.b": value}`` (depth and count bounded).
+
+    This is what ``status.params`` lists: the names ``ctl set`` accepts under that sub-model.
+    """
+    out: dict[str, Any] = {}
+
+    def walk(node: Any, path: str, depth: int) -> None:
+        if len(out) >= limit:
+            return
+        if isinstance(node, (bool, np.bool_)):
+            out[path] = bool(node)
+        elif isinstance(node, (int, float, np.integer, np.floating)):
+            if math.isfinite(float(node)):
+                out[path] = node.item() if isinstance(node, np.generic) else node
+        elif isinstance(node, str):
+            out[path] = node
+        elif depth < max_depth:
+            if dataclasses.is_dataclass(node) and not isinstance(node, type):
+                for f in dataclasses.fields(node):
+                    if not f.name.startswith("_"):
+                        walk(getattr(node, f.name), f"{path}.{f.name}", depth + 1)
+            elif isinstance(node, Mapping):
+                for key in sorted(k for k in node if isinstance(k, str)):
+                    walk(node[key], f"{path}.{key}", depth + 1)
+
+    walk(root, prefix, 0)
+    return out

@@ -83,6 +83,10 @@ class StandinEngine:
             return str(exc)
         return None
 
+    def params(self):
+        from shoal.world.runtime_params import scalar_leaves
+        return scalar_leaves(self.model, "model")
+
     def set_param(self, path, value):
         from shoal.world.runtime_params import replace_path
         self.model = replace_path(self.model, path, value)

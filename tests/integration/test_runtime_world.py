@@ -23,8 +23,8 @@ N = 11
 
 
 def world_args(listen: str, ticks: int, mode: str = "lockstep", extra: list[str] = ()) -> list:
-    return [str(HERE / "world_entry.py"), "--listen", listen, "--sim", SIM, "--ticks",
-            str(ticks), "--mode", mode, *extra]
+    return ["-m", "shoal.cli", "world", "--listen", listen, "--sim", SIM, "--ticks", str(ticks),
+            "--mode", mode, *extra]
 
 
 def agents_args(connect: str, ids: list[int], out) -> list:
@@ -193,6 +193,8 @@ def test_ctl_pause_step_resume_set_and_stop(run_factory):
     assert w.wait_for(lambda w: w.clocks[-1]["tick"] > t0 + 50, 30)
     sigma = "sensors.noise.pressure.sigma"
     assert any(e["type"] == "set" and e["param"] == sigma for e in w.events)
+    params = w.ctl({"cmd": "status"})["status"]["params"]
+    assert params[sigma] == 0.25 and params["cycle"] == 0.01
     assert w.ctl({"cmd": "stop"})["ok"]
     assert run.wait_world(20) == 0
     assert w.wait_for(lambda w: w.clocks[-1]["running"] is False, 5)
