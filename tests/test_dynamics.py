@@ -195,3 +195,22 @@ def test_same_seed_same_run():
 
     assert digest(3) == digest(3)
     assert digest(3) != digest(4)
+
+
+def test_expanded_thrust_matches_the_body_axes_formulas():
+    from shoal.world.physics import thrust
+
+    rng = np.random.default_rng(2)
+    n = 64
+    cmd, tmax = rng.uniform(-1, 1, (n, 3)), rng.uniform(0, 50, (n, 3))
+    heading, pitch = rng.uniform(-3, 3, n), rng.uniform(-1.2, 1.2, n)
+    rel, u0 = rng.normal(size=(n, 3)), rng.uniform(0, 1, n)
+    axes = thrust.body_axes(heading, pitch)
+    np.testing.assert_allclose(
+        np.einsum("nij,nkj->nik", axes, axes), np.broadcast_to(np.eye(3), (n, 3, 3)), atol=1e-12
+    )
+    axis_force, force = thrust.thrust_forces(cmd, tmax, axes)
+    power = thrust.thrust_power(axis_force, rel, axes, u0)
+    force2, power2 = thrust.thrust_and_power(cmd, tmax, heading, pitch, rel, u0)
+    np.testing.assert_allclose(force2, force, atol=1e-12)
+    np.testing.assert_allclose(power2, power, atol=1e-12)

@@ -72,14 +72,19 @@ class Actions:
     def from_fields(cls, n: int, fields: Mapping[int, ActionFields]) -> Actions:
         """Arrays from validated per-agent fields keyed by agent id."""
         actions = cls.none(n)
-        for i, f in fields.items():
-            actions.thrust[i] = f.thrust
-            actions.fins[i] = f.fins
-            actions.dock[i] = f.dock
-            actions.present[i] = True
-            if f.emit is not None:
-                actions.emit_set[i] = True
-                actions.emit[i] = f.emit
+        if not fields:
+            return actions
+        ids = np.fromiter(fields.keys(), dtype=np.int64, count=len(fields))
+        values = list(fields.values())
+        actions.thrust[ids] = [f.thrust for f in values]
+        actions.fins[ids] = [f.fins for f in values]
+        actions.dock[ids] = [f.dock for f in values]
+        actions.present[ids] = True
+        emit = [(i, f.emit) for i, f in fields.items() if f.emit is not None]
+        if emit:
+            emit_ids = [i for i, _ in emit]
+            actions.emit_set[emit_ids] = True
+            actions.emit[emit_ids] = [e for _, e in emit]
         return actions
 
 

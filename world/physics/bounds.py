@@ -37,6 +37,17 @@ def world_edges(
 ) -> None:
     """Keep centres within ``bounds (x_min, y_min, x_max, y_max)`` shrunk by a radius, in place."""
     xy = pos[:, :2]
+    if xy.size == 0:
+        return
+    low, high = xy.min(axis=0), xy.max(axis=0)
+    reach = float(radius.max())
+    if (
+        low[0] >= bounds[0] + reach
+        and low[1] >= bounds[1] + reach
+        and high[0] <= bounds[2] - reach
+        and high[1] <= bounds[3] - reach
+    ):
+        return
     lo = np.array(bounds[:2]) + radius[:, None]
     hi = np.array(bounds[2:]) - radius[:, None]
     under = xy < lo

@@ -70,10 +70,15 @@ def advance(
     rhs[:, 2] += dt * lift * inv_mass
     power = None
     if thrust_cmd is not None:
-        axes = thrust.body_axes(heading, pitch)
-        axis_force, force = thrust.thrust_forces(thrust_cmd, bodies.agent_thrust_max, axes)
+        force, power = thrust.thrust_and_power(
+            thrust_cmd,
+            bodies.agent_thrust_max,
+            heading,
+            pitch,
+            rel,
+            bodies.agent_thrust_power_speed,
+        )
         rhs += (dt * inv_mass)[:, None] * force
-        power = thrust.thrust_power(axis_force, rel, axes, bodies.agent_thrust_power_speed)
     rate = dt * drag.drag_rate(density, bodies.agent_drag_factor, inv_mass, rel_speed)
     if current is not None:
         rhs += rate[:, None] * current

@@ -25,24 +25,30 @@ def turn(
     pitch_max: np.ndarray,
     dt: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """New ``heading``, ``pitch`` and rotated ``rel_vel`` after one step of fin action."""
+    """New ``heading``, ``pitch`` and rotated ``rel_vel`` after one step of fin action.
+
+    Rotations are written as complex multiplications (few array operations per step): the
+    horizontal velocity ``u_x + i u_y`` turns by ``exp(i d_yaw)``; for pitch, the velocity is
+    taken into the heading's vertical plane, ``(along + i u_z)`` turns by ``exp(i d_pitch)``,
+    and comes back.
+    """
     rate = fin_gain * rel_speed * dt
     d_yaw = rate * fins[:, 0]
-    new_pitch = np.clip(pitch + rate * fins[:, 1], -pitch_max, pitch_max)
-    d_pitch = new_pitch - pitch
-    new_heading = np.mod(heading + d_yaw + np.pi, 2.0 * np.pi) - np.pi
-    # yaw: rotate about +z
-    c, s = np.cos(d_yaw), np.sin(d_yaw)
-    ux = c * rel_vel[:, 0] - s * rel_vel[:, 1]
-    uy = s * rel_vel[:, 0] + c * rel_vel[:, 1]
-    uz = rel_vel[:, 2]
-    # pitch: nose up by d_pitch is a rotation by -d_pitch about the left axis
-    # k = (-sin psi, cos psi, 0) (Rodrigues: u' = u cos a + (k x u) sin a + k (k.u)(1 - cos a))
-    kx, ky = -np.sin(new_heading), np.cos(new_heading)
-    ca, sa = np.cos(d_pitch), -np.sin(d_pitch)
-    kdotu = (kx * ux + ky * uy) * (1.0 - ca)
+    new_heading = heading + d_yaw
+    if np.abs(new_heading).max(initial=0.0) > np.pi:
+        new_heading = np.mod(new_heading + np.pi, 2.0 * np.pi) - np.pi
+    horizontal = (rel_vel[:, 0] + 1j * rel_vel[:, 1]) * np.exp(1j * d_yaw)
+    vertical = rel_vel[:, 2]
+    new_pitch = pitch
+    if fins[:, 1].any():
+        new_pitch = np.minimum(np.maximum(pitch + rate * fins[:, 1], -pitch_max), pitch_max)
+        facing = np.exp(1j * new_heading)
+        body = horizontal * facing.conjugate()  # along the heading + i to the left
+        plane = (body.real + 1j * vertical) * np.exp(1j * (new_pitch - pitch))
+        horizontal = (plane.real + 1j * body.imag) * facing
+        vertical = plane.imag
     out = np.empty_like(rel_vel)
-    out[:, 0] = ca * ux + sa * (ky * uz) + kdotu * kx
-    out[:, 1] = ca * uy - sa * (kx * uz) + kdotu * ky
-    out[:, 2] = ca * uz + sa * (kx * uy - ky * ux)
+    out[:, 0] = horizontal.real
+    out[:, 1] = horizontal.imag
+    out[:, 2] = vertical
     return new_heading, new_pitch, out

@@ -49,3 +49,38 @@ def thrust_power(
     """Thrust power ``(N,)`` W: ``sum_k |F_k| (|u_rel . e_k| + u0)``."""
     flow = np.abs(np.einsum("ij,ikj->ik", rel_vel, axes)) + static_speed[:, None]
     return np.einsum("ik,ik->i", np.abs(axis_force), flow)
+
+
+def thrust_and_power(
+    command: np.ndarray,
+    thrust_max: np.ndarray,
+    heading: np.ndarray,
+    pitch: np.ndarray,
+    rel_vel: np.ndarray,
+    static_speed: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """World-frame thrust ``(N, 3)`` N and thrust power ``(N,)`` W in few array operations.
+
+    The same as :func:`thrust_forces` and :func:`thrust_power`, with the rotations written as
+    complex multiplications: pitch turns ``(F_x + i F_z)`` by ``exp(i theta)``, heading turns
+    ``(along + i F_y)`` by ``exp(i psi)``; the flow is taken into the body frame the other way.
+    """
+    axis_force = command * thrust_max
+    pitch_turn = np.exp(1j * pitch)
+    heading_turn = np.exp(1j * heading)
+    plane = (axis_force[:, 0] + 1j * axis_force[:, 2]) * pitch_turn
+    ground = (plane.real + 1j * axis_force[:, 1]) * heading_turn
+    force = np.empty_like(rel_vel)
+    force[:, 0] = ground.real
+    force[:, 1] = ground.imag
+    force[:, 2] = plane.imag
+    body = (rel_vel[:, 0] + 1j * rel_vel[:, 1]) * heading_turn.conjugate()
+    body_plane = (body.real + 1j * rel_vel[:, 2]) * pitch_turn.conjugate()
+    flow = np.empty_like(rel_vel)
+    flow[:, 0] = body_plane.real
+    flow[:, 1] = body.imag
+    flow[:, 2] = body_plane.imag
+    np.abs(flow, out=flow)
+    flow += static_speed[:, None]
+    power = np.einsum("ij,ij->i", np.abs(axis_force), flow)
+    return force, power
