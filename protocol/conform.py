@@ -7,8 +7,11 @@ unknown top-level key and an unknown sensor key that the agent must ignore), and
 and the tick of the sense it answers, once per tick. Midway it sends an ``error/<id>`` message,
 which the agent must survive. It prints one line per check and exits 0 when none failed.
 
-    shoal conform --sim demo --listen tcp/127.0.0.1:7447 --ticks 20
-    # then start the agent with --connect tcp/127.0.0.1:7447 --sim demo
+    shoal conform --sim demo --ticks 20        # listens where the world of "demo" would
+    shoal agent supporter --sim demo           # (another shell) the agent under test
+
+The network flags are those of every shoal command (``shoal.net``); like the world, the checker
+listens on the simulation's loopback hub endpoint unless given ``--listen``/``--connect``.
 """
 
 from __future__ import annotations
@@ -30,7 +33,6 @@ from shoal.protocol.conform_checks import (
     Report,
     synthetic_sensors,
 )
-from shoal.protocol.conform_net import add_network_arguments, session_config
 from shoal.protocol.qos import ENCODING
 from shoal.protocol.schema import VERSION
 
@@ -205,19 +207,21 @@ class MinimalWorld:
 
 def run(args: argparse.Namespace) -> int:
     """Run the checker with parsed arguments; print the report; 0 when nothing failed."""
-    import zenoh
+    from shoal import net
 
-    zenoh.init_log_from_env_or("error")
     try:
-        keys.prefix(args.sim)
-    except ProtocolError as exc:
+        options = net.NetworkOptions.coerce(args)
+        keys.prefix(options.sim)
+        session = net.open_session(options, role="hub")
+    except (ProtocolError, net.NetworkError) as exc:
         print(f"shoal conform: {exc}", file=sys.stderr)
         return 2
+    sim = options.sim
     sensors = tuple(args.sensors.split(",")) if args.sensors else SENSOR_SUITE
-    with zenoh.open(session_config(args)) as session:
-        world = MinimalWorld(session, args.sim, ticks=args.ticks, timeout=args.timeout,
+    with session:
+        world = MinimalWorld(session, sim, ticks=args.ticks, timeout=args.timeout,
                              tick_timeout=args.tick_timeout, agent_id=args.id, sensors=sensors)
-        print(f"shoal conform: waiting for an agent to join {keys.join(args.sim)} "
+        print(f"shoal conform: waiting for an agent to join {keys.join(sim)} "
               f"(timeout {args.timeout} s)", flush=True)
         report = world.run()
     if args.json:
@@ -238,7 +242,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def _arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--sim", required=True, help="simulation name (the <sim> of the keys)")
+    from shoal import net
+
     parser.add_argument("--ticks", type=int, default=10, help="sense/act exchanges (default 10)")
     parser.add_argument("--timeout", type=float, default=20.0,
                         help="seconds to wait for the join and the token (default 20)")
@@ -249,7 +254,7 @@ def _arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sensors", default="",
                         help=f"comma-separated suite to send (default {','.join(SENSOR_SUITE)})")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
-    add_network_arguments(parser)
+    net.add_network_arguments(parser, role="hub")  # the checker stands where the world would
 
 
 def main(argv: list[str] | None = None) -> int:
