@@ -16,6 +16,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "shoal.protocol.conform",
     "shoal.world.process",
     "shoal.world.runtime_ctlclient",
+    "shoal.router.process",
 )
 
 

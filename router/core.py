@@ -1,0 +1,339 @@
+"""The router's message logic, free of networking: tx in; rx, errors, links and events out.
+
+:class:`RouterCore` is fed decoded-or-raw messages in the order the process receives them and
+returns what to publish. It is single-threaded (the process serialises callbacks into one
+queue) and deterministic: with the same seed, the same states and the same transmissions it
+makes the same decisions, whatever the arrival order of frames within a tick.
+
+Timing. Every transmission is stamped with the simulated time of the tick it was sent in: the
+``tick`` field of the tx message when present (an extension of SPEC §4.11 the router accepts;
+frames waiting for that tick's ``world/state`` are held), else the latest tick the router has
+seen. Receptions are decided when the world's clock has passed their last bit by
+``settle_ticks`` ticks (default 1), so a frame of tick ``t`` that reaches the router just after
+``world/state`` of ``t + 1`` still counts as an interferer; ``rx.time`` is the exact arrival
+time of the last bit, not the tick at which it was published.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from shoal.router import keyed, links
+from shoal.router.config import ChannelConfig
+from shoal.router.corrupt import flip_bits
+from shoal.router.los import LineOfSight
+from shoal.router.schedule import Decisions, MediumSchedule
+from shoal.router.sound import SoundSpeed
+
+from shoal import protocol
+from shoal.errors import ProtocolError
+
+IDEAL_SNR_DB = 300.0  # what the ideal channel reports (no noise; SPEC floats must be finite)
+_KEPT_TICKS = 512
+_MAX_TICK_AHEAD = 10_000
+_MAX_HELD = 100_000
+
+
+@dataclass
+class Output:
+    """What one input produced: ``rx`` and ``errors`` as ``(agent id, message)`` pairs."""
+
+    rx: list[tuple[int, dict[str, Any]]] = field(default_factory=list)
+    errors: list[tuple[int, dict[str, Any]]] = field(default_factory=list)
+    links: dict[str, Any] | None = None
+    events: dict[str, Any] | None = None
+
+    def extend(self, other: Output) -> None:
+        self.rx += other.rx
+        self.errors += other.errors
+
+
+@dataclass(frozen=True)
+class _Frame:
+    src: int
+    frame: int
+    medium: str
+    dst: int
+    data: bytes
+    tick: int
+    key: str
+
+
+class RouterCore:
+    """Channel state across ticks (see the module text)."""
+
+    def __init__(
+        self,
+        channel: ChannelConfig,
+        *,
+        seed: int,
+        los: LineOfSight | None,
+        sound: SoundSpeed | None = None,
+        settle_ticks: int = 1,
+    ) -> None:
+        if channel.model != "ideal" and los is None:
+            raise ValueError("a non-ideal channel needs the terrain's line of sight")
+        self.channel = channel
+        self.seed = int(seed)
+        self.word = keyed.seed_word(self.seed)
+        self.los = los
+        self.sound = sound or SoundSpeed.fixed(1500.0)
+        self.settle_ticks = settle_ticks
+        self.tick: int | None = None
+        self.time = 0.0
+        self.dt: float | None = None
+        self.n = 0
+        self.states: dict[int, tuple[float, np.ndarray, np.ndarray]] = {}
+        self.held: list[_Frame] = []
+        self.payloads: dict[tuple[str, int], bytes] = {}
+        self.counts: dict[tuple[int, int], np.ndarray] = {}
+        self.rejected = 0
+        self._error_tick: dict[int, int] = {}
+        self._tick_links: list[tuple[np.ndarray, ...]] = []
+        self._tick_events: list[dict[str, Any]] = []
+        self.schedules = {m: self._schedule(m) for m in channel.media if channel.model != "ideal"}
+
+    # -- set-up --------------------------------------------------------------------------------
+
+    def _schedule(self, medium: str) -> MediumSchedule:
+        if medium == "acoustic":
+            cfg = self.channel.acoustic
+            assert cfg is not None and self.los is not None
+            los, sound, word = self.los, self.sound, self.word
+
+            def evaluate(tx, pos, alive):
+                return links.evaluate_acoustic(cfg, sound, los, tx, pos, alive, word)
+
+            def decide(rec, interference):
+                return links.decide_acoustic(cfg, rec, interference)
+
+            interference, half_duplex = cfg.interference, cfg.half_duplex
+        else:
+            cfg = self.channel.optical
+            assert cfg is not None and self.los is not None
+            los, word = self.los, self.word
+
+            def evaluate(tx, pos, alive):
+                return links.evaluate_optical(cfg, los, tx, pos, alive, word)
+
+            def decide(rec, interference):
+                return links.decide_optical(cfg, rec)
+
+            interference, half_duplex = False, cfg.half_duplex
+        longest = (cfg.overhead_bits + 8 * cfg.max_frame_bytes) / cfg.bit_rate
+        return MediumSchedule(cfg.bit_rate, evaluate, decide, interference=interference,
+                              half_duplex=half_duplex, longest_s=longest)
+
+    # -- inputs --------------------------------------------------------------------------------
+
+    def on_clock(self, msg: dict[str, Any]) -> None:
+        """Remember the cycle length from a decoded ``clock`` message."""
+        self.dt = float(msg["dt"])
+
+    def on_state(self, msg: dict[str, Any]) -> Output:
+        """A decoded ``world/state``: new positions and time; decide what has arrived."""
+        tick, n = int(msg["tick"]), int(msg["n"])
+        pos = protocol.unpack_array(msg["pos"], "<f8", (n, 3), "state.pos")
+        alive = protocol.unpack_array(msg["alive"], "u1", (n,), "state.alive").astype(bool)
+        if self.tick is not None and tick <= self.tick:
+            return Output()  # a repeat or an old state
+        self.tick, self.time, self.n = tick, float(msg["time"]), n
+        self.states[tick] = (self.time, pos, alive)
+        for old in [t for t in self.states if t < tick - _KEPT_TICKS]:
+            del self.states[old]
+        out = Output()
+        held, self.held = self.held, []
+        for frame in held:
+            out.extend(self._send(frame))
+        settle_tick = tick - self.settle_ticks
+        if settle_tick in self.states:
+            now = self.states[settle_tick][0]
+        else:
+            now = self.time - self.settle_ticks * (self.dt or 0.0)
+        for medium, schedule in self.schedules.items():
+            out.extend(self._deliver(medium, schedule.settle(now)))
+            live = schedule.live_serials()
+            for key in [k for k in self.payloads if k[0] == medium and k[1] not in live]:
+                del self.payloads[key]
+        out.links, out.events = self._tick_summary()
+        return out
+
+    def on_tx(self, key: str, key_id: int | None, payload: Any) -> Output:
+        """A raw ``tx/<id>`` payload; bad input becomes a reason on ``error/<id>``."""
+        try:
+            raw = protocol.codec.unpack("tx", payload, protocol.SPECS["tx"].max_size)
+            msg = protocol.codec.validate("tx", raw)
+            frame = self._check(key, key_id, raw, msg)
+        except ProtocolError as exc:
+            return self._reject(key, key_id, str(exc))
+        if frame.tick > (self.tick if self.tick is not None else -1):
+            if len(self.held) >= _MAX_HELD:
+                return self._reject(key, key_id, "tx.tick: too many frames wait for their tick")
+            self.held.append(frame)  # its tick's state has not arrived yet
+            return Output()
+        return self._send(frame)
+
+    # -- checks --------------------------------------------------------------------------------
+
+    def _check(
+        self, key: str, key_id: int | None, raw: dict[str, Any], msg: dict[str, Any]
+    ) -> _Frame:
+        src, dst, medium, data = msg["id"], msg["dst"], msg["medium"], msg["data"]
+        if key_id is None:
+            raise ProtocolError(f"tx: the key {key!r} carries no valid agent id")
+        if src != key_id:
+            raise ProtocolError(f"tx.id: {src} does not match the key's id {key_id}")
+        if self.tick is None:
+            raise ProtocolError("tx: the router has not seen the world's state yet")
+        if src >= self.n:
+            raise ProtocolError(f"tx.id: unknown agent {src} (agents are 0..{self.n - 1})")
+        if medium not in self.channel.media:
+            raise ProtocolError(
+                f"tx.medium: {medium!r} is not carried by the channel model "
+                f"{self.channel.model!r} (media: {', '.join(self.channel.media)})"
+            )
+        if dst >= self.n:
+            raise ProtocolError(f"tx.dst: unknown destination {dst} (agents are 0..{self.n - 1},"
+                                " -1 broadcasts)")
+        if dst == src:
+            raise ProtocolError(f"tx.dst: agent {src} cannot send to itself")
+        limit = self.channel.frame_limit_bytes(medium)
+        if len(data) > limit:
+            raise ProtocolError(f"tx.data: {len(data)} bytes exceed the {medium} modem's "
+                                f"max_frame_bytes of {limit}")
+        tick = raw.get("tick", self.tick)
+        if type(tick) is not int or tick < 0 or tick > self.tick + _MAX_TICK_AHEAD:
+            raise ProtocolError(f"tx.tick: expected a tick 0..{self.tick + _MAX_TICK_AHEAD}, "
+                                f"got {tick!r}")
+        return _Frame(src, int(msg["frame"]), medium, dst, bytes(data), tick, key)
+
+    def _reject(self, key: str, key_id: int | None, reason: str) -> Output:
+        self.rejected += 1
+        event: dict[str, Any] = {"type": "rejected", "key": key, "reason": reason[:1024]}
+        out = Output()
+        if key_id is not None and key_id >= 0:
+            event["id"] = key_id
+            tick = self.tick if self.tick is not None else 0
+            if not (0 <= key_id < self.n) and self.n:
+                pass  # unknown id: no one to tell (SPEC §6)
+            elif self._error_tick.get(key_id) != tick:  # one error per agent per tick
+                self._error_tick[key_id] = tick
+                out.errors.append((key_id, {"id": key_id, "tick": tick, "key": key[:512],
+                                            "reason": reason[:1024]}))
+        self._tick_events.append(event)
+        return out
+
+    # -- sending and delivering ----------------------------------------------------------------
+
+    def _state_at(self, tick: int) -> tuple[float, np.ndarray, np.ndarray]:
+        if tick in self.states:
+            return self.states[tick]
+        older = [t for t in self.states if t <= tick]
+        return self.states[max(older) if older else min(self.states)]
+
+    def _send(self, f: _Frame) -> Output:
+        time_sent, pos, alive = self._state_at(f.tick)
+        if not alive[f.src]:
+            return self._reject(f.key, f.src, f"tx: agent {f.src} is dead")
+        if f.dst >= 0 and not alive[f.dst]:
+            self._record(np.array([f.src]), np.array([f.dst]), np.array([links.DEAD]),
+                         np.array([-math.inf]))
+        if self.channel.model == "ideal":
+            return self._send_ideal(f, time_sent, alive)
+        cfg = self.channel.acoustic if f.medium == "acoustic" else self.channel.optical
+        assert cfg is not None
+        bits = cfg.overhead_bits + 8 * len(f.data)
+        tx = links.Transmissions(np.array([f.src]), np.array([f.frame]), np.array([f.dst]),
+                                 np.array([bits]), np.array([time_sent]))
+        serial = self.schedules[f.medium].transmit(tx, pos, alive)
+        self.payloads[(f.medium, int(serial[0]))] = f.data
+        return Output()
+
+    def _send_ideal(self, f: _Frame, time_sent: float, alive: np.ndarray) -> Output:
+        receivers = [f.dst] if f.dst >= 0 else [int(r) for r in np.flatnonzero(alive)]
+        receivers = [r for r in receivers if r != f.src and alive[r]]
+        out = Output()
+        for r in receivers:
+            out.rx.append((r, {
+                "id": r, "src": f.src, "frame": f.frame, "medium": f.medium, "data": f.data,
+                "time_sent": time_sent, "time": time_sent, "snr_db": IDEAL_SNR_DB,
+                "level_db": 0.0, "corrupted": False,
+            }))  # fmt: skip
+        n = len(receivers)
+        self._record(np.full(n, f.src), np.array(receivers, dtype=np.int64),
+                     np.full(n, links.DELIVERED), np.full(n, IDEAL_SNR_DB))
+        return out
+
+    def _deliver(self, medium: str, d: Decisions) -> Output:
+        out = Output()
+        if d.size == 0:
+            return out
+        self._record(d.src, d.dst, d.outcome, d.snr_db)
+        acoustic = self.channel.acoustic
+        for k in np.flatnonzero(d.delivered):
+            data = self.payloads[(medium, int(d.serial[k]))]
+            corrupted = bool(d.outcome[k] == links.CORRUPTED)
+            if corrupted and acoustic is not None:
+                ber = float(links.ber_of(acoustic, np.array([d.snr_db[k]]))[0])
+                data = flip_bits(data, acoustic.overhead_bits, ber, self.seed, int(d.src[k]),
+                                 int(d.dst[k]), int(d.frame[k]))
+            out.rx.append((int(d.dst[k]), {
+                "id": int(d.dst[k]), "src": int(d.src[k]), "frame": int(d.frame[k]),
+                "medium": medium, "data": data, "time_sent": float(d.time_sent[k]),
+                "time": float(d.time[k]), "snr_db": float(d.snr_db[k]),
+                "level_db": float(d.level_db[k]), "corrupted": corrupted,
+            }))  # fmt: skip
+        return out
+
+    # -- counting ------------------------------------------------------------------------------
+
+    def _record(self, src, dst, outcome, snr) -> None:
+        if len(src) == 0:
+            return
+        self._tick_links.append((np.asarray(src), np.asarray(dst), np.asarray(outcome),
+                                 np.asarray(snr, dtype=np.float64)))
+        keys = (np.asarray(src, np.int64) << 32 | np.asarray(dst, np.int64)) * 8 + outcome
+        uniq, count = np.unique(keys, return_counts=True)
+        for key, c in zip(uniq.tolist(), count.tolist(), strict=True):
+            link = (key >> 3 >> 32, (key >> 3) & 0xFFFFFFFF)
+            row = self.counts.get(link)
+            if row is None:
+                row = self.counts[link] = np.zeros(len(links.OUTCOMES), np.int64)
+            row[key & 7] += c
+
+    def _tick_summary(self) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
+        link_msg = events_msg = None
+        events, self._tick_events = self._tick_events, []
+        if self._tick_links:
+            src, dst, outcome, snr = (np.concatenate(c) for c in zip(*self._tick_links,
+                                                                     strict=True))
+            self._tick_links = []
+            delivered = (outcome == links.DELIVERED) | (outcome == links.CORRUPTED)
+            snr = np.where(np.isfinite(snr), snr, -999.0)
+            link_msg = {
+                "tick": self.tick, "time": self.time,
+                "src": protocol.pack_array(src, "<i4"), "dst": protocol.pack_array(dst, "<i4"),
+                "snr_db": protocol.pack_array(snr, "<f8"),
+                "delivered": protocol.pack_array(delivered, "u1"),
+            }  # fmt: skip
+            by = np.bincount(outcome.astype(np.int64), minlength=len(links.OUTCOMES))
+            events.insert(0, {"type": "links", **{name: int(by[i]) for i, name in
+                                                  enumerate(links.OUTCOMES)}})
+        if events:
+            events_msg = {"tick": self.tick or 0, "time": self.time, "events": events}
+        return link_msg, events_msg
+
+    def stats(self) -> dict[str, Any]:
+        """Cumulative counts per link: ``{src, dst, counts (L × outcomes), outcomes}``."""
+        pairs = sorted(self.counts)
+        counts = np.array([self.counts[p] for p in pairs], dtype=np.int64).reshape(
+            -1, len(links.OUTCOMES))
+        return {
+            "v": protocol.VERSION, "tick": self.tick or 0, "outcomes": list(links.OUTCOMES),
+            "src": protocol.pack_array(np.array([p[0] for p in pairs]), "<i4"),
+            "dst": protocol.pack_array(np.array([p[1] for p in pairs]), "<i4"),
+            "counts": protocol.pack_array(counts, "<i8"), "rejected": self.rejected,
+        }  # fmt: skip

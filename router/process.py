@@ -1,0 +1,269 @@
+"""The router process: ``shoal router [SCENARIO]``, its own Zenoh peer.
+
+It loads the scenario's ``[channel]`` table (and ``[water]`` when the sound speed is ``"gsw"``),
+opens a session with the shared networking flags (:mod:`shoal.net`), fetches the heightfield
+once from the ``world/terrain`` queryable (retrying until the world answers; never
+re-generated), then subscribes to ``tx/*``, ``world/state`` and ``world/clock``. Zenoh's
+callback threads only enqueue payloads; one loop thread feeds them, in arrival order, to
+:class:`shoal.router.core.RouterCore` and publishes what it returns:
+
+- ``rx/<id>`` (reliable, BLOCK) — delivered frames, when the simulated clock has passed the
+  last bit's arrival (SPEC §4.12);
+- ``error/<id>`` — why a tx was rejected (malformed, oversized, wrong medium, unknown
+  destination, dead sender); the router keeps going (SPEC §4.10, §6);
+- ``router/links`` (DROP) — per tick with traffic, one row per decided link (SPEC §4.15);
+- ``router/events`` (``events`` kind, SPEC §4.7 layout) — per tick with traffic or rejections:
+  ``{type: "links", delivered, corrupted, below_threshold, ...}`` and ``{type: "rejected",
+  id?, key, reason}``;
+- ``router/stats`` (queryable) — cumulative counts per link (see docs/router.md).
+
+It stops on SIGINT/SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import queue
+import signal
+import sys
+import threading
+from typing import Any
+
+import msgpack
+import numpy as np
+import zenoh
+from shoal.protocol import keys
+from shoal.router.config import ChannelConfig
+from shoal.router.core import Output, RouterCore
+from shoal.router.los import LineOfSight
+from shoal.router.sound import SoundSpeed
+
+from shoal import net, protocol
+from shoal.errors import ProtocolError, ShoalError
+
+log = logging.getLogger("shoal.router")
+ENCODING = protocol.ENCODING
+
+
+def events_key(sim: str) -> str:
+    """``shoal/<sim>/router/events``: the router's counts and rejections per tick."""
+    return f"{keys.prefix(sim)}/router/events"
+
+
+def stats_key(sim: str) -> str:
+    """``shoal/<sim>/router/stats``: queryable with the cumulative counts per link."""
+    return f"{keys.prefix(sim)}/router/stats"
+
+
+def fetch_terrain(
+    session: zenoh.Session, sim: str, stop: threading.Event, timeout_s: float = 2.0
+) -> dict[str, Any] | None:
+    """The decoded ``world/terrain`` reply, retrying until the world answers or ``stop``."""
+    while not stop.is_set():
+        try:
+            for reply in session.get(keys.terrain(sim), timeout=timeout_s):
+                if reply.ok is not None:
+                    return protocol.decode("terrain", reply.ok.payload.to_bytes())
+        except (zenoh.ZError, ProtocolError) as exc:
+            log.warning("terrain: %s", exc)
+        stop.wait(0.2)
+    return None
+
+
+def line_of_sight_from(terrain: dict[str, Any], step_m: float) -> LineOfSight:
+    """The router's LOS helper over the world's heightfield message."""
+    heights = protocol.unpack_array(terrain["heights"], "<f8", (terrain["ny"], terrain["nx"]),
+                                    "terrain.heights")
+    return LineOfSight.build(heights, tuple(terrain["origin"]), tuple(terrain["spacing"]),
+                             step=step_m)
+
+
+def sound_speed_for(channel: ChannelConfig, scenario: Any, min_height_m: float) -> SoundSpeed:
+    """Fixed, or tabulated from the scenario's water column via gsw (``sound_speed = "gsw"``)."""
+    acoustic = channel.acoustic
+    if acoustic is None or acoustic.sound_speed != "gsw":
+        return SoundSpeed.fixed(1500.0 if acoustic is None else float(acoustic.sound_speed))
+    from shoal.world.water import WaterModel
+
+    deepest = max(-min_height_m, 1.0)
+    water = WaterModel.from_config(scenario.water, where=scenario.where("water"),
+                                   deepest=deepest)
+    return SoundSpeed.profile(water.sound_speed_at, deepest + 10.0)
+
+
+class RouterProcess:
+    """Session-side declarations around one :class:`RouterCore`."""
+
+    def __init__(self, core: RouterCore, session: zenoh.Session, sim: str) -> None:
+        self.core = core
+        self.session = session
+        self.sim = sim
+        self.inbox: queue.SimpleQueue[tuple[str, str, bytes]] = queue.SimpleQueue()
+        self.lock = threading.Lock()
+        self.rx_publishers: dict[int, zenoh.Publisher] = {}
+        self.delivered = 0
+        self.declared: list[Any] = []
+
+    def declare(self) -> None:
+        s, sim = self.session, self.sim
+        self.links_pub = s.declare_publisher(
+            keys.links(sim), encoding=ENCODING, congestion_control=zenoh.CongestionControl.DROP)
+        self.events_pub = s.declare_publisher(
+            events_key(sim), encoding=ENCODING, congestion_control=zenoh.CongestionControl.BLOCK)
+        self.declared = [
+            s.declare_subscriber(keys.tx_wildcard(sim), self._on("tx")),
+            s.declare_subscriber(keys.state(sim), self._on("state")),
+            s.declare_subscriber(keys.clock(sim), self._on("clock")),
+            s.declare_queryable(stats_key(sim), self._on_stats),
+            self.links_pub, self.events_pub,
+        ]  # fmt: skip
+
+    def _on(self, kind: str):
+        put = self.inbox.put
+
+        def callback(sample: zenoh.Sample) -> None:
+            put((kind, str(sample.key_expr), sample.payload.to_bytes()))
+
+        return callback
+
+    def _on_stats(self, query: zenoh.Query) -> None:
+        try:
+            with self.lock:
+                stats = self.core.stats()
+            query.reply(query.key_expr, msgpack.packb(stats, use_bin_type=True),
+                        encoding=ENCODING)
+        except Exception as exc:  # a failed reply must not reach zenoh's thread
+            log.warning("stats reply failed: %s", exc)
+
+    def handle(self, kind: str, key: str, payload: bytes) -> None:
+        """Feed one inbound payload to the core and publish what it returns."""
+        with self.lock:
+            if kind == "tx":
+                try:
+                    key_id: int | None = keys.parse_id(key, "tx")
+                except ProtocolError:
+                    key_id = None
+                out = self.core.on_tx(key, key_id, payload)
+            else:
+                try:
+                    msg = protocol.decode(kind, payload)
+                except ProtocolError as exc:
+                    log.warning("%s: %s", key, exc)
+                    return
+                if kind == "clock":
+                    self.core.on_clock(msg)
+                    return
+                out = self.core.on_state(msg)
+        self.publish(out)
+
+    def publish(self, out: Output) -> None:
+        for agent_id, msg in out.rx:
+            pub = self.rx_publishers.get(agent_id)
+            if pub is None:
+                pub = self.rx_publishers[agent_id] = self.session.declare_publisher(
+                    keys.rx(self.sim, agent_id), encoding=ENCODING,
+                    congestion_control=zenoh.CongestionControl.BLOCK,
+                    reliability=zenoh.Reliability.RELIABLE)
+            pub.put(protocol.encode("rx", msg))
+            self.delivered += 1
+        for agent_id, msg in out.errors:
+            self.session.put(keys.error(self.sim, agent_id), protocol.encode("error", msg),
+                             encoding=ENCODING)
+        if out.links is not None:
+            self.links_pub.put(protocol.encode("links", out.links))
+        if out.events is not None:
+            self.events_pub.put(protocol.encode("events", out.events))
+
+    def run(self, stop: threading.Event) -> None:
+        while not stop.is_set():
+            try:
+                item = self.inbox.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            try:
+                self.handle(*item)
+            except Exception:  # never let one message stop the router
+                log.exception("router: failed to handle %s", item[1])
+
+    def close(self) -> None:
+        for d in [*self.declared, *self.rx_publishers.values()]:
+            try:
+                d.undeclare()
+            except Exception:  # already gone with the session
+                pass
+
+
+def main(
+    scenario_name: str | None, *, sim: str | None, seed: int | None, config: zenoh.Config,
+    settle_ticks: int = 1, quiet: bool = False,
+) -> int:
+    """Run the router until SIGINT/SIGTERM; returns the exit code."""
+    from shoal.scenarios import load
+
+    try:
+        scenario = load(scenario_name)
+        channel = ChannelConfig.from_config(scenario.channel, where=scenario.where("channel"))
+    except ShoalError as exc:
+        print(f"shoal router: {exc}", file=sys.stderr)
+        return 2
+    sim = net.check_sim_name(sim or scenario.name)
+    seed = scenario.simulation.seed if seed is None else seed
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    session = net.open_session(config)
+    process = None
+    try:
+        los = sound = None
+        if channel.model != "ideal":
+            terrain = fetch_terrain(session, sim, stop)
+            if terrain is None:
+                return 0
+            los = line_of_sight_from(terrain, channel.los_step_m)
+            sound = sound_speed_for(channel, scenario, float(np.min(los.heights)))
+        core = RouterCore(channel, seed=seed, los=los, sound=sound, settle_ticks=settle_ticks)
+        process = RouterProcess(core, session, sim)
+        process.declare()
+        if not quiet:
+            print(f"router {sim}: channel {channel.model}, seed {seed}", flush=True)
+        process.run(stop)
+    finally:
+        if process is not None:
+            process.close()
+            if not quiet:
+                print(f"router {sim}: stopped after {process.delivered} deliveries, "
+                      f"{process.core.rejected} rejected messages", flush=True)
+        session.close()
+    return 0
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``shoal router``."""
+    p = subparsers.add_parser(
+        "router", help="run the channel-model router for a scenario",
+        description="Carry tx/<id> frames to rx/<id> through the scenario's [channel] model "
+                    "(ideal, acoustic, optical), with terrain line of sight from world/terrain.")
+    p.add_argument("scenario", nargs="?", default=None,
+                   help="scenario file or packaged name (default: explorer_supporters)")
+    p.add_argument("--seed", type=int, default=None, help="override [simulation] seed")
+    p.add_argument("--settle-ticks", type=int, default=1, metavar="N",
+                   help="decide receptions N ticks after their last bit (default 1)")
+    p.add_argument("--quiet", action="store_true", help="no start/stop lines on stdout")
+    net.add_arguments(p)
+    p.set_defaults(func=_run_cli)
+    return p
+
+
+def _run_cli(args: argparse.Namespace) -> int:
+    from shoal.scenarios import load
+
+    try:
+        if args.sim is None:  # like the world: the scenario's name, so the hub is found
+            args.sim = load(args.scenario).name
+        config = net.config_from_args(args)
+    except ShoalError as exc:
+        print(f"shoal router: {exc}", file=sys.stderr)
+        return 2
+    return main(args.scenario, sim=args.sim, seed=args.seed, config=config,
+                settle_ticks=args.settle_ticks, quiet=args.quiet)
