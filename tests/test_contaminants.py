@@ -191,6 +191,37 @@ def test_droplets_leaving_the_terrain_are_lost():
     assert state.lost == 5 and state.count == 0
 
 
+def test_droplets_move_every_motion_dt_with_the_same_result():
+    table = {"diffusivity": 0.02, "motion_dt": 0.05,
+             "sources": [one_source(rate=40.0, diameter_spread=0.3)]}
+    water = {"current": {"kind": "constant", "velocity": [0.1, 0.05, 0.0]}}
+    coarse, _ = run(world(table, dt=0.05, water=water), 100, seed=8)
+    fine_model = world(table, dt=0.01, water=water)
+    state = initial_particles(fine_model.contaminants)
+    rng = stream(8, "contaminants")
+    moved = 0
+    for _ in range(500):
+        before = state
+        state, _ = step_particles(fine_model, state, rng)
+        moved += state.particle_pos is not before.particle_pos
+    assert moved == 100 and state.time == pytest.approx(5.0)
+    assert state.released == coarse.released > 150
+    a = state.particle_active
+    assert np.array_equal(a, coarse.particle_active)
+    assert np.allclose(state.particle_pos[a], coarse.particle_pos[a], rtol=0, atol=1e-9)
+    # between moves the state, and its k-d tree, are shared
+    tree = state.tree()
+    waiting, _ = step_particles(fine_model, state, rng)
+    assert waiting.tree() is tree and waiting.time == pytest.approx(state.time + 0.01)
+
+
+def test_a_burst_in_one_short_step_is_released_whole():
+    model = world({"release": "steady", "diffusivity": 0.0, "sources": [burst(7, 0.01)]},
+                  dt=0.01)
+    state, _ = run(model, 20)
+    assert state.released == 7
+
+
 def test_determinism_under_a_seed():
     model = world({"diffusivity": 0.05, "sources": [one_source(rate=30.0, diameter_spread=0.5)]})
     a, _ = run(model, 100, seed=5)

@@ -20,6 +20,12 @@ arrays over P particle slots; inactive slots are reused by new releases.
    :class:`SurfacedOil` (positions and volumes) for the slick; droplets leaving the terrain's
    horizontal extent are deactivated and counted in ``lost``.
 
+Steps 1–4 run once ``motion_dt`` seconds (default 0.05 s, or every step if smaller than
+``dt``) have passed since they last ran, over that whole interval: the integrator is exact for
+any interval with the current frozen, the random walk is exact in distribution, and droplets
+move millimetres per 10 ms cycle, so the world need not pay for them every cycle. Between runs
+the state (and its k-d tree) is shared.
+
 ``droplet_concentration_at`` gives droplets per cubic metre within a sphere around each query
 point (``oil_volume_fraction_at`` the oil volume per unit volume), via a k-d tree over the
 active droplets that is built once per state and reused by every query on it.
@@ -28,110 +34,13 @@ active droplets that is built once per state and reused by every query on it.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from functools import cached_property
 from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
 from shoal.world import droplets
-from shoal.world import water_config as cfg
-
-from shoal.errors import ScenarioError
-
-CONTAMINANT_KEYS = (
-    "enabled", "capacity", "diffusivity", "vertical_diffusivity", "drag_coefficient", "release",
-    "sources",
-)
-SOURCE_KEYS = (
-    "position", "rate", "diameter", "diameter_spread", "oil_density", "start", "stop", "radius",
-)
-
-
-@dataclass(frozen=True)
-class DropletSource:
-    """One release point: ``rate`` droplets/s of median ``diameter`` m during [start, stop)."""
-
-    position: np.ndarray
-    rate: float
-    diameter: float = 5e-4
-    diameter_spread: float = 0.0  # σ of ln(diameter)
-    oil_density: float = 850.0
-    start: float = 0.0
-    stop: float = math.inf
-    radius: float = 0.0
-
-    @classmethod
-    def from_config(cls, table: Mapping[str, Any], *, where: str) -> DropletSource:
-        cfg.check_keys(table, SOURCE_KEYS, where=where)
-        if "position" not in table:
-            raise ScenarioError(f"{where}.position", "a source needs a position [x, y, z]")
-        start = cfg.number(table, "start", 0.0, where=where, minimum=0.0)
-        stop = math.inf
-        if "stop" in table:
-            stop = cfg.number(table, "stop", 0.0, where=where, minimum=start)
-        return cls(
-            position=cfg.vector(table, "position", (0.0, 0.0, 0.0), 3, where=where),
-            rate=cfg.number(table, "rate", 10.0, where=where, minimum=0.0),
-            diameter=cfg.number(table, "diameter", 5e-4, where=where, positive=True),
-            diameter_spread=cfg.number(table, "diameter_spread", 0.0, where=where, minimum=0.0),
-            oil_density=cfg.number(table, "oil_density", 850.0, where=where, positive=True),
-            start=start,
-            stop=stop,
-            radius=cfg.number(table, "radius", 0.0, where=where, minimum=0.0),
-        )
-
-
-@dataclass(frozen=True)
-class ContaminantModel:
-    """Droplet sources and transport parameters; ``disabled()`` makes every step a no-op."""
-
-    enabled: bool = False
-    sources: tuple[DropletSource, ...] = ()
-    capacity: int = 0
-    diffusivity: float = 0.0
-    vertical_diffusivity: float = 0.0
-    drag_coefficient: float = 0.44
-    release: str = "poisson"
-
-    @classmethod
-    def disabled(cls) -> ContaminantModel:
-        return cls()
-
-    @property
-    def active(self) -> bool:
-        return self.enabled and self.capacity > 0 and len(self.sources) > 0
-
-    @cached_property
-    def source_oil_density(self) -> np.ndarray:
-        """``(S,)`` oil density per source, indexed by ``particle_source``."""
-        return np.array([s.oil_density for s in self.sources] or [850.0])
-
-    @classmethod
-    def from_config(cls, table: Mapping[str, Any] | None, *, where: str) -> ContaminantModel:
-        """Parse ``[contaminants]`` (absent or ``enabled = false``: disabled)."""
-        if table is None:
-            return cls.disabled()
-        cfg.check_keys(table, CONTAMINANT_KEYS, where=where)
-        raw = table.get("sources", [])
-        if not isinstance(raw, Sequence) or isinstance(raw, (str, bytes)):
-            raise ScenarioError(f"{where}.sources", "expected a list of [[sources]] tables")
-        sources = tuple(
-            DropletSource.from_config(s, where=f"{where}.sources[{i}]") for i, s in enumerate(raw)
-        )
-        k = cfg.number(table, "diffusivity", 0.01, where=where, minimum=0.0)
-        return cls(
-            enabled=cfg.flag(table, "enabled", True, where=where),
-            sources=sources,
-            capacity=cfg.integer(table, "capacity", 5000, where=where, minimum=0),
-            diffusivity=k,
-            vertical_diffusivity=cfg.number(table, "vertical_diffusivity", k, where=where,
-                                            minimum=0.0),
-            drag_coefficient=cfg.number(table, "drag_coefficient", 0.44, where=where,
-                                        minimum=0.0),
-            release=cfg.choice(table, "release", "poisson", ("poisson", "steady"), where=where),
-        )
+from shoal.world.contaminant_model import ContaminantModel, DropletSource
 
 
 @dataclass(frozen=True)
@@ -155,7 +64,8 @@ class ParticleState:
 
     ``particle_pos (P, 3)`` m, ``particle_vel (P, 3)`` m/s, ``particle_active (P,)`` bool,
     ``particle_radius (P,)`` m, ``particle_age (P,)`` s, ``particle_source (P,)`` source
-    index; ``release_accumulator (S,)`` droplets owed per source (steady release); ``time`` s;
+    index; ``release_accumulator (S,)`` droplets owed per source (steady release); ``time`` s,
+    ``lag`` s since the droplets last moved;
     running totals ``released`` (with their ``released_volume`` m³), ``dropped`` (no free
     slot), ``surfaced`` (with their ``surfaced_volume`` m³) and ``lost`` (left the terrain).
     """
@@ -168,6 +78,7 @@ class ParticleState:
     particle_source: np.ndarray
     release_accumulator: np.ndarray
     time: float = 0.0
+    lag: float = 0.0
     released: int = 0
     released_volume: float = 0.0
     dropped: int = 0
@@ -190,9 +101,18 @@ class ParticleState:
         """The k-d tree over active droplets and their slot indices (built once per state)."""
         if "tree" not in self._index:
             slots = np.flatnonzero(self.particle_active)
-            tree = cKDTree(self.particle_pos[slots]) if slots.size else None
+            tree = None
+            if slots.size:  # unbalanced, uncompacted: half the build time, same answers
+                tree = cKDTree(self.particle_pos[slots], balanced_tree=False,
+                               compact_nodes=False)
             self._index["tree"] = (tree, slots)
         return self._index["tree"]
+
+
+__all__ = [
+    "ContaminantModel", "DropletSource", "ParticleState", "SurfacedOil", "initial_particles",
+    "step_particles", "droplet_concentration_at", "oil_volume_fraction_at",
+]
 
 
 def initial_particles(cm: ContaminantModel) -> ParticleState:
@@ -215,24 +135,24 @@ def _feature(model: Any, name: str) -> bool:
 
 
 def _release(
-    model: Any, state: ParticleState, rng: np.random.Generator
+    model: Any, state: ParticleState, t: float, h: float, rng: np.random.Generator
 ) -> tuple[dict[str, np.ndarray], np.ndarray, int, int, float]:
-    """New droplets this step written into free slots of copies of the state's arrays.
+    """Droplets released during [t, t + h) written into free slots of copies of the arrays.
 
     Returns the arrays, the release accumulator, how many were placed, how many dropped and
     the placed volume (m³).
     """
     cm: ContaminantModel = model.contaminants
-    t, dt = state.time, float(model.dt)
     acc = state.release_accumulator.copy()
     counts = np.zeros(len(cm.sources), dtype=np.int64)
     for i, src in enumerate(cm.sources):
-        if not (src.start <= t < src.stop) or src.rate <= 0.0:
+        overlap = min(t + h, src.stop) - max(t, src.start)
+        if overlap <= 1e-12 * max(h, 1.0) or src.rate <= 0.0:
             continue
         if cm.release == "poisson":
-            counts[i] = rng.poisson(src.rate * dt)
+            counts[i] = rng.poisson(src.rate * overlap)
         else:
-            acc[i] += src.rate * dt
+            acc[i] += src.rate * overlap
             counts[i] = int(math.floor(acc[i] + 1e-9))
             acc[i] -= counts[i]
     arrays = {
@@ -259,7 +179,7 @@ def _release(
     spread = np.array([s.diameter_spread for s in cm.sources])[source]
     diameter = median * np.exp(spread * rng.standard_normal(placed))
     arrays["particle_pos"][slots] = pos
-    arrays["particle_vel"][slots] = _water_velocity(model, pos, t)
+    arrays["particle_vel"][slots] = _water_velocity(model, pos, t)  # no slip at release
     arrays["particle_active"][slots] = True
     arrays["particle_radius"][slots] = 0.5 * diameter
     arrays["particle_age"][slots] = 0.0
@@ -288,8 +208,14 @@ def step_particles(
     cm: ContaminantModel = model.contaminants
     if not cm.active or not _feature(model, "contaminants") or state.particle_pos.shape[0] == 0:
         return state, SurfacedOil.empty()
-    dt, water = float(model.dt), model.water
-    arrays, acc, placed, dropped, placed_volume = _release(model, state, rng)
+    lag = state.lag + float(model.dt)
+    if lag < cm.motion_dt * (1.0 - 1e-9):  # not due: time passes, the droplets wait
+        waiting = replace(state, time=state.time + float(model.dt), lag=lag)
+        object.__setattr__(waiting, "_index", state._index)  # same droplets, same tree
+        return waiting, SurfacedOil.empty()
+    dt, water = lag, model.water
+    t0 = state.time + float(model.dt) - lag  # when the droplets last moved
+    arrays, acc, placed, dropped, placed_volume = _release(model, state, t0, dt, rng)
     active = arrays["particle_active"]
     slots = np.flatnonzero(active)
     surfaced = SurfacedOil.empty()
@@ -306,7 +232,7 @@ def step_particles(
         )
         g = droplets.reduced_gravity(oil_density, water_density, float(model.gravity))
         terminal = droplets.terminal_from_rates(alpha, beta, g)
-        water_vel = _water_velocity(model, pos, state.time)
+        water_vel = _water_velocity(model, pos, t0)
         vel, move = droplets.advance(vel, water_vel, terminal, alpha + beta * np.abs(terminal), dt)
         pos = pos + move
         if cm.diffusivity > 0.0 or cm.vertical_diffusivity > 0.0:
@@ -328,7 +254,8 @@ def step_particles(
         state,
         **arrays,
         release_accumulator=acc,
-        time=state.time + dt,
+        time=state.time + float(model.dt),
+        lag=0.0,
         released=state.released + placed,
         released_volume=state.released_volume + placed_volume,
         dropped=state.dropped + dropped,
