@@ -7,9 +7,7 @@ import math
 import numpy as np
 import pytest
 from shoal.world.sensors import compute_sensors
-from shoal.world.sensors.raycast import block_bounds, line_of_sight, ray_terrain_range
-from shoal.world.terrain import Terrain, random_terrain, ray_terrain_distance
-from shoal.world.terrain import line_of_sight as terrain_line_of_sight
+from shoal.world.terrain import Terrain
 from test_sensors_world import make_world
 
 BEAMS = {"beams": [[0, 0], [0, -90], [0, -45], [90, 0], [0, 90]], "max_range": 60.0}
@@ -65,47 +63,3 @@ def test_tilted_seabed_down_beam_hits_the_plane() -> None:
     model, state = make_world(pos, terrain=terrain, sensors={"sonar": BEAMS})
     got = sonar(model, state)[:, 1]
     np.testing.assert_allclose(got, -5.0 - (-50.0 + 0.1 * x) - 0.5, atol=1e-4)
-
-
-def test_own_ray_march_agrees_with_the_terrain_module_on_rough_terrain() -> None:
-    rng = np.random.default_rng(3)
-    terrain = random_terrain(129, 512.0, 512.0, roughness=0.6, rng=rng)
-    n = 400
-    origin = np.c_[rng.uniform(0, 512, (n, 2)), rng.uniform(terrain.min_height,
-                                                            terrain.max_height + 5, n)]
-    direction = rng.normal(size=(n, 3))
-    direction /= np.linalg.norm(direction, axis=1)[:, None]
-    mine = ray_terrain_range(terrain, origin, direction, 40.0, 0.25)
-    theirs = ray_terrain_distance(terrain, origin, direction, 40.0, step=0.25)
-    both = np.isfinite(mine) & np.isfinite(theirs)
-    assert 0.2 < both.mean() < 0.9
-    assert np.mean(np.isfinite(mine) == np.isfinite(theirs)) > 0.99
-    close = np.abs(mine[both] - theirs[both]) < 0.01
-    assert close.mean() > 0.99
-
-
-def test_block_bounds_hold_every_vertex_in_the_neighbourhood() -> None:
-    rng = np.random.default_rng(5)
-    terrain = Terrain(rng.normal(size=(33, 41)), spacing=(1.0, 1.0))
-    high, low, nbx = block_bounds(terrain, 4)
-    high, low = high.reshape(-1, nbx), low.reshape(-1, nbx)
-    h = terrain.heights
-    for bj in range(high.shape[0]):
-        for bi in range(nbx):
-            j0, j1 = max(0, (bj - 1) * 4), min(h.shape[0], (bj + 2) * 4 + 1)
-            i0, i1 = max(0, (bi - 1) * 4), min(h.shape[1], (bi + 2) * 4 + 1)
-            assert high[bj, bi] == h[j0:j1, i0:i1].max()
-            assert low[bj, bi] == h[j0:j1, i0:i1].min()
-
-
-def test_line_of_sight_agrees_with_the_terrain_module() -> None:
-    rng = np.random.default_rng(8)
-    terrain = random_terrain(129, 512.0, 512.0, roughness=0.6, rng=rng)
-    n = 3000
-    a = np.c_[rng.uniform(-20, 532, (n, 2)), rng.uniform(terrain.min_height, 2.0, n)]
-    b = np.c_[rng.uniform(-20, 532, (n, 2)), rng.uniform(terrain.min_height, 2.0, n)]
-    mine = line_of_sight(terrain, a, b, step=0.5)
-    theirs = terrain_line_of_sight(terrain, a, b, step=0.5)
-    assert 0.05 < mine.mean() < 0.95  # both outcomes are exercised
-    # the two differ only where a blocking sliver is thinner than the sampling step
-    assert np.mean(mine == theirs) > 0.995

@@ -7,9 +7,8 @@ itself) at distance ``d`` is detected when
 1. a uniform draw is below ``p_detect(d)``, ``exp(-(d / range_scale)^2)`` (``gaussian``) or
    ``1 / (1 + exp((d - range_scale) / width))`` (``logistic``), and 0 beyond ``max_range``;
 2. the straight line between the two is not blocked by the seabed (or the sea surface):
-   :func:`~shoal.world.sensors.raycast.line_of_sight` over all candidate pairs at once (the
-   same test as ``shoal.world.terrain.line_of_sight``, with hierarchical bounds that skip
-   most samples).
+   ``shoal.world.terrain.line_of_sight`` over all candidate pairs at once (the same test the
+   router uses for optical links, so the two never disagree).
 
 Detected pairs report the received level ``source_level - spreading * log10(d) - absorption *
 d / 1000`` dB plus gaussian noise ``strength_sigma`` (quantised to ``strength_resolution``), and
@@ -26,7 +25,7 @@ from typing import Any
 import numpy as np
 from shoal.world.sensors.frames import world_to_body
 from shoal.world.sensors.noise import quantise
-from shoal.world.sensors.raycast import line_of_sight
+from shoal.world.terrain import line_of_sight
 
 
 def signal(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:

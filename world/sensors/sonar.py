@@ -7,8 +7,8 @@ flat seabed reads 0 straight down and a body at depth ``d`` over a flat seabed a
 ``h - d - radius``. Ranges in metres; a beam with no echo within ``max_range`` (or a lost
 echo, with probability ``dropout``) reads ``max_range``.
 
-Terrain echoes come from :func:`~shoal.world.sensors.raycast.ray_terrain_range`
-(hierarchical bounds, samples every ``step`` metres near the seabed, bisection); body echoes
+Terrain echoes come from ``shoal.world.terrain.ray_terrain_distance`` (coarse height bounds,
+samples every ``step`` metres near the seabed, then bisection); body echoes
 from a ray–sphere test against each agent's ``neighbours`` nearest bodies within reach (a k-d
 tree query), so the cost stays linear in the number of agents even in a crowd.
 """
@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 from shoal.world.sensors.frames import body_to_world, world_to_body
-from shoal.world.sensors.raycast import ray_terrain_range
+from shoal.world.terrain import ray_terrain_distance
 
 
 def beam_rays(model: Any, state: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -71,8 +71,8 @@ def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndar
     origin, dirs = beam_rays(model, state)
     n, nb = origin.shape[:2]
     step = spec.step if spec.step > 0 else 0.5 * min(terrain.spacing)
-    ranges = ray_terrain_range(terrain, origin.reshape(-1, 3), dirs.reshape(-1, 3),
-                               spec.max_range, step)
+    ranges = ray_terrain_distance(terrain, origin.reshape(-1, 3), dirs.reshape(-1, 3),
+                                  spec.max_range, step=step)
     if spec.bodies:
         ranges = np.minimum(ranges, body_ranges(model, state).ravel())
     echo = ranges <= spec.max_range
