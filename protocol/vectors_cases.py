@@ -50,11 +50,12 @@ def _i32(*values: int) -> bytes:
     return struct.pack(f"<{len(values)}i", *values)
 
 
-_SENSE = {
-    "pressure": 20.13, "temperature": 11.75, "compass": 90.0, "battery": 0.975,
-    "flow": [0.125, -0.5, 0.0], "accelerometer": [0.0, 0.0, 9.81], "collision": False,
-    "collision_normal": [0.0, 0.0, 0.0], "sonar": [12.5, 50.0, 50.0, 3.25],
-    "signal_id": [0], "signal_dir": [[0.6, 0.8, 0.0]], "signal_strength": [-42.5],
+_SENSE = {  # in the order of SPEC §4.3's sensor table, as the world writes them
+    "temperature": 11.75, "pressure": 20.13, "flow": [0.125, -0.5, 0.0], "battery": 0.975,
+    "battery_j": 351000.0, "accelerometer": [0.0, 0.0, 9.81], "compass": 90.0,
+    "compass_pitch": -2.5, "collision": False, "collision_normal": [0.0, 0.0, 0.0],
+    "sonar": [12.5, 50.0, 50.0, 3.25], "signal_id": [0], "signal_dir": [[0.6, 0.8, 0.0]],
+    "signal_strength": [-42.5],
 }
 _ACT = {"v": 1, "id": 3, "tick": 10, "thrust": [1.0, 0.0, -0.25], "fins": [0.5, 0.0],
         "emit": True, "dock": -1}

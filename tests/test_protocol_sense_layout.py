@@ -45,5 +45,7 @@ def test_every_agents_reading_decodes_as_a_sense_message(name):
         expected = set().union(*(KEYS.get(s, {s}) for s in suite))
         assert set(msg["sensors"]) == expected
         assert set(msg["sensors"]) <= set(SENSOR_FIELDS)
+        order = list(SENSOR_FIELDS)  # SPEC §4.3's table order, which the world writes
+        assert list(msg["sensors"]) == sorted(msg["sensors"], key=order.index)
         detected += len(msg["sensors"].get("signal_id", ()))
     assert detected > 0  # the emitters' signal reaches some receiver in every shipped scenario
