@@ -278,6 +278,9 @@ def test_concentration_matches_brute_force():
     d = np.linalg.norm(q[:, None, :] - points[None, :, :], axis=-1)
     want = (d <= 1.5).sum(axis=1) / (4 / 3 * math.pi * 1.5**3)
     assert np.allclose(droplet_concentration_at(None, state, q, 1.5), want)
+    dense = placed(np.vstack([rng.normal(0, 0.05, (50, 3)), [[5.0, 5.0, 5.0]]]))
+    got = droplet_concentration_at(None, dense, np.array([[0.0, 0, 0], [5, 5, 5.5]]), 1.0)
+    assert got == pytest.approx(np.array([50, 1]) / (4 / 3 * math.pi))
     empty = initial_particles(ContaminantModel.disabled())
     assert np.all(droplet_concentration_at(None, empty, q, 1.5) == 0)
 

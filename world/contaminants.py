@@ -306,9 +306,22 @@ def droplet_concentration_at(
     if near is None or near.size == 0:
         return out
     tree, _ = particles.tree()
-    counts = tree.query_ball_point(pos[near], r=radius, return_length=True)
-    out[near] = np.asarray(counts, dtype=np.float64) / ((4.0 / 3.0) * math.pi * radius**3)
+    out[near] = _count_within(tree, pos[near], radius) / ((4.0 / 3.0) * math.pi * radius**3)
     return out
+
+
+def _count_within(tree: cKDTree, pos: np.ndarray, radius: float, k: int = 8) -> np.ndarray:
+    """Droplets within ``radius`` of each point ``(K,)``.
+
+    A k-nearest query (cheaper per point than scipy's ball query), falling back to the ball
+    query where all k neighbours lie within the radius.
+    """
+    dist, _ = tree.query(pos, k=k, distance_upper_bound=radius * (1.0 + 1e-9))
+    counts = np.count_nonzero(dist <= radius, axis=1)
+    full = np.flatnonzero(counts == k)
+    if full.size:
+        counts[full] = tree.query_ball_point(pos[full], r=radius, return_length=True)
+    return counts.astype(np.float64)
 
 
 def oil_volume_fraction_at(
