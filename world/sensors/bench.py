@@ -2,16 +2,15 @@
 
 Builds a 257 x 257 random terrain, ``--agents`` agents spread over it 2–20 m above the seabed,
 every agent carrying every sensor, one emitting Explorer plus ``--beacons`` emitting anchored
-nodes on the seabed, and a few thousand oil droplets; then prints the median time of
-``compute_sensors`` (and of each sensor alone) and of building every agent's dict with
-``encode_all``, plus ``msgpack.packb`` of those dicts for scale. Speed lives here, never in the
-tests: no numbers are asserted.
+nodes on the seabed, and a few thousand oil droplets; then prints the time (the fastest of
+``--repeat`` runs) of ``compute_sensors``, of each sensor alone, and of building every agent's
+dict with ``encode_all``, plus ``msgpack.packb`` of those dicts for scale. Speed lives here,
+never in the tests: no numbers are asserted.
 """
 
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -65,15 +64,18 @@ def build(n: int, beacons: int, size: float, droplets: int, seed: int = 1) -> tu
     return model, State(tick=0, time=0.0, bodies=state_b, particles=p, slick=None)
 
 
-def median_ms(fn: Callable[[], object], repeat: int) -> float:
-    """Median wall time of ``fn()`` in milliseconds over ``repeat`` runs (after one warm-up)."""
+def best_ms(fn: Callable[[], object], repeat: int) -> float:
+    """Fastest wall time of ``fn()`` in ms over ``repeat`` runs (after one warm-up).
+
+    The fastest run is the least disturbed by other processes on a shared machine.
+    """
     fn()
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(times)
+    return 1e3 * min(times)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -87,18 +89,18 @@ def main(argv: list[str] | None = None) -> int:
     model, state = build(args.agents, args.beacons, args.size, args.droplets)
     rng = np.random.default_rng(0)
     print(f"{args.agents} agents, {args.beacons} beacons + 1 emitter, 257x257 terrain "
-          f"{args.size:g} m, {args.droplets} droplets; median of {args.repeat}")
+          f"{args.size:g} m, {args.droplets} droplets; best of {args.repeat}")
     for name in SENSOR_NAMES:
         fn = SENSOR_FUNCTIONS[name]
-        print(f"  {name:14s} {median_ms(lambda fn=fn: fn(model, state, rng), args.repeat):7.3f} ms")
-    total = median_ms(lambda: compute_sensors(model, state, rng), args.repeat)
+        print(f"  {name:14s} {best_ms(lambda fn=fn: fn(model, state, rng), args.repeat):7.3f} ms")
+    total = best_ms(lambda: compute_sensors(model, state, rng), args.repeat)
     print(f"  compute_sensors {total:6.3f} ms")
     readings = compute_sensors(model, state, rng)
     ids = list(range(args.agents))
-    encode = median_ms(lambda: readings.encode_all(ids), args.repeat)
+    encode = best_ms(lambda: readings.encode_all(ids), args.repeat)
     print(f"  encode_all      {encode:6.3f} ms ({1e3 * encode / args.agents:.2f} us/agent)")
     dicts = readings.encode_all(ids)
-    pack = median_ms(lambda: [msgpack.packb(d) for d in dicts], args.repeat)
+    pack = best_ms(lambda: [msgpack.packb(d) for d in dicts], args.repeat)
     size = sum(len(msgpack.packb(d)) for d in dicts) / len(dicts)
     print(f"  msgpack.packb   {pack:6.3f} ms (for scale; {size:.0f} bytes/agent)")
     detections = readings.signal["signal_receiver"].size
