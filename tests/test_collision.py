@@ -174,3 +174,31 @@ def test_impact_normal_recorded_for_the_collision_sensor():
     state = step(model, state, Actions.none(1), np.random.default_rng(0))
     assert not state.bodies.agent_impact[0]
     np.testing.assert_array_equal(state.bodies.agent_impact_normal[0], 0.0)
+
+
+def test_heavy_bodies_resting_on_rough_terrain_never_end_inside():
+    rng = np.random.default_rng(3)
+    terrain = random_terrain(33, 64.0, 64.0, 0.7, rng, depth=40.0, relief=20.0)
+    heavy = KindSpec("rock", mass=60.0, volume=0.03, speed_max=5.0)
+    model = make_model(terrain, (heavy,), n=30, restitution=0.3)
+    xy = rng.uniform(3, 61, (30, 2))
+    state = make_state(model, np.column_stack([xy, terrain.height_at(xy) + 1.0]))
+    none = Actions.none(30)
+    impacts = 0
+    for _ in range(300):
+        state = step(model, state, none, rng)
+        impacts += int(state.bodies.agent_impact.sum())
+        assert not model.collision.overlaps(state.bodies.agent_pos, model.bodies.agent_radius).any()
+    assert impacts > 30 * 100  # they rest on the seabed: an impact almost every step
+
+
+def test_a_body_put_back_at_the_world_edge_is_not_left_inside_a_slope():
+    heights = np.full((11, 11), -50.0)
+    heights[:, 0] = -10.0  # a steep bank along the west edge
+    model = make_model(Terrain(heights), gravity=0.0)
+    state = make_state(model, [[-2.0, 5.0, -30.0]], vel=[[-1.0, 0.0, 0.0]])
+    state = step(model, state, Actions.none(1), np.random.default_rng(0))
+    pos = state.bodies.agent_pos
+    assert pos[0, 0] >= 0.3
+    assert not model.collision.overlaps(pos, [R]).any()
+    assert state.bodies.agent_impact[0]

@@ -106,13 +106,23 @@ def step(model: Model, state: State, actions: Actions, rng: np.random.Generator)
         pos = pos0 + vel * dt
         impact = np.zeros(pos.shape[0], bool)
         impact_normal = np.zeros_like(pos)
+    moved = []
     if b.any_tethered:
-        bounds.tether_position(pos, s.agent_anchor, b.agent_tether_length, b.agent_tethered)
+        pulled = bounds.tether_position(
+            pos, s.agent_anchor, b.agent_tether_length, b.agent_tethered
+        )
+        if pulled is not None:
+            moved.append(pulled)
 
     # 4. surface and world edges
     if f.surface:
         bounds.sea_surface(pos, vel, radius)
-    bounds.world_edges(pos, vel, radius, model.terrain.bounds)
+    walled = bounds.world_edges(pos, vel, radius, model.terrain.bounds)
+    if walled is not None:
+        moved.append(walled)
+    if moved and f.collision and model.collision is not None:
+        # constraints moved these bodies after the sweep: make sure none ends inside the seabed
+        model.collision.settle(pos, vel, radius, np.concatenate(moved), impact, impact_normal)
     if b.any_held:
         pos[b.agent_held] = pos0[b.agent_held]
 

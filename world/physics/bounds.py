@@ -34,11 +34,14 @@ def sea_surface(pos: np.ndarray, vel: np.ndarray, radius: np.ndarray) -> np.ndar
 
 def world_edges(
     pos: np.ndarray, vel: np.ndarray, radius: np.ndarray, bounds: tuple[float, float, float, float]
-) -> None:
-    """Keep centres within ``bounds (x_min, y_min, x_max, y_max)`` shrunk by a radius, in place."""
+) -> np.ndarray | None:
+    """Keep centres within ``bounds (x_min, y_min, x_max, y_max)`` shrunk by a radius, in place.
+
+    Returns the indices of the bodies that were put back, or None if none was.
+    """
     xy = pos[:, :2]
     if xy.size == 0:
-        return
+        return None
     low, high = xy.min(axis=0), xy.max(axis=0)
     reach = float(radius.max())
     if (
@@ -47,18 +50,19 @@ def world_edges(
         and high[0] <= bounds[2] - reach
         and high[1] <= bounds[3] - reach
     ):
-        return
+        return None
     lo = np.array(bounds[:2]) + radius[:, None]
     hi = np.array(bounds[2:]) - radius[:, None]
     under = xy < lo
     over = xy > hi
     if not (under.any() or over.any()):
-        return
+        return None
     np.copyto(xy, lo, where=under)
     np.copyto(xy, hi, where=over)
     vxy = vel[:, :2]
     np.copyto(vxy, np.maximum(vxy, 0.0), where=under)
     np.copyto(vxy, np.minimum(vxy, 0.0), where=over)
+    return np.flatnonzero((under | over).any(axis=1))
 
 
 def tether_velocity(
@@ -83,12 +87,17 @@ def tether_velocity(
 
 def tether_position(
     pos: np.ndarray, anchor: np.ndarray, length: np.ndarray, tethered: np.ndarray
-) -> None:
-    """Pull tethered nodes back onto the sphere of radius ``length`` about the anchor, in place."""
+) -> np.ndarray | None:
+    """Pull tethered nodes back onto the sphere of radius ``length`` about the anchor, in place.
+
+    Returns the indices of the nodes pulled back, or None.
+    """
     idx = np.flatnonzero(tethered)
     off = pos[idx] - anchor[idx]
     dist = np.sqrt(np.einsum("ij,ij->i", off, off))
     taut = dist > length[idx]
-    if taut.any():
-        k = idx[taut]
-        pos[k] = anchor[k] + off[taut] * (length[k] / dist[taut])[:, None]
+    if not taut.any():
+        return None
+    k = idx[taut]
+    pos[k] = anchor[k] + off[taut] * (length[k] / dist[taut])[:, None]
+    return k

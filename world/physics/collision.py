@@ -73,6 +73,7 @@ class CollisionModel:
     restitution: float
     max_bounces: int
     triangle_normals: np.ndarray  # (T, 3) unit upward
+    triangle_origin: np.ndarray  # (T, 3) the first vertex of each triangle
     range_max: np.ndarray  # (K, ny-1, nx-1)
     mesh_object: fcl.CollisionObject
     _spheres: dict = field(default_factory=dict, repr=False)
@@ -108,6 +109,7 @@ class CollisionModel:
             restitution=float(restitution),
             max_bounces=int(max_bounces),
             triangle_normals=_triangle_normals(vertices, triangles),
+            triangle_origin=np.ascontiguousarray(vertices[triangles[:, 0]]),
             range_max=table,
             mesh_object=fcl.CollisionObject(mesh, fcl.Transform()),
         )
@@ -224,14 +226,24 @@ class CollisionModel:
             if hit is None:
                 p = p + seg
                 break
-            steps = max(4, math.ceil(math.log2(length * (hit - free) / TOI_TOLERANCE)))
-            for _ in range(min(steps, 40)):
-                mid = 0.5 * (free + hit)
-                if self._overlaps(sphere, p + mid * seg):
-                    hit = mid
-                else:
-                    free = mid
-            n = self._struck_normal(sphere, p + hit * seg, v)
+            n, tri = self._struck_normal(sphere, p + hit * seg, v)
+            face = self._face_contact(sphere, p, seg, length, radius, free, hit, n, tri)
+            if face is None and free == 0.0 and self._overlaps(sphere, p):
+                # started inside (placed there, or moved by a constraint): push out first
+                p, v, pushed = self._push_out(sphere, p, v, radius)
+                normal = pushed if pushed is not None else normal
+                continue
+            if face is None:
+                steps = max(4, math.ceil(math.log2(length * (hit - free) / TOI_TOLERANCE)))
+                for _ in range(min(steps, 40)):
+                    mid = 0.5 * (free + hit)
+                    if self._overlaps(sphere, p + mid * seg):
+                        hit = mid
+                    else:
+                        free = mid
+                n, _ = self._struck_normal(sphere, p + hit * seg, v)
+            else:
+                free = face
             p = p + free * seg
             remaining *= 1.0 - free
             if n is None:  # touching but no face opposes the motion: stop at contact
@@ -242,17 +254,91 @@ class CollisionModel:
         # last free contact position with its reflected velocity.
         return p, v, normal
 
+    def _push_out(
+        self, sphere: fcl.CollisionObject, p: np.ndarray, v: np.ndarray, radius: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """Move an overlapping sphere out along contact faces' normals until FCL finds it free.
+
+        Each round pushes the centre to one radius (plus the tolerance) from the plane of the
+        contact triangle it is deepest behind, and reflects a velocity into that face.
+        """
+        normal = None
+        for _ in range(16):
+            triangles = self._contact_triangles(sphere, p)
+            if not triangles:
+                break
+            normals = self.triangle_normals[triangles]
+            depth = np.einsum("ij,ij->i", normals, p - self.triangle_origin[triangles])
+            k = int(np.argmin(depth))
+            n = normals[k]
+            p = p + (radius - depth[k] + TOI_TOLERANCE) * n
+            vn = float(v @ n)
+            if vn < 0.0:
+                v = v - (1.0 + self.restitution) * vn * n
+            normal = n.copy()
+        return p, v, normal
+
+    def settle(
+        self,
+        pos: np.ndarray,
+        vel: np.ndarray,
+        radius: np.ndarray,
+        idx: np.ndarray,
+        impact: np.ndarray,
+        normal: np.ndarray,
+    ) -> None:
+        """Push spheres ``idx`` out of the seabed if they overlap it (in place, FCL-exact).
+
+        For bodies moved after the sweep by a constraint (world edges, moorings).
+        """
+        for i in idx:
+            sphere = self._sphere(float(radius[i]))
+            if self._overlaps(sphere, pos[i]):
+                pos[i], vel[i], n = self._push_out(sphere, pos[i], vel[i], float(radius[i]))
+                if n is not None:
+                    impact[i] = True
+                    normal[i] = n
+
+    def _face_contact(
+        self,
+        sphere: fcl.CollisionObject,
+        p: np.ndarray,
+        seg: np.ndarray,
+        length: float,
+        radius: float,
+        free: float,
+        hit: float,
+        n: np.ndarray | None,
+        tri: int,
+    ) -> float | None:
+        """Sweep parameter just before the sphere touches the struck face's plane, or None.
+
+        Exact for a face contact (the common case, including resting on the seabed): the time
+        when the centre is one radius from the plane, confirmed free by FCL a hair earlier.
+        None (then the caller bisects) if the first contact is an edge or a vertex.
+        """
+        if n is None:
+            return None
+        gap = float(n @ (p - self.triangle_origin[tri])) - radius
+        closing = -float(n @ seg)
+        if gap < 0.0 or closing <= 0.0:
+            return None
+        s = gap / closing - TOI_TOLERANCE / length
+        if not free <= s < hit or self._overlaps(sphere, p + s * seg):
+            return None
+        return s
+
     def _struck_normal(
         self, sphere: fcl.CollisionObject, centre: np.ndarray, v: np.ndarray
-    ) -> np.ndarray | None:
-        """The normal of the contact triangle that most opposes ``v`` (None if none does)."""
+    ) -> tuple[np.ndarray | None, int]:
+        """The contact triangle that most opposes ``v``: (its normal or None if none does, id)."""
         triangles = self._contact_triangles(sphere, centre)
         if not triangles:
-            return None
+            return None, -1
         normals = self.triangle_normals[triangles]
         approach = normals @ v
         k = int(np.argmin(approach))
-        return normals[k].copy() if approach[k] < 0.0 else None
+        return (normals[k].copy() if approach[k] < 0.0 else None), triangles[k]
 
     # ------------------------------------------------------------ the phase
     def resolve(
