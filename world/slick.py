@@ -157,8 +157,8 @@ def step_slick(
     lag = state.lag + dt
     due = lag >= sm.mesh_dt * (1.0 - 1e-9)
     has_oil = surfaced is not None and len(surfaced) > 0
-    if not has_oil and not due:
-        return replace(state, time=state.time + dt, lag=lag)
+    if not has_oil and (not due or not state.node_active.any()):
+        return replace(state, time=state.time + dt, lag=0.0 if due else lag)
     arrays = state.arrays_copy()
     joined = 0.0
     if has_oil:
