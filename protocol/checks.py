@@ -266,31 +266,38 @@ def integer_or_float(value: Any, path: str) -> int | float:
     return _as_float(value, path)
 
 
-def any_value(max_len: int = 4096) -> Check:
-    """Any msgpack value (a status or event detail); only checked to be plain data."""
+MAX_DEPTH = 16
+"""How deeply free-form values (event details, ctl status) may nest."""
 
-    def check(value: Any, path: str) -> Any:
+
+def any_value(max_len: int = 4096) -> Check:
+    """Any msgpack value (a status or event detail); only checked to be plain, finite data."""
+
+    def walk(value: Any, path: str, depth: int) -> Any:
         if value is None or type(value) in (bool, int, str, bytes):
             return value
         if type(value) is float:
             if not _isfinite(value):
                 raise ProtocolError(f"{path}: expected a finite number, got {value!r}")
             return value
-        if isinstance(value, (list, tuple)):
+        if isinstance(value, (list, tuple, dict)):
+            if depth >= MAX_DEPTH:
+                raise ProtocolError(f"{path}: nested deeper than {MAX_DEPTH} levels")
             if len(value) > max_len:
                 raise ProtocolError(f"{path}: {len(value)} items exceed the limit of {max_len}")
-            return [check(x, f"{path}[{i}]") for i, x in enumerate(value)]
-        if type(value) is dict:
-            if len(value) > max_len:
-                raise ProtocolError(f"{path}: {len(value)} entries exceed the limit of {max_len}")
+            if type(value) is not dict:
+                return [walk(x, f"{path}[{i}]", depth + 1) for i, x in enumerate(value)]
             out = {}
             for key, item in value.items():
                 if type(key) is not str:
                     raise ProtocolError(f"{path}: keys must be strings")
-                out[key] = check(item, f"{path}.{key}")
+                out[key] = walk(item, f"{path}.{key}", depth + 1)
             return out
         if isinstance(value, _np.generic):
-            return check(value.item(), path)
+            return walk(value.item(), path, depth)
         raise fail(path, "plain data (nil, bool, number, string, bin, array, map)", value)
+
+    def check(value: Any, path: str) -> Any:
+        return walk(value, path, 0)
 
     return check

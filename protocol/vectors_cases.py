@@ -142,6 +142,13 @@ def _act(**changes: Any) -> bytes:
     return _pack(msg)
 
 
+def _nested(depth: int) -> list[Any]:
+    value: list[Any] = []
+    for _ in range(depth):
+        value = [value]
+    return value
+
+
 MUST_FAIL: tuple[MustFail, ...] = (
     MustFail("act_garbage", "act", b"\xc1\x00\xff", "not a MessagePack message"),
     MustFail("act_truncated", "act", _act()[:-3], "not a MessagePack message"),
@@ -173,6 +180,14 @@ MUST_FAIL: tuple[MustFail, ...] = (
         "sense.sensors.signal_dir"),
     MustFail("sense_time_inf", "sense", _pack({"v": 1, "id": 0, "tick": 0, "time": _INF,
                                                "sensors": {}}), "sense.time"),
+    MustFail("sense_unknown_sensor_too_deep", "sense", _pack({
+        "v": 1, "id": 0, "tick": 0, "time": 0.0, "sensors": {"future": _nested(40)}}),
+        "nested deeper than 16 levels"),
+    MustFail("events_detail_too_deep", "events", _pack({
+        "v": 1, "tick": 0, "time": 0.0, "events": [{"type": "x", "detail": _nested(40)}]}),
+        "events.events[0].detail"),
+    MustFail("sense_unpacker_depth", "sense", b"\x85\xa1v\x01\xa2id\x00\xa4tick\x00\xa4time"
+             b"\x00\xa7sensors\x81\xa1x" + b"\x91" * 3000 + b"\x90", "sense"),
     MustFail("join_request_no_kind", "join_request", _pack({"v": 1}), "join_request.kind"),
     MustFail("join_request_kind_int", "join_request", _pack({"v": 1, "kind": 3}),
              "join_request.kind"),
