@@ -17,6 +17,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "shoal.world.process",
     "shoal.world.runtime_ctlclient",
     "shoal.router.process",
+    "shoal.agents.cli",
 )
 
 

@@ -1,0 +1,354 @@
+"""Run Python behaviours as agents on the bus: join, token, sense -> behaviour -> act.
+
+One :class:`AgentHost` hosts K agents in one process over one Zenoh session; each agent keeps its
+own identity on the bus (its join, its ``alive/<id>`` token, its ``sense/<id>`` subscriber and
+declared ``act/<id>`` publisher), as protocol/SPEC.md §5 asks:
+
+1. join: ``get world/join {v, kind, id?}`` for every agent at once, retried every 0.2 s until a
+   reply arrives (a get with no queryable returns at once) or ``join_timeout`` passes;
+2. per agent: declare the ``act/<id>`` publisher (reliable, BLOCK; DROP in realtime), the
+   ``sense/<id>`` subscriber (and ``error/<id>``; ``rx/<id>``, ``tx/<id>``, ``eval/<id>`` only
+   when the behaviour uses them), *then* the liveliness token, so no sense after the token is
+   missed;
+3. every ``sense/<id>`` runs, on Zenoh's receiving thread: unpack, ``behaviour.act``, pack, put
+   (with the sense's tick). Nothing else happens per message: no thread hand-off, no validation
+   of the world's own output beyond the version and tick;
+4. stop on SIGINT/SIGTERM, when the world announces its stop (a ``stop`` event on
+   ``world/events``), or when senses stop coming and ``world/ctl`` no longer answers (the world is
+   gone). Tokens are undeclared first, so the world marks the agents dead at once.
+
+A behaviour that raises stops the host with the traceback (exit status 1): a broken behaviour is
+a bug to see, not a silent no-op.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import threading
+import time as wallclock
+import traceback
+from collections import deque
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import msgpack
+import zenoh
+from shoal.agents.behaviour import AgentInfo, Behaviour, Reading, Rx, overrides
+from shoal.protocol import decode, encode, keys
+from shoal.protocol.qos import ENCODING, per_tick_publisher_options
+
+from shoal.errors import ShoalError
+
+log = logging.getLogger("shoal.agents")
+
+_packb = msgpack.packb
+_unpackb = msgpack.unpackb
+
+JOIN_RETRY = 0.2
+IDLE_CHECK = 2.0
+"""Wall seconds without any sense after which the host asks ``world/ctl`` whether it is gone."""
+
+
+class AgentError(ShoalError):
+    """An agent could not join or run; the message says which agent and why."""
+
+
+@dataclass
+class AgentSpec:
+    """One agent to host: its kind, the slot asked for (None: first free) and its behaviour."""
+
+    kind: str
+    behaviour: Callable[[], Behaviour]
+    id: int | None = None
+    params: Mapping[str, Any] = field(default_factory=dict)
+
+
+class _Slot:
+    """One hosted agent's identity, behaviour and declared entities (hot-path state)."""
+
+    __slots__ = ("id", "info", "behaviour", "act_pub", "tx_pub", "eval_pub", "entities",
+                 "last_tick", "inbox", "frame", "next_eval", "eval_every", "errors")
+
+    def __init__(self, info: AgentInfo, behaviour: Behaviour) -> None:
+        self.id = info.id
+        self.info = info
+        self.behaviour = behaviour
+        self.act_pub: zenoh.Publisher | None = None
+        self.tx_pub: zenoh.Publisher | None = None
+        self.eval_pub: zenoh.Publisher | None = None
+        self.entities: list[Any] = []
+        self.last_tick = -1
+        self.inbox: deque[Rx] | None = None
+        self.frame = 0
+        self.next_eval = 0.0
+        self.eval_every = 0.0
+        self.errors = 0
+
+
+class AgentHost:
+    """K agents in one process: ``join()``, then ``run()`` until stopped, then ``close()``."""
+
+    def __init__(self, session: zenoh.Session, sim: str, specs: Sequence[AgentSpec], *,
+                 join_timeout: float = 30.0, eval_interval: float = 0.1,
+                 out: Any = None) -> None:
+        if not specs:
+            raise AgentError("no agents to host")
+        self.session = session
+        self.sim = sim
+        self.prefix = keys.prefix(sim)
+        self.specs = list(specs)
+        self.join_timeout = float(join_timeout)
+        self.eval_interval = float(eval_interval)
+        self.out = out if out is not None else sys.stderr
+        self.slots: list[_Slot] = []
+        self.stop_event = threading.Event()
+        self.failure: str | None = None
+        self.senses = 0
+        self._last_sense = wallclock.monotonic()
+        self._host_entities: list[Any] = []
+        self._tokens: list[zenoh.LivelinessToken] = []
+
+    # -- joining -----------------------------------------------------------------------------
+    def join(self) -> list[AgentInfo]:
+        """Join every agent (all queries in flight at once); AgentError naming the refusal."""
+        key = keys.join(self.sim)
+        pending = dict(enumerate(self.specs))
+        replies: dict[int, dict[str, Any]] = {}
+        deadline = wallclock.monotonic() + self.join_timeout
+        while pending:
+            handlers = {}
+            for index, spec in pending.items():
+                request: dict[str, Any] = {"v": 1, "kind": spec.kind, "lang": "python"}
+                if spec.id is not None:
+                    request["id"] = spec.id
+                handlers[index] = self.session.get(
+                    key, payload=encode("join_request", request), timeout=2.0)
+            for index, handler in handlers.items():
+                for reply in handler:
+                    if reply.ok is None:
+                        continue
+                    data = decode("join_reply", reply.ok.payload.to_bytes())
+                    if not data["ok"]:
+                        spec = self.specs[index]
+                        who = f"agent {spec.id}" if spec.id is not None else "an agent"
+                        raise AgentError(f"{who} of kind {spec.kind!r}: the world refused the "
+                                         f"join: {data.get('error', 'no reason given')}")
+                    replies[index] = data
+                    break
+            pending = {i: s for i, s in pending.items() if i not in replies}
+            if not pending:
+                break
+            if self.stop_event.is_set():
+                raise AgentError("stopped before joining")
+            if wallclock.monotonic() >= deadline:
+                raise AgentError(f"no world answered on {key} within {self.join_timeout:g} s "
+                                 f"({len(pending)} of {len(self.specs)} agents not joined); "
+                                 "is `shoal world` running with the same --sim and endpoints?")
+            self.stop_event.wait(JOIN_RETRY)
+        infos = []
+        for index, spec in enumerate(self.specs):
+            info = AgentInfo.from_reply(replies[index], spec.params)
+            behaviour = spec.behaviour()
+            behaviour.bind(info)
+            self.slots.append(_Slot(info, behaviour))
+            infos.append(info)
+        self._declare()
+        return infos
+
+    def _declare(self) -> None:
+        s, p = self.session, self.prefix
+        for slot in self.slots:
+            realtime = slot.info.mode == "realtime"
+            slot.act_pub = s.declare_publisher(f"{p}/act/{slot.id}",
+                                               **per_tick_publisher_options(realtime=realtime))
+            slot.entities.append(slot.act_pub)
+            b = slot.behaviour
+            if overrides(b, "messages"):
+                slot.tx_pub = s.declare_publisher(
+                    f"{p}/tx/{slot.id}", encoding=ENCODING,
+                    congestion_control=zenoh.CongestionControl.BLOCK)
+                slot.entities.append(slot.tx_pub)
+            if overrides(b, "evaluate") and self.eval_interval > 0:
+                slot.eval_pub = s.declare_publisher(
+                    f"{p}/eval/{slot.id}", encoding=ENCODING,
+                    congestion_control=zenoh.CongestionControl.BLOCK)
+                slot.eval_every = self.eval_interval
+                slot.entities.append(slot.eval_pub)
+            if overrides(b, "on_message"):
+                slot.inbox = deque()
+                slot.entities.append(s.declare_subscriber(
+                    f"{p}/rx/{slot.id}", self._rx_callback(slot)))
+            slot.entities.append(s.declare_subscriber(
+                f"{p}/error/{slot.id}", self._error_callback(slot)))
+            slot.entities.append(s.declare_subscriber(
+                f"{p}/sense/{slot.id}", self._sense_callback(slot)))
+        self._host_entities.append(s.declare_subscriber(f"{p}/world/events", self._on_events))
+        self._last_sense = wallclock.monotonic()
+        liveliness = s.liveliness()
+        self._tokens = [liveliness.declare_token(f"{p}/alive/{slot.id}") for slot in self.slots]
+
+    # -- hot path (Zenoh threads) -----------------------------------------------------------
+    def _sense_callback(self, slot: _Slot) -> Callable[[zenoh.Sample], None]:
+        def on_sense(sample: zenoh.Sample) -> None:
+            if self.stop_event.is_set():
+                return
+            try:
+                self.handle_sense(slot, sample.payload.to_bytes())
+            except Exception:  # noqa: BLE001 - reported and the host stops
+                self.fail(f"agent {slot.id}: {traceback.format_exc()}")
+        return on_sense
+
+    def handle_sense(self, slot: _Slot, data: bytes) -> None:
+        """Unpack one sense, run the behaviour, put its act (the whole per-tick path)."""
+        msg = _unpackb(data)
+        if msg.get("v") != 1:
+            raise AgentError(f"sense.v: unsupported protocol version {msg.get('v')!r} "
+                             "(this side speaks 1)")
+        tick = msg["tick"]
+        if tick <= slot.last_tick:
+            return  # a duplicate (e.g. also answered by a query): already acted on
+        slot.last_tick = tick
+        self.senses += 1
+        self._last_sense = wallclock.monotonic()
+        behaviour = slot.behaviour
+        inbox = slot.inbox
+        if inbox:
+            while inbox:
+                behaviour.on_message(inbox.popleft())
+        reading = Reading(slot.id, tick, msg["time"], msg["sensors"])
+        action = behaviour.act(reading)
+        slot.act_pub.put(_packb(action.message(slot.id, tick)))  # type: ignore[union-attr]
+        if slot.tx_pub is not None:
+            self._send_messages(slot, behaviour)
+        if slot.eval_pub is not None and reading.time >= slot.next_eval:
+            slot.next_eval = reading.time + slot.eval_every
+            self._send_eval(slot, tick, behaviour)
+
+    def _send_messages(self, slot: _Slot, behaviour: Behaviour) -> None:
+        for tx in behaviour.messages() or ():
+            slot.frame += 1
+            slot.tx_pub.put(encode("tx", {  # type: ignore[union-attr]
+                "v": 1, "id": slot.id, "frame": slot.frame, "medium": tx.medium,
+                "dst": int(tx.dst), "data": bytes(tx.data)}))
+
+    def _send_eval(self, slot: _Slot, tick: int, behaviour: Behaviour) -> None:
+        values = behaviour.evaluate()
+        if not values:
+            return
+        params = {str(k): _plain(v) for k, v in values.items()}
+        slot.eval_pub.put(encode("eval", {  # type: ignore[union-attr]
+            "v": 1, "id": slot.id, "tick": tick, "params": params}))
+
+    def _rx_callback(self, slot: _Slot) -> Callable[[zenoh.Sample], None]:
+        def on_rx(sample: zenoh.Sample) -> None:
+            try:
+                slot.inbox.append(Rx.from_message(  # type: ignore[union-attr]
+                    decode("rx", sample.payload.to_bytes())))
+            except ShoalError as exc:
+                log.warning("agent %s: dropped a malformed rx message: %s", slot.id, exc)
+        return on_rx
+
+    def _error_callback(self, slot: _Slot) -> Callable[[zenoh.Sample], None]:
+        def on_error(sample: zenoh.Sample) -> None:
+            slot.errors += 1
+            if slot.errors <= 3:
+                try:
+                    reason = decode("error", sample.payload.to_bytes())["reason"]
+                except ShoalError as exc:
+                    reason = f"(unreadable error message: {exc})"
+                print(f"agent {slot.id}: the world rejected a message: {reason}",
+                      file=self.out, flush=True)
+        return on_error
+
+    def _on_events(self, sample: zenoh.Sample) -> None:
+        data = sample.payload.to_bytes()
+        if b"stop" not in data:
+            return
+        try:
+            events = decode("events", data)["events"]
+        except ShoalError:
+            return
+        if any(event.get("type") == "stop" for event in events):
+            self.stop_event.set()
+
+    # -- control -----------------------------------------------------------------------------
+    def fail(self, reason: str) -> None:
+        """Record the first failure and stop."""
+        if self.failure is None:
+            self.failure = reason
+        self.stop_event.set()
+
+    def request_stop(self) -> None:
+        self.stop_event.set()
+
+    def world_gone(self) -> bool:
+        """True when ``world/ctl`` gives no status, or one saying the world has stopped."""
+        payload = encode("ctl_request", {"v": 1, "cmd": "status"})
+        for reply in self.session.get(keys.ctl(self.sim), payload=payload, timeout=1.0):
+            if reply.ok is None:
+                continue
+            try:
+                status = decode("ctl_reply", reply.ok.payload.to_bytes()).get("status") or {}
+            except ShoalError:
+                return False
+            stopped = status.get("started") and not status.get("running") \
+                and not status.get("paused")
+            return bool(stopped)
+        return True
+
+    def run(self) -> int:
+        """Serve senses until stopped; 0 after a clean stop, 1 after a failure."""
+        while not self.stop_event.wait(0.25):
+            if wallclock.monotonic() - self._last_sense > IDLE_CHECK:
+                if self.world_gone():
+                    print(f"agents {self.id_text()}: the world is gone; stopping",
+                          file=self.out, flush=True)
+                    break
+                self._last_sense = wallclock.monotonic()
+        if self.failure:
+            print(self.failure, file=self.out, flush=True)
+            return 1
+        return 0
+
+    def id_text(self) -> str:
+        ids = [slot.id for slot in self.slots]
+        if len(ids) > 3 and ids == list(range(ids[0], ids[-1] + 1)):
+            return f"{ids[0]}..{ids[-1]}"
+        return ",".join(str(i) for i in ids)
+
+    def close(self) -> None:
+        """Undeclare the tokens (the world marks the agents dead), then everything else."""
+        self.stop_event.set()
+        for token in self._tokens:
+            _undeclare(token)
+        self._tokens = []
+        for entity in self._host_entities:
+            _undeclare(entity)
+        for slot in self.slots:
+            for entity in slot.entities:
+                _undeclare(entity)
+            slot.entities = []
+
+
+def _undeclare(entity: Any) -> None:
+    try:
+        entity.undeclare()
+    except Exception:  # noqa: BLE001, S110 - already gone with the session
+        pass
+
+
+def _plain(value: Any) -> Any:
+    """An eval value as a msgpack-ready bool, int, float or str (numpy scalars converted)."""
+    item = getattr(value, "item", None)  # numpy scalars
+    if item is not None:
+        value = item()
+    if isinstance(value, (bool, str)):
+        return value
+    if isinstance(value, int):
+        return int(value)
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return str(value)
