@@ -176,8 +176,16 @@ def _link(sm: SlickModel, arrays: dict[str, np.ndarray], new: np.ndarray) -> Non
         return
     pos = arrays["node_pos"]
     k = min(sm.max_links + 1, everyone.size)
-    dist, near = cKDTree(pos[everyone]).query(pos[new], k=k, distance_upper_bound=sm.link_radius)
-    dist, near = dist.reshape(new.size, k), near.reshape(new.size, k)
+    if new.size * everyone.size <= 50_000:  # a few new nodes: brute force beats a tree
+        gap = pos[new][:, None, :] - pos[everyone][None, :, :]
+        all_dist = np.sqrt(np.einsum("ijk,ijk->ij", gap, gap))
+        near = np.argsort(all_dist, axis=1, kind="stable")[:, :k]
+        dist = np.take_along_axis(all_dist, near, axis=1)
+        dist[dist > sm.link_radius] = np.inf
+    else:
+        dist, near = cKDTree(pos[everyone]).query(pos[new], k=k,
+                                                  distance_upper_bound=sm.link_radius)
+        dist, near = dist.reshape(new.size, k), near.reshape(new.size, k)
     found = np.isfinite(dist)
     other = np.where(found, everyone[np.minimum(near, everyone.size - 1)], -1)
     rank = np.full(pos.shape[0], -1)
