@@ -66,16 +66,20 @@ def free_port():
         return s.getsockname()[1]
 
 
-def run_pair(tmp_path, defect, ticks=8):
+def run_pair(tmp_path, defect, ticks=8, agent_argv=None):
     script = tmp_path / "agent.py"
     script.write_text(AGENT)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
+    if agent_argv is None:
+        agent_argv = [sys.executable, str(script), endpoint, "conformtest", defect, "30"]
+    else:
+        agent_argv = [a.replace("ENDPOINT", endpoint) for a in agent_argv]
     checker = subprocess.Popen(
         [sys.executable, "-m", "shoal.cli", "conform", "--sim", "conformtest", "--listen",
          endpoint, "--ticks", str(ticks), "--timeout", "15", "--tick-timeout", "1.5"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    agent = subprocess.Popen([sys.executable, str(script), endpoint, "conformtest", defect,
-                              "30"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    agent = subprocess.Popen(agent_argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True)
     try:
         out, err = checker.communicate(timeout=90)
     finally:
@@ -93,6 +97,16 @@ def test_a_conforming_agent_passes(tmp_path):
     assert "PASS  act: one arrives for every sense tick — 8/8 ticks answered" in out
     assert "PASS  token: alive/0 is declared after the join" in out
     assert "PASS  error/<id>: the agent keeps acting after an error message" in out
+
+
+@pytest.mark.parametrize("kind", ["supporter", "explorer"])
+def test_the_python_sdk_agents_conform(tmp_path, kind):
+    code, out = run_pair(tmp_path, "none", ticks=10, agent_argv=[
+        sys.executable, "-m", "shoal.cli", "agent", kind, "--sim", "conformtest",
+        "--connect", "ENDPOINT", "--quiet"])
+    assert code == 0, out
+    assert "PASS  act: one arrives for every sense tick — 10/10 ticks answered" in out
+    assert "FAIL" not in out
 
 
 @pytest.mark.parametrize(("defect", "failing"), [
