@@ -202,3 +202,29 @@ def test_a_body_put_back_at_the_world_edge_is_not_left_inside_a_slope():
     assert pos[0, 0] >= 0.3
     assert not model.collision.overlaps(pos, [R]).any()
     assert state.bodies.agent_impact[0]
+
+
+def test_footprint_maxima_cover_every_cell_under_the_sweep():
+    from shoal.world.physics.narrowing import SeabedNarrowing
+
+    rng = np.random.default_rng(11)
+    terrain = random_terrain(33, 40.0, 40.0, 0.9, rng, depth=30.0, relief=20.0)
+    narrowing = SeabedNarrowing.build(terrain)
+    k = 400
+    p0 = np.column_stack([rng.uniform(-2, 42, (k, 2)), np.full(k, -20.0)])
+    p1 = p0 + rng.normal(0, 1, (k, 3)) * rng.choice([0.01, 0.3, 3.0, 12.0], (k, 1))
+    radius = rng.uniform(0.1, 1.0, k)
+    heights, (dx, dy) = terrain.heights, terrain.spacing
+    ny, nx = terrain.shape
+    exact = np.empty(k)
+    for n in range(k):
+        lo = np.minimum(p0[n, :2], p1[n, :2]) - radius[n]
+        hi = np.maximum(p0[n, :2], p1[n, :2]) + radius[n]
+        i0, i1 = (int(np.clip(v // dx, 0, nx - 2)) for v in (lo[0], hi[0]))
+        j0, j1 = (int(np.clip(v // dy, 0, ny - 2)) for v in (lo[1], hi[1]))
+        exact[n] = heights[j0 : j1 + 2, i0 : i1 + 2].max()
+    footprint = narrowing.footprint_max(p0, p1, radius)
+    assert np.all(footprint >= exact)
+    near = narrowing.neighbourhood_max(p0, p1, radius)
+    ok = ~np.isnan(near)
+    assert ok.sum() > 50 and np.all(near[ok] >= exact[ok])

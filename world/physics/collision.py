@@ -3,22 +3,22 @@
 Agents are spheres; the seabed is the triangle mesh of :meth:`Terrain.to_mesh` in a python-fcl
 bounding-volume hierarchy. One step of collision handling, for every agent at once:
 
-1. **Narrow with the heightfield** (vectorised): the swept sphere from ``p0`` to
-   ``p1 = p0 + v dt`` can touch the seabed only if its lowest point, ``min(z0, z1) - r``, is at
-   or below the highest vertex of the grid cells its horizontal footprint covers. That maximum
-   is an O(1) range-maximum query in a 2-D sparse table of per-cell maxima built once, so steep
-   slopes and fast agents are accounted for exactly (a conservative superset, never a miss).
+1. **Narrow with the heightfield** (vectorised, :mod:`.narrowing`): only sweeps whose lowest
+   point reaches the highest seabed vertex under their footprint go on (never misses).
 2. **Time of impact with FCL** for the few remaining spheres: the sweep is sampled at intervals
-   of at most half a radius (a sphere cannot pass a surface between two samples), the first
-   sample that overlaps the mesh is bracketed against the last free one and the contact time is
-   found by bisection with FCL's sphere-versus-BVH test, to ~1e-7 m. (python-fcl's
-   ``continuousCollide`` crashes with BVH models, so it is not used.)
+   of at most half a radius (a sphere cannot pass a surface between two samples). At the first
+   sample that overlaps the mesh, a face contact's time is exact (centre one radius from the
+   struck triangle's plane, confirmed free by FCL); otherwise it is bracketed against the last
+   free sample and found by bisection with FCL's sphere-versus-BVH test, to ~1e-7 m.
+   (python-fcl's ``continuousCollide`` crashes with BVH models, so it is not used.)
 3. **Reflect** the velocity about the struck triangle's plane, ``v' = v - (1 + e)(v.n) n``
    (``e = 1`` elastic, kinetic energy kept exactly), place the sphere at the free contact
    position and fly the rest of the step with ``v'``; repeat for up to ``max_bounces`` impacts.
-4. **Safety projection**: a centre below ``mesh_height + r`` (which can only mean an overlap) is
-   pushed out along the triangle's normal to one radius from its plane, and an inward velocity
-   is reflected. Agents never end a step inside the seabed.
+4. **Never inside**: a sphere that starts overlapping is pushed out along contact faces'
+   normals first; :meth:`CollisionModel.settle` does the same for bodies moved by constraints
+   after the sweep; a final safety projection pushes a centre below ``mesh_height + r`` (which
+   can only mean an overlap) out along the triangle's normal. Agents never end a step inside
+   the seabed.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING
 
 import fcl
 import numpy as np
+from shoal.world.physics.narrowing import SeabedNarrowing
 
 if TYPE_CHECKING:
     from shoal.world.terrain import Terrain
@@ -46,25 +47,6 @@ def _triangle_normals(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray
     return normal
 
 
-def _range_max_table(heights: np.ndarray) -> np.ndarray:
-    """Sparse table ``(K, ny-1, nx-1)``: level k holds the max over 2^k x 2^k blocks of cells."""
-    cell = np.maximum(
-        np.maximum(heights[:-1, :-1], heights[:-1, 1:]),
-        np.maximum(heights[1:, :-1], heights[1:, 1:]),
-    )
-    rows, cols = cell.shape
-    levels = [cell]
-    size = 1
-    while size < max(rows, cols):
-        prev = levels[-1]
-        jj = np.minimum(np.arange(rows) + size, rows - 1)
-        ii = np.minimum(np.arange(cols) + size, cols - 1)
-        nxt = np.maximum(np.maximum(prev, prev[:, ii]), np.maximum(prev[jj, :], prev[jj][:, ii]))
-        levels.append(nxt)
-        size *= 2
-    return np.ascontiguousarray(np.stack(levels))
-
-
 @dataclass(frozen=True, eq=False)
 class CollisionModel:
     """The seabed's FCL BVH, its triangle normals and the heightfield narrowing table."""
@@ -74,22 +56,9 @@ class CollisionModel:
     max_bounces: int
     triangle_normals: np.ndarray  # (T, 3) unit upward
     triangle_origin: np.ndarray  # (T, 3) the first vertex of each triangle
-    range_max: np.ndarray  # (K, ny-1, nx-1)
+    narrowing: SeabedNarrowing
     mesh_object: fcl.CollisionObject
     _spheres: dict = field(default_factory=dict, repr=False)
-
-    @property
-    def _inv_spacing(self) -> tuple[float, float]:
-        dx, dy = self.terrain.spacing
-        return 1.0 / dx, 1.0 / dy
-
-    @property
-    def _cell_size(self) -> float:
-        return float(min(self.terrain.spacing))
-
-    @property
-    def _top(self) -> float:
-        return float(self.terrain.max_height) + 1e-9
 
     @classmethod
     def build(
@@ -103,79 +72,20 @@ class CollisionModel:
         mesh.beginModel(len(vertices), len(triangles))
         mesh.addSubModel(vertices, triangles)
         mesh.endModel()
-        table = _range_max_table(np.asarray(terrain.heights))
         return cls(
             terrain=terrain,
             restitution=float(restitution),
             max_bounces=int(max_bounces),
             triangle_normals=_triangle_normals(vertices, triangles),
             triangle_origin=np.ascontiguousarray(vertices[triangles[:, 0]]),
-            range_max=table,
+            narrowing=SeabedNarrowing.build(terrain),
             mesh_object=fcl.CollisionObject(mesh, fcl.Transform()),
         )
 
     # ------------------------------------------------------------ narrowing
     def candidates(self, p0: np.ndarray, p1: np.ndarray, radius: np.ndarray) -> np.ndarray:
         """``(N,)`` bool: spheres whose sweep from ``p0`` to ``p1`` may reach the seabed."""
-        low = np.minimum(p0[:, 2], p1[:, 2]) - radius
-        near = low <= self._top
-        if not near.any():
-            return near
-        idx = np.flatnonzero(near)
-        top = self.neighbourhood_max(p0[idx], p1[idx], radius[idx])
-        wide = np.isnan(top)
-        if wide.any():
-            k = np.flatnonzero(wide)
-            top[k] = self.footprint_max(p0[idx[k]], p1[idx[k]], radius[idx[k]])
-        near[idx] = low[idx] <= top + 1e-9
-        return near
-
-    def neighbourhood_max(self, p0: np.ndarray, p1: np.ndarray, radius: np.ndarray) -> np.ndarray:
-        """Highest vertex of the 2 x 2 cells from the footprint's south-west corner.
-
-        A footprint at most one cell wide lies within those cells; wider ones get NaN (the
-        caller then asks :meth:`footprint_max`).
-        """
-        terrain = self.terrain
-        x = np.minimum(p0[:, 0], p1[:, 0]) - radius
-        y = np.minimum(p0[:, 1], p1[:, 1]) - radius
-        ny, nx = terrain.shape
-        inv_dx, inv_dy = self._inv_spacing
-        i = np.minimum(np.maximum(((x - terrain.origin[0]) * inv_dx).astype(np.intp), 0), nx - 2)
-        j = np.minimum(np.maximum(((y - terrain.origin[1]) * inv_dy).astype(np.intp), 0), ny - 2)
-        top = self.range_max[min(1, self.range_max.shape[0] - 1), j, i]
-        extent = np.abs(p1[:, :2] - p0[:, :2]).max(axis=1) + 2.0 * radius
-        top[extent > self._cell_size] = np.nan
-        return top
-
-    def footprint_max(self, p0: np.ndarray, p1: np.ndarray, radius: np.ndarray) -> np.ndarray:
-        """Highest vertex ``(K,)`` of the cells under each swept sphere's horizontal footprint."""
-        terrain = self.terrain
-        (x0, y0), (dx, dy) = terrain.origin, terrain.spacing
-        ny, nx = terrain.shape
-        lo = np.minimum(p0[:, :2], p1[:, :2]) - radius[:, None]
-        hi = np.maximum(p0[:, :2], p1[:, :2]) + radius[:, None]
-        scale = np.array([1.0 / dx, 1.0 / dy])
-        origin = np.array([x0, y0])
-        top_cell = np.array([nx - 2, ny - 2])
-        c0 = np.minimum(np.maximum(((lo - origin) * scale).astype(np.intp), 0), top_cell)
-        c1 = np.minimum(np.maximum(((hi - origin) * scale).astype(np.intp), 0), top_cell)
-        i0, j0 = c0[:, 0], c0[:, 1]
-        i1, j1 = c1[:, 0], c1[:, 1]
-        width = (c1 - c0).max(axis=1)  # cells covered minus one
-        level = np.zeros_like(width)
-        wide = width > 0
-        if wide.any():
-            level[wide] = np.ceil(np.log2(width[wide] + 1.0)).astype(np.intp) - 1
-        np.minimum(level, self.range_max.shape[0] - 1, out=level)
-        span = np.left_shift(1, level) - 1
-        ia = np.maximum(i1 - span, i0)
-        ja = np.maximum(j1 - span, j0)
-        table = self.range_max
-        return np.maximum(
-            np.maximum(table[level, j0, i0], table[level, j0, ia]),
-            np.maximum(table[level, ja, i0], table[level, ja, ia]),
-        )
+        return self.narrowing.candidates(p0, p1, radius)
 
     # ------------------------------------------------------------ FCL queries
     def _sphere(self, radius: float) -> fcl.CollisionObject:
