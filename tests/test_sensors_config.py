@@ -97,3 +97,23 @@ def test_not_a_table() -> None:
     with pytest.raises(ScenarioError) as err:
         SensorModel.from_config([1, 2], [], where=WHERE)
     assert err.value.where == WHERE
+
+
+@pytest.mark.parametrize(("path", "value"), [
+    ("noise.pressure.sigma", -0.1), ("noise.sonar.dropout", 2.0), ("noise.flow.bias", np.nan),
+    ("sonar.max_range", 0.0), ("signal.detection", "cubic"), ("signal.range_scale", -1.0),
+    ("chemical_radius", 0.0),
+])
+def test_replacing_a_parameter_with_a_bad_value_fails_at_once(path, value) -> None:
+    from dataclasses import replace
+
+    model = SensorModel.from_config({}, [], where=WHERE)
+    parts = path.split(".")
+    with pytest.raises(ValueError):
+        if parts[0] == "noise":
+            spec = replace(model.noise[parts[1]], **{parts[2]: value})
+            replace(model, noise={**model.noise, parts[1]: spec})
+        elif len(parts) == 2:
+            replace(model, **{parts[0]: replace(getattr(model, parts[0]), **{parts[1]: value})})
+        else:
+            replace(model, **{parts[0]: value})

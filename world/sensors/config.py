@@ -13,7 +13,7 @@ from typing import Any, Protocol
 
 import numpy as np
 from shoal.world.sensors.frames import beam_vectors
-from shoal.world.sensors.noise import NOISE_KEYS, NoiseSpec, read_bool, read_float
+from shoal.world.sensors.noise import NOISE_KEYS, NoiseSpec, check_finite, read_bool, read_float
 
 from shoal.errors import ScenarioError
 
@@ -56,6 +56,7 @@ SIGNAL_KEYS: tuple[str, ...] = (
     "max_range", "strength_sigma", "strength_resolution", "angle_sigma", "angle_sigma_per_m",
     "los_step",
 )
+DETECTION_LAWS: tuple[str, ...] = ("gaussian", "logistic")
 DEFAULT_BEAMS: tuple[tuple[float, float], ...] = (
     (0.0, 0.0), (0.0, -45.0), (0.0, -90.0), (90.0, 0.0), (-90.0, 0.0),
 )
@@ -80,6 +81,13 @@ class SonarSpec:
     """Other bodies tested per agent: its nearest ``neighbours`` within reach."""
     step: float = 0.0
     """Sampling step (m) near the seabed; 0 picks half the terrain's grid spacing."""
+
+    def __post_init__(self) -> None:
+        check_finite(self, ("max_range", "step"))
+        if self.max_range <= 0 or self.step < 0 or not (
+                isinstance(self.neighbours, int) and 0 <= self.neighbours <= 1024):
+            raise ValueError(f"sonar needs max_range > 0, step >= 0, neighbours in 0..1024; "
+                             f"got {self}")
 
     @property
     def beams(self) -> np.ndarray:
@@ -110,6 +118,18 @@ class SignalSpec:
     los_step: float = 0.0
     """Line-of-sight sampling step (m); 0 picks the terrain's grid spacing."""
 
+    def __post_init__(self) -> None:
+        numbers = ("source_level", "spreading", "absorption", "range_scale", "width",
+                   "max_range", "strength_sigma", "strength_resolution", "angle_sigma",
+                   "angle_sigma_per_m", "los_step")
+        check_finite(self, numbers)
+        if self.detection not in DETECTION_LAWS:
+            raise ValueError(f"signal detection must be one of {DETECTION_LAWS}, "
+                             f"got {self.detection!r}")
+        if min(self.range_scale, self.width, self.max_range) <= 0 or min(
+                getattr(self, n) for n in numbers[1:] if n != "source_level") < 0:
+            raise ValueError(f"signal parameters out of range: {self}")
+
     def p_detect(self, distance: np.ndarray) -> np.ndarray:
         """Probability of detecting an unobstructed emitter at ``distance`` metres."""
         if self.detection == "gaussian":
@@ -135,6 +155,14 @@ class SensorModel:
     include_gravity: bool = True
     sonar: SonarSpec = SonarSpec()
     signal: SignalSpec = SignalSpec()
+
+    def __post_init__(self) -> None:
+        check_finite(self, ("chemical_radius", "slick_depth"))
+        if self.chemical_radius <= 0 or self.slick_depth < 0:
+            raise ValueError(f"sensors need chemical_radius > 0 and slick_depth >= 0, got "
+                             f"{self.chemical_radius}, {self.slick_depth}")
+        if not isinstance(self.include_gravity, bool):
+            raise ValueError(f"include_gravity must be a bool, got {self.include_gravity!r}")
 
     def suite(self, kind_name: str) -> frozenset[str]:
         """The sensors a kind carries (empty for a kind not declared)."""
@@ -243,7 +271,7 @@ def _signal(sub: Mapping[str, Any], where: str) -> SignalSpec:
         if key not in SIGNAL_KEYS:
             raise ScenarioError(f"{where}.{key}", _unknown(key, SIGNAL_KEYS, "key"))
     detection = sub.get("detection", "gaussian")
-    if detection not in ("gaussian", "logistic"):
+    if detection not in DETECTION_LAWS:
         raise ScenarioError(f"{where}.detection",
                             f"expected \"gaussian\" or \"logistic\", got {detection!r}")
     d = SignalSpec()

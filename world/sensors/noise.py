@@ -56,6 +56,16 @@ def read_bool(table: Mapping[str, Any], key: str, default: bool, *, where: str) 
     return value
 
 
+def check_finite(spec: object, names: tuple[str, ...]) -> None:
+    """Raise ValueError unless every named attribute of ``spec`` is a finite number."""
+    for name in names:
+        value = getattr(spec, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) or not (
+                math.isfinite(value)):
+            raise ValueError(f"{type(spec).__name__}.{name} must be a finite number, "
+                             f"got {value!r}")
+
+
 def quantise(values: np.ndarray, resolution: float) -> np.ndarray:
     """Round ``values`` in place to multiples of ``resolution`` (> 0) and return them.
 
@@ -81,6 +91,12 @@ class NoiseSpec:
     bias: float = 0.0
     resolution: float = 0.0
     dropout: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_finite(self, ("sigma", "bias", "resolution", "dropout"))
+        if self.sigma < 0 or self.resolution < 0 or not 0 <= self.dropout <= 1:
+            raise ValueError(f"noise needs sigma >= 0, resolution >= 0 and dropout in [0, 1]; "
+                             f"got {self}")
 
     @classmethod
     def off(cls) -> NoiseSpec:

@@ -50,7 +50,8 @@ def body_ranges(model: Any, state: Any) -> np.ndarray:
         return np.full((n, nb), np.inf)
     reach = spec.max_range + 2.0 * float(radius.max())
     k = min(spec.neighbours + 1, n)
-    _, idx = cKDTree(pos).query(pos, k=k, distance_upper_bound=reach)
+    tree = cKDTree(pos, balanced_tree=False, compact_nodes=False)  # faster to build
+    _, idx = tree.query(pos, k=k, distance_upper_bound=reach)
     idx = idx.reshape(n, k)
     valid = (idx < n) & (idx != np.arange(n)[:, None])
     dst = np.where(valid, idx, 0)
