@@ -168,6 +168,14 @@ class SensorModel:
         """The sensors a kind carries (empty for a kind not declared)."""
         return self.suites.get(kind_name, frozenset())
 
+    def carriers(self, model: Any, state: Any, name: str) -> np.ndarray:
+        """``(N,)`` bool: the alive agents whose kind carries sensor ``name``."""
+        bodies = model.bodies
+        carried = np.array([name in self.suite(k) for k in bodies.kind_names], dtype=bool)
+        if carried.size == 0:
+            return np.zeros(bodies.agent_kind.shape[0], dtype=bool)
+        return carried[bodies.agent_kind] & state.bodies.agent_alive
+
     def without_noise(self) -> SensorModel:
         """The same model with every noise source off (detection probability stays)."""
         from dataclasses import replace

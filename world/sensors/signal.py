@@ -1,8 +1,9 @@
 """Signal: the direction and strength of every emitter in unobstructed view (DISCOVERY §3).
 
 Emitters are the alive agents whose ``agent_emitting`` flag is set: the Explorer while it
-emits, and anchored nodes acting as beacons. Each receiver–emitter pair (never an agent with
-itself) at distance ``d`` is detected when
+emits, and anchored nodes acting as beacons. Receivers are the alive agents whose kind carries
+the signal sensor. Each receiver–emitter pair (never an agent with itself) at distance ``d`` is
+detected when
 
 1. a uniform draw is below ``p_detect(d)``, ``exp(-(d / range_scale)^2)`` (``gaussian``) or
    ``1 / (1 + exp((d - range_scale) / width))`` (``logistic``), and 0 beyond ``max_range``;
@@ -49,7 +50,7 @@ def signal(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.nda
     dist = np.sqrt(np.einsum("nek,nek->ne", vec, vec))
     p = spec.p_detect(dist)
     p[emitters, np.arange(emitters.size)] = 0.0  # an emitter does not sense itself
-    p[~b.agent_alive] = 0.0
+    p[~model.sensors.carriers(model, state, "signal")] = 0.0  # only carriers listen
     draw = rng.random(p.shape)
     recv, emit = np.nonzero(draw < p)
     if recv.size:
