@@ -228,3 +228,14 @@ def test_point_placement_with_jitter_spreads_a_group(tmp_path):
     p = _placement(tmp_path, '{kind = "point", pos = [0.0, 0.0, -5.0], jitter = 1.0}', 4)
     pos, _ = place(p, 4, seabed, stream(0, "placement"))
     assert np.abs(pos - [0.0, 0.0, -5.0]).max() <= 1.0 and len({tuple(r) for r in pos}) == 4
+
+
+@pytest.mark.parametrize("name", packaged())
+def test_every_packaged_behaviour_can_be_imported(name):
+    import importlib
+
+    from shoal.agents.behaviour import Behaviour
+
+    for group in load(name).agents:
+        module, _, cls = group.behaviour.partition(":")
+        assert issubclass(getattr(importlib.import_module(module), cls), Behaviour)
