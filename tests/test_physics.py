@@ -247,3 +247,30 @@ def test_step_does_not_mutate_its_input_state():
     for k, v in copies.items():
         np.testing.assert_array_equal(getattr(state.bodies, k), v)
     assert new.tick == 1 and new.time == pytest.approx(model.dt)
+
+
+def test_switched_off_features_leave_their_state_untouched():
+    from shoal.world.contaminants import ContaminantModel
+    from shoal.world.slick import SlickModel
+
+    contaminants = ContaminantModel.from_config(
+        {"sources": [{"position": [25.0, 25.0, -50.0], "rate": 500.0}]}, where="t: contaminants"
+    )
+    slick = SlickModel.from_config({}, where="t: slick")
+    off = Features(collision=False, contaminants=False, slick=False, docking=False)
+    model = make_model(
+        flat(60.0, 50.0, 50.0), n=2, features=off, contaminants=contaminants, slick=slick
+    )
+    assert model.collision is None
+    state = make_state(model, [[10, 10, -30], [20, 20, -40]])
+    new = one_step(model, state, acting(2, thrust=[1.0, 0, 0], dock=1))
+    assert new.particles is state.particles and new.slick is state.slick
+    np.testing.assert_array_equal(new.bodies.agent_docked, -1)
+    on = make_model(flat(60.0, 50.0, 50.0), n=2, contaminants=contaminants, slick=slick)
+    state = make_state(on, [[10, 10, -30], [20, 20, -40]])
+    rng = np.random.default_rng(0)
+    new = state
+    for _ in range(20):
+        new = step(on, new, Actions.none(2), rng)
+    assert new.particles is not state.particles
+    assert new.particles.particle_active.sum() > 0
