@@ -31,6 +31,7 @@ from shoal.protocol.conform_checks import (
     SENSOR_SUITE,
     ActLog,
     Report,
+    SideLog,
     synthetic_sensors,
 )
 from shoal.protocol.qos import ENCODING
@@ -60,6 +61,7 @@ class MinimalWorld:
         self.joins: queue.Queue[tuple[bytes | None, dict[str, Any] | None, str | None]] = (
             queue.Queue())
         self.acts: queue.Queue[tuple[str, bytes]] = queue.Queue()
+        self.side: queue.Queue[tuple[str, str, bytes]] = queue.Queue()
         self.alive: set[int] = set()
         self.alive_changed = threading.Condition()
         self.assigned: int | None = None
@@ -101,6 +103,12 @@ class MinimalWorld:
     def _on_act(self, sample: Any) -> None:
         self.acts.put((str(sample.key_expr), sample.payload.to_bytes()))
 
+    def _on_side(self, stream: str) -> Any:
+        def callback(sample: Any) -> None:
+            self.side.put((stream, str(sample.key_expr), sample.payload.to_bytes()))
+
+        return callback
+
     def _on_sense_query(self, query: Any) -> None:
         if self.latest_sense is not None:
             query.reply(query.key_expr, self.latest_sense, encoding=ENCODING)
@@ -113,6 +121,8 @@ class MinimalWorld:
             s.liveliness().declare_subscriber(keys.alive_wildcard(self.sim), self._on_alive,
                                               history=True),
             s.declare_subscriber(keys.act_wildcard(self.sim), self._on_act),
+            s.declare_subscriber(keys.eval_wildcard(self.sim), self._on_side("eval")),
+            s.declare_subscriber(keys.tx_wildcard(self.sim), self._on_side("tx")),
         ]
         try:
             self._run()
@@ -189,6 +199,12 @@ class MinimalWorld:
             sense_q.undeclare()
             pub.undeclare()
         log.report(self.report, self.ticks)
+        side = {name: SideLog(name, agent_id) for name in ("eval", "tx")}
+        while not self.side.empty():
+            stream, key, payload = self.side.get()
+            side[stream].add(key, payload, decode)
+        for entry in side.values():
+            entry.report(self.report)
 
     def _take(self, log: ActLog, tick: int | None, timeout: float) -> bool:
         try:

@@ -173,6 +173,35 @@ class ActLog:
                          f"{len(after)} ticks answered after it")
 
 
+@dataclass
+class SideLog:
+    """Optional streams an agent may put (``eval/<id>``, ``tx/<id>``): each must decode."""
+
+    stream: str
+    agent_id: int
+    count: int = 0
+    problems: list[str] = field(default_factory=list)
+
+    def add(self, key: str, payload: bytes, decode: Callable[[str, bytes], dict[str, Any]]) -> None:
+        self.count += 1
+        try:
+            key_id = keys.parse_id(key, self.stream)
+            msg = decode(self.stream, payload)
+        except ProtocolError as exc:
+            self.problems.append(str(exc))
+            return
+        if key_id != self.agent_id or msg["id"] != key_id:
+            self.problems.append(f"id {msg['id']} on {key} (the agent was given id "
+                                 f"{self.agent_id})")
+
+    def report(self, report: Report) -> None:
+        name = f"{self.stream}: every {self.stream}/<id> message decodes per SPEC, right id"
+        if not self.count:
+            report.checks.append((SKIP, name, "the agent sent none (optional)"))
+        else:
+            report.check(not self.problems, name, _summary(self.problems, self.count))
+
+
 def _first(items: list[Any], n: int = 8) -> str:
     text = ", ".join(str(x) for x in items[:n])
     return text + (f", ... ({len(items)} in all)" if len(items) > n else "")
@@ -180,5 +209,5 @@ def _first(items: list[Any], n: int = 8) -> str:
 
 def _summary(problems: list[str], total: int) -> str:
     if not problems:
-        return f"{total} acts"
+        return f"{total} messages"
     return f"{len(problems)} of {total}: {problems[0]}"
