@@ -135,3 +135,24 @@ def test_chemical_counts_droplets_near_the_body() -> None:
 def test_slick_reads_zero_below_the_surface() -> None:
     model, state = make_world([[10.0, 10.0, -10.0], [10.0, 10.0, -0.5]])
     assert read(model, state, "slick").tolist() == [0.0, 0.0]
+
+
+def test_slick_at_the_surface_reads_the_slick_thickness_model() -> None:
+    from dataclasses import replace
+
+    from shoal.world.model import Features
+    from shoal.world.slick import slick_thickness_at
+    from shoal.world.slick_mesh import SlickState
+
+    model, state = make_world([[100.0, 100.0, -0.2], [103.0, 100.0, -0.1], [100.0, 100.0, -8.0]],
+                              features=Features(contaminants=False))
+    slick = SlickState(
+        node_pos=np.array([[100.0, 100.0]]), node_vel=np.zeros((1, 2)),
+        node_volume=np.array([0.01]), node_radius=np.array([5.0]),
+        node_active=np.array([True]), spring_nodes=np.zeros((0, 2), np.int64),
+        spring_length0=np.zeros(0), spring_active=np.zeros(0, bool))
+    state = replace(state, slick=slick)
+    got = read(model, state, "slick")
+    expected = slick_thickness_at(None, slick, np.array([[100.0, 100.0], [103.0, 100.0]]))
+    assert expected[0] > expected[1] > 0.0
+    np.testing.assert_allclose(got, [*expected, 0.0])  # the deep body sees nothing

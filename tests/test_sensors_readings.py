@@ -105,3 +105,13 @@ def test_signal_padded_matches_the_per_agent_lists() -> None:
         np.testing.assert_allclose(direction[i, cols], listed)
         np.testing.assert_allclose(strength[i, cols], reading["signal_strength"])
     assert readings.for_agent(1)["signal_dir"][0] == pytest.approx([1.0, 0.0, 0.0])  # heading west
+
+
+def test_agents_that_do_not_carry_the_signal_are_not_receivers() -> None:
+    pos = [[10.0, 10.0, -10.0], [20.0, 10.0, -10.0], [30.0, 10.0, -10.0]]
+    model, state = make_world(pos, kinds=KINDS, agent_kinds=["explorer", "supporter", "explorer"],
+                              agent_emitting=[False, True, True],
+                              sensors={"signal": {"range_scale": 1e9}})
+    readings = compute_sensors(model, state, np.random.default_rng(0))
+    assert readings.signal["signal_receiver"].tolist() == [1]
+    assert readings.signal["signal_emitter"].tolist() == [2]
