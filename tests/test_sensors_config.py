@@ -24,7 +24,7 @@ def test_defaults_and_suites() -> None:
     assert model.suite("auv") == {"sonar", "pressure"}
     assert model.suite("node") == frozenset()
     assert model.noise == DEFAULT_NOISE
-    assert model.sonar.max_range == 50.0 and model.sonar.beams.shape == (5, 3)
+    assert model.sonar.max_range == 50.0 and model.sonar.beams.shape == (3, 3)
     assert model.signal.detection == "gaussian"
     assert model.include_gravity is True
 

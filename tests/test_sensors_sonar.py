@@ -32,7 +32,7 @@ def test_straight_down_to_a_flat_seabed_is_depth_minus_radius() -> None:
 
 def test_beyond_max_range_reads_max_range() -> None:
     model, state = make_world([[100.0, 100.0, -2.0]], sensors={"sonar": {"max_range": 10.0}})
-    assert sonar(model, state)[0].tolist() == [10.0] * 5
+    assert sonar(model, state)[0].tolist() == [10.0] * 3
 
 
 def test_a_sphere_ahead_is_at_distance_minus_both_radii() -> None:

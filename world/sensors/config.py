@@ -57,10 +57,8 @@ SIGNAL_KEYS: tuple[str, ...] = (
     "los_step",
 )
 DETECTION_LAWS: tuple[str, ...] = ("gaussian", "logistic")
-DEFAULT_BEAMS: tuple[tuple[float, float], ...] = (
-    (0.0, 0.0), (0.0, -45.0), (0.0, -90.0), (90.0, 0.0), (-90.0, 0.0),
-)
-"""Default sonar beams as (azimuth, elevation) degrees: ahead, ahead-down, down, left, right."""
+DEFAULT_BEAMS: tuple[tuple[float, float], ...] = ((0.0, 0.0), (0.0, -45.0), (0.0, -90.0))
+"""Default sonar beams, (azimuth, elevation) degrees: ahead, ahead-down and down (altimeter)."""
 
 
 class KindLike(Protocol):
