@@ -90,44 +90,51 @@ def actions_for(n: int, rng: np.random.Generator) -> Actions:
     return a
 
 
-def measure(n: int, terrain, collision) -> dict[str, float]:
+def measure(n: int, terrain, collision, repeats: int = 3) -> dict:
+    """Time ``steps`` ticks ``repeats`` times and keep the quietest repeat (shared machine)."""
     model, state, rng = build(n, terrain, collision)
     actions = actions_for(n, rng)
-    steps = int(max(8, min(400, 40_000 // n)))
+    steps = int(max(4, min(300, 20_000 // n)))
     for _ in range(max(3, steps // 10)):  # warm up: droplets released, caches filled
         state = step(model, state, actions, rng)
         compute_sensors(model, state, rng)
-    TIMERS.clear()
-    t_step = t_sense = 0.0
-    for _ in range(steps):
-        t0 = time.perf_counter()
-        state = step(model, state, actions, rng)
-        t1 = time.perf_counter()
-        compute_sensors(model, state, rng)
-        t2 = time.perf_counter()
-        t_step += t1 - t0
-        t_sense += t2 - t1
-    total = (t_step + t_sense) / steps
+    best: dict | None = None
+    for _ in range(repeats):
+        TIMERS.clear()
+        t_step = t_sense = 0.0
+        for _ in range(steps):
+            t0 = time.perf_counter()
+            state = step(model, state, actions, rng)
+            t1 = time.perf_counter()
+            compute_sensors(model, state, rng)
+            t2 = time.perf_counter()
+            t_step += t1 - t0
+            t_sense += t2 - t1
+        total = (t_step + t_sense) / steps
+        if best is not None and total * 1e3 >= best["total_ms"]:
+            continue
+        best = {
+            "n": n,
+            "steps": steps,
+            "total_ms": total * 1e3,
+            "per_agent_us": total / n * 1e6,
+            "physics_ms": (t_step - TIMERS["collision"] - TIMERS["contaminants"]) / steps * 1e3,
+            "collision_ms": TIMERS["collision"] / steps * 1e3,
+            "collision": TIMERS["collision"] / steps / total,
+            "sensors": t_sense / steps / total,
+            "contaminants": TIMERS["contaminants"] / steps / total,
+            "per_sensor_ms": {
+                k.split(":", 1)[1]: v / steps * 1e3
+                for k, v in TIMERS.items()
+                if k.startswith("sensor:")
+            },
+        }
     near = model.collision.candidates(
         state.bodies.agent_pos, state.bodies.agent_pos, model.bodies.agent_radius
     )
-    return {
-        "n": n,
-        "steps": steps,
-        "total_ms": total * 1e3,
-        "per_agent_us": total / n * 1e6,
-        "physics_ms": (t_step - TIMERS["collision"] - TIMERS["contaminants"]) / steps * 1e3,
-        "collision": TIMERS["collision"] / steps / total,
-        "sensors": t_sense / steps / total,
-        "contaminants": TIMERS["contaminants"] / steps / total,
-        "near_seabed": float(near.mean()),
-        "droplets": int(state.particles.particle_active.sum()),
-        "per_sensor_ms": {
-            k.split(":", 1)[1]: v / steps * 1e3
-            for k, v in TIMERS.items()
-            if k.startswith("sensor:")
-        },
-    }
+    best["near_seabed"] = float(near.mean())
+    best["droplets"] = int(state.particles.particle_active.sum())
+    return best
 
 
 def main(argv: list[str]) -> int:
@@ -141,7 +148,8 @@ def main(argv: list[str]) -> int:
     instrument()
     header = (
         f"{'N':>6} {'steps':>5} {'step+sense ms':>13} {'us/agent':>9} {'bodies ms':>9} "
-        f"{'collision':>9} {'sensors':>8} {'contam.':>8} {'near bed':>8} {'droplets':>8}"
+        f"{'coll. ms':>8} {'collision':>9} {'sensors':>8} {'contam.':>8} {'near bed':>8} "
+        f"{'droplets':>8}"
     )
     print(header)
     print("-" * len(header))
@@ -151,13 +159,14 @@ def main(argv: list[str]) -> int:
         rows.append(r)
         print(
             f"{r['n']:>6} {r['steps']:>5} {r['total_ms']:>13.3f} {r['per_agent_us']:>9.2f} "
-            f"{r['physics_ms']:>9.3f} {r['collision']:>9.1%} {r['sensors']:>8.1%} "
+            f"{r['physics_ms']:>9.3f} {r['collision_ms']:>8.3f} {r['collision']:>9.1%} "
+            f"{r['sensors']:>8.1%} "
             f"{r['contaminants']:>8.1%} {r['near_seabed']:>8.1%} {r['droplets']:>8}"
         )
     print(
-        "step+sense: step() plus compute_sensors() with every sensor, per tick; bodies: the "
-        "step without collision and contaminants; shares are of step+sense. Target: 1000 "
-        "agents under 2 ms (at least under 5 ms)."
+        "step+sense: step() plus compute_sensors() with every sensor, per tick (quietest of 3 "
+        "repeats); bodies: the step without collision and contaminants; coll.: collision; "
+        "shares are of step+sense. Target: 1000 agents under 2 ms (at least under 5 ms)."
     )
     names = sorted(rows[0]["per_sensor_ms"], key=lambda k: -rows[-1]["per_sensor_ms"][k])
     print("\nsensor families, ms per tick:")
