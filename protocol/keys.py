@@ -135,6 +135,14 @@ def links(sim: str) -> str:
     return f"{prefix(sim)}/router/links"
 
 
+def router_events(sim: str) -> str:
+    return f"{prefix(sim)}/router/events"
+
+
+def router_stats(sim: str) -> str:
+    return f"{prefix(sim)}/router/stats"
+
+
 def parse_id(key: object, stream: str | None = None) -> int:
     """The agent id at the end of a per-agent key (``.../act/17`` -> 17).
 
