@@ -62,11 +62,11 @@ def test_key_table_max_sizes_match():
     section = next(s for s in re.split(r"^## ", SPEC, flags=re.M) if s.startswith("3."))
     table = next(t for t in tables(section) if t[0][0].startswith("key"))
     units = {"KiB": 1024, "MiB": 1024 * 1024}
-    checked = 0
+    checked = set()
     for row in table[1:]:
         kinds = re.findall(r"`(\w+)`", row[3])
         sizes = [int(n) * units[u] for n, u in re.findall(r"(\d+) (KiB|MiB)", row[4])]
         for kind, size in zip(kinds, sizes, strict=True):
             assert SPECS[kind].max_size == size, (kind, row)
-            checked += 1
-    assert checked == len(SPECS)
+            checked.add(kind)
+    assert checked == set(SPECS)
