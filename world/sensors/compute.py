@@ -52,8 +52,7 @@ def carried_sensors(model: Any, state: Any) -> frozenset[str]:
 def compute_sensors(model: Any, state: Any, rng: np.random.Generator) -> SensorReadings:
     """The readings of every carried sensor for all N agents (see :class:`SensorReadings`)."""
     suites = kind_suites(model)
-    alive = np.unique(model.bodies.agent_kind[state.bodies.agent_alive]).tolist()
-    needed = frozenset().union(*(suites[k] for k in alive))
+    needed = carried_sensors(model, state)
     fields: dict[str, np.ndarray] = {}
     signal_fields: dict[str, np.ndarray] = {}
     for name in SENSOR_NAMES:
