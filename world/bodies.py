@@ -256,6 +256,24 @@ class BodyModel:
         return 1.0 / self.agent_mass
 
     @cached_property
+    def agent_volume_per_mass(self) -> np.ndarray:
+        """``V / m`` ``(N,)`` m³/kg (buoyancy per unit weight is ``rho V / m``)."""
+        return self.agent_volume / self.agent_mass
+
+    @cached_property
+    def agent_drag_per_mass(self) -> np.ndarray:
+        """``(C_d A / 2) / m`` ``(N,)`` m²/kg."""
+        return self.agent_drag_factor / self.agent_mass
+
+    @cached_property
+    def agent_speed_max_sq(self) -> np.ndarray:
+        return self.agent_speed_max * self.agent_speed_max
+
+    @cached_property
+    def radius_max(self) -> float:
+        return float(self.agent_radius.max(initial=0.0))
+
+    @cached_property
     def any_held(self) -> bool:
         return bool(self.agent_held.any())
 

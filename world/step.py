@@ -117,7 +117,7 @@ def step(model: Model, state: State, actions: Actions, rng: np.random.Generator)
     # 4. surface and world edges
     if f.surface:
         bounds.sea_surface(pos, vel, radius)
-    walled = bounds.world_edges(pos, vel, radius, model.terrain.bounds)
+    walled = bounds.world_edges(pos, vel, radius, model.terrain.bounds, b.radius_max)
     if walled is not None:
         moved.append(walled)
     if moved and f.collision and model.collision is not None:

@@ -15,10 +15,12 @@ from __future__ import annotations
 import numpy as np
 
 
-def cap_speed(vel: np.ndarray, speed_max: np.ndarray) -> None:
+def cap_speed(
+    vel: np.ndarray, speed_max: np.ndarray, speed_max_sq: np.ndarray | None = None
+) -> None:
     """Scale rows of ``vel (N, 3)`` in place so that ``|v| <= speed_max``."""
     speed2 = np.einsum("ij,ij->i", vel, vel)
-    over = speed2 > speed_max * speed_max
+    over = speed2 > (speed_max * speed_max if speed_max_sq is None else speed_max_sq)
     if over.any():
         vel[over] *= (speed_max[over] / np.sqrt(speed2[over]))[:, None]
 
@@ -33,7 +35,11 @@ def sea_surface(pos: np.ndarray, vel: np.ndarray, radius: np.ndarray) -> np.ndar
 
 
 def world_edges(
-    pos: np.ndarray, vel: np.ndarray, radius: np.ndarray, bounds: tuple[float, float, float, float]
+    pos: np.ndarray,
+    vel: np.ndarray,
+    radius: np.ndarray,
+    bounds: tuple[float, float, float, float],
+    radius_max: float | None = None,
 ) -> np.ndarray | None:
     """Keep centres within ``bounds (x_min, y_min, x_max, y_max)`` shrunk by a radius, in place.
 
@@ -42,13 +48,13 @@ def world_edges(
     xy = pos[:, :2]
     if xy.size == 0:
         return None
-    low, high = xy.min(axis=0), xy.max(axis=0)
-    reach = float(radius.max())
+    (x_low, y_low), (x_high, y_high) = xy.min(axis=0).tolist(), xy.max(axis=0).tolist()
+    reach = float(radius.max()) if radius_max is None else radius_max
     if (
-        low[0] >= bounds[0] + reach
-        and low[1] >= bounds[1] + reach
-        and high[0] <= bounds[2] - reach
-        and high[1] <= bounds[3] - reach
+        x_low >= bounds[0] + reach
+        and y_low >= bounds[1] + reach
+        and x_high <= bounds[2] - reach
+        and y_high <= bounds[3] - reach
     ):
         return None
     lo = np.array(bounds[:2]) + radius[:, None]

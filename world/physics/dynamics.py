@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from shoal.world.bodies import BodyModel
-from shoal.world.physics import buoyancy, drag, fins, thrust
+from shoal.world.physics import fins, thrust
 from shoal.world.physics.bounds import cap_speed
 
 
@@ -64,10 +64,9 @@ def advance(
             dt,
         )
         vel = rel if current is None else rel + current
-    inv_mass = bodies.agent_inv_mass
-    lift = buoyancy.net_buoyancy(bodies.agent_mass, bodies.agent_volume, density, gravity)
-    rhs = vel.copy()
-    rhs[:, 2] += dt * lift * inv_mass
+    # buoyancy: dv_z = dt (rho V - m) g / m = dt g (rho V/m - 1)
+    rhs = vel.copy()  # vel may be the input state's array, or rel (read by thrust below)
+    rhs[:, 2] += (density * bodies.agent_volume_per_mass - 1.0) * (gravity * dt)
     power = None
     if thrust_cmd is not None:
         force, power = thrust.thrust_and_power(
@@ -78,10 +77,13 @@ def advance(
             rel,
             bodies.agent_thrust_power_speed,
         )
-        rhs += (dt * inv_mass)[:, None] * force
-    rate = dt * drag.drag_rate(density, bodies.agent_drag_factor, inv_mass, rel_speed)
+        force *= bodies.agent_inv_mass[:, None] * dt
+        rhs += force
+    # drag rate c dt = dt rho (C_d A / 2) |u| / m
+    rate = density * bodies.agent_drag_per_mass * rel_speed * dt
     if current is not None:
         rhs += rate[:, None] * current
-    new_vel = rhs / (1.0 + rate)[:, None]
-    cap_speed(new_vel, bodies.agent_speed_max)
+    rhs /= (1.0 + rate)[:, None]
+    new_vel = rhs
+    cap_speed(new_vel, bodies.agent_speed_max, bodies.agent_speed_max_sq)
     return Motion(vel=new_vel, heading=heading, pitch=pitch, thrust_power=power)
