@@ -224,8 +224,9 @@ class CollisionModel:
         """Sweep parameter just before the sphere touches the struck face's plane, or None.
 
         Exact for a face contact (the common case, including resting on the seabed): the time
-        when the centre is one radius from the plane, confirmed free by FCL a hair earlier.
-        None (then the caller bisects) if the first contact is an edge or a vertex.
+        when the centre is one radius from the plane, confirmed by FCL free a hair earlier and
+        touching a hair later (so the touch point is on the triangle, not on its plane beyond
+        an edge). None (then the caller bisects) if the first contact is an edge or a vertex.
         """
         if n is None:
             return None
@@ -235,6 +236,9 @@ class CollisionModel:
             return None
         s = gap / closing - TOI_TOLERANCE / length
         if not free <= s < hit or self._overlaps(sphere, p + s * seg):
+            return None
+        after = s + 3.0 * TOI_TOLERANCE / length
+        if after < hit and not self._overlaps(sphere, p + after * seg):
             return None
         return s
 
