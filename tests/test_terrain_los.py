@@ -83,7 +83,9 @@ def test_buried_endpoint_blocks():
         (0.9, 40, (-5, 5), 3.0),
     ],
 )
-def test_matches_full_sampling(roughness, relief, above, step):
+@pytest.mark.parametrize("direct", [0, 1 << 30], ids=["tree", "direct"])
+def test_matches_full_sampling(roughness, relief, above, step, direct, monkeypatch):
+    monkeypatch.setattr(los_module, "DIRECT_SAMPLES", direct)
     rng = np.random.default_rng(7)
     t = random_terrain(65, 150.0, 100.0, roughness, rng, relief=relief)
     xy = rng.uniform(-10, 160, (600, 2))
@@ -96,11 +98,15 @@ def test_matches_full_sampling(roughness, relief, above, step):
     assert np.array_equal(np.isfinite(hit), np.isfinite(first))
     n = np.maximum(1, np.ceil(np.hypot(*(b[:, :2] - a[:, :2]).T) / step))
     f = np.isfinite(first)
-    # the refined crossing lies between the last sample above and the first below
+    # the refined crossing lies between the last sample above and the first below, on the seabed
     assert np.all(hit[f] <= first[f] + 1e-12) and np.all(hit[f] >= first[f] - 1 / n[f] - 1e-12)
+    inside = f & (first > 0)
+    p = a[inside] + hit[inside, None] * (b[inside] - a[inside])
+    assert np.allclose(p[:, 2], t.height_at(p[:, :2]), atol=1e-6)
 
 
-def test_batching_does_not_change_results(monkeypatch):
+@pytest.mark.parametrize("direct", [0, 1 << 30], ids=["tree", "direct"])
+def test_batching_does_not_change_results(monkeypatch, direct):
     rng = np.random.default_rng(3)
     t = random_terrain(65, 100.0, 100.0, 0.8, rng, relief=30)
     xy = rng.uniform(0, 100, (120, 2))
@@ -108,6 +114,7 @@ def test_batching_does_not_change_results(monkeypatch):
     i, j = np.triu_indices(120, 1)
     want_v = line_of_sight(t, pos[i], pos[j])
     want_h = segment_terrain_hit(t, pos[i], pos[j])
+    monkeypatch.setattr(los_module, "DIRECT_SAMPLES", direct)
     monkeypatch.setattr(los_module, "MAX_SEGMENTS", 97)
     monkeypatch.setattr(los_module, "MAX_SAMPLES", 300)
     assert np.array_equal(line_of_sight(t, pos[i], pos[j]), want_v)

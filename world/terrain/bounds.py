@@ -1,11 +1,10 @@
-"""Bounds on the seabed over rectangles of the grid, in constant time per query.
+"""An upper bound on the seabed over rectangles of the grid, in constant time per query.
 
 The grid's cells are grouped into square blocks of ``block`` cells; each block holds the
-highest and the lowest vertex of its cells (the bilinear seabed in a cell stays between its
-lowest and highest corner). 2-D sparse tables over the blocks answer "highest (lowest) vertex
-in blocks ``[bi0..bi1] x [bj0..bj1]``" with four look-ups, for any number of rectangles at once.
-Line of sight uses them to settle the parts of segments that are clearly above, or clearly
-below, the seabed without sampling them.
+highest vertex of its cells (the bilinear seabed in a cell never rises above its highest
+corner). A 2-D sparse table over the blocks answers "highest vertex in blocks
+``[bi0..bi1] x [bj0..bj1]``" with four look-ups, for any number of rectangles at once. Line of
+sight uses it to skip the parts of segments that are clearly above the seabed.
 """
 
 from __future__ import annotations
@@ -43,78 +42,53 @@ def _sparse_table(base: NDArray[np.float64], reduce: np.ufunc) -> NDArray[np.flo
 
 @dataclass(frozen=True, eq=False)
 class SeabedBound:
-    """Range-maximum and range-minimum tables of a terrain's blocks (see the module docstring)."""
+    """Range-maximum table of a terrain's block maxima (see the module docstring)."""
 
     block: int
     nbx: int
     nby: int
     levels_x: int
-    high: NDArray[np.float64]  # (levels_y, levels_x, nby, nbx) flattened
-    low: NDArray[np.float64]
+    table: NDArray[np.float64]  # (levels_y, levels_x, nby, nbx) flattened
     log2: NDArray[np.intp]  # floor(log2(length)) for length 0..max(nbx, nby)
 
     @classmethod
     def build(cls, terrain: Terrain) -> SeabedBound:
         h = terrain.heights
-        corners = (h[:-1, :-1], h[:-1, 1:], h[1:, :-1], h[1:, 1:])
-        cell_high = np.maximum(np.maximum(corners[0], corners[1]), np.maximum(*corners[2:]))
-        cell_low = np.minimum(np.minimum(corners[0], corners[1]), np.minimum(*corners[2:]))
+        cell_high = np.maximum(
+            np.maximum(h[:-1, :-1], h[:-1, 1:]), np.maximum(h[1:, :-1], h[1:, 1:])
+        )
         ncy, ncx = cell_high.shape
         block = MIN_BLOCK
         while -(-max(ncx, ncy) // block) > MAX_BLOCKS:
             block *= 2
         nby, nbx = -(-ncy // block), -(-ncx // block)
-
-        def blocks(cells: NDArray[np.float64], reduce: np.ufunc) -> NDArray[np.float64]:
-            padded = np.full((nby * block, nbx * block), np.nan)
-            padded[:ncy, :ncx] = cells
-            padded[ncy:, :] = padded[ncy - 1 : ncy, :]  # repeat the last cells: no new values
-            padded[:, ncx:] = padded[:, ncx - 1 : ncx]
-            return reduce.reduce(padded.reshape(nby, block, nbx, block), axis=(1, 3))
-
+        padded = np.full((nby * block, nbx * block), -np.inf)
+        padded[:ncy, :ncx] = cell_high
+        base = padded.reshape(nby, block, nbx, block).max(axis=(1, 3))
         log2 = np.zeros(max(nbx, nby) + 1, dtype=np.intp)
         for length in range(2, log2.size):
             log2[length] = log2[length // 2] + 1
-        return cls(
-            block, nbx, nby, nbx.bit_length(),
-            _sparse_table(blocks(cell_high, np.maximum), np.maximum),
-            _sparse_table(blocks(cell_low, np.minimum), np.minimum),
-            log2,
-        )  # fmt: skip
+        return cls(block, nbx, nby, nbx.bit_length(), _sparse_table(base, np.maximum), log2)
 
-    def blocks_of(
-        self, fx: NDArray[np.float64], fy: NDArray[np.float64], shape: tuple[int, int]
-    ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-        """Block indices of the cells holding clamped grid coordinates ``fx, fy``."""
-        ny, nx = shape
-        bi = (np.minimum(fx, nx - 2) * (1.0 / self.block)).astype(np.intp)
-        bj = (np.minimum(fy, ny - 2) * (1.0 / self.block)).astype(np.intp)
-        return bi, bj
-
-    def extremes(
+    def highest(
         self,
         bi0: NDArray[np.intp],
         bi1: NDArray[np.intp],
         bj0: NDArray[np.intp],
         bj1: NDArray[np.intp],
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Highest and lowest vertex over blocks ``bi0..bi1`` (x) by ``bj0..bj1`` (y), inclusive."""
+    ) -> NDArray[np.float64]:
+        """Highest vertex over blocks ``bi0..bi1`` (x) by ``bj0..bj1`` (y), inclusive."""
         kx = self.log2[bi1 - bi0 + 1]
         ky = self.log2[bj1 - bj0 + 1]
         plane = (ky * self.levels_x + kx) * (self.nby * self.nbx)
         bi_hi = bi1 - (1 << kx) + 1
         row_lo = plane + bj0 * self.nbx
         row_hi = plane + (bj1 - (1 << ky) + 1) * self.nbx
-        corners = (row_lo + bi0, row_lo + bi_hi, row_hi + bi0, row_hi + bi_hi)
-        high = np.maximum(
-            np.maximum(self.high[corners[0]], self.high[corners[1]]),
-            np.maximum(self.high[corners[2]], self.high[corners[3]]),
+        t = self.table
+        return np.maximum(
+            np.maximum(t[row_lo + bi0], t[row_lo + bi_hi]),
+            np.maximum(t[row_hi + bi0], t[row_hi + bi_hi]),
         )
-        low = np.minimum(
-            np.minimum(self.low[corners[0]], self.low[corners[1]]),
-            np.minimum(self.low[corners[2]], self.low[corners[3]]),
-        )
-        return high, low
 
 
 _BOUNDS: weakref.WeakKeyDictionary[Terrain, SeabedBound] = weakref.WeakKeyDictionary()

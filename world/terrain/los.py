@@ -10,13 +10,16 @@ links do not leave the water).
 The work is coarse to fine and vectorised over all segments, with no Python loop per segment:
 
 1. A segment entirely at or above the terrain's highest vertex is clear.
-2. The others are compared with the highest and lowest vertex under their bounding box
+2. The others are compared with the highest vertex under their bounding box
    (:mod:`shoal.world.terrain.bounds`, constant time per box). A segment whose lower end
-   clears the highest vertex is clear; one whose upper end is below the lowest is blocked;
-   any other is halved and the halves tested the same way, until the pieces left are no
-   longer than one block. A segment known to be blocked drops its remaining pieces.
+   clears it is clear; any other has its middle sample probed (which finds most blocked
+   segments at once) and is halved, and the halves are tested the same way, until the pieces
+   left are no longer than one block. A segment known to be blocked drops its other pieces.
 3. Only the samples of those pieces are evaluated against the bilinear heightfield, in
    batches of at most ``MAX_SAMPLES`` samples (and ``MAX_SEGMENTS`` segments) to bound memory.
+
+A batch of segments with few samples in all (``DIRECT_SAMPLES``, e.g. a sensor's rays) skips
+step 2 and has all its samples evaluated (``MAX_SAMPLES`` at a time): fewer numpy calls.
 
 The answer is exactly that of sampling every segment in full; the coarse steps only skip
 samples that cannot be below the seabed. Segments with a non-finite endpoint are reported
@@ -35,10 +38,12 @@ from shoal.world.terrain.heightfield import Terrain
 
 #: Most segments refined together (bounds the pieces held at once).
 MAX_SEGMENTS = 1 << 15
-#: Most fine samples evaluated in one batch.
-MAX_SAMPLES = 1 << 18
-#: Bisection iterations used to refine a hit between two samples (step / 2^24).
-BISECTIONS = 24
+#: Most fine samples evaluated in one batch (8192 float64 = 64 KiB temporaries stay in cache).
+MAX_SAMPLES = 1 << 13
+#: Segment batches with at most this many samples in all are sampled in full at once.
+DIRECT_SAMPLES = 1 << 16
+#: False-position steps refining a hit between the last sample above and the first below.
+CROSSING_ITERATIONS = 10
 
 
 def _ragged(counts: NDArray[np.intp]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
@@ -114,21 +119,45 @@ def _first_below(terrain: Terrain, seg: _Segments, any_hit: bool) -> NDArray[np.
     first = np.full(seg.n.size, _NONE)
     for lo in range(0, seg.n.size, MAX_SEGMENTS):
         part = slice(lo, min(lo + MAX_SEGMENTS, seg.n.size))
-        first[part] = _refine(terrain, seg.take(part), any_hit)
+        batch = seg.take(part)
+        if int(batch.n.sum()) + batch.n.size <= DIRECT_SAMPLES:
+            first[part] = _sample_all(terrain, batch)
+        else:
+            first[part] = _refine(terrain, batch, any_hit)
+    return first
+
+
+def _sample_all(terrain: Terrain, seg: _Segments) -> NDArray[np.intp]:
+    """:func:`_first_below` by evaluating every sample (cheapest for few samples in all)."""
+    first = np.full(seg.n.size, _NONE)
+    count = seg.n + 1
+    for part in _batches(count, MAX_SAMPLES):
+        c = count[part]
+        owner, k = _ragged(c)
+        owner += part.start
+        clearance, _ = seg.point(terrain, owner, k / seg.n[owner])
+        below = np.where(clearance < 0.0, k, _NONE)
+        first[part] = np.minimum.reduceat(below, np.cumsum(c) - c)
     return first
 
 
 def _refine(terrain: Terrain, seg: _Segments, any_hit: bool) -> NDArray[np.intp]:
     """:func:`_first_below` for one batch of segments: bound, halve, and sample what is left.
 
-    Each round bounds the seabed under every piece ``[t0, t1]`` of a segment by the extremes
-    over the piece's bounding box of blocks. A piece with no sample, or whose lower end clears
-    the highest vertex, is done; one whose upper end is below the lowest vertex has its first
-    sample below; the rest are sampled when no longer than a block, else halved. Pieces that
-    cannot improve on what is already known for their segment are dropped.
+    Each round bounds the seabed under every piece ``[t0, t1]`` of a segment by the highest
+    vertex in the piece's bounding box of blocks. A piece with no sample, or whose lower end
+    clears the bound, is done; the rest are sampled when no longer than a block, else probed at
+    their middle sample and halved. Pieces that cannot improve on what is already known for
+    their segment are dropped.
     """
     bound = seabed_bound(terrain)
     ny, nx = terrain.shape
+    # Segments in block units (scaling by a power of two is exact) and their longest run.
+    per_block = 1.0 / bound.block
+    bx, bdx = seg.fx * per_block, seg.dfx * per_block
+    by, bdy = seg.fy * per_block, seg.dfy * per_block
+    span = np.maximum(np.abs(bdx), np.abs(bdy))
+    last_bi, last_bj = (nx - 2) // bound.block, (ny - 2) // bound.block
     first = np.full(seg.n.size, _NONE)
     owner = np.arange(seg.n.size)
     t0 = np.zeros(owner.size)
@@ -138,31 +167,28 @@ def _refine(terrain: Terrain, seg: _Segments, any_hit: bool) -> NDArray[np.intp]
         j0 = np.ceil(t0 * n).astype(np.intp)  # t0, t1 are dyadic: the products are exact
         j1 = np.floor(t1 * n).astype(np.intp)
         keep = (j1 >= j0) & (first[owner] == _NONE if any_hit else j0 < first[owner])
-        owner, t0, t1, j0, j1 = owner[keep], t0[keep], t1[keep], j0[keep], j1[keep]
-        sx, sy, rx, ry = seg.fx[owner], seg.fy[owner], seg.dfx[owner], seg.dfy[owner]
-        fx0 = np.clip(sx + t0 * rx, 0.0, nx - 1.0)
-        fx1 = np.clip(sx + t1 * rx, 0.0, nx - 1.0)
-        fy0 = np.clip(sy + t0 * ry, 0.0, ny - 1.0)
-        fy1 = np.clip(sy + t1 * ry, 0.0, ny - 1.0)
-        bi0, bj0 = bound.blocks_of(np.minimum(fx0, fx1), np.minimum(fy0, fy1), (ny, nx))
-        bi1, bj1 = bound.blocks_of(np.maximum(fx0, fx1), np.maximum(fy0, fy1), (ny, nx))
-        high, low = bound.extremes(bi0, bi1, bj0, bj1)
+        owner, t0, t1, j0, j1, n = (v[keep] for v in (owner, t0, t1, j0, j1, n))
+        # Blocks under the piece's bounding box (the cell of a clamped point is in them).
+        xs, xr, ys, yr = bx[owner], bdx[owner], by[owner], bdy[owner]
+        xa, xb, ya, yb = xs + t0 * xr, xs + t1 * xr, ys + t0 * yr, ys + t1 * yr
+        bi0 = np.clip(np.minimum(xa, xb).astype(np.intp), 0, last_bi)
+        bi1 = np.clip(np.maximum(xa, xb).astype(np.intp), 0, last_bi)
+        bj0 = np.clip(np.minimum(ya, yb).astype(np.intp), 0, last_bj)
+        bj1 = np.clip(np.maximum(ya, yb).astype(np.intp), 0, last_bj)
         za, dz = seg.za[owner], seg.dz[owner]
-        z0, z1 = za + t0 * dz, za + t1 * dz
-        sunk = np.maximum(z0, z1) < low
-        np.minimum.at(first, owner[sunk], j0[sunk])
-        open_ = (np.minimum(z0, z1) < high) & ~sunk
-        small = open_ & (np.maximum(np.abs(fx1 - fx0), np.abs(fy1 - fy0)) <= bound.block)
+        open_ = za + np.minimum(t0 * dz, t1 * dz) < bound.highest(bi0, bi1, bj0, bj1)
+        small = open_ & (span[owner] * (t1 - t0) <= 1.0)
         split = open_ & ~small
         # Probe the middle sample of each piece to be halved: finds most blocked segments early.
         probe = (j0[split] + j1[split]) // 2
-        clearance, _ = seg.point(terrain, owner[split], probe / n[keep][split])
+        halved = owner[split]
+        clearance, _ = seg.point(terrain, halved, probe / n[split])
         below = clearance < 0.0
-        np.minimum.at(first, owner[split][below], probe[below])
+        np.minimum.at(first, halved[below], probe[below])
         _sample(terrain, seg, owner[small], j0[small], j1[small], first, any_hit)
-        owner, t0, t1 = owner[split], t0[split], t1[split]
+        t0, t1 = t0[split], t1[split]
         mid = 0.5 * (t0 + t1)
-        owner = np.repeat(owner, 2)
+        owner = np.repeat(halved, 2)
         t0, t1 = np.column_stack([t0, mid]).ravel(), np.column_stack([mid, t1]).ravel()
     return first
 
@@ -232,7 +258,7 @@ def segment_terrain_hit(
     """First fraction ``t`` in [0, 1] along each segment ``a -> b`` where it meets the seabed.
 
     ``(K,)``: ``inf`` where no sample is below the seabed, ``0`` where ``a`` is below it, else
-    the crossing between the last sample above and the first below, refined by bisection on
+    the crossing between the last sample above and the first below, refined by false position on
     the bilinear height. The sea surface is not an obstacle here.
     """
     a, b, finite = _checked(a, b, step)
@@ -247,20 +273,44 @@ def segment_terrain_hit(
     found = np.flatnonzero(first_j != _NONE)
     if found.size == 0:
         return hit
-    j, n = first_j[found], seg.n[found]
-    hi = j / n
-    lo = np.maximum(j - 1, 0) / n
-    part = seg.take(found)
-    owner = np.arange(found.size)
-    for _ in range(BISECTIONS):
-        mid = 0.5 * (lo + hi)
-        clearance, _ = part.point(terrain, owner, mid)
-        below = clearance < 0.0
-        hi = np.where(below, mid, hi)
-        lo = np.where(below, lo, mid)
-    t = np.where(j == 0, 0.0, 0.5 * (lo + hi))
+    j = first_j[found]
+    t = np.zeros(found.size)
+    inside = np.flatnonzero(j > 0)
+    if inside.size:
+        t[inside] = _crossing(terrain, seg.take(found[inside]), j[inside])
     hit[todo[found]] = t
     return hit
+
+
+def _crossing(terrain: Terrain, seg: _Segments, j: NDArray[np.intp]) -> NDArray[np.float64]:
+    """Where each segment crosses the seabed between sample ``j - 1`` (above) and ``j`` (below).
+
+    A bracket ``[lo, hi]`` with clearance >= 0 at ``lo`` and < 0 at ``hi`` is first bisected
+    until it spans at most 1/16 of a cell (so it rarely holds a kink of the bilinear
+    surface), then shrunk by ``CROSSING_ITERATIONS`` steps of Illinois false position; the
+    result is the last interpolated root.
+    """
+    owner = np.arange(j.size)
+    lo, hi = (j - 1) / seg.n, j / seg.n
+    cells = float((np.maximum(np.abs(seg.dfx), np.abs(seg.dfy)) / seg.n).max())
+    for _ in range(max(0, int(np.ceil(np.log2(max(cells, 1e-12) * 16.0))))):
+        mid = 0.5 * (lo + hi)
+        c, _ = seg.point(terrain, owner, mid)
+        below = c < 0.0
+        lo, hi = np.where(below, lo, mid), np.where(below, mid, hi)
+    c_lo, _ = seg.point(terrain, owner, lo)
+    c_hi, _ = seg.point(terrain, owner, hi)
+    side = np.zeros(j.size, dtype=np.int8)  # +1: hi moved last, -1: lo moved last
+    for _ in range(CROSSING_ITERATIONS):
+        t = (lo * c_hi - hi * c_lo) / (c_hi - c_lo)
+        c, _ = seg.point(terrain, owner, t)
+        below = c < 0.0
+        c_lo = np.where(below & (side == 1), 0.5 * c_lo, c_lo)  # Illinois: the stale end
+        c_hi = np.where(~below & (side == -1), 0.5 * c_hi, c_hi)  # counts half
+        hi, c_hi = np.where(below, t, hi), np.where(below, c, c_hi)
+        lo, c_lo = np.where(below, lo, t), np.where(below, c_lo, c)
+        side = np.where(below, 1, -1).astype(np.int8)
+    return np.clip((lo * c_hi - hi * c_lo) / (c_hi - c_lo), lo, hi)
 
 
 def ray_terrain_distance(
