@@ -134,3 +134,11 @@ def test_angular_noise_grows_with_distance_and_strength_noise_has_its_sigma() ->
     residual = strength[1:, 0] - clean
     assert abs(residual.mean()) < 4 * 2.0 / math.sqrt(d.size)
     assert residual.std() == pytest.approx(2.0, rel=0.06)
+
+
+def test_an_emitter_in_the_same_place_as_the_receiver_is_not_sensed() -> None:
+    pos = [[100.0, 100.0, -20.0], [100.0, 100.0, -20.0]]
+    model, state = make_world(pos, sensors=SURE, agent_emitting=[True, False])
+    readings = detect(model, state)
+    assert readings.signal["signal_receiver"].size == 0
+    assert readings.for_agent(1)["signal_id"] == []

@@ -49,7 +49,7 @@ def signal(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.nda
     vec = pos[emitters][None, :, :] - pos[:, None, :]  # (N, E, 3) receiver -> emitter
     dist = np.sqrt(np.einsum("nek,nek->ne", vec, vec))
     p = spec.p_detect(dist)
-    p[emitters, np.arange(emitters.size)] = 0.0  # an emitter does not sense itself
+    p[dist <= 1e-9] = 0.0  # an emitter does not sense itself (nor one exactly in its place)
     p[~model.sensors.carriers(model, state, "signal")] = 0.0  # only carriers listen
     draw = rng.random(p.shape)
     recv, emit = np.nonzero(draw < p)
