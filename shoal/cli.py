@@ -18,6 +18,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "shoal.world.runtime_ctlclient",
     "shoal.router.process",
     "shoal.agents.cli",
+    "shoal.launcher",
+    "shoal.kill",
 )
 
 

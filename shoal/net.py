@@ -219,8 +219,9 @@ def hub_endpoint(sim: str) -> str:
 
 
 def port_free(port: int, host: str = LOOPBACK) -> bool:
-    """Whether a TCP listener could bind ``host:port`` now."""
+    """Whether a TCP listener could bind ``host:port`` now (as Zenoh does, with SO_REUSEADDR)."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             sock.bind((host, port))
         except OSError:

@@ -99,6 +99,8 @@ def main(kind: str, *, agent_id: int | None = None, count: int = 1,
         except AgentError as exc:
             print(f"shoal agent: {exc}", file=sys.stderr)
             return 1
+        if not infos:
+            return 0  # stopped (SIGINT/SIGTERM) while waiting for the world
         if not quiet:
             print(f"agents {host.id_text()} ({kind}, {cls.__name__}) joined {options.sim} "
                   f"({infos[0].mode}, dt {infos[0].dt:g} s)", flush=True)

@@ -85,8 +85,9 @@ def range_from_level(level_db: float, source_level: float = 170.0, spreading: fl
 
     Inverts the received level ``L = SL - spreading·log10(d) - absorption·d/1000`` (dB, d in m,
     absorption in dB/km) of docs/sensors.md by fixed-point iteration (absorption is a small
-    correction at these ranges, so three steps converge far below the level's noise). Levels at
-    or above the source level read as 1 m, the model's minimum.
+    correction at these ranges: the iteration contracts by ``d·ln10·absorption/(1000·spreading)``,
+    0.1 at 900 m, so a few steps reach 1e-9). Levels at or above the source level read as 1 m,
+    the model's minimum.
     """
     if spreading <= 0.0:
         raise ValueError("spreading must be positive to estimate a range from a level")
@@ -94,6 +95,9 @@ def range_from_level(level_db: float, source_level: float = 170.0, spreading: fl
     if loss <= 0.0:
         return 1.0
     d = 10.0 ** (loss / spreading)
-    for _ in range(3):
+    for _ in range(30):
+        previous = d
         d = 10.0 ** ((loss - absorption * d / 1000.0) / spreading)
+        if abs(d - previous) <= 1e-9 * d:
+            break
     return max(d, 1.0)

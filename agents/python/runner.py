@@ -112,7 +112,10 @@ class AgentHost:
 
     # -- joining -----------------------------------------------------------------------------
     def join(self) -> list[AgentInfo]:
-        """Join every agent (all queries in flight at once); AgentError naming the refusal."""
+        """Join every agent (all queries in flight at once); AgentError naming the refusal.
+
+        Returns an empty list when asked to stop before every agent has joined.
+        """
         key = keys.join(self.sim)
         pending = dict(enumerate(self.specs))
         replies: dict[int, dict[str, Any]] = {}
@@ -141,7 +144,7 @@ class AgentHost:
             if not pending:
                 break
             if self.stop_event.is_set():
-                raise AgentError("stopped before joining")
+                return []
             if wallclock.monotonic() >= deadline:
                 raise AgentError(f"no world answered on {key} within {self.join_timeout:g} s "
                                  f"({len(pending)} of {len(self.specs)} agents not joined); "

@@ -1,0 +1,370 @@
+"""``shoal run [SCENARIO]``: launch a whole scenario, show progress, stop it cleanly.
+
+What it starts, each as its own OS process (``python -m shoal.cli ...``):
+
+1. the world (``shoal world``), listening on ``tcp/127.0.0.1:<port>`` (7447 if free, else any
+   free port; ``--listen`` overrides; with ``--discover`` on all interfaces);
+2. the router (``shoal router``) when ``shoal.router.process`` exists and the scenario has a
+   ``[channel]`` table, and the analyzer (``shoal analyzer``) when ``shoal.analyzer.process``
+   exists and the scenario has ``[metrics]`` (``--no-router``, ``--no-analyzer`` skip them);
+3. every agent: Python groups through ``shoal agent KIND --id N --behaviour B`` (one process per
+   agent, or ``--per-process K`` agents per process), other languages through the group's
+   ``command`` with ``--id N --connect ENDPOINT --sim NAME`` appended.
+
+Every child connects to the world's endpoint (and the peers gossip their own). Nothing waits for
+anything at start: agents retry their join until the world answers. The run-state file
+(:mod:`shoal.runstate`) maps agent ids to pids for ``shoal kill``; logs go to
+``<run dir>/logs/<component>.out|.err``.
+
+Progress (tick, simulated time, alive agents, cycle rate) comes from ``world/ctl`` status.
+``[[faults]]`` are executed on time: the launcher follows ``world/clock`` and SIGKILLs the listed
+agents' processes (or the router/analyzer) in the callback of the first clock at or after ``at``
+(in lockstep the kill lands within a tick or two of it). The run ends when the world stops (its
+duration, ``--ticks``, or ``shoal ctl stop``) or on Ctrl-C/SIGTERM: the world is stopped first,
+then everything else (SIGINT, then SIGTERM, then SIGKILL, with timeouts). Exit status: 0, 1 when
+a component failed (named, with the last lines of its stderr), 2 for bad input, 130 when
+interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import shutil
+import signal
+import sys
+import threading
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import msgpack
+
+from shoal import net
+from shoal.errors import ShoalError
+from shoal.launcher_procs import Component, stop_all, wait_all
+from shoal.launcher_progress import Progress, format_progress
+from shoal.runstate import RunState, remove_run_state, run_dir, write_run_state
+
+PYTHON_SHOAL = [sys.executable, "-m", "shoal.cli"]
+_unpackb = msgpack.unpackb
+OPTIONAL = {"router": ("shoal.router.process", "channel"),
+            "analyzer": ("shoal.analyzer.process", "metrics")}
+"""Optional components: the module that must exist and the scenario table that asks for it."""
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """The launcher's settings (command-line flags)."""
+
+    ticks: int | None = None
+    mode: str | None = None
+    seed: int | None = None
+    sim: str | None = None
+    per_process: int = 1
+    router: bool = True
+    analyzer: bool = True
+    quiet: bool = False
+    network: net.NetworkOptions | None = None
+
+
+def module_present(name: str) -> bool:
+    """Whether ``name`` can be imported (its parent packages are imported to find out)."""
+    try:
+        return importlib.util.find_spec(name) is not None
+    except (ImportError, ValueError):
+        return False
+
+
+def choose_endpoints(options: net.NetworkOptions) -> tuple[list[str], str]:
+    """The world's listen endpoints and the endpoint every other process connects to."""
+    if options.listen:
+        first = options.listen[0]
+        for any_host in ("0.0.0.0", "[::]"):
+            first = first.replace(f"/{any_host}:", f"/{net.LOOPBACK}:")
+        return list(options.listen), first
+    port = net.DEFAULT_PORT if net.port_free(net.DEFAULT_PORT) else net.free_port()
+    host = "0.0.0.0" if options.discover else net.LOOPBACK
+    return [f"tcp/{host}:{port}"], f"tcp/{net.LOOPBACK}:{port}"
+
+
+def plan(scenario: Any, scenario_arg: str, sim: str, opts: RunOptions,
+         listen: list[str], endpoint: str, log_dir: Path) -> list[Component]:
+    """Every component of the run, world first, agents last (not started)."""
+    network = opts.network or net.NetworkOptions(sim=sim)
+    child_net = replace(network, sim=sim, listen=(), connect=(endpoint, *network.connect))
+    world_net = replace(network, sim=sim, listen=tuple(listen))
+    world_argv = [*PYTHON_SHOAL, "world", scenario_arg, *world_net.to_argv()]
+    if opts.ticks is not None:
+        world_argv += ["--ticks", str(opts.ticks)]
+    if opts.mode is not None:
+        world_argv += ["--mode", opts.mode]
+    if opts.seed is not None:
+        world_argv += ["--seed", str(opts.seed)]
+    components = [Component("world", "world", world_argv, log_dir)]
+    raw: Mapping[str, Any] = scenario.raw
+    for name, (module, table) in OPTIONAL.items():
+        if getattr(opts, name) and table in raw and module_present(module):
+            argv = [*PYTHON_SHOAL, name, scenario_arg, *child_net.to_argv()]
+            if opts.seed is not None:
+                argv += ["--seed", str(opts.seed)]
+            components.append(Component(name, name, argv, log_dir))
+    join_timeout = max(30.0, float(scenario.clock.join_timeout) + 10.0)
+    per = max(1, int(opts.per_process))
+    for group in scenario.agents:
+        ids = list(group.ids)
+        if group.command:
+            for i in ids:
+                argv = [*group.command, "--id", str(i), "--connect", endpoint, "--sim", sim]
+                components.append(Component(f"agent-{i}", "agent", argv, log_dir, ids=(i,)))
+            continue
+        for start in range(0, len(ids), per):
+            chunk = ids[start:start + per]
+            argv = [*PYTHON_SHOAL, "agent", group.kind, "--id", str(chunk[0]),
+                    "--count", str(len(chunk)), "--behaviour", str(group.behaviour),
+                    "--join-timeout", f"{join_timeout:g}", *child_net.to_argv()]
+            name = f"agent-{chunk[0]}" if len(chunk) == 1 else f"agents-{chunk[0]}-{chunk[-1]}"
+            components.append(Component(name, "agent", argv, log_dir, ids=tuple(chunk)))
+    return components
+
+
+class Launcher:
+    """One run: start the components, watch them, execute faults, stop, report."""
+
+    def __init__(self, scenario: Any, components: list[Component], sim: str, endpoint: str,
+                 opts: RunOptions, total_ticks: int | None) -> None:
+        self.scenario = scenario
+        self.components = components
+        self.world = components[0]
+        self.sim = sim
+        self.endpoint = endpoint
+        self.opts = opts
+        self.total_ticks = total_ticks
+        self.progress = Progress(quiet=opts.quiet)
+        self.stop_event = threading.Event()
+        self.interrupted = False
+        self.started = False
+        self.faults = sorted(scenario.faults, key=lambda f: f.at)
+        self.fault_log: list[str] = []
+        self._reported: set[str] = set()
+        self._by_id = {i: c for c in components for i in c.ids}
+        self._session: Any = None
+        self.clock: tuple[int, float] | None = None  # the latest world/clock (tick, time)
+        self.last_status: dict[str, Any] = {}
+
+    # -- faults (Zenoh callback thread) ------------------------------------------------------
+    def _on_clock(self, sample: Any) -> None:
+        try:
+            msg = _unpackb(sample.payload.to_bytes())
+            now = float(msg["time"])
+            self.clock = (int(msg["tick"]), now)
+        except Exception:  # noqa: BLE001 - a bad clock message is not ours to judge
+            return
+        while self.faults and now >= self.faults[0].at - 1e-9:
+            fault = self.faults.pop(0)
+            self.fault_log.append(self.execute(fault, now, int(msg.get("tick", -1))))
+
+    def execute(self, fault: Any, now: float, tick: int) -> str:
+        """Kill what ``fault`` names; the line that reports it."""
+        done = []
+        for target in fault.kill:
+            component = self._by_id.get(target) if isinstance(target, int) else next(
+                (c for c in self.components if c.role == target), None)
+            if component is None:
+                done.append(f"{target} (not running here)")
+                continue
+            component.kill()
+            done.append(str(target) if not component.ids or len(component.ids) == 1
+                        else f"{target} (with {component.name})")
+        return (f"fault at {fault.at:g} s: killed {', '.join(done)} "
+                f"(clock tick {tick}, t {now:.3f} s)")
+
+    # -- the run -----------------------------------------------------------------------------
+    def start(self) -> None:
+        for c in self.components:
+            c.start()
+        write_run_state(RunState(
+            sim=self.sim, launcher=os.getpid(), endpoint=self.endpoint, world=self.world.pid,
+            agents={i: c.pid for c in self.components for i in c.ids if c.pid is not None}))
+        # Opened only now, after every fork: no Zenoh threads exist while children are made.
+        network = self.opts.network or net.NetworkOptions(sim=self.sim)
+        self._session = net.open_session(replace(
+            network, sim=self.sim, listen=(), connect=(self.endpoint, *network.connect)))
+        from shoal.protocol import keys
+
+        self._clock_sub = self._session.declare_subscriber(keys.clock(self.sim), self._on_clock)
+
+    def status(self) -> dict[str, Any] | None:
+        from shoal.protocol import decode, encode, keys
+
+        payload = encode("ctl_request", {"v": 1, "cmd": "status"})
+        try:
+            for reply in self._session.get(keys.ctl(self.sim), payload=payload, timeout=0.5):
+                if reply.ok is not None:
+                    return decode("ctl_reply", reply.ok.payload.to_bytes()).get("status")
+        except Exception:  # noqa: BLE001 - progress is best effort
+            return None
+        return None
+
+    def watch(self) -> None:
+        """Until the world exits, the launcher is signalled, or start-up fails."""
+        next_poll = 0.0
+        while not self.stop_event.is_set():
+            if self.world.poll() is not None:
+                return
+            while self.fault_log:
+                self.progress.say(self.fault_log.pop(0))
+            for c in self.components[1:]:
+                if c.failed and c.name not in self._reported:
+                    self._reported.add(c.name)
+                    self.progress.say(f"{c.name} failed ({c.describe_exit()})")
+                    if not self.started:
+                        self.progress.say("a component failed during start-up: stopping the run")
+                        return
+            now = time.monotonic()
+            if now >= next_poll:
+                next_poll = now + 0.25
+                status = self.status()
+                if status:
+                    if status.get("started") and not self.started:
+                        self.started = True
+                        self.progress.restart()  # the first line once ticking starts
+                    self.last_status = self._fresh(status)
+                    self.progress.update(format_progress(self.last_status, self.total_ticks))
+            self.stop_event.wait(0.05)
+
+    def _fresh(self, status: dict[str, Any]) -> dict[str, Any]:
+        """``status`` with the tick and time of the latest clock, if that is newer."""
+        clock = self.clock
+        if clock is not None and clock[0] > int(status.get("tick", -1)):
+            status = dict(status, tick=clock[0], time=clock[1])
+        return status
+
+    def stop(self) -> None:
+        """World first (so it publishes its stop), then the rest: settle, INT, TERM, KILL."""
+        stop_all([self.world], grace=5.0)
+        others = self.components[1:]
+        wait_all(others, 3.0)  # agents stop on the world's stop event by themselves
+        stop_all(others)
+        while self.fault_log:
+            self.progress.say(self.fault_log.pop(0))
+
+    def close(self) -> None:
+        if self._session is not None:
+            try:
+                self._session.close()
+            except Exception:  # noqa: BLE001, S110
+                pass
+            self._session = None
+        remove_run_state(self.sim, os.getpid())
+
+    def report(self) -> int:
+        if self.last_status:
+            self.progress.finish("finished: " + format_progress(
+                self._fresh(dict(self.last_status, cycle_rate=None, paused=False)),
+                self.total_ticks))
+        else:
+            self.progress.finish()
+        for line in self.world.stdout_lines()[-3:]:
+            self.progress.say(line)
+        failed = [c for c in self.components if c.failed]
+        forced = [c.name for c in self.components if c.forced]
+        if forced:
+            self.progress.say(f"had to SIGKILL: {', '.join(forced)}")
+        for c in failed:
+            print(f"shoal run: {c.name} failed ({c.describe_exit()}); last lines of "
+                  f"{c.err_path}:", file=sys.stderr)
+            for line in c.stderr_tail():
+                print(f"    {line}", file=sys.stderr)
+        if failed:
+            return 1
+        return 130 if self.interrupted else 0
+
+
+def main(scenario_arg: str | None = None, opts: RunOptions | None = None) -> int:
+    """Run a scenario (path or packaged name; None: the default) with its agents."""
+    from shoal.scenarios import DEFAULT, load
+
+    opts = opts or RunOptions()
+    scenario_arg = scenario_arg or DEFAULT
+    try:
+        scenario = load(scenario_arg)
+        sim = net.check_sim_name(opts.sim or scenario.simulation.name)
+        network = replace(opts.network or net.NetworkOptions(), sim=sim)
+        network.check()
+        listen, endpoint = choose_endpoints(network)
+        if opts.per_process < 1:
+            raise ShoalError(f"--per-process: expected at least 1, got {opts.per_process}")
+    except ShoalError as exc:
+        print(f"shoal run: {exc}", file=sys.stderr)
+        return 2
+    path = str(scenario.path) if scenario.path is not None else scenario_arg
+    log_dir = run_dir(sim) / "logs"
+    shutil.rmtree(log_dir, ignore_errors=True)
+    components = plan(scenario, path, sim, replace(opts, network=network), listen, endpoint,
+                      log_dir)
+    total = opts.ticks if opts.ticks is not None else scenario.simulation.total_ticks(
+        scenario.clock.cycle)
+    launcher = Launcher(scenario, components, sim, endpoint, replace(opts, network=network),
+                        total)
+    agents = sum(len(c.ids) for c in components)
+    launcher.progress.say(
+        f"shoal run {scenario.label}: sim {sim}, world on {endpoint}, {agents} agents in "
+        f"{sum(1 for c in components if c.role == 'agent')} processes"
+        + "".join(f", {c.role}" for c in components if c.role in OPTIONAL)
+        + f"; logs in {log_dir}")
+
+    def on_signal(signum: int, frame: object) -> None:
+        launcher.interrupted = True
+        launcher.stop_event.set()
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        launcher.start()
+        launcher.watch()
+        launcher.stop()
+        return launcher.report()
+    finally:
+        stop_all(launcher.components, grace=0.5, term=1.0)  # nothing outlives the launcher
+        launcher.close()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``shoal run``."""
+    p = subparsers.add_parser(
+        "run", help="launch a scenario: world, router, analyzer and every agent",
+        description="Start the world, the router and analyzer (when present) and every agent "
+                    "of a scenario as separate processes; show progress; stop cleanly.")
+    p.add_argument("scenario", nargs="?", default=None,
+                   help="scenario file or packaged name (default: explorer_supporters)")
+    p.add_argument("--ticks", type=int, default=None, metavar="N",
+                   help="stop after N ticks (default: the scenario's duration)")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
+                   help="clock mode (default: the scenario's)")
+    p.add_argument("--seed", type=int, default=None, help="override [simulation] seed")
+    p.add_argument("--sim", default=None, help="simulation name (default: the scenario's)")
+    p.add_argument("--per-process", type=int, default=1, metavar="K",
+                   help="host up to K Python agents of a group per process (default 1)")
+    p.add_argument("--no-router", action="store_true", help="do not start the router")
+    p.add_argument("--no-analyzer", action="store_true", help="do not start the analyzer")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    net.add_network_arguments(p)
+    p.set_defaults(func=_run_cli)
+    return p
+
+
+def _run_cli(args: argparse.Namespace) -> int:
+    try:
+        network = net.NetworkOptions.coerce(args)
+    except ShoalError as exc:
+        print(f"shoal run: {exc}", file=sys.stderr)
+        return 2
+    opts = RunOptions(ticks=args.ticks, mode=args.mode, seed=args.seed, sim=args.sim,
+                      per_process=args.per_process, router=not args.no_router,
+                      analyzer=not args.no_analyzer, quiet=args.quiet, network=network)
+    return main(args.scenario, opts)

@@ -1,0 +1,109 @@
+"""``shoal run`` and ``shoal kill`` with real processes and real signals.
+
+Each test launches a small scenario (1 Explorer + 3 Supporters on a 33 x 33 terrain, no router)
+with its own sim name, its own loopback port and its own run directory.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import pytest
+from launcher_support import (
+    REPO,
+    EventWatcher,
+    LauncherProcess,
+    env_for,
+    free_port,
+    pid_alive,
+    small_scenario,
+)
+
+pytestmark = pytest.mark.integration
+
+
+def launch(tmp_path, sim, *extra_args, **scenario):
+    path = small_scenario(tmp_path / f"{sim}.toml", sim, **scenario)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    run = LauncherProcess([str(path), "--listen", endpoint, *extra_args], tmp_path)
+    return run, endpoint
+
+
+def all_pids(state: dict) -> set[int]:
+    return {state["world"], *state["agents"].values()}
+
+
+def test_run_finishes_with_progress_and_exit_zero(tmp_path):
+    run, _ = launch(tmp_path, "lrun", "--ticks", "300")
+    code = run.wait(120)
+    out = "\n".join(run.lines)
+    assert code == 0, out + run.stderr
+    assert "4 agents in 4 processes" in out
+    assert "tick " in out and "alive " in out  # progress lines
+    assert "stopped at tick 300" in out  # the world's own summary
+    assert not (tmp_path / "shoal-lrun" / "run.json").exists()
+
+
+def test_a_failing_component_is_named_and_the_exit_status_is_non_zero(tmp_path):
+    run, _ = launch(tmp_path, "lfail", "--ticks", "300", supporters=1,
+                    supporter="no_such_module:Supporter")
+    code = run.wait(120)
+    assert code == 1
+    assert "agent-1 failed" in run.stderr
+    assert "no_such_module" in run.stderr  # its last stderr lines are quoted
+
+
+def test_sigint_stops_everything_with_no_orphans(tmp_path):
+    run, _ = launch(tmp_path, "lint", duration=600.0)
+    state = run.wait_run_state("lint")
+    run.wait_for_line("alive 4/4", 90)
+    pids = all_pids(state)
+    assert all(pid_alive(p) for p in pids)
+    run.interrupt()
+    code = run.wait(60)
+    assert code == 130, run.stderr
+    assert not [p for p in pids if pid_alive(p)]
+
+
+def test_shoal_kill_kills_one_agent_and_the_world_marks_it_dead(tmp_path):
+    run, endpoint = launch(tmp_path, "lkill", duration=600.0)
+    watcher = EventWatcher("lkill", endpoint)
+    try:
+        state = run.wait_run_state("lkill")
+        run.wait_for_line("alive 4/4", 90)
+        killed = subprocess.run(
+            [sys.executable, "-m", "shoal.cli", "kill", "2", "--sim", "lkill"],
+            env=env_for(tmp_path), cwd=REPO, capture_output=True, text=True, timeout=30)
+        assert killed.returncode == 0, killed.stderr
+        assert f"process {state['agents']['2']}" in killed.stdout
+        death = watcher.wait_for(lambda e: e.get("type") == "death" and e.get("id") == 2, 30)
+        assert death["reason"] == "token"
+        run.wait_for_line("alive 3/4", 30)
+        assert not pid_alive(state["agents"]["2"])
+        assert pid_alive(state["agents"]["1"])
+    finally:
+        watcher.close()
+        run.interrupt()
+        run.wait(60)
+    assert "agent-2 failed" not in run.stderr  # a deliberate kill is not a failure
+
+
+def test_scenario_faults_kill_agents_at_their_time(tmp_path):
+    faults = "\n[[faults]]\nat = 1.0\nkill = [2, 3]\n"
+    run, endpoint = launch(tmp_path, "lfault", "--ticks", "400", extra=faults)
+    watcher = EventWatcher("lfault", endpoint)
+    try:
+        code = run.wait(120)
+        time.sleep(0.2)
+    finally:
+        watcher.close()
+    out = "\n".join(run.lines)
+    assert code == 0, out + run.stderr
+    assert "fault at 1 s: killed 2, 3" in out
+    deaths = {e["id"]: e for e in watcher.events if e.get("type") == "death"}
+    assert set(deaths) == {2, 3}
+    for event in deaths.values():
+        # killed at the first clock at or after 1.0 s (tick 100); seen dead a few ticks later
+        assert 100 <= event["msg_tick"] <= 115, event
