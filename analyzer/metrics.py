@@ -1,0 +1,127 @@
+"""Pluggable metrics: the :class:`Metric` interface, the registry of built-ins, loading by name.
+
+A metric is a small class::
+
+    class Crowding(Metric):
+        name = "crowding"                       # its [metrics.crowding] table and name prefix
+        def update(self, frame, ctx):           # once per tick
+            return {"crowding": float(...)}      # metric name -> float or None (undefined)
+
+named in the scenario's ``[metrics] use`` list either by a built-in name (see :data:`BUILTIN`)
+or as ``"module:Class"``. Its own table ``[metrics.<name>]`` is passed to the constructor as
+``config``; the run's :class:`~shoal.analyzer.context.Setup` as ``setup``. A constructor raises
+``ScenarioError(where, problem)`` for bad configuration.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+from shoal.analyzer.context import Context, Setup
+from shoal.analyzer.frame import Frame
+
+from shoal.errors import ScenarioError
+
+Values = dict[str, float | None]
+
+
+class Metric:
+    """Base class: one family of named values computed per tick."""
+
+    name: ClassVar[str] = "metric"
+
+    def __init__(self, config: Mapping[str, Any], setup: Setup, *, where: str = "metrics") -> None:
+        self.config = config
+        self.setup = setup
+        self.where = where
+
+    def update(self, frame: Frame, ctx: Context) -> Values:
+        """The values at ``frame``'s tick (``None``: undefined this tick)."""
+        raise NotImplementedError
+
+    # helpers for subclasses -------------------------------------------------------------
+    def option(self, key: str, default: Any, kind: type | tuple[type, ...] = (int, float)) -> Any:
+        """``config[key]`` checked to be of ``kind`` (bools are not numbers), else ``default``."""
+        value = self.config.get(key, default)
+        numeric = kind in ((int, float), float, int)
+        if isinstance(value, bool) and numeric or not isinstance(value, kind):
+            raise ScenarioError(f"{self.where}.{key}", f"expected {_kind_name(kind)}, "
+                                f"got {value!r}")
+        return value
+
+
+def _kind_name(kind: type | tuple[type, ...]) -> str:
+    names = {int: "an integer", float: "a number", str: "a string", bool: "true or false",
+             list: "an array", dict: "a table"}
+    if isinstance(kind, tuple):
+        if set(kind) == {int, float}:
+            return "a number"
+        return " or ".join(names.get(k, k.__name__) for k in kind)
+    return names.get(kind, kind.__name__)
+
+
+BUILTIN: dict[str, type[Metric]] = {}
+"""Built-in metrics by name (filled by :mod:`shoal.analyzer.builtin`)."""
+
+
+def register(cls: type[Metric]) -> type[Metric]:
+    """Class decorator: add a metric class to :data:`BUILTIN` under its ``name``."""
+    BUILTIN[cls.name] = cls
+    return cls
+
+
+def resolve(spec: str, *, where: str = "metrics.use") -> type[Metric]:
+    """The metric class named ``spec``: a built-in name or ``"module:Class"``."""
+    import shoal.analyzer.builtin  # noqa: F401  (registers the built-ins)
+
+    if ":" not in spec:
+        try:
+            return BUILTIN[spec]
+        except KeyError:
+            raise ScenarioError(where, f"unknown metric {spec!r}; built-ins are "
+                                f"{', '.join(sorted(BUILTIN))}, or name one as "
+                                "'module:Class'") from None
+    module_name, _, class_name = spec.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ScenarioError(where, f"cannot import {module_name!r} for {spec!r}: {exc}") from exc
+    cls = getattr(module, class_name, None)
+    if not (isinstance(cls, type) and issubclass(cls, Metric)):
+        raise ScenarioError(where, f"{spec!r} is not a shoal.analyzer.metrics.Metric subclass")
+    return cls
+
+
+def default_names() -> list[str]:
+    """The built-in metrics a scenario gets when ``[metrics] use`` is absent, in order."""
+    import shoal.analyzer.builtin as builtin
+
+    return list(builtin.DEFAULT_USE)
+
+
+def load_metrics(setup: Setup, *, where: str = "metrics") -> list[Metric]:
+    """Instantiate the metrics of ``setup.metrics`` (the scenario's ``[metrics]`` table)."""
+    table = setup.metrics or {}
+    use = table.get("use", None)
+    if use is None:
+        use = default_names()
+    if not isinstance(use, (list, tuple)) or not all(isinstance(u, str) for u in use):
+        raise ScenarioError(f"{where}.use", f"expected an array of metric names, got {use!r}")
+    metrics: list[Metric] = []
+    for k, spec in enumerate(use):
+        cls = resolve(spec, where=f"{where}.use[{k}]")
+        sub = table.get(cls.name, {})
+        if not isinstance(sub, Mapping):
+            raise ScenarioError(f"{where}.{cls.name}", f"expected a table, got {sub!r}")
+        metrics.append(cls(sub, setup, where=f"{where}.{cls.name}"))
+    return metrics
+
+
+def compute(metrics: list[Metric], frame: Frame, ctx: Context) -> Values:
+    """Every metric's values for ``frame``, merged in ``metrics`` order."""
+    values: Values = {}
+    for metric in metrics:
+        values.update(metric.update(frame, ctx))
+    return values
