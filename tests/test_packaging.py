@@ -1,0 +1,62 @@
+"""The distribution installs one ``shoal`` namespace, subpackages and data included.
+
+With only top-level packages listed, wheels silently drop ``world/physics`` and
+``world/terrain``; these tests build a real wheel and read its file list.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def wheel_names(tmp_path_factory: pytest.TempPathFactory) -> set[str]:
+    out = tmp_path_factory.mktemp("wheel")
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-build-isolation",
+         "-w", str(out), str(ROOT)],
+        check=True, capture_output=True, text=True,
+    )
+    (wheel,) = out.glob("shoal-*.whl")
+    with zipfile.ZipFile(wheel) as archive:
+        return set(archive.namelist())
+
+
+def test_wheel_keeps_every_subpackage(wheel_names: set[str]) -> None:
+    for module in (
+        "shoal/__init__.py",
+        "shoal/world/step.py",
+        "shoal/world/physics/collision.py",
+        "shoal/world/terrain/__init__.py",
+        "shoal/world/sensors/__init__.py",
+        "shoal/router/__init__.py",
+        "shoal/agents/__init__.py",
+        "shoal/analyzer/__init__.py",
+        "shoal/scenarios/__init__.py",
+        "shoal/protocol/__init__.py",
+    ):
+        assert module in wheel_names, f"{module} missing from the wheel"
+
+
+def test_wheel_ships_scenarios_and_vectors(wheel_names: set[str]) -> None:
+    assert "shoal/scenarios/explorer_supporters.toml" in wheel_names
+    assert any(n.startswith("shoal/protocol/vectors/") and n.endswith(".json") for n in wheel_names)
+
+
+def test_wheel_installs_no_bare_top_level_modules(wheel_names: set[str]) -> None:
+    tops = {name.split("/", 1)[0] for name in wheel_names}
+    assert {t for t in tops if not t.endswith(".dist-info")} == {"shoal"}
+
+
+def test_default_scenario_is_a_package_resource() -> None:
+    resource = importlib.resources.files("shoal.scenarios") / "explorer_supporters.toml"
+    assert resource.is_file()
+    assert "[simulation]" in resource.read_text()
