@@ -102,9 +102,11 @@ class ChannelConfig:
             raise ScenarioError(where, "expected a table")
         model = table.pop("model", None)
         subs = {m: table.pop(m) for m in MEDIA if m in table}
-        common = {k: table.pop(k) for k in ("los_step_m", "max_frame_bytes") if k in table}
         if model is None:
             model = "+".join(m for m in MEDIA if m in subs) or "ideal"
+        # max_frame_bytes in [channel] itself is the ideal channel's; otherwise a medium's key
+        shared = ("los_step_m", "max_frame_bytes") if model == "ideal" else ("los_step_m",)
+        common = {k: table.pop(k) for k in shared if k in table}
         if model not in MODELS:
             raise ScenarioError(f"{where}.model", f"expected one of {MODELS}, got {model!r}")
         media = () if model == "ideal" else tuple(model.split("+"))

@@ -91,6 +91,7 @@ class RouterCore:
         self.payloads: dict[tuple[str, int], bytes] = {}
         self.counts: dict[tuple[int, int], np.ndarray] = {}
         self.rejected = 0
+        self.accepted = 0
         self._error_tick: dict[int, int] = {}
         self._tick_links: list[tuple[np.ndarray, ...]] = []
         self._tick_events: list[dict[str, Any]] = []
@@ -169,6 +170,7 @@ class RouterCore:
             frame = self._check(key, key_id, raw, msg)
         except ProtocolError as exc:
             return self._reject(key, key_id, str(exc))
+        self.accepted += 1
         if frame.tick > (self.tick if self.tick is not None else -1):
             if len(self.held) >= _MAX_HELD:
                 return self._reject(key, key_id, "tx.tick: too many frames wait for their tick")
@@ -336,4 +338,5 @@ class RouterCore:
             "src": protocol.pack_array(np.array([p[0] for p in pairs]), "<i4"),
             "dst": protocol.pack_array(np.array([p[1] for p in pairs]), "<i4"),
             "counts": protocol.pack_array(counts, "<i8"), "rejected": self.rejected,
+            "accepted": self.accepted,
         }  # fmt: skip

@@ -32,6 +32,9 @@ def test_flat_keys_for_one_medium():
                                     where=W)
     assert cfg.acoustic == AcousticConfig(sound_speed=1500.0, wind_m_s=0.0)
     assert cfg.optical is None and cfg.media == ("acoustic",)
+    cfg = ChannelConfig.from_config({"model": "acoustic", "max_frame_bytes": 16}, where=W)
+    assert cfg.frame_limit_bytes("acoustic") == 16
+    assert ChannelConfig.from_config({"max_frame_bytes": 9}, where=W).frame_limit_bytes("x") == 9
     cfg = ChannelConfig.from_config({"model": "optical", "attenuation_per_m": 0.3}, where=W)
     assert cfg.optical == OpticalConfig(attenuation_per_m=0.3)
     assert math.isinf(AcousticConfig().rician_k)
