@@ -38,6 +38,28 @@ def _pair(value: Any, name: str, source: str) -> tuple[float, float]:
     return a, b
 
 
+def clamp(values: NDArray[np.float64], high: float) -> NDArray[np.float64]:
+    """Clamp ``values`` to ``[0, high]`` in place and return them (cheaper than ``np.clip``)."""
+    np.maximum(values, 0.0, out=values)
+    return np.minimum(values, high, out=values)
+
+
+def _cell_coefficients(heights: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Per vertex ``(j, i)``: ``h00, h10 - h00, h01 - h00, h11 - h10 - h01 + h00`` of its cell.
+
+    ``(ny * nx, 4)``; the bilinear height at ``(i + tx, j + ty)`` is
+    ``c0 + tx * (c1 + ty * c3) + ty * c2``. The last column and row hold degenerate cells (no
+    rise past the edge), so clamped points on the far edges evaluate exactly to their vertex.
+    """
+    ny, nx = heights.shape
+    c = np.zeros((ny, nx, 4))
+    c[..., 0] = heights
+    c[:, :-1, 1] = heights[:, 1:] - heights[:, :-1]
+    c[:-1, :, 2] = heights[1:, :] - heights[:-1, :]
+    c[:-1, :-1, 3] = heights[1:, 1:] - heights[1:, :-1] - heights[:-1, 1:] + heights[:-1, :-1]
+    return c.reshape(ny * nx, 4)
+
+
 @dataclass(frozen=True, eq=False)
 class Terrain:
     """A heightfield: ``heights (ny, nx)`` metres, ``origin (x0, y0)`` and ``spacing (dx, dy)``.
@@ -84,7 +106,7 @@ class Terrain:
         object.__setattr__(self, "origin", origin)
         object.__setattr__(self, "spacing", spacing)
         object.__setattr__(self, "source", source)
-        object.__setattr__(self, "_flat", heights.ravel())
+        object.__setattr__(self, "_cells", _cell_coefficients(heights))
 
     def __repr__(self) -> str:
         ny, nx = self.shape
@@ -133,29 +155,20 @@ class Terrain:
         ny, nx = self.shape
         fx = (xy[..., 0] - self.origin[0]) * (1.0 / self.spacing[0])
         fy = (xy[..., 1] - self.origin[1]) * (1.0 / self.spacing[1])
-        np.clip(fx, 0.0, nx - 1.0, out=fx)
-        np.clip(fy, 0.0, ny - 1.0, out=fy)
-        return fx, fy
+        return clamp(fx, nx - 1.0), clamp(fy, ny - 1.0)
 
     def bilinear_cells(
         self, fx: NDArray[np.float64], fy: NDArray[np.float64]
     ) -> NDArray[np.float64]:
         """Bilinear height at clamped fractional grid coordinates (see :meth:`cell_coords`)."""
-        ny, nx = self.shape
-        i = np.minimum(fx.astype(np.intp), nx - 2)
-        j = np.minimum(fy.astype(np.intp), ny - 2)
+        i = fx.astype(np.intp)
+        j = fy.astype(np.intp)
         tx = fx - i
         ty = fy - j
-        k = j * nx + i
-        flat = self._flat  # type: ignore[attr-defined]
-        h00 = flat[k]
-        h10 = flat[k + 1]
-        k += nx
-        h01 = flat[k]
-        h11 = flat[k + 1]
-        south = h00 + tx * (h10 - h00)
-        north = h01 + tx * (h11 - h01)
-        return south + ty * (north - south)
+        j *= self.heights.shape[1]
+        j += i
+        c = np.take(self._cells, j, axis=0)  # type: ignore[attr-defined]
+        return c[..., 0] + tx * (c[..., 1] + ty * c[..., 3]) + ty * c[..., 2]
 
     def height_at(self, xy: ArrayLike) -> NDArray[np.float64]:
         """Bilinear seabed height under points ``xy (K, 2)`` -> ``(K,)`` metres.
@@ -176,12 +189,11 @@ class Terrain:
         j = np.minimum(fy.astype(np.intp), ny - 2)
         tx = fx - i
         ty = fy - j
-        k = j * nx + i
-        flat = self._flat  # type: ignore[attr-defined]
-        h00, h10, h01, h11 = flat[k], flat[k + 1], flat[k + nx], flat[k + nx + 1]
+        c = np.take(self._cells, j * nx + i, axis=0)  # type: ignore[attr-defined]
+        h00, d10, d01, twist = c[..., 0], c[..., 1], c[..., 2], c[..., 3]
         lower = tx >= ty  # south-east triangle (v00, v10, v11); else north-west (v00, v11, v01)
-        sx = np.where(lower, h10 - h00, h11 - h01)
-        sy = np.where(lower, h11 - h10, h01 - h00)
+        sx = np.where(lower, d10, d10 + twist)  # h10 - h00 or h11 - h01
+        sy = np.where(lower, d01 + twist, d01)  # h11 - h10 or h01 - h00
         height = h00 + tx * sx + ty * sy
         return sx / self.spacing[0], sy / self.spacing[1], height
 

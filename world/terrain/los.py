@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from shoal.world.terrain.bounds import seabed_bound
-from shoal.world.terrain.heightfield import Terrain
+from shoal.world.terrain.heightfield import Terrain, clamp
 
 #: Most segments refined together (bounds the pieces held at once).
 MAX_SEGMENTS = 1 << 15
@@ -42,8 +42,9 @@ MAX_SEGMENTS = 1 << 15
 MAX_SAMPLES = 1 << 13
 #: Segment batches with at most this many samples in all are sampled in full at once.
 DIRECT_SAMPLES = 1 << 16
-#: False-position steps refining a hit between the last sample above and the first below.
-CROSSING_ITERATIONS = 10
+#: A hit between the last sample above and the first below is refined by a many-way bisection
+#: to a bracket of 2^-CROSSING_BITS of a sample step.
+CROSSING_BITS = 16
 
 
 def _ragged(counts: NDArray[np.intp]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
@@ -98,10 +99,8 @@ class _Segments:
         ny, nx = terrain.shape
         fx = self.fx[owner] + t * self.dfx[owner]
         fy = self.fy[owner] + t * self.dfy[owner]
-        np.clip(fx, 0.0, nx - 1.0, out=fx)
-        np.clip(fy, 0.0, ny - 1.0, out=fy)
         z = self.za[owner] + t * self.dz[owner]
-        return z - terrain.bilinear_cells(fx, fy), z
+        return z - terrain.bilinear_cells(clamp(fx, nx - 1.0), clamp(fy, ny - 1.0)), z
 
 
 _SEGMENT_FIELDS = ("fx", "fy", "dfx", "dfy", "za", "dz", "n")
@@ -128,16 +127,31 @@ def _first_below(terrain: Terrain, seg: _Segments, any_hit: bool) -> NDArray[np.
 
 
 def _sample_all(terrain: Terrain, seg: _Segments) -> NDArray[np.intp]:
-    """:func:`_first_below` by evaluating every sample (cheapest for few samples in all)."""
+    """:func:`_first_below` by evaluating every sample (cheapest for few samples in all).
+
+    Segments sorted by sample count are taken in chunks as a rectangle ``(rows, width)`` of
+    at most ``MAX_SAMPLES`` samples; a shorter segment repeats its end point to fill its row.
+    Broadcasting instead of gathering keeps the number of numpy calls per chunk small.
+    """
+    ny, nx = terrain.shape
     first = np.full(seg.n.size, _NONE)
-    count = seg.n + 1
-    for part in _batches(count, MAX_SAMPLES):
-        c = count[part]
-        owner, k = _ragged(c)
-        owner += part.start
-        clearance, _ = seg.point(terrain, owner, k / seg.n[owner])
-        below = np.where(clearance < 0.0, k, _NONE)
-        first[part] = np.minimum.reduceat(below, np.cumsum(c) - c)
+    order = np.argsort(seg.n, kind="stable")
+    counts = seg.n[order] + 1
+    start = 0
+    while start < order.size:
+        rows = np.arange(1, order.size - start + 1)
+        fits = int(np.searchsorted(rows * counts[start:], MAX_SAMPLES, side="right"))
+        end = start + max(1, fits)
+        idx = order[start:end]
+        n = seg.n[idx][:, None]
+        k = np.minimum(np.arange(int(counts[end - 1]))[None, :], n)
+        t = k / n
+        fx = clamp(seg.fx[idx][:, None] + t * seg.dfx[idx][:, None], nx - 1.0)
+        fy = clamp(seg.fy[idx][:, None] + t * seg.dfy[idx][:, None], ny - 1.0)
+        z = seg.za[idx][:, None] + t * seg.dz[idx][:, None]
+        below = z < terrain.bilinear_cells(fx, fy)
+        first[idx] = np.where(below.any(axis=1), below.argmax(axis=1), _NONE)
+        start = end
     return first
 
 
@@ -258,8 +272,8 @@ def segment_terrain_hit(
     """First fraction ``t`` in [0, 1] along each segment ``a -> b`` where it meets the seabed.
 
     ``(K,)``: ``inf`` where no sample is below the seabed, ``0`` where ``a`` is below it, else
-    the crossing between the last sample above and the first below, refined by false position on
-    the bilinear height. The sea surface is not an obstacle here.
+    the crossing between the last sample above and the first below, refined by a many-way
+    bisection on the bilinear height. The sea surface is not an obstacle here.
     """
     a, b, finite = _checked(a, b, step)
     hit = np.full(a.shape[0], np.inf)
@@ -285,32 +299,39 @@ def segment_terrain_hit(
 def _crossing(terrain: Terrain, seg: _Segments, j: NDArray[np.intp]) -> NDArray[np.float64]:
     """Where each segment crosses the seabed between sample ``j - 1`` (above) and ``j`` (below).
 
-    A bracket ``[lo, hi]`` with clearance >= 0 at ``lo`` and < 0 at ``hi`` is first bisected
-    until it spans at most 1/16 of a cell (so it rarely holds a kink of the bilinear
-    surface), then shrunk by ``CROSSING_ITERATIONS`` steps of Illinois false position; the
-    result is the last interpolated root.
+    A many-way bisection: each round evaluates ``split`` (4..64) evenly spaced points of the
+    bracket at once and keeps the part before the first point below the seabed; once the
+    bracket is 2^-CROSSING_BITS (~1.5e-5) of a sample step the crossing is interpolated linearly.
     """
-    owner = np.arange(j.size)
-    lo, hi = (j - 1) / seg.n, j / seg.n
-    cells = float((np.maximum(np.abs(seg.dfx), np.abs(seg.dfy)) / seg.n).max())
-    for _ in range(max(0, int(np.ceil(np.log2(max(cells, 1e-12) * 16.0))))):
-        mid = 0.5 * (lo + hi)
-        c, _ = seg.point(terrain, owner, mid)
+    ny, nx = terrain.shape
+    sx, rx, sy, ry = (v[:, None] for v in (seg.fx, seg.dfx, seg.fy, seg.dfy))
+    za, dz = seg.za[:, None], seg.dz[:, None]
+
+    def clearance(t: NDArray[np.float64]) -> NDArray[np.float64]:
+        fx = clamp(sx + t * rx, nx - 1.0)
+        fy = clamp(sy + t * ry, ny - 1.0)
+        return za + t * dz - terrain.bilinear_cells(fx, fy)
+
+    rows = np.arange(j.size)
+    lo = (j - 1) / seg.n
+    width = 1.0 / seg.n
+    c_lo = clearance(lo[:, None])[:, 0]
+    c_hi = np.zeros(j.size)
+    # Few hits: many points per round and few rounds (numpy calls); many hits: the reverse.
+    bits = int(np.clip(np.log2(max(1, MAX_SAMPLES // j.size)), 2, 6))
+    split = 1 << bits
+    frac = np.arange(1, split + 1) / split
+    for _ in range(-(-CROSSING_BITS // bits)):
+        c = clearance(lo[:, None] + width[:, None] * frac)
         below = c < 0.0
-        lo, hi = np.where(below, lo, mid), np.where(below, mid, hi)
-    c_lo, _ = seg.point(terrain, owner, lo)
-    c_hi, _ = seg.point(terrain, owner, hi)
-    side = np.zeros(j.size, dtype=np.int8)  # +1: hi moved last, -1: lo moved last
-    for _ in range(CROSSING_ITERATIONS):
-        t = (lo * c_hi - hi * c_lo) / (c_hi - c_lo)
-        c, _ = seg.point(terrain, owner, t)
-        below = c < 0.0
-        c_lo = np.where(below & (side == 1), 0.5 * c_lo, c_lo)  # Illinois: the stale end
-        c_hi = np.where(~below & (side == -1), 0.5 * c_hi, c_hi)  # counts half
-        hi, c_hi = np.where(below, t, hi), np.where(below, c, c_hi)
-        lo, c_lo = np.where(below, lo, t), np.where(below, c_lo, c)
-        side = np.where(below, 1, -1).astype(np.int8)
-    return np.clip((lo * c_hi - hi * c_lo) / (c_hi - c_lo), lo, hi)
+        below[:, -1] = True  # the bracket's end is below by construction
+        m = below.argmax(axis=1)
+        c_hi = c[rows, m]
+        c_lo = np.where(m > 0, c[rows, np.maximum(m - 1, 0)], c_lo)
+        lo = lo + width * (m / split)
+        width = width / split
+    share = np.clip(c_lo / np.maximum(c_lo - c_hi, 1e-300), 0.0, 1.0)
+    return lo + width * share
 
 
 def ray_terrain_distance(
