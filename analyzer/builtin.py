@@ -59,6 +59,7 @@ class StateEntropy(Metric):
     """
 
     name = "state_entropy"
+    prefix = "entropy"
 
     def __init__(self, config: Mapping[str, Any], setup: Setup, *, where: str = "metrics") -> None:
         super().__init__(config, setup, where=where)

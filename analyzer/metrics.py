@@ -31,6 +31,7 @@ class Metric:
     """Base class: one family of named values computed per tick."""
 
     name: ClassVar[str] = "metric"
+    prefix: ClassVar[str] = ""  # the first part of its value names, when not ``name``
 
     def __init__(self, config: Mapping[str, Any], setup: Setup, *, where: str = "metrics") -> None:
         self.config = config

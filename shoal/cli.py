@@ -20,6 +20,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "shoal.agents.cli",
     "shoal.launcher",
     "shoal.kill",
+    "shoal.analyzer.process",
 )
 
 
