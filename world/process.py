@@ -31,7 +31,7 @@ from typing import Any
 
 import zenoh
 from shoal.protocol import keys
-from shoal.world.runtime_clock import LockstepGate, RealtimePacer
+from shoal.world.runtime_clock import LockstepGate, RealtimePacer, SectionTimes
 from shoal.world.runtime_ctl import CtlDesk
 from shoal.world.runtime_engine import ClockSettings, Engine
 from shoal.world.runtime_ingress import ActInbox, Rejections, parse_id
@@ -43,6 +43,7 @@ from shoal import protocol
 log = logging.getLogger("shoal.world")
 
 CLOCK_PARAMS = ("cycle", "lockstep_timeout")
+LINGER = 0.25  # seconds between the final publish and closing the session
 
 
 class WorldProcess:
@@ -61,6 +62,7 @@ class WorldProcess:
         self.stop_event = threading.Event()
         self.gate = LockstepGate()
         self.pacer = RealtimePacer(self.cycle)
+        self.times = SectionTimes()
         self.roster = Roster(engine.slot_kinds, on_death=self.gate.gone)
         self.ctl = CtlDesk(self._check_set)
         self.outbox = Outbox(session, self.prefix, n, protocol.encode, protocol.encode_sense)
@@ -70,6 +72,8 @@ class WorldProcess:
         self._events: list[dict[str, Any]] = []
         self._events_lock = threading.Lock()
         self.started = False
+        self.started_at = 0.0
+        self.stopped_at = 0.0
         self.cycles = 0
         self.lockstep_timeouts = 0
         self.deadline_misses = 0
@@ -85,7 +89,8 @@ class WorldProcess:
         """Declare the subscribers and queryables (publishers are declared by the Outbox)."""
         s, p = self.session, self.prefix
         self._declared = [
-            s.declare_subscriber(f"{p}/act/*", self.inbox.on_sample),
+            s.declare_subscriber(f"{p}/act/*",
+                                 zenoh.handlers.Callback(self.inbox.on_sample, indirect=False)),
             s.liveliness().declare_subscriber(f"{p}/alive/*", self.roster.on_liveliness,
                                               history=True),
             s.declare_queryable(f"{p}/world/join", self._on_join),
@@ -245,6 +250,8 @@ class WorldProcess:
             "dead": counts["dead"],
             "cycles": self.cycles,
             "cycle_rate": round(self.cycle_rate, 3),
+            "mean_cycle_rate": round(self.mean_cycle_rate(), 3),
+            "cycle_ms": self.times.mean_ms(),
             "deadline_misses": self.deadline_misses,
             "lockstep_timeouts": self.lockstep_timeouts,
             "rejected": self.rejections.total,
@@ -254,6 +261,13 @@ class WorldProcess:
             "params": {"cycle": self.cycle, "lockstep_timeout": self.lockstep_timeout,
                        **self.engine.params()},
         }
+
+    def mean_cycle_rate(self) -> float:
+        """Cycles per wall-clock second since ticking started (0 before the first cycle)."""
+        if not self.started or not self.cycles:
+            return 0.0
+        end = self.stopped_at or wallclock.perf_counter()
+        return self.cycles / max(end - self.started_at, 1e-9)
 
     def request_stop(self) -> None:
         """Stop at the next cycle boundary (signal handlers and ``ctl stop`` call this)."""
@@ -284,7 +298,12 @@ class WorldProcess:
         ids = [i for i in live if alive[i]]
         if self.lockstep:
             self.gate.arm(tick, live)
-        self.outbox.sense(tick, time, ids, e.sense(ids))
+        mark = self.times.mark
+        mark("roster")
+        readings = e.sense(ids)
+        mark("sensors")
+        self.outbox.sense(tick, time, ids, readings)
+        mark("sense_put")
         self.last_state = self.outbox.state(state_message(tick, time, e.kind_names,
                                                           e.state_arrays()))
         self.outbox.clock(tick, time, e.dt, self.mode, True)
@@ -292,6 +311,7 @@ class WorldProcess:
             events, self._events = self._events, []
         events.extend(self.rejections.take_events())
         self.outbox.events(tick, time, events)
+        mark("state_clock_events")
 
     def _collect(self) -> None:
         if self.lockstep:
@@ -320,7 +340,9 @@ class WorldProcess:
             absent = [i for i in range(self.engine.n_agents) if not self.roster.joined[i]]
             self.engine.set_alive(absent, False)  # a slot nobody took has no live body
             self.started = True
+            self.started_at = wallclock.perf_counter()
             self.pacer.restart()
+            self.times.start()
             max_ticks = self.settings.max_ticks
             while not self.stop_event.is_set():
                 if self.ctl.stop_requested.is_set():
@@ -339,11 +361,15 @@ class WorldProcess:
                 if max_ticks is not None and self.engine.tick >= max_ticks:
                     break
                 self._collect()
+                self.times.mark("wait_acts" if self.lockstep else "wait_deadline")
                 if self.stop_event.is_set():
                     break
                 self._apply_roster()  # deaths seen while waiting are applied before the step
                 actions = self.inbox.take(self.engine.tick + 1)
+                self.times.mark("take_actions")
                 self.engine.step(actions)
+                self.times.mark("step")
+                self.times.cycles += 1
                 self.cycles += 1
                 self._rate_n += 1
                 now = wallclock.perf_counter()
@@ -358,6 +384,7 @@ class WorldProcess:
 
     def _finish(self) -> None:
         e = self.engine
+        self.stopped_at = wallclock.perf_counter()
         try:
             with self._events_lock:
                 events, self._events = self._events, []
@@ -404,6 +431,9 @@ def serve(engine: Engine, settings: ClockSettings, config: zenoh.Config,
             on_ready(world)
         return world.run()
     finally:
+        # zenoh has no flush: give the final clock and events time to leave the tx queues
+        # before the session (and with it every pending message) goes away
+        wallclock.sleep(LINGER)
         world.close()
         session.close()
 
@@ -481,9 +511,12 @@ def main(scenario: str | None = None, *, sim: str | None = None, mode: str | Non
     code = serve(engine, settings, config, on_ready=ready)
     if world_box and not quiet:
         st = world_box[0].status()
-        print(f"world {settings.sim}: stopped at tick {st['tick']} after {st['cycles']} cycles "
-              f"({st['deadline_misses']} deadline misses, {st['lockstep_timeouts']} lockstep "
-              f"timeouts, {st['rejected']} rejected messages)", flush=True)
+        print(f"world {settings.sim}: stopped at tick {st['tick']} after {st['cycles']} cycles, "
+              f"{st['mean_cycle_rate']:.1f} cycles/s ({st['deadline_misses']} deadline misses, "
+              f"{st['lockstep_timeouts']} lockstep timeouts, {st['rejected']} rejected messages)",
+              flush=True)
+        sections = ", ".join(f"{k} {v:.3f}" for k, v in st["cycle_ms"].items())
+        print(f"world {settings.sim}: ms per cycle: {sections}", flush=True)
     return code
 
 

@@ -118,3 +118,28 @@ class LockstepGate:
             self.timeouts += 1
             self.late_agents += len(missing)
         return missing
+
+
+class SectionTimes:
+    """Wall time spent per named section of the cycle (for ``status.cycle_ms``; ~0.1 µs each).
+
+    ``mark(name)`` charges the time since the previous mark to ``name``.
+    """
+
+    def __init__(self) -> None:
+        self.total: dict[str, float] = {}
+        self.cycles = 0
+        self._last = time.perf_counter()
+
+    def start(self) -> None:
+        self._last = time.perf_counter()
+
+    def mark(self, name: str) -> None:
+        now = time.perf_counter()
+        self.total[name] = self.total.get(name, 0.0) + (now - self._last)
+        self._last = now
+
+    def mean_ms(self) -> dict[str, float]:
+        """Mean milliseconds per cycle of every section so far."""
+        n = max(self.cycles, 1)
+        return {name: round(1e3 * t / n, 4) for name, t in self.total.items()}

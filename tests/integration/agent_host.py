@@ -12,6 +12,7 @@ import json
 import signal
 import sys
 import threading
+import time
 from pathlib import Path
 
 import msgpack
@@ -36,6 +37,7 @@ def main() -> int:
     p.add_argument("--kind", nargs="+", default=None)
     p.add_argument("--out", required=True)
     a = p.parse_args()
+    T0 = time.monotonic()
     zenoh.init_log_from_env_or("error")
     s = zenoh.open(peer_config(connect=a.connect))
     pre = f"shoal/{a.sim}"
@@ -43,7 +45,9 @@ def main() -> int:
     ticks: dict[int, list[int]] = {i: [] for i in a.ids}
     kinds = a.kind or ["explorer" if i == 0 else "supporter" for i in a.ids]
     keep = []
-    for agent_id, kind in zip(a.ids, kinds, strict=True):
+    for n_joined, (agent_id, kind) in enumerate(zip(a.ids, kinds, strict=True)):
+        if n_joined % 100 == 0:
+            print("joining", n_joined, time.monotonic() - T0, flush=True)
         reply = None
         for _ in range(100):
             for r in s.get(f"{pre}/world/join", payload=msgpack.packb(
@@ -63,7 +67,8 @@ def main() -> int:
             pub.put(msgpack.packb({"v": 1, "id": agent_id, "tick": t,
                                    "thrust": thrust_for(t, agent_id)}))
 
-        keep.append(s.declare_subscriber(f"{pre}/sense/{agent_id}", on_sense))
+        keep.append(s.declare_subscriber(f"{pre}/sense/{agent_id}",
+                                         zenoh.handlers.Callback(on_sense, indirect=False)))
         keep.append(pub)
     tokens = [s.liveliness().declare_token(f"{pre}/alive/{i}") for i in a.ids]
 
@@ -74,7 +79,7 @@ def main() -> int:
 
     keep.append(s.declare_subscriber(f"{pre}/world/events", on_events))
     signal.signal(signal.SIGTERM, lambda *_: done.set())
-    print("ready", flush=True)
+    print("ready", time.monotonic() - T0, flush=True)
     done.wait(300)
     threading.Event().wait(0.3)  # let callbacks still running on zenoh threads finish
     Path(a.out).write_text(json.dumps({str(k): v for k, v in ticks.items()}))
