@@ -88,6 +88,7 @@ class RouterCore:
         self.n = 0
         self.states: dict[int, tuple[float, np.ndarray, np.ndarray]] = {}
         self.held: list[_Frame] = []
+        self.early: list[tuple[str, int | None, Any]] = []
         self.payloads: dict[tuple[str, int], bytes] = {}
         self.counts: dict[tuple[int, int], np.ndarray] = {}
         self.rejected = 0
@@ -146,6 +147,9 @@ class RouterCore:
         for old in [t for t in self.states if t < tick - _KEPT_TICKS]:
             del self.states[old]
         out = Output()
+        early, self.early = self.early, []
+        for item in early:
+            out.extend(self.on_tx(*item))
         held, self.held = self.held, []
         for frame in held:
             out.extend(self._send(frame))
@@ -164,6 +168,9 @@ class RouterCore:
 
     def on_tx(self, key: str, key_id: int | None, payload: Any) -> Output:
         """A raw ``tx/<id>`` payload; bad input becomes a reason on ``error/<id>``."""
+        if self.tick is None and len(self.early) < _MAX_HELD:
+            self.early.append((key, key_id, payload))  # checked once the first state is in
+            return Output()
         try:
             raw = protocol.codec.unpack("tx", payload, protocol.SPECS["tx"].max_size)
             msg = protocol.codec.validate("tx", raw)

@@ -1,8 +1,11 @@
 """Helpers for the router's integration tests (no tests here).
 
-Run as a script, this is a *world-like publisher* speaking SPEC §4.5–4.8 with real Zenoh: it
-serves ``world/terrain`` from a ``.npy`` heightfield and publishes ``world/clock`` and
-``world/state`` for the positions it is told, one tick per ``step`` command read from stdin
+Run as a script with ``agents``, it hosts agents on the real world (join, token, sense ->
+tx every ``--period`` ticks, one agent after another -> act) and records every rx they receive.
+
+Run as a script otherwise, this is a *world-like publisher* speaking SPEC §4.5–4.8 with
+real Zenoh: it serves ``world/terrain`` from a ``.npy`` heightfield and publishes
+``world/clock`` and ``world/state`` for the positions it is told, one tick per ``step`` command read from stdin
 (JSON lines: ``{"step": k}``, ``{"pos": [[x, y, z], ...]}``, ``{"alive": [1, 0, ...]}``,
 ``{"quit": true}``); after each command it prints ``ok <tick> <time>``. The tests drive it
 tick by tick, so the simulated clock is exactly under their control.
@@ -200,7 +203,71 @@ def _serve(args: argparse.Namespace) -> None:
     session.close()
 
 
-if __name__ == "__main__":
+def _agents(argv: list[str]) -> None:
+    import signal
+    import threading
+
+    import msgpack
+    import zenoh
+
+    p = argparse.ArgumentParser()
+    p.add_argument("--connect", required=True)
+    p.add_argument("--sim", required=True)
+    p.add_argument("--kinds", nargs="+", required=True)
+    p.add_argument("--period", type=int, default=25)
+    p.add_argument("--out", required=True)
+    a = p.parse_args(argv)
+    zenoh.init_log_from_env_or("error")
+    s = zenoh.open(zenoh_config(a.connect))
+    pre = f"shoal/{a.sim}"
+    lock = threading.Lock()
+    received: list[list] = []
+    keep: list = []
+    for agent_id, kind in enumerate(a.kinds):
+        reply = None
+        for _ in range(100):
+            for r in s.get(f"{pre}/world/join", timeout=2.0,
+                           payload=msgpack.packb({"v": 1, "kind": kind, "id": agent_id})):
+                reply = msgpack.unpackb(r.ok.payload.to_bytes()) if r.ok else None
+            if reply is not None:
+                break
+            time.sleep(0.1)
+        assert reply and reply["ok"], reply
+        act = s.declare_publisher(f"{pre}/act/{agent_id}",
+                                  congestion_control=zenoh.CongestionControl.BLOCK)
+        tx = s.declare_publisher(f"{pre}/tx/{agent_id}",
+                                 congestion_control=zenoh.CongestionControl.BLOCK)
+
+        def on_sense(sample, agent_id=agent_id, act=act, tx=tx):
+            t = msgpack.unpackb(sample.payload.to_bytes())["tick"]
+            if t % a.period == 0 and (t // a.period) % len(a.kinds) == agent_id:
+                tx.put(msgpack.packb({"v": 1, "id": agent_id, "frame": t // a.period,
+                                      "medium": "acoustic", "dst": -1, "tick": t,
+                                      "data": bytes([agent_id]) + t.to_bytes(4, "little")}))
+            act.put(msgpack.packb({"v": 1, "id": agent_id, "tick": t}))
+
+        def on_rx(sample):
+            m = msgpack.unpackb(sample.payload.to_bytes())
+            with lock:
+                received.append([m["id"], m["src"], m["frame"], m["data"].hex(), m["time"],
+                                 m["time_sent"], m["snr_db"], m["level_db"], m["corrupted"]])
+
+        keep += [act, tx, s.declare_subscriber(f"{pre}/sense/{agent_id}", on_sense),
+                 s.declare_subscriber(f"{pre}/rx/{agent_id}", on_rx)]
+    keep += [s.liveliness().declare_token(f"{pre}/alive/{i}") for i in range(len(a.kinds))]
+    done = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: done.set())
+    print("ready", flush=True)
+    done.wait(300)
+    time.sleep(0.2)
+    with lock:
+        Path(a.out).write_text(json.dumps(received))
+    s.close()
+
+
+if __name__ == "__main__" and sys.argv[1:2] == ["agents"]:
+    _agents(sys.argv[2:])
+elif __name__ == "__main__":
     parser = argparse.ArgumentParser()
     parser.add_argument("--listen", required=True)
     parser.add_argument("--sim", required=True)
