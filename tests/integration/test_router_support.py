@@ -6,9 +6,10 @@ tx every ``--period`` ticks, one agent after another -> act) and records every r
 Run as a script otherwise, this is a *world-like publisher* speaking SPEC §4.5–4.8 with
 real Zenoh: it serves ``world/terrain`` from a ``.npy`` heightfield and publishes
 ``world/clock`` and ``world/state`` for the positions it is told, one tick per ``step``
-command read from stdin (JSON lines: ``{"step": k}``, ``{"pos": [[x, y, z], ...]}``, ``{"alive": [1, 0, ...]}``,
-``{"quit": true}``); after each command it prints ``ok <tick> <time>``. The tests drive it
-tick by tick, so the simulated clock is exactly under their control.
+command read from stdin (JSON lines: ``{"step": k}``, ``{"pos": [[x, y, z], ...]}``,
+``{"alive": [1, 0, ...]}``, ``{"quit": true}``); after each command it prints
+``ok <tick> <time>``. The tests drive it tick by tick, so the simulated clock is exactly under
+their control.
 """
 
 from __future__ import annotations
