@@ -178,14 +178,20 @@ def _jsonable(value: Any) -> Any:
     return str(value)
 
 
-def read_stream(path: str | Path) -> pa.Table:
+def read_stream(path: str | Path, schema: pa.Schema | None = None) -> pa.Table:
     """Every complete record batch of an Arrow IPC stream file, as one table.
 
     A file whose writer died mid-batch (no end-of-stream marker, a truncated tail) yields the
-    batches before the damage.
+    batches before the damage; one that holds no complete schema yet (killed before its first
+    flush) yields an empty table of ``schema`` (ArrowInvalid when ``schema`` is None).
     """
     with pa.OSFile(str(path), "rb") as source:
-        reader = pa.ipc.open_stream(source)
+        try:
+            reader = pa.ipc.open_stream(source)
+        except pa.ArrowInvalid:
+            if schema is None:
+                raise
+            return schema.empty_table()
         schema = reader.schema
         batches = []
         while True:
@@ -230,11 +236,11 @@ def load_run(path: str | Path) -> tuple[pa.Table, pa.Table]:
     metric. Both read up to the last flushed batch, so a crashed run loads too.
     """
     folder = Path(path)
-    state = read_stream(folder / FILES["state"])
-    metrics = pivot_metrics(read_stream(folder / FILES["metrics"]))
+    state = read_stream(folder / FILES["state"], STATE_SCHEMA)
+    metrics = pivot_metrics(read_stream(folder / FILES["metrics"], METRICS_SCHEMA))
     return state, metrics
 
 
 def load_events(path: str | Path) -> pa.Table:
     """The world events of the run folder ``path`` (tick, time, type, id, json)."""
-    return read_stream(Path(path) / FILES["events"])
+    return read_stream(Path(path) / FILES["events"], EVENTS_SCHEMA)
