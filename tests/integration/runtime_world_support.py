@@ -37,8 +37,8 @@ def peer_config(listen: str | None = None, connect: str | None = None) -> zenoh.
     )
 
 
-def start(args: list[str], log: Path) -> subprocess.Popen:
-    env = dict(os.environ, PYTHONUNBUFFERED="1", RUST_LOG="error")
+def start(args: list[str], log: Path, env: dict[str, str] | None = None) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONUNBUFFERED="1", RUST_LOG="error", **(env or {}))
     out = open(log, "wb")  # noqa: SIM115 - closed with the process by the OS
     return subprocess.Popen([PYTHON, *args], stdout=out, stderr=subprocess.STDOUT, env=env,
                             cwd=REPO)

@@ -27,9 +27,13 @@ def world_args(listen: str, ticks: int, mode: str = "lockstep", extra: list[str]
             "--mode", mode, *extra]
 
 
-def agents_args(connect: str, ids: list[int], out) -> list:
-    return [str(HERE / "agent_host.py"), "--connect", connect, "--sim", SIM, "--ids",
-            *map(str, ids), "--out", str(out)]
+def agents_args(connect: str, ids: list[int]) -> list:
+    """``shoal agent`` (the SDK) hosting ``ids`` (consecutive, one kind) with KnownThrust."""
+    kind = "explorer" if ids[0] == 0 else "supporter"
+    assert ids == list(range(ids[0], ids[0] + len(ids))) and (kind == "supporter" or ids == [0])
+    return ["-m", "shoal.cli", "agent", kind, "--id", str(ids[0]), "--count", str(len(ids)),
+            "--behaviour", "known_thrust:KnownThrust", "--eval-interval", "0", "--quiet",
+            "--connect", connect, "--sim", SIM]
 
 
 class Run:
@@ -52,24 +56,25 @@ class Run:
             assert self.world.poll() is None, "the world exited"
             time.sleep(0.1)
         self.hosts = []
+        self.sense_log = tmp_path / "senses"
+        self.sense_log.mkdir()
+        env = {"PYTHONPATH": str(HERE), "SHOAL_TEST_SENSE_LOG": str(self.sense_log)}
         for k, ids in enumerate(groups):
-            out = tmp_path / f"agents{k}.json"
-            self.hosts.append((start(agents_args(self.endpoint, ids, out),
-                                     tmp_path / f"agents{k}.log"), out))
+            self.hosts.append(start(agents_args(self.endpoint, ids), tmp_path / f"agents{k}.log",
+                                    env))
 
     def wait_world(self, timeout: float = 60.0) -> int:
         return self.world.wait(timeout)
 
     def sense_ticks(self) -> dict[int, list[int]]:
-        ticks: dict[int, list[int]] = {}
-        for proc, out in self.hosts:
+        """Per agent, the ticks of the senses it received (agents that exited normally)."""
+        for proc in self.hosts:
             proc.wait(15)
-            if out.exists():
-                ticks.update({int(k): v for k, v in json.loads(out.read_text()).items()})
-        return ticks
+        return {int(f.stem.split("-")[1]): json.loads(f.read_text())
+                for f in self.sense_log.glob("agent-*.json")}
 
     def close(self) -> None:
-        for proc, _ in self.hosts:
+        for proc in self.hosts:
             stop(proc)
         stop(self.world)
         self.watcher.close()
@@ -92,7 +97,7 @@ def run_factory(tmp_path):
 
 def reference_run(ticks: int) -> dict[str, np.ndarray]:
     """The default scenario stepped in-process with the actions the test agents send."""
-    from agent_host import thrust_for
+    from known_thrust import thrust_for
     from shoal.scenarios import load
     from shoal.world.actions import ActionFields, Actions
     from shoal.world.runtime_engine import ModelEngine
@@ -106,12 +111,14 @@ def reference_run(ticks: int) -> dict[str, np.ndarray]:
 
 def test_lockstep_1000_ticks_one_sense_per_tick_and_exact_actions(run_factory):
     ticks = 1000
-    run = run_factory(ticks, [[0, 1, 2, 3, 4], [5, 6, 7, 8, 9, 10]])
+    run = run_factory(ticks, [[0], [1, 2, 3, 4], [5, 6, 7, 8, 9, 10]])
     assert run.wait_world(90) == 0
     got = run.sense_ticks()
     assert sorted(got) == list(range(N))
     for agent_id, seen in got.items():
-        assert seen == list(range(ticks + 1)), f"agent {agent_id}"
+        # every stepped tick exactly once; the final tick's sense (published, never stepped)
+        # may race the SDK's own stop on the world's stop event
+        assert seen[:ticks] == list(range(ticks)) and seen[ticks:] in ([], [ticks]), agent_id
     w = run.watcher
     assert w.wait_for(lambda w: any(e["type"] == "stop" for e in w.events), 5)
     with w.lock:
@@ -132,7 +139,7 @@ def test_lockstep_1000_ticks_one_sense_per_tick_and_exact_actions(run_factory):
     digest = w.state_hash.hexdigest()
     count = len(w.states)
     assert count == ticks + 1
-    again = run_factory(ticks, [[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10]])
+    again = run_factory(ticks, [[0], [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]])
     assert again.wait_world(90) == 0
     again.watcher.wait_for(lambda w: len(w.states) == count, 5)
     assert [s["tick"] for s in again.watcher.states] == list(range(ticks + 1))
@@ -141,11 +148,11 @@ def test_lockstep_1000_ticks_one_sense_per_tick_and_exact_actions(run_factory):
 
 def test_kill_two_agents_mid_run_marks_them_dead_within_one_cycle(run_factory):
     ticks = 1000
-    run = run_factory(ticks, [[0, 1, 2, 5, 6, 7, 8, 9, 10], [3], [4]])
+    run = run_factory(ticks, [[0], [1, 2], [5, 6, 7, 8, 9, 10], [3], [4]])
     w = run.watcher
     assert w.wait_for(lambda w: w.clocks and w.clocks[-1]["tick"] >= 300, 60)
     killed_at = w.last_tick()
-    for proc, _ in run.hosts[1:]:
+    for proc in run.hosts[3:]:
         os.kill(proc.pid, signal.SIGKILL)
     assert run.wait_world(90) == 0
     deaths = [e for e in w.events if e["type"] == "death"]
@@ -162,13 +169,13 @@ def test_kill_two_agents_mid_run_marks_them_dead_within_one_cycle(run_factory):
     assert alive.tolist() == [0 if i in (3, 4) else 1 for i in range(N)]
     got = run.sense_ticks()
     for i in (0, 1, 2, 5, 6, 7, 8, 9, 10):
-        assert got[i] == list(range(ticks + 1))
+        assert got[i][:ticks] == list(range(ticks)), i
     # no timeout was needed: the gate stopped waiting for the dead at once
     assert not [e for e in w.events if e["type"] == "lockstep_timeout"]
 
 
 def test_ctl_pause_step_resume_set_and_stop(run_factory):
-    run = run_factory(10**9, [list(range(N))])
+    run = run_factory(10**9, [[0], list(range(1, N))])
     w = run.watcher
     assert w.wait_for(lambda w: w.clocks and w.clocks[-1]["tick"] >= 50, 60)
     r = w.ctl({"cmd": "pause"})
@@ -202,7 +209,7 @@ def test_ctl_pause_step_resume_set_and_stop(run_factory):
 
 def test_realtime_reports_deadline_misses_consistently(run_factory):
     ticks = 150
-    run = run_factory(ticks, [list(range(N))], mode="realtime")
+    run = run_factory(ticks, [[0], list(range(1, N))], mode="realtime")
     assert run.wait_world(60) == 0
     w = run.watcher
     assert w.wait_for(lambda w: any(e["type"] == "stop" for e in w.events), 5)

@@ -29,7 +29,7 @@ def _get(session, key, payload=None, timeout=3.0):
 
 def test_bad_input_on_every_inbound_key(tmp_path):
     (tmp_path / "r").mkdir()
-    run = Run(tmp_path / "r", 10**9, [list(range(N))])
+    run = Run(tmp_path / "r", 10**9, [[0], list(range(1, N))])
     try:
         w = run.watcher
         s, p = w.session, w.prefix
