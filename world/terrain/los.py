@@ -42,6 +42,9 @@ MAX_SEGMENTS = 1 << 15
 MAX_SAMPLES = 1 << 13
 #: Segment batches with at most this many samples in all are sampled in full at once.
 DIRECT_SAMPLES = 1 << 16
+#: Open pieces with fewer samples than this are sampled rather than halved further (sampling
+#: a short piece costs less than bounding its halves).
+LEAF_SAMPLES = 16
 #: A hit between the last sample above and the first below is refined by a many-way bisection
 #: to a bracket of 2^-CROSSING_BITS of a sample step.
 CROSSING_BITS = 16
@@ -191,7 +194,7 @@ def _refine(terrain: Terrain, seg: _Segments, any_hit: bool) -> NDArray[np.intp]
         bj1 = np.clip(np.maximum(ya, yb).astype(np.intp), 0, last_bj)
         za, dz = seg.za[owner], seg.dz[owner]
         open_ = za + np.minimum(t0 * dz, t1 * dz) < bound.highest(bi0, bi1, bj0, bj1)
-        small = open_ & (span[owner] * (t1 - t0) <= 1.0)
+        small = open_ & ((span[owner] * (t1 - t0) <= 1.0) | (j1 - j0 < LEAF_SAMPLES))
         split = open_ & ~small
         # Probe the middle sample of each piece to be halved: finds most blocked segments early.
         probe = (j0[split] + j1[split]) // 2
