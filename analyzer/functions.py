@@ -136,6 +136,8 @@ def components(n: int, src: ArrayLike, dst: ArrayLike,
     m = ids.size
     if m == 0:
         return 0, np.zeros(0, dtype=np.int64)
+    if s.size == 0:  # no edges: every node is its own component
+        return m, np.ones(m, dtype=np.int64)
     local = np.full(n, -1, dtype=np.int64)
     local[ids] = np.arange(m)
     graph = coo_matrix((np.ones(s.size), (local[s], local[t])), shape=(m, m))
