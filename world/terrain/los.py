@@ -14,7 +14,8 @@ The work is coarse to fine and vectorised over all segments, with no Python loop
    (:mod:`shoal.world.terrain.bounds`, constant time per box). A segment whose lower end
    clears it is clear; any other has its middle sample probed (which finds most blocked
    segments at once) and is halved, and the halves are tested the same way, until the pieces
-   left are no longer than one block. A segment known to be blocked drops its other pieces.
+   left are no longer than one block (or hold fewer than ``LEAF_SAMPLES`` samples). A segment
+   known to be blocked drops its other pieces.
 3. Only the samples of those pieces are evaluated against the bilinear heightfield, in
    batches of at most ``MAX_SAMPLES`` samples (and ``MAX_SEGMENTS`` segments) to bound memory.
 
@@ -163,9 +164,9 @@ def _refine(terrain: Terrain, seg: _Segments, any_hit: bool) -> NDArray[np.intp]
 
     Each round bounds the seabed under every piece ``[t0, t1]`` of a segment by the highest
     vertex in the piece's bounding box of blocks. A piece with no sample, or whose lower end
-    clears the bound, is done; the rest are sampled when no longer than a block, else probed at
-    their middle sample and halved. Pieces that cannot improve on what is already known for
-    their segment are dropped.
+    clears the bound, is done; the rest are sampled when no longer than a block or holding fewer
+    than ``LEAF_SAMPLES`` samples, else probed at their middle sample and halved. Pieces that
+    cannot improve on what is already known for their segment are dropped.
     """
     bound = seabed_bound(terrain)
     ny, nx = terrain.shape
