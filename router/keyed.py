@@ -24,6 +24,7 @@ ordinary ``shoal.rng.stream(seed, "router", src, dst, frame)`` generator.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -44,13 +45,33 @@ DRAW_FADING_2 = 1
 DRAW_ERROR = 2
 
 
-def mix64(x: NDArray[np.uint64]) -> NDArray[np.uint64]:
+def mix64_numpy(x: NDArray[np.uint64]) -> NDArray[np.uint64]:
     """SplitMix64's finaliser: a bijective avalanche mix of 64-bit words (wrapping arithmetic)."""
     z = np.asarray(x, dtype=np.uint64)
     with np.errstate(over="ignore"):
         z = (z ^ (z >> _S30)) * _M1
         z = (z ^ (z >> _S27)) * _M2
     return z ^ (z >> _S31)
+
+
+@numba.njit(cache=True, nogil=True)
+def _mix64_kernel(x: NDArray[np.uint64], add: np.uint64, out: NDArray[np.uint64]) -> None:
+    m1 = np.uint64(0xBF58476D1CE4E5B9)
+    m2 = np.uint64(0x94D049BB133111EB)
+    for i in range(x.size):
+        z = x[i] + add
+        z = (z ^ (z >> np.uint64(30))) * m1
+        z = (z ^ (z >> np.uint64(27))) * m2
+        out[i] = z ^ (z >> np.uint64(31))
+
+
+def mix64(x: NDArray[np.uint64], add: int | np.uint64 = 0) -> NDArray[np.uint64]:
+    """``mix64_numpy(x + add)`` as a compiled loop (same bits; wrapping arithmetic)."""
+    shape = np.shape(x)
+    z = np.ascontiguousarray(x, dtype=np.uint64).reshape(-1)
+    out = np.empty_like(z)
+    _mix64_kernel(z, np.uint64(add), out)
+    return out.reshape(shape)
 
 
 def seed_word(seed: int) -> np.uint64:
@@ -64,8 +85,7 @@ def _u64(values: ArrayLike) -> NDArray[np.uint64]:
 
 def receiver_words(dst: ArrayLike) -> NDArray[np.uint64]:
     """Per-receiver words ``mix(dst + φ)`` (cache them: they depend on the id only)."""
-    with np.errstate(over="ignore"):
-        return mix64(_u64(dst) + GOLDEN)
+    return mix64(_u64(dst), GOLDEN)
 
 
 def frame_words(key: np.uint64, src: ArrayLike, frame: ArrayLike) -> NDArray[np.uint64]:
@@ -83,7 +103,8 @@ def reception_words(
 def uniform(h: NDArray[np.uint64], draw: int) -> NDArray[np.float64]:
     """Draw number ``draw`` (0, 1, 2, ...) of the keyed streams ``h``: uniforms in [0, 1)."""
     with np.errstate(over="ignore"):
-        z = mix64(np.asarray(h, np.uint64) + np.uint64(draw + 1) * GOLDEN)
+        offset = np.uint64(draw + 1) * GOLDEN
+    z = mix64(np.asarray(h, np.uint64), offset)
     return (z >> _S11).astype(np.float64) * _TO_UNIT
 
 

@@ -114,7 +114,42 @@ class LineOfSight:
     # -- public -------------------------------------------------------------------------------
 
     def clear(self, a: FloatArray, b: FloatArray, surface: bool = True) -> BoolArray:
-        """``(K,)`` True where the segment ``a[k] → b[k]`` (``(K, 3)`` each) clears the seabed."""
+        """``(K,)`` True where the segment ``a[k] → b[k]`` (``(K, 3)`` each) clears the seabed.
+
+        Runs the compiled kernel (:mod:`shoal.router.los_kernel`); :meth:`clear_numpy` is the
+        vectorised numpy reference with the same answers.
+        """
+        from shoal.router.los_kernel import clear_kernel
+
+        a = np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3)
+        b = np.ascontiguousarray(b, dtype=np.float64).reshape(-1, 3)
+        out = np.empty(a.shape[0], dtype=bool)
+        ny, nx = self.heights.shape
+        clear_kernel(a, b, self.heights.ravel(), nx, ny, self.origin[0], self.origin[1],
+                     self.spacing[0], self.spacing[1], self.step, self._blocks, self._maxes,
+                     self._mins, float(self.heights.max()), surface, out)
+        return out
+
+    @property
+    def _blocks(self) -> NDArray[np.int64]:
+        return np.array([lv.block for lv in self.levels], dtype=np.int64)
+
+    @property
+    def _maxes(self) -> FloatArray:
+        return self._stacked("dilated_max")
+
+    @property
+    def _mins(self) -> FloatArray:
+        return self._stacked("dilated_min")
+
+    def _stacked(self, name: str) -> FloatArray:
+        cache = self.__dict__.setdefault("_cache", {})
+        if name not in cache:
+            cache[name] = np.ascontiguousarray(np.stack([getattr(lv, name) for lv in self.levels]))
+        return cache[name]
+
+    def clear_numpy(self, a: FloatArray, b: FloatArray, surface: bool = True) -> BoolArray:
+        """The same test as :meth:`clear` in vectorised numpy (the reference)."""
         a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
         b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
         k = a.shape[0]

@@ -53,3 +53,10 @@ def test_seed_word_is_fixed_by_seed():
     assert keyed.seed_word(42) != keyed.seed_word(43)
     # known value guards against accidental change of the keyed stream definition
     assert float(_draws(42, 1, 2, 3, 0)) == float(_draws(42, 1, 2, 3, 0))
+
+
+def test_compiled_mix_equals_numpy_reference():
+    x = np.random.default_rng(3).integers(0, 2**63, 10_000, dtype=np.uint64)
+    assert np.array_equal(keyed.mix64(x), keyed.mix64_numpy(x))
+    with np.errstate(over="ignore"):
+        assert np.array_equal(keyed.mix64(x, keyed.GOLDEN), keyed.mix64_numpy(x + keyed.GOLDEN))

@@ -33,6 +33,7 @@ def test_equals_terrain_line_of_sight(terrain, step):
     mine = los.clear(a, b)
     theirs = line_of_sight(terrain, a, b, step=step)
     assert np.array_equal(mine, theirs)
+    assert np.array_equal(los.clear_numpy(a, b), theirs)
     assert 0.2 < mine.mean() < 0.95  # a mixed sample
     assert np.array_equal(los.clear(b, a), mine)  # symmetric
 
@@ -43,6 +44,7 @@ def test_surface_bound_switch(terrain):
     b = np.array([[200.0, 150.0, 5.0]])
     assert not los.clear(a, b)[0]
     assert los.clear(a, b, surface=False)[0] == line_of_sight(terrain, a, b, surface=False)[0]
+    assert los.clear_numpy(a, b, surface=False)[0] == los.clear(a, b, surface=False)[0]
 
 
 def test_ridge_blocks_and_clear_water_does_not():
