@@ -68,7 +68,7 @@ class WorldProcess:
         self.outbox = Outbox(session, self.prefix, n, protocol.encode, protocol.encode_sense)
         self.rejections = Rejections(n, self._send_error)
         self.inbox = ActInbox(n, protocol.decode_act, self.rejections, self.roster.is_live,
-                              self.gate.arrived, lockstep=self.lockstep)
+                              self.gate.arrived)
         self._events: list[dict[str, Any]] = []
         self._events_lock = threading.Lock()
         self.started = False

@@ -143,10 +143,11 @@ def parse_id(key: str) -> int | None:
 class ActInbox:
     """Thread-safe collection of the latest valid action per agent for the current cycle.
 
-    ``lockstep``: only acts whose tick equals the tick being collected are taken (others are
-    rejected as late or early). Realtime: any tick up to the current one is taken, the latest
-    arrival wins. ``on_arrival(agent_id, tick)`` is told about every accepted act (the lockstep
-    gate); ``accepts(agent_id)`` says whether an id currently belongs to a live agent.
+    Only acts answering the tick being collected (the sense just published) are taken, in
+    both clock modes (protocol/SPEC.md §5.2-5.3): an older tick is late (a ``late`` event), a
+    newer one an error; among several for the tick, the latest arrival wins.
+    ``on_arrival(agent_id, tick)`` is told about every accepted act (the lockstep gate);
+    ``accepts(agent_id)`` says whether an id currently belongs to a live agent.
     """
 
     def __init__(
@@ -156,14 +157,12 @@ class ActInbox:
         rejections: Rejections,
         accepts: Callable[[int], bool],
         on_arrival: Callable[[int, int], None],
-        lockstep: bool,
     ) -> None:
         self.n_agents = n_agents
         self._decode = decode
         self._rejections = rejections
         self._accepts = accepts
         self._on_arrival = on_arrival
-        self.lockstep = lockstep
         self._lock = threading.Lock()
         self._fields: dict[int, ActionFields] = {}
         self._tick = 0
@@ -211,7 +210,7 @@ class ActInbox:
             return
         with self._lock:
             current = self._tick
-            if tick == current or (not self.lockstep and tick < current):
+            if tick == current:
                 self._fields[agent_id] = fields
                 self.accepted += 1
                 ok = True
