@@ -28,6 +28,7 @@ from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
+from urllib.parse import quote
 
 import numpy as np
 import rerun as rr
@@ -102,6 +103,7 @@ class Recorder:
         self.stop = threading.Event()
         self.thread: threading.Thread | None = None
         self.web_url: str | None = None
+        self.viewer_process: Any = None
         self.grpc_url: str | None = None
         kinds = setup.kinds
         self.radius = {k: float(kinds.get(k, {}).get("radius", 0.4)) for k in kinds}
@@ -126,16 +128,18 @@ class Recorder:
             sinks.append(server)
             self.grpc_url = server.uri
         if o.spawn:
-            self.rec.spawn(port=o.grpc_port + (1 if o.web else 0), connect=False,
-                           default_blueprint=self.blueprint)
-            sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{o.grpc_port + (1 if o.web else 0)}"
-                                     "/proxy"))
+            from shoal.analyzer.native_viewer import spawn_viewer
+
+            port = o.grpc_port + (1 if o.web else 0)  # --web already serves on grpc_port
+            self.viewer_process = spawn_viewer(port)
+            sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{port}/proxy"))
         if o.connect:
             sinks.append(rr.GrpcSink(o.connect))
         self.rec.set_sinks(*sinks, default_blueprint=self.blueprint)
         if o.web and self.grpc_url:
             rr.serve_web_viewer(web_port=o.web_port, open_browser=False, connect_to=self.grpc_url)
-            self.web_url = f"http://localhost:{o.web_port}/?url={self.grpc_url}"
+            local = self.grpc_url.replace("0.0.0.0", "localhost")
+            self.web_url = f"http://localhost:{o.web_port}/?url={quote(local, safe=':/')}"
         self.thread = threading.Thread(target=self._run, name="rerun", daemon=True)
         self.thread.start()
 
