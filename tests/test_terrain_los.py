@@ -20,6 +20,12 @@ def ridge(top=-5.0, floor=-30.0):
     return Terrain(np.tile(profile, (61, 1)))
 
 
+def use(impl, monkeypatch):
+    """Select the compiled kernels, or the numpy code's tree or direct path."""
+    monkeypatch.setattr(los_module, "COMPILED", impl == "compiled")
+    monkeypatch.setattr(los_module, "DIRECT_SAMPLES", 1 << 30 if impl == "direct" else 0)
+
+
 def brute_force(terrain, a, b, step):
     """Sample every segment in full with a Python loop: the definition."""
     visible = np.ones(len(a), bool)
@@ -83,9 +89,9 @@ def test_buried_endpoint_blocks():
         (0.9, 40, (-5, 5), 3.0),
     ],
 )
-@pytest.mark.parametrize("direct", [0, 1 << 30], ids=["tree", "direct"])
-def test_matches_full_sampling(roughness, relief, above, step, direct, monkeypatch):
-    monkeypatch.setattr(los_module, "DIRECT_SAMPLES", direct)
+@pytest.mark.parametrize("impl", ["compiled", "tree", "direct"])
+def test_matches_full_sampling(roughness, relief, above, step, impl, monkeypatch):
+    use(impl, monkeypatch)
     rng = np.random.default_rng(7)
     t = random_terrain(65, 150.0, 100.0, roughness, rng, relief=relief)
     xy = rng.uniform(-10, 160, (600, 2))
@@ -105,8 +111,8 @@ def test_matches_full_sampling(roughness, relief, above, step, direct, monkeypat
     assert np.allclose(p[:, 2], t.height_at(p[:, :2]), atol=1e-6)
 
 
-@pytest.mark.parametrize("direct", [0, 1 << 30], ids=["tree", "direct"])
-def test_batching_does_not_change_results(monkeypatch, direct):
+@pytest.mark.parametrize("impl", ["tree", "direct"])
+def test_numpy_batching_matches_compiled(monkeypatch, impl):
     rng = np.random.default_rng(3)
     t = random_terrain(65, 100.0, 100.0, 0.8, rng, relief=30)
     xy = rng.uniform(0, 100, (120, 2))
@@ -114,11 +120,18 @@ def test_batching_does_not_change_results(monkeypatch, direct):
     i, j = np.triu_indices(120, 1)
     want_v = line_of_sight(t, pos[i], pos[j])
     want_h = segment_terrain_hit(t, pos[i], pos[j])
-    monkeypatch.setattr(los_module, "DIRECT_SAMPLES", direct)
+    use(impl, monkeypatch)
     monkeypatch.setattr(los_module, "MAX_SEGMENTS", 97)
     monkeypatch.setattr(los_module, "MAX_SAMPLES", 300)
     assert np.array_equal(line_of_sight(t, pos[i], pos[j]), want_v)
-    assert np.array_equal(segment_terrain_hit(t, pos[i], pos[j]), want_h)
+    hit = segment_terrain_hit(t, pos[i], pos[j])
+    found = np.isfinite(want_h)
+    assert np.array_equal(np.isfinite(hit), found)
+    # the same bracket between two samples (it may hold several crossings: either is right)
+    a, b = pos[i][found], pos[j][found]
+    n = np.maximum(1, np.ceil(np.hypot(*(b[:, :2] - a[:, :2]).T)))
+    assert np.all(np.abs(hit[found] - want_h[found]) <= 1 / n + 1e-12)
+    assert np.median(np.abs(hit[found] - want_h[found])) < 1e-9
 
 
 def test_hit_fraction_on_flat_floor_is_exact():

@@ -19,7 +19,7 @@ from shoal.world.terrain.heightfield import Terrain
 #: At most this many blocks along an axis (the table holds ~ (log2 of it)^2 copies).
 MAX_BLOCKS = 128
 #: The smallest block side in cells.
-MIN_BLOCK = 4
+MIN_BLOCK = 8
 
 
 def _sparse_table(base: NDArray[np.float64], reduce: np.ufunc) -> NDArray[np.float64]:

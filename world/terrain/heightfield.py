@@ -12,7 +12,7 @@ Points outside the grid are clamped to its edge.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -73,6 +73,8 @@ class Terrain:
     origin: tuple[float, float] = (0.0, 0.0)
     spacing: tuple[float, float] = (1.0, 1.0)
     source: str = "<array>"
+    #: Per-vertex bilinear coefficients of its cell, ``(ny * nx, 4)`` (derived, read-only).
+    cells: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         source = str(self.source)
@@ -106,7 +108,9 @@ class Terrain:
         object.__setattr__(self, "origin", origin)
         object.__setattr__(self, "spacing", spacing)
         object.__setattr__(self, "source", source)
-        object.__setattr__(self, "_cells", _cell_coefficients(heights))
+        cells = _cell_coefficients(heights)
+        cells.setflags(write=False)
+        object.__setattr__(self, "cells", cells)
 
     def __repr__(self) -> str:
         ny, nx = self.shape
@@ -167,7 +171,7 @@ class Terrain:
         ty = fy - j
         j *= self.heights.shape[1]
         j += i
-        c = np.take(self._cells, j, axis=0)  # type: ignore[attr-defined]
+        c = np.take(self.cells, j, axis=0)
         return c[..., 0] + tx * (c[..., 1] + ty * c[..., 3]) + ty * c[..., 2]
 
     def height_at(self, xy: ArrayLike) -> NDArray[np.float64]:
@@ -189,7 +193,7 @@ class Terrain:
         j = np.minimum(fy.astype(np.intp), ny - 2)
         tx = fx - i
         ty = fy - j
-        c = np.take(self._cells, j * nx + i, axis=0)  # type: ignore[attr-defined]
+        c = np.take(self.cells, j * nx + i, axis=0)
         h00, d10, d01, twist = c[..., 0], c[..., 1], c[..., 2], c[..., 3]
         lower = tx >= ty  # south-east triangle (v00, v10, v11); else north-west (v00, v11, v01)
         sx = np.where(lower, d10, d10 + twist)  # h10 - h00 or h11 - h01

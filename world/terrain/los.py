@@ -36,7 +36,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from shoal.world.terrain.bounds import seabed_bound
 from shoal.world.terrain.heightfield import Terrain, clamp
+from shoal.world.terrain.los_kernel import crossings_compiled, first_below_compiled
 
+#: Use the compiled kernels (:mod:`shoal.world.terrain.los_kernel`); the numpy code below
+#: computes the same answers and is kept as their reference (the tests compare them).
+COMPILED = True
 #: Most segments refined together (bounds the pieces held at once).
 MAX_SEGMENTS = 1 << 15
 #: Most fine samples evaluated in one batch (8192 float64 = 64 KiB temporaries stay in cache).
@@ -93,6 +97,10 @@ class _Segments:
             a[:, 2], b[:, 2] - a[:, 2], n,
         )  # fmt: skip
 
+    def geometry(self) -> tuple[NDArray[np.float64], ...]:
+        """``(fx, fy, dfx, dfy, za, dz)``, as the compiled kernels take them."""
+        return self.fx, self.fy, self.dfx, self.dfy, self.za, self.dz
+
     def take(self, index: NDArray[np.intp] | slice) -> _Segments:
         return _Segments(*(getattr(self, f)[index] for f in _SEGMENT_FIELDS))
 
@@ -119,6 +127,9 @@ def _first_below(terrain: Terrain, seg: _Segments, any_hit: bool) -> NDArray[np.
     With ``any_hit`` the index found is some sample below (not necessarily the first): enough
     to know the segment is blocked, and cheaper.
     """
+    if COMPILED:
+        first = first_below_compiled(terrain, seg.geometry(), seg.n)
+        return np.where(first < 0, _NONE, first).astype(np.intp)
     first = np.full(seg.n.size, _NONE)
     for lo in range(0, seg.n.size, MAX_SEGMENTS):
         part = slice(lo, min(lo + MAX_SEGMENTS, seg.n.size))
@@ -295,7 +306,11 @@ def segment_terrain_hit(
     t = np.zeros(found.size)
     inside = np.flatnonzero(j > 0)
     if inside.size:
-        t[inside] = _crossing(terrain, seg.take(found[inside]), j[inside])
+        hits = seg.take(found[inside])
+        if COMPILED:
+            t[inside] = crossings_compiled(terrain, hits.geometry(), hits.n, j[inside], 40)
+        else:
+            t[inside] = _crossing(terrain, hits, j[inside])
     hit[todo[found]] = t
     return hit
 
