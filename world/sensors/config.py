@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, Protocol
 
 import numpy as np
@@ -87,10 +88,13 @@ class SonarSpec:
             raise ValueError(f"sonar needs max_range > 0, step >= 0, neighbours in 0..1024; "
                              f"got {self}")
 
-    @property
+    @cached_property
     def beams(self) -> np.ndarray:
+        """``(B, 3)`` unit beam vectors in the body frame (computed once, read-only)."""
         az, el = np.array(self.beams_deg, dtype=np.float64).reshape(-1, 2).T
-        return beam_vectors(az, el)
+        beams = np.ascontiguousarray(beam_vectors(az, el))
+        beams.setflags(write=False)
+        return beams
 
 
 @dataclass(frozen=True)
@@ -167,12 +171,10 @@ class SensorModel:
         return self.suites.get(kind_name, frozenset())
 
     def carriers(self, model: Any, state: Any, name: str) -> np.ndarray:
-        """``(N,)`` bool: the alive agents whose kind carries sensor ``name``."""
-        bodies = model.bodies
-        carried = np.array([name in self.suite(k) for k in bodies.kind_names], dtype=bool)
-        if carried.size == 0:
-            return np.zeros(bodies.agent_kind.shape[0], dtype=bool)
-        return carried[bodies.agent_kind] & state.bodies.agent_alive
+        """``(N,)`` bool: the alive agents whose kind carries sensor ``name`` (read-only)."""
+        from shoal.world.sensors.plan import plan_for
+
+        return plan_for(self, model.bodies).carriers(name, state.bodies.agent_alive)
 
     def without_noise(self) -> SensorModel:
         """The same model with every noise source off (detection probability stays)."""

@@ -7,26 +7,85 @@ detected when
 
 1. a uniform draw is below ``p_detect(d)``, ``exp(-(d / range_scale)^2)`` (``gaussian``) or
    ``1 / (1 + exp((d - range_scale) / width))`` (``logistic``), and 0 beyond ``max_range``;
-2. the straight line between the two is not blocked by the seabed (or the sea surface):
-   ``shoal.world.terrain.line_of_sight`` over all candidate pairs at once (the same test the
-   router uses for optical links, so the two never disagree).
+2. the straight line between the two is not blocked by the seabed (or the sea surface): the
+   definition of ``shoal.world.terrain.line_of_sight`` (the test the router uses for optical
+   links, so the two never disagree), evaluated by ``shoal.world.sensors.march``.
 
 Detected pairs report the received level ``source_level - spreading * log10(d) - absorption *
 d / 1000`` dB plus gaussian noise ``strength_sigma`` (quantised to ``strength_resolution``), and
 the unit direction towards the emitter in the receiver's body frame, perturbed by a gaussian
 angle ``angle_sigma + angle_sigma_per_m * d`` radians. What is perceived from afar is thus less
 likely, weaker and less precise. Draws, in order: one uniform per pair (all N × E), then one
-normal per detected pair (strength), then three per detected pair (direction).
+normal per detected pair (strength), then three per detected pair (direction). The draws are
+made with numpy from the passed generator; two compiled kernels do the rest (detection with
+line of sight, then strength and direction).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
+import numba
 import numpy as np
-from shoal.world.sensors.frames import world_to_body
+from shoal.world.sensors.march import segment_clear, tables
 from shoal.world.sensors.noise import quantise
-from shoal.world.terrain import line_of_sight
+from shoal.world.sensors.plan import plan_for
+
+_EMPTY_IDS = np.zeros(0, dtype=np.int64)
+_EMPTY_IDS.setflags(write=False)
+
+
+@numba.njit(cache=True, nogil=True)
+def _detect(cells, coarse, fine, geometry, pos, emitters, listen, draw, logistic,
+            range_scale, width, max_range, step, recv, emit, dist):
+    """Detected pairs in receiver-then-emitter order: fills ``recv, emit, dist``; their count."""
+    m = 0
+    for i in range(pos.shape[0]):
+        if not listen[i]:
+            continue
+        for e in range(emitters.shape[0]):
+            j = emitters[e]
+            ex, ey, ez = pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2]
+            d = math.sqrt(ex * ex + ey * ey + ez * ez)
+            if not d <= max_range or d <= 1e-9:
+                continue
+            if logistic:
+                p = 1.0 / (1.0 + math.exp(min(max((d - range_scale) / width, -60.0), 60.0)))
+            else:
+                p = math.exp(-((d / range_scale) ** 2))
+            if draw[i, e] < p and segment_clear(cells, coarse, fine, geometry, pos[i, 0],
+                                                pos[i, 1], pos[i, 2], pos[j, 0], pos[j, 1],
+                                                pos[j, 2], step, True):
+                recv[m], emit[m], dist[m] = i, e, d
+                m += 1
+    return m
+
+
+@numba.njit(cache=True, nogil=True)
+def _perceive(pos, heading, pitch, emitters, recv, emit, dist, jitter, angle_sigma,
+              angle_per_m, source_level, spreading, absorption, body, strength):
+    """Noise-free ``strength`` (dB) and noisy body-frame unit ``body`` of each detection."""
+    for m in range(recv.shape[0]):
+        i, j, d = recv[m], emitters[emit[m]], dist[m]
+        ux = (pos[j, 0] - pos[i, 0]) / d
+        uy = (pos[j, 1] - pos[i, 1]) / d
+        uz = (pos[j, 2] - pos[i, 2]) / d
+        if jitter.shape[0]:
+            sigma = angle_sigma + angle_per_m * d
+            jx, jy, jz = jitter[m, 0] * sigma, jitter[m, 1] * sigma, jitter[m, 2] * sigma
+            along = jx * ux + jy * uy + jz * uz
+            ux, uy, uz = ux + (jx - along * ux), uy + (jy - along * uy), uz + (jz - along * uz)
+            norm = math.sqrt(ux * ux + uy * uy + uz * uz)
+            ux, uy, uz = ux / norm, uy / norm, uz / norm
+        ch, sh = math.cos(heading[i]), math.sin(heading[i])
+        cp, sp = math.cos(pitch[i]), math.sin(pitch[i])
+        xr = ch * ux + sh * uy
+        body[m, 0] = cp * xr + sp * uz
+        body[m, 1] = ch * uy - sh * ux
+        body[m, 2] = cp * uz - sp * xr
+        r = max(d, 1.0)
+        strength[m] = source_level - spreading * math.log10(r) - absorption * r / 1000.0
 
 
 def signal(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -38,44 +97,44 @@ def signal(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.nda
     """
     spec = model.sensors.signal
     b = state.bodies
-    pos = b.agent_pos
-    n = pos.shape[0]
-    emitters = np.flatnonzero(b.agent_emitting & b.agent_alive)
-    empty = np.zeros(0, dtype=np.int64)
+    n = b.agent_pos.shape[0]
+    emitting = b.agent_emitting & b.agent_alive
+    emitters = np.flatnonzero(emitting) if emitting.any() else _EMPTY_IDS
     if emitters.size == 0 or n == 0:
-        return {"signal_receiver": empty, "signal_emitter": empty,
+        return {"signal_receiver": _EMPTY_IDS, "signal_emitter": _EMPTY_IDS,
                 "signal_dir": np.zeros((0, 3)), "signal_strength": np.zeros(0),
                 "signal_emitters": emitters.astype(np.int64)}
-    vec = pos[emitters][None, :, :] - pos[:, None, :]  # (N, E, 3) receiver -> emitter
-    dist = np.sqrt(np.einsum("nek,nek->ne", vec, vec))
-    p = spec.p_detect(dist)
-    p[dist <= 1e-9] = 0.0  # an emitter does not sense itself (nor one exactly in its place)
-    p[~model.sensors.carriers(model, state, "signal")] = 0.0  # only carriers listen
-    draw = rng.random(p.shape)
-    recv, emit = np.nonzero(draw < p)
-    if recv.size:
-        step = spec.los_step if spec.los_step > 0 else min(model.terrain.spacing)
-        seen = line_of_sight(model.terrain, pos[recv], pos[emitters[emit]], step=step,
-                             surface=True)
-        recv, emit = recv[seen], emit[seen]
-    d = dist[recv, emit]
-    strength = spec.strength(d)
-    if spec.strength_sigma > 0.0:
-        strength = strength + rng.normal(0.0, spec.strength_sigma, size=d.shape)
+    pos = np.ascontiguousarray(b.agent_pos, dtype=np.float64)
+    listen = plan_for(model.sensors, model.bodies).carriers("signal", b.agent_alive)
+    draw = rng.random((n, emitters.size))
+    size = n * emitters.size
+    recv = np.empty(size, dtype=np.int64)
+    emit = np.empty(size, dtype=np.int64)
+    dist = np.empty(size)
+    step = spec.los_step if spec.los_step > 0 else min(model.terrain.spacing)
+    t = tables(model.terrain)
+    m = _detect(t.cells, t.coarse, t.fine, t.geometry, pos, emitters, listen, draw,
+                spec.detection == "logistic", float(spec.range_scale), float(spec.width),
+                float(spec.max_range), float(step), recv, emit, dist)
+    recv, emit, dist = recv[:m], emit[:m], dist[:m]
+    noise = rng.normal(0.0, spec.strength_sigma, size=m) if spec.strength_sigma > 0.0 else None
+    angled = m and (spec.angle_sigma > 0.0 or spec.angle_sigma_per_m > 0.0)
+    jitter = rng.normal(size=(m, 3)) if angled else np.zeros((0, 3))
+    body = np.empty((m, 3))
+    strength = np.empty(m)
+    _perceive(pos, np.ascontiguousarray(b.agent_heading, dtype=np.float64),
+              np.ascontiguousarray(b.agent_pitch, dtype=np.float64), emitters, recv, emit, dist,
+              jitter, float(spec.angle_sigma), float(spec.angle_sigma_per_m),
+              float(spec.source_level), float(spec.spreading), float(spec.absorption), body,
+              strength)
+    if noise is not None:
+        strength += noise
     if spec.strength_resolution > 0.0:
-        strength = quantise(np.array(strength, dtype=np.float64), spec.strength_resolution)
-    unit = vec[recv, emit] / d[:, None]
-    sigma = spec.angle_sigma + spec.angle_sigma_per_m * d
-    if recv.size and np.any(sigma > 0.0):
-        jitter = rng.normal(size=unit.shape) * sigma[:, None]
-        jitter -= np.einsum("mk,mk->m", jitter, unit)[:, None] * unit
-        unit = unit + jitter
-        unit /= np.linalg.norm(unit, axis=1)[:, None]
-    body = world_to_body(unit, b.agent_heading[recv], b.agent_pitch[recv])
+        strength = quantise(strength, spec.strength_resolution)
     return {
-        "signal_receiver": recv.astype(np.int64),
-        "signal_emitter": emitters[emit].astype(np.int64),
+        "signal_receiver": recv,
+        "signal_emitter": emitters[emit],
         "signal_dir": body,
-        "signal_strength": np.asarray(strength, dtype=np.float64),
+        "signal_strength": strength,
         "signal_emitters": emitters.astype(np.int64),
     }

@@ -8,80 +8,78 @@ flat seabed reads 0 straight down and a body at depth ``d`` over a flat seabed a
 ``h - d - radius``. Ranges in metres; a beam with no echo within ``max_range`` (or a lost
 echo, with probability ``dropout``) reads ``max_range``.
 
-Terrain echoes come from ``shoal.world.terrain.ray_terrain_distance`` (coarse height bounds,
-samples every ``step`` metres near the seabed, then bisection); body echoes
-from a ray–sphere test against each agent's ``neighbours`` nearest bodies within reach (a k-d
-tree query), so the cost stays linear in the number of agents even in a crowd.
+One compiled kernel does every beam of every carrier: the terrain echo is the first seabed hit
+of the beam's segment (``shoal.world.sensors.march``, the definition of
+``shoal.world.terrain.ray_terrain_distance``: samples every ``step`` metres, skipped where
+clearly above the seabed, then the crossing), and the body echo an exact ray–sphere test
+against the agent's ``neighbours`` nearest bodies within reach (``shoal.world.sensors.nearby``,
+a uniform grid), so the cost stays linear in the number of agents even in a crowd.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
+import numba
 import numpy as np
-from scipy.spatial import cKDTree
-from shoal.world.sensors.frames import body_to_world, world_to_body
-from shoal.world.terrain import ray_terrain_distance
+from shoal.world.sensors.march import segment_hit, tables
+from shoal.world.sensors.nearby import nearest_bodies
+from shoal.world.sensors.plan import plan_for
 
 
-def beam_rays(model: Any, state: Any) -> tuple[np.ndarray, np.ndarray]:
-    """World-frame ray origins on the hull and unit directions, both ``(N, B, 3)``."""
-    b = state.bodies
-    beams = model.sensors.sonar.beams
-    n = b.agent_pos.shape[0]
-    dirs = body_to_world(np.broadcast_to(beams, (n,) + beams.shape), b.agent_heading,
-                         b.agent_pitch)
-    origin = b.agent_pos[:, None, :] + dirs * model.bodies.agent_radius[:, None, None]
-    return origin, dirs
-
-
-def body_ranges(model: Any, state: Any, rows: np.ndarray) -> np.ndarray:
-    """``(R, B)`` range from the hull of agents ``rows`` along each beam to another sphere.
-
-    ``inf`` where no other body (alive or dead) is hit. Only the ``neighbours`` nearest bodies
-    within reach of each agent are candidates (a k-d tree query), which keeps the cost linear
-    in N even in a crowd.
-    """
-    spec = model.sensors.sonar
-    b = state.bodies
-    pos = b.agent_pos
-    radius = model.bodies.agent_radius
-    beams = spec.beams
-    n, r, nb = pos.shape[0], rows.shape[0], beams.shape[0]
-    if n < 2 or r == 0 or spec.neighbours == 0:
-        return np.full((r, nb), np.inf)
-    reach = spec.max_range + 2.0 * float(radius.max())
-    k = min(spec.neighbours + 1, n)
-    tree = cKDTree(pos, balanced_tree=False, compact_nodes=False)  # faster to build
-    _, idx = tree.query(pos[rows], k=k, distance_upper_bound=reach)
-    idx = idx.reshape(r, k)
-    valid = (idx < n) & (idx != rows[:, None])
-    dst = np.where(valid, idx, 0)
-    rel = world_to_body((pos[dst] - pos[rows][:, None, :]).reshape(-1, 3),
-                        np.repeat(b.agent_heading[rows], k), np.repeat(b.agent_pitch[rows], k))
-    along = rel @ beams.T  # (R * k, B) distance of the closest approach along each beam
-    miss2 = np.einsum("pk,pk->p", rel, rel)[:, None] - along * along
-    inside = np.square(radius[dst]).reshape(-1, 1) - miss2
-    ok = (inside >= 0.0) & (along > 0.0) & valid.reshape(-1, 1)
-    t = along - np.sqrt(np.where(ok, inside, 0.0)) - np.repeat(radius[rows], k)[:, None]
-    t = np.where(ok, np.maximum(t, 0.0), np.inf).reshape(r, k, nb)
-    return t.min(axis=1)
+@numba.njit(cache=True, nogil=True)
+def _sonar_ranges(cells, coarse, fine, geometry, pos, heading, pitch, radius, rows, beams,
+                  max_range, step, near, out):
+    """``out[i, b]``: range from the hull of agent ``rows[q] = i`` along beam ``b`` (inf: none)."""
+    for q in range(rows.shape[0]):
+        i = rows[q]
+        ch, sh = math.cos(heading[i]), math.sin(heading[i])
+        cp, sp = math.cos(pitch[i]), math.sin(pitch[i])
+        px, py, pz, ri = pos[i, 0], pos[i, 1], pos[i, 2], radius[i]
+        for b in range(beams.shape[0]):
+            bx, by, bz = beams[b, 0], beams[b, 1], beams[b, 2]
+            xr = cp * bx - sp * bz
+            wx, wy, wz = ch * xr - sh * by, sh * xr + ch * by, sp * bx + cp * bz
+            ox, oy, oz = px + wx * ri, py + wy * ri, pz + wz * ri
+            scale = max_range / math.sqrt(wx * wx + wy * wy + wz * wz)
+            hit = segment_hit(cells, coarse, fine, geometry, ox, oy, oz, ox + wx * scale,
+                              oy + wy * scale, oz + wz * scale, step) * max_range
+            for m in range(near.shape[1]):
+                j = near[q, m]
+                if j < 0:
+                    break
+                ex, ey, ez = pos[j, 0] - px, pos[j, 1] - py, pos[j, 2] - pz
+                along = ex * wx + ey * wy + ez * wz
+                inside = radius[j] * radius[j] - (ex * ex + ey * ey + ez * ez - along * along)
+                if inside >= 0.0 and along > 0.0:
+                    t = max(along - math.sqrt(inside) - ri, 0.0)
+                    if t < hit:
+                        hit = t
+            out[i, b] = hit
 
 
 def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
     spec = model.sensors.sonar
-    terrain = model.terrain
-    origin, dirs = beam_rays(model, state)
-    n, nb = origin.shape[:2]
+    b = state.bodies
+    beams = spec.beams
+    n, nb = b.agent_pos.shape[0], beams.shape[0]
     ranges = np.full((n, nb), np.inf)
-    rows = np.flatnonzero(model.sensors.carriers(model, state, "sonar"))
+    rows = plan_for(model.sensors, model.bodies).rows("sonar", b.agent_alive)
     if rows.size:
+        terrain = model.terrain
         step = spec.step if spec.step > 0 else 0.5 * min(terrain.spacing)
-        ranges[rows] = ray_terrain_distance(terrain, origin[rows].reshape(-1, 3),
-                                            dirs[rows].reshape(-1, 3), spec.max_range,
-                                            step=step).reshape(-1, nb)
-    if spec.bodies and rows.size:
-        ranges[rows] = np.minimum(ranges[rows], body_ranges(model, state, rows))
+        pos = np.ascontiguousarray(b.agent_pos, dtype=np.float64)
+        radius = model.bodies.agent_radius
+        k = min(spec.neighbours, n - 1) if spec.bodies else 0
+        reach = spec.max_range + 2.0 * float(radius.max())
+        near = nearest_bodies(pos, rows, k, reach)
+        t = tables(terrain)
+        _sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos,
+                      np.ascontiguousarray(b.agent_heading, dtype=np.float64),
+                      np.ascontiguousarray(b.agent_pitch, dtype=np.float64),
+                      np.ascontiguousarray(radius, dtype=np.float64), rows, beams,
+                      float(spec.max_range), float(step), near, ranges)
     ranges = ranges.ravel()
     echo = ranges <= spec.max_range
     measured = model.sensors.noise["sonar"].apply(np.where(echo, ranges, spec.max_range), rng,

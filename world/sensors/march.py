@@ -1,0 +1,261 @@
+"""Compiled heightfield queries for the sensors: first seabed hits along rays, line of sight.
+
+The same definitions as :mod:`shoal.world.terrain.los`, one segment at a time in a numba
+kernel instead of vectorised numpy passes. A segment ``a -> b`` is sampled at ``t = k / n``,
+``k = 0..n``, ``n = max(1, ceil(horizontal length / step))``; a sample is below the seabed when
+its z is strictly below the bilinear height under it (coordinates clamped to the grid). Line of
+sight is blocked by any sample below (or, with ``surface``, by an endpoint above z = 0); a
+ray's hit is the crossing between the last sample above and the first below, found by a
+false position (Illinois) to within 1e-10 m of the seabed.
+
+Runs of samples are skipped when their lowest z clears the highest vertex of the blocks of
+cells under them (two levels: ``COARSE`` and ``FINE`` cells a side), so only samples near the
+seabed are evaluated; the answer is that of evaluating every sample. The bilinear height uses
+the terrain's per-cell coefficients (``c0 + tx (c1 + ty c3) + ty c2``), the form
+:meth:`Terrain.bilinear_cells` evaluates, so both agree to the last bit.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+from shoal.world.terrain import Terrain
+
+#: Block sides (cells) of the two levels of height bounds.
+COARSE = 32
+FINE = 4
+#: A crossing is refined until its clearance is within TOLERANCE metres, or its bracket within
+#: 2^-CROSSING_BITS of a sample step, or CROSSING_ITERATIONS evaluations.
+TOLERANCE = 1e-10
+CROSSING_BITS = 24
+CROSSING_ITERATIONS = 40
+#: A run is skipped only when it clears the block's highest vertex by this much (metres),
+#: which covers rounding in the bilinear evaluation.
+MARGIN = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class Tables:
+    """A terrain in the kernels' layout: coefficients ``(ny*nx, 4)`` and block maxima."""
+
+    cells: NDArray[np.float64]
+    coarse: NDArray[np.float64]  # (nby, nbx) highest vertex of each COARSE block
+    fine: NDArray[np.float64]  # (nby, nbx) highest vertex of each FINE block
+    geometry: NDArray[np.float64]  # x0, y0, dx, dy, nx, ny, max_height
+
+
+def _cell_coefficients(h: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``h00, h10 - h00, h01 - h00, h11 - h10 - h01 + h00`` per vertex; far edges degenerate."""
+    ny, nx = h.shape
+    c = np.zeros((ny, nx, 4))
+    c[..., 0] = h
+    c[:, :-1, 1] = h[:, 1:] - h[:, :-1]
+    c[:-1, :, 2] = h[1:, :] - h[:-1, :]
+    c[:-1, :-1, 3] = h[1:, 1:] - h[1:, :-1] - h[:-1, 1:] + h[:-1, :-1]
+    return np.ascontiguousarray(c.reshape(ny * nx, 4))
+
+
+def _block_maxima(h: NDArray[np.float64], block: int) -> NDArray[np.float64]:
+    """Highest vertex of cells ``[b*block, (b+1)*block)`` per block (vertices up to +block)."""
+    ny, nx = h.shape
+    nby, nbx = -(-(ny - 1) // block), -(-(nx - 1) // block)
+    out = np.empty((nby, nbx))
+    for bj in range(nby):
+        rows = h[bj * block: min(ny, (bj + 1) * block + 1)]
+        for bi in range(nbx):
+            out[bj, bi] = rows[:, bi * block: min(nx, (bi + 1) * block + 1)].max()
+    return out
+
+
+_TABLES: weakref.WeakKeyDictionary[Terrain, Tables] = weakref.WeakKeyDictionary()
+
+
+def tables(terrain: Terrain) -> Tables:
+    """The (cached) kernel tables of ``terrain``."""
+    found = _TABLES.get(terrain)
+    if found is None:
+        h = np.ascontiguousarray(terrain.heights, dtype=np.float64)
+        ny, nx = h.shape
+        (x0, y0), (dx, dy) = terrain.origin, terrain.spacing
+        geometry = np.array([x0, y0, dx, dy, nx, ny, terrain.max_height], dtype=np.float64)
+        found = Tables(_cell_coefficients(h), _block_maxima(h, COARSE), _block_maxima(h, FINE),
+                       geometry)
+        _TABLES[terrain] = found
+    return found
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def clearance(cells, nx, ny, fx0, fy0, dfx, dfy, za, dz, t):
+    """Height of the segment's point at fraction ``t`` above the bilinear seabed (grid units)."""
+    fx = fx0 + t * dfx
+    fy = fy0 + t * dfy
+    fx = min(max(fx, 0.0), nx - 1.0)
+    fy = min(max(fy, 0.0), ny - 1.0)
+    i = int(fx)
+    j = int(fy)
+    tx = fx - i
+    ty = fy - j
+    k = j * nx + i
+    h = cells[k, 0] + tx * (cells[k, 1] + ty * cells[k, 3]) + ty * cells[k, 2]
+    return za + t * dz - h
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _run_clears(bmax, block, nx, ny, fx0, fy0, dfx, dfy, za, dz, t0, t1):
+    """Whether every point of the segment between ``t0`` and ``t1`` is above ``bmax``'s blocks."""
+    xa = min(max(fx0 + t0 * dfx, 0.0), nx - 1.0)
+    xb = min(max(fx0 + t1 * dfx, 0.0), nx - 1.0)
+    ya = min(max(fy0 + t0 * dfy, 0.0), ny - 1.0)
+    yb = min(max(fy0 + t1 * dfy, 0.0), ny - 1.0)
+    bi0 = min(int(min(xa, xb)), nx - 2) // block
+    bi1 = min(int(max(xa, xb)), nx - 2) // block
+    bj0 = min(int(min(ya, yb)), ny - 2) // block
+    bj1 = min(int(max(ya, yb)), ny - 2) // block
+    low = min(za + t0 * dz, za + t1 * dz) - MARGIN
+    for bj in range(bj0, bj1 + 1):
+        for bi in range(bi0, bi1 + 1):
+            if bmax[bj, bi] >= low:
+                return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def first_below(cells, coarse, fine, nx, ny, fx0, fy0, dfx, dfy, za, dz, n):
+    """Index ``k`` of the first sample ``t = k / n`` below the seabed, ``-1`` where none."""
+    span = max(abs(dfx), abs(dfy)) / n  # cells per sample
+    if span > 0.0:
+        c_coarse = int(min(n + 1.0, COARSE / span + 1.0))
+        c_fine = int(min(n + 1.0, FINE / span + 1.0))
+    else:
+        c_coarse = n + 1
+        c_fine = n + 1
+    k = 0
+    while k <= n:
+        k1 = min(n, k + c_coarse - 1)
+        if not _run_clears(coarse, COARSE, nx, ny, fx0, fy0, dfx, dfy, za, dz, k / n, k1 / n):
+            m = k
+            while m <= k1:
+                m1 = min(k1, m + c_fine - 1)
+                if not _run_clears(fine, FINE, nx, ny, fx0, fy0, dfx, dfy, za, dz, m / n,
+                                   m1 / n):
+                    for s in range(m, m1 + 1):
+                        if clearance(cells, nx, ny, fx0, fy0, dfx, dfy, za, dz, s / n) < 0.0:
+                            return s
+                m = m1 + 1
+        k = k1 + 1
+    return -1
+
+
+@numba.njit(cache=True, nogil=True)
+def crossing(cells, nx, ny, fx0, fy0, dfx, dfy, za, dz, n, j):
+    """Fraction where the segment crosses the seabed between samples ``j - 1`` and ``j``.
+
+    Illinois false position on the bracket (clearance >= 0 at ``lo``, < 0 at ``hi``; the
+    bilinear seabed along a line is piecewise quadratic, so it converges in a few steps) until
+    the clearance is within ``TOLERANCE`` m or the bracket within 2^-CROSSING_BITS of a step.
+    """
+    lo, hi = (j - 1) / n, j / n
+    c_lo = clearance(cells, nx, ny, fx0, fy0, dfx, dfy, za, dz, lo)
+    c_hi = clearance(cells, nx, ny, fx0, fy0, dfx, dfy, za, dz, hi)
+    narrow = 1.0 / n / (1 << CROSSING_BITS)
+    side = 0
+    for _ in range(CROSSING_ITERATIONS):
+        t = (lo * c_hi - hi * c_lo) / (c_hi - c_lo)
+        if not lo < t < hi:
+            t = 0.5 * (lo + hi)
+        c = clearance(cells, nx, ny, fx0, fy0, dfx, dfy, za, dz, t)
+        if c < 0.0:
+            hi, c_hi = t, c
+            if side == 1:
+                c_lo *= 0.5  # Illinois: the end kept twice counts half
+            side = 1
+        else:
+            lo, c_lo = t, c
+            if side == -1:
+                c_hi *= 0.5
+            side = -1
+        if abs(c) <= TOLERANCE or hi - lo <= narrow:
+            break
+    t = (lo * c_hi - hi * c_lo) / (c_hi - c_lo)
+    return min(max(t, lo), hi)
+
+
+@numba.njit(cache=True, nogil=True)
+def segment_hit(cells, coarse, fine, geometry, ax, ay, az, bx, by, bz, step):
+    """First fraction in [0, 1] where ``a -> b`` meets the seabed; ``inf`` none, ``nan`` bad."""
+    if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az)
+            and math.isfinite(bx) and math.isfinite(by) and math.isfinite(bz)):
+        return math.nan
+    if min(az, bz) >= geometry[6]:
+        return math.inf
+    x0, y0, dx, dy = geometry[0], geometry[1], geometry[2], geometry[3]
+    nx, ny = int(geometry[4]), int(geometry[5])
+    run_x, run_y = bx - ax, by - ay
+    n = max(1, int(math.ceil(math.hypot(run_x, run_y) / step)))
+    fx0, fy0, dfx, dfy = (ax - x0) / dx, (ay - y0) / dy, run_x / dx, run_y / dy
+    j = first_below(cells, coarse, fine, nx, ny, fx0, fy0, dfx, dfy, az, bz - az, n)
+    if j < 0:
+        return math.inf
+    if j == 0:
+        return 0.0
+    return crossing(cells, nx, ny, fx0, fy0, dfx, dfy, az, bz - az, n, j)
+
+
+@numba.njit(cache=True, nogil=True)
+def segment_clear(cells, coarse, fine, geometry, ax, ay, az, bx, by, bz, step, surface):
+    """Whether nothing blocks the line ``a -> b`` (see the module docstring)."""
+    if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az)
+            and math.isfinite(bx) and math.isfinite(by) and math.isfinite(bz)):
+        return False
+    if surface and (az > 0.0 or bz > 0.0):
+        return False
+    if min(az, bz) >= geometry[6]:
+        return True
+    x0, y0, dx, dy = geometry[0], geometry[1], geometry[2], geometry[3]
+    nx, ny = int(geometry[4]), int(geometry[5])
+    run_x, run_y = bx - ax, by - ay
+    n = max(1, int(math.ceil(math.hypot(run_x, run_y) / step)))
+    fx0, fy0, dfx, dfy = (ax - x0) / dx, (ay - y0) / dy, run_x / dx, run_y / dy
+    return first_below(cells, coarse, fine, nx, ny, fx0, fy0, dfx, dfy, az, bz - az, n) < 0
+
+
+@numba.njit(cache=True, nogil=True)
+def _lines_clear(cells, coarse, fine, geometry, a, b, step, surface, out):
+    for p in range(a.shape[0]):
+        out[p] = segment_clear(cells, coarse, fine, geometry, a[p, 0], a[p, 1], a[p, 2],
+                               b[p, 0], b[p, 1], b[p, 2], step, surface)
+
+
+@numba.njit(cache=True, nogil=True)
+def _segments_hit(cells, coarse, fine, geometry, a, b, step, out):
+    for p in range(a.shape[0]):
+        out[p] = segment_hit(cells, coarse, fine, geometry, a[p, 0], a[p, 1], a[p, 2],
+                             b[p, 0], b[p, 1], b[p, 2], step)
+
+
+def _points(value: NDArray) -> NDArray[np.float64]:
+    return np.ascontiguousarray(value, dtype=np.float64).reshape(-1, 3)
+
+
+def lines_clear(terrain: Terrain, a: NDArray, b: NDArray, step: float,
+                surface: bool = True) -> NDArray[np.bool_]:
+    """``(K,)`` True where nothing blocks ``a (K, 3) -> b (K, 3)``; as ``line_of_sight``."""
+    t = tables(terrain)
+    a, b = _points(a), _points(b)
+    out = np.empty(a.shape[0], dtype=np.bool_)
+    _lines_clear(t.cells, t.coarse, t.fine, t.geometry, a, b, float(step), bool(surface), out)
+    return out
+
+
+def segments_hit(terrain: Terrain, a: NDArray, b: NDArray, step: float) -> NDArray[np.float64]:
+    """``(K,)`` first hit fraction along ``a -> b``; as ``segment_terrain_hit``."""
+    t = tables(terrain)
+    a, b = _points(a), _points(b)
+    out = np.empty(a.shape[0])
+    _segments_hit(t.cells, t.coarse, t.fine, t.geometry, a, b, float(step), out)
+    return out

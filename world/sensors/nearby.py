@@ -1,0 +1,120 @@
+"""Each body's nearest other bodies within a reach, found on a uniform grid (a numba kernel).
+
+Bodies are binned into square columns over their horizontal bounding box (about two bodies
+per column, never columns smaller than ``reach / 32`` nor larger than ``reach``); each query
+scans rings of columns outwards and stops once its ``k``-th nearest is closer than any
+unscanned column can be, or the rings pass ``reach``. The answer is that of a k-d tree query
+(``scipy.spatial.cKDTree.query(k + 1, distance_upper_bound=reach)`` minus the body itself) up to
+the order of bodies at exactly equal distances; the cost is linear in N for a bounded density.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+
+@numba.njit(cache=True, nogil=True)
+def _nearest(pos, rows, k, reach, out):
+    n = pos.shape[0]
+    xmin = ymin = math.inf
+    xmax = ymax = -math.inf
+    for i in range(n):
+        x, y = pos[i, 0], pos[i, 1]
+        if math.isfinite(x) and math.isfinite(y) and math.isfinite(pos[i, 2]):
+            xmin, xmax = min(xmin, x), max(xmax, x)
+            ymin, ymax = min(ymin, y), max(ymax, y)
+    if not xmin <= xmax:
+        return
+    area = max((xmax - xmin) * (ymax - ymin), 1.0)
+    size = min(max(math.sqrt(2.0 * area / n), reach / 32.0), reach)
+    ncx = int((xmax - xmin) / size) + 1
+    ncy = int((ymax - ymin) / size) + 1
+    cell = np.full(n, -1, dtype=np.int64)
+    start = np.zeros(ncx * ncy + 1, dtype=np.int64)
+    for i in range(n):
+        x, y = pos[i, 0], pos[i, 1]
+        if math.isfinite(x) and math.isfinite(y) and math.isfinite(pos[i, 2]):
+            c = min(int((y - ymin) / size), ncy - 1) * ncx + min(int((x - xmin) / size), ncx - 1)
+            cell[i] = c
+            start[c + 1] += 1
+    for c in range(ncx * ncy):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    items = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        if cell[i] >= 0:
+            items[fill[cell[i]]] = i
+            fill[cell[i]] += 1
+    sorted_pos = np.empty((n, 3))
+    for s in range(start[ncx * ncy]):
+        sorted_pos[s, 0] = pos[items[s], 0]
+        sorted_pos[s, 1] = pos[items[s], 1]
+        sorted_pos[s, 2] = pos[items[s], 2]
+    reach2 = reach * reach
+    best = np.empty(k)
+    found = np.empty(k, dtype=np.int64)
+    rings = int(math.ceil(reach / size)) + 1
+    for q in range(rows.shape[0]):
+        i = rows[q]
+        for m in range(k):
+            found[m] = -1
+            best[m] = math.inf
+        if cell[i] >= 0:
+            px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
+            cx, cy = cell[i] % ncx, cell[i] // ncx
+            worst = math.inf
+            for r in range(rings):
+                for gy in range(max(cy - r, 0), min(cy + r, ncy - 1) + 1):
+                    row = gy * ncx
+                    lo, hi = max(cx - r, 0), min(cx + r, ncx - 1)
+                    # a ring's edge rows are one run of columns, its middle rows two columns
+                    edge = gy == cy - r or gy == cy + r
+                    for side in range(1 if edge else 2):
+                        if edge:
+                            a, b = start[row + lo], start[row + hi + 1]
+                        elif side == 0:
+                            if cx - r < 0:
+                                continue
+                            a, b = start[row + cx - r], start[row + cx - r + 1]
+                        else:
+                            if cx + r >= ncx:
+                                continue
+                            a, b = start[row + cx + r], start[row + cx + r + 1]
+                        for s in range(a, b):
+                            ex = sorted_pos[s, 0] - px
+                            ey = sorted_pos[s, 1] - py
+                            ez = sorted_pos[s, 2] - pz
+                            d2 = ex * ex + ey * ey + ez * ez
+                            if d2 < worst and d2 < reach2 and items[s] != i:
+                                m = k - 1
+                                while m > 0 and best[m - 1] > d2:
+                                    best[m] = best[m - 1]
+                                    found[m] = found[m - 1]
+                                    m -= 1
+                                best[m] = d2
+                                found[m] = items[s]
+                                worst = best[k - 1]
+                scanned = r * size  # every unscanned body is at least this far horizontally
+                if worst <= scanned * scanned or scanned >= reach:
+                    break
+        for m in range(k):
+            out[q, m] = found[m]
+
+
+def nearest_bodies(pos: NDArray[np.float64], rows: NDArray[np.int64], k: int,
+                   reach: float) -> NDArray[np.int64]:
+    """``(R, k)`` ids of the ``k`` nearest other bodies within ``reach`` of each of ``rows``.
+
+    Nearest first; ``-1`` pads rows with fewer than ``k`` bodies within reach. Bodies with a
+    non-finite position are neither found nor searched from.
+    """
+    pos = np.ascontiguousarray(pos, dtype=np.float64)
+    rows = np.ascontiguousarray(rows, dtype=np.int64)
+    out = np.full((rows.shape[0], max(k, 1)), -1, dtype=np.int64)
+    if k > 0 and rows.size and pos.shape[0] > 1:
+        _nearest(pos, rows, k, float(reach), out)
+    return out[:, :k]
