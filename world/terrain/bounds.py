@@ -51,6 +51,11 @@ class SeabedBound:
     table: NDArray[np.float64]  # (levels_y, levels_x, nby, nbx) flattened
     log2: NDArray[np.intp]  # floor(log2(length)) for length 0..max(nbx, nby)
 
+    @property
+    def log2_int64(self) -> NDArray[np.int64]:
+        """:attr:`log2` as int64, as the compiled kernels take it."""
+        return self.log2.astype(np.int64)
+
     @classmethod
     def build(cls, terrain: Terrain) -> SeabedBound:
         h = terrain.heights

@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from shoal.world.terrain.bounds import seabed_bound
 from shoal.world.terrain.heightfield import Terrain, clamp
-from shoal.world.terrain.los_kernel import crossings_compiled, first_below_compiled
+from shoal.world.terrain.los_kernel import run_segments
 
 #: Use the compiled kernels (:mod:`shoal.world.terrain.los_kernel`); the numpy code below
 #: computes the same answers and is kept as their reference (the tests compare them).
@@ -97,10 +97,6 @@ class _Segments:
             a[:, 2], b[:, 2] - a[:, 2], n,
         )  # fmt: skip
 
-    def geometry(self) -> tuple[NDArray[np.float64], ...]:
-        """``(fx, fy, dfx, dfy, za, dz)``, as the compiled kernels take them."""
-        return self.fx, self.fy, self.dfx, self.dfy, self.za, self.dz
-
     def take(self, index: NDArray[np.intp] | slice) -> _Segments:
         return _Segments(*(getattr(self, f)[index] for f in _SEGMENT_FIELDS))
 
@@ -127,9 +123,6 @@ def _first_below(terrain: Terrain, seg: _Segments, any_hit: bool) -> NDArray[np.
     With ``any_hit`` the index found is some sample below (not necessarily the first): enough
     to know the segment is blocked, and cheaper.
     """
-    if COMPILED:
-        first = first_below_compiled(terrain, seg.geometry(), seg.n)
-        return np.where(first < 0, _NONE, first).astype(np.intp)
     first = np.full(seg.n.size, _NONE)
     for lo in range(0, seg.n.size, MAX_SEGMENTS):
         part = slice(lo, min(lo + MAX_SEGMENTS, seg.n.size))
@@ -252,12 +245,17 @@ def _as_points(name: str, value: ArrayLike) -> NDArray[np.float64]:
     return array
 
 
-def _checked(a: ArrayLike, b: ArrayLike, step: float) -> tuple[NDArray, NDArray, NDArray]:
+def _pair_of_points(a: ArrayLike, b: ArrayLike, step: float) -> tuple[NDArray, NDArray]:
     a, b = _as_points("a", a), _as_points("b", b)
     if a.shape != b.shape:
         raise ValueError(f"a and b must have the same shape, got {a.shape} and {b.shape}")
     if not (np.isfinite(step) and step > 0):
         raise ValueError(f"step must be a positive number of metres, got {step}")
+    return a, b
+
+
+def _checked(a: ArrayLike, b: ArrayLike, step: float) -> tuple[NDArray, NDArray, NDArray]:
+    a, b = _pair_of_points(a, b, step)
     finite = np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1)
     return a, b, finite
 
@@ -270,6 +268,12 @@ def line_of_sight(
     Blocked by the seabed (a sample every ``step`` metres horizontally is below the bilinear
     height) or, with ``surface``, by leaving the water (an endpoint above z = 0).
     """
+    if COMPILED:
+        a, b = _pair_of_points(a, b, step)
+        visible = run_segments(terrain, a, b, step, want_hit=False) == -1.0
+        if surface:
+            visible &= (a[:, 2] <= 0.0) & (b[:, 2] <= 0.0)
+        return visible
     a, b, visible = _checked(a, b, step)
     if surface:
         visible &= (a[:, 2] <= 0.0) & (b[:, 2] <= 0.0)
@@ -290,6 +294,9 @@ def segment_terrain_hit(
     the crossing between the last sample above and the first below, refined by a many-way
     bisection on the bilinear height. The sea surface is not an obstacle here.
     """
+    if COMPILED:
+        a, b = _pair_of_points(a, b, step)
+        return run_segments(terrain, a, b, step, want_hit=True)
     a, b, finite = _checked(a, b, step)
     hit = np.full(a.shape[0], np.inf)
     hit[~finite] = np.nan
@@ -306,11 +313,7 @@ def segment_terrain_hit(
     t = np.zeros(found.size)
     inside = np.flatnonzero(j > 0)
     if inside.size:
-        hits = seg.take(found[inside])
-        if COMPILED:
-            t[inside] = crossings_compiled(terrain, hits.geometry(), hits.n, j[inside], 40)
-        else:
-            t[inside] = _crossing(terrain, hits, j[inside])
+        t[inside] = _crossing(terrain, seg.take(found[inside]), j[inside])
     hit[todo[found]] = t
     return hit
 

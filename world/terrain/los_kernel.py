@@ -8,6 +8,7 @@ sampling: first the whole segment, then pieces of ``COARSE`` blocks, then pieces
 Pieces are ranges of sample indices (integers), so every sample is either bounded or
 evaluated, never lost to rounding; the first sample found below is the first of the segment.
 Compiled code has no per-call numpy overhead, which matters for the sensors' few rays a tick.
+Hits are refined by bisection between the last sample above and the first below.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ from shoal.world.terrain.heightfield import Terrain
 
 #: Blocks per first-level piece.
 COARSE = 4
+#: Halvings of the bracket around a hit (2^-40 of a sample step), then interpolation.
+BISECTIONS = 40
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -63,89 +66,97 @@ def _clear(fx, fy, rx, ry, za, dz, n, ja, jb, nx, ny, block, table, levels_x, nb
 
 
 @numba.njit(cache=True, nogil=True)
-def first_below(fx, fy, dfx, dfy, za, dz, n, cells, nx, ny, block, table, levels_x, nbx, nby,
-                log2, out):  # fmt: skip
-    """``out[s]``: the first sample index below the seabed of segment ``s``, or -1."""
-    inv_block = 1.0 / block
-    for s in range(n.shape[0]):
-        out[s] = -1
-        x0, y0, rx, ry, z0, rz, ns = fx[s], fy[s], dfx[s], dfy[s], za[s], dz[s], n[s]
-        if _clear(x0, y0, rx, ry, z0, rz, ns, 0, ns, nx, ny, block, table, levels_x, nbx, nby,
+def _first(x0, y0, rx, ry, z0, rz, ns, cells, nx, ny, block, table, levels_x, nbx, nby, log2):
+    """The first sample index below the seabed of one segment (grid units), or -1."""
+    if _clear(x0, y0, rx, ry, z0, rz, ns, 0, ns, nx, ny, block, table, levels_x, nbx, nby, log2):
+        return -1
+    blocks = max(abs(rx), abs(ry)) / block  # the segment's length in blocks
+    m = max(1, min(ns, int(math.ceil(blocks / COARSE))))
+    for k in range(m):
+        ja = (k * ns) // m
+        jb = ((k + 1) * ns) // m
+        if _clear(x0, y0, rx, ry, z0, rz, ns, ja, jb, nx, ny, block, table, levels_x, nbx, nby,
                   log2):  # fmt: skip
             continue
-        blocks = max(abs(rx), abs(ry)) * inv_block  # the segment's length in blocks
-        m = max(1, min(ns, int(math.ceil(blocks / COARSE))))
-        found = False
-        for k in range(m):
-            ja = (k * ns) // m
-            jb = ((k + 1) * ns) // m
-            if _clear(x0, y0, rx, ry, z0, rz, ns, ja, jb, nx, ny, block, table, levels_x, nbx,
+        m2 = max(1, min(jb - ja, int(math.ceil(blocks * (jb - ja) / ns))))
+        for q in range(m2):
+            qa = ja + (q * (jb - ja)) // m2
+            qb = ja + ((q + 1) * (jb - ja)) // m2
+            if _clear(x0, y0, rx, ry, z0, rz, ns, qa, qb, nx, ny, block, table, levels_x, nbx,
                       nby, log2):  # fmt: skip
                 continue
-            m2 = max(1, min(jb - ja, int(math.ceil(blocks * (jb - ja) / ns))))
-            for q in range(m2):
-                qa = ja + (q * (jb - ja)) // m2
-                qb = ja + ((q + 1) * (jb - ja)) // m2
-                if _clear(x0, y0, rx, ry, z0, rz, ns, qa, qb, nx, ny, block, table, levels_x,
-                          nbx, nby, log2):  # fmt: skip
-                    continue
-                for j in range(qa, qb + 1):
-                    t = j / ns
-                    if z0 + t * rz < _height(cells, nx, ny, x0 + t * rx, y0 + t * ry):
-                        out[s] = j
-                        found = True
-                        break
-                if found:
-                    break
-            if found:
-                break
+            for j in range(qa, qb + 1):
+                t = j / ns
+                if z0 + t * rz < _height(cells, nx, ny, x0 + t * rx, y0 + t * ry):
+                    return j
+    return -1
 
 
 @numba.njit(cache=True, nogil=True)
-def crossings(fx, fy, dfx, dfy, za, dz, n, j, cells, nx, ny, iterations, out):
-    """``out[h]``: where segment ``h`` crosses the seabed between samples ``j - 1`` and ``j``.
+def _crossing(x0, y0, rx, ry, z0, rz, ns, j, cells, nx, ny):
+    """Where one segment crosses the seabed between samples ``j - 1`` (above) and ``j``.
 
-    Bisection for ``iterations`` steps, then linear interpolation in the last bracket.
+    ``BISECTIONS`` halvings of the bracket, then linear interpolation in the last one.
     """
-    for h in range(j.shape[0]):
-        lo = (j[h] - 1) / n[h]
-        hi = j[h] / n[h]
-        x0, y0, rx, ry, z0, rz = fx[h], fy[h], dfx[h], dfy[h], za[h], dz[h]
-        c_lo = z0 + lo * rz - _height(cells, nx, ny, x0 + lo * rx, y0 + lo * ry)
-        c_hi = z0 + hi * rz - _height(cells, nx, ny, x0 + hi * rx, y0 + hi * ry)
-        for _ in range(iterations):
-            mid = 0.5 * (lo + hi)
-            c = z0 + mid * rz - _height(cells, nx, ny, x0 + mid * rx, y0 + mid * ry)
-            if c < 0.0:
-                hi, c_hi = mid, c
-            else:
-                lo, c_lo = mid, c
-        share = c_lo / (c_lo - c_hi) if c_lo - c_hi > 0.0 else 0.0
-        out[h] = lo + (hi - lo) * min(max(share, 0.0), 1.0)
+    lo = (j - 1) / ns
+    hi = j / ns
+    c_lo = z0 + lo * rz - _height(cells, nx, ny, x0 + lo * rx, y0 + lo * ry)
+    c_hi = z0 + hi * rz - _height(cells, nx, ny, x0 + hi * rx, y0 + hi * ry)
+    for _ in range(BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        c = z0 + mid * rz - _height(cells, nx, ny, x0 + mid * rx, y0 + mid * ry)
+        if c < 0.0:
+            hi, c_hi = mid, c
+        else:
+            lo, c_lo = mid, c
+    share = c_lo / (c_lo - c_hi) if c_lo - c_hi > 0.0 else 0.0
+    return lo + (hi - lo) * min(max(share, 0.0), 1.0)
 
 
-def first_below_compiled(
-    terrain: Terrain, segments: tuple[NDArray[np.float64], ...], n: NDArray[np.intp]
-) -> NDArray[np.int64]:
-    """:func:`first_below` for ``segments = (fx, fy, dfx, dfy, za, dz)`` in grid units."""
+@numba.njit(cache=True, nogil=True)
+def segments(a, b, step, grid, top, cells, nx, ny, block, table, levels_x, nbx, nby, log2,
+             want_hit, out):  # fmt: skip
+    """First hit fraction (``want_hit``) or first sample below the seabed, per segment.
+
+    ``out[p]`` for segment ``a[p] -> b[p]``: ``inf`` / -1 where no sample is below the seabed,
+    ``nan`` / -2 for a non-finite endpoint. ``grid = (x0, y0, dx, dy)`` of the terrain; ``top``
+    its highest vertex.
+    """
+    x_0, y_0, dx, dy = grid[0], grid[1], grid[2], grid[3]
+    for p in range(a.shape[0]):
+        ax, ay, az, bx, by, bz = a[p, 0], a[p, 1], a[p, 2], b[p, 0], b[p, 1], b[p, 2]
+        if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az)
+                and math.isfinite(bx) and math.isfinite(by) and math.isfinite(bz)):  # fmt: skip
+            out[p] = np.nan if want_hit else -2.0
+            continue
+        out[p] = np.inf if want_hit else -1.0
+        if min(az, bz) >= top:
+            continue
+        run_x, run_y = bx - ax, by - ay
+        ns = max(1, int(math.ceil(math.hypot(run_x, run_y) / step)))
+        x0, y0 = (ax - x_0) / dx, (ay - y_0) / dy
+        rx, ry, rz = run_x / dx, run_y / dy, bz - az
+        j = _first(x0, y0, rx, ry, az, rz, ns, cells, nx, ny, block, table, levels_x, nbx, nby,
+                   log2)  # fmt: skip
+        if j < 0:
+            continue
+        if not want_hit:
+            out[p] = j
+        elif j == 0:
+            out[p] = 0.0
+        else:
+            out[p] = _crossing(x0, y0, rx, ry, az, rz, ns, j, cells, nx, ny)
+
+
+def run_segments(
+    terrain: Terrain, a: NDArray[np.float64], b: NDArray[np.float64], step: float, want_hit: bool
+) -> NDArray[np.float64]:
+    """:func:`segments` over ``a (K, 3)``, ``b (K, 3)`` (float64, C order) for ``terrain``."""
     bound = seabed_bound(terrain)
     ny, nx = terrain.shape
-    out = np.empty(n.size, dtype=np.int64)
-    first_below(*segments, n.astype(np.int64), terrain.cells, nx, ny, bound.block, bound.table,
-                bound.levels_x, bound.nbx, bound.nby, bound.log2.astype(np.int64), out)  # fmt: skip
-    return out
-
-
-def crossings_compiled(
-    terrain: Terrain,
-    segments: tuple[NDArray[np.float64], ...],
-    n: NDArray[np.intp],
-    j: NDArray[np.intp],
-    iterations: int,
-) -> NDArray[np.float64]:
-    """:func:`crossings` for hits ``j >= 1`` of ``segments`` (see :func:`first_below_compiled`)."""
-    ny, nx = terrain.shape
-    out = np.empty(j.size)
-    crossings(*segments, n.astype(np.int64), j.astype(np.int64), terrain.cells, nx, ny,
-              iterations, out)  # fmt: skip
+    grid = np.array([*terrain.origin, *terrain.spacing])
+    out = np.empty(a.shape[0])
+    segments(np.ascontiguousarray(a), np.ascontiguousarray(b), float(step), grid,
+             terrain.max_height, terrain.cells, nx, ny, bound.block, bound.table, bound.levels_x,
+             bound.nbx, bound.nby, bound.log2_int64, want_hit, out)  # fmt: skip
     return out
