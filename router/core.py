@@ -150,8 +150,9 @@ class RouterCore:
         early, self.early = self.early, []
         for item in early:
             out.extend(self.on_tx(*item))
-        held, self.held = self.held, []
-        for frame in held:
+        ready = [f for f in self.held if f.tick <= tick]
+        self.held = [f for f in self.held if f.tick > tick]
+        for frame in ready:
             out.extend(self._send(frame))
         settle_tick = tick - self.settle_ticks
         if settle_tick in self.states:

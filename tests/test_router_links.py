@@ -229,3 +229,29 @@ def test_corruption_flips_bits_deterministically():
     assert len(a) == len(data)
     assert error_count(10_000, 1e-6, 0.5) == 1
     assert 40 < error_count(100, 0.5, 0.5) < 60
+
+
+def test_core_holds_a_frame_until_its_tick_and_stamps_that_tick():
+    import msgpack
+
+    from shoal import protocol
+    from shoal.router.config import ChannelConfig
+    from shoal.router.core import RouterCore
+
+    core = RouterCore(ChannelConfig.from_config({"model": "acoustic"}, where="w"), seed=1,
+                      los=flat())
+    pos = np.array([[0.0, 0, -50], [1500.0, 0, -50]])
+
+    def state(t):
+        return {"tick": t, "time": t * 0.5, "n": 2, "pos": protocol.pack_array(pos, "<f8"),
+                "alive": protocol.pack_array(np.ones(2), "u1")}
+
+    tx = msgpack.packb({"v": 1, "id": 0, "frame": 3, "medium": "acoustic", "dst": 1,
+                        "data": b"abc", "tick": 4})
+    assert core.on_tx("s/tx/0", 0, tx).rx == []  # before any state: kept
+    rx = []
+    for t in range(12):
+        rx += core.on_state(state(t)).rx
+    (got,) = rx
+    assert got[1]["time_sent"] == 2.0  # tick 4, not the tick at which it arrived
+    assert got[1]["time"] == pytest.approx(2.0 + 1.0 + (32 + 24) / 1000.0)

@@ -224,6 +224,21 @@ def _agents(argv: list[str]) -> None:
     lock = threading.Lock()
     received: list[list] = []
     keep: list = []
+
+    def on_rx(sample):
+        m = msgpack.unpackb(sample.payload.to_bytes())
+        with lock:
+            received.append([m["id"], m["src"], m["frame"], m["data"].hex(), m["time"],
+                             m["time_sent"], m["snr_db"], m["level_db"], m["corrupted"]])
+
+    keep += [s.declare_subscriber(f"{pre}/rx/{i}", on_rx) for i in range(len(a.kinds))]
+    # reach the router itself before joining (peers do not route for each other): then its
+    # rx publishers know these subscribers and its tx subscription is known here
+    deadline = time.monotonic() + 30
+    while not any(r.ok is not None for r in s.get(f"{pre}/router/stats", timeout=1.0)):
+        assert time.monotonic() < deadline, "the router never answered"
+        time.sleep(0.1)
+    time.sleep(0.2)
     for agent_id, kind in enumerate(a.kinds):
         reply = None
         for _ in range(100):
@@ -247,14 +262,7 @@ def _agents(argv: list[str]) -> None:
                                       "data": bytes([agent_id]) + t.to_bytes(4, "little")}))
             act.put(msgpack.packb({"v": 1, "id": agent_id, "tick": t}))
 
-        def on_rx(sample):
-            m = msgpack.unpackb(sample.payload.to_bytes())
-            with lock:
-                received.append([m["id"], m["src"], m["frame"], m["data"].hex(), m["time"],
-                                 m["time_sent"], m["snr_db"], m["level_db"], m["corrupted"]])
-
-        keep += [act, tx, s.declare_subscriber(f"{pre}/sense/{agent_id}", on_sense),
-                 s.declare_subscriber(f"{pre}/rx/{agent_id}", on_rx)]
+        keep += [act, tx, s.declare_subscriber(f"{pre}/sense/{agent_id}", on_sense)]
     keep += [s.liveliness().declare_token(f"{pre}/alive/{i}") for i in range(len(a.kinds))]
     done = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: done.set())
