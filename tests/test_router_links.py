@@ -233,10 +233,10 @@ def test_corruption_flips_bits_deterministically():
 
 def test_core_holds_a_frame_until_its_tick_and_stamps_that_tick():
     import msgpack
-
-    from shoal import protocol
     from shoal.router.config import ChannelConfig
     from shoal.router.core import RouterCore
+
+    from shoal import protocol
 
     core = RouterCore(ChannelConfig.from_config({"model": "acoustic"}, where="w"), seed=1,
                       los=flat())
