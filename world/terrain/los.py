@@ -291,8 +291,8 @@ def segment_terrain_hit(
     """First fraction ``t`` in [0, 1] along each segment ``a -> b`` where it meets the seabed.
 
     ``(K,)``: ``inf`` where no sample is below the seabed, ``0`` where ``a`` is below it, else
-    the crossing between the last sample above and the first below, refined by a many-way
-    bisection on the bilinear height. The sea surface is not an obstacle here.
+    the crossing between the last sample above and the first below, refined by bisection on
+    the bilinear height. ``nan`` for a non-finite endpoint. The sea surface is not an obstacle.
     """
     if COMPILED:
         a, b = _pair_of_points(a, b, step)
