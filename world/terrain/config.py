@@ -63,8 +63,10 @@ class _Table:
     def has(self, key: str) -> bool:
         return key in self.table
 
-    def number(self, key: str, default: float | None, *, low: float | None = None,
-               high: float | None = None, above: float | None = None) -> float:  # fmt: skip
+    def number(
+        self, key: str, default: float | None, *, low: float | None = None,
+        high: float | None = None,
+    ) -> float:  # fmt: skip
         value = self.table.get(key, default)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self._fail(key, f"expected a number, got {value!r}")
@@ -75,8 +77,6 @@ class _Table:
             raise self._fail(key, f"expected a number >= {low:g}, got {value:g}")
         if high is not None and value > high:
             raise self._fail(key, f"expected a number <= {high:g}, got {value:g}")
-        if above is not None and value <= above:
-            raise self._fail(key, f"expected a number > {above:g}, got {value:g}")
         return value
 
     def integer(self, key: str, default: int, *, low: int, high: int) -> int:
