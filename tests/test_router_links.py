@@ -255,3 +255,20 @@ def test_core_holds_a_frame_until_its_tick_and_stamps_that_tick():
     (got,) = rx
     assert got[1]["time_sent"] == 2.0  # tick 4, not the tick at which it arrived
     assert got[1]["time"] == pytest.approx(2.0 + 1.0 + (32 + 24) / 1000.0)
+
+
+def test_gsw_sound_speed_from_the_scenario_water_column():
+    from types import SimpleNamespace
+
+    from shoal.router.config import ChannelConfig
+    from shoal.router.process import sound_speed_for
+
+    scenario = SimpleNamespace(water={}, where=lambda key: f"x.toml: {key}")
+    channel = ChannelConfig.from_config({"acoustic": {"sound_speed": "gsw"}}, where="w")
+    speed = sound_speed_for(channel, scenario, -120.0)
+    c = speed.speed_m_s(np.array([-5.0, -100.0]))
+    assert np.all((c > 1450.0) & (c < 1550.0))  # sea water, TEOS-10
+    t = speed.travel_time_s(np.array([1000.0]), np.array([-5.0]), np.array([-100.0]))
+    assert 1000.0 / c.max() <= t[0] <= 1000.0 / c.min()
+    fixed = sound_speed_for(ChannelConfig.from_config({"acoustic": {}}, where="w"), scenario, -1)
+    assert fixed.travel_time_s(1500.0, -1.0, -2.0) == pytest.approx(1.0)
