@@ -5,7 +5,9 @@ transmission loss (+ shadowing), noise, SNR, fading, BER/PER and the keyed error
 (``links.evaluate_acoustic`` + ``links.decide_acoustic``). Optical rows: Beer–Lambert power,
 LOS only for pairs within optical range. The baseline, measured in the same run on a sample of
 the same pairs, is the naive path: ``shoal.world.terrain.line_of_sight`` per directed pair plus
-one ``shoal.rng.stream`` Generator per link for the draws.
+one ``shoal.rng.stream`` Generator per link for the draws. The ``los`` column says which
+line-of-sight kernel answered (``[channel] los_engine``: the world's ``terrain`` kernel, the
+default, or the router's own).
 
     .venv/bin/python bench/router.py [--agents 10 100 1000] [--repeat 3]
 """
@@ -18,7 +20,7 @@ import time
 import numpy as np
 from shoal.router import keyed, links
 from shoal.router.config import AcousticConfig, OpticalConfig
-from shoal.router.los import LineOfSight
+from shoal.router.los import ENGINES, LineOfSight
 from shoal.router.sound import SoundSpeed
 from shoal.world.terrain import line_of_sight, random_terrain
 
@@ -53,6 +55,7 @@ def naive_per_link_s(terrain, pos: np.ndarray, pairs: int, rng: np.random.Genera
     n = pos.shape[0]
     i = rng.integers(0, n, pairs)
     j = (i + rng.integers(1, n, pairs)) % n
+    line_of_sight(terrain, pos[i[:2]], pos[j[:2]], step=1.0)  # compile outside the timing
     t = time.perf_counter()
     line_of_sight(terrain, pos[i], pos[j], step=1.0)
     for k in range(pairs):
@@ -68,36 +71,40 @@ def main() -> None:
     args = parser.parse_args()
     rng = np.random.default_rng(7)
     terrain = random_terrain(257, SIZE_M, SIZE_M, 0.6, stream(7, "terrain"), depth=30, relief=20)
-    los = LineOfSight.from_terrain(terrain, step=1.0)
+    engines = {e: LineOfSight.from_terrain(terrain, step=1.0, engine=e) for e in ENGINES}
     acoustic = AcousticConfig(rician_k=4.0)
     optical = OpticalConfig(attenuation_per_m=0.15)
     sound = SoundSpeed.fixed(1500.0)
     word = keyed.seed_word(1)
     print(f"terrain 257 x 257 over {SIZE_M:.0f} m x {SIZE_M:.0f} m, agents 1-10 m above the seabed")
-    print(f"{'agents':>7} {'medium':>8} {'links':>9} {'visible':>8} {'seconds':>8} "
+    print(f"{'agents':>7} {'medium':>8} {'los':>8} {'links':>9} {'visible':>8} {'seconds':>8} "
           f"{'links/s':>11} {'naive/s':>9} {'ratio':>6}")  # fmt: skip
     for n in args.agents:
         pos = scene(n, rng, terrain)
         alive = np.ones(n, dtype=bool)
         naive = naive_per_link_s(terrain, pos, min(2000, n * (n - 1)), rng)
-        out: dict[str, links.Receptions] = {}
+        for engine, los in engines.items():
+            los.clear(pos[:2], pos[1:3])  # compile / load the kernel outside the timing
+            out: dict[str, links.Receptions] = {}
 
-        def run_acoustic(r: int, n=n, pos=pos, alive=alive, out=out) -> None:
-            rec = links.evaluate_acoustic(acoustic, sound, los, broadcast(n, r), pos, alive, word)
-            links.decide_acoustic(acoustic, rec)
-            out["acoustic"] = rec
+            def run_acoustic(r: int, n=n, pos=pos, alive=alive, out=out, los=los) -> None:
+                rec = links.evaluate_acoustic(acoustic, sound, los, broadcast(n, r), pos,
+                                              alive, word)
+                links.decide_acoustic(acoustic, rec)
+                out["acoustic"] = rec
 
-        def run_optical(r: int, n=n, pos=pos, alive=alive, out=out) -> None:
-            rec = links.evaluate_optical(optical, los, broadcast(n, r), pos, alive, word)
-            links.decide_optical(optical, rec)
-            out["optical"] = rec
+            def run_optical(r: int, n=n, pos=pos, alive=alive, out=out, los=los) -> None:
+                rec = links.evaluate_optical(optical, los, broadcast(n, r), pos, alive, word)
+                links.decide_optical(optical, rec)
+                out["optical"] = rec
 
-        for medium, fn in (("acoustic", run_acoustic), ("optical", run_optical)):
-            seconds = best_of(args.repeat, fn)
-            rec = out[medium]
-            rate = rec.size / seconds
-            print(f"{n:>7} {medium:>8} {rec.size:>9} {rec.clear.mean():>8.3f} {seconds:>8.4f} "
-                  f"{rate:>11.0f} {1 / naive:>9.0f} {rate * naive:>6.0f}")  # fmt: skip
+            for medium, fn in (("acoustic", run_acoustic), ("optical", run_optical)):
+                seconds = best_of(args.repeat, fn)
+                rec = out[medium]
+                rate = rec.size / seconds
+                print(f"{n:>7} {medium:>8} {engine:>8} {rec.size:>9} {rec.clear.mean():>8.3f} "
+                      f"{seconds:>8.4f} {rate:>11.0f} {1 / naive:>9.0f} {rate * naive:>6.0f}",
+                      flush=True)  # fmt: skip
 
 
 if __name__ == "__main__":

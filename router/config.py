@@ -4,6 +4,7 @@
 [channel]
 model = "acoustic+optical"        # "ideal" | "acoustic" | "optical" | "acoustic+optical"
 los_step_m = 1.0                  # line-of-sight sampling step (m)
+los_engine = "terrain"            # or "router": the router's own (faster) LOS kernel
 [channel.acoustic]
 frequency_khz = 25.0  source_level_db = 170.0  bandwidth_hz = 5000.0  bit_rate = 1000.0
 sound_speed = 1500.0              # m/s, or "gsw" for the water column's profile
@@ -80,6 +81,7 @@ class ChannelConfig:
     optical: OpticalConfig | None = None
     los_step_m: float = 1.0
     max_frame_bytes: int = 65536  # the ideal channel's limit
+    los_engine: str = "terrain"  # "terrain" (the world's kernel) or "router" (see los.py)
 
     @property
     def media(self) -> tuple[str, ...]:
@@ -105,7 +107,7 @@ class ChannelConfig:
         if model is None:
             model = "+".join(m for m in MEDIA if m in subs) or "ideal"
         # max_frame_bytes in [channel] itself is the ideal channel's; otherwise a medium's key
-        shared = ("los_step_m", "max_frame_bytes") if model == "ideal" else ("los_step_m",)
+        shared = ("los_step_m", "los_engine") + (("max_frame_bytes",) if model == "ideal" else ())
         common = {k: table.pop(k) for k in shared if k in table}
         if model not in MODELS:
             raise ScenarioError(f"{where}.model", f"expected one of {MODELS}, got {model!r}")
@@ -122,13 +124,17 @@ class ChannelConfig:
                 )
             subs[media[0]] = {**table, **dict(subs.get(media[0], {}))}
         los_step = _number(common, "los_step_m", 1.0, where, low=1e-3)
+        engine = common.get("los_engine", "terrain")
+        if engine not in ("terrain", "router"):
+            raise ScenarioError(f"{where}.los_engine", f"expected 'terrain' or 'router', "
+                                                       f"got {engine!r}")
         max_bytes = _integer(common, "max_frame_bytes", 65536, where, low=1)
         acoustic = optical = None
         if "acoustic" in media:
             acoustic = _acoustic(subs.get("acoustic", {}), f"{where}.acoustic")
         if "optical" in media:
             optical = _optical(subs.get("optical", {}), f"{where}.optical")
-        return cls(model, acoustic, optical, los_step, max_bytes)
+        return cls(model, acoustic, optical, los_step, max_bytes, engine)
 
 
 def _table(value: Any, where: str) -> dict[str, Any]:

@@ -26,11 +26,18 @@ world's signal sensor agree; the coarse levels only skip samples whose answer th
 know. ``tests/test_router_los.py`` checks the equality on random segments. The lattice is
 symmetric in the endpoints, so ``clear(a, b) == clear(b, a)`` and a broadcast needs each
 unordered pair once (:meth:`LineOfSight.clear_among`).
+
+Who answers: ``engine = "terrain"`` (the default, ``[channel] los_engine``) calls the world's
+own compiled :func:`shoal.world.terrain.line_of_sight`, one kernel for the whole project;
+``"router"`` runs this module's compiled kernel (:mod:`shoal.router.los_kernel`), about twice
+as fast on a 1000-agent broadcast because of the "certainly under the seabed" shortcut.
+``clear_numpy`` is the vectorised numpy reference of the router's algorithm.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,6 +47,7 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 _PAIRS_PER_CHUNK = 1 << 14
+ENGINES = ("terrain", "router")
 _SAMPLES = 1 << 20
 
 
@@ -80,6 +88,7 @@ class LineOfSight:
     spacing: tuple[float, float]
     step: float
     levels: tuple[_Level, ...] = field(repr=False)
+    engine: str = "terrain"  # "terrain": the world's shared kernel; "router": this module's
 
     @classmethod
     def build(
@@ -89,8 +98,17 @@ class LineOfSight:
         spacing: tuple[float, float],
         step: float = 1.0,
         blocks: tuple[int, ...] = (16, 4, 1),
+        engine: str = "terrain",
     ) -> LineOfSight:
-        """Precompute the coarse levels; ``step`` is the fine sampling step in metres."""
+        """Precompute the coarse levels; ``step`` is the fine sampling step in metres.
+
+        ``engine`` picks who answers :meth:`clear`: ``"terrain"`` (default) calls
+        :func:`shoal.world.terrain.line_of_sight`, the kernel the world's sensors use;
+        ``"router"`` runs this module's compiled kernel (same answers, about twice as fast on
+        a 1000-agent broadcast, see bench/router.py).
+        """
+        if engine not in ENGINES:
+            raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
         h = np.ascontiguousarray(heights, dtype=np.float64)
         if h.ndim != 2 or h.shape[0] < 2 or h.shape[1] < 2:
             raise ValueError(f"heights must be a 2-D grid of at least 2 × 2, got {h.shape}")
@@ -104,21 +122,44 @@ class LineOfSight:
             # unsound, so keep only the "clear" shortcut
             levels = tuple(replace(lv, dilated_min=np.full_like(lv.dilated_min, -np.inf))
                            for lv in levels)
-        return cls(h, (float(origin[0]), float(origin[1])), (dx, dy), fine, levels)
+        return cls(h, (float(origin[0]), float(origin[1])), (dx, dy), fine, levels, engine)
 
     @classmethod
-    def from_terrain(cls, terrain: object, step: float = 1.0) -> LineOfSight:
+    def from_terrain(
+        cls, terrain: object, step: float = 1.0, engine: str = "terrain"
+    ) -> LineOfSight:
         """Build from anything with ``heights``, ``origin`` and ``spacing`` (a ``Terrain``)."""
-        return cls.build(terrain.heights, terrain.origin, terrain.spacing, step)  # type: ignore[attr-defined]
+        t: Any = terrain
+        return cls.build(t.heights, t.origin, t.spacing, step, engine=engine)
+
+    @property
+    def terrain(self) -> Any:
+        """The heightfield as a :class:`shoal.world.terrain.Terrain` (built once)."""
+        cache = self.__dict__.setdefault("_cache", {})
+        if "terrain" not in cache:
+            from shoal.world.terrain import Terrain
+
+            cache["terrain"] = Terrain(heights=self.heights, origin=self.origin,
+                                       spacing=self.spacing)
+        return cache["terrain"]
 
     # -- public -------------------------------------------------------------------------------
 
     def clear(self, a: FloatArray, b: FloatArray, surface: bool = True) -> BoolArray:
         """``(K,)`` True where the segment ``a[k] → b[k]`` (``(K, 3)`` each) clears the seabed.
 
-        Runs the compiled kernel (:mod:`shoal.router.los_kernel`); :meth:`clear_numpy` is the
-        vectorised numpy reference with the same answers.
+        With ``engine = "terrain"`` this is :func:`shoal.world.terrain.line_of_sight`; with
+        ``"router"`` the compiled kernel of :mod:`shoal.router.los_kernel`. :meth:`clear_numpy`
+        is the vectorised numpy reference; all three give the same answers.
         """
+        if self.engine == "terrain":
+            from shoal.world.terrain import line_of_sight
+
+            return line_of_sight(self.terrain, a, b, step=self.step, surface=surface)
+        return self.clear_router(a, b, surface)
+
+    def clear_router(self, a: FloatArray, b: FloatArray, surface: bool = True) -> BoolArray:
+        """The router's compiled kernel (see :mod:`shoal.router.los_kernel`)."""
         from shoal.router.los_kernel import clear_kernel
 
         a = np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3)

@@ -71,12 +71,14 @@ def fetch_terrain(
     return None
 
 
-def line_of_sight_from(terrain: dict[str, Any], step_m: float) -> LineOfSight:
+def line_of_sight_from(
+    terrain: dict[str, Any], step_m: float, engine: str = "terrain"
+) -> LineOfSight:
     """The router's LOS helper over the world's heightfield message."""
     heights = protocol.unpack_array(terrain["heights"], "<f8", (terrain["ny"], terrain["nx"]),
                                     "terrain.heights")
     return LineOfSight.build(heights, tuple(terrain["origin"]), tuple(terrain["spacing"]),
-                             step=step_m)
+                             step=step_m, engine=engine)
 
 
 def sound_speed_for(channel: ChannelConfig, scenario: Any, min_height_m: float) -> SoundSpeed:
@@ -220,7 +222,7 @@ def main(
             terrain = fetch_terrain(session, sim, stop)
             if terrain is None:
                 return 0
-            los = line_of_sight_from(terrain, channel.los_step_m)
+            los = line_of_sight_from(terrain, channel.los_step_m, channel.los_engine)
             sound = sound_speed_for(channel, scenario, float(np.min(los.heights)))
         core = RouterCore(channel, seed=seed, los=los, sound=sound, settle_ticks=settle_ticks)
         process = RouterProcess(core, session, sim)

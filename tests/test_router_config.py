@@ -32,6 +32,9 @@ def test_flat_keys_for_one_medium():
                                     where=W)
     assert cfg.acoustic == AcousticConfig(sound_speed=1500.0, wind_m_s=0.0)
     assert cfg.optical is None and cfg.media == ("acoustic",)
+    assert cfg.los_engine == "terrain"
+    assert ChannelConfig.from_config({"los_engine": "router", "acoustic": {}},
+                                     where=W).los_engine == "router"
     cfg = ChannelConfig.from_config({"model": "acoustic", "max_frame_bytes": 16}, where=W)
     assert cfg.frame_limit_bytes("acoustic") == 16
     assert ChannelConfig.from_config({"max_frame_bytes": 9}, where=W).frame_limit_bytes("x") == 9
@@ -54,6 +57,7 @@ def test_flat_keys_for_one_medium():
         ({"optical": {"water_type": "muddy"}}, "optical.water_type"),
         ({"optical": {"water_type": "coastal", "attenuation_per_m": 1}}, "optical.water_type"),
         ({"los_step_m": 0}, "channel.los_step_m"),
+        ({"model": "acoustic", "los_engine": "gpu"}, "channel.los_engine"),
     ],
 )
 def test_errors_name_the_key(table, key):

@@ -29,29 +29,34 @@ def test_equals_terrain_line_of_sight(terrain, step):
     b[50:100, 2] = terrain.height_at(b[50:100, :2]) - 0.5
     b[100:120, :2] = a[100:120, :2]
     a[120] = np.nan
-    los = LineOfSight.from_terrain(terrain, step=step)
+    los = LineOfSight.from_terrain(terrain, step=step, engine="router")
     mine = los.clear(a, b)
     theirs = line_of_sight(terrain, a, b, step=step)
     assert np.array_equal(mine, theirs)
     assert np.array_equal(los.clear_numpy(a, b), theirs)
+    assert np.array_equal(LineOfSight.from_terrain(terrain, step=step).clear(a, b), theirs)
     assert 0.2 < mine.mean() < 0.95  # a mixed sample
     assert np.array_equal(los.clear(b, a), mine)  # symmetric
 
 
-def test_surface_bound_switch(terrain):
-    los = LineOfSight.from_terrain(terrain)
+@pytest.mark.parametrize("engine", ["terrain", "router"])
+def test_surface_bound_switch(terrain, engine):
+    los = LineOfSight.from_terrain(terrain, engine=engine)
     a = np.array([[10.0, 10.0, -1.0]])
     b = np.array([[200.0, 150.0, 5.0]])
     assert not los.clear(a, b)[0]
     assert los.clear(a, b, surface=False)[0] == line_of_sight(terrain, a, b, surface=False)[0]
     assert los.clear_numpy(a, b, surface=False)[0] == los.clear(a, b, surface=False)[0]
+    with pytest.raises(ValueError):
+        LineOfSight.from_terrain(terrain, engine="magic")
 
 
-def test_ridge_blocks_and_clear_water_does_not():
+@pytest.mark.parametrize("engine", ["terrain", "router"])
+def test_ridge_blocks_and_clear_water_does_not(engine):
     x = np.linspace(0, 100, 101)
     heights = np.tile(np.where(np.abs(x - 50) < 3, -5.0, -30.0), (51, 1))
     ridge = Terrain(heights=heights, origin=(0.0, 0.0), spacing=(1.0, 1.0))
-    los = LineOfSight.from_terrain(ridge)
+    los = LineOfSight.from_terrain(ridge, engine=engine)
     a = np.array([[20.0, 25.0, -25.0], [20.0, 25.0, -2.0], [20.0, 25.0, -25.0]])
     b = np.array([[80.0, 25.0, -25.0], [80.0, 25.0, -2.0], [40.0, 25.0, -25.0]])
     assert list(los.clear(a, b)) == [False, True, True]
