@@ -4,8 +4,10 @@ Builds a 257 x 257 random terrain, ``--agents`` agents spread over it 2–20 m a
 every agent carrying every sensor, one emitting Explorer plus ``--beacons`` emitting anchored
 nodes on the seabed, and a few thousand oil droplets; then prints the time (the fastest of
 ``--repeat`` runs) of ``compute_sensors``, of each sensor alone, and of building every agent's
-dict with ``encode_all``, plus ``msgpack.packb`` of those dicts for scale. Speed lives here,
-never in the tests: no numbers are asserted.
+dict with ``encode_all``, plus ``msgpack.packb`` of those dicts for scale. With
+``--scenario NAME`` it instead times that scenario's whole tick as the world runs it (``step``
+with every agent thrusting, ``compute_sensors``, ``encode_all``) and reports the cycles per
+second those leave room for. Speed lives here, never in the tests: no numbers are asserted.
 """
 
 from __future__ import annotations
@@ -78,6 +80,47 @@ def best_ms(fn: Callable[[], object], repeat: int) -> float:
     return 1e3 * min(times)
 
 
+def scenario_tick(name: str, repeat: int) -> None:
+    """Print the median and best time of a scenario's tick: step, sensors, encode_all."""
+    from shoal.scenarios import load
+    from shoal.world.actions import Actions
+    from shoal.world.build import build_initial_state, build_model
+    from shoal.world.step import step
+
+    scenario = load(name)
+    t0 = time.perf_counter()
+    model = build_model(scenario)
+    state = build_initial_state(model, scenario)
+    built = time.perf_counter() - t0
+    n = model.num_agents
+    rng = np.random.default_rng(0)
+    actions = Actions.none(n)
+    actions.present[:] = True
+    actions.thrust[:] = rng.uniform(-0.5, 0.5, (n, 3))
+    actions.fins[:] = rng.uniform(-0.5, 0.5, (n, 2))
+    actions.emit[:] = actions.emit_set[:] = True  # the emitting kinds emit
+    ids = list(range(n))
+    parts: dict[str, list[float]] = {"step": [], "compute_sensors": [], "encode_all": []}
+    for tick in range(repeat + 20):
+        t0 = time.perf_counter()
+        state = step(model, state, actions, rng)
+        t1 = time.perf_counter()
+        readings = compute_sensors(model, state, rng)
+        t2 = time.perf_counter()
+        readings.encode_all(ids)
+        t3 = time.perf_counter()
+        if tick >= 20:  # the first ticks fill caches
+            for key, dt in zip(parts, (t1 - t0, t2 - t1, t3 - t2), strict=True):
+                parts[key].append(dt)
+    total = np.sum([parts[k] for k in parts], axis=0)
+    print(f"scenario {scenario.simulation.name}: {n} agents, built in {built:.2f} s; "
+          f"{repeat} ticks, median / best in us")
+    for key, times in parts.items():
+        print(f"  {key:16s} {1e6 * np.median(times):8.1f} {1e6 * np.min(times):8.1f}")
+    print(f"  {'tick':16s} {1e6 * np.median(total):8.1f} {1e6 * np.min(total):8.1f}  "
+          f"(room for {1.0 / np.median(total):.0f} cycles/s)")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--agents", type=int, default=1000)
@@ -85,7 +128,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--size", type=float, default=512.0, help="terrain side, m")
     parser.add_argument("--droplets", type=int, default=2000)
     parser.add_argument("--repeat", type=int, default=50)
+    parser.add_argument("--scenario", help="time this scenario's whole tick instead")
     args = parser.parse_args(argv)
+    if args.scenario:
+        scenario_tick(args.scenario, max(args.repeat, 50))
+        return 0
     model, state = build(args.agents, args.beacons, args.size, args.droplets)
     rng = np.random.default_rng(0)
     print(f"{args.agents} agents, {args.beacons} beacons + 1 emitter, 257x257 terrain "

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from shoal.world.sensors import environment, motion
 from shoal.world.sensors.config import SENSOR_NAMES
+from shoal.world.sensors.plan import plan_for
 from shoal.world.sensors.readings import SensorReadings
 from shoal.world.sensors.signal import signal
 from shoal.world.sensors.sonar import sonar
@@ -39,23 +40,21 @@ SENSOR_FUNCTIONS: dict[str, SensorFunction] = {
 
 def kind_suites(model: Any) -> tuple[frozenset[str], ...]:
     """The sensors each kind of ``model.bodies.kinds`` carries, by kind index."""
-    return tuple(model.sensors.suite(name) for name in model.bodies.kind_names)
+    return plan_for(model.sensors, model.bodies).suites
 
 
 def carried_sensors(model: Any, state: Any) -> frozenset[str]:
     """The sensors some alive agent carries this tick."""
-    suites = kind_suites(model)
-    alive = np.unique(model.bodies.agent_kind[state.bodies.agent_alive]).tolist()
-    return frozenset().union(*(suites[k] for k in alive))
+    return plan_for(model.sensors, model.bodies).carried_now(state.bodies.agent_alive)
 
 
 def compute_sensors(model: Any, state: Any, rng: np.random.Generator) -> SensorReadings:
     """The readings of every carried sensor for all N agents (see :class:`SensorReadings`)."""
-    suites = kind_suites(model)
-    needed = carried_sensors(model, state)
+    plan = plan_for(model.sensors, model.bodies)
+    needed = plan.carried_now(state.bodies.agent_alive)
     fields: dict[str, np.ndarray] = {}
     signal_fields: dict[str, np.ndarray] = {}
-    for name in SENSOR_NAMES:
+    for name in plan.order if needed is plan.carried else SENSOR_NAMES:
         if name not in needed:
             continue
         values = SENSOR_FUNCTIONS[name](model, state, rng)
@@ -67,7 +66,7 @@ def compute_sensors(model: Any, state: Any, rng: np.random.Generator) -> SensorR
         tick=int(state.tick),
         time=float(state.time),
         agent_kind=model.bodies.agent_kind,
-        kind_suites=suites,
+        kind_suites=plan.suites,
         computed=needed,
         fields=fields,
         signal=signal_fields,

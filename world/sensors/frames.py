@@ -8,6 +8,9 @@ x axis is ``(cos h cos p, sin h cos p, sin p)`` in the world.
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 
 
@@ -20,8 +23,26 @@ def _trig(heading: np.ndarray, pitch: np.ndarray, ndim: int) -> tuple[np.ndarray
     return ch, sh, cp, sp
 
 
+@numba.njit(cache=True, nogil=True)
+def _into_body(vectors, heading, pitch, out):
+    """:func:`world_to_body` of ``(N, 3)`` vectors, one agent at a time."""
+    for i in range(vectors.shape[0]):
+        ch, sh = math.cos(heading[i]), math.sin(heading[i])
+        cp, sp = math.cos(pitch[i]), math.sin(pitch[i])
+        wx, wy, wz = vectors[i, 0], vectors[i, 1], vectors[i, 2]
+        xr = ch * wx + sh * wy
+        out[i, 0] = cp * xr + sp * wz
+        out[i, 1] = ch * wy - sh * wx
+        out[i, 2] = cp * wz - sp * xr
+
+
 def world_to_body(vectors: np.ndarray, heading: np.ndarray, pitch: np.ndarray) -> np.ndarray:
     """World-frame ``vectors`` ``(N, 3)`` or ``(N, K, 3)`` into each agent's body frame."""
+    if vectors.ndim == 2:
+        out = np.empty(vectors.shape, dtype=np.float64)
+        _into_body(np.asarray(vectors, dtype=np.float64), np.asarray(heading, dtype=np.float64),
+                   np.asarray(pitch, dtype=np.float64), out)
+        return out
     ch, sh, cp, sp = _trig(heading, pitch, vectors.ndim)
     wx, wy, wz = vectors[..., 0], vectors[..., 1], vectors[..., 2]
     xr = ch * wx + sh * wy

@@ -30,7 +30,7 @@ def _nearest(pos, rows, k, reach, out):
     if not xmin <= xmax:
         return
     area = max((xmax - xmin) * (ymax - ymin), 1.0)
-    size = min(max(math.sqrt(2.0 * area / n), reach / 32.0), reach)
+    size = min(max(math.sqrt(area / n), reach / 32.0), reach)
     ncx = int((xmax - xmin) / size) + 1
     ncy = int((ymax - ymin) / size) + 1
     cell = np.full(n, -1, dtype=np.int64)

@@ -18,11 +18,16 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numba
 import numpy as np
 
 from shoal.errors import ScenarioError
 
 NOISE_KEYS: tuple[str, ...] = ("sigma", "bias", "resolution", "dropout")
+#: ``decimals`` of a resolution that is not a power of ten.
+NO_DECIMALS = -1000
+_NO_NOISE = np.zeros((0, 0))
+_NO_LOSS = np.zeros(0, dtype=np.bool_)
 
 
 def read_float(
@@ -66,14 +71,61 @@ def check_finite(spec: object, names: tuple[str, ...]) -> None:
                              f"got {value!r}")
 
 
+def _decimals(resolution: float) -> int | None:
+    """The ``d`` of a power-of-ten resolution ``10^-d``, else None."""
+    decimals = -math.log10(resolution)
+    if abs(decimals - round(decimals)) < 1e-9:
+        return int(round(decimals))
+    return None
+
+
+@numba.njit(cache=True, nogil=True)
+def _finish(out, noise, lost, bias, resolution, decimals, low, high):
+    """In place on ``out (R, C)``: + noise, + bias, quantise, clip, NaN rows where ``lost``.
+
+    The rounding is numpy's ``round(x, decimals)`` (scale, ``rint``, unscale) or, when
+    ``decimals`` is ``NO_DECIMALS``, ``rint(x / resolution) * resolution``.
+    """
+    rows, cols = out.shape
+    noisy = noise.shape[0] > 0
+    if decimals >= 0:
+        scale = 10.0 ** decimals
+    elif decimals != NO_DECIMALS:
+        scale = 10.0 ** (-decimals)
+    else:
+        scale = 1.0
+    for i in range(rows):
+        for k in range(cols):
+            v = out[i, k]
+            if noisy:
+                v += noise[i, k]
+            if bias != 0.0:
+                v += bias
+            if resolution > 0.0:
+                if decimals == NO_DECIMALS:
+                    v = np.rint(v / resolution) * resolution
+                elif decimals >= 0:
+                    v = np.rint(v * scale) / scale
+                else:
+                    v = np.rint(v / scale) * scale
+            if v < low:
+                v = low
+            elif v > high:
+                v = high
+            out[i, k] = v
+        if lost.shape[0] and lost[i]:
+            for k in range(cols):
+                out[i, k] = np.nan
+
+
 def quantise(values: np.ndarray, resolution: float) -> np.ndarray:
     """Round ``values`` in place to multiples of ``resolution`` (> 0) and return them.
 
     A power-of-ten resolution rounds to decimals, so 0.1 gives 89.3 and not 89.30000000000001.
     """
-    decimals = -math.log10(resolution)
-    if abs(decimals - round(decimals)) < 1e-9:
-        return np.round(values, int(round(decimals)), out=values)
+    decimals = _decimals(resolution)
+    if decimals is not None:
+        return np.round(values, decimals, out=values)
     np.round(values / resolution, out=values)
     values *= resolution
     return values
@@ -128,18 +180,23 @@ class NoiseSpec:
         Dropped readings (whole rows) are ``NaN``. ``low``/``high`` clip to the physical range.
         """
         out = np.array(true, dtype=np.float64)
-        if self.sigma > 0.0:
-            out += rng.normal(0.0, self.sigma, size=out.shape)
-        if self.bias != 0.0:
-            out += self.bias
-        if self.resolution > 0.0:
-            quantise(out, self.resolution)
-        if low is not None or high is not None:
-            np.clip(out, low, high, out=out)
-        if self.dropout > 0.0:
-            lost = rng.random(out.shape[0]) < self.dropout
-            out[lost] = np.nan
+        flat = out.reshape(out.shape[0], -1)
+        noise = (rng.normal(0.0, self.sigma, size=flat.shape) if self.sigma > 0.0
+                 else _NO_NOISE)
+        lost = rng.random(out.shape[0]) < self.dropout if self.dropout > 0.0 else _NO_LOSS
+        _finish(flat, noise, lost, float(self.bias), float(self.resolution), self._decimals,
+                -math.inf if low is None else float(low),
+                math.inf if high is None else float(high))
         return out
+
+    @property
+    def _decimals(self) -> int:
+        found = self.__dict__.get("_decimals_cache")
+        if found is None:
+            d = _decimals(self.resolution) if self.resolution > 0.0 else None
+            found = NO_DECIMALS if d is None else d
+            object.__setattr__(self, "_decimals_cache", found)
+        return found
 
     def lost(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """``(n,)`` bool: which of ``n`` readings drop out this tick (no draw when off)."""

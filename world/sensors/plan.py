@@ -29,6 +29,11 @@ class SensorPlan:
     """Per sensor: ``(N,)`` whether each agent's kind carries it."""
     carrier_rows: Mapping[str, NDArray[np.int64]]
     """Per sensor: the ids of the agents whose kind carries it."""
+    order: tuple[str, ...]
+    """``carried`` in the order the sensors are computed."""
+    radius: NDArray[np.float64]
+    """``(N,)`` body radii, float64 and contiguous (for the kernels)."""
+    radius_max: float
 
     def carriers(self, name: str, alive: NDArray[np.bool_]) -> NDArray[np.bool_]:
         """``(N,)`` the alive agents whose kind carries ``name`` (do not modify the result)."""
@@ -66,7 +71,10 @@ def build_plan(sensors: Any, bodies: Any) -> SensorPlan:
         mask.setflags(write=False)
         index.setflags(write=False)
         masks[name], rows[name] = mask, index
-    return SensorPlan(bodies, suites, carried, masks, rows)
+    order = tuple(name for name in SENSOR_NAMES if name in carried)
+    radius = np.ascontiguousarray(bodies.agent_radius, dtype=np.float64)
+    radius_max = float(radius.max()) if radius.size else 0.0
+    return SensorPlan(bodies, suites, carried, masks, rows, order, radius, radius_max)
 
 
 def plan_for(sensors: Any, bodies: Any) -> SensorPlan:

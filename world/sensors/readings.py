@@ -11,8 +11,10 @@ Dropped readings (``NaN``) become ``None``.
 from __future__ import annotations
 
 import gc
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -64,8 +66,7 @@ class SensorReadings:
 
     def keys_for_kind(self, kind: int) -> tuple[str, ...]:
         """The dict keys an agent of kind index ``kind`` receives, in the documented order."""
-        suite = self.kind_suites[kind] & self.computed
-        return tuple(k for name, keys in READING_KEYS.items() if name in suite for k in keys)
+        return _kind_keys(self.kind_suites[kind], self.computed)
 
     def signal_padded(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The signal as padded arrays over all emitters of the tick.
@@ -107,17 +108,18 @@ class SensorReadings:
 
     def _encode(self, ids: list[int]) -> list[dict[str, object]]:
         kinds = self.agent_kind.tolist()
-        wanted = sorted({kinds[i] for i in ids})
-        key_sets = {k: self.keys_for_kind(k) for k in wanted}
-        needed = {key for keys in key_sets.values() for key in keys if key in self.fields}
-        columns = {key: _column(self.fields[key]) for key in needed}
+        layout = _layout(self.kind_suites, self.computed, tuple(self.fields))
+        wanted = set(kinds) if len(ids) >= len(kinds) else {kinds[i] for i in ids}
         names: dict[int, tuple[str, ...]] = {}
-        rows: dict[int, list[tuple]] = {}
-        for k, keys in key_sets.items():
-            names[k] = tuple(key for key in keys if key in columns)
-            rows[k] = (list(zip(*(columns[key] for key in names[k]), strict=True))
-                       if names[k] else [])
-        with_signal = {k for k, keys in key_sets.items() if "signal_id" in keys}
+        columns: dict[str, list] = {}
+        for k in wanted:
+            names[k] = layout[k][0]
+            for key in names[k]:
+                if key not in columns:
+                    columns[key] = _column(self.fields[key])
+        rows = {k: list(zip(*(columns[key] for key in names[k]), strict=True)) if names[k]
+                else None for k in wanted}
+        with_signal = {k for k in wanted if layout[k][1]}
         if with_signal:
             receiver = self.signal["signal_receiver"]
             offsets = np.searchsorted(receiver, np.arange(self.num_agents + 1)).tolist()
@@ -128,7 +130,8 @@ class SensorReadings:
         append = out.append
         for i in ids:
             k = kinds[i]
-            reading = dict(zip(names[k], rows[k][i], strict=True)) if rows[k] else {}
+            row = rows[k]
+            reading = dict(zip(names[k], row[i], strict=True)) if row is not None else {}
             if k in with_signal:
                 lo, hi = offsets[i], offsets[i + 1]
                 reading["signal_id"] = sid[lo:hi]
@@ -138,10 +141,27 @@ class SensorReadings:
         return out
 
 
+@lru_cache(maxsize=256)
+def _kind_keys(suite: frozenset[str], computed: frozenset[str]) -> tuple[str, ...]:
+    carried = suite & computed
+    return tuple(k for name, keys in READING_KEYS.items() if name in carried for k in keys)
+
+
+@lru_cache(maxsize=64)
+def _layout(suites: tuple[frozenset[str], ...], computed: frozenset[str],
+            fields: tuple[str, ...]) -> tuple[tuple[tuple[str, ...], bool], ...]:
+    """Per kind: the array-backed keys of its dict, and whether it gets the signal lists."""
+    out = []
+    for suite in suites:
+        keys = _kind_keys(suite, computed)
+        out.append((tuple(key for key in keys if key in fields), "signal_id" in keys))
+    return tuple(out)
+
+
 def _column(values: np.ndarray) -> list:
     """``values.tolist()`` with rows holding a NaN (a dropped reading) replaced by ``None``."""
     column = values.tolist()
-    if values.dtype.kind == "f":
+    if values.dtype.kind == "f" and math.isnan(values.sum()):  # one call when nothing is lost
         lost = np.isnan(values)
         if lost.ndim > 1:
             lost = lost.any(axis=tuple(range(1, lost.ndim)))

@@ -30,8 +30,11 @@ from shoal.world.sensors.plan import plan_for
 
 @numba.njit(cache=True, nogil=True)
 def _sonar_ranges(cells, coarse, fine, geometry, pos, heading, pitch, radius, rows, beams,
-                  max_range, step, near, out):
-    """``out[i, b]``: range from the hull of agent ``rows[q] = i`` along beam ``b`` (inf: none)."""
+                  max_range, step, near, out, echo):
+    """Range from the hull of agent ``rows[q] = i`` along beam ``b`` into ``out[i, b]``.
+
+    ``echo[i, b]`` is set where something is within ``max_range`` (else ``out`` is left as is).
+    """
     for q in range(rows.shape[0]):
         i = rows[q]
         ch, sh = math.cos(heading[i]), math.sin(heading[i])
@@ -56,7 +59,18 @@ def _sonar_ranges(cells, coarse, fine, geometry, pos, heading, pitch, radius, ro
                     t = max(along - math.sqrt(inside) - ri, 0.0)
                     if t < hit:
                         hit = t
-            out[i, b] = hit
+            if hit <= max_range:
+                out[i, b] = hit
+                echo[i, b] = True
+
+
+@numba.njit(cache=True, nogil=True)
+def _silence(measured, echo, max_range):
+    """``max_range`` where there is no echo or the echo was lost (NaN)."""
+    for i in range(measured.shape[0]):
+        for b in range(measured.shape[1]):
+            if not echo[i, b] or measured[i, b] != measured[i, b]:
+                measured[i, b] = max_range
 
 
 def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -64,25 +78,23 @@ def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndar
     b = state.bodies
     beams = spec.beams
     n, nb = b.agent_pos.shape[0], beams.shape[0]
-    ranges = np.full((n, nb), np.inf)
-    rows = plan_for(model.sensors, model.bodies).rows("sonar", b.agent_alive)
+    max_range = float(spec.max_range)
+    true = np.full((n, nb), max_range)
+    echo = np.zeros((n, nb), dtype=np.bool_)
+    plan = plan_for(model.sensors, model.bodies)
+    rows = plan.rows("sonar", b.agent_alive)
     if rows.size:
         terrain = model.terrain
         step = spec.step if spec.step > 0 else 0.5 * min(terrain.spacing)
         pos = np.ascontiguousarray(b.agent_pos, dtype=np.float64)
-        radius = model.bodies.agent_radius
         k = min(spec.neighbours, n - 1) if spec.bodies else 0
-        reach = spec.max_range + 2.0 * float(radius.max())
-        near = nearest_bodies(pos, rows, k, reach)
+        near = nearest_bodies(pos, rows, k, max_range + 2.0 * plan.radius_max)
         t = tables(terrain)
-        _sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos,
-                      np.ascontiguousarray(b.agent_heading, dtype=np.float64),
-                      np.ascontiguousarray(b.agent_pitch, dtype=np.float64),
-                      np.ascontiguousarray(radius, dtype=np.float64), rows, beams,
-                      float(spec.max_range), float(step), near, ranges)
-    ranges = ranges.ravel()
-    echo = ranges <= spec.max_range
-    measured = model.sensors.noise["sonar"].apply(np.where(echo, ranges, spec.max_range), rng,
-                                                  low=0.0, high=spec.max_range)
-    measured[~echo | np.isnan(measured)] = spec.max_range
-    return {"sonar": measured.reshape(n, nb)}
+        _sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, b.agent_heading,
+                      b.agent_pitch, plan.radius, rows, beams, max_range, float(step), near,
+                      true, echo)
+    # one reading per beam: a lost echo is one beam's
+    measured = model.sensors.noise["sonar"].apply(true.reshape(-1), rng, low=0.0,
+                                                  high=max_range).reshape(n, nb)
+    _silence(measured, echo, max_range)
+    return {"sonar": measured}
