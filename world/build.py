@@ -21,7 +21,7 @@ from shoal.world.bodies import BodyModel, KindSpec, initial_bodies
 from shoal.world.contaminants import ContaminantModel, initial_particles
 from shoal.world.model import Model
 from shoal.world.physics.collision import CollisionModel
-from shoal.world.sensors import SensorModel
+from shoal.world.sensors import SensorModel, warm_up
 from shoal.world.slick import SlickModel, initial_slick
 from shoal.world.state import State
 from shoal.world.terrain import Terrain
@@ -67,6 +67,7 @@ def build_model(scenario: Scenario, *, terrain: Terrain | None = None) -> Model:
             slick = parsed_slick
     sensors = SensorModel.from_config(dict(scenario.sensors), kinds,
                                       where=scenario.where("sensors"))
+    warm_up()  # compile or load the sensor kernels now, not in the first tick
     return Model(dt=scenario.clock.cycle, gravity=scenario.world.gravity, terrain=terrain,
                  water=water, bodies=bodies, collision=collision, contaminants=contaminants,
                  slick=slick, sensors=sensors, features=features)

@@ -5,7 +5,8 @@ Every sensor is a pure vectorised function of the model, the state and an explic
 Kinds declare which sensors they carry (``[kinds.<name>] sensors = [...]``) and
 :func:`compute_sensors` computes only those some alive agent carries. Families: the water
 column and contaminants (``environment``), the body's own motion (``motion``), ``sonar`` and
-``signal``. Reading keys, units and frames: docs/sensors.md.
+``signal``. Sonar, signal, noise and rotations run in numba kernels; :func:`warm_up` compiles
+(or loads) them before the first tick. Reading keys, units and frames: docs/sensors.md.
 """
 
 from shoal.world.sensors.compute import (
@@ -24,6 +25,7 @@ from shoal.world.sensors.config import (
 from shoal.world.sensors.frames import body_to_world, compass_bearing_deg, world_to_body
 from shoal.world.sensors.noise import NoiseSpec
 from shoal.world.sensors.readings import READING_KEYS, SensorReadings
+from shoal.world.sensors.warmup import warm_up
 
 __all__ = [
     "DEFAULT_NOISE",
@@ -40,5 +42,6 @@ __all__ = [
     "compass_bearing_deg",
     "compute_sensors",
     "kind_suites",
+    "warm_up",
     "world_to_body",
 ]

@@ -12,6 +12,7 @@ import math
 
 import numba
 import numpy as np
+from shoal.world.sensors.warmup import kernel_array
 
 
 def _trig(heading: np.ndarray, pitch: np.ndarray, ndim: int) -> tuple[np.ndarray, ...]:
@@ -40,8 +41,7 @@ def world_to_body(vectors: np.ndarray, heading: np.ndarray, pitch: np.ndarray) -
     """World-frame ``vectors`` ``(N, 3)`` or ``(N, K, 3)`` into each agent's body frame."""
     if vectors.ndim == 2:
         out = np.empty(vectors.shape, dtype=np.float64)
-        _into_body(np.asarray(vectors, dtype=np.float64), np.asarray(heading, dtype=np.float64),
-                   np.asarray(pitch, dtype=np.float64), out)
+        _into_body(kernel_array(vectors), kernel_array(heading), kernel_array(pitch), out)
         return out
     ch, sh, cp, sp = _trig(heading, pitch, vectors.ndim)
     wx, wy, wz = vectors[..., 0], vectors[..., 1], vectors[..., 2]

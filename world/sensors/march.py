@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 from numpy.typing import NDArray
+from shoal.world.sensors.warmup import kernel_array
 from shoal.world.terrain import Terrain
 
 #: Block sides (cells) of the two levels of height bounds.
@@ -62,14 +63,12 @@ def _cell_coefficients(h: NDArray[np.float64]) -> NDArray[np.float64]:
 
 def _block_maxima(h: NDArray[np.float64], block: int) -> NDArray[np.float64]:
     """Highest vertex of cells ``[b*block, (b+1)*block)`` per block (vertices up to +block)."""
-    ny, nx = h.shape
-    nby, nbx = -(-(ny - 1) // block), -(-(nx - 1) // block)
-    out = np.empty((nby, nbx))
-    for bj in range(nby):
-        rows = h[bj * block: min(ny, (bj + 1) * block + 1)]
-        for bi in range(nbx):
-            out[bj, bi] = rows[:, bi * block: min(nx, (bi + 1) * block + 1)].max()
-    return out
+    cell_high = np.maximum(np.maximum(h[:-1, :-1], h[:-1, 1:]), np.maximum(h[1:, :-1], h[1:, 1:]))
+    ncy, ncx = cell_high.shape
+    nby, nbx = -(-ncy // block), -(-ncx // block)
+    padded = np.full((nby * block, nbx * block), -np.inf)
+    padded[:ncy, :ncx] = cell_high
+    return np.ascontiguousarray(padded.reshape(nby, block, nbx, block).max(axis=(1, 3)))
 
 
 _TABLES: weakref.WeakKeyDictionary[Terrain, Tables] = weakref.WeakKeyDictionary()
@@ -239,7 +238,7 @@ def _segments_hit(cells, coarse, fine, geometry, a, b, step, out):
 
 
 def _points(value: NDArray) -> NDArray[np.float64]:
-    return np.ascontiguousarray(value, dtype=np.float64).reshape(-1, 3)
+    return kernel_array(np.reshape(value, (-1, 3)))
 
 
 def lines_clear(terrain: Terrain, a: NDArray, b: NDArray, step: float,

@@ -15,6 +15,7 @@ import math
 import numba
 import numpy as np
 from numpy.typing import NDArray
+from shoal.world.sensors.warmup import kernel_array
 
 
 @numba.njit(cache=True, nogil=True)
@@ -112,8 +113,8 @@ def nearest_bodies(pos: NDArray[np.float64], rows: NDArray[np.int64], k: int,
     Nearest first; ``-1`` pads rows with fewer than ``k`` bodies within reach. Bodies with a
     non-finite position are neither found nor searched from.
     """
-    pos = np.ascontiguousarray(pos, dtype=np.float64)
-    rows = np.ascontiguousarray(rows, dtype=np.int64)
+    pos = kernel_array(pos)
+    rows = kernel_array(rows, np.int64)
     out = np.full((rows.shape[0], max(k, 1)), -1, dtype=np.int64)
     if k > 0 and rows.size and pos.shape[0] > 1:
         _nearest(pos, rows, k, float(reach), out)

@@ -28,12 +28,14 @@ class SensorPlan:
     carrier_mask: Mapping[str, NDArray[np.bool_]]
     """Per sensor: ``(N,)`` whether each agent's kind carries it."""
     carrier_rows: Mapping[str, NDArray[np.int64]]
-    """Per sensor: the ids of the agents whose kind carries it."""
+    """Per sensor: the ids of the agents whose kind carries it (do not modify)."""
     order: tuple[str, ...]
     """``carried`` in the order the sensors are computed."""
     radius: NDArray[np.float64]
     """``(N,)`` body radii, float64 and contiguous (for the kernels)."""
     radius_max: float
+    beams: NDArray[np.float64]
+    """The sonar's ``(B, 3)`` body-frame beams (for the kernels)."""
 
     def carriers(self, name: str, alive: NDArray[np.bool_]) -> NDArray[np.bool_]:
         """``(N,)`` the alive agents whose kind carries ``name`` (do not modify the result)."""
@@ -69,12 +71,12 @@ def build_plan(sensors: Any, bodies: Any) -> SensorPlan:
         mask = by_kind[agent_kind] if by_kind.size else np.zeros(agent_kind.shape[0], bool)
         index = np.flatnonzero(mask).astype(np.int64)
         mask.setflags(write=False)
-        index.setflags(write=False)
         masks[name], rows[name] = mask, index
     order = tuple(name for name in SENSOR_NAMES if name in carried)
-    radius = np.ascontiguousarray(bodies.agent_radius, dtype=np.float64)
+    radius = np.array(bodies.agent_radius, dtype=np.float64)
     radius_max = float(radius.max()) if radius.size else 0.0
-    return SensorPlan(bodies, suites, carried, masks, rows, order, radius, radius_max)
+    beams = np.array(sensors.sonar.beams, dtype=np.float64)
+    return SensorPlan(bodies, suites, carried, masks, rows, order, radius, radius_max, beams)
 
 
 def plan_for(sensors: Any, bodies: Any) -> SensorPlan:

@@ -31,6 +31,7 @@ import numpy as np
 from shoal.world.sensors.march import segment_clear, tables
 from shoal.world.sensors.noise import quantise
 from shoal.world.sensors.plan import plan_for
+from shoal.world.sensors.warmup import kernel_array
 
 _EMPTY_IDS = np.zeros(0, dtype=np.int64)
 _EMPTY_IDS.setflags(write=False)
@@ -104,8 +105,9 @@ def signal(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.nda
         return {"signal_receiver": _EMPTY_IDS, "signal_emitter": _EMPTY_IDS,
                 "signal_dir": np.zeros((0, 3)), "signal_strength": np.zeros(0),
                 "signal_emitters": emitters.astype(np.int64)}
-    pos = np.ascontiguousarray(b.agent_pos, dtype=np.float64)
-    listen = plan_for(model.sensors, model.bodies).carriers("signal", b.agent_alive)
+    pos = kernel_array(b.agent_pos)
+    listen = kernel_array(plan_for(model.sensors, model.bodies).carriers("signal", b.agent_alive),
+                          np.bool_)
     draw = rng.random((n, emitters.size))
     size = n * emitters.size
     recv = np.empty(size, dtype=np.int64)
@@ -122,8 +124,8 @@ def signal(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.nda
     jitter = rng.normal(size=(m, 3)) if angled else np.zeros((0, 3))
     body = np.empty((m, 3))
     strength = np.empty(m)
-    _perceive(pos, np.ascontiguousarray(b.agent_heading, dtype=np.float64),
-              np.ascontiguousarray(b.agent_pitch, dtype=np.float64), emitters, recv, emit, dist,
+    _perceive(pos, kernel_array(b.agent_heading), kernel_array(b.agent_pitch), emitters, recv,
+              emit, dist,
               jitter, float(spec.angle_sigma), float(spec.angle_sigma_per_m),
               float(spec.source_level), float(spec.spreading), float(spec.absorption), body,
               strength)

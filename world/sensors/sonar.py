@@ -26,6 +26,7 @@ import numpy as np
 from shoal.world.sensors.march import segment_hit, tables
 from shoal.world.sensors.nearby import nearest_bodies
 from shoal.world.sensors.plan import plan_for
+from shoal.world.sensors.warmup import kernel_array
 
 
 @numba.njit(cache=True, nogil=True)
@@ -86,13 +87,13 @@ def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndar
     if rows.size:
         terrain = model.terrain
         step = spec.step if spec.step > 0 else 0.5 * min(terrain.spacing)
-        pos = np.ascontiguousarray(b.agent_pos, dtype=np.float64)
+        pos = kernel_array(b.agent_pos)
         k = min(spec.neighbours, n - 1) if spec.bodies else 0
         near = nearest_bodies(pos, rows, k, max_range + 2.0 * plan.radius_max)
         t = tables(terrain)
-        _sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, b.agent_heading,
-                      b.agent_pitch, plan.radius, rows, beams, max_range, float(step), near,
-                      true, echo)
+        _sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, kernel_array(b.agent_heading),
+                      kernel_array(b.agent_pitch), plan.radius, rows, plan.beams, max_range,
+                      float(step), near, true, echo)
     # one reading per beam: a lost echo is one beam's
     measured = model.sensors.noise["sonar"].apply(true.reshape(-1), rng, low=0.0,
                                                   high=max_range).reshape(n, nb)
