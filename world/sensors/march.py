@@ -5,14 +5,16 @@ kernel instead of vectorised numpy passes. A segment ``a -> b`` is sampled at ``
 ``k = 0..n``, ``n = max(1, ceil(horizontal length / step))``; a sample is below the seabed when
 its z is strictly below the bilinear height under it (coordinates clamped to the grid). Line of
 sight is blocked by any sample below (or, with ``surface``, by an endpoint above z = 0); a
-ray's hit is the crossing between the last sample above and the first below, found by a
-false position (Illinois) to within 1e-10 m of the seabed.
+ray's hit is the crossing between the last sample above and the first below, found by
+halving the bracket to 1/16 of a cell and then false position (Illinois) to within 1e-10 m.
 
 Runs of samples are skipped when their lowest z clears the highest vertex of the blocks of
 cells under them (two levels: ``COARSE`` and ``FINE`` cells a side), so only samples near the
 seabed are evaluated; the answer is that of evaluating every sample. The bilinear height uses
 the terrain's per-cell coefficients (``c0 + tx (c1 + ty c3) + ty c2``), the form
-:meth:`Terrain.bilinear_cells` evaluates, so both agree to the last bit.
+:meth:`Terrain.bilinear_cells` evaluates, so both agree to the last bit. Sonar and signal call
+:func:`segment_hit` and :func:`segment_clear` from inside their own kernels, per ray and per
+pair; tests/test_sensors_kernels.py checks both against ``shoal.world.terrain``.
 """
 
 from __future__ import annotations
@@ -154,13 +156,25 @@ def first_below(cells, coarse, fine, nx, ny, fx0, fy0, dfx, dfy, za, dz, n):
 def crossing(cells, nx, ny, fx0, fy0, dfx, dfy, za, dz, n, j):
     """Fraction where the segment crosses the seabed between samples ``j - 1`` and ``j``.
 
-    Illinois false position on the bracket (clearance >= 0 at ``lo``, < 0 at ``hi``; the
-    bilinear seabed along a line is piecewise quadratic, so it converges in a few steps) until
-    the clearance is within ``TOLERANCE`` m or the bracket within 2^-CROSSING_BITS of a step.
+    The bracket (clearance >= 0 at ``lo``, < 0 at ``hi``) is first halved, as the terrain's
+    bisection does, until it spans at most 1/16 of a cell (so it picks the same crossing when
+    a coarse step holds several, and rarely holds a kink of the bilinear surface); then
+    Illinois false position (the seabed along a line is piecewise quadratic, so it converges
+    in a few steps) until the clearance is within ``TOLERANCE`` m or the bracket within
+    2^-CROSSING_BITS of a step.
     """
     lo, hi = (j - 1) / n, j / n
     c_lo = clearance(cells, nx, ny, fx0, fy0, dfx, dfy, za, dz, lo)
     c_hi = clearance(cells, nx, ny, fx0, fy0, dfx, dfy, za, dz, hi)
+    cells_per_step = max(abs(dfx), abs(dfy)) / n
+    while cells_per_step > 1.0 / 16.0:
+        mid = 0.5 * (lo + hi)
+        c = clearance(cells, nx, ny, fx0, fy0, dfx, dfy, za, dz, mid)
+        if c < 0.0:
+            hi, c_hi = mid, c
+        else:
+            lo, c_lo = mid, c
+        cells_per_step *= 0.5
     narrow = 1.0 / n / (1 << CROSSING_BITS)
     side = 0
     for _ in range(CROSSING_ITERATIONS):
