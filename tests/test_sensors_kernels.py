@@ -132,7 +132,7 @@ def test_warmed_up_kernels_are_not_recompiled_mid_run() -> None:
     from shoal.world.sensors import frames, nearby, noise, signal, sonar
 
     warm_up()
-    kernels = (sonar._sonar_ranges, sonar._silence, signal._detect, signal._perceive,
+    kernels = (march.sonar_ranges, sonar._silence, march.detect_pairs, signal._perceive,
                noise._finish, frames._into_body, nearby._nearest)
     before = [len(k.signatures) for k in kernels]
     pos = [[100.0, 100.0, -20.0], [110.0, 100.0, -20.0], [100.0, 120.0, -25.0]]

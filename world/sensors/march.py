@@ -251,6 +251,72 @@ def _segments_hit(cells, coarse, fine, geometry, a, b, step, out):
                              b[p, 0], b[p, 1], b[p, 2], step)
 
 
+# The sensors' kernels that call the ones above live here too: numba's cache notices a
+# change only in the file of the function it compiled, so callers and callees stay together.
+
+
+@numba.njit(cache=True, nogil=True)
+def sonar_ranges(cells, coarse, fine, geometry, pos, heading, pitch, radius, rows, beams,
+                  max_range, step, near, out, echo):
+    """Range from the hull of agent ``rows[q] = i`` along beam ``b`` into ``out[i, b]``.
+
+    ``echo[i, b]`` is set where something is within ``max_range`` (else ``out`` is left as is).
+    """
+    for q in range(rows.shape[0]):
+        i = rows[q]
+        ch, sh = math.cos(heading[i]), math.sin(heading[i])
+        cp, sp = math.cos(pitch[i]), math.sin(pitch[i])
+        px, py, pz, ri = pos[i, 0], pos[i, 1], pos[i, 2], radius[i]
+        for b in range(beams.shape[0]):
+            bx, by, bz = beams[b, 0], beams[b, 1], beams[b, 2]
+            xr = cp * bx - sp * bz
+            wx, wy, wz = ch * xr - sh * by, sh * xr + ch * by, sp * bx + cp * bz
+            ox, oy, oz = px + wx * ri, py + wy * ri, pz + wz * ri
+            scale = max_range / math.sqrt(wx * wx + wy * wy + wz * wz)
+            hit = segment_hit(cells, coarse, fine, geometry, ox, oy, oz, ox + wx * scale,
+                              oy + wy * scale, oz + wz * scale, step) * max_range
+            for m in range(near.shape[1]):
+                j = near[q, m]
+                if j < 0:
+                    break
+                ex, ey, ez = pos[j, 0] - px, pos[j, 1] - py, pos[j, 2] - pz
+                along = ex * wx + ey * wy + ez * wz
+                inside = radius[j] * radius[j] - (ex * ex + ey * ey + ez * ez - along * along)
+                if inside >= 0.0 and along > 0.0:
+                    t = max(along - math.sqrt(inside) - ri, 0.0)
+                    if t < hit:
+                        hit = t
+            if hit <= max_range:
+                out[i, b] = hit
+                echo[i, b] = True
+
+
+@numba.njit(cache=True, nogil=True)
+def detect_pairs(cells, coarse, fine, geometry, pos, emitters, listen, draw, logistic,
+            range_scale, width, max_range, step, recv, emit, dist):
+    """Detected pairs in receiver-then-emitter order: fills ``recv, emit, dist``; their count."""
+    m = 0
+    for i in range(pos.shape[0]):
+        if not listen[i]:
+            continue
+        for e in range(emitters.shape[0]):
+            j = emitters[e]
+            ex, ey, ez = pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2]
+            d = math.sqrt(ex * ex + ey * ey + ez * ez)
+            if not d <= max_range or d <= 1e-9:
+                continue
+            if logistic:
+                p = 1.0 / (1.0 + math.exp(min(max((d - range_scale) / width, -60.0), 60.0)))
+            else:
+                p = math.exp(-((d / range_scale) ** 2))
+            if draw[i, e] < p and segment_clear(cells, coarse, fine, geometry, pos[i, 0],
+                                                pos[i, 1], pos[i, 2], pos[j, 0], pos[j, 1],
+                                                pos[j, 2], step, True):
+                recv[m], emit[m], dist[m] = i, e, d
+                m += 1
+    return m
+
+
 def _points(value: NDArray) -> NDArray[np.float64]:
     return kernel_array(np.reshape(value, (-1, 3)))
 

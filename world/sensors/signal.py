@@ -28,39 +28,13 @@ from typing import Any
 
 import numba
 import numpy as np
-from shoal.world.sensors.march import segment_clear, tables
+from shoal.world.sensors.march import detect_pairs, tables
 from shoal.world.sensors.noise import quantise
 from shoal.world.sensors.plan import plan_for
 from shoal.world.sensors.warmup import kernel_array
 
 _EMPTY_IDS = np.zeros(0, dtype=np.int64)
 _EMPTY_IDS.setflags(write=False)
-
-
-@numba.njit(cache=True, nogil=True)
-def _detect(cells, coarse, fine, geometry, pos, emitters, listen, draw, logistic,
-            range_scale, width, max_range, step, recv, emit, dist):
-    """Detected pairs in receiver-then-emitter order: fills ``recv, emit, dist``; their count."""
-    m = 0
-    for i in range(pos.shape[0]):
-        if not listen[i]:
-            continue
-        for e in range(emitters.shape[0]):
-            j = emitters[e]
-            ex, ey, ez = pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2]
-            d = math.sqrt(ex * ex + ey * ey + ez * ez)
-            if not d <= max_range or d <= 1e-9:
-                continue
-            if logistic:
-                p = 1.0 / (1.0 + math.exp(min(max((d - range_scale) / width, -60.0), 60.0)))
-            else:
-                p = math.exp(-((d / range_scale) ** 2))
-            if draw[i, e] < p and segment_clear(cells, coarse, fine, geometry, pos[i, 0],
-                                                pos[i, 1], pos[i, 2], pos[j, 0], pos[j, 1],
-                                                pos[j, 2], step, True):
-                recv[m], emit[m], dist[m] = i, e, d
-                m += 1
-    return m
 
 
 @numba.njit(cache=True, nogil=True)
@@ -115,7 +89,7 @@ def signal(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.nda
     dist = np.empty(size)
     step = spec.los_step if spec.los_step > 0 else min(model.terrain.spacing)
     t = tables(model.terrain)
-    m = _detect(t.cells, t.coarse, t.fine, t.geometry, pos, emitters, listen, draw,
+    m = detect_pairs(t.cells, t.coarse, t.fine, t.geometry, pos, emitters, listen, draw,
                 spec.detection == "logistic", float(spec.range_scale), float(spec.width),
                 float(spec.max_range), float(step), recv, emit, dist)
     recv, emit, dist = recv[:m], emit[:m], dist[:m]

@@ -18,51 +18,14 @@ a uniform grid), so the cost stays linear in the number of agents even in a crow
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numba
 import numpy as np
-from shoal.world.sensors.march import segment_hit, tables
+from shoal.world.sensors.march import sonar_ranges, tables
 from shoal.world.sensors.nearby import nearest_bodies
 from shoal.world.sensors.plan import plan_for
 from shoal.world.sensors.warmup import kernel_array
-
-
-@numba.njit(cache=True, nogil=True)
-def _sonar_ranges(cells, coarse, fine, geometry, pos, heading, pitch, radius, rows, beams,
-                  max_range, step, near, out, echo):
-    """Range from the hull of agent ``rows[q] = i`` along beam ``b`` into ``out[i, b]``.
-
-    ``echo[i, b]`` is set where something is within ``max_range`` (else ``out`` is left as is).
-    """
-    for q in range(rows.shape[0]):
-        i = rows[q]
-        ch, sh = math.cos(heading[i]), math.sin(heading[i])
-        cp, sp = math.cos(pitch[i]), math.sin(pitch[i])
-        px, py, pz, ri = pos[i, 0], pos[i, 1], pos[i, 2], radius[i]
-        for b in range(beams.shape[0]):
-            bx, by, bz = beams[b, 0], beams[b, 1], beams[b, 2]
-            xr = cp * bx - sp * bz
-            wx, wy, wz = ch * xr - sh * by, sh * xr + ch * by, sp * bx + cp * bz
-            ox, oy, oz = px + wx * ri, py + wy * ri, pz + wz * ri
-            scale = max_range / math.sqrt(wx * wx + wy * wy + wz * wz)
-            hit = segment_hit(cells, coarse, fine, geometry, ox, oy, oz, ox + wx * scale,
-                              oy + wy * scale, oz + wz * scale, step) * max_range
-            for m in range(near.shape[1]):
-                j = near[q, m]
-                if j < 0:
-                    break
-                ex, ey, ez = pos[j, 0] - px, pos[j, 1] - py, pos[j, 2] - pz
-                along = ex * wx + ey * wy + ez * wz
-                inside = radius[j] * radius[j] - (ex * ex + ey * ey + ez * ez - along * along)
-                if inside >= 0.0 and along > 0.0:
-                    t = max(along - math.sqrt(inside) - ri, 0.0)
-                    if t < hit:
-                        hit = t
-            if hit <= max_range:
-                out[i, b] = hit
-                echo[i, b] = True
 
 
 @numba.njit(cache=True, nogil=True)
@@ -91,7 +54,7 @@ def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndar
         k = min(spec.neighbours, n - 1) if spec.bodies else 0
         near = nearest_bodies(pos, rows, k, max_range + 2.0 * plan.radius_max)
         t = tables(terrain)
-        _sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, kernel_array(b.agent_heading),
+        sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, kernel_array(b.agent_heading),
                       kernel_array(b.agent_pitch), plan.radius, rows, plan.beams, max_range,
                       float(step), near, true, echo)
     # one reading per beam: a lost echo is one beam's

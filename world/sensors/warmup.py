@@ -45,14 +45,14 @@ def warm_up() -> None:
     near = nearby.nearest_bodies(pos, rows, 1, 5.0)
     true = np.full((2, 2), 5.0)
     echo = np.zeros((2, 2), dtype=np.bool_)
-    sonar._sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, angles, angles,
+    march.sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, angles, angles,
                         np.full(2, 0.1), rows, beams, 5.0, 1.0, near, true, echo)
     sonar._silence(true, echo, 5.0)
     recv = np.empty(4, dtype=np.int64)
     emit = np.empty(4, dtype=np.int64)
     dist = np.empty(4)
     for logistic in (False, True):
-        signal._detect(t.cells, t.coarse, t.fine, t.geometry, pos, rows, np.ones(2, np.bool_),
+        march.detect_pairs(t.cells, t.coarse, t.fine, t.geometry, pos, rows, np.ones(2, np.bool_),
                        np.zeros((2, 2)), logistic, 1.0, 1.0, 10.0, 1.0, recv, emit, dist)
     body = np.empty((1, 3))
     for jitter in (np.zeros((0, 3)), np.zeros((1, 3))):
