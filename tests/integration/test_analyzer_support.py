@@ -121,3 +121,33 @@ class MetricsWatcher:
     def close(self) -> None:
         self.sub.undeclare()
         self.session.close()
+
+
+def chatty_supporter():
+    """A Supporter that also broadcasts a short acoustic frame every 50 ticks (for links).
+
+    Each id speaks in its own slot (modems are half-duplex: a node sending hears nothing).
+    """
+    from shoal.agents.behaviour import Tx
+    from shoal.agents.supporter import Supporter
+
+    class Chatty(Supporter):
+        def setup(self, info):
+            self.acts = 0
+            self.slot = 4 * info.id
+            return super().setup(info)
+
+        def act(self, reading):
+            self.acts += 1
+            return super().act(reading)
+
+        def messages(self):
+            return [Tx(b"here")] if self.acts % 50 == self.slot % 50 else []
+
+    return Chatty
+
+
+def __getattr__(name: str):
+    if name == "Chatty":  # built lazily so that importing this module needs no agent SDK
+        return chatty_supporter()
+    raise AttributeError(name)
