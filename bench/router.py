@@ -105,6 +105,45 @@ def main() -> None:
                 print(f"{n:>7} {medium:>8} {engine:>8} {rec.size:>9} {rec.clear.mean():>8.3f} "
                       f"{seconds:>8.4f} {rate:>11.0f} {1 / naive:>9.0f} {rate * naive:>6.0f}",
                       flush=True)  # fmt: skip
+    print("\nwhole router core, every agent broadcasting 1 frame/s (16 bytes), dt = 10 ms:")
+    print(f"{'agents':>7} {'sim s/wall s':>12} {'links':>9} {'rx':>9} {'links/s':>11}")
+    for n in args.agents:
+        pipeline(n, terrain, rng)
+
+
+def pipeline(n: int, terrain, rng: np.random.Generator, seconds: float = 2.0) -> None:
+    """The whole router core (decode, batch, evaluate, interference, decide, rx messages)."""
+    import msgpack
+    from shoal.router.config import ChannelConfig
+    from shoal.router.core import RouterCore
+
+    from shoal import protocol
+
+    pos = scene(n, rng, terrain)
+    core = RouterCore(ChannelConfig.from_config({"model": "acoustic"}, where="bench"), seed=1,
+                      los=LineOfSight.from_terrain(terrain))
+    core.on_clock({"dt": 0.01})
+    packed_pos = protocol.pack_array(pos, "<f8")
+    alive = protocol.pack_array(np.ones(n), "u1")
+    ticks = int(seconds / 0.01)
+    payloads = [[] for _ in range(ticks)]
+    for src in range(n):  # every agent broadcasts once per simulated second, spread in time
+        for t in range(src * 100 // n, ticks, 100):
+            payloads[t].append((src, msgpack.packb({
+                "v": 1, "id": src, "frame": t // 100, "medium": "acoustic", "dst": -1,
+                "data": bytes(16), "tick": t})))  # fmt: skip
+    rx = 0
+    start = time.perf_counter()
+    for t in range(ticks):
+        out = core.on_state({"tick": t, "time": t * 0.01, "n": n, "pos": packed_pos,
+                             "alive": alive})
+        rx += len(out.rx)
+        for src, payload in payloads[t]:
+            core.on_tx(f"b/tx/{src}", src, payload)
+    wall = time.perf_counter() - start
+    links_decided = int(core.tally.table()[2].sum())
+    print(f"{n:>7} {seconds / wall:>12.2f} {links_decided:>9} {rx:>9} "
+          f"{links_decided / wall:>11.0f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -5,6 +5,10 @@ returns what to publish. It is single-threaded (the process serialises callbacks
 queue) and deterministic: with the same seed, the same states and the same transmissions it
 makes the same decisions, whatever the arrival order of frames within a tick.
 
+Batching. Accepted frames are transmitted together when the next ``world/state`` arrives, one
+batch per medium and tick, sorted by (tick, sender, frame): link evaluation is vectorised over
+the batch and a modem's queue does not depend on arrival order.
+
 Timing. Every transmission is stamped with the simulated time of the tick it was sent in: the
 ``tick`` field of the tx message when present (an extension of SPEC §4.11 the router accepts;
 frames waiting for that tick's ``world/state`` are held), else the latest tick the router has
@@ -27,6 +31,7 @@ from shoal.router.corrupt import flip_bits
 from shoal.router.los import LineOfSight
 from shoal.router.schedule import Decisions, MediumSchedule
 from shoal.router.sound import SoundSpeed
+from shoal.router.tally import LinkTally
 
 from shoal import protocol
 from shoal.errors import ProtocolError
@@ -90,7 +95,9 @@ class RouterCore:
         self.held: list[_Frame] = []
         self.early: list[tuple[str, int | None, Any]] = []
         self.payloads: dict[tuple[str, int], bytes] = {}
-        self.counts: dict[tuple[int, int], np.ndarray] = {}
+        self.remaining: dict[tuple[str, int], int] = {}  # addressed receptions left to decide
+        self.outgoing: list[_Frame] = []
+        self.tally = LinkTally(len(links.OUTCOMES))
         self.rejected = 0
         self.accepted = 0
         self._error_tick: dict[int, int] = {}
@@ -154,6 +161,7 @@ class RouterCore:
         self.held = [f for f in self.held if f.tick > tick]
         for frame in ready:
             out.extend(self._send(frame))
+        self._flush()
         settle_tick = tick - self.settle_ticks
         if settle_tick in self.states:
             now = self.states[settle_tick][0]
@@ -161,9 +169,6 @@ class RouterCore:
             now = self.time - self.settle_ticks * (self.dt or 0.0)
         for medium, schedule in self.schedules.items():
             out.extend(self._deliver(medium, schedule.settle(now)))
-            live = schedule.live_serials()
-            for key in [k for k in self.payloads if k[0] == medium and k[1] not in live]:
-                del self.payloads[key]
         out.links, out.events = self._tick_summary()
         return out
 
@@ -253,14 +258,36 @@ class RouterCore:
                          np.array([-math.inf]))
         if self.channel.model == "ideal":
             return self._send_ideal(f, time_sent, alive)
-        cfg = self.channel.acoustic if f.medium == "acoustic" else self.channel.optical
-        assert cfg is not None
-        bits = cfg.overhead_bits + 8 * len(f.data)
-        tx = links.Transmissions(np.array([f.src]), np.array([f.frame]), np.array([f.dst]),
-                                 np.array([bits]), np.array([time_sent]))
-        serial = self.schedules[f.medium].transmit(tx, pos, alive)
-        self.payloads[(f.medium, int(serial[0]))] = f.data
+        self.outgoing.append(f)  # transmitted with its tick's batch before the next decisions
         return Output()
+
+    def _flush(self) -> None:
+        """Transmit the frames accepted since the last state, one batch per medium and tick.
+
+        Sorted by (tick, sender, frame), so a modem's queue does not depend on arrival order.
+        """
+        frames = sorted(self.outgoing, key=lambda f: (f.tick, f.src, f.frame))
+        self.outgoing = []
+        groups: dict[tuple[str, int], list[_Frame]] = {}
+        for f in frames:
+            groups.setdefault((f.medium, f.tick), []).append(f)
+        for (medium, tick), batch in sorted(groups.items(), key=lambda g: (g[0][1], g[0][0])):
+            cfg = self.channel.acoustic if medium == "acoustic" else self.channel.optical
+            assert cfg is not None
+            time_sent, pos, alive = self._state_at(tick)
+            tx = links.Transmissions(
+                src=np.array([f.src for f in batch], np.int64),
+                frame=np.array([f.frame for f in batch], np.int64),
+                dst=np.array([f.dst for f in batch], np.int64),
+                bits=np.array([cfg.overhead_bits + 8 * len(f.data) for f in batch], np.int64),
+                start_s=np.full(len(batch), time_sent),
+            )  # fmt: skip
+            serials, addressed = self.schedules[medium].transmit(tx, pos, alive)
+            for f, serial, count in zip(batch, serials.tolist(), addressed.tolist(),
+                                        strict=True):
+                if count:
+                    self.payloads[(medium, serial)] = f.data
+                    self.remaining[(medium, serial)] = count
 
     def _send_ideal(self, f: _Frame, time_sent: float, alive: np.ndarray) -> Output:
         receivers = [f.dst] if f.dst >= 0 else [int(r) for r in np.flatnonzero(alive)]
@@ -296,6 +323,14 @@ class RouterCore:
                 "time": float(d.time[k]), "snr_db": float(d.snr_db[k]),
                 "level_db": float(d.level_db[k]), "corrupted": corrupted,
             }))  # fmt: skip
+        serials, counts = np.unique(d.serial, return_counts=True)
+        for serial, count in zip(serials.tolist(), counts.tolist(), strict=True):
+            key = (medium, serial)
+            left = self.remaining[key] - count
+            if left > 0:
+                self.remaining[key] = left
+            else:  # every addressed reception decided: the payload is no longer needed
+                del self.remaining[key], self.payloads[key]
         return out
 
     # -- counting ------------------------------------------------------------------------------
@@ -305,14 +340,7 @@ class RouterCore:
             return
         self._tick_links.append((np.asarray(src), np.asarray(dst), np.asarray(outcome),
                                  np.asarray(snr, dtype=np.float64)))
-        keys = (np.asarray(src, np.int64) << 32 | np.asarray(dst, np.int64)) * 8 + outcome
-        uniq, count = np.unique(keys, return_counts=True)
-        for key, c in zip(uniq.tolist(), count.tolist(), strict=True):
-            link = (key >> 3 >> 32, (key >> 3) & 0xFFFFFFFF)
-            row = self.counts.get(link)
-            if row is None:
-                row = self.counts[link] = np.zeros(len(links.OUTCOMES), np.int64)
-            row[key & 7] += c
+        self.tally.add(self.n, src, dst, outcome)
 
     def _tick_summary(self) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
         link_msg = events_msg = None
@@ -338,13 +366,10 @@ class RouterCore:
 
     def stats(self) -> dict[str, Any]:
         """Cumulative counts per link: ``{src, dst, counts (L × outcomes), outcomes}``."""
-        pairs = sorted(self.counts)
-        counts = np.array([self.counts[p] for p in pairs], dtype=np.int64).reshape(
-            -1, len(links.OUTCOMES))
+        src, dst, counts = self.tally.table()
         return {
             "v": protocol.VERSION, "tick": self.tick or 0, "outcomes": list(links.OUTCOMES),
-            "src": protocol.pack_array(np.array([p[0] for p in pairs]), "<i4"),
-            "dst": protocol.pack_array(np.array([p[1] for p in pairs]), "<i4"),
+            "src": protocol.pack_array(src, "<i4"), "dst": protocol.pack_array(dst, "<i4"),
             "counts": protocol.pack_array(counts, "<i8"), "rejected": self.rejected,
             "accepted": self.accepted,
         }  # fmt: skip

@@ -9,6 +9,7 @@ lists are expanded at once and filtered by ``end > t0``.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -18,7 +19,7 @@ IntArray = NDArray[np.int64]
 EPSILON_S = 1e-9
 
 
-def overlap_sums(
+def overlap_sums_numpy(
     group: IntArray,
     start: FloatArray,
     end: FloatArray,
@@ -61,3 +62,61 @@ def overlap_sums(
         & (ident[cand] != q_ident[query])
     )
     return np.bincount(query[hit], weights=weight[cand][hit], minlength=q_group.size)
+
+
+@numba.njit(cache=True, nogil=True)
+def _overlap_kernel(group, start, end, weight, ident, order, q_group, q_start, q_end, q_ident,
+                    longest, out):
+    # intervals sorted by (group, start) through ``order``; binary search each query's group
+    m = order.size
+    for q in range(q_group.size):
+        g = q_group[q]
+        lo_t = q_start[q] - longest - 1e-6
+        # first sorted position with (group, start) >= (g, lo_t)
+        lo, hi = 0, m
+        while lo < hi:
+            mid = (lo + hi) // 2
+            k = order[mid]
+            if group[k] < g or (group[k] == g and start[k] < lo_t):
+                lo = mid + 1
+            else:
+                hi = mid
+        total = 0.0
+        i = lo
+        while i < m:
+            k = order[i]
+            if group[k] != g or start[k] >= q_end[q] - EPSILON_S:
+                break
+            if end[k] > q_start[q] + EPSILON_S and ident[k] != q_ident[q]:
+                total += weight[k]
+            i += 1
+        out[q] = total
+
+
+def overlap_sums(
+    group: IntArray,
+    start: FloatArray,
+    end: FloatArray,
+    weight: FloatArray,
+    ident: IntArray,
+    q_group: IntArray,
+    q_start: FloatArray,
+    q_end: FloatArray,
+    q_ident: IntArray,
+) -> FloatArray:
+    """:func:`overlap_sums_numpy` as a compiled kernel (same answers; see its docstring)."""
+    out = np.zeros(q_group.size)
+    if group.size == 0 or q_group.size == 0:
+        return out
+    group = np.ascontiguousarray(group, dtype=np.int64)
+    start = np.ascontiguousarray(start, dtype=np.float64)
+    order = np.lexsort((start, group)).astype(np.int64)
+    longest = float((end - start).max())
+    _overlap_kernel(group, start, np.ascontiguousarray(end, dtype=np.float64),
+                    np.ascontiguousarray(weight, dtype=np.float64),
+                    np.ascontiguousarray(ident, dtype=np.int64), order,
+                    np.ascontiguousarray(q_group, dtype=np.int64),
+                    np.ascontiguousarray(q_start, dtype=np.float64),
+                    np.ascontiguousarray(q_end, dtype=np.float64),
+                    np.ascontiguousarray(q_ident, dtype=np.int64), longest, out)
+    return out

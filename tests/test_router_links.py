@@ -272,3 +272,39 @@ def test_gsw_sound_speed_from_the_scenario_water_column():
     assert 1000.0 / c.max() <= t[0] <= 1000.0 / c.min()
     fixed = sound_speed_for(ChannelConfig.from_config({"acoustic": {}}, where="w"), scenario, -1)
     assert fixed.travel_time_s(1500.0, -1.0, -2.0) == pytest.approx(1.0)
+
+
+def test_compiled_overlap_sums_equal_the_numpy_reference():
+    from shoal.router.intervals import overlap_sums, overlap_sums_numpy
+
+    rng = np.random.default_rng(5)
+    n = 3000
+    group = rng.integers(0, 20, n)
+    start = np.round(rng.uniform(0, 50, n), 2)  # many exact ties and touching intervals
+    end = start + rng.choice([0.1, 0.25, 0.5], n)
+    weight = rng.uniform(0, 10, n)
+    ident = rng.integers(0, 500, n)
+    q = rng.integers(0, n, 400)
+    args = (group, start, end, weight, ident, group[q], start[q], end[q], ident[q])
+    assert np.allclose(overlap_sums(*args), overlap_sums_numpy(*args), rtol=1e-12, atol=0)
+    assert np.any(overlap_sums(*args) > 0)
+
+
+def test_link_tally_dense_and_sparse_agree():
+    from shoal.router.tally import LinkTally
+
+    rng = np.random.default_rng(8)
+    src, dst, outcome = rng.integers(0, 30, 5000), rng.integers(0, 30, 5000), rng.integers(0, 7,
+                                                                                           5000)
+    dense, sparse = LinkTally(7), LinkTally(7)
+    for k in range(0, 5000, 1000):
+        dense.add(30, src[k:k + 1000], dst[k:k + 1000], outcome[k:k + 1000])
+        sparse.add(5000, src[k:k + 1000], dst[k:k + 1000], outcome[k:k + 1000])  # too many
+    assert dense.dense is not None and sparse.dense is None
+    for a, b in zip(dense.table(), sparse.table(), strict=True):
+        assert np.array_equal(a, b)
+    s, d, c = dense.table()
+    assert c.sum() == 5000
+    expected = np.zeros(7, int)
+    np.add.at(expected, outcome[(src == s[0]) & (dst == d[0])], 1)
+    assert np.array_equal(c[0], expected)
