@@ -8,8 +8,6 @@ x axis is ``(cos h cos p, sin h cos p, sin p)`` in the world.
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
 from shoal.world.sensors.warmup import kernel_array
@@ -24,12 +22,32 @@ def _trig(heading: np.ndarray, pitch: np.ndarray, ndim: int) -> tuple[np.ndarray
     return ch, sh, cp, sp
 
 
+_TRIG: list = [None, None, None]  # heading, pitch, their (N, 4) trig: the latest state's
+
+
+def body_trig(heading: np.ndarray, pitch: np.ndarray) -> np.ndarray:
+    """``(N, 4)`` ``cos h, sin h, cos p, sin p`` of each body, for the kernels.
+
+    The sensors of one tick rotate many vectors by the same angles: the last arrays seen are
+    remembered by identity (states are never modified in place), so the trigonometry is done
+    once per tick.
+    """
+    if _TRIG[0] is heading and _TRIG[1] is pitch:
+        return _TRIG[2]
+    trig = np.empty((heading.shape[0], 4))
+    np.cos(heading, out=trig[:, 0])
+    np.sin(heading, out=trig[:, 1])
+    np.cos(pitch, out=trig[:, 2])
+    np.sin(pitch, out=trig[:, 3])
+    _TRIG[:] = heading, pitch, trig
+    return trig
+
+
 @numba.njit(cache=True, nogil=True)
-def _into_body(vectors, heading, pitch, out):
+def _into_body(vectors, trig, out):
     """:func:`world_to_body` of ``(N, 3)`` vectors, one agent at a time."""
     for i in range(vectors.shape[0]):
-        ch, sh = math.cos(heading[i]), math.sin(heading[i])
-        cp, sp = math.cos(pitch[i]), math.sin(pitch[i])
+        ch, sh, cp, sp = trig[i, 0], trig[i, 1], trig[i, 2], trig[i, 3]
         wx, wy, wz = vectors[i, 0], vectors[i, 1], vectors[i, 2]
         xr = ch * wx + sh * wy
         out[i, 0] = cp * xr + sp * wz
@@ -41,7 +59,7 @@ def world_to_body(vectors: np.ndarray, heading: np.ndarray, pitch: np.ndarray) -
     """World-frame ``vectors`` ``(N, 3)`` or ``(N, K, 3)`` into each agent's body frame."""
     if vectors.ndim == 2:
         out = np.empty(vectors.shape, dtype=np.float64)
-        _into_body(kernel_array(vectors), kernel_array(heading), kernel_array(pitch), out)
+        _into_body(kernel_array(vectors), body_trig(heading, pitch), out)
         return out
     ch, sh, cp, sp = _trig(heading, pitch, vectors.ndim)
     wx, wy, wz = vectors[..., 0], vectors[..., 1], vectors[..., 2]

@@ -256,7 +256,7 @@ def _segments_hit(cells, coarse, fine, geometry, a, b, step, out):
 
 
 @numba.njit(cache=True, nogil=True)
-def sonar_ranges(cells, coarse, fine, geometry, pos, heading, pitch, radius, rows, beams,
+def sonar_ranges(cells, coarse, fine, geometry, pos, trig, radius, rows, beams,
                   max_range, step, near, out, echo):
     """Range from the hull of agent ``rows[q] = i`` along beam ``b`` into ``out[i, b]``.
 
@@ -264,8 +264,7 @@ def sonar_ranges(cells, coarse, fine, geometry, pos, heading, pitch, radius, row
     """
     for q in range(rows.shape[0]):
         i = rows[q]
-        ch, sh = math.cos(heading[i]), math.sin(heading[i])
-        cp, sp = math.cos(pitch[i]), math.sin(pitch[i])
+        ch, sh, cp, sp = trig[i, 0], trig[i, 1], trig[i, 2], trig[i, 3]
         px, py, pz, ri = pos[i, 0], pos[i, 1], pos[i, 2], radius[i]
         for b in range(beams.shape[0]):
             bx, by, bz = beams[b, 0], beams[b, 1], beams[b, 2]

@@ -28,6 +28,7 @@ from typing import Any
 
 import numba
 import numpy as np
+from shoal.world.sensors.frames import body_trig
 from shoal.world.sensors.march import detect_pairs, tables
 from shoal.world.sensors.noise import quantise
 from shoal.world.sensors.plan import plan_for
@@ -38,7 +39,7 @@ _EMPTY_IDS.setflags(write=False)
 
 
 @numba.njit(cache=True, nogil=True)
-def _perceive(pos, heading, pitch, emitters, recv, emit, dist, jitter, angle_sigma,
+def _perceive(pos, trig, emitters, recv, emit, dist, jitter, angle_sigma,
               angle_per_m, source_level, spreading, absorption, body, strength):
     """Noise-free ``strength`` (dB) and noisy body-frame unit ``body`` of each detection."""
     for m in range(recv.shape[0]):
@@ -53,8 +54,7 @@ def _perceive(pos, heading, pitch, emitters, recv, emit, dist, jitter, angle_sig
             ux, uy, uz = ux + (jx - along * ux), uy + (jy - along * uy), uz + (jz - along * uz)
             norm = math.sqrt(ux * ux + uy * uy + uz * uz)
             ux, uy, uz = ux / norm, uy / norm, uz / norm
-        ch, sh = math.cos(heading[i]), math.sin(heading[i])
-        cp, sp = math.cos(pitch[i]), math.sin(pitch[i])
+        ch, sh, cp, sp = trig[i, 0], trig[i, 1], trig[i, 2], trig[i, 3]
         xr = ch * ux + sh * uy
         body[m, 0] = cp * xr + sp * uz
         body[m, 1] = ch * uy - sh * ux
@@ -98,8 +98,7 @@ def signal(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.nda
     jitter = rng.normal(size=(m, 3)) if angled else np.zeros((0, 3))
     body = np.empty((m, 3))
     strength = np.empty(m)
-    _perceive(pos, kernel_array(b.agent_heading), kernel_array(b.agent_pitch), emitters, recv,
-              emit, dist,
+    _perceive(pos, body_trig(b.agent_heading, b.agent_pitch), emitters, recv, emit, dist,
               jitter, float(spec.angle_sigma), float(spec.angle_sigma_per_m),
               float(spec.source_level), float(spec.spreading), float(spec.absorption), body,
               strength)

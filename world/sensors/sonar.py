@@ -22,6 +22,7 @@ from typing import Any
 
 import numba
 import numpy as np
+from shoal.world.sensors.frames import body_trig
 from shoal.world.sensors.march import sonar_ranges, tables
 from shoal.world.sensors.nearby import nearest_bodies
 from shoal.world.sensors.plan import plan_for
@@ -54,9 +55,9 @@ def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndar
         k = min(spec.neighbours, n - 1) if spec.bodies else 0
         near = nearest_bodies(pos, rows, k, max_range + 2.0 * plan.radius_max)
         t = tables(terrain)
-        sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, kernel_array(b.agent_heading),
-                      kernel_array(b.agent_pitch), plan.radius, rows, plan.beams, max_range,
-                      float(step), near, true, echo)
+        sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos,
+                     body_trig(b.agent_heading, b.agent_pitch), plan.radius, rows, plan.beams,
+                     max_range, float(step), near, true, echo)
     # one reading per beam: a lost echo is one beam's
     measured = model.sensors.noise["sonar"].apply(true.reshape(-1), rng, low=0.0,
                                                   high=max_range).reshape(n, nb)

@@ -45,7 +45,8 @@ def warm_up() -> None:
     near = nearby.nearest_bodies(pos, rows, 1, 5.0)
     true = np.full((2, 2), 5.0)
     echo = np.zeros((2, 2), dtype=np.bool_)
-    march.sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, angles, angles,
+    trig = frames.body_trig(angles, angles)
+    march.sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, trig,
                         np.full(2, 0.1), rows, beams, 5.0, 1.0, near, true, echo)
     sonar._silence(true, echo, 5.0)
     recv = np.empty(4, dtype=np.int64)
@@ -56,7 +57,7 @@ def warm_up() -> None:
                        np.zeros((2, 2)), logistic, 1.0, 1.0, 10.0, 1.0, recv, emit, dist)
     body = np.empty((1, 3))
     for jitter in (np.zeros((0, 3)), np.zeros((1, 3))):
-        signal._perceive(pos, angles, angles, rows, recv[:1].copy(), emit[:1].copy(),
+        signal._perceive(pos, trig, rows, recv[:1].copy(), emit[:1].copy(),
                          np.ones(1), jitter, 0.1, 0.0, 170.0, 20.0, 1.0, body, np.empty(1))
     for noisy, lost in ((noise._NO_NOISE, noise._NO_LOSS), (np.zeros((2, 2)), np.ones(2, bool))):
         noise._finish(np.zeros((2, 2)), noisy, lost, 0.0, 0.1, 1, 0.0, 1.0)
