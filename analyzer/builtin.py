@@ -32,6 +32,7 @@ class AliveCount(Metric):
     """
 
     name = "alive"
+    keys = ()
 
     def __init__(self, config: Mapping[str, Any], setup: Setup, *, where: str = "metrics") -> None:
         super().__init__(config, setup, where=where)
@@ -60,6 +61,7 @@ class StateEntropy(Metric):
 
     name = "state_entropy"
     prefix = "entropy"
+    keys = ("params", "default_width", "max_age", "bins")
 
     def __init__(self, config: Mapping[str, Any], setup: Setup, *, where: str = "metrics") -> None:
         super().__init__(config, setup, where=where)
@@ -139,6 +141,7 @@ class SpatialEntropy(Metric):
     """
 
     name = "spatial_entropy"
+    keys = ("cells",)
 
     def __init__(self, config: Mapping[str, Any], setup: Setup, *, where: str = "metrics") -> None:
         super().__init__(config, setup, where=where)
@@ -173,6 +176,7 @@ class RangeRatio(Metric):
     """
 
     name = "range_ratio"
+    keys = ("leader", "follower", "range_param", "after", "per_agent")
 
     def __init__(self, config: Mapping[str, Any], setup: Setup, *, where: str = "metrics") -> None:
         super().__init__(config, setup, where=where)
@@ -240,6 +244,7 @@ class Connectivity(Metric):
     """
 
     name = "connectivity"
+    keys = ("window",)
 
     def __init__(self, config: Mapping[str, Any], setup: Setup, *, where: str = "metrics") -> None:
         super().__init__(config, setup, where=where)
@@ -271,6 +276,7 @@ class CycleHealth(Metric):
     """
 
     name = "cycle"
+    keys = ("window",)
 
     def __init__(self, config: Mapping[str, Any], setup: Setup, *, where: str = "metrics") -> None:
         super().__init__(config, setup, where=where)

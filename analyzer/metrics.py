@@ -32,6 +32,7 @@ class Metric:
 
     name: ClassVar[str] = "metric"
     prefix: ClassVar[str] = ""  # the first part of its value names, when not ``name``
+    keys: ClassVar[tuple[str, ...] | None] = None  # its table's keys (None: not checked)
 
     def __init__(self, config: Mapping[str, Any], setup: Setup, *, where: str = "metrics") -> None:
         self.config = config
@@ -110,14 +111,36 @@ def load_metrics(setup: Setup, *, where: str = "metrics") -> list[Metric]:
         use = default_names()
     if not isinstance(use, (list, tuple)) or not all(isinstance(u, str) for u in use):
         raise ScenarioError(f"{where}.use", f"expected an array of metric names, got {use!r}")
+    interval = table.get("eval_interval", 0.1)
+    if isinstance(interval, bool) or not isinstance(interval, (int, float)) or interval < 0:
+        raise ScenarioError(f"{where}.eval_interval",
+                            f"expected simulated seconds >= 0, got {interval!r}")
+    for key, value in table.items():
+        if key not in TOP_KEYS and not isinstance(value, Mapping):
+            raise ScenarioError(f"{where}.{key}", "unknown key (expected use, eval_interval "
+                                "or a metric's table)")
     metrics: list[Metric] = []
     for k, spec in enumerate(use):
         cls = resolve(spec, where=f"{where}.use[{k}]")
         sub = table.get(cls.name, {})
         if not isinstance(sub, Mapping):
             raise ScenarioError(f"{where}.{cls.name}", f"expected a table, got {sub!r}")
+        if cls.keys is not None:
+            for key in sub:
+                if key not in cls.keys:
+                    raise ScenarioError(f"{where}.{cls.name}.{key}", "unknown key (expected "
+                                        f"one of {', '.join(cls.keys) or 'none'})")
         metrics.append(cls(sub, setup, where=f"{where}.{cls.name}"))
     return metrics
+
+
+TOP_KEYS = ("use", "eval_interval")
+"""Keys of ``[metrics]`` itself; every other key is a metric's table."""
+
+
+def eval_interval(table: Mapping[str, Any]) -> float:
+    """``[metrics] eval_interval``: simulated seconds between ``eval/<id>`` reports (0.1)."""
+    return float(table.get("eval_interval", 0.1))
 
 
 def compute(metrics: list[Metric], frame: Frame, ctx: Context) -> Values:

@@ -217,3 +217,13 @@ def test_default_metric_set_on_the_default_scenario():
                  "cycle.nominal_ticks_per_s", "range_ratio.10"):
         assert name in v
     assert v["alive"] == n
+
+
+def test_unknown_keys_are_named():
+    with pytest.raises(ScenarioError, match="metrics.connectivity.windw: unknown key"):
+        load_metrics(setup(metrics={"connectivity": {"windw": 3.0}}))
+    with pytest.raises(ScenarioError, match="metrics.usee: unknown key"):
+        load_metrics(setup(metrics={"usee": ["alive"]}))
+    with pytest.raises(ScenarioError, match="metrics.eval_interval"):
+        load_metrics(setup(metrics={"eval_interval": -1}))
+    assert len(load_metrics(setup(metrics={"eval_interval": 0.5}))) == 6
