@@ -58,7 +58,7 @@ def _nearest(pos, rows, k, reach, out):
     reach2 = reach * reach
     best = np.empty(k)
     found = np.empty(k, dtype=np.int64)
-    rings = int(math.ceil(reach / size)) + 1
+    box = min(2, int(math.ceil(reach / size)))  # rings scanned at once, one run per row
     for q in range(rows.shape[0]):
         i = rows[q]
         for m in range(k):
@@ -67,43 +67,51 @@ def _nearest(pos, rows, k, reach, out):
         if cell[i] >= 0:
             px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
             cx, cy = cell[i] % ncx, cell[i] // ncx
-            worst = math.inf
-            for r in range(rings):
+            lo, hi = max(cx - box, 0), min(cx + box, ncx - 1)
+            for gy in range(max(cy - box, 0), min(cy + box, ncy - 1) + 1):
+                row = gy * ncx
+                _scan(start[row + lo], start[row + hi + 1], sorted_pos, items, i, px, py, pz,
+                      reach2, best, found)
+            r = box
+            while best[k - 1] > (r * size) ** 2 and r * size < reach:
+                # every unscanned body is at least r * size away horizontally: one more ring
+                r += 1
+                lo, hi = max(cx - r, 0), min(cx + r, ncx - 1)
                 for gy in range(max(cy - r, 0), min(cy + r, ncy - 1) + 1):
                     row = gy * ncx
-                    lo, hi = max(cx - r, 0), min(cx + r, ncx - 1)
-                    # a ring's edge rows are one run of columns, its middle rows two columns
-                    edge = gy == cy - r or gy == cy + r
-                    for side in range(1 if edge else 2):
-                        if edge:
-                            a, b = start[row + lo], start[row + hi + 1]
-                        elif side == 0:
-                            if cx - r < 0:
-                                continue
-                            a, b = start[row + cx - r], start[row + cx - r + 1]
-                        else:
-                            if cx + r >= ncx:
-                                continue
-                            a, b = start[row + cx + r], start[row + cx + r + 1]
-                        for s in range(a, b):
-                            ex = sorted_pos[s, 0] - px
-                            ey = sorted_pos[s, 1] - py
-                            ez = sorted_pos[s, 2] - pz
-                            d2 = ex * ex + ey * ey + ez * ez
-                            if d2 < worst and d2 < reach2 and items[s] != i:
-                                m = k - 1
-                                while m > 0 and best[m - 1] > d2:
-                                    best[m] = best[m - 1]
-                                    found[m] = found[m - 1]
-                                    m -= 1
-                                best[m] = d2
-                                found[m] = items[s]
-                                worst = best[k - 1]
-                scanned = r * size  # every unscanned body is at least this far horizontally
-                if worst <= scanned * scanned or scanned >= reach:
-                    break
+                    if gy == cy - r or gy == cy + r:
+                        _scan(start[row + lo], start[row + hi + 1], sorted_pos, items, i, px,
+                              py, pz, reach2, best, found)
+                    else:
+                        if cx - r >= 0:
+                            _scan(start[row + cx - r], start[row + cx - r + 1], sorted_pos,
+                                  items, i, px, py, pz, reach2, best, found)
+                        if cx + r < ncx:
+                            _scan(start[row + cx + r], start[row + cx + r + 1], sorted_pos,
+                                  items, i, px, py, pz, reach2, best, found)
         for m in range(k):
             out[q, m] = found[m]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _scan(a, b, sorted_pos, items, i, px, py, pz, reach2, best, found):
+    """Insert the bodies ``a..b-1`` (grid order) nearer than the k-th best into ``best``."""
+    k = best.shape[0]
+    worst = best[k - 1]
+    for s in range(a, b):
+        ex = sorted_pos[s, 0] - px
+        ey = sorted_pos[s, 1] - py
+        ez = sorted_pos[s, 2] - pz
+        d2 = ex * ex + ey * ey + ez * ez
+        if d2 < worst and d2 < reach2 and items[s] != i:
+            m = k - 1
+            while m > 0 and best[m - 1] > d2:
+                best[m] = best[m - 1]
+                found[m] = found[m - 1]
+                m -= 1
+            best[m] = d2
+            found[m] = items[s]
+            worst = best[k - 1]
 
 
 def nearest_bodies(pos: NDArray[np.float64], rows: NDArray[np.int64], k: int,
