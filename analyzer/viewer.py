@@ -13,10 +13,11 @@ What is logged (entity paths):
 
 A :class:`Recorder` never blocks the analyzer: :meth:`Recorder.submit` appends to a queue and a
 thread sends everything queued as columns (``send_columns``) every ``flush_every`` seconds.
-When more than ``scene_budget`` ticks are waiting, the 3-D scene logs every k-th of them (the
-metrics are always complete). Sinks: ``save`` (an ``.rrd`` file), ``spawn`` (a native viewer),
-``connect`` (a running viewer's gRPC URL) and ``web`` (a gRPC server plus the web viewer,
-``open_browser=False``), any combination.
+When more than ``scene_budget`` ticks are waiting and a live viewer is attached, the 3-D scene
+logs every k-th of them (the metrics are always complete; a file alone gets every frame).
+Sinks: ``save`` (an ``.rrd`` file), ``spawn`` (a native viewer), ``connect`` (a running viewer's
+gRPC URL) and ``web`` (a gRPC server plus the web viewer, ``open_browser=False``), any
+combination.
 """
 
 from __future__ import annotations
@@ -53,6 +54,11 @@ class ViewerOptions:
     max_agent_entities: int = 256
     flush_every: float = 0.2
     scene_budget: int = 100
+
+    @property
+    def live(self) -> bool:
+        """Whether someone may be watching now (a viewer sink, not just a file)."""
+        return bool(self.spawn or self.connect or self.web)
 
     @property
     def enabled(self) -> bool:
@@ -119,6 +125,14 @@ class Recorder:
     # set-up --------------------------------------------------------------------------------
     def start(self) -> None:
         """Open the sinks and start the sending thread."""
+        self.open_sinks()
+        self.start_thread()
+
+    def start_thread(self) -> None:
+        self.thread = threading.Thread(target=self._run, name="rerun", daemon=True)
+        self.thread.start()
+
+    def open_sinks(self) -> None:
         o = self.options
         sinks: list[Any] = []
         if o.save:
@@ -140,8 +154,6 @@ class Recorder:
             rr.serve_web_viewer(web_port=o.web_port, open_browser=False, connect_to=self.grpc_url)
             local = self.grpc_url.replace("0.0.0.0", "localhost")
             self.web_url = f"http://localhost:{o.web_port}/?url={quote(local, safe=':/')}"
-        self.thread = threading.Thread(target=self._run, name="rerun", daemon=True)
-        self.thread.start()
 
     def set_terrain(self, msg: dict[str, Any]) -> None:
         """Log the seabed (a decoded ``world/terrain`` reply) as a static coloured mesh."""
@@ -194,7 +206,9 @@ class Recorder:
 
     def _send(self, batch: list[_Tick]) -> None:
         self._send_metrics(batch)
-        stride = max(1, math.ceil(len(batch) / self.options.scene_budget))
+        stride = 1
+        if self.options.live:  # a file alone has no one waiting: keep every frame
+            stride = max(1, math.ceil(len(batch) / self.options.scene_budget))
         shown = batch[::stride]
         if stride > 1 and shown[-1] is not batch[-1]:
             shown.append(batch[-1])

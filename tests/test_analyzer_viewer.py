@@ -1,5 +1,7 @@
 """The rerun recording from synthetic frames (file sink only; no viewer is ever started)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from rerun.chunk import RrdReader
@@ -83,15 +85,21 @@ def test_large_swarms_use_one_batch_entity(tmp_path):
 
 
 def test_scene_frames_are_thinned_when_behind_but_metrics_are_complete(tmp_path):
-    path = tmp_path / "t.rrd"
-    rec = Recorder(setup(3), ViewerOptions(save=str(path), scene_budget=10))
-    for t in range(100):  # queued before the sending thread starts: one batch of 100 ticks
-        rec.submit(frame(t, 3), {"alive": 3.0}, [])
-    rec.start()
-    rec.close()
-    rows, _ = read(path)
-    assert rows["/metrics/alive"] == 100
-    assert rows["/world/agents/0"] == 11  # every 10th tick and the latest
+    rows = {}
+    for live in (False, True):
+        path = tmp_path / f"t{live}.rrd"
+        options = ViewerOptions(save=str(path), scene_budget=10)
+        rec = Recorder(setup(3), options)
+        rec.open_sinks()
+        rec.options = dataclasses.replace(options, web=live)  # as if a viewer were attached
+        for t in range(100):  # queued before the sending thread starts: one batch of 100
+            rec.submit(frame(t, 3), {"alive": 3.0}, [])
+        rec.start_thread()
+        rec.close()
+        rows[live], _ = read(path)
+    assert rows[True]["/metrics/alive"] == rows[False]["/metrics/alive"] == 100
+    assert rows[False]["/world/agents/0"] == 100  # a file alone: every frame
+    assert rows[True]["/world/agents/0"] == 11  # live: every 10th tick and the latest
 
 
 def test_metric_paths():
