@@ -143,3 +143,16 @@ def test_link_segments_drop_self_and_unknown_ids():
     seg = scene.link_segments(f, np.array([0, 1, 2, 9], np.int32), np.array([1, 1, 0, 0],
                                                                          np.int32))
     assert seg.shape == (2, 2, 3)
+
+
+def test_the_blueprint_puts_a_3d_view_beside_one_plot_per_metric_family(tmp_path):
+    record(tmp_path, 3, range(3))
+    reader = RrdReader(str(tmp_path / "t.rrd"))
+    (store,) = reader.blueprints()
+    classes = []
+    for chunk in reader.stream(store=store):
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:class_identifier" in batch.schema.names:
+            classes += [x for row in batch.column("ViewBlueprint:class_identifier").to_pylist()
+                        for x in (row if isinstance(row, list) else [row])]
+    assert sorted(classes) == ["3D", "TimeSeries", "TimeSeries"]  # families: alive, range_ratio
