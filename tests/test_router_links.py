@@ -308,3 +308,25 @@ def test_link_tally_dense_and_sparse_agree():
     expected = np.zeros(7, int)
     np.add.at(expected, outcome[(src == s[0]) & (dst == d[0])], 1)
     assert np.array_equal(c[0], expected)
+
+
+def test_ideal_channel_delivers_every_frame_at_once_on_both_media():
+    import msgpack
+    from shoal.router.config import ChannelConfig
+    from shoal.router.core import IDEAL_SNR_DB, RouterCore
+
+    from shoal import protocol
+
+    core = RouterCore(ChannelConfig.from_config({}, where="w"), seed=1, los=None)
+    pos = np.array([[0.0, 0, -50], [5000.0, 0, -50], [9000.0, 0, -50]])
+    core.on_state({"tick": 3, "time": 0.03, "n": 3, "pos": protocol.pack_array(pos, "<f8"),
+                   "alive": protocol.pack_array(np.ones(3), "u1")})
+    out = core.on_tx("s/tx/0", 0, msgpack.packb({"v": 1, "id": 0, "frame": 1,
+                                                 "medium": "optical", "dst": -1, "data": b"a"}))
+    assert sorted(r for r, _ in out.rx) == [1, 2]
+    for _, m in out.rx:
+        assert m["time"] == m["time_sent"] == 0.03 and m["snr_db"] == IDEAL_SNR_DB
+        protocol.encode("rx", m)  # a valid rx message
+    out = core.on_tx("s/tx/2", 2, msgpack.packb({"v": 1, "id": 2, "frame": 0,
+                                                 "medium": "acoustic", "dst": 0, "data": b"b"}))
+    assert [(r, m["src"], m["data"]) for r, m in out.rx] == [(0, 2, b"b")]

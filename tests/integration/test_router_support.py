@@ -224,12 +224,14 @@ def _agents(argv: list[str]) -> None:
     lock = threading.Lock()
     received: list[list] = []
     keep: list = []
+    clock = {"time": -1.0}  # the latest sense time seen by any of these agents
 
     def on_rx(sample):
         m = msgpack.unpackb(sample.payload.to_bytes())
         with lock:
             received.append([m["id"], m["src"], m["frame"], m["data"].hex(), m["time"],
-                             m["time_sent"], m["snr_db"], m["level_db"], m["corrupted"]])
+                             m["time_sent"], m["snr_db"], m["level_db"], m["corrupted"],
+                             clock["time"]])
 
     keep += [s.declare_subscriber(f"{pre}/rx/{i}", on_rx) for i in range(len(a.kinds))]
     # reach the router itself before joining (peers do not route for each other): then its
@@ -255,7 +257,10 @@ def _agents(argv: list[str]) -> None:
                                  congestion_control=zenoh.CongestionControl.BLOCK)
 
         def on_sense(sample, agent_id=agent_id, act=act, tx=tx):
-            t = msgpack.unpackb(sample.payload.to_bytes())["tick"]
+            sense = msgpack.unpackb(sample.payload.to_bytes())
+            t = sense["tick"]
+            with lock:
+                clock["time"] = max(clock["time"], sense["time"])
             if t % a.period == 0 and (t // a.period) % len(a.kinds) == agent_id:
                 tx.put(msgpack.packb({"v": 1, "id": agent_id, "frame": t // a.period,
                                       "medium": "acoustic", "dst": -1, "tick": t,

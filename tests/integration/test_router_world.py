@@ -1,4 +1,5 @@
-"""The router with the real world process in lockstep: the same seed delivers the same frames.
+"""The router with the real world process: lockstep runs with the same seed deliver the same
+frames, and in realtime a frame is delivered only once the world's clock reached its arrival.
 
 Processes: ``shoal world`` (lockstep, a fixed number of ticks), ``shoal router``, and one agent
 host (``test_router_support.py agents``) whose 11 agents take turns to broadcast an acoustic
@@ -56,13 +57,13 @@ def world_up(endpoint: str, sim: str, world) -> None:
         session.close()
 
 
-def run(tmp, sim: str, seed: int) -> list:
+def run(tmp, sim: str, seed: int, mode: str = "lockstep") -> list:
     tmp.mkdir()
     path = scenario(tmp, sim)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     world = subprocess.Popen(
         [PYTHON, "-m", "shoal.cli", "world", path, "--listen", endpoint, "--sim", sim,
-         "--ticks", str(TICKS), "--mode", "lockstep", "--seed", str(seed), "--quiet"],
+         "--ticks", str(TICKS), "--mode", mode, "--seed", str(seed), "--quiet"],
         stdout=open(tmp / "world.log", "w"), stderr=subprocess.STDOUT, cwd=str(ROOT),
     )  # fmt: skip
     router = agents = None
@@ -88,9 +89,20 @@ def run(tmp, sim: str, seed: int) -> list:
     return sorted(tuple(r) for r in received if r[4] < (TICKS - 30) * 0.01)
 
 
+def test_realtime_delivery_waits_for_the_simulated_clock(tmp_path):
+    received = run(tmp_path / "rt", "rwrt", 42, mode="realtime")
+    assert len(received) > 20
+    for _dst, _src, _frame, _data, time_rx, time_sent, *_, seen in received:
+        # 40 bits of payload + 32 of overhead at 1 kbit/s, plus the time of flight
+        assert time_rx >= time_sent + 0.072
+        # the rx came only once the world's clock had reached its arrival (one tick of slack
+        # for sense and rx racing each other to the agent)
+        assert seen >= time_rx - 0.0101
+
+
 def test_two_lockstep_runs_with_the_same_seed_deliver_the_same_frames(tmp_path):
-    first = run(tmp_path / "a", "rwa", 42)
-    second = run(tmp_path / "b", "rwb", 42)
+    first = [r[:-1] for r in run(tmp_path / "a", "rwa", 42)]  # without the agents' clock
+    second = [r[:-1] for r in run(tmp_path / "b", "rwb", 42)]
     assert len(first) > 20
     assert first == second
     # a harsh channel: not every broadcast reaches every agent
