@@ -227,3 +227,21 @@ def test_unknown_keys_are_named():
     with pytest.raises(ScenarioError, match="metrics.eval_interval"):
         load_metrics(setup(metrics={"eval_interval": -1}))
     assert len(load_metrics(setup(metrics={"eval_interval": 0.5}))) == 6
+
+
+@pytest.mark.parametrize("name", ["explorer_supporters", "oil_spill", "realtime", "reef",
+                                  "symbiosis"])
+def test_every_shipped_scenario_gets_its_metrics(name):
+    from shoal.scenarios import load
+    assert len(load_metrics(Setup.from_scenario(load(name)))) >= 1
+
+
+def test_malformed_bus_messages_are_counted_and_skipped():
+    core = AnalyzerCore(setup())
+    core.eval(b"\xc1")
+    core.eval(protocol.encode("act", {"v": 1, "id": 1, "tick": 0}))
+    core.links(b"not msgpack")
+    assert core.events(b"") is None
+    assert core.rejected == 4
+    assert core.ctx.evals == {} and not core.ctx.links
+    assert core.state(state(0, POS)).values["alive"] == 5

@@ -16,7 +16,7 @@ import pytest
 from rerun.chunk import RrdReader
 from shoal.analyzer import load_events, load_run
 from shoal.analyzer.runlog import FILES, STATE_SCHEMA, read_stream
-from test_analyzer_support import MetricsWatcher, Run
+from test_analyzer_support import SHOAL, MetricsWatcher, Run
 
 pytestmark = pytest.mark.integration
 TICKS = 300
@@ -151,3 +151,27 @@ def test_killed_agent_shows_in_alive_within_one_tick_of_the_world_marking_it_dea
     assert tokens[-1] == 10
     supporters = metrics.column("alive.supporter").to_pylist()
     assert supporters[0] == 10 and supporters[-1] == 9
+
+
+def test_view_of_a_running_simulation_records_without_publishing_or_logging(tmp_path):
+    run = Run(tmp_path, "an_view")
+    watcher = None
+    try:
+        run.world(200)
+        run.start("view", [*SHOAL, "view", "--sim", run.sim, "--connect", run.endpoint,
+                           "--save", "view.rrd"])
+        run.wait_line("view", "ready")
+        watcher = MetricsWatcher(run)
+        run.default_agents([(1, 10)])
+        assert run.wait("world") == 0
+        assert run.wait("view", 60) == 0
+    finally:
+        if watcher is not None:
+            watcher.close()
+        run.stop()
+    assert watcher.messages == []  # shoal view publishes nothing
+    assert not (tmp_path / "runs").exists()
+    rows, _ = rrd_rows(tmp_path / "view.rrd")
+    assert rows["/metrics/alive"] == 201
+    assert all(rows[f"/world/agents/{i}"] == 201 for i in range(11))
+    assert "/world/terrain" in rows
