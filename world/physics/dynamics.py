@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from shoal.world.bodies import BodyModel
-from shoal.world.physics import fins, thrust
+from shoal.world.physics import fins, kernel, thrust
 from shoal.world.physics.bounds import cap_speed
 
 
@@ -49,6 +49,49 @@ def advance(
     """One step of dynamics; commands are already masked (zero rows for agents that can't act).
 
     ``current`` None means still water; ``thrust_cmd``/``fin_cmd`` None mean no actuation.
+    One compiled pass (:func:`shoal.world.physics.kernel.advance_bodies`); the same as
+    :func:`advance_numpy` to rounding. Without fins the heading and pitch arrays are returned
+    as they came.
+    """
+    n = vel.shape[0]
+    arr = kernel.kernel_array
+    new_vel = np.empty((n, 3))
+    new_heading = np.empty(n)
+    new_pitch = np.empty(n)
+    power = np.zeros(n) if thrust_cmd is not None else kernel.NO_POWER
+    kernel.advance_bodies(
+        arr(vel), arr(heading), arr(pitch), arr(density),
+        kernel.NO_VECTORS if current is None else arr(current),
+        kernel.NO_VECTORS if thrust_cmd is None else arr(thrust_cmd),
+        kernel.NO_FINS if fin_cmd is None else arr(fin_cmd),
+        arr(bodies.agent_fin_gain), arr(bodies.agent_pitch_max),
+        arr(bodies.agent_volume_per_mass), arr(bodies.agent_inv_mass),
+        arr(bodies.agent_drag_per_mass), arr(bodies.agent_thrust_max),
+        arr(bodies.agent_thrust_power_speed), arr(bodies.agent_speed_max), float(gravity),
+        float(dt), new_vel, new_heading, new_pitch, power,
+    )  # fmt: skip
+    if fin_cmd is None:
+        new_heading, new_pitch = heading, pitch
+    return Motion(vel=new_vel, heading=new_heading, pitch=new_pitch,
+                  thrust_power=power if thrust_cmd is not None else None)
+
+
+def advance_numpy(
+    bodies: BodyModel,
+    vel: np.ndarray,
+    heading: np.ndarray,
+    pitch: np.ndarray,
+    density: np.ndarray,
+    current: np.ndarray | None,
+    thrust_cmd: np.ndarray | None,
+    fin_cmd: np.ndarray | None,
+    gravity: float,
+    dt: float,
+) -> Motion:
+    """One step of dynamics; commands are already masked (zero rows for agents that can't act).
+
+    ``current`` None means still water; ``thrust_cmd``/``fin_cmd`` None mean no actuation.
+    The vectorised reference of :func:`advance` (tests compare the two).
     """
     rel = vel if current is None else vel - current
     rel_speed = np.sqrt(np.einsum("ij,ij->i", rel, rel))

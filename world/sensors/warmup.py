@@ -29,7 +29,10 @@ def kernel_array(values: object, dtype: DTypeLike = np.float64) -> NDArray:
 
 
 def warm_up() -> None:
-    """Compile or load every sensor kernel once per process (idempotent, ~0.1 s from cache)."""
+    """Compile or load every sensor kernel (and the step's dynamics kernel) once per process.
+
+    Idempotent; ~0.1–0.4 s when numba's cache is on disk, seconds the first time.
+    """
     global _WARM
     if _WARM:
         return
@@ -64,5 +67,8 @@ def warm_up() -> None:
     frames.world_to_body(pos, angles, angles)
     march.lines_clear(terrain, pos, pos[::-1], 1.0)
     march.segments_hit(terrain, pos, pos[::-1], 1.0)
+    from shoal.world.physics import kernel
+
+    kernel.warm_up()  # the step's dynamics kernel too: build_model calls this one function
     _WARM = True
 
