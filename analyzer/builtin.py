@@ -61,7 +61,7 @@ class StateEntropy(Metric):
 
     name = "state_entropy"
     prefix = "entropy"
-    keys = ("params", "default_width", "max_age", "bins")
+    keys = ("params", "kinds", "default_width", "max_age", "bins")
 
     def __init__(self, config: Mapping[str, Any], setup: Setup, *, where: str = "metrics") -> None:
         super().__init__(config, setup, where=where)
@@ -81,6 +81,11 @@ class StateEntropy(Metric):
         for key, spec in bins.items():
             self.bins[key] = _bin_spec(spec, f"{where}.bins.{key}")
         self.seen: list[str] = list(self.params or ())
+        kinds = config.get("kinds")
+        if kinds is not None and not (
+                isinstance(kinds, (list, tuple)) and all(isinstance(k, str) for k in kinds)):
+            raise ScenarioError(f"{where}.kinds", f"expected an array of kind names, got {kinds!r}")
+        self.members = np.array([kinds is None or k in kinds for k in setup.agent_kinds], bool)
 
     def update(self, frame: Frame, ctx: Context) -> Values:
         for key in ctx.params:
@@ -93,6 +98,7 @@ class StateEntropy(Metric):
             h = None
             if column is not None:
                 mask = frame.alive & (column.time[:n] >= frame.time - self.max_age)
+                mask[: self.members.size] &= self.members[:n]
                 if mask.any():
                     h = self._entropy(key, column, mask)
             values[f"entropy.{key}"] = h

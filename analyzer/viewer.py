@@ -3,8 +3,9 @@
 What is logged (entity paths):
 
 - ``world/terrain``: static :class:`rerun.Mesh3D` of the seabed, vertex colours by depth;
-- ``world/agents/<id>``: one point per agent (kind colour, grey when dead, radius from its kind),
-  or with more than ``max_agent_entities`` agents one batch entity ``world/agents/all``;
+- ``world/agents/<id>``: one point per agent (kind colour, grey when dead, radius from its kind)
+  with an arrow along its heading, or with more than ``max_agent_entities`` agents one batch
+  entity ``world/agents/all``;
 - ``world/signal``: line strips from the emitting Explorer to every listener within range and
   line of sight; ``world/links``: the router's links delivered at that tick;
 - ``world/droplets`` (points) and ``world/slick`` (points at the surface, darker = thicker), at
@@ -240,11 +241,17 @@ class Recorder:
         radii = np.array([self.radius.get(kinds[k] if k < len(kinds) else "", 0.4)
                           for k in frames[-1].kind.tolist()])
         if n <= self.options.max_agent_entities:
-            for i in range(n):
+            heading = np.stack([f.heading for f in frames])  # (T, N)
+            ahead = np.stack([np.cos(heading), np.sin(heading), np.zeros_like(heading)], -1)
+            for i in range(n):  # a point and a heading arrow of 4 radii, one entity per agent
                 self.rec.send_columns(
                     f"world/agents/{i}", indexes=index,
-                    columns=rr.Points3D.columns(positions=pos[:, i], colors=colors[:, i],
-                                                radii=np.full(len(frames), radii[i])))
+                    columns=[*rr.Points3D.columns(positions=pos[:, i], colors=colors[:, i],
+                                                  radii=np.full(len(frames), radii[i])),
+                             *rr.Arrows3D.columns(origins=pos[:, i],
+                                                  vectors=ahead[:, i] * (4 * radii[i]),
+                                                  colors=colors[:, i],
+                                                  radii=np.full(len(frames), 0.05))])
         else:
             self.rec.send_columns(
                 "world/agents/all", indexes=index,

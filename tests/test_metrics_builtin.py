@@ -245,3 +245,12 @@ def test_malformed_bus_messages_are_counted_and_skipped():
     assert core.rejected == 4
     assert core.ctx.evals == {} and not core.ctx.links
     assert core.state(state(0, POS)).values["alive"] == 5
+
+
+def test_state_entropy_restricted_to_kinds():
+    m = {"use": ["state_entropy"], "state_entropy": {"kinds": ["supporter"]}}
+    core = AnalyzerCore(setup(metrics=m))
+    core.eval(eval_msg(0, 0, {"state": "seek"}))
+    for i in range(1, 5):
+        core.eval(eval_msg(i, 0, {"state": "hold"}))
+    assert core.state(state(0, POS)).values["entropy.state"] == 0.0
