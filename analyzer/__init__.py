@@ -8,6 +8,16 @@ state and metrics to a run log (:mod:`.runlog`) and optionally streams to rerun
 See docs/analyzer.md.
 """
 
-from shoal.analyzer.runlog import load_events, load_run
+from __future__ import annotations
+
+from typing import Any
 
 __all__ = ["load_events", "load_run"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in __all__:  # imported on first use: pyarrow is not needed to build the CLI
+        from shoal.analyzer import runlog
+
+        return getattr(runlog, name)
+    raise AttributeError(f"module 'shoal.analyzer' has no attribute {name!r}")

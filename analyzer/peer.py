@@ -1,0 +1,167 @@
+"""The analyzer's Zenoh peer: subscriptions, the one FIFO queue, the worker loop, the sinks.
+
+Zenoh's callback threads only copy each payload into one FIFO queue (so the world, which
+publishes with BLOCK, never waits on the analyzer); a single worker thread takes messages in
+arrival order, computes the metrics of every state tick (:class:`AnalyzerCore`), publishes them
+on ``metrics``, appends state, metrics and events to the run log and hands the tick to the rerun
+:class:`~shoal.analyzer.viewer.Recorder`. The world's ``stop`` event ends the loop once the
+queue is quiet.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time as wallclock
+from typing import Any
+
+import zenoh
+from shoal.analyzer.context import LinkReport
+from shoal.analyzer.core import AnalyzerCore, TickResult
+from shoal.analyzer.runlog import RunLog
+from shoal.analyzer.viewer import Recorder
+from shoal.protocol import keys
+
+from shoal import protocol
+from shoal.errors import ShoalError
+
+log = logging.getLogger("shoal.analyzer")
+ENCODING = "application/msgpack"
+MAX_BACKLOG = 20000  # queued messages beyond which new states are dropped (counted)
+
+
+class AnalyzerProcess:
+    """Session-side declarations, the worker loop and the sinks of one analyzer."""
+
+    def __init__(self, core: AnalyzerCore, session: zenoh.Session, *, publish: bool = True,
+                 runlog: RunLog | None = None, recorder: Recorder | None = None) -> None:
+        self.core = core
+        self.session = session
+        self.sim = core.setup.sim
+        self.publish = publish
+        self.runlog = runlog
+        self.recorder = recorder
+        self.inbox: queue.SimpleQueue[tuple[str, Any, float]] = queue.SimpleQueue()
+        self.stop = threading.Event()
+        self.world_stopped = False
+        self.dropped = 0
+        self.declared: list[Any] = []
+        self.metrics_pub: zenoh.Publisher | None = None
+        self.new_links: list[LinkReport] = []
+        self.first_tick: int | None = None
+
+    def declare(self) -> None:
+        s, sim = self.session, self.sim
+        if self.publish:
+            self.metrics_pub = s.declare_publisher(
+                keys.metrics(sim), encoding=ENCODING,
+                congestion_control=zenoh.CongestionControl.DROP)
+            self.declared.append(self.metrics_pub)
+        for kind, key in (("state", keys.state(sim)), ("events", keys.events(sim)),
+                          ("eval", keys.eval_wildcard(sim)), ("links", keys.links(sim))):
+            self.declared.append(s.declare_subscriber(key, self._on(kind)))
+        self.declared.append(s.liveliness().declare_subscriber(
+            keys.alive_wildcard(sim), self._on_token, history=True))
+
+    def _on(self, kind: str):
+        put = self.inbox.put
+        monotonic = wallclock.monotonic
+
+        def callback(sample: zenoh.Sample) -> None:
+            if kind == "state" and self.inbox.qsize() > MAX_BACKLOG:
+                self.dropped += 1
+                return
+            put((kind, sample.payload.to_bytes(), monotonic()))
+        return callback
+
+    def _on_token(self, sample: zenoh.Sample) -> None:
+        try:
+            agent_id = keys.parse_id(str(sample.key_expr), "alive")
+        except Exception:  # noqa: BLE001 - a foreign token under alive/ is ignored
+            return
+        self.inbox.put(("token", (agent_id, sample.kind == zenoh.SampleKind.PUT),
+                        wallclock.monotonic()))
+
+    def fetch_terrain(self, timeout: float = 60.0) -> dict[str, Any] | None:
+        """The world's terrain (query retried until it answers, ``stop`` or ``timeout``)."""
+        deadline = wallclock.monotonic() + timeout
+        while not self.stop.is_set() and wallclock.monotonic() < deadline:
+            for reply in self.session.get(keys.terrain(self.sim), timeout=5.0):
+                if reply.ok is not None:
+                    try:
+                        return protocol.decode("terrain", reply.ok.payload.to_bytes())
+                    except ShoalError as exc:
+                        log.warning("analyzer: bad terrain reply: %s", exc)
+            self.stop.wait(0.25)
+        return None
+
+    def _terrain_thread(self) -> None:
+        msg = self.fetch_terrain()
+        if msg is not None and self.recorder is not None:
+            try:
+                self.recorder.set_terrain(msg)
+            except Exception as exc:  # noqa: BLE001 - the viewer must not stop the analyzer
+                log.warning("analyzer: could not log the terrain: %s", exc)
+
+    def handle(self, kind: str, data: Any, wall: float) -> None:
+        core = self.core
+        if kind == "state":
+            result = core.state(data, wall)
+            if result is not None:
+                self._tick(result)
+        elif kind == "events":
+            got = core.events(data)
+            if got is not None:
+                tick, time, events = got
+                if self.runlog is not None:
+                    self.runlog.append_events(tick, time, events)
+                if any(e.get("type") == "stop" for e in events):
+                    self.world_stopped = True
+        elif kind == "eval":
+            core.eval(data)
+        elif kind == "links":
+            report = core.links(data)
+            if report is not None:
+                self.new_links.append(report)
+        elif kind == "token":
+            core.token(*data)
+
+    def _tick(self, result: TickResult) -> None:
+        if self.first_tick is None:
+            self.first_tick = result.frame.tick
+        if self.metrics_pub is not None:
+            self.metrics_pub.put(result.payload)
+        if self.runlog is not None:
+            self.runlog.append(result.frame, result.values)
+        if self.recorder is not None:
+            self.recorder.submit(result.frame, result.values, self.new_links)
+        self.new_links = []
+
+    def run(self, *, linger: float = 0.3) -> None:
+        """Process messages until ``stop``, or until the world stopped and the queue is quiet."""
+        if self.recorder is not None:
+            threading.Thread(target=self._terrain_thread, name="terrain", daemon=True).start()
+        while not self.stop.is_set():
+            try:
+                kind, data, wall = self.inbox.get(timeout=linger if self.world_stopped else 0.2)
+            except queue.Empty:
+                if self.world_stopped:
+                    break
+                if self.runlog is not None:
+                    self.runlog.maybe_flush()
+                continue
+            self.handle(kind, data, wall)
+
+    def close(self) -> None:
+        self.stop.set()
+        for entity in self.declared:
+            try:
+                entity.undeclare()
+            except Exception:  # noqa: BLE001, S110 - shutting down anyway
+                pass
+        self.declared = []
+        if self.runlog is not None:
+            self.runlog.close()
+        if self.recorder is not None:
+            self.recorder.close()
