@@ -1,6 +1,6 @@
 """Each body's nearest other bodies within a reach, found on a uniform grid (a numba kernel).
 
-Bodies are binned into square columns over their horizontal bounding box (about two bodies
+Bodies are binned into square columns over their horizontal bounding box (about one body
 per column, never columns smaller than ``reach / 32`` nor larger than ``reach``); each query
 scans rings of columns outwards and stops once its ``k``-th nearest is closer than any
 unscanned column can be, or the rings pass ``reach``. The answer is that of a k-d tree query
