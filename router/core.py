@@ -229,12 +229,11 @@ class RouterCore:
         self.rejected += 1
         event: dict[str, Any] = {"type": "rejected", "key": key, "reason": reason[:1024]}
         out = Output()
-        if key_id is not None and key_id >= 0:
+        if key_id is not None:
             event["id"] = key_id
             tick = self.tick if self.tick is not None else 0
-            if not (0 <= key_id < self.n) and self.n:
-                pass  # unknown id: no one to tell (SPEC §6)
-            elif self._error_tick.get(key_id) != tick:  # one error per agent per tick
+            known = key_id < self.n  # an unknown id has no one to tell (SPEC §6)
+            if known and self._error_tick.get(key_id) != tick:  # one error per agent per tick
                 self._error_tick[key_id] = tick
                 out.errors.append((key_id, {"id": key_id, "tick": tick, "key": key[:512],
                                             "reason": reason[:1024]}))

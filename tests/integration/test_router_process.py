@@ -234,8 +234,15 @@ def test_bad_input_gets_reasons_and_the_router_keeps_going(tmp_path, setups):
     rx = s.bus.wait_for(s.bus.rx, 1)
     assert [m["data"] for m in rx] == [b"still here"]
     assert s.router.poll() is None
-    events = [e for m in s.bus.wait_for(s.bus.events, 1) for e in m["events"]]
-    rejected = [e for e in events if e["type"] == "rejected"]
+    deadline = time.monotonic() + 20
+    while True:  # the router's events for this tick may trail its rx
+        with s.bus.lock:
+            events = [e for m in s.bus.events for e in m["events"]]
+        rejected = [e for e in events if e["type"] == "rejected"]
+        delivered = any(e["type"] == "links" and e["delivered"] == 1 for e in events)
+        if (len(rejected) >= len(bad) + 2 and delivered) or time.monotonic() > deadline:
+            break
+        time.sleep(0.05)
     assert len(rejected) >= len(bad) + 1
     assert any(e["key"].endswith("/tx/abc") and "id" not in e for e in rejected)
     assert any(e["type"] == "links" and e["delivered"] == 1 for e in events)
