@@ -3,11 +3,13 @@
 Pure channel models (no networking): :mod:`~shoal.router.acoustic` (delay, Thorp absorption,
 transmission loss, Urick/Wenz noise, SNR), :mod:`~shoal.router.detection` (Eb/N0, BER by
 modulation, Rician fading, packet error), :mod:`~shoal.router.optical` (Beer–Lambert, beam
-spreading), :mod:`~shoal.router.los` (vectorised line of sight over the heightfield),
-:mod:`~shoal.router.keyed` (counter-based draws keyed by seed, sender, receiver, frame),
-:mod:`~shoal.router.sound` (travel times, fixed or gsw profile), :mod:`~shoal.router.links`
-(batch link evaluation), :mod:`~shoal.router.schedule` (frames in flight: interference,
-half-duplex, delivery at the simulated time), :mod:`~shoal.router.config` (the scenario's
-``[channel]`` table). :mod:`~shoal.router.process` is the ``shoal router`` Zenoh process.
+spreading), :mod:`~shoal.router.los` and :mod:`~shoal.router.los_kernel` (line of sight over
+the heightfield), :mod:`~shoal.router.keyed` (counter-based draws keyed by seed, sender,
+receiver, frame), :mod:`~shoal.router.sound` (travel times, fixed or gsw profile),
+:mod:`~shoal.router.links` (batch link evaluation and decisions), :mod:`~shoal.router.intervals`
+and :mod:`~shoal.router.schedule` (frames in flight: modem queues, interference, half-duplex),
+:mod:`~shoal.router.corrupt` (bit flips), :mod:`~shoal.router.tally` (counts per link),
+:mod:`~shoal.router.config` (the scenario's ``[channel]`` table). :mod:`~shoal.router.core`
+is the message logic and :mod:`~shoal.router.process` the ``shoal router`` Zenoh process.
 See docs/router.md.
 """
