@@ -330,3 +330,37 @@ def test_ideal_channel_delivers_every_frame_at_once_on_both_media():
     out = core.on_tx("s/tx/2", 2, msgpack.packb({"v": 1, "id": 2, "frame": 0,
                                                  "medium": "acoustic", "dst": 0, "data": b"b"}))
     assert [(r, m["src"], m["data"]) for r, m in out.rx] == [(0, 2, b"b")]
+
+
+@pytest.mark.parametrize("deliver_corrupted", [True, False])
+def test_corrupted_frames_are_delivered_flipped_or_dropped(deliver_corrupted):
+    import msgpack
+    from shoal.router.config import ChannelConfig
+    from shoal.router.core import RouterCore
+
+    from shoal import protocol
+
+    cfg = {"model": "acoustic", "threshold_db": -100.0, "deliver_corrupted": deliver_corrupted,
+           "interference": False, "half_duplex": False}
+    core = RouterCore(ChannelConfig.from_config(cfg, where="w"), seed=3, los=flat())
+    pos = np.array([[0.0, 0, -50], [5640.0, 0, -50]])  # PER of a 64-byte frame ~ 0.5
+    state = {"n": 2, "pos": protocol.pack_array(pos, "<f8"),
+             "alive": protocol.pack_array(np.ones(2), "u1")}
+    data = bytes(range(64))
+    core.on_state({"tick": 0, "time": 0.0, **state})
+    for frame in range(200):
+        core.on_tx("s/tx/0", 0, msgpack.packb({"v": 1, "id": 0, "frame": frame, "tick": 0,
+                                               "medium": "acoustic", "dst": 1, "data": data}))
+    rx = []
+    for t in range(1, 40):
+        rx += [m for _, m in core.on_state({"tick": t, "time": 10.0 * t, **state}).rx]
+    bad = [m for m in rx if m["corrupted"]]
+    good = [m for m in rx if not m["corrupted"]]
+    assert all(m["data"] == data for m in good) and 20 < len(good) < 180
+    if deliver_corrupted:
+        assert len(rx) == 200 and bad and all(len(m["data"]) == 64 for m in bad)
+        assert sum(m["data"] != data for m in bad) >= len(bad) * 0.8  # most errors hit payload
+    else:
+        assert not bad and len(rx) < 200
+    src, dst, counts = core.tally.table()
+    assert counts.sum() == 200
