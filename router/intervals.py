@@ -65,28 +65,44 @@ def overlap_sums_numpy(
 
 
 @numba.njit(cache=True, nogil=True)
-def _overlap_kernel(group, start, end, weight, ident, order, q_group, q_start, q_end, q_ident,
+def _overlap_kernel(group, start, end, weight, ident, q_group, q_start, q_end, q_ident,
                     longest, out):
-    # intervals sorted by (group, start) through ``order``; binary search each query's group
-    m = order.size
+    # bucket the intervals by group (counting sort), sort each bucket by start, then for each
+    # query binary-search its bucket and scan the candidates that start before it ends
+    n_groups = max(group.max(), q_group.max()) + 1
+    first = np.zeros(n_groups + 1, np.int64)
+    for k in range(group.size):
+        first[group[k] + 1] += 1
+    for g in range(n_groups):
+        first[g + 1] += first[g]
+    fill = first[:-1].copy()
+    order = np.empty(group.size, np.int64)
+    for k in range(group.size):
+        order[fill[group[k]]] = k
+        fill[group[k]] += 1
+    starts = np.empty(group.size)
+    for g in range(n_groups):
+        lo, hi = first[g], first[g + 1]
+        if hi - lo > 1:
+            bucket = order[lo:hi]
+            order[lo:hi] = bucket[np.argsort(start[bucket], kind="mergesort")]
+        for i in range(lo, hi):
+            starts[i] = start[order[i]]
     for q in range(q_group.size):
         g = q_group[q]
+        lo, hi = first[g], first[g + 1]
         lo_t = q_start[q] - longest - 1e-6
-        # first sorted position with (group, start) >= (g, lo_t)
-        lo, hi = 0, m
-        while lo < hi:
+        while lo < hi:  # first start >= lo_t
             mid = (lo + hi) // 2
-            k = order[mid]
-            if group[k] < g or (group[k] == g and start[k] < lo_t):
+            if starts[mid] < lo_t:
                 lo = mid + 1
             else:
                 hi = mid
         total = 0.0
         i = lo
-        while i < m:
+        stop = first[g + 1]
+        while i < stop and starts[i] < q_end[q] - EPSILON_S:
             k = order[i]
-            if group[k] != g or start[k] >= q_end[q] - EPSILON_S:
-                break
             if end[k] > q_start[q] + EPSILON_S and ident[k] != q_ident[q]:
                 total += weight[k]
             i += 1
@@ -108,15 +124,14 @@ def overlap_sums(
     out = np.zeros(q_group.size)
     if group.size == 0 or q_group.size == 0:
         return out
-    group = np.ascontiguousarray(group, dtype=np.int64)
-    start = np.ascontiguousarray(start, dtype=np.float64)
-    order = np.lexsort((start, group)).astype(np.int64)
-    longest = float((end - start).max())
-    _overlap_kernel(group, start, np.ascontiguousarray(end, dtype=np.float64),
-                    np.ascontiguousarray(weight, dtype=np.float64),
-                    np.ascontiguousarray(ident, dtype=np.int64), order,
-                    np.ascontiguousarray(q_group, dtype=np.int64),
-                    np.ascontiguousarray(q_start, dtype=np.float64),
-                    np.ascontiguousarray(q_end, dtype=np.float64),
-                    np.ascontiguousarray(q_ident, dtype=np.int64), longest, out)
+
+    def f64(x):
+        return np.ascontiguousarray(x, dtype=np.float64)
+
+    def i64(x):
+        return np.ascontiguousarray(x, dtype=np.int64)
+
+    start, end = f64(start), f64(end)
+    _overlap_kernel(i64(group), start, end, f64(weight), i64(ident), i64(q_group), f64(q_start),
+                    f64(q_end), i64(q_ident), float((end - start).max()), out)
     return out
