@@ -72,7 +72,7 @@ def parse_params(text: str | None) -> dict[str, Any]:
 def main(kind: str, *, agent_id: int | None = None, count: int = 1,
          behaviour: str | None = None, params: dict[str, Any] | None = None,
          network: Any = None, join_timeout: float = 30.0, eval_interval: float = 0.1,
-         quiet: bool = False) -> int:
+         dispatch: str = "inline", quiet: bool = False) -> int:
     """Join ``count`` agents of ``kind`` (ids ``agent_id..``) and run them until stopped."""
     try:
         cls = behaviour_for(kind, behaviour)
@@ -90,7 +90,7 @@ def main(kind: str, *, agent_id: int | None = None, count: int = 1,
         print(f"shoal agent: {exc}", file=sys.stderr)
         return 2
     host = AgentHost(session, options.sim, specs, join_timeout=join_timeout,
-                     eval_interval=eval_interval)
+                     eval_interval=eval_interval, dispatch=dispatch)
     previous = {sig: signal.signal(sig, lambda *_: host.request_stop())
                 for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
@@ -130,6 +130,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="give up when no world answers within S seconds (default 30)")
     p.add_argument("--eval-interval", type=float, default=0.1, metavar="S",
                    help="simulated seconds between eval/<id> reports (0: none; default 0.1)")
+    p.add_argument("--dispatch", choices=("inline", "thread"), default="inline",
+                   help="handle senses on Zenoh's thread (inline) or a host thread (thread)")
     p.add_argument("--quiet", action="store_true", help="no start line on stdout")
     net.add_network_arguments(p)
     p.set_defaults(func=_run_cli)
@@ -144,4 +146,4 @@ def _run_cli(args: argparse.Namespace) -> int:
         return 2
     return main(args.kind, agent_id=args.id, count=args.count, behaviour=args.behaviour,
                 params=params, network=args, join_timeout=args.join_timeout,
-                eval_interval=args.eval_interval, quiet=args.quiet)
+                eval_interval=args.eval_interval, dispatch=args.dispatch, quiet=args.quiet)

@@ -10,9 +10,10 @@ declared ``act/<id>`` publisher), as protocol/SPEC.md §5 asks:
    ``sense/<id>`` subscriber (and ``error/<id>``; ``rx/<id>``, ``tx/<id>``, ``eval/<id>`` only
    when the behaviour uses them), *then* the liveliness token, so no sense after the token is
    missed;
-3. every ``sense/<id>`` runs, on Zenoh's receiving thread: unpack, ``behaviour.act``, pack, put
-   (with the sense's tick). Nothing else happens per message: no thread hand-off, no validation
-   of the world's own output beyond the version and tick;
+3. every ``sense/<id>`` runs, on Zenoh's receiving thread (``dispatch="inline"``, the default)
+   or on the host's main thread fed by a queue (``dispatch="thread"``): unpack,
+   ``behaviour.act``, pack, put (with the sense's tick). Nothing else happens per message: no
+   validation of the world's own output beyond the version and tick;
 4. stop on SIGINT/SIGTERM, when the world announces its stop (a ``stop`` event on
    ``world/events``), or when senses stop coming and ``world/ctl`` no longer answers (the world is
    gone). Tokens are undeclared first, so the world marks the agents dead at once.
@@ -24,6 +25,7 @@ a bug to see, not a silent no-op.
 from __future__ import annotations
 
 import logging
+import queue
 import sys
 import threading
 import time as wallclock
@@ -46,6 +48,9 @@ log = logging.getLogger("shoal.agents")
 _packb = msgpack.packb
 _unpackb = msgpack.unpackb
 
+DISPATCH = ("inline", "thread")
+"""Where senses are handled: on Zenoh's receiving thread (default: no hand-off, measured 1.8x
+the cycle rate of a queue for 11 agents), or on the host's main thread fed by a queue."""
 JOIN_RETRY = 0.2
 IDLE_CHECK = 2.0
 """Wall seconds without any sense after which the host asks ``world/ctl`` whether it is gone."""
@@ -92,7 +97,7 @@ class AgentHost:
 
     def __init__(self, session: zenoh.Session, sim: str, specs: Sequence[AgentSpec], *,
                  join_timeout: float = 30.0, eval_interval: float = 0.1,
-                 out: Any = None) -> None:
+                 dispatch: str = "inline", out: Any = None) -> None:
         if not specs:
             raise AgentError("no agents to host")
         self.session = session
@@ -101,6 +106,10 @@ class AgentHost:
         self.specs = list(specs)
         self.join_timeout = float(join_timeout)
         self.eval_interval = float(eval_interval)
+        if dispatch not in DISPATCH:
+            raise AgentError(f"dispatch: expected one of {', '.join(DISPATCH)}, got {dispatch!r}")
+        self.dispatch = dispatch
+        self._queue: queue.SimpleQueue[tuple[_Slot, bytes]] = queue.SimpleQueue()
         self.out = out if out is not None else sys.stderr
         self.slots: list[_Slot] = []
         self.stop_event = threading.Event()
@@ -194,6 +203,13 @@ class AgentHost:
 
     # -- hot path (Zenoh threads) -----------------------------------------------------------
     def _sense_callback(self, slot: _Slot) -> Callable[[zenoh.Sample], None]:
+        if self.dispatch == "thread":
+            put = self._queue.put
+
+            def enqueue(sample: zenoh.Sample) -> None:
+                put((slot, sample.payload.to_bytes()))
+            return enqueue
+
         def on_sense(sample: zenoh.Sample) -> None:
             if self.stop_event.is_set():
                 return
@@ -301,9 +317,39 @@ class AgentHost:
             return bool(stopped)
         return True
 
+    def _serve_queue(self, wait: float) -> None:
+        """Handle queued senses on this thread until none arrives within ``wait`` seconds."""
+        get, get_nowait = self._queue.get, self._queue.get_nowait
+        handle = self.handle_sense
+        stop = self.stop_event
+        try:
+            item = get(timeout=wait)
+        except queue.Empty:
+            return
+        while not stop.is_set():
+            try:
+                handle(*item)
+            except Exception:  # noqa: BLE001 - reported and the host stops
+                self.fail(f"agent {item[0].id}: {traceback.format_exc()}")
+                return
+            try:
+                item = get_nowait()
+            except queue.Empty:
+                try:
+                    item = get(timeout=wait)
+                except queue.Empty:
+                    return
+
     def run(self) -> int:
         """Serve senses until stopped; 0 after a clean stop, 1 after a failure."""
-        while not self.stop_event.wait(0.25):
+        threaded = self.dispatch == "thread"
+        while not self.stop_event.is_set():
+            if threaded:
+                self._serve_queue(0.25)
+            elif self.stop_event.wait(0.25):
+                break
+            if self.stop_event.is_set():
+                break
             if wallclock.monotonic() - self._last_sense > IDLE_CHECK:
                 if self.world_gone():
                     print(f"agents {self.id_text()}: the world is gone; stopping",

@@ -1,0 +1,223 @@
+"""Lockstep cycle rate end to end: world process + N agents hosted in one process.
+
+For each N the bench writes the default scenario with N agents (1 Explorer, N-1 Supporters),
+starts ``shoal world`` on a free loopback port, hosts the N agents here with
+:class:`shoal.agents.runner.AgentHost` (the real SDK and behaviours), and measures lockstep
+cycles per second from the agents' side: the wall time between the first sense of tick W (after
+warm-up) and the last sense of the final tick. The row ``default`` runs the packaged default
+scenario unchanged (11 agents). Beside it, the raw Zenoh rate of the same machine in the same
+run: a subscriber process counts Python-to-Python puts through a declared publisher to one key,
+and to 1000 keys round-robin (BLOCK, as the per-tick streams use).
+
+    .venv/bin/python bench/cycle.py                  # N = default, 10, 100, 1000
+    .venv/bin/python bench/cycle.py --n 100 --profile   # cProfile of the agent side
+
+Targets (2-core machine): default >= 1000 cycles/s; N = 1000 >= 20 cycles/s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import os
+import pstats
+import re
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import zenoh
+from shoal.agents.cli import behaviour_for
+from shoal.agents.runner import AgentHost, AgentSpec
+from shoal.scenarios import default_path
+
+from shoal import net
+
+PY = sys.executable
+
+SUBSCRIBER = r"""
+import sys, time, zenoh
+zenoh.init_log_from_env_or("error")
+c = zenoh.Config()
+c.insert_json5("listen/endpoints", '["%s"]')
+c.insert_json5("scouting/multicast/enabled", "false")
+s = zenoh.open(c)
+n = [0]; t = [0.0, 0.0]
+def on(sample):
+    if n[0] == 0: t[0] = time.perf_counter()
+    n[0] += 1; t[1] = time.perf_counter()
+sub = s.declare_subscriber("bench/raw/**", on)
+done = []
+fin = s.declare_subscriber("bench/done", lambda smp: done.append(1))
+print("ready", flush=True)
+while not done: time.sleep(0.01)
+time.sleep(0.2)
+print(n[0], t[1] - t[0], flush=True)
+"""
+
+
+def raw_rate(keys: int, count: int) -> float:
+    """Puts per second received by another Python process, to ``keys`` keys round-robin."""
+    endpoint = f"tcp/127.0.0.1:{net.free_port()}"
+    proc = subprocess.Popen([PY, "-c", SUBSCRIBER % endpoint], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        proc.stdout.readline()
+        session = net.open_session({"connect": [endpoint], "sim": "bench"})
+        pubs = [session.declare_publisher(f"bench/raw/{k}",
+                                          congestion_control=zenoh.CongestionControl.BLOCK)
+                for k in range(keys)]
+        time.sleep(0.5)  # routes settle
+        payload = b"x" * 64
+        for i in range(count):
+            pubs[i % keys].put(payload)
+        session.put("bench/done", b"", congestion_control=zenoh.CongestionControl.BLOCK)
+        received, elapsed = proc.stdout.readline().split()
+        session.close()
+        return int(received) / max(float(elapsed), 1e-9)
+    finally:
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def scenario_with(n: int, folder: Path) -> Path:
+    """The default scenario with 1 Explorer and n-1 Supporters."""
+    text = default_path().read_text()
+    text, k = re.subn(r"(kind = \"supporter\"\nbehaviour = [^\n]+\ncount = )\d+",
+                      rf"\g<1>{n - 1}", text)
+    if k != 1:
+        raise SystemExit("bench/cycle.py: cannot find the supporter group's count")
+    path = folder / f"cycle_{n}.toml"
+    path.write_text(text)
+    return path
+
+
+class Meter:
+    """Wraps ``AgentHost.handle_sense``: timestamps of ticks and (optionally) a profile."""
+
+    def __init__(self, host: AgentHost, n: int, warmup: int, last: int, profile: bool) -> None:
+        self.host = host
+        self.n = n
+        self.warmup = warmup
+        self.last = last
+        self.t_first: float | None = None
+        self.t_last: float | None = None
+        self.count_last = 0
+        self.busy = 0.0
+        self.profiles: dict[int, cProfile.Profile] = {}
+        self.profile = profile
+        self.inner = host.handle_sense
+        host.handle_sense = self.handle  # type: ignore[method-assign]
+
+    def handle(self, slot, data: bytes) -> None:
+        if self.profile:
+            ident = threading.get_ident()
+            if ident not in self.profiles:
+                self.profiles[ident] = cProfile.Profile()
+                self.profiles[ident].enable()
+        t0 = time.perf_counter()
+        self.inner(slot, data)
+        t1 = time.perf_counter()
+        tick = slot.last_tick
+        if tick >= self.warmup:
+            self.busy += t1 - t0
+            if tick == self.warmup and self.t_first is None:
+                self.t_first = t0
+            if tick == self.last:
+                self.count_last += 1
+                self.t_last = t1
+                if self.count_last == self.n:
+                    for prof in self.profiles.values():
+                        prof.disable()
+
+
+def run_cycle(path: Path, n: int, ticks: int, profile: bool, dispatch: str) -> dict:
+    endpoint = f"tcp/127.0.0.1:{net.free_port()}"
+    sim = f"bench-{n}"
+    world = subprocess.Popen(
+        [PY, "-m", "shoal.cli", "world", str(path), "--sim", sim, "--listen", endpoint,
+         "--ticks", str(ticks), "--join-timeout", "120"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    session = net.open_session({"connect": [endpoint], "sim": sim})
+    from shoal.scenarios import load
+
+    scenario = load(path)
+    specs = [AgentSpec(kind=g.kind, behaviour=behaviour_for(g.kind, g.behaviour), id=i)
+             for g in scenario.agents for i in g.ids]
+    host = AgentHost(session, sim, specs, join_timeout=120, eval_interval=0, dispatch=dispatch)
+    warmup = min(20, ticks // 5)
+    meter = Meter(host, len(specs), warmup, ticks - 1, profile)
+    try:
+        host.join()
+        host.run()
+    finally:
+        host.close()
+        session.close()
+        out, err = world.communicate(timeout=60)
+    if meter.t_first is None or meter.t_last is None:
+        raise SystemExit(f"bench/cycle.py: N={n}: no complete run\n{out}\n{err}")
+    cycles = (ticks - 1 - warmup) / (meter.t_last - meter.t_first)
+    world_ms = next((line.split("ms per cycle:")[1].strip() for line in out.splitlines()
+                     if "ms per cycle" in line), "")
+    result = {"n": len(specs), "cycles": cycles, "agent_cycles": cycles * len(specs),
+              "agent_share": meter.busy / (meter.t_last - meter.t_first), "world_ms": world_ms}
+    if profile and meter.profiles:
+        stats = io.StringIO()
+        merged = pstats.Stats(*meter.profiles.values(), stream=stats)
+        merged.sort_stats("cumulative").print_stats(18)
+        result["profile"] = stats.getvalue()
+    return result
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--n", type=int, nargs="*", default=None,
+                        help="agent counts (default: default 10 100 1000; 0 = the default)")
+    parser.add_argument("--profile", action="store_true", help="cProfile the agent side")
+    parser.add_argument("--raw-count", type=int, default=200_000)
+    parser.add_argument("--dispatch", choices=("thread", "inline"), default="inline",
+                        help="where the host handles senses (AgentHost dispatch)")
+    args = parser.parse_args()
+    print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores shared; noisy when high)")
+    sizes = args.n if args.n else [0, 10, 100, 1000]
+    raw1 = raw_rate(1, args.raw_count)
+    raw1000 = raw_rate(1000, args.raw_count)
+    print(f"raw Zenoh puts/s, Python -> Python: 1 key {raw1:,.0f}; 1000 keys {raw1000:,.0f}")
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in sizes:
+            if n == 0:
+                path, ticks = default_path(), 3000
+            else:
+                path = scenario_with(n, Path(tmp))
+                ticks = max(60, min(3000, 30_000 // n))
+            r = run_cycle(path, n, ticks, args.profile, args.dispatch)
+            r["label"] = "default" if n == 0 else str(n)
+            rows.append(r)
+            print(f"  N={r['label']:>7}: {r['cycles']:8.1f} cycles/s "
+                  f"{r['agent_cycles']:10,.0f} agent-cycles/s  (agent side "
+                  f"{100 * r['agent_share']:.0f}% of wall; world ms/cycle: {r['world_ms']})",
+                  flush=True)
+            if "profile" in r:
+                print(r["profile"])
+    print(f"\nload average after: {os.getloadavg()[0]:.2f}; dispatch {args.dispatch}")
+    print(f"{'N':>8} {'cycles/s':>10} {'agent-cycles/s':>15} {'/ raw 1 key':>12} "
+          f"{'/ raw 1000 keys':>16} {'target':>8}")
+    for r in rows:
+        target = 1000.0 if r["label"] == "default" else 20.0 if r["n"] >= 1000 else None
+        verdict = "" if target is None else ("ok" if r["cycles"] >= target else "MISS")
+        tgt = "" if target is None else f">={target:.0f} {verdict}"
+        print(f"{r['label']:>8} {r['cycles']:10.1f} {r['agent_cycles']:15,.0f} "
+              f"{r['agent_cycles'] / raw1:12.4f} {r['agent_cycles'] / raw1000:16.4f} {tgt:>8}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
