@@ -31,7 +31,7 @@ from typing import Any
 
 import zenoh
 from shoal.protocol import keys
-from shoal.world.runtime_clock import LockstepGate, RealtimePacer, SectionTimes
+from shoal.world.runtime_clock import LockstepGate, RealtimePacer, SectionTimes, Waker
 from shoal.world.runtime_ctl import CtlDesk
 from shoal.world.runtime_engine import ClockSettings, Engine
 from shoal.world.runtime_ingress import ActInbox, Rejections, parse_id
@@ -43,6 +43,7 @@ from shoal import protocol
 log = logging.getLogger("shoal.world")
 
 CLOCK_PARAMS = ("cycle", "lockstep_timeout")
+ACT_QUEUE = 1 << 16  # lockstep: acts queued in zenoh (Rust) until the world's thread drains them
 LINGER = 0.25  # seconds between the final publish and closing the session
 
 
@@ -63,7 +64,7 @@ class WorldProcess:
         self.gate = LockstepGate()
         self.pacer = RealtimePacer(self.cycle)
         self.times = SectionTimes()
-        self.roster = Roster(engine.slot_kinds, on_death=self.gate.gone)
+        self.roster = Roster(engine.slot_kinds, on_death=self._on_death)
         self.ctl = CtlDesk(self._check_set)
         self.outbox = Outbox(session, self.prefix, n, protocol.encode, protocol.encode_sense)
         self.rejections = Rejections(n, self._send_error)
@@ -83,14 +84,28 @@ class WorldProcess:
         self.last_state: bytes | None = None
         self._terrain: bytes | None = None
         self._declared: list[Any] = []
+        self._acts: Any = None  # lockstep: the act subscriber's FIFO channel
+        self._wake_key = f"{self.prefix}/act/wake"
+        self.waker: Waker | None = None
 
     # -- set-up ------------------------------------------------------------------------------
     def declare(self) -> None:
         """Declare the subscribers and queryables (publishers are declared by the Outbox)."""
         s, p = self.session, self.prefix
+        if self.lockstep:
+            # drained by the world's own thread while it waits: no callback thread contends
+            # with the loop for the GIL (at 1000 agents that contention cost ~15 µs per act)
+            acts = s.declare_subscriber(f"{p}/act/*", zenoh.handlers.FifoChannel(ACT_QUEUE))
+            self._acts = acts
+            self.waker = Waker(lambda: s.put(self._wake_key, b"",
+                                             allowed_destination=zenoh.Locality.SESSION_LOCAL))
+        else:
+            # realtime: the loop sleeps most of the cycle; acts are handled as they come, on
+            # Zenoh's network thread (no thread hop)
+            acts = s.declare_subscriber(
+                f"{p}/act/*", zenoh.handlers.Callback(self.inbox.on_sample, indirect=False))
         self._declared = [
-            s.declare_subscriber(f"{p}/act/*",
-                                 zenoh.handlers.Callback(self.inbox.on_sample, indirect=False)),
+            acts,
             s.liveliness().declare_subscriber(f"{p}/alive/*", self.roster.on_liveliness,
                                               history=True),
             s.declare_queryable(f"{p}/world/join", self._on_join),
@@ -252,6 +267,7 @@ class WorldProcess:
             "cycle_rate": round(self.cycle_rate, 3),
             "mean_cycle_rate": round(self.mean_cycle_rate(), 3),
             "cycle_ms": self.times.mean_ms(),
+            "act_callbacks_ms": round(1e3 * self.inbox.busy / max(self.times.cycles, 1), 4),
             "deadline_misses": self.deadline_misses,
             "lockstep_timeouts": self.lockstep_timeouts,
             "rejected": self.rejections.total,
@@ -274,6 +290,38 @@ class WorldProcess:
         self.stop_event.set()
         self.ctl.wake.set()
         self.gate.interrupt()
+        if self.waker is not None:
+            self.waker.wake()
+
+    def _on_death(self, agent_id: int) -> None:
+        """A live agent's token went (liveliness thread): stop waiting for it at once."""
+        self.gate.gone(agent_id)
+        if self.waker is not None:
+            self.waker.wake()
+
+    def _drain_acts(self, deadline: float | None) -> None:
+        """Handle queued acts; with ``deadline``, block until the gate is done or it passes."""
+        channel, inbox, gate, wake_key = self._acts, self.inbox, self.gate, self._wake_key
+        waker = self.waker
+        armed = False
+        try:
+            while True:
+                sample = channel.try_recv()
+                if sample is None:
+                    if (deadline is None or gate.done() or self.stop_event.is_set()
+                            or wallclock.perf_counter() >= deadline):
+                        return
+                    if not armed and waker is not None:
+                        waker.arm(deadline)
+                        armed = True
+                    sample = channel.recv()
+                if str(sample.key_expr) != wake_key:
+                    inbox.on_sample(sample)
+                if deadline is not None and gate.done() and armed:
+                    return
+        finally:
+            if armed and waker is not None:
+                waker.disarm()
 
     # -- the loop ----------------------------------------------------------------------------
     def _apply_roster(self) -> None:
@@ -315,7 +363,8 @@ class WorldProcess:
 
     def _collect(self) -> None:
         if self.lockstep:
-            missing = self.gate.wait(self.lockstep_timeout)
+            self._drain_acts(wallclock.perf_counter() + self.lockstep_timeout)
+            missing = self.gate.wait(0.0)
             if missing and not self.stop_event.is_set():
                 self.lockstep_timeouts += 1
                 self._event({"type": "lockstep_timeout", "missing": missing[:64],
@@ -330,7 +379,9 @@ class WorldProcess:
     def _wait_paused(self) -> None:
         self.outbox.clock(self.engine.tick, self.engine.time, self.engine.dt, self.mode, False)
         while not self.stop_event.is_set() and not self.ctl.may_run():
-            self.ctl.wake.wait(0.25)
+            self.ctl.wake.wait(0.05)
+            if self._acts is not None:
+                self._drain_acts(None)  # keep the queue short; these acts are late or early
         self.pacer.restart()
 
     def run(self) -> int:
@@ -405,6 +456,8 @@ class WorldProcess:
             except Exception:  # noqa: BLE001, S110
                 pass
         self._declared = []
+        if self.waker is not None:
+            self.waker.close()
         self.outbox.close()
 
 
@@ -516,7 +569,8 @@ def main(scenario: str | None = None, *, sim: str | None = None, mode: str | Non
               f"{st['lockstep_timeouts']} lockstep timeouts, {st['rejected']} rejected messages)",
               flush=True)
         sections = ", ".join(f"{k} {v:.3f}" for k, v in st["cycle_ms"].items())
-        print(f"world {settings.sim}: ms per cycle: {sections}", flush=True)
+        print(f"world {settings.sim}: ms per cycle: {sections} (acts handled: "
+              f"{st['act_callbacks_ms']:.3f})", flush=True)
     return code
 
 

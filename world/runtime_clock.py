@@ -8,15 +8,16 @@ burst of short cycles, which would break the one-action-per-cycle model).
 Lockstep: :class:`LockstepGate` is armed at the start of tick ``t`` with the set of live agents
 the world waits for; the act ingress calls :meth:`LockstepGate.arrived` for each agent's first
 act with tick ``t`` and the liveliness tracker calls :meth:`LockstepGate.gone` when a token
-disappears. :meth:`LockstepGate.wait` returns as soon as nobody is pending, or after the
-timeout, or when :meth:`LockstepGate.interrupt` is called (ctl stop, a signal).
+disappears. The world drains the act channel on its own thread until the gate is done; when
+the channel is empty it blocks in ``recv()``, and :class:`Waker` ends that block on a death, a
+stop or the lockstep deadline.
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 
 class RealtimePacer:
@@ -103,6 +104,10 @@ class LockstepGate:
             if not self._pending:
                 self._done.set()
 
+    def done(self) -> bool:
+        """Whether nobody is pending any more (or the wait was interrupted)."""
+        return self._done.is_set()
+
     def interrupt(self) -> None:
         """Wake a waiting :meth:`wait` at once (stop, pause, signal)."""
         self._done.set()
@@ -143,3 +148,61 @@ class SectionTimes:
         """Mean milliseconds per cycle of every section so far."""
         n = max(self.cycles, 1)
         return {name: round(1e3 * t / n, 4) for name, t in self.total.items()}
+
+
+class Waker:
+    """Ends a blocking ``recv()`` on the act channel: a session-local put on a wake key.
+
+    The lockstep wait drains the act channel on the world's own thread and blocks in
+    ``recv()`` when it is empty; a death, a stop or the lockstep deadline must end that block.
+    :meth:`wake` puts an empty message on ``key`` (delivered only inside this session);
+    :meth:`arm` makes a watchdog thread call it at a deadline unless :meth:`disarm` comes first.
+    """
+
+    def __init__(self, put: Callable[[], None]) -> None:
+        self._put = put
+        self._cond = threading.Condition()
+        self._deadline: float | None = None
+        self._closed = False
+        self._thread = threading.Thread(target=self._watch, name="shoal-world-waker",
+                                        daemon=True)
+        self._thread.start()
+
+    def wake(self) -> None:
+        try:
+            self._put()
+        except Exception:  # noqa: BLE001, S110 - the session is closing: nobody to wake
+            pass
+
+    def arm(self, deadline: float) -> None:
+        """Wake at ``deadline`` (``time.perf_counter`` seconds)."""
+        with self._cond:
+            self._deadline = deadline
+            self._cond.notify()
+
+    def disarm(self) -> None:
+        with self._cond:
+            self._deadline = None
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify()
+        self._thread.join(2.0)
+
+    def _watch(self) -> None:
+        with self._cond:
+            while not self._closed:
+                if self._deadline is None:
+                    self._cond.wait()
+                    continue
+                remaining = self._deadline - time.perf_counter()
+                if remaining > 0:
+                    self._cond.wait(remaining)
+                    continue
+                self._deadline = None
+                self._cond.release()
+                try:
+                    self.wake()
+                finally:
+                    self._cond.acquire()

@@ -20,6 +20,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from time import perf_counter
 from typing import Any
 
 from shoal.protocol import keys
@@ -169,6 +170,7 @@ class ActInbox:
         self.received = 0
         self.accepted = 0
         self.late = 0
+        self.busy = 0.0  # seconds spent in on_sample
 
     def open_tick(self, tick: int) -> None:
         """Collect acts answering the sense of ``tick`` from now on."""
@@ -177,7 +179,8 @@ class ActInbox:
         self._rejections.tick = tick
 
     def on_sample(self, sample: Any) -> None:
-        """Zenoh subscriber callback for ``act/*``: never raises."""
+        """Zenoh subscriber callback for ``act/*``: never raises; its time is summed in ``busy``."""
+        t0 = perf_counter()
         try:
             key = str(sample.key_expr)
             payload = sample.payload.to_bytes()
@@ -185,6 +188,7 @@ class ActInbox:
             self._rejections.reject("act/?", f"unreadable sample: {exc}", None)
             return
         self.receive(key, payload)
+        self.busy += perf_counter() - t0
 
     def receive(self, key: str, payload: bytes) -> None:
         """Handle one act message (also used directly by tests)."""

@@ -12,6 +12,7 @@ import os
 import signal
 import time
 
+import msgpack
 import numpy as np
 import pytest
 from runtime_world_support import HERE, Watcher, free_port, start, stop
@@ -220,3 +221,26 @@ def test_realtime_reports_deadline_misses_consistently(run_factory):
     assert [e["misses"] for e in misses] == list(range(1, len(misses) + 1))
     assert all(e["overrun"] > 0 for e in misses)
     assert w.states[-1]["tick"] == ticks
+
+
+def test_lockstep_timeout_when_a_live_agent_stays_silent(run_factory):
+    run = run_factory(10**9, [list(range(1, N))], extra=["--lockstep-timeout", "0.1"])
+    w = run.watcher
+    # the test itself takes slot 0: joins, shows its token, never acts
+    reply = next(iter(w.session.get(f"{w.prefix}/world/join", timeout=5.0,
+                                    payload=msgpack.packb({"v": 1, "kind": "explorer",
+                                                           "id": 0}))))
+    assert msgpack.unpackb(reply.ok.payload.to_bytes())["ok"]
+    token = w.session.liveliness().declare_token(f"{w.prefix}/alive/0")
+    assert w.wait_for(lambda w: sum(e["type"] == "lockstep_timeout" for e in w.events) >= 3, 30)
+    timeouts = [e for e in w.events if e["type"] == "lockstep_timeout"]
+    assert all(e["missing"] == [0] and e["count"] == 1 for e in timeouts)
+    tick = w.last_tick()
+    token.undeclare()  # the silent agent leaves: no more waiting, the world speeds up
+    assert w.wait_for(lambda w: any(e["type"] == "death" and e["id"] == 0 for e in w.events), 10)
+    assert w.wait_for(lambda w: w.clocks[-1]["tick"] > tick + 200, 30)
+    status = w.ctl({"cmd": "status"})["status"]
+    assert status["lockstep_timeouts"] == len([e for e in w.events
+                                               if e["type"] == "lockstep_timeout"])
+    assert w.ctl({"cmd": "stop"})["ok"]
+    assert run.wait_world(20) == 0
