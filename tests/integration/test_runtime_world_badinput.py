@@ -53,7 +53,11 @@ def test_bad_input_on_every_inbound_key(tmp_path):
         ]
         # an out-of-range value for the tick being collected: paused, so it cannot be late
         assert w.ctl({"cmd": "pause"})["ok"]
-        paused_at = w.ctl({"cmd": "status"})["status"]["tick"]
+        # the pause takes effect at the next cycle boundary: wait until the tick stands still
+        paused_at = -1
+        while (tick_now := w.ctl({"cmd": "status"})["status"]["tick"]) != paused_at:
+            paused_at = tick_now
+            time.sleep(0.2)
         s.put(f"{p}/act/3", msgpack.packb({"v": 1, "id": 3, "tick": paused_at,
                                            "thrust": [3.0, 0.0, 0.0]}))
         assert w.wait_for(lambda w: len(w.errors[3]) == 1, 5)
