@@ -5,10 +5,13 @@ What it starts, each as its own OS process (``python -m shoal.cli ...``):
 1. the world (``shoal world``), listening on ``tcp/127.0.0.1:<port>`` (7447 if free, else any
    free port; ``--listen`` overrides; with ``--discover`` on all interfaces);
 2. the router (``shoal router``) when ``shoal.router.process`` exists and the scenario has a
-   ``[channel]`` table, and the analyzer (``shoal analyzer``) when ``shoal.analyzer.process``
-   exists and the scenario has ``[metrics]`` (``--no-router``, ``--no-analyzer`` skip them);
+   ``[channel]`` table, and the analyzer (``shoal analyzer``, with ``--rerun``, ``--save``,
+   ``--web``, ``--viewer-url``, ``--grpc-port``, ``--web-port``, ``--run-dir``, ``--runs``,
+   ``--no-log`` passed through) when ``shoal.analyzer.process`` exists (``--no-router``,
+   ``--no-analyzer`` skip them);
 3. every agent: Python groups through ``shoal agent KIND --id N --behaviour B`` (one process per
-   agent, or ``--per-process K`` agents per process), other languages through the group's
+   agent, or ``--per-process K`` agents per process; ``--eval-interval`` from ``[metrics]
+   eval_interval``), other languages through the group's
    ``command`` with ``--id N --connect ENDPOINT --sim NAME`` appended.
 
 Every child connects to the world's endpoint (and the peers gossip their own). Nothing waits for
@@ -52,8 +55,13 @@ from shoal.runstate import RunState, remove_run_state, run_dir, write_run_state
 PYTHON_SHOAL = [sys.executable, "-m", "shoal.cli"]
 _unpackb = msgpack.unpackb
 OPTIONAL = {"router": ("shoal.router.process", "channel"),
-            "analyzer": ("shoal.analyzer.process", "metrics")}
-"""Optional components: the module that must exist and the scenario table that asks for it."""
+            "analyzer": ("shoal.analyzer.process", None)}
+"""Optional components: the module that must exist and the scenario table that asks for it
+(None: always, when the module exists)."""
+ANALYZER_FLAGS = (("--rerun", False), ("--save", True), ("--web", False), ("--viewer-url", True),
+                  ("--grpc-port", True), ("--web-port", True), ("--run-dir", True),
+                  ("--runs", True), ("--no-log", False))
+"""``shoal run`` flags passed through to ``shoal analyzer`` (flag, takes a value)."""
 
 
 @dataclass(frozen=True)
@@ -69,6 +77,7 @@ class RunOptions:
     analyzer: bool = True
     quiet: bool = False
     network: net.NetworkOptions | None = None
+    analyzer_args: tuple[str, ...] = ()
 
 
 def module_present(name: str) -> bool:
@@ -107,11 +116,14 @@ def plan(scenario: Any, scenario_arg: str, sim: str, opts: RunOptions,
     components = [Component("world", "world", world_argv, log_dir)]
     raw: Mapping[str, Any] = scenario.raw
     for name, (module, table) in OPTIONAL.items():
-        if getattr(opts, name) and table in raw and module_present(module):
+        if getattr(opts, name) and (table is None or table in raw) and module_present(module):
             argv = [*PYTHON_SHOAL, name, scenario_arg, *child_net.to_argv()]
             if opts.seed is not None:
                 argv += ["--seed", str(opts.seed)]
+            if name == "analyzer":
+                argv += list(opts.analyzer_args)
             components.append(Component(name, name, argv, log_dir))
+    eval_interval = eval_interval_of(scenario)
     join_timeout = max(30.0, float(scenario.clock.join_timeout) + 10.0)
     per = max(1, int(opts.per_process))
     for group in scenario.agents:
@@ -125,10 +137,20 @@ def plan(scenario: Any, scenario_arg: str, sim: str, opts: RunOptions,
             chunk = ids[start:start + per]
             argv = [*PYTHON_SHOAL, "agent", group.kind, "--id", str(chunk[0]),
                     "--count", str(len(chunk)), "--behaviour", str(group.behaviour),
-                    "--join-timeout", f"{join_timeout:g}", *child_net.to_argv()]
+                    "--join-timeout", f"{join_timeout:g}", "--eval-interval",
+                    f"{eval_interval:g}", *child_net.to_argv()]
             name = f"agent-{chunk[0]}" if len(chunk) == 1 else f"agents-{chunk[0]}-{chunk[-1]}"
             components.append(Component(name, "agent", argv, log_dir, ids=tuple(chunk)))
     return components
+
+
+def eval_interval_of(scenario: Any) -> float:
+    """``[metrics] eval_interval`` as the analyzer reads it (0.1 s without the analyzer)."""
+    if module_present("shoal.analyzer.metrics"):
+        from shoal.analyzer.metrics import eval_interval
+
+        return float(eval_interval(scenario.metrics))
+    return float(scenario.metrics.get("eval_interval", 0.1))
 
 
 class Launcher:
@@ -353,6 +375,16 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--no-router", action="store_true", help="do not start the router")
     p.add_argument("--no-analyzer", action="store_true", help="do not start the analyzer")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    g = p.add_argument_group("analyzer (passed to shoal analyzer; see docs/analyzer.md)")
+    g.add_argument("--rerun", action="store_true", help="stream to a native rerun viewer")
+    g.add_argument("--save", metavar="FILE.rrd", help="record the run to an .rrd file")
+    g.add_argument("--web", action="store_true", help="serve the rerun web viewer")
+    g.add_argument("--viewer-url", metavar="URL", help="stream to a running rerun viewer")
+    g.add_argument("--grpc-port", type=int, metavar="PORT")
+    g.add_argument("--web-port", type=int, metavar="PORT")
+    g.add_argument("--run-dir", metavar="DIR", help="write the run log into DIR")
+    g.add_argument("--runs", metavar="ROOT", help="folder for new run folders")
+    g.add_argument("--no-log", action="store_true", help="keep no run log")
     net.add_network_arguments(p)
     p.set_defaults(func=_run_cli)
     return p
@@ -364,7 +396,15 @@ def _run_cli(args: argparse.Namespace) -> int:
     except ShoalError as exc:
         print(f"shoal run: {exc}", file=sys.stderr)
         return 2
+    passed: list[str] = []
+    for flag, takes_value in ANALYZER_FLAGS:
+        value = getattr(args, flag[2:].replace("-", "_"))
+        if takes_value and value is not None:
+            passed += [flag, str(value)]
+        elif not takes_value and value:
+            passed.append(flag)
     opts = RunOptions(ticks=args.ticks, mode=args.mode, seed=args.seed, sim=args.sim,
                       per_process=args.per_process, router=not args.no_router,
-                      analyzer=not args.no_analyzer, quiet=args.quiet, network=network)
+                      analyzer=not args.no_analyzer, quiet=args.quiet, network=network,
+                      analyzer_args=tuple(passed))
     return main(args.scenario, opts)

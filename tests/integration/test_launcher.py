@@ -27,6 +27,8 @@ pytestmark = pytest.mark.integration
 def launch(tmp_path, sim, *extra_args, **scenario):
     path = small_scenario(tmp_path / f"{sim}.toml", sim, **scenario)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
+    if "--save" not in extra_args:
+        extra_args = ("--no-analyzer", *extra_args)
     run = LauncherProcess([str(path), "--listen", endpoint, *extra_args], tmp_path)
     return run, endpoint
 
@@ -107,3 +109,15 @@ def test_scenario_faults_kill_agents_at_their_time(tmp_path):
     for event in deaths.values():
         # killed at the first clock at or after 1.0 s (tick 100); seen dead a few ticks later
         assert 100 <= event["msg_tick"] <= 115, event
+
+
+def test_run_records_an_rrd_through_the_analyzer(tmp_path):
+    from rerun.chunk import RrdReader
+
+    rrd = tmp_path / "run.rrd"
+    run, _ = launch(tmp_path, "lrrd", "--ticks", "200", "--save", str(rrd), "--no-log")
+    code = run.wait(120)
+    assert code == 0, "\n".join(run.lines) + run.stderr
+    assert "analyzer" in run.lines[0]
+    chunks = list(RrdReader(str(rrd)).stream())
+    assert chunks and any(not c.is_static for c in chunks)
