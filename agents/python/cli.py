@@ -5,7 +5,8 @@
     shoal agent explorer --behaviour mypkg.mine:Seeker --connect tcp/10.0.0.5:7447
 
 ``--behaviour module:Class`` picks the class (a :class:`~shoal.agents.behaviour.Behaviour`);
-without it the kind's packaged behaviour is used (``explorer``, ``supporter``). ``--params`` is
+without it the kind's packaged behaviour is used (``explorer``, ``supporter``, ``beacon`` or
+``node``, ``tender`` or ``auv``). ``--params`` is
 a JSON object merged over the scenario group's ``params`` from the join reply.
 """
 
@@ -28,6 +29,10 @@ from shoal.errors import ShoalError
 DEFAULT_BEHAVIOURS = {
     "explorer": "shoal.agents.explorer:Explorer",
     "supporter": "shoal.agents.supporter:Supporter",
+    "beacon": "shoal.agents.beacon:Beacon",
+    "node": "shoal.agents.beacon:Beacon",
+    "tender": "shoal.agents.tender:Tender",
+    "auv": "shoal.agents.tender:Tender",
 }
 
 
