@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numba
 import numpy as np
 from shoal.world.sensors.frames import compass_bearing_deg, world_to_body
 
@@ -51,13 +52,24 @@ def accelerometer(model: Any, state: Any, rng: np.random.Generator) -> dict[str,
 
 def compass(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
     b = state.bodies
-    spec = model.sensors.noise["compass"]
-    true = np.stack([compass_bearing_deg(b.agent_heading), np.degrees(b.agent_pitch)], axis=1)
-    measured = spec.apply(true, rng)
-    bearing = np.mod(measured[:, 0], 360.0)
-    bearing[bearing >= 360.0] = 0.0  # mod of a value just below 0 may round up to 360
-    pitch = np.clip(measured[:, 1], -90.0, 90.0)
+    true = np.empty((b.agent_heading.shape[0], 2))
+    true[:, 0] = compass_bearing_deg(b.agent_heading)
+    np.degrees(b.agent_pitch, out=true[:, 1])
+    measured = model.sensors.noise["compass"].apply(true, rng)
+    bearing = np.empty(true.shape[0])
+    pitch = np.empty(true.shape[0])
+    _wrap_compass(measured, bearing, pitch)
     return {"compass": bearing, "compass_pitch": pitch}
+
+
+@numba.njit(cache=True, nogil=True)
+def _wrap_compass(measured, bearing, pitch):
+    """Bearings into ``[0, 360)``, pitches into ``[-90, 90]`` (NaN, a lost reading, stays)."""
+    for i in range(measured.shape[0]):
+        h = measured[i, 0] % 360.0
+        bearing[i] = 0.0 if h >= 360.0 else h  # a value just below 0 may round up to 360
+        p = measured[i, 1]
+        pitch[i] = -90.0 if p < -90.0 else (90.0 if p > 90.0 else p)
 
 
 def collision(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:

@@ -36,7 +36,7 @@ def warm_up() -> None:
     global _WARM
     if _WARM:
         return
-    from shoal.world.sensors import frames, march, nearby, noise, signal, sonar
+    from shoal.world.sensors import frames, march, motion, nearby, noise, signal, sonar
     from shoal.world.terrain import Terrain
 
     terrain = Terrain(np.full((3, 3), -10.0), spacing=(1.0, 1.0))
@@ -65,6 +65,7 @@ def warm_up() -> None:
     for noisy, lost in ((noise._NO_NOISE, noise._NO_LOSS), (np.zeros((2, 2)), np.ones(2, bool))):
         noise._finish(np.zeros((2, 2)), noisy, lost, 0.0, 0.1, 1, 0.0, 1.0)
     frames.world_to_body(pos, angles, angles)
+    motion._wrap_compass(np.zeros((2, 2)), np.empty(2), np.empty(2))
     march.lines_clear(terrain, pos, pos[::-1], 1.0)
     march.segments_hit(terrain, pos, pos[::-1], 1.0)
     from shoal.world.physics import kernel
