@@ -43,6 +43,7 @@ from shoal import protocol
 log = logging.getLogger("shoal.world")
 
 CLOCK_PARAMS = ("cycle", "lockstep_timeout")
+WAKE_PERIOD = 0.2  # s: the longest a blocked lockstep wait goes without looking up
 ACT_QUEUE = 1 << 16  # lockstep: acts queued in zenoh (Rust) until the world's thread drains them
 LINGER = 0.25  # seconds between the final publish and closing the session
 
@@ -303,24 +304,27 @@ class WorldProcess:
         """Handle queued acts; with ``deadline``, block until the gate is done or it passes."""
         channel, inbox, gate, wake_key = self._acts, self.inbox, self.gate, self._wake_key
         waker = self.waker
-        armed = False
+        armed_until = -1.0
         try:
             while True:
                 sample = channel.try_recv()
                 if sample is None:
+                    now = wallclock.perf_counter()
                     if (deadline is None or gate.done() or self.stop_event.is_set()
-                            or wallclock.perf_counter() >= deadline):
+                            or now >= deadline):
                         return
-                    if not armed and waker is not None:
-                        waker.arm(deadline)
-                        armed = True
+                    if now >= armed_until and waker is not None:
+                        # wake at the deadline, and at least every WAKE_PERIOD so that a
+                        # signal handler (which runs only between bytecodes) is not held up
+                        armed_until = min(deadline, now + WAKE_PERIOD)
+                        waker.arm(armed_until)
                     sample = channel.recv()
                 if str(sample.key_expr) != wake_key:
                     inbox.on_sample(sample)
-                if deadline is not None and gate.done() and armed:
+                if deadline is not None and gate.done():
                     return
         finally:
-            if armed and waker is not None:
+            if armed_until > 0.0 and waker is not None:
                 waker.disarm()
 
     # -- the loop ----------------------------------------------------------------------------

@@ -248,11 +248,12 @@ def test_lockstep_timeout_when_a_live_agent_stays_silent(run_factory):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_stops_the_world_cleanly(run_factory, sig):
-    run = run_factory(10**9, [], extra=["--join-timeout", "0.2"])
+    run = run_factory(10**9, [[0], list(range(1, N))])
     w = run.watcher
-    assert w.wait_for(lambda w: w.clocks and w.clocks[-1]["tick"] >= 20, 30)
+    assert w.wait_for(lambda w: w.clocks and w.clocks[-1]["tick"] >= 100, 60)
     run.world.send_signal(sig)
     assert run.wait_world(20) == 0
     assert w.wait_for(lambda w: w.clocks[-1]["running"] is False, 5)
     assert w.wait_for(lambda w: any(e["type"] == "stop" for e in w.events), 5)
     assert "stopped at tick" in (run.tmp / "world.log").read_text()
+    assert sorted(run.sense_ticks()) == list(range(N))  # the agents saw the stop and exited
