@@ -17,6 +17,8 @@ import numpy as np
 import pytest
 from runtime_world_support import HERE, Watcher, free_port, start, stop
 
+from shoal import protocol
+
 pytestmark = pytest.mark.integration
 
 SIM = "rtw"
@@ -179,6 +181,11 @@ def test_ctl_pause_step_resume_set_and_stop(run_factory):
     run = run_factory(10**9, [[0], list(range(1, N))])
     w = run.watcher
     assert w.wait_for(lambda w: w.clocks and w.clocks[-1]["tick"] >= 50, 60)
+    terrain = protocol.decode("terrain", next(iter(w.session.get(
+        f"{w.prefix}/world/terrain", timeout=5.0))).ok.payload.to_bytes())
+    heights = np.frombuffer(terrain["heights"], "<f8").reshape(terrain["ny"], terrain["nx"])
+    assert min(heights.shape) >= 2 and np.isfinite(heights).all()
+    assert all(d > 0 for d in terrain["spacing"])
     r = w.ctl({"cmd": "pause"})
     assert r["ok"] and r["status"]["paused"] is True
     time.sleep(0.2)
@@ -230,7 +237,11 @@ def test_lockstep_timeout_when_a_live_agent_stays_silent(run_factory):
     reply = next(iter(w.session.get(f"{w.prefix}/world/join", timeout=5.0,
                                     payload=msgpack.packb({"v": 1, "kind": "explorer",
                                                            "id": 0}))))
-    assert msgpack.unpackb(reply.ok.payload.to_bytes())["ok"]
+    joined = protocol.decode("join_reply", reply.ok.payload.to_bytes())
+    assert joined["ok"] and joined["id"] == 0 and joined["kind"] == "explorer"
+    assert joined["sim"] == SIM and joined["mode"] == "lockstep" and joined["dt"] == 0.01
+    assert joined["pos"] == [64.0, 64.0, -10.0] and joined["params"] == {"emit": True}
+    assert "sonar" in joined["sensors"] and "signal" not in joined["sensors"]
     token = w.session.liveliness().declare_token(f"{w.prefix}/alive/0")
     assert w.wait_for(lambda w: sum(e["type"] == "lockstep_timeout" for e in w.events) >= 3, 30)
     timeouts = [e for e in w.events if e["type"] == "lockstep_timeout"]
