@@ -254,8 +254,10 @@ class Launcher:
                     if status.get("started") and not self.started:
                         self.started = True
                         self.progress.restart()  # the first line once ticking starts
-                    self.last_status = self._fresh(status)
-                    self.progress.update(format_progress(self.last_status, self.total_ticks))
+                    status = self._fresh(status)
+                    if status.get("running") or not self.last_status:
+                        self.last_status = status  # the finish line keeps the last running one
+                    self.progress.update(format_progress(status, self.total_ticks))
             self.stop_event.wait(0.05)
 
     def _fresh(self, status: dict[str, Any]) -> dict[str, Any]:

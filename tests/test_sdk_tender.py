@@ -43,20 +43,20 @@ def test_beacon_emits_and_reports_its_battery():
 def test_tender_approaches_the_first_beacon_of_its_tour():
     b = tender(thrust=0.5)
     action = b.act(reading(1, {3: ((0.0, 1.0, 0.0), 20.0), 1: ((1.0, 0.0, 0.0), 30.0)}))
-    assert b.target == 1
-    assert action.thrust == pytest.approx((0.5, 0.0, 0.0)) and action.dock == -1
+    assert b.target == 3  # id 5 starts at tour[5 % 2] of the tour [1, 3]
+    assert action.thrust == pytest.approx((0.0, 0.5, 0.0)) and action.dock == -1
     assert b.state == "approach"
 
 
 def test_tender_docks_when_close_then_moves_on():
     b = tender(dock_time=0.05, dock_distance=1.5)
-    beacons = {1: ((1.0, 0.0, 0.0), 1.2), 3: ((0.0, 1.0, 0.0), 20.0)}
-    docked = [b.act(reading(t, beacons)).dock for t in range(1, 6)]
-    assert docked == [1, 1, 1, 1, 1]
+    beacons = {1: ((0.0, 1.0, 0.0), 20.0), 3: ((0.0, 0.0, 1.0), 9.0), 4: ((1.0, 0.0, 0.0), 1.2)}
+    docked = [b.act(reading(t, beacons)).dock for t in range(1, 6)]  # id 5 starts at tour[2]
+    assert docked == [4, 4, 4, 4, 4]
     assert b.state == "docking"
     b.act(reading(7, beacons))  # t = 0.07 s: the dock time (from 0.01 s) is over
-    assert b.target == 3
-    assert b.act(reading(8, beacons)).thrust[1] > 0.0  # heading for beacon 3 (to the left)
+    assert b.target == 1  # after 4 the tour [1, 3, 4] wraps round to 1
+    assert b.act(reading(8, beacons)).thrust[1] > 0.0  # heading for beacon 1 (to the left)
 
 
 def test_tender_keeps_its_reserve():

@@ -3,7 +3,8 @@
 The tender homes on the beacons' signals (``signal_id``, ``signal_dir``, ``signal_strength``)
 and estimates each one's distance from its strength, like the Supporter
 (:func:`shoal.agents.frames.range_from_level`). It keeps a tour of the beacon ids it has sensed
-(ascending) and works on one at a time:
+(ascending), starts at the one its own id picks (``id mod len(tour)``, so several tenders spread
+out) and works on one at a time:
 
 - **approach**: thrust along the target's direction (``thrust``) until the estimated distance
   is within ``dock_distance`` metres (centre to centre; the world docks when the surface gap is
@@ -83,8 +84,8 @@ class Tender(Behaviour):
         if not self.tour:
             self.target = None
             return
-        if self.target is None:
-            self.target = self.tour[0]
+        if self.target is None:  # tenders start at different beacons (by id), then go round
+            self.target = self.tour[self.info.id % len(self.tour)]
             return
         later = [b for b in self.tour if b > self.target]
         self.target = later[0] if later else self.tour[0]
