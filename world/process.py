@@ -345,7 +345,8 @@ class WorldProcess:
     def _publish(self) -> None:
         e = self.engine
         tick, time = e.tick, e.time
-        alive = e.state_arrays()["alive"]
+        arrays = e.state_arrays()
+        alive = arrays["alive"]
         live = self.roster.live_ids()
         ids = [i for i in live if alive[i]]
         if self.lockstep:
@@ -356,8 +357,7 @@ class WorldProcess:
         mark("sensors")
         self.outbox.sense(tick, time, ids, readings)
         mark("sense_put")
-        self.last_state = self.outbox.state(state_message(tick, time, e.kind_names,
-                                                          e.state_arrays()))
+        self.last_state = self.outbox.state(state_message(tick, time, e.kind_names, arrays))
         self.outbox.clock(tick, time, e.dt, self.mode, True)
         with self._events_lock:
             events, self._events = self._events, []
