@@ -145,3 +145,15 @@ def test_warmed_up_kernels_are_not_recompiled_mid_run() -> None:
                      agent_heading=np.asfortranarray(state.bodies.agent_heading[::-1]))
     compute_sensors(model, replace(state, bodies=bodies), np.random.default_rng(0))
     assert [len(k.signatures) for k in kernels] == before
+
+
+def test_shared_trigonometry_follows_angles_changed_in_place() -> None:
+    from shoal.world.sensors.frames import body_trig
+
+    heading, pitch = np.array([0.0, 1.0]), np.array([0.0, 0.2])
+    np.testing.assert_allclose(body_trig(heading, pitch)[:, 1], np.sin(heading))
+    heading[0] = 0.5
+    np.testing.assert_allclose(body_trig(heading, pitch)[:, 1], np.sin(heading))
+    v = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    np.testing.assert_allclose(world_to_body(body_to_world(v, heading, pitch), heading, pitch), v,
+                               atol=1e-12)

@@ -22,24 +22,26 @@ def _trig(heading: np.ndarray, pitch: np.ndarray, ndim: int) -> tuple[np.ndarray
     return ch, sh, cp, sp
 
 
-_TRIG: list = [None, None, None]  # heading, pitch, their (N, 4) trig: the latest state's
+_TRIG: list = [None, None, None]  # copies of the latest heading and pitch, their (N, 4) trig
 
 
 def body_trig(heading: np.ndarray, pitch: np.ndarray) -> np.ndarray:
     """``(N, 4)`` ``cos h, sin h, cos p, sin p`` of each body, for the kernels.
 
-    The sensors of one tick rotate many vectors by the same angles: the last arrays seen are
-    remembered by identity (states are never modified in place), so the trigonometry is done
-    once per tick.
+    The sensors of one tick rotate many vectors by the same angles: the latest angles are
+    remembered (compared by value, so an array changed in place is noticed), so the
+    trigonometry is done once per tick. Do not modify the result.
     """
-    if _TRIG[0] is heading and _TRIG[1] is pitch:
-        return _TRIG[2]
+    seen_heading, seen_pitch, trig = _TRIG
+    if (seen_heading is not None and seen_heading.shape == heading.shape
+            and np.array_equal(seen_heading, heading) and np.array_equal(seen_pitch, pitch)):
+        return trig
     trig = np.empty((heading.shape[0], 4))
     np.cos(heading, out=trig[:, 0])
     np.sin(heading, out=trig[:, 1])
     np.cos(pitch, out=trig[:, 2])
     np.sin(pitch, out=trig[:, 3])
-    _TRIG[:] = heading, pitch, trig
+    _TRIG[:] = np.array(heading, dtype=np.float64), np.array(pitch, dtype=np.float64), trig
     return trig
 
 
