@@ -157,3 +157,9 @@ def test_shared_trigonometry_follows_angles_changed_in_place() -> None:
     v = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     np.testing.assert_allclose(world_to_body(body_to_world(v, heading, pitch), heading, pitch), v,
                                atol=1e-12)
+
+
+def test_noise_applies_to_empty_readings() -> None:
+    spec = NoiseSpec(sigma=1.0, resolution=0.1, dropout=0.1)
+    for shape in ((0,), (0, 3)):
+        assert spec.apply(np.zeros(shape), np.random.default_rng(0), low=-1.0).shape == shape
