@@ -286,10 +286,10 @@ class Launcher:
         remove_run_state(self.sim, os.getpid())
 
     def report(self) -> int:
-        if self.last_status:
-            self.progress.finish("finished: " + format_progress(
-                self._fresh(dict(self.last_status, cycle_rate=None, paused=False)),
-                self.total_ticks))
+        final = dict(self.last_status, cycle_rate=None, paused=False, started=True)
+        final = self._fresh(final)
+        if "tick" in final:
+            self.progress.finish("finished: " + format_progress(final, self.total_ticks))
         else:
             self.progress.finish()
         for line in self.world.stdout_lines()[-3:]:

@@ -43,7 +43,7 @@ def test_run_finishes_with_progress_and_exit_zero(tmp_path):
     out = "\n".join(run.lines)
     assert code == 0, out + run.stderr
     assert "4 agents in 4 processes" in out
-    assert "tick " in out and "alive " in out  # progress lines
+    assert "finished: tick 300/300" in out  # the progress display's last line
     assert "stopped at tick 300" in out  # the world's own summary
     assert not (tmp_path / "shoal-lrun" / "run.json").exists()
 
