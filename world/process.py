@@ -268,7 +268,7 @@ class WorldProcess:
             "cycle_rate": round(self.cycle_rate, 3),
             "mean_cycle_rate": round(self.mean_cycle_rate(), 3),
             "cycle_ms": self.times.mean_ms(),
-            "act_callbacks_ms": round(1e3 * self.inbox.busy / max(self.times.cycles, 1), 4),
+            "act_handling_ms": round(1e3 * self.inbox.busy / max(self.times.cycles, 1), 4),
             "deadline_misses": self.deadline_misses,
             "lockstep_timeouts": self.lockstep_timeouts,
             "rejected": self.rejections.total,
@@ -574,7 +574,7 @@ def main(scenario: str | None = None, *, sim: str | None = None, mode: str | Non
               flush=True)
         sections = ", ".join(f"{k} {v:.3f}" for k, v in st["cycle_ms"].items())
         print(f"world {settings.sim}: ms per cycle: {sections} (acts handled: "
-              f"{st['act_callbacks_ms']:.3f})", flush=True)
+              f"{st['act_handling_ms']:.3f})", flush=True)
     return code
 
 

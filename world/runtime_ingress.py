@@ -179,7 +179,7 @@ class ActInbox:
         self._rejections.tick = tick
 
     def on_sample(self, sample: Any) -> None:
-        """Zenoh subscriber callback for ``act/*``: never raises; its time is summed in ``busy``."""
+        """Handle one ``act/*`` sample (callback or drained channel): never raises; timed in busy."""
         t0 = perf_counter()
         try:
             key = str(sample.key_expr)
