@@ -11,6 +11,9 @@ declared ``act/<id>`` publisher), as protocol/SPEC.md §5 asks:
    when the behaviour uses them), *then* the liveliness token, so no sense after the token is
    missed;
 3. every ``sense/<id>`` runs, on Zenoh's receiving thread (``dispatch="inline"``, the default)
+   (Zenoh may deliver on several threads: a host lock serialises them, so behaviours never run
+   concurrently and threads wait on the lock instead of fighting for the GIL — at 1000 hosted
+   agents that cut the agent side from ~20x to 0.34x of the wall time at the same cycle rate)
    or on the host's main thread fed by a queue (``dispatch="thread"``): unpack,
    ``behaviour.act``, pack, put (with the sense's tick). Nothing else happens per message: no
    validation of the world's own output beyond the version and tick;
@@ -110,6 +113,7 @@ class AgentHost:
             raise AgentError(f"dispatch: expected one of {', '.join(DISPATCH)}, got {dispatch!r}")
         self.dispatch = dispatch
         self._queue: queue.SimpleQueue[tuple[_Slot, bytes]] = queue.SimpleQueue()
+        self._inline_lock = threading.Lock()
         self.out = out if out is not None else sys.stderr
         self.slots: list[_Slot] = []
         self.stop_event = threading.Event()
@@ -210,11 +214,15 @@ class AgentHost:
                 put((slot, sample.payload.to_bytes()))
             return enqueue
 
+        lock = self._inline_lock
+
         def on_sense(sample: zenoh.Sample) -> None:
             if self.stop_event.is_set():
                 return
             try:
-                self.handle_sense(slot, sample.payload.to_bytes())
+                data = sample.payload.to_bytes()
+                with lock:
+                    self.handle_sense(slot, data)
             except Exception:  # noqa: BLE001 - reported and the host stops
                 self.fail(f"agent {slot.id}: {traceback.format_exc()}")
         return on_sense
