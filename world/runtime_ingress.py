@@ -179,7 +179,7 @@ class ActInbox:
         self._rejections.tick = tick
 
     def on_sample(self, sample: Any) -> None:
-        """Handle one ``act/*`` sample (callback or drained channel): never raises; timed in busy."""
+        """Handle one ``act/*`` sample (callback or drained queue); never raises; timed."""
         t0 = perf_counter()
         try:
             key = str(sample.key_expr)
