@@ -33,8 +33,10 @@ def body_trig(heading: np.ndarray, pitch: np.ndarray) -> np.ndarray:
     trigonometry is done once per tick. Do not modify the result.
     """
     seen_heading, seen_pitch, trig = _TRIG
+    heading, pitch = kernel_array(heading), kernel_array(pitch)
     if (seen_heading is not None and seen_heading.shape == heading.shape
-            and np.array_equal(seen_heading, heading) and np.array_equal(seen_pitch, pitch)):
+            and seen_pitch.shape == pitch.shape
+            and _same(seen_heading, heading, seen_pitch, pitch)):
         return trig
     trig = np.empty((heading.shape[0], 4))
     np.cos(heading, out=trig[:, 0])
@@ -43,6 +45,18 @@ def body_trig(heading: np.ndarray, pitch: np.ndarray) -> np.ndarray:
     np.sin(pitch, out=trig[:, 3])
     _TRIG[:] = np.array(heading, dtype=np.float64), np.array(pitch, dtype=np.float64), trig
     return trig
+
+
+@numba.njit(cache=True, nogil=True)
+def _same(a, b, c, d):
+    """Whether ``a == b`` and ``c == d`` element by element (equal shapes)."""
+    for i in range(a.shape[0]):
+        if a[i] != b[i]:
+            return False
+    for i in range(c.shape[0]):
+        if c[i] != d[i]:
+            return False
+    return True
 
 
 @numba.njit(cache=True, nogil=True)

@@ -49,6 +49,7 @@ def warm_up() -> None:
     true = np.full((2, 2), 5.0)
     echo = np.zeros((2, 2), dtype=np.bool_)
     trig = frames.body_trig(angles, angles)
+    frames.body_trig(angles, angles)  # compiles the comparison
     march.sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, trig,
                         np.full(2, 0.1), rows, beams, 5.0, 1.0, near, true, echo)
     sonar._silence(true, echo, 5.0)
