@@ -163,3 +163,14 @@ def test_noise_applies_to_empty_readings() -> None:
     spec = NoiseSpec(sigma=1.0, resolution=0.1, dropout=0.1)
     for shape in ((0,), (0, 3)):
         assert spec.apply(np.zeros(shape), np.random.default_rng(0), low=-1.0).shape == shape
+
+
+def test_a_replaced_sensor_model_is_planned_afresh() -> None:
+    model, state = make_world([[100.0, 100.0, -2.0]], sensors={"sonar": {"max_range": 60.0}})
+    rng = np.random.default_rng(0)
+    assert compute_sensors(model, state, rng)["sonar"][0].tolist() == [60.0, 60.0, 47.5]
+    sonar = replace(model.sensors.sonar, max_range=10.0, beams_deg=((0.0, -90.0),))
+    shorter = replace(model, sensors=replace(model.sensors, sonar=sonar))
+    assert compute_sensors(shorter, state, rng)["sonar"][0].tolist() == [10.0]
+    silent = replace(model, sensors=replace(model.sensors, suites={"auv": frozenset()}))
+    assert "sonar" not in compute_sensors(silent, state, rng).fields
