@@ -255,8 +255,10 @@ class Launcher:
                         self.started = True
                         self.progress.restart()  # the first line once ticking starts
                     status = self._fresh(status)
-                    if status.get("running") or not self.last_status:
-                        self.last_status = status  # the finish line keeps the last running one
+                    ending = self.total_ticks is not None and \
+                        int(status.get("tick", 0)) >= self.total_ticks
+                    if (status.get("running") and not ending) or not self.last_status:
+                        self.last_status = status  # the finish line: the last one mid-run
                     self.progress.update(format_progress(status, self.total_ticks))
             self.stop_event.wait(0.05)
 
