@@ -47,3 +47,20 @@ def test_compiled_advance_matches_the_vectorised_one(currents, thrusting, steeri
         assert got.thrust_power is None and expected.thrust_power is None
     if not steering:
         assert got.heading is heading and got.pitch is pitch
+
+
+def test_compiled_world_edges_match_the_vectorised_ones() -> None:
+    from shoal.world.physics.bounds import _world_edges_numpy, world_edges
+
+    rng = np.random.default_rng(3)
+    pos = np.c_[rng.uniform(-2.0, 102.0, (400, 2)), rng.uniform(-30.0, -1.0, 400)]
+    vel = rng.normal(0.0, 1.0, (400, 3))
+    radius = rng.uniform(0.2, 1.5, 400)
+    bounds = (0.0, 0.0, 100.0, 100.0)
+    p1, v1, p2, v2 = pos.copy(), vel.copy(), pos.copy(), vel.copy()
+    moved = world_edges(p1, v1, radius, bounds)
+    expected = _world_edges_numpy(p2, v2, radius, bounds)
+    assert moved.tolist() == expected.tolist() and moved.size > 10
+    assert np.array_equal(p1, p2) and np.array_equal(v1, v2)
+    inside = np.c_[rng.uniform(10.0, 90.0, (5, 2)), np.full(5, -5.0)]
+    assert world_edges(inside, np.zeros((5, 3)), np.ones(5), bounds) is None

@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import numpy as np
+from shoal.world.physics import kernel
 
 
 def cap_speed(
@@ -43,20 +44,25 @@ def world_edges(
 ) -> np.ndarray | None:
     """Keep centres within ``bounds (x_min, y_min, x_max, y_max)`` shrunk by a radius, in place.
 
-    Returns the indices of the bodies that were put back, or None if none was.
+    Returns the indices of the bodies that were put back, or None if none was. One compiled
+    pass (:func:`shoal.world.physics.kernel.wall_bodies`); ``radius_max`` is no longer needed.
     """
+    if pos.shape[0] == 0:
+        return None
+    if not (pos.dtype == np.float64 and pos.flags.c_contiguous and vel.dtype == np.float64
+            and vel.flags.c_contiguous):
+        return _world_edges_numpy(pos, vel, radius, bounds)
+    moved = np.empty(pos.shape[0], dtype=np.bool_)
+    count = kernel.wall_bodies(pos, vel, kernel.kernel_array(radius), float(bounds[0]),
+                               float(bounds[1]), float(bounds[2]), float(bounds[3]), moved)
+    return np.flatnonzero(moved) if count else None
+
+
+def _world_edges_numpy(
+    pos: np.ndarray, vel: np.ndarray, radius: np.ndarray, bounds: tuple[float, float, float, float]
+) -> np.ndarray | None:
+    """:func:`world_edges` for arrays the kernel does not take (not float64 C order)."""
     xy = pos[:, :2]
-    if xy.size == 0:
-        return None
-    (x_low, y_low), (x_high, y_high) = xy.min(axis=0).tolist(), xy.max(axis=0).tolist()
-    reach = float(radius.max()) if radius_max is None else radius_max
-    if (
-        x_low >= bounds[0] + reach
-        and y_low >= bounds[1] + reach
-        and x_high <= bounds[2] - reach
-        and y_high <= bounds[3] - reach
-    ):
-        return None
     lo = np.array(bounds[:2]) + radius[:, None]
     hi = np.array(bounds[2:]) - radius[:, None]
     under = xy < lo

@@ -85,6 +85,34 @@ def advance_bodies(vel, heading, pitch, density, current, thrust_cmd, fin_cmd, f
         new_heading[i], new_pitch[i] = h, p
 
 
+@numba.njit(cache=True, nogil=True)
+def wall_bodies(pos, vel, radius, x_min, y_min, x_max, y_max, moved):
+    """:func:`shoal.world.physics.bounds.world_edges` in one pass; returns how many moved.
+
+    A centre closer than its radius to an edge is put back on the shrunk bound and its
+    outward velocity is killed; ``moved[i]`` says whether body ``i`` was put back.
+    """
+    count = 0
+    for i in range(pos.shape[0]):
+        r = radius[i]
+        hit = False
+        for axis in range(2):
+            lo = (x_min if axis == 0 else y_min) + r
+            hi = (x_max if axis == 0 else y_max) - r
+            x = pos[i, axis]
+            under, over = x < lo, x > hi
+            if under:
+                pos[i, axis] = lo
+                vel[i, axis] = max(vel[i, axis], 0.0)
+            if over:
+                pos[i, axis] = hi
+                vel[i, axis] = min(vel[i, axis], 0.0)
+            hit = hit or under or over
+        moved[i] = hit
+        count += hit
+    return count
+
+
 NO_VECTORS = np.zeros((0, 3))
 NO_FINS = np.zeros((0, 2))
 NO_POWER = np.zeros(0)
@@ -107,3 +135,5 @@ def warm_up() -> None:
         advance_bodies(vec.copy(), np.zeros(1), np.zeros(1), one * 1025.0, current, thrust, fins,
                        one, one, one * 1e-3, one, one * 1e-3, np.ones((1, 3)), one, one * 2.0,
                        9.81, 0.01, np.empty((1, 3)), np.empty(1), np.empty(1), power)
+    wall_bodies(np.zeros((1, 3)), np.zeros((1, 3)), one, 0.0, 0.0, 1.0, 1.0,
+                np.zeros(1, dtype=np.bool_))
