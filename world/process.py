@@ -34,8 +34,9 @@ from shoal.protocol import keys
 from shoal.world.runtime_clock import LockstepGate, RealtimePacer, SectionTimes, Waker
 from shoal.world.runtime_ctl import CtlDesk
 from shoal.world.runtime_engine import ClockSettings, Engine
-from shoal.world.runtime_ingress import ActInbox, Rejections, parse_id
-from shoal.world.runtime_publish import ENCODING, Outbox, state_message
+from shoal.world.runtime_ingress import ActInbox, Rejections
+from shoal.world.runtime_publish import Outbox, state_message
+from shoal.world.runtime_queries import QueryDesk
 from shoal.world.runtime_roster import Roster
 
 from shoal import protocol
@@ -83,7 +84,7 @@ class WorldProcess:
         self._rate_n = 0
         self.cycle_rate = 0.0
         self.last_state: bytes | None = None
-        self._terrain: bytes | None = None
+        self.queries = QueryDesk(self)
         self._declared: list[Any] = []
         self._acts: Any = None  # lockstep: the act subscriber's FIFO channel
         self._wake_key = f"{self.prefix}/act/wake"
@@ -109,10 +110,10 @@ class WorldProcess:
             acts,
             s.liveliness().declare_subscriber(f"{p}/alive/*", self.roster.on_liveliness,
                                               history=True),
-            s.declare_queryable(f"{p}/world/join", self._on_join),
-            s.declare_queryable(f"{p}/world/ctl", self._on_ctl),
-            s.declare_queryable(f"{p}/world/terrain", self._on_terrain),
-            s.declare_queryable(f"{p}/sense/*", self._on_sense_query),
+            s.declare_queryable(f"{p}/world/join", self.queries.on_join),
+            s.declare_queryable(f"{p}/world/ctl", self.queries.on_ctl),
+            s.declare_queryable(f"{p}/world/terrain", self.queries.on_terrain),
+            s.declare_queryable(f"{p}/sense/*", self.queries.on_sense_query),
         ]
 
     def _send_error(self, agent_id: int, message: dict[str, Any]) -> None:
@@ -124,103 +125,6 @@ class WorldProcess:
     def _event(self, event: dict[str, Any]) -> None:
         with self._events_lock:
             self._events.append(event)
-
-    # -- queryables (Zenoh threads) ----------------------------------------------------------
-    def _on_join(self, query: zenoh.Query) -> None:
-        try:
-            reply = self._join_reply(query.payload)
-        except Exception as exc:  # noqa: BLE001 - the world must answer and keep going
-            reply = {"v": 1, "ok": False, "error": f"join: {exc}"[:1000]}
-        try:
-            query.reply(query.key_expr, protocol.encode("join_reply", reply), encoding=ENCODING)
-        except Exception as exc:  # noqa: BLE001
-            log.warning("join reply failed: %s", exc)
-
-    def _join_reply(self, payload: zenoh.ZBytes | None) -> dict[str, Any]:
-        key = f"{self.prefix}/world/join"
-        if payload is None:
-            self.rejections.reject(key, "join: empty request (expected {v, kind, id?})", None)
-            return {"v": 1, "ok": False, "error": "join: empty request (expected {v, kind, id?})"}
-        try:
-            request = protocol.decode("join_request", payload.to_bytes())
-        except protocol.ProtocolError as exc:
-            self.rejections.reject(key, str(exc), None)
-            return {"v": 1, "ok": False, "error": str(exc)[:1000]}
-        result = self.roster.join(request["kind"], request.get("id"))
-        if result.id is None:
-            self.rejections.reject(key, result.error or "join refused", None)
-            return {"v": 1, "ok": False, "error": result.error}
-        info = self.engine.slot_info(result.id)
-        reply = {
-            "v": 1, "ok": True, "id": result.id, "kind": request["kind"],
-            "sim": self.settings.sim, "pos": info["pos"], "heading": info["heading"],
-            "dt": self.engine.dt, "tick": self.engine.tick, "mode": self.mode,
-            "sensors": info["sensors"],
-        }
-        if info.get("params"):
-            reply["params"] = info["params"]
-        return reply
-
-    def _on_ctl(self, query: zenoh.Query) -> None:
-        try:
-            payload = query.payload
-            if payload is None:
-                ok, error = False, "ctl: empty request (expected {v, cmd, ...})"
-            else:
-                try:
-                    request = protocol.decode("ctl_request", payload.to_bytes())
-                except protocol.ProtocolError as exc:
-                    ok, error = False, str(exc)
-                else:
-                    ok, error = self.ctl.handle(request)
-            if not ok:
-                self.rejections.reject(str(query.key_expr), error or "ctl refused", None)
-            if ok and self.ctl.stop_requested.is_set():
-                self.request_stop()
-            reply = {"v": 1, "ok": ok, "status": self.status()}
-            if error:
-                reply["error"] = error[:1000]
-            data = protocol.encode("ctl_reply", reply)
-        except Exception as exc:  # noqa: BLE001
-            data = protocol.encode("ctl_reply", {"v": 1, "ok": False,
-                                                 "error": f"ctl: {exc}"[:1000]})
-        try:
-            query.reply(query.key_expr, data, encoding=ENCODING)
-        except Exception as exc:  # noqa: BLE001
-            log.warning("ctl reply failed: %s", exc)
-
-    def _on_terrain(self, query: zenoh.Query) -> None:
-        try:
-            if self._terrain is None:
-                self._terrain = protocol.encode("terrain", self.engine.terrain_message())
-            query.reply(query.key_expr, self._terrain, encoding=ENCODING)
-        except Exception as exc:  # noqa: BLE001
-            log.warning("terrain reply failed: %s", exc)
-
-    def _on_sense_query(self, query: zenoh.Query) -> None:
-        """Answer ``sense/<id>`` (or ``sense/*``) with the latest sense published."""
-        try:
-            key = str(query.key_expr)
-            latest = self.outbox.latest_sense
-            if key.endswith("/*") or key.endswith("/**"):
-                for i, data in enumerate(latest):
-                    if data is not None:
-                        query.reply(f"{self.prefix}/sense/{i}", data, encoding=ENCODING)
-                return
-            agent_id = parse_id(key)
-            if agent_id is None or agent_id >= self.engine.n_agents:
-                reason = f"sense query: no agent {key.rpartition('/')[2][:20]!r}"
-                self.rejections.reject(key, reason, None)
-                query.reply_err(reason.encode())
-                return
-            data = latest[agent_id]
-            if data is None:
-                query.reply_err(f"sense query: no sense published yet for agent {agent_id}"
-                                .encode())
-                return
-            query.reply(query.key_expr, data, encoding=ENCODING)
-        except Exception as exc:  # noqa: BLE001
-            log.warning("sense query failed: %s", exc)
 
     # -- ctl helpers -------------------------------------------------------------------------
     def _check_set(self, param: str, value: Any) -> str | None:

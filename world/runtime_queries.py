@@ -1,0 +1,133 @@
+"""The world's queryables: ``world/join``, ``world/ctl``, ``world/terrain`` and ``sense/*``.
+
+Each handler runs on a Zenoh thread, always answers (a refusal is ``{ok: false, error}`` or a
+``reply_err``), never raises, and records bad requests as ``rejected`` events (no id: the key
+carries none). The world process owns the state; :class:`QueryDesk` only reads it (the engine's
+slot info, the roster, the latest senses, the status) and hands ``ctl`` commands to the
+:class:`~shoal.world.runtime_ctl.CtlDesk`.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+import zenoh
+from shoal.world.runtime_ingress import parse_id
+from shoal.world.runtime_publish import ENCODING
+
+from shoal import protocol
+
+log = logging.getLogger("shoal.world")
+
+
+class QueryDesk:
+    """Handlers for the world's queryables, over a running world (``WorldProcess``)."""
+
+    def __init__(self, world: Any) -> None:
+        self.world = world
+        self.terrain_bytes: bytes | None = None
+
+    def on_join(self, query: zenoh.Query) -> None:
+        """Reserve a slot for the asking agent and reply with its pose and the world's clock."""
+        try:
+            reply = self.join_reply(query.payload)
+        except Exception as exc:  # noqa: BLE001 - the world must answer and keep going
+            reply = {"v": 1, "ok": False, "error": f"join: {exc}"[:1000]}
+        try:
+            query.reply(query.key_expr, protocol.encode("join_reply", reply), encoding=ENCODING)
+        except Exception as exc:  # noqa: BLE001
+            log.warning("join reply failed: %s", exc)
+
+    def join_reply(self, payload: zenoh.ZBytes | None) -> dict[str, Any]:
+        """The ``join_reply`` for one request payload (refusals name the reason)."""
+        w = self.world
+        key = f"{w.prefix}/world/join"
+        if payload is None:
+            w.rejections.reject(key, "join: empty request (expected {v, kind, id?})", None)
+            return {"v": 1, "ok": False, "error": "join: empty request (expected {v, kind, id?})"}
+        try:
+            request = protocol.decode("join_request", payload.to_bytes())
+        except protocol.ProtocolError as exc:
+            w.rejections.reject(key, str(exc), None)
+            return {"v": 1, "ok": False, "error": str(exc)[:1000]}
+        result = w.roster.join(request["kind"], request.get("id"))
+        if result.id is None:
+            w.rejections.reject(key, result.error or "join refused", None)
+            return {"v": 1, "ok": False, "error": result.error}
+        info = w.engine.slot_info(result.id)
+        reply = {
+            "v": 1, "ok": True, "id": result.id, "kind": request["kind"],
+            "sim": w.settings.sim, "pos": info["pos"], "heading": info["heading"],
+            "dt": w.engine.dt, "tick": w.engine.tick, "mode": w.mode,
+            "sensors": info["sensors"],
+        }
+        if info.get("params"):
+            reply["params"] = info["params"]
+        return reply
+
+    def on_ctl(self, query: zenoh.Query) -> None:
+        """Apply one ``ctl_request`` and reply with the status."""
+        w = self.world
+        try:
+            payload = query.payload
+            if payload is None:
+                ok, error = False, "ctl: empty request (expected {v, cmd, ...})"
+            else:
+                try:
+                    request = protocol.decode("ctl_request", payload.to_bytes())
+                except protocol.ProtocolError as exc:
+                    ok, error = False, str(exc)
+                else:
+                    ok, error = w.ctl.handle(request)
+            if not ok:
+                w.rejections.reject(str(query.key_expr), error or "ctl refused", None)
+            if ok and w.ctl.stop_requested.is_set():
+                w.request_stop()
+            reply = {"v": 1, "ok": ok, "status": w.status()}
+            if error:
+                reply["error"] = error[:1000]
+            data = protocol.encode("ctl_reply", reply)
+        except Exception as exc:  # noqa: BLE001
+            data = protocol.encode("ctl_reply", {"v": 1, "ok": False,
+                                                 "error": f"ctl: {exc}"[:1000]})
+        try:
+            query.reply(query.key_expr, data, encoding=ENCODING)
+        except Exception as exc:  # noqa: BLE001
+            log.warning("ctl reply failed: %s", exc)
+
+    def on_terrain(self, query: zenoh.Query) -> None:
+        """Reply with the heightfield (encoded once, on the first query)."""
+        w = self.world
+        try:
+            if self.terrain_bytes is None:
+                self.terrain_bytes = protocol.encode("terrain", w.engine.terrain_message())
+            query.reply(query.key_expr, self.terrain_bytes, encoding=ENCODING)
+        except Exception as exc:  # noqa: BLE001
+            log.warning("terrain reply failed: %s", exc)
+
+    def on_sense_query(self, query: zenoh.Query) -> None:
+        """Answer ``sense/<id>`` (or ``sense/*``) with the latest sense published."""
+        w = self.world
+        try:
+            key = str(query.key_expr)
+            latest = w.outbox.latest_sense
+            if key.endswith("/*") or key.endswith("/**"):
+                for i, data in enumerate(latest):
+                    if data is not None:
+                        query.reply(f"{w.prefix}/sense/{i}", data, encoding=ENCODING)
+                return
+            agent_id = parse_id(key)
+            if agent_id is None or agent_id >= w.engine.n_agents:
+                reason = f"sense query: no agent {key.rpartition('/')[2][:20]!r}"
+                w.rejections.reject(key, reason, None)
+                query.reply_err(reason.encode())
+                return
+            data = latest[agent_id]
+            if data is None:
+                query.reply_err(f"sense query: no sense published yet for agent {agent_id}"
+                                .encode())
+                return
+            query.reply(query.key_expr, data, encoding=ENCODING)
+        except Exception as exc:  # noqa: BLE001
+            log.warning("sense query failed: %s", exc)
