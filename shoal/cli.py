@@ -11,20 +11,32 @@ import argparse
 import importlib
 import sys
 
-# Modules that contribute subcommands, in the order ``--help`` lists them.
-COMMAND_MODULES: tuple[str, ...] = (
-    "shoal.protocol.conform",
-    "shoal.world.process",
-    "shoal.world.runtime_ctlclient",
-    "shoal.router.process",
-    "shoal.agents.cli",
-    "shoal.launcher",
-    "shoal.kill",
-    "shoal.analyzer.process",
-)
+# The module behind each subcommand, in the order ``--help`` lists them. A command imports only
+# its own module (the router's scipy alone costs most of a second), so that a launch with one
+# process per agent stays quick; ``--help`` imports them all.
+COMMANDS: dict[str, str] = {
+    "run": "shoal.launcher",
+    "world": "shoal.world.process",
+    "agent": "shoal.agents.cli",
+    "router": "shoal.router.process",
+    "analyze": "shoal.analyzer.process",
+    "analyzer": "shoal.analyzer.process",
+    "view": "shoal.analyzer.process",
+    "ctl": "shoal.world.runtime_ctlclient",
+    "kill": "shoal.kill",
+    "conform": "shoal.protocol.conform",
+}
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _modules_for(argv: list[str]) -> list[str]:
+    """The command modules needed to parse ``argv``: one for a known command, else all."""
+    first = next((word for word in argv if not word.startswith("-")), None)
+    if first in COMMANDS and "--version" not in argv:
+        return [COMMANDS[first]]
+    return list(dict.fromkeys(COMMANDS.values()))
+
+
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="shoal",
         description=(
@@ -36,14 +48,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser.add_argument("--version", action="version", version=f"shoal {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMAND_MODULES:
+    for name in _modules_for([] if argv is None else argv):
         importlib.import_module(name).add_parser(subparsers)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    words = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(words)
+    args = parser.parse_args(words)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

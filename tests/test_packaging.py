@@ -7,6 +7,7 @@ With only top-level packages listed, wheels silently drop ``world/physics`` and
 from __future__ import annotations
 
 import importlib.resources
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -20,9 +21,17 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def wheel_names(tmp_path_factory: pytest.TempPathFactory) -> set[str]:
     out = tmp_path_factory.mktemp("wheel")
+    tracked = subprocess.run(
+        ["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.split()
+    source = tmp_path_factory.mktemp("source")  # build from a copy: setuptools writes build/
+    for name in tracked:
+        if (ROOT / name).is_file():
+            (source / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / name, source / name)
     subprocess.run(
         [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-build-isolation",
-         "-w", str(out), str(ROOT)],
+         "-w", str(out), str(source)],
         check=True, capture_output=True, text=True,
     )
     (wheel,) = out.glob("shoal-*.whl")

@@ -1,0 +1,35 @@
+"""The ``shoal`` entry point: every command is listed, and a command loads only its own module."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from shoal.cli import COMMANDS, main
+
+
+def test_help_lists_every_command(capsys) -> None:
+    try:
+        main(["--help"])
+    except SystemExit as stop:
+        assert stop.code == 0
+    out = capsys.readouterr().out
+    for name in COMMANDS:
+        assert name in out
+
+
+def test_a_command_imports_only_its_own_module() -> None:
+    code = (
+        "import sys\n"
+        "from shoal.cli import main\n"
+        "try:\n    main(['kill', '--help'])\nexcept SystemExit:\n    pass\n"
+        "print(sorted(m for m in sys.modules if m in ('shoal.router.process', "
+        "'shoal.analyzer.process', 'shoal.world.process', 'shoal.kill')))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "['shoal.kill']"
+
+
+def test_no_command_prints_help_and_fails(capsys) -> None:
+    assert main([]) == 2
+    assert "COMMAND" in capsys.readouterr().out
