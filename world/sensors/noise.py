@@ -180,7 +180,7 @@ class NoiseSpec:
         Dropped readings (whole rows) are ``NaN``. ``low``/``high`` clip to the physical range.
         """
         out = np.array(true, dtype=np.float64)
-        flat = out.reshape(out.shape[0], int(np.prod(out.shape[1:], dtype=np.int64)))
+        flat = out.reshape(out.shape[0], math.prod(out.shape[1:]))
         noise = (rng.normal(0.0, self.sigma, size=flat.shape) if self.sigma > 0.0
                  else _NO_NOISE)
         lost = rng.random(out.shape[0]) < self.dropout if self.dropout > 0.0 else _NO_LOSS
