@@ -20,9 +20,11 @@ anything at start: agents retry their join until the world answers. The run-stat
 ``<run dir>/logs/<component>.out|.err``.
 
 Progress (tick, simulated time, alive agents, cycle rate) comes from ``world/ctl`` status.
-``[[faults]]`` are executed on time: the launcher follows ``world/clock`` and SIGKILLs the listed
-agents' processes (or the router/analyzer) in the callback of the first clock at or after ``at``
-(in lockstep the kill lands within a tick or two of it). The run ends when the world stops (its
+``[[faults]]`` are executed on time: in lockstep the launcher pauses the world, steps it to the
+fault's exact tick through ``world/ctl``, SIGKILLs the listed agents' processes (or the
+router/analyzer), waits for the world to count them gone and resumes
+(:mod:`shoal.launcher_faults`); in realtime it kills in its ``world/clock`` callback at the
+first clock at or after ``at``. The run ends when the world stops (its
 duration, ``--ticks``, or ``shoal ctl stop``) or on Ctrl-C/SIGTERM: the world is stopped first,
 then everything else (SIGINT, then SIGTERM, then SIGKILL, with timeouts). Exit status: 0, 1 when
 a component failed (named, with the last lines of its stderr), 2 for bad input, 130 when
@@ -48,6 +50,7 @@ import msgpack
 
 from shoal import net
 from shoal.errors import ShoalError
+from shoal.launcher_faults import fault_tick, step_to, wait_alive_at_most
 from shoal.launcher_procs import Component, stop_all, wait_all
 from shoal.launcher_progress import Progress, format_progress
 from shoal.runstate import RunState, remove_run_state, run_dir, write_run_state
@@ -170,6 +173,8 @@ class Launcher:
         self.interrupted = False
         self.started = False
         self.faults = sorted(scenario.faults, key=lambda f: f.at)
+        self.lockstep = (opts.mode or scenario.clock.mode) == "lockstep"
+        self.dt = float(scenario.clock.cycle)
         self.fault_log: list[str] = []
         self._reported: set[str] = set()
         self._by_id = {i: c for c in components for i in c.ids}
@@ -185,7 +190,7 @@ class Launcher:
             self.clock = (int(msg["tick"]), now)
         except Exception:  # noqa: BLE001 - a bad clock message is not ours to judge
             return
-        while self.faults and now >= self.faults[0].at - 1e-9:
+        while not self.lockstep and self.faults and now >= self.faults[0].at - 1e-9:
             fault = self.faults.pop(0)
             self.fault_log.append(self.execute(fault, now, int(msg.get("tick", -1))))
 
@@ -206,30 +211,89 @@ class Launcher:
 
     # -- the run -----------------------------------------------------------------------------
     def start(self) -> None:
-        for c in self.components:
+        """Start world, router, analyzer, the launcher's session, then the agents.
+
+        With lockstep faults due, the world is paused (at tick 0) before the agents start.
+        """
+        services = [c for c in self.components if c.role != "agent"]
+        agents = [c for c in self.components if c.role == "agent"]
+        for c in services:
             c.start()
-        write_run_state(RunState(
-            sim=self.sim, launcher=os.getpid(), endpoint=self.endpoint, world=self.world.pid,
-            agents={i: c.pid for c in self.components for i in c.ids if c.pid is not None}))
-        # Opened only now, after every fork: no Zenoh threads exist while children are made.
+        # Opened only now, after those forks: no Zenoh threads existed while they were made.
         network = self.opts.network or net.NetworkOptions(sim=self.sim)
         self._session = net.open_session(replace(
             network, sim=self.sim, listen=(), connect=(self.endpoint, *network.connect)))
         from shoal.protocol import keys
 
         self._clock_sub = self._session.declare_subscriber(keys.clock(self.sim), self._on_clock)
+        if self.lockstep and self.faults:
+            self._pause_before_start()
+        for c in agents:
+            c.start(pdeathsig=False)
+        write_run_state(RunState(
+            sim=self.sim, launcher=os.getpid(), endpoint=self.endpoint, world=self.world.pid,
+            agents={i: c.pid for c in self.components for i in c.ids if c.pid is not None}))
 
-    def status(self) -> dict[str, Any] | None:
+    def _pause_before_start(self, timeout: float = 120.0) -> None:
+        """Wait until the world answers ``world/ctl``, and pause it (it starts at tick 0)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and not self.stop_event.is_set():
+            if self.world.poll() is not None or self.command({"cmd": "pause"}):
+                return
+            self.stop_event.wait(0.05)
+
+    def ctl(self, request: dict[str, Any]) -> dict[str, Any] | None:
+        """The world's reply to a ``world/ctl`` request (None: no reply)."""
         from shoal.protocol import decode, encode, keys
 
-        payload = encode("ctl_request", {"v": 1, "cmd": "status"})
+        payload = encode("ctl_request", {"v": 1, **request})
         try:
             for reply in self._session.get(keys.ctl(self.sim), payload=payload, timeout=0.5):
                 if reply.ok is not None:
-                    return decode("ctl_reply", reply.ok.payload.to_bytes()).get("status")
-        except Exception:  # noqa: BLE001 - progress is best effort
+                    return decode("ctl_reply", reply.ok.payload.to_bytes())
+        except Exception:  # noqa: BLE001 - progress and faults are best effort
             return None
         return None
+
+    def status(self) -> dict[str, Any] | None:
+        reply = self.ctl({"cmd": "status"})
+        return None if reply is None else reply.get("status")
+
+    def command(self, request: dict[str, Any]) -> bool:
+        reply = self.ctl(request)
+        return bool(reply and reply.get("ok"))
+
+    def lockstep_faults(self) -> None:
+        """Pause, step to each fault's exact tick, kill, wait for the deaths, resume."""
+        if not self.command({"cmd": "pause"}):
+            return
+        try:
+            while self.faults and not self.stop_event.is_set():
+                fault = self.faults[0]
+                target = fault_tick(fault.at, self.dt)
+                if self.total_ticks is not None and target >= self.total_ticks:
+                    self.faults.clear()  # the run ends first
+                    break
+                tick = step_to(target, self.status, self.command,
+                               stopped=self.stop_event.is_set, seen=self._show)
+                if tick is None or self.stop_event.is_set():
+                    break
+                self.started = True
+                self.faults.pop(0)
+                alive = int((self.status() or {}).get("alive", 0))
+                victims = {i for t in fault.kill if isinstance(t, int)
+                           for i in (self._by_id[t].ids if t in self._by_id else ())
+                           if self._by_id[i].running}
+                self.progress.say(self.execute(fault, tick * self.dt, tick))
+                wait_alive_at_most(self.status, alive - len(victims), 2.0)
+        finally:
+            self.command({"cmd": "resume"})
+
+    def _show(self, status: dict[str, Any]) -> None:
+        status = dict(self._fresh(status), paused=False)  # paused only between fault steps
+        if status.get("started"):
+            self.last_status = status
+        self.progress.update(format_progress(status, self.total_ticks))
 
     def watch(self) -> None:
         """Until the world exits, the launcher is signalled, or start-up fails."""
@@ -251,6 +315,9 @@ class Launcher:
                 next_poll = now + 0.25
                 status = self.status()
                 if status:
+                    if self.lockstep and self.faults:
+                        self.lockstep_faults()  # pauses at once: before the world starts ticking
+                        continue
                     if status.get("started") and not self.started:
                         self.started = True
                         self.progress.restart()  # the first line once ticking starts

@@ -2,8 +2,10 @@
 
 Every component (world, router, analyzer, each agent process) is a :class:`Component`: its own OS
 process in its own session (so a terminal's Ctrl-C reaches only the launcher, which then stops
-the children in order), with ``PR_SET_PDEATHSIG`` set to SIGTERM so that a launcher that dies
-hard does not leave orphans behind. Standard output and error go to ``<log dir>/<name>.out`` and
+the children in order). So that a launcher that dies hard leaves no orphans, the components
+started before the launcher opens its Zenoh session get ``PR_SET_PDEATHSIG`` (SIGTERM), and every
+child gets ``SHOAL_LAUNCHER_PID``: Python agents stop when their parent is no longer that
+process. Standard output and error go to ``<log dir>/<name>.out`` and
 ``.err``; a failure report quotes the last lines of the latter.
 """
 
@@ -18,6 +20,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+LAUNCHER_PID_ENV = "SHOAL_LAUNCHER_PID"
+"""Every child gets the launcher's pid here; Python agents stop when their parent changes."""
 _PR_SET_PDEATHSIG = 1
 try:
     _libc = ctypes.CDLL(None, use_errno=True)
@@ -60,12 +64,19 @@ class Component:
     def pid(self) -> int | None:
         return None if self.process is None else self.process.pid
 
-    def start(self) -> None:
+    def start(self, *, pdeathsig: bool = True) -> None:
+        """Start the process (its own session, logs to files).
+
+        ``pdeathsig`` only while the launcher has no other threads: a ``preexec_fn`` run after
+        other threads exist could deadlock the child.
+        """
         self.log_dir.mkdir(parents=True, exist_ok=True)
+        env = dict(self.env if self.env is not None else os.environ)
+        env[LAUNCHER_PID_ENV] = str(os.getpid())
         with open(self.out_path, "wb") as out, open(self.err_path, "wb") as err:
             self.process = subprocess.Popen(
                 self.argv, stdin=subprocess.DEVNULL, stdout=out, stderr=err,
-                start_new_session=True, preexec_fn=_child_setup, env=self.env,
+                start_new_session=True, preexec_fn=_child_setup if pdeathsig else None, env=env,
             )
         self.started_at = time.monotonic()
 

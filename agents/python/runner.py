@@ -18,8 +18,9 @@ declared ``act/<id>`` publisher), as protocol/SPEC.md §5 asks:
    ``behaviour.act``, pack, put (with the sense's tick). Nothing else happens per message: no
    validation of the world's own output beyond the version and tick;
 4. stop on SIGINT/SIGTERM, when the world announces its stop (a ``stop`` event on
-   ``world/events``), or when senses stop coming and ``world/ctl`` no longer answers (the world is
-   gone). Tokens are undeclared first, so the world marks the agents dead at once.
+   ``world/events``), when senses stop coming and ``world/ctl`` no longer answers (the world is
+   gone), or when the launcher that started the process (``SHOAL_LAUNCHER_PID``) is gone.
+   Tokens are undeclared first, so the world marks the agents dead at once.
 
 A behaviour that raises stops the host with the traceback (exit status 1): a broken behaviour is
 a bug to see, not a silent no-op.
@@ -28,6 +29,7 @@ a bug to see, not a silent no-op.
 from __future__ import annotations
 
 import logging
+import os
 import queue
 import sys
 import threading
@@ -114,6 +116,8 @@ class AgentHost:
         self.dispatch = dispatch
         self._queue: queue.SimpleQueue[tuple[_Slot, bytes]] = queue.SimpleQueue()
         self._inline_lock = threading.Lock()
+        launcher = os.environ.get("SHOAL_LAUNCHER_PID", "")
+        self._launcher = int(launcher) if launcher.isdigit() else None
         self.out = out if out is not None else sys.stderr
         self.slots: list[_Slot] = []
         self.stop_event = threading.Event()
@@ -156,7 +160,7 @@ class AgentHost:
             pending = {i: s for i, s in pending.items() if i not in replies}
             if not pending:
                 break
-            if self.stop_event.is_set():
+            if self.stop_event.is_set() or self.orphaned():
                 return []
             if wallclock.monotonic() >= deadline:
                 raise AgentError(f"no world answered on {key} within {self.join_timeout:g} s "
@@ -348,10 +352,18 @@ class AgentHost:
                 except queue.Empty:
                     return
 
+    def orphaned(self) -> bool:
+        """True when started by a launcher (``SHOAL_LAUNCHER_PID``) that is no longer our parent."""
+        return self._launcher is not None and os.getppid() != self._launcher
+
     def run(self) -> int:
         """Serve senses until stopped; 0 after a clean stop, 1 after a failure."""
         threaded = self.dispatch == "thread"
         while not self.stop_event.is_set():
+            if self.orphaned():
+                print(f"agents {self.id_text()}: the launcher is gone; stopping",
+                      file=self.out, flush=True)
+                break
             if threaded:
                 self._serve_queue(0.25)
             elif self.stop_event.wait(0.25):

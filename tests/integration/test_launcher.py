@@ -106,9 +106,11 @@ def test_scenario_faults_kill_agents_at_their_time(tmp_path):
     assert "fault at 1 s: killed 2, 3" in out
     deaths = {e["id"]: e for e in watcher.events if e.get("type") == "death"}
     assert set(deaths) == {2, 3}
+    assert "fault at 1 s: killed 2, 3 (clock tick 100, t 1.000 s)" in out
     for event in deaths.values():
-        # killed at the first clock at or after 1.0 s (tick 100); seen dead a few ticks later
-        assert 100 <= event["msg_tick"] <= 115, event
+        # lockstep: the world is stepped to tick 100 = 1.0 s / 10 ms, the agents are killed
+        # there, and the world marks them dead before it publishes tick 100's senses
+        assert event["msg_tick"] == 100, event
 
 
 def test_run_records_an_rrd_through_the_analyzer(tmp_path):
