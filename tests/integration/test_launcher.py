@@ -123,3 +123,16 @@ def test_run_records_an_rrd_through_the_analyzer(tmp_path):
     assert "analyzer" in run.lines[0]
     chunks = list(RrdReader(str(rrd)).stream())
     assert chunks and any(not c.is_static for c in chunks)
+
+
+def test_a_killed_launcher_leaves_no_orphans(tmp_path):
+    run, _ = launch(tmp_path, "lorph", duration=600.0)
+    state = run.wait_run_state("lorph")
+    run.wait_for_line("alive 4/4", 90)
+    pids = all_pids(state)
+    run.proc.kill()  # SIGKILL: no clean-up code runs in the launcher
+    run.wait(30)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and any(pid_alive(p) for p in pids):
+        time.sleep(0.1)
+    assert not [p for p in pids if pid_alive(p)]
