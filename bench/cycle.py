@@ -202,8 +202,9 @@ def main() -> int:
             r["label"] = "default" if n == 0 else str(n)
             rows.append(r)
             print(f"  N={r['label']:>7}: {r['cycles']:8.1f} cycles/s "
-                  f"{r['agent_cycles']:10,.0f} agent-cycles/s  (agent side "
-                  f"{100 * r['agent_share']:.0f}% of wall; world ms/cycle: {r['world_ms']})",
+                  f"{r['agent_cycles']:10,.0f} agent-cycles/s  (agent handlers "
+                  f"{100 * r['agent_share']:.0f}% of wall, summed over Zenoh's threads; "
+                  f"world ms/cycle: {r['world_ms']})",
                   flush=True)
             if "profile" in r:
                 print(r["profile"])

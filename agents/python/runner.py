@@ -11,9 +11,9 @@ declared ``act/<id>`` publisher), as protocol/SPEC.md §5 asks:
    when the behaviour uses them), *then* the liveliness token, so no sense after the token is
    missed;
 3. every ``sense/<id>`` runs, on Zenoh's receiving thread (``dispatch="inline"``, the default)
-   (Zenoh may deliver on several threads: a host lock serialises them, so behaviours never run
-   concurrently and threads wait on the lock instead of fighting for the GIL — at 1000 hosted
-   agents that cut the agent side from ~20x to 0.34x of the wall time at the same cycle rate)
+   (Zenoh delivers on several threads, so different agents' behaviours may overlap — their puts
+   release the GIL, which pipelines the host: one host-wide lock measured 1.5x slower at 100 and
+   1000 agents; a per-agent lock keeps each behaviour to one call at a time)
    or on the host's main thread fed by a queue (``dispatch="thread"``): unpack,
    ``behaviour.act``, pack, put (with the sense's tick). Nothing else happens per message: no
    validation of the world's own output beyond the version and tick;
@@ -79,7 +79,7 @@ class _Slot:
     """One hosted agent's identity, behaviour and declared entities (hot-path state)."""
 
     __slots__ = ("id", "info", "behaviour", "act_pub", "tx_pub", "eval_pub", "entities",
-                 "last_tick", "inbox", "frame", "next_eval", "eval_every", "errors")
+                 "last_tick", "inbox", "frame", "next_eval", "eval_every", "errors", "lock")
 
     def __init__(self, info: AgentInfo, behaviour: Behaviour) -> None:
         self.id = info.id
@@ -95,6 +95,7 @@ class _Slot:
         self.next_eval = 0.0
         self.eval_every = 0.0
         self.errors = 0
+        self.lock = threading.Lock()  # one call of this agent's behaviour at a time
 
 
 class AgentHost:
@@ -115,7 +116,6 @@ class AgentHost:
             raise AgentError(f"dispatch: expected one of {', '.join(DISPATCH)}, got {dispatch!r}")
         self.dispatch = dispatch
         self._queue: queue.SimpleQueue[tuple[_Slot, bytes]] = queue.SimpleQueue()
-        self._inline_lock = threading.Lock()
         launcher = os.environ.get("SHOAL_LAUNCHER_PID", "")
         self._launcher = int(launcher) if launcher.isdigit() else None
         self.out = out if out is not None else sys.stderr
@@ -218,7 +218,7 @@ class AgentHost:
                 put((slot, sample.payload.to_bytes()))
             return enqueue
 
-        lock = self._inline_lock
+        lock = slot.lock
 
         def on_sense(sample: zenoh.Sample) -> None:
             if self.stop_event.is_set():
