@@ -32,7 +32,7 @@ from pathlib import Path
 
 import zenoh
 from shoal.agents.cli import behaviour_for
-from shoal.agents.runner import AgentHost, AgentSpec
+from shoal.agents.runner import DISPATCH, AgentHost, AgentSpec
 from shoal.scenarios import default_path
 
 from shoal import net
@@ -182,7 +182,7 @@ def main() -> int:
                         help="agent counts (default: default 10 100 1000; 0 = the default)")
     parser.add_argument("--profile", action="store_true", help="cProfile the agent side")
     parser.add_argument("--raw-count", type=int, default=200_000)
-    parser.add_argument("--dispatch", choices=("thread", "inline"), default="inline",
+    parser.add_argument("--dispatch", choices=DISPATCH, default="auto",
                         help="where the host handles senses (AgentHost dispatch)")
     args = parser.parse_args()
     print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores shared; noisy when high)")

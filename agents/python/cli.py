@@ -21,7 +21,7 @@ from collections.abc import Callable
 from typing import Any
 
 from shoal.agents.behaviour import Behaviour
-from shoal.agents.runner import AgentError, AgentHost, AgentSpec
+from shoal.agents.runner import CHANNEL_FROM, DISPATCH, AgentError, AgentHost, AgentSpec
 
 from shoal import net
 from shoal.errors import ShoalError
@@ -77,7 +77,7 @@ def parse_params(text: str | None) -> dict[str, Any]:
 def main(kind: str, *, agent_id: int | None = None, count: int = 1,
          behaviour: str | None = None, params: dict[str, Any] | None = None,
          network: Any = None, join_timeout: float = 30.0, eval_interval: float = 0.1,
-         dispatch: str = "inline", quiet: bool = False) -> int:
+         dispatch: str = "auto", quiet: bool = False) -> int:
     """Join ``count`` agents of ``kind`` (ids ``agent_id..``) and run them until stopped."""
     try:
         cls = behaviour_for(kind, behaviour)
@@ -135,8 +135,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="give up when no world answers within S seconds (default 30)")
     p.add_argument("--eval-interval", type=float, default=0.1, metavar="S",
                    help="simulated seconds between eval/<id> reports (0: none; default 0.1)")
-    p.add_argument("--dispatch", choices=("inline", "thread"), default="inline",
-                   help="handle senses on Zenoh's thread (inline) or a host thread (thread)")
+    p.add_argument("--dispatch", choices=DISPATCH, default="auto",
+                   help="handle senses on Zenoh's thread (inline), a host thread fed by a queue "
+                        "(thread), or a host thread draining one sense/* channel (channel); "
+                        f"auto: inline below {CHANNEL_FROM} agents, channel from there on")
     p.add_argument("--quiet", action="store_true", help="no start line on stdout")
     net.add_network_arguments(p)
     p.set_defaults(func=_run_cli)

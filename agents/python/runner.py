@@ -53,9 +53,15 @@ log = logging.getLogger("shoal.agents")
 _packb = msgpack.packb
 _unpackb = msgpack.unpackb
 
-DISPATCH = ("inline", "thread")
-"""Where senses are handled: on Zenoh's receiving thread (default: no hand-off, measured 1.8x
-the cycle rate of a queue for 11 agents), or on the host's main thread fed by a queue."""
+DISPATCH = ("auto", "inline", "thread", "channel")
+"""Where senses are handled: on Zenoh's receiving thread (``inline``: no hand-off, measured 1.8x
+the cycle rate of a queue for 11 agents), on the host's main thread fed by a queue
+(``thread``), or on the main thread draining one Zenoh FIFO channel of ``sense/*``
+(``channel``: no Python callback at all, so Zenoh's threads never contend for the GIL; the
+host filters out senses of agents it does not host). ``auto`` is ``inline`` below
+:data:`CHANNEL_FROM` agents and ``channel`` from there on."""
+CHANNEL_FROM = 32
+SENSE_QUEUE = 1 << 16
 JOIN_RETRY = 0.2
 IDLE_CHECK = 2.0
 """Wall seconds without any sense after which the host asks ``world/ctl`` whether it is gone."""
@@ -114,7 +120,12 @@ class AgentHost:
         self.eval_interval = float(eval_interval)
         if dispatch not in DISPATCH:
             raise AgentError(f"dispatch: expected one of {', '.join(DISPATCH)}, got {dispatch!r}")
+        if dispatch == "auto":
+            dispatch = "channel" if len(specs) >= CHANNEL_FROM else "inline"
         self.dispatch = dispatch
+        self._senses: Any = None
+        self._wake_key = f"{keys.prefix(sim)}/sense/wake"
+        self._slot_by_key: dict[str, _Slot] = {}
         self._queue: queue.SimpleQueue[tuple[_Slot, bytes]] = queue.SimpleQueue()
         launcher = os.environ.get("SHOAL_LAUNCHER_PID", "")
         self._launcher = int(launcher) if launcher.isdigit() else None
@@ -202,8 +213,15 @@ class AgentHost:
                     f"{p}/rx/{slot.id}", self._rx_callback(slot)))
             slot.entities.append(s.declare_subscriber(
                 f"{p}/error/{slot.id}", self._error_callback(slot)))
-            slot.entities.append(s.declare_subscriber(
-                f"{p}/sense/{slot.id}", self._sense_callback(slot)))
+            if self.dispatch == "channel":
+                self._slot_by_key[f"{p}/sense/{slot.id}"] = slot
+            else:
+                slot.entities.append(s.declare_subscriber(
+                    f"{p}/sense/{slot.id}", self._sense_callback(slot)))
+        if self.dispatch == "channel":
+            self._senses = s.declare_subscriber(f"{p}/sense/*",
+                                                zenoh.handlers.FifoChannel(SENSE_QUEUE))
+            self._host_entities.append(self._senses)
         self._host_entities.append(s.declare_subscriber(f"{p}/world/events", self._on_events))
         self._last_sense = wallclock.monotonic()
         liveliness = s.liveliness()
@@ -352,6 +370,42 @@ class AgentHost:
                 except queue.Empty:
                     return
 
+    def _serve_channel(self, wait: float) -> None:
+        """Handle senses from the ``sense/*`` channel on this thread for about ``wait`` seconds.
+
+        A timer puts a session-local message on the wake key every ``wait`` seconds, which ends
+        a blocking ``recv()`` so that the host's periodic checks run.
+        """
+        channel, by_key, handle = self._senses, self._slot_by_key, self.handle_sense
+        wake_key, stop = self._wake_key, self.stop_event
+        session = self.session
+
+        def wake() -> None:
+            try:
+                session.put(wake_key, b"", allowed_destination=zenoh.Locality.SESSION_LOCAL)
+            except Exception:  # noqa: BLE001, S110 - the session is closing
+                pass
+
+        timer = threading.Timer(wait, wake)
+        timer.daemon = True
+        timer.start()
+        try:
+            while not stop.is_set():
+                sample = channel.recv()
+                key = str(sample.key_expr)
+                slot = by_key.get(key)
+                if slot is None:
+                    if key == wake_key:
+                        return
+                    continue  # another host's agent
+                try:
+                    handle(slot, sample.payload.to_bytes())
+                except Exception:  # noqa: BLE001 - reported and the host stops
+                    self.fail(f"agent {slot.id}: {traceback.format_exc()}")
+                    return
+        finally:
+            timer.cancel()
+
     def orphaned(self) -> bool:
         """True when started by a launcher (``SHOAL_LAUNCHER_PID``) that is no longer our parent."""
         return self._launcher is not None and os.getppid() != self._launcher
@@ -366,6 +420,8 @@ class AgentHost:
                 break
             if threaded:
                 self._serve_queue(0.25)
+            elif self.dispatch == "channel":
+                self._serve_channel(0.25)
             elif self.stop_event.wait(0.25):
                 break
             if self.stop_event.is_set():
