@@ -14,7 +14,8 @@ callback threads only enqueue payloads; one loop thread feeds them, in arrival o
 - ``router/links`` (DROP) — per tick with traffic, one row per decided link (SPEC §4.15);
 - ``router/events`` (``events`` kind, SPEC §4.7 layout) — per tick with traffic or rejections:
   ``{type: "links", delivered, corrupted, below_threshold, ...}`` and ``{type: "rejected",
-  id?, key, reason}``;
+  id?, key, reason}``; the same events, each tagged ``source: "router"``, also go on
+  ``world/events`` so that one subscription sees every delivery, loss and rejection;
 - ``router/stats`` (queryable) — cumulative counts per link (see docs/router.md).
 
 It stops on SIGINT/SIGTERM.
@@ -113,12 +114,14 @@ class RouterProcess:
             keys.links(sim), encoding=ENCODING, congestion_control=zenoh.CongestionControl.DROP)
         self.events_pub = s.declare_publisher(
             events_key(sim), encoding=ENCODING, congestion_control=zenoh.CongestionControl.BLOCK)
+        self.world_events_pub = s.declare_publisher(
+            keys.events(sim), encoding=ENCODING, congestion_control=zenoh.CongestionControl.BLOCK)
         self.declared = [
             s.declare_subscriber(keys.tx_wildcard(sim), self._on("tx")),
             s.declare_subscriber(keys.state(sim), self._on("state")),
             s.declare_subscriber(keys.clock(sim), self._on("clock")),
             s.declare_queryable(stats_key(sim), self._on_stats),
-            self.links_pub, self.events_pub,
+            self.links_pub, self.events_pub, self.world_events_pub,
         ]  # fmt: skip
 
     def _on(self, kind: str):
@@ -176,6 +179,8 @@ class RouterProcess:
             self.links_pub.put(protocol.encode("links", out.links))
         if out.events is not None:
             self.events_pub.put(protocol.encode("events", out.events))
+            tagged = [{**event, "source": "router"} for event in out.events["events"]]
+            self.world_events_pub.put(protocol.encode("events", {**out.events, "events": tagged}))
 
     def run(self, stop: threading.Event) -> None:
         while not stop.is_set():

@@ -34,12 +34,15 @@ class Bus:
         self.rx: list[dict] = []
         self.errors: list[dict] = []
         self.events: list[dict] = []
+        self.world_events: list[dict] = []
         self.subs = [
             self.session.declare_subscriber(keys.rx_wildcard(sim), self._collect(self.rx, "rx")),
             self.session.declare_subscriber(keys.error_wildcard(sim),
                                             self._collect(self.errors, "error")),
             self.session.declare_subscriber(f"shoal/{sim}/router/events",
                                             self._collect(self.events, "events")),
+            self.session.declare_subscriber(f"shoal/{sim}/world/events",
+                                            self._collect(self.world_events, "events")),
         ]  # fmt: skip
 
     def _collect(self, into: list, kind: str):
@@ -246,6 +249,15 @@ def test_bad_input_gets_reasons_and_the_router_keeps_going(tmp_path, setups):
     assert len(rejected) >= len(bad) + 1
     assert any(e["key"].endswith("/tx/abc") and "id" not in e for e in rejected)
     assert any(e["type"] == "links" and e["delivered"] == 1 for e in events)
+    deadline = time.monotonic() + 10
+    while True:  # the same counts are visible on world/events, tagged as the router's
+        with s.bus.lock:
+            on_world = [e for m in s.bus.world_events for e in m["events"]]
+        if any(e["type"] == "links" for e in on_world) or time.monotonic() > deadline:
+            break
+        time.sleep(0.05)
+    assert any(e["type"] == "links" and e["source"] == "router" for e in on_world)
+    assert any(e["type"] == "rejected" and e["source"] == "router" for e in on_world)
 
 
 def _run_swarm(tmp_path, sim, seed, order_seed):
