@@ -275,6 +275,7 @@ SPECS: dict[str, MessageSpec] = {
         MessageSpec("tx", "tx/<id>", 8 * KiB, (
             _v, _f("id", _id), _f("frame", c.integer(0, MAX_TICK)), _f("medium", _medium),
             _f("dst", c.integer(-1, MAX_ID)), _f("data", c.binary(MAX_TX_DATA)),
+            _o("tick", _tick, "the sense tick it was sent in"),
         )),
         MessageSpec("rx", "rx/<id>", 8 * KiB, (
             _v, _f("id", _id), _f("src", _id), _f("frame", c.integer(0, MAX_TICK)),

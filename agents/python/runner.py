@@ -270,17 +270,17 @@ class AgentHost:
         action = behaviour.act(reading)
         slot.act_pub.put(_packb(action.message(slot.id, tick)))  # type: ignore[union-attr]
         if slot.tx_pub is not None:
-            self._send_messages(slot, behaviour)
+            self._send_messages(slot, behaviour, tick)
         if slot.eval_pub is not None and reading.time >= slot.next_eval:
             slot.next_eval = reading.time + slot.eval_every
             self._send_eval(slot, tick, behaviour)
 
-    def _send_messages(self, slot: _Slot, behaviour: Behaviour) -> None:
+    def _send_messages(self, slot: _Slot, behaviour: Behaviour, tick: int) -> None:
         for tx in behaviour.messages() or ():
             slot.frame += 1
             slot.tx_pub.put(encode("tx", {  # type: ignore[union-attr]
                 "v": 1, "id": slot.id, "frame": slot.frame, "medium": tx.medium,
-                "dst": int(tx.dst), "data": bytes(tx.data)}))
+                "dst": int(tx.dst), "data": bytes(tx.data), "tick": tick}))
 
     def _send_eval(self, slot: _Slot, tick: int, behaviour: Behaviour) -> None:
         values = behaviour.evaluate()
