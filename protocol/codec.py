@@ -113,8 +113,22 @@ def encode_sense(agent_id: int, tick: int, time: float, sensors: dict[str, Any])
 
     ``sensors`` must already be plain Python values (``SensorReadings.for_agent``).
     """
+    # (a reused msgpack.Packer measured slower than packb here: 1.9 against 1.35 µs)
     return _packb({"v": VERSION, "id": agent_id, "tick": tick, "time": float(time),
                    "sensors": sensors}, use_bin_type=True)
+
+
+def encode_clock(tick: int, time: float, dt: float, mode: str, running: bool) -> bytes:
+    """Pack a ``world/clock`` message with no validation: the bytes of ``encode("clock", ...)``
+    for the world's own values (an int tick, float seconds, a known mode, a bool)."""
+    return _packb({"v": VERSION, "tick": tick, "time": float(time), "dt": float(dt),
+                   "mode": mode, "running": running is True}, use_bin_type=True)
+
+
+def encode_state(msg: dict[str, Any]) -> bytes:
+    """Pack a ``world/state`` message built by the world in spec key order, with no validation
+    (the bytes of ``encode("state", msg)`` for such a map; see ``state_message``)."""
+    return _packb(msg, use_bin_type=True)
 
 
 _SENSE_MAX = SPECS["sense"].max_size

@@ -223,8 +223,9 @@ class WorldProcess:
                         armed_until = min(deadline, now + WAKE_PERIOD)
                         waker.arm(armed_until)
                     sample = channel.recv()
-                if str(sample.key_expr) != wake_key:
-                    inbox.on_sample(sample)
+                key = str(sample.key_expr)
+                if key != wake_key:
+                    inbox.on_sample(sample, key)
                 if deadline is not None and gate.done():
                     return
         finally:

@@ -171,6 +171,7 @@ class ActInbox:
         self.accepted = 0
         self.late = 0
         self.busy = 0.0  # seconds spent in on_sample
+        self._ids: dict[str, int] = {}  # key -> valid agent id (at most n_agents entries)
 
     def open_tick(self, tick: int) -> None:
         """Collect acts answering the sense of ``tick`` from now on."""
@@ -178,11 +179,15 @@ class ActInbox:
             self._tick = tick
         self._rejections.tick = tick
 
-    def on_sample(self, sample: Any) -> None:
-        """Handle one ``act/*`` sample (callback or drained queue); never raises; timed."""
+    def on_sample(self, sample: Any, key: str | None = None) -> None:
+        """Handle one ``act/*`` sample (callback or drained queue); never raises; timed.
+
+        ``key`` is ``str(sample.key_expr)`` when the caller has it already.
+        """
         t0 = perf_counter()
         try:
-            key = str(sample.key_expr)
+            if key is None:
+                key = str(sample.key_expr)
             payload = sample.payload.to_bytes()
         except Exception as exc:  # noqa: BLE001 - a broken sample must not kill the thread
             self._rejections.reject("act/?", f"unreadable sample: {exc}", None)
@@ -193,12 +198,15 @@ class ActInbox:
     def receive(self, key: str, payload: bytes) -> None:
         """Handle one act message (also used directly by tests)."""
         self.received += 1
-        agent_id = parse_id(key)
         reject = self._rejections.reject
-        if agent_id is None or agent_id >= self.n_agents:
-            reject(key, f"act: no agent with id {key.rpartition('/')[2][:20]!r} "
-                   f"(ids are 0..{self.n_agents - 1})", None)
-            return
+        agent_id = self._ids.get(key)
+        if agent_id is None:
+            agent_id = parse_id(key)
+            if agent_id is None or agent_id >= self.n_agents:
+                reject(key, f"act: no agent with id {key.rpartition('/')[2][:20]!r} "
+                       f"(ids are 0..{self.n_agents - 1})", None)
+                return
+            self._ids[key] = agent_id
         try:
             msg = self._decode(payload, agent_id)
         except Exception as exc:  # noqa: BLE001 - ProtocolError, or anything a bad payload causes
@@ -208,7 +216,11 @@ class ActInbox:
         if not self._accepts(agent_id):
             reject(key, f"act: agent {agent_id} is not alive", agent_id, tick, reply=False)
             return
-        fields, problems = validate_action(msg, self.n_agents)
+        fields = _in_range(msg, self.n_agents)
+        if fields is not None:
+            problems: list[str] = []
+        else:  # something to clip or refuse: the physics' one gate says what
+            fields, problems = validate_action(msg, self.n_agents)
         if fields is None:
             reject(key, "; ".join(problems), agent_id, tick)
             return
@@ -239,3 +251,42 @@ class ActInbox:
             self._tick = next_tick
         self._rejections.tick = next_tick
         return Actions.from_fields(self.n_agents, fields)
+
+
+_NO_THRUST = (0.0, 0.0, 0.0)
+_NO_FINS = (0.0, 0.0)
+
+
+def _in_range(msg: dict[str, Any], n_agents: int) -> ActionFields | None:
+    """The common case of :func:`validate_action` for a decoded act, without its general checks.
+
+    ``msg`` comes from ``decode_act``: known keys only, ``thrust``/``fins`` lists of the right
+    length with finite numbers, ``emit`` a bool, ``dock`` an int. When every value is a float in
+    [-1, 1] and ``dock`` names an agent (or -1) the result equals ``validate_action``'s with no
+    problems; anything else returns None and the caller asks ``validate_action``.
+    """
+    thrust = msg.get("thrust")
+    if thrust is None:
+        t = _NO_THRUST
+    else:
+        a, b, c = thrust
+        if not (type(a) is float and type(b) is float and type(c) is float
+                and -1.0 <= a <= 1.0 and -1.0 <= b <= 1.0 and -1.0 <= c <= 1.0):
+            return None
+        t = (a, b, c)
+    fins = msg.get("fins")
+    if fins is None:
+        f = _NO_FINS
+    else:
+        a, b = fins
+        if not (type(a) is float and type(b) is float and -1.0 <= a <= 1.0
+                and -1.0 <= b <= 1.0):
+            return None
+        f = (a, b)
+    dock = msg.get("dock", -1)
+    if type(dock) is not int or not -1 <= dock < n_agents:
+        return None
+    emit = msg.get("emit")
+    if emit is not None and type(emit) is not bool:
+        return None
+    return ActionFields(thrust=t, fins=f, emit=emit, dock=dock)

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 import zenoh
+from shoal.protocol.codec import encode_clock, encode_state
 
 ENCODING = "application/msgpack"
 Encode = Callable[[str, dict[str, Any]], bytes]
@@ -99,13 +100,14 @@ class Outbox:
         self.senses_sent += count
 
     def state(self, message: dict[str, Any]) -> bytes:
-        data = self._encode("state", message)
+        """Put ``world/state`` (``message`` from :func:`state_message`: the world's own, in
+        spec order, so packed without the schema walk); return its bytes."""
+        data = encode_state(message)
         self._state.put(data)
         return data
 
     def clock(self, tick: int, time: float, dt: float, mode: str, running: bool) -> None:
-        self._clock.put(self._encode("clock", {"v": 1, "tick": tick, "time": time, "dt": dt,
-                                               "mode": mode, "running": running}))
+        self._clock.put(encode_clock(tick, time, dt, mode, running))
 
     def events(self, tick: int, time: float, events: list[dict[str, Any]]) -> None:
         if events:
