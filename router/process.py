@@ -39,6 +39,7 @@ from shoal.router.config import ChannelConfig
 from shoal.router.core import Output, RouterCore
 from shoal.router.los import LineOfSight
 from shoal.router.sound import SoundSpeed
+from shoal.router.warmup import warm_up
 
 from shoal import net, protocol
 from shoal.errors import ProtocolError, ShoalError
@@ -229,6 +230,7 @@ def main(
                 return 0
             los = line_of_sight_from(terrain, channel.los_step_m, channel.los_engine)
             sound = sound_speed_for(channel, scenario, float(np.min(los.heights)))
+        warm_up(channel, seed=seed, los=los, sound=sound)
         core = RouterCore(channel, seed=seed, los=los, sound=sound, settle_ticks=settle_ticks)
         process = RouterProcess(core, session, sim)
         process.declare()
