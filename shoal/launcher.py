@@ -57,6 +57,10 @@ from shoal.runstate import RunState, remove_run_state, run_dir, write_run_state
 
 PYTHON_SHOAL = [sys.executable, "-m", "shoal.cli"]
 _unpackb = msgpack.unpackb
+READY_MARKERS = {"router": b": channel ", "analyzer": b": ready"}
+"""What the router and the analyzer print once they are up (terrain fetched, kernels compiled,
+subscriptions declared): the agents start only then, so no early tick goes unseen."""
+SERVICE_READY_TIMEOUT = 120.0
 OPTIONAL = {"router": ("shoal.router.process", "channel"),
             "analyzer": ("shoal.analyzer.process", None)}
 """Optional components: the module that must exist and the scenario table that asks for it
@@ -219,6 +223,10 @@ class Launcher:
         agents = [c for c in self.components if c.role == "agent"]
         for c in services:
             c.start()
+        for c in services:  # before any agent joins: a lockstep world does not wait for them
+            marker = READY_MARKERS.get(c.role)
+            if marker is not None:
+                c.wait_ready(marker, SERVICE_READY_TIMEOUT, self.stop_event)
         # Opened only now, after those forks: no Zenoh threads existed while they were made.
         network = self.opts.network or net.NetworkOptions(sim=self.sim)
         self._session = net.open_session(replace(

@@ -19,6 +19,7 @@ import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 LAUNCHER_PID_ENV = "SHOAL_LAUNCHER_PID"
 """Every child gets the launcher's pid here; Python agents stop when their parent changes."""
@@ -79,6 +80,24 @@ class Component:
                 start_new_session=True, preexec_fn=_child_setup if pdeathsig else None, env=env,
             )
         self.started_at = time.monotonic()
+
+    def wait_ready(self, marker: bytes, timeout: float, stop: Any) -> bool:
+        """Wait until the process has printed ``marker`` on stdout.
+
+        False if it exited first, ``stop`` (a ``threading.Event``) was set, or ``timeout`` wall
+        seconds passed.
+        """
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and not stop.is_set():
+            try:
+                if marker in self.out_path.read_bytes():
+                    return True
+            except OSError:
+                pass
+            if not self.running:
+                return False
+            stop.wait(0.05)
+        return False
 
     def poll(self) -> int | None:
         """The exit status once exited (negative: killed by that signal), else None."""
