@@ -69,3 +69,25 @@ def test_encode_state_bytes(extras):
         arrays[name] = rng.normal(size=(4, 3))
     msg = state_message(9, 0.09, ("explorer", "supporter"), arrays)
     assert encode_state(msg) == encode("state", msg)
+
+
+def test_waker_fires_for_an_earlier_deadline_after_a_later_one():
+    import threading
+    import time
+
+    from shoal.world.runtime_clock import Waker
+
+    fired = threading.Event()
+    waker = Waker(fired.set)
+    try:
+        waker.arm(time.perf_counter() + 1000.0)
+        waker.disarm()
+        waker.arm(time.perf_counter() + 1000.0)  # the watchdog sleeps towards this one
+        waker.arm(time.perf_counter() + 0.01)  # earlier: it must be told
+        assert fired.wait(30.0)
+        fired.clear()
+        waker.disarm()
+        waker.arm(time.perf_counter())  # due at once, after a disarm
+        assert fired.wait(30.0)
+    finally:
+        waker.close()

@@ -163,6 +163,7 @@ class Waker:
         self._put = put
         self._cond = threading.Condition()
         self._deadline: float | None = None
+        self._sleeping_until: float | None = None  # the watchdog's own wake time (None: untimed)
         self._closed = False
         self._thread = threading.Thread(target=self._watch, name="shoal-world-waker",
                                         daemon=True)
@@ -175,12 +176,19 @@ class Waker:
             pass
 
     def arm(self, deadline: float) -> None:
-        """Wake at ``deadline`` (``time.perf_counter`` seconds)."""
+        """Wake at ``deadline`` (``time.perf_counter`` seconds).
+
+        The watchdog is only notified when it would otherwise sleep past ``deadline``: in a
+        lockstep run every cycle arms (about now + 0.2 s) and disarms, and a notify per cycle
+        was one extra thread wake-up (and GIL hand-off) per cycle.
+        """
         with self._cond:
             self._deadline = deadline
-            self._cond.notify()
+            if self._sleeping_until is None or self._sleeping_until > deadline:
+                self._cond.notify()
 
     def disarm(self) -> None:
+        """Do not wake (the watchdog finds nothing to do when its own timed wait ends)."""
         with self._cond:
             self._deadline = None
 
@@ -194,12 +202,15 @@ class Waker:
         with self._cond:
             while not self._closed:
                 if self._deadline is None:
+                    self._sleeping_until = None
                     self._cond.wait()
                     continue
                 remaining = self._deadline - time.perf_counter()
                 if remaining > 0:
+                    self._sleeping_until = self._deadline
                     self._cond.wait(remaining)
                     continue
+                self._sleeping_until = None
                 self._deadline = None
                 self._cond.release()
                 try:
