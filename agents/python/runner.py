@@ -58,8 +58,11 @@ DISPATCH = ("auto", "inline", "thread", "channel")
 the cycle rate of a queue for 11 agents), on the host's main thread fed by a queue
 (``thread``), or on the main thread draining one Zenoh FIFO channel of ``sense/*``
 (``channel``: no Python callback at all, so Zenoh's threads never contend for the GIL; the
-host filters out senses of agents it does not host). ``auto`` is ``inline`` below
-:data:`CHANNEL_FROM` agents and ``channel`` from there on."""
+host filters out senses of agents it does not host). ``auto`` is ``channel`` from
+:data:`CHANNEL_FROM` agents on, and also for a host of several agents that hosts at least half
+of the world's agents (``world/ctl`` status, asked once after the join: then the other hosts'
+senses it filters out are no more than its own); ``inline`` otherwise. For the default scenario's
+11 agents in one host, channel measured 609/571 against 536/473 cycles/s for inline."""
 CHANNEL_FROM = 32
 SENSE_QUEUE = 1 << 16
 JOIN_RETRY = 0.2
@@ -120,6 +123,7 @@ class AgentHost:
         self.eval_interval = float(eval_interval)
         if dispatch not in DISPATCH:
             raise AgentError(f"dispatch: expected one of {', '.join(DISPATCH)}, got {dispatch!r}")
+        self._auto = dispatch == "auto"
         if dispatch == "auto":
             dispatch = "channel" if len(specs) >= CHANNEL_FROM else "inline"
         self.dispatch = dispatch
@@ -185,8 +189,26 @@ class AgentHost:
             behaviour.bind(info)
             self.slots.append(_Slot(info, behaviour))
             infos.append(info)
+        if self._auto and self.dispatch == "inline" and len(self.slots) > 1:
+            world_agents = self._world_agents()
+            if world_agents is not None and 2 * len(self.slots) >= world_agents:
+                self.dispatch = "channel"
         self._declare()
         return infos
+
+    def _world_agents(self) -> int | None:
+        """The world's number of agent slots from ``world/ctl`` status (None: no answer)."""
+        payload = encode("ctl_request", {"v": 1, "cmd": "status"})
+        try:
+            for reply in self.session.get(keys.ctl(self.sim), payload=payload, timeout=1.0):
+                if reply.ok is None:
+                    continue
+                status = decode("ctl_reply", reply.ok.payload.to_bytes()).get("status") or {}
+                agents = status.get("agents")
+                return agents if type(agents) is int else None
+        except ShoalError:
+            return None
+        return None
 
     def _declare(self) -> None:
         s, p = self.session, self.prefix
