@@ -22,8 +22,14 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from shoal.protocol import keys
+
 from shoal import net
 from shoal.errors import ShoalError
+
+READY_TIMEOUT = 30.0
+"""Wall seconds the analyzer waits for the world to answer before it says it is ready anyway
+(``shoal view`` may start before the world)."""
 
 if TYPE_CHECKING:
     import zenoh
@@ -74,6 +80,8 @@ def main(scenario_name: str | None, *, config: zenoh.Config, sim: str | None = N
         signal.signal(sig, lambda *_: process.stop.set())
     try:
         process.declare()
+        # "ready" means the world routes to us: a lockstep world does not wait for the analyzer
+        net.wait_until_reachable(session, keys.ctl(sim), READY_TIMEOUT, process.stop)
         if not quiet:
             where = f", run log {runlog.folder}" if runlog is not None else ""
             web = f", web viewer {recorder.web_url}" if recorder and recorder.web_url else ""

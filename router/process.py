@@ -46,6 +46,8 @@ from shoal.errors import ProtocolError, ShoalError
 
 log = logging.getLogger("shoal.router")
 ENCODING = protocol.ENCODING
+READY_TIMEOUT = 30.0
+"""Wall seconds the router waits for the world to answer before it announces itself anyway."""
 
 
 def events_key(sim: str) -> str:
@@ -234,6 +236,9 @@ def main(
         core = RouterCore(channel, seed=seed, los=los, sound=sound, settle_ticks=settle_ticks)
         process = RouterProcess(core, session, sim)
         process.declare()
+        # "up" means the world routes to us: a lockstep world does not wait for the router.
+        # world/terrain is the one queryable every world (and every test's stand-in) serves.
+        net.wait_until_reachable(session, keys.terrain(sim), READY_TIMEOUT, stop)
         if not quiet:
             print(f"router {sim}: channel {channel.model}, seed {seed}", flush=True)
         process.run(stop)

@@ -334,3 +334,24 @@ def prefix(sim: str) -> str:
     """The key prefix of ``sim``: ``shoal/<sim>``."""
     return f"shoal/{check_sim_name(sim)}"
 
+
+
+def wait_until_reachable(session: zenoh.Session, key: str, timeout: float,
+                         stop: Any = None) -> bool:
+    """Query ``key`` until some queryable answers (True), ``timeout`` passes or ``stop`` is set.
+
+    Zenoh sends a session's declarations in order on each link, so once a query to the world
+    (e.g. its ``world/ctl``) has been answered, the subscribers this session declared before it
+    are known to the world: samples it puts from then on reach them. Without that round trip,
+    "declared" only means "will be routed once the link is up".
+    """
+    import time
+
+    deadline = time.monotonic() + timeout
+    while True:
+        for reply in session.get(key, timeout=min(1.0, max(timeout, 0.05))):
+            if reply.ok is not None:
+                return True
+        if time.monotonic() >= deadline or (stop is not None and stop.is_set()):
+            return False
+        time.sleep(0.05)
