@@ -119,15 +119,20 @@ def encode_sense(agent_id: int, tick: int, time: float, sensors: dict[str, Any])
 
 
 def encode_clock(tick: int, time: float, dt: float, mode: str, running: bool) -> bytes:
-    """Pack a ``world/clock`` message with no validation: the bytes of ``encode("clock", ...)``
-    for the world's own values (an int tick, float seconds, a known mode, a bool)."""
+    """Pack a ``world/clock`` message with no validation.
+
+    The bytes of ``encode("clock", ...)`` for the world's own values (an int tick, float
+    seconds, a known mode, a bool).
+    """
     return _packb({"v": VERSION, "tick": tick, "time": float(time), "dt": float(dt),
                    "mode": mode, "running": running is True}, use_bin_type=True)
 
 
 def encode_state(msg: dict[str, Any]) -> bytes:
-    """Pack a ``world/state`` message built by the world in spec key order, with no validation
-    (the bytes of ``encode("state", msg)`` for such a map; see ``state_message``)."""
+    """Pack a ``world/state`` message built by the world in spec key order, with no validation.
+
+    The bytes of ``encode("state", msg)`` for such a map; see ``state_message``.
+    """
     return _packb(msg, use_bin_type=True)
 
 

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import itertools
 
+import msgpack
 import numpy as np
 import pytest
 from shoal.protocol import decode_act, encode, encode_clock, encode_state
 from shoal.world.actions import validate_action
 from shoal.world.runtime_ingress import _in_range
 from shoal.world.runtime_publish import state_message
-
-import msgpack
 
 VALUES = [0.0, -0.0, 1.0, -1.0, 0.5, 1.5, -2.0, 1e300]
 ACTS = [

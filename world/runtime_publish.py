@@ -100,8 +100,11 @@ class Outbox:
         self.senses_sent += count
 
     def state(self, message: dict[str, Any]) -> bytes:
-        """Put ``world/state`` (``message`` from :func:`state_message`: the world's own, in
-        spec order, so packed without the schema walk); return its bytes."""
+        """Put ``world/state`` and return its bytes.
+
+        ``message`` comes from :func:`state_message`: the world's own, in spec order, so it is
+        packed without the schema walk.
+        """
         data = encode_state(message)
         self._state.put(data)
         return data
