@@ -4,19 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from shoal.world.actions import Actions
+from shoal.world.contaminants import ContaminantModel, droplet_concentration_at
+from shoal.world.model import Features
+from shoal.world.physics.testing import make_model, make_state
+from shoal.world.slick import SlickModel, slick_thickness_at, slick_volume
+from shoal.world.step import step
+from shoal.world.terrain import flat
+from shoal.world.water import WaterModel
 
-pytest.importorskip("shoal.world.step")
-
-from shoal.world.actions import Actions  # noqa: E402
-from shoal.world.contaminants import ContaminantModel, droplet_concentration_at  # noqa: E402
-from shoal.world.model import Features  # noqa: E402
-from shoal.world.physics.testing import make_model, make_state  # noqa: E402
-from shoal.world.slick import SlickModel, slick_thickness_at, slick_volume  # noqa: E402
-from shoal.world.step import step  # noqa: E402
-from shoal.world.terrain import flat  # noqa: E402
-from shoal.world.water import WaterModel  # noqa: E402
-
-from shoal.rng import stream  # noqa: E402
+from shoal.rng import stream
 
 
 def build(features: Features | None = None):
