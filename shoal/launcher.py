@@ -36,6 +36,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import os
+import re
 import shutil
 import signal
 import sys
@@ -57,6 +58,19 @@ from shoal.runstate import RunState, remove_run_state, run_dir, write_run_state
 
 PYTHON_SHOAL = [sys.executable, "-m", "shoal.cli"]
 _unpackb = msgpack.unpackb
+_STOP_LINE = re.compile(rb"stopped at tick (\d+)")
+
+
+def _world_stop_tick(lines: list[Any]) -> int | None:
+    """The tick in the world's ``stopped at tick N`` line, if it printed one."""
+    for line in reversed(lines):
+        raw = line.encode() if isinstance(line, str) else line
+        match = _STOP_LINE.search(raw)
+        if match:
+            return int(match.group(1))
+    return None
+
+
 READY_MARKERS = {"router": b": channel ", "analyzer": b": ready"}
 """What the router and the analyzer print once they are up (terrain fetched, kernels compiled,
 subscriptions declared): the agents start only then, so no early tick goes unseen."""
@@ -365,6 +379,12 @@ class Launcher:
     def report(self) -> int:
         final = dict(self.last_status, cycle_rate=None, paused=False, started=True)
         final = self._fresh(final)
+        stopped = _world_stop_tick(self.world.stdout_lines())
+        if stopped is not None and stopped > int(final.get("tick", -1)):
+            # the world's own stop line is the authority: its last clock may not reach us
+            # before our session closes
+            final["tick"] = stopped
+            final["time"] = stopped * float(self.scenario.clock.cycle)
         if "tick" in final:
             self.progress.finish("finished: " + format_progress(final, self.total_ticks))
         else:
