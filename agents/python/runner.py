@@ -9,7 +9,8 @@ declared ``act/<id>`` publisher), as protocol/SPEC.md §5 asks:
 2. per agent: declare the ``act/<id>`` publisher (reliable, BLOCK; DROP in realtime), the
    ``sense/<id>`` subscriber (and ``error/<id>``; ``rx/<id>``, ``tx/<id>``, ``eval/<id>`` only
    when the behaviour uses them), *then* the liveliness token, so no sense after the token is
-   missed;
+   missed. A ``channel`` host (below) subscribes ``sense/*``, ``error/*`` and ``rx/*`` once
+   each and hands every sample to the agent its key names;
 3. every ``sense/<id>`` runs, on Zenoh's receiving thread (``dispatch="inline"``, the default)
    (Zenoh delivers on several threads, so different agents' behaviours may overlap — their puts
    release the GIL, which pipelines the host: one host-wide lock measured 1.5x slower at 100 and
@@ -130,6 +131,7 @@ class AgentHost:
         self._senses: Any = None
         self._wake_key = f"{keys.prefix(sim)}/sense/wake"
         self._slot_by_key: dict[str, _Slot] = {}
+        self._slot_by_id: dict[str, _Slot] = {}
         self._queue: queue.SimpleQueue[tuple[_Slot, bytes]] = queue.SimpleQueue()
         launcher = os.environ.get("SHOAL_LAUNCHER_PID", "")
         self._launcher = int(launcher) if launcher.isdigit() else None
@@ -231,23 +233,53 @@ class AgentHost:
                 slot.entities.append(slot.eval_pub)
             if overrides(b, "on_message"):
                 slot.inbox = deque()
+            if self.dispatch == "channel":
+                self._slot_by_key[f"{p}/sense/{slot.id}"] = slot
+                self._slot_by_id[str(slot.id)] = slot
+                continue
+            if slot.inbox is not None:
                 slot.entities.append(s.declare_subscriber(
                     f"{p}/rx/{slot.id}", self._rx_callback(slot)))
             slot.entities.append(s.declare_subscriber(
                 f"{p}/error/{slot.id}", self._error_callback(slot)))
-            if self.dispatch == "channel":
-                self._slot_by_key[f"{p}/sense/{slot.id}"] = slot
-            else:
-                slot.entities.append(s.declare_subscriber(
-                    f"{p}/sense/{slot.id}", self._sense_callback(slot)))
+            slot.entities.append(s.declare_subscriber(
+                f"{p}/sense/{slot.id}", self._sense_callback(slot)))
         if self.dispatch == "channel":
-            self._senses = s.declare_subscriber(f"{p}/sense/*",
-                                                zenoh.handlers.FifoChannel(SENSE_QUEUE))
-            self._host_entities.append(self._senses)
+            self._declare_wildcards()
         self._host_entities.append(s.declare_subscriber(f"{p}/world/events", self._on_events))
         self._last_sense = wallclock.monotonic()
         liveliness = s.liveliness()
         self._tokens = [liveliness.declare_token(f"{p}/alive/{slot.id}") for slot in self.slots]
+
+    def _declare_wildcards(self) -> None:
+        """One ``sense/*`` channel and one ``error/*`` (and ``rx/*``) subscriber for the host.
+
+        Every declared subscription costs each incoming sample a match: 1000 ``error/<id>``
+        subscribers in one session cut a bare 1000-agent ping-pong from 87 to 21 cycles/s
+        (bench/cycle.py's note), one ``error/*`` kept it at 84. Samples of agents this host does
+        not hold are dropped by key.
+        """
+        s, p = self.session, self.prefix
+        self._senses = s.declare_subscriber(f"{p}/sense/*",
+                                            zenoh.handlers.FifoChannel(SENSE_QUEUE))
+        self._host_entities.append(self._senses)
+        self._host_entities.append(s.declare_subscriber(
+            f"{p}/error/*", self._by_id(self._error_callback)))
+        if any(slot.inbox is not None for slot in self.slots):
+            self._host_entities.append(s.declare_subscriber(
+                f"{p}/rx/*", self._by_id(self._rx_callback, rx_only=True)))
+
+    def _by_id(self, make: Callable[[_Slot], Callable[[zenoh.Sample], None]],
+               rx_only: bool = False) -> Callable[[zenoh.Sample], None]:
+        """A wildcard callback that hands each sample to ``make(slot)`` of its key's agent."""
+        handlers = {ident: make(slot) for ident, slot in self._slot_by_id.items()
+                    if not rx_only or slot.inbox is not None}
+
+        def dispatch(sample: zenoh.Sample) -> None:
+            handler = handlers.get(str(sample.key_expr).rpartition("/")[2])
+            if handler is not None:
+                handler(sample)
+        return dispatch
 
     # -- hot path (Zenoh threads) -----------------------------------------------------------
     def _sense_callback(self, slot: _Slot) -> Callable[[zenoh.Sample], None]:

@@ -1,0 +1,40 @@
+"""A test behaviour that records the router messages it is handed (``on_message``).
+
+Run by ``shoal agent KIND --behaviour inbox_probe:InboxProbe`` with this folder on PYTHONPATH
+and ``SHOAL_TEST_SENSE_LOG`` naming a folder: at exit every hosted agent writes the ``src`` and
+``data`` of each message it got to ``<folder>/rx-<id>.json``.
+"""
+
+from __future__ import annotations
+
+import atexit
+import json
+import os
+from pathlib import Path
+
+from shoal.agents.behaviour import Action, Behaviour, Reading, Rx
+
+_HOSTED: list[InboxProbe] = []
+
+
+class InboxProbe(Behaviour):
+    """Holds still and remembers every delivered message."""
+
+    def setup(self, info) -> None:
+        self.received: list[list] = []
+        _HOSTED.append(self)
+
+    def act(self, reading: Reading) -> Action:
+        return Action()
+
+    def on_message(self, rx: Rx) -> None:
+        self.received.append([rx.src, rx.data.decode()])
+
+
+@atexit.register
+def _dump() -> None:
+    folder = os.environ.get("SHOAL_TEST_SENSE_LOG")
+    if not folder:
+        return
+    for probe in _HOSTED:
+        Path(folder, f"rx-{probe.info.id}.json").write_text(json.dumps(probe.received))
