@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import os
 import signal
 import sys
 import threading
@@ -46,6 +47,13 @@ log = logging.getLogger("shoal.world")
 CLOCK_PARAMS = ("cycle", "lockstep_timeout")
 WAKE_PERIOD = 0.2  # s: the longest a blocked lockstep wait goes without looking up
 ACT_QUEUE = 1 << 16  # lockstep: acts queued in zenoh (Rust) until the world's thread drains them
+SPIN_WAIT = 1e-3
+"""Lockstep: wall seconds the world polls the act channel (yielding the core between polls)
+before it blocks in ``recv()``. At the default scenario's 11 agents the acts of a cycle arrive
+within ~0.5 ms; polling took the median cycle from 1.07 to 0.85 ms (the thread wake-up of a
+blocking receive is on the critical path). Beyond this budget the wait blocks, so a large swarm
+or a slow agent costs no more than 1 ms of polling per cycle."""
+_yield_cpu = getattr(os, "sched_yield", lambda: wallclock.sleep(0))
 LINGER = 0.25  # seconds between the final publish and closing the session
 
 
@@ -60,6 +68,7 @@ class WorldProcess:
         self.lockstep = settings.mode == "lockstep"
         self.cycle = float(settings.cycle)
         self.lockstep_timeout = float(settings.lockstep_timeout)
+        self.spin_wait = SPIN_WAIT
         self.prefix = keys.prefix(settings.sim)
         n = engine.n_agents
         self.stop_event = threading.Event()
@@ -209,6 +218,7 @@ class WorldProcess:
         channel, inbox, gate, wake_key = self._acts, self.inbox, self.gate, self._wake_key
         waker = self.waker
         armed_until = -1.0
+        spin_until = wallclock.perf_counter() + self.spin_wait if deadline is not None else 0.0
         try:
             while True:
                 sample = channel.try_recv()
@@ -217,6 +227,12 @@ class WorldProcess:
                     if (deadline is None or gate.done() or self.stop_event.is_set()
                             or now >= deadline):
                         return
+                    if now < spin_until:
+                        # an act is usually a fraction of a millisecond away: polling (giving
+                        # the core to anyone runnable between polls) saves the thread wake-up
+                        # a blocking recv() costs on the cycle's critical path
+                        _yield_cpu()
+                        continue
                     if now >= armed_until and waker is not None:
                         # wake at the deadline, and at least every WAKE_PERIOD so that a
                         # signal handler (which runs only between bytecodes) is not held up
