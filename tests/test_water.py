@@ -153,3 +153,19 @@ def test_config_errors_name_the_key(table, key):
     with pytest.raises(ScenarioError) as err:
         WaterModel.from_config(table, where=WHERE)
     assert err.value.where == f"{WHERE}.{key}"
+
+
+@pytest.mark.parametrize("name", ["temperature", "salinity", "pressure", "density",
+                                  "conductivity", "sound_speed"])
+def test_compiled_lookup_equals_the_numpy_reference(name):
+    """The compiled table lookup gives the numpy reference's values bit for bit, everywhere:
+    above the surface, inside the table, on its last row and below it (computed directly)."""
+    water = WaterModel(max_depth=40.0, table_step=0.1)
+    rng = np.random.default_rng(7)
+    z = np.concatenate([rng.uniform(-48.0, 3.0, 300),
+                        [0.0, 2.0, -40.0, -40.0 - 1e-9, -39.95, -0.7, -45.0]])
+    assert np.array_equal(water._lookup(name, z), water._lookup_numpy(name, z))
+    grid = rng.uniform(-45.0, 0.0, (5, 7))  # any shape
+    assert np.array_equal(water._lookup(name, grid), water._lookup_numpy(name, grid))
+    column = rng.uniform(-45.0, 0.0, (9, 3))[:, 2]  # a strided view, as pos[:, 2] is
+    assert np.array_equal(water._lookup(name, column), water._lookup_numpy(name, column))

@@ -41,6 +41,7 @@ from shoal.world.runtime_queries import QueryDesk
 from shoal.world.runtime_roster import Roster
 
 from shoal import protocol
+from shoal.heap import freeze_startup_heap
 
 log = logging.getLogger("shoal.world")
 
@@ -405,6 +406,7 @@ def serve(engine: Engine, settings: ClockSettings, config: zenoh.Config,
     try:
         install_signal_handlers(world.request_stop)
         world.declare()
+        freeze_startup_heap()
         if on_ready is not None:
             on_ready(world)
         return world.run()

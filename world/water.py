@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import gsw
+import numba
 import numpy as np
 from shoal.world import water_config as cfg
 from shoal.world.currents import CurrentField
@@ -127,7 +128,24 @@ class WaterModel:
         }
 
     def _lookup(self, name: str, z: Any) -> np.ndarray:
-        """Linear interpolation in the uniform depth table (an index, not a search)."""
+        """Linear interpolation in the uniform depth table (an index, not a search).
+
+        One compiled pass (:func:`_interpolate`; the numpy version of the same arithmetic,
+        :meth:`_lookup_numpy`, is what the tests compare it with): at the default scenario's
+        11 agents ~1 µs against ~8 µs for the eight numpy calls, and physics and three sensors
+        look up every tick.
+        """
+        z = np.ascontiguousarray(z, dtype=np.float64)  # one compiled signature
+        values = self._table[name]
+        out = np.empty(z.shape)
+        if _interpolate(values, 1.0 / self.table_step, z.reshape(-1), out.reshape(-1)):
+            depth = np.maximum(-z, 0.0)
+            deep = depth > self._table["depth"][-1]
+            out[deep] = self.column(depth[deep])[name]
+        return out
+
+    def _lookup_numpy(self, name: str, z: Any) -> np.ndarray:
+        """:meth:`_lookup` in plain numpy (the reference the compiled pass is tested against)."""
         depth = np.maximum(-np.asarray(z, dtype=np.float64), 0.0)
         values = self._table[name]
         f = depth * (1.0 / self.table_step)
@@ -239,3 +257,26 @@ def _cast(table: Mapping[str, Any], key: str, *, where: str, lowest: float) -> n
     if np.any(cast[:, 1] < lowest):
         raise ScenarioError(f"{where}.{key}", f"expected values >= {lowest}")
     return cast
+
+
+@numba.njit(cache=True, nogil=True)
+def _interpolate(values, inv_step, z, out):
+    """``out[k]``: ``values`` (tabulated every ``1 / inv_step`` m) at depth ``max(-z[k], 0)``.
+
+    The arithmetic of :meth:`WaterModel._lookup_numpy` point by point. Returns True when some
+    point lies below the table's last depth: the caller computes those directly.
+    """
+    last = values.shape[0] - 2
+    deepest = (values.shape[0] - 1) / inv_step
+    beyond = False
+    for k in range(z.shape[0]):
+        depth = -z[k]
+        if depth < 0.0:
+            depth = 0.0
+        if not depth <= deepest * (1.0 - 1e-12):  # conservative: the caller re-checks
+            beyond = True
+        f = depth * inv_step
+        i = int(f) if f < last else last
+        low = values[i]
+        out[k] = low + (values[i + 1] - low) * (f - i)
+    return beyond

@@ -48,6 +48,7 @@ from shoal.protocol import decode, encode, keys
 from shoal.protocol.qos import ENCODING, per_tick_publisher_options
 
 from shoal.errors import ShoalError
+from shoal.heap import freeze_startup_heap
 
 log = logging.getLogger("shoal.agents")
 
@@ -132,6 +133,7 @@ class AgentHost:
         self._wake_key = f"{keys.prefix(sim)}/sense/wake"
         self._slot_by_key: dict[str, _Slot] = {}
         self._slot_by_id: dict[str, _Slot] = {}
+        self._held: list[tuple[Any, bytes]] | None = None  # channel: acts not yet put
         self._queue: queue.SimpleQueue[tuple[_Slot, bytes]] = queue.SimpleQueue()
         launcher = os.environ.get("SHOAL_LAUNCHER_PID", "")
         self._launcher = int(launcher) if launcher.isdigit() else None
@@ -322,7 +324,11 @@ class AgentHost:
                 behaviour.on_message(inbox.popleft())
         reading = Reading(slot.id, tick, msg["time"], msg["sensors"])
         action = behaviour.act(reading)
-        slot.act_pub.put(_packb(action.message(slot.id, tick)))  # type: ignore[union-attr]
+        data = _packb(action.message(slot.id, tick))
+        if self._held is None:
+            slot.act_pub.put(data)  # type: ignore[union-attr]
+        else:
+            self._held.append((slot.act_pub, data))
         if slot.tx_pub is not None:
             self._send_messages(slot, behaviour, tick)
         if slot.eval_pub is not None and reading.time >= slot.next_eval:
@@ -443,9 +449,16 @@ class AgentHost:
         timer = threading.Timer(wait, wake)
         timer.daemon = True
         timer.start()
+        held: list[tuple[Any, bytes]] = []
+        self._held = held
         try:
             while not stop.is_set():
-                sample = channel.recv()
+                sample = channel.try_recv()
+                if sample is None:
+                    if held:
+                        self._put_held()
+                        continue
+                    sample = channel.recv()
                 key = str(sample.key_expr)
                 slot = by_key.get(key)
                 if slot is None:
@@ -459,6 +472,23 @@ class AgentHost:
                     return
         finally:
             timer.cancel()
+            self._put_held()
+            self._held = None
+
+    def _put_held(self) -> None:
+        """Put the acts held back while more senses were queued (in the order they were made).
+
+        A channel host holds each act until the channel is momentarily empty, then puts them
+        together: a put into an idle Zenoh pipeline wakes its sending thread (measured ~10 µs
+        per put at 11 agents against ~2.5 µs in a burst), and the world waits for all of a
+        tick's acts anyway. No act waits longer than the host's next idle moment.
+        """
+        held = self._held
+        if not held:
+            return
+        for publisher, data in held:
+            publisher.put(data)
+        held.clear()
 
     def orphaned(self) -> bool:
         """True when started by a launcher (``SHOAL_LAUNCHER_PID``) that is no longer our parent."""
@@ -467,6 +497,7 @@ class AgentHost:
     def run(self) -> int:
         """Serve senses until stopped; 0 after a clean stop, 1 after a failure."""
         threaded = self.dispatch == "thread"
+        freeze_startup_heap()  # the behaviours are built: keep the collector off the loop
         while not self.stop_event.is_set():
             if self.orphaned():
                 print(f"agents {self.id_text()}: the launcher is gone; stopping",

@@ -69,6 +69,9 @@ def warm_up() -> None:
     motion._wrap_compass(np.zeros((2, 2)), np.empty(2), np.empty(2))
     march.lines_clear(terrain, pos, pos[::-1], 1.0)
     march.segments_hit(terrain, pos, pos[::-1], 1.0)
+    from shoal.world import water
+
+    water._interpolate(np.arange(3.0), 10.0, np.array([-0.05, 1.0]), np.empty(2))
     from shoal.world.physics import kernel
 
     kernel.warm_up()  # the step's dynamics kernel too: build_model calls this one function
