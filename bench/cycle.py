@@ -11,6 +11,11 @@ and to 1000 keys round-robin (BLOCK, as the per-tick streams use).
 
     .venv/bin/python bench/cycle.py                  # N = default, 10, 100, 1000
     .venv/bin/python bench/cycle.py --n 100 --profile   # cProfile of the agent side
+    .venv/bin/python bench/cycle.py --n 0 --repeat 5    # the default scenario, 5 runs
+
+Each row runs ``--repeat`` times (default 3) and reports the median run, the range of the runs,
+the rate of a typical (median) cycle and the share of the run lost to stalls: on a shared VM a
+whole run moves by 20 % or more from pauses of the machine itself.
 
 Targets (2-core machine): default >= 1000 cycles/s; N = 1000 >= 20 cycles/s.
 """
@@ -38,6 +43,10 @@ from shoal.scenarios import default_path
 from shoal import net
 
 PY = sys.executable
+STALL = 3.0
+"""A cycle longer than STALL x the run's median cycle counts as a stall in the report: on the
+2-core VM this was measured on, both cores pause together for 5-100 ms a few times a second
+(a spinning probe sees the same gaps), which no code of ours causes or can avoid."""
 
 SUBSCRIBER = r"""
 import sys, time, zenoh
@@ -113,6 +122,7 @@ class Meter:
         self.busy = 0.0
         self.profiles: dict[int, cProfile.Profile] = {}
         self.profile = profile
+        self.starts: list[float] = []  # wall time of each measured tick's first sense
         self.inner = host.handle_sense
         host.handle_sense = self.handle  # type: ignore[method-assign]
 
@@ -128,6 +138,8 @@ class Meter:
         tick = slot.last_tick
         if tick >= self.warmup:
             self.busy += t1 - t0
+            if len(self.starts) <= tick - self.warmup:
+                self.starts.append(t0)
             if tick == self.warmup and self.t_first is None:
                 self.t_first = t0
             if tick == self.last:
@@ -166,8 +178,12 @@ def run_cycle(path: Path, n: int, ticks: int, profile: bool, dispatch: str) -> d
     cycles = (ticks - 1 - warmup) / (meter.t_last - meter.t_first)
     world_ms = next((line.split("ms per cycle:")[1].strip() for line in out.splitlines()
                      if "ms per cycle" in line), "")
+    periods = sorted(b - a for a, b in zip(meter.starts, meter.starts[1:], strict=False))
+    median = periods[len(periods) // 2] if periods else float("nan")
+    stalled = sum(p for p in periods if p > STALL * median)
     result = {"n": len(specs), "cycles": cycles, "agent_cycles": cycles * len(specs),
-              "agent_share": meter.busy / (meter.t_last - meter.t_first), "world_ms": world_ms}
+              "agent_share": meter.busy / (meter.t_last - meter.t_first), "world_ms": world_ms,
+              "median_cycle": median, "stall_share": stalled / max(sum(periods), 1e-12)}
     if profile and meter.profiles:
         stats = io.StringIO()
         merged = pstats.Stats(*meter.profiles.values(), stream=stats)
@@ -182,6 +198,8 @@ def main() -> int:
                         help="agent counts (default: default 10 100 1000; 0 = the default)")
     parser.add_argument("--profile", action="store_true", help="cProfile the agent side")
     parser.add_argument("--raw-count", type=int, default=200_000)
+    parser.add_argument("--repeat", type=int, default=3, metavar="R",
+                        help="runs per row; the row reports the median run (default 3)")
     parser.add_argument("--dispatch", choices=DISPATCH, default="auto",
                         help="where the host handles senses (AgentHost dispatch)")
     args = parser.parse_args()
@@ -198,25 +216,37 @@ def main() -> int:
             else:
                 path = scenario_with(n, Path(tmp))
                 ticks = max(60, min(3000, 30_000 // n))
-            r = run_cycle(path, n, ticks, args.profile, args.dispatch)
-            r["label"] = "default" if n == 0 else str(n)
-            rows.append(r)
-            print(f"  N={r['label']:>7}: {r['cycles']:8.1f} cycles/s "
-                  f"{r['agent_cycles']:10,.0f} agent-cycles/s  (agent handlers "
-                  f"{100 * r['agent_share']:.0f}% of wall, summed over Zenoh's threads; "
-                  f"world ms/cycle: {r['world_ms']})",
-                  flush=True)
-            if "profile" in r:
-                print(r["profile"])
-    print(f"\nload average after: {os.getloadavg()[0]:.2f}; dispatch {args.dispatch}")
-    print(f"{'N':>8} {'cycles/s':>10} {'agent-cycles/s':>15} {'/ raw 1 key':>12} "
-          f"{'/ raw 1000 keys':>16} {'target':>8}")
+            runs = []
+            for k in range(args.repeat):
+                r = run_cycle(path, n, ticks, args.profile and k == 0, args.dispatch)
+                r["label"] = "default" if n == 0 else str(n)
+                runs.append(r)
+                print(f"  N={r['label']:>7} run {k + 1}/{args.repeat}: {r['cycles']:8.1f} "
+                      f"cycles/s (median cycle {1e3 * r['median_cycle']:.3f} ms, "
+                      f"{100 * r['stall_share']:.0f}% of the time in stalls; agent handlers "
+                      f"{100 * r['agent_share']:.0f}% of wall; world ms/cycle: {r['world_ms']})",
+                      flush=True)
+                if "profile" in r:
+                    print(r["profile"])
+            runs.sort(key=lambda r: r["cycles"])
+            row = dict(runs[len(runs) // 2])  # the median run
+            row["low"], row["high"] = runs[0]["cycles"], runs[-1]["cycles"]
+            rows.append(row)
+    print(f"\nload average after: {os.getloadavg()[0]:.2f}; dispatch {args.dispatch}; "
+          f"median of {args.repeat} run(s) per row")
+    print(f"{'N':>8} {'cycles/s':>10} {'runs':>15} {'agent-cycles/s':>15} {'/ raw 1 key':>12} "
+          f"{'/ raw 1000 keys':>16} {'1/median':>9} {'stalls':>7} {'target':>8}")
     for r in rows:
         target = 1000.0 if r["label"] == "default" else 20.0 if r["n"] >= 1000 else None
         verdict = "" if target is None else ("ok" if r["cycles"] >= target else "MISS")
         tgt = "" if target is None else f">={target:.0f} {verdict}"
-        print(f"{r['label']:>8} {r['cycles']:10.1f} {r['agent_cycles']:15,.0f} "
-              f"{r['agent_cycles'] / raw1:12.4f} {r['agent_cycles'] / raw1000:16.4f} {tgt:>8}")
+        spread = f"{r['low']:.0f}-{r['high']:.0f}"
+        print(f"{r['label']:>8} {r['cycles']:10.1f} {spread:>15} {r['agent_cycles']:15,.0f} "
+              f"{r['agent_cycles'] / raw1:12.4f} {r['agent_cycles'] / raw1000:16.4f} "
+              f"{1 / r['median_cycle']:9.0f} {100 * r['stall_share']:6.0f}% {tgt:>8}")
+    print("cycles/s: whole-run rate of the median run (the target's measure); 1/median: the "
+          "rate of a typical cycle; stalls: share of the run in cycles over "
+          f"{STALL:g}x the median (machine pauses).")
     return 0
 
 
