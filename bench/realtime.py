@@ -19,6 +19,8 @@ import argparse
 import re
 import subprocess
 import sys
+import threading
+import time
 
 from shoal.agents.cli import behaviour_for
 from shoal.agents.runner import AgentHost, AgentSpec
@@ -55,12 +57,15 @@ def run_world(ticks: int, cycle: float) -> tuple[int, int, float, str]:
          "--mode", "realtime", "--cycle", str(cycle), "--ticks", str(ticks)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     session = net.open_session({"connect": [endpoint], "sim": sim})
+    status: dict = {}
     scenario = load(path)
     specs = [AgentSpec(kind=g.kind, behaviour=behaviour_for(g.kind, g.behaviour), id=i)
              for g in scenario.agents for i in g.ids]
     host = AgentHost(session, sim, specs, join_timeout=60, eval_interval=0)
     try:
         host.join()
+        watcher = threading.Thread(target=_last_status, args=(session, sim, status), daemon=True)
+        watcher.start()
         host.run()
     finally:
         host.close()
@@ -71,7 +76,23 @@ def run_world(ticks: int, cycle: float) -> tuple[int, int, float, str]:
         raise SystemExit(f"bench/realtime.py: the world did not report its stop\n{out}\n{err}")
     ms = next((line.split("ms per cycle:")[1].strip() for line in out.splitlines()
                if "ms per cycle" in line), "")
-    return int(match.group(1)), int(match.group(3)), float(match.group(2)), ms
+    return int(match.group(1)), int(match.group(3)), float(match.group(2)), ms, status
+
+
+def _last_status(session, sim: str, status: dict) -> None:
+    """Keep the world's latest ``world/ctl`` status in ``status`` (every 0.5 s) while it runs."""
+    from shoal.protocol import decode, encode, keys
+
+    request = encode("ctl_request", {"v": 1, "cmd": "status"})
+    while True:
+        try:
+            replies = list(session.get(keys.ctl(sim), payload=request, timeout=1.0))
+        except Exception:  # noqa: BLE001 - the session is closing
+            return
+        for reply in replies:
+            if reply.ok is not None:
+                status.update(decode("ctl_reply", reply.ok.payload.to_bytes())["status"])
+        time.sleep(0.5)
 
 
 def main() -> int:
@@ -79,7 +100,7 @@ def main() -> int:
     parser.add_argument("--ticks", type=int, default=2000)
     parser.add_argument("--cycle", type=float, default=0.01)
     args = parser.parse_args()
-    cycles, misses, rate, ms = run_world(args.ticks, args.cycle)
+    cycles, misses, rate, ms, status = run_world(args.ticks, args.cycle)
     base_misses, base_cycles, worst = baseline(args.cycle, args.ticks)
     frac = misses / max(cycles, 1)
     base_frac = base_misses / max(base_cycles, 1)
@@ -87,6 +108,11 @@ def main() -> int:
           f"({rate:.1f} cycles/s)")
     print(f"  world deadline misses: {misses} ({100 * frac:.2f} %)  target < 1 %: "
           f"{'ok' if frac < 0.01 else 'MISSED'}")
+    late = status.get("late_start_misses")
+    if late is not None:
+        print(f"  of which late starts (the cycle's own work fitted, the process was run late): "
+              f"{late} (status before the last 0.5 s); the longest work of one cycle: "
+              f"{status.get('worst_cycle_work_ms', float('nan')):.2f} ms of {1e3 * args.cycle:g}")
     print(f"  baseline (empty cycle, same pacer): {base_misses} of {base_cycles} "
           f"({100 * base_frac:.2f} %, worst overrun {1e3 * worst:.2f} ms)")
     print(f"  world ms per cycle: {ms}")

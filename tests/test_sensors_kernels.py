@@ -129,13 +129,15 @@ def test_sonar_echoes_are_lost_per_beam() -> None:
 
 
 def test_warmed_up_kernels_are_not_recompiled_mid_run() -> None:
+    from shoal.world import water
     from shoal.world.physics import kernel
     from shoal.world.sensors import frames, motion, nearby, noise, signal, sonar
 
     warm_up()
     kernels = (march.sonar_ranges, sonar._silence, march.detect_pairs, signal._perceive,
                noise._finish, frames._into_body, frames._same, nearby._nearest,
-               motion._wrap_compass, kernel.advance_bodies, kernel.wall_bodies)
+               motion._wrap_compass, kernel.advance_bodies, kernel.wall_bodies,
+               water._interpolate)
     before = [len(k.signatures) for k in kernels]
     pos = [[100.0, 100.0, -20.0], [110.0, 100.0, -20.0], [100.0, 120.0, -25.0]]
     model, state = make_world(pos, agent_emitting=[True, False, True], noise=True)

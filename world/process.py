@@ -184,6 +184,8 @@ class WorldProcess:
             "cycle_ms": self.times.mean_ms(),
             "act_handling_ms": round(1e3 * self.inbox.busy / max(self.times.cycles, 1), 4),
             "deadline_misses": self.deadline_misses,
+            "late_start_misses": self.pacer.late_starts,
+            "worst_cycle_work_ms": round(1e3 * self.pacer.worst_work, 3),
             "lockstep_timeouts": self.lockstep_timeouts,
             "rejected": self.rejections.total,
             "acts_accepted": self.inbox.accepted,
@@ -299,8 +301,10 @@ class WorldProcess:
             overrun = self.pacer.wait_next(self.stop_event)
             if overrun > 0.0:
                 self.deadline_misses += 1
+                pacer = self.pacer
                 self._event({"type": "deadline_miss", "cycle_ms": 1e3 * (self.cycle + overrun),
-                             "overrun": overrun, "misses": self.deadline_misses})
+                             "overrun": overrun, "misses": self.deadline_misses,
+                             "work": pacer.last_work, "late_start": pacer.last_late_start})
 
     def _wait_paused(self) -> None:
         self.outbox.clock(self.engine.tick, self.engine.time, self.engine.dt, self.mode, False)

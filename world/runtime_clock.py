@@ -21,20 +21,33 @@ from collections.abc import Callable, Iterable
 
 
 class RealtimePacer:
-    """Paces cycles of ``cycle`` seconds against ``time.perf_counter`` and counts misses."""
+    """Paces cycles of ``cycle`` seconds against ``time.perf_counter`` and counts misses.
+
+    For each miss it keeps what the cycle was made of: ``last_work``, the wall time from the
+    cycle's actual start to the end of its work, and ``last_late_start``, how late the cycle
+    started against its schedule (a sleep that overslept). A miss whose work fits in the cycle
+    is a *late start* (``late_starts``): the process was not run in time (a loaded or paused
+    machine), not a cycle whose work is too long.
+    """
 
     def __init__(self, cycle: float, clock=time.perf_counter, sleep=time.sleep) -> None:
         self.cycle = float(cycle)
         self._clock = clock
         self._sleep = sleep
         self.deadline_misses = 0
+        self.late_starts = 0
         self.cycles = 0
         self.worst_overrun = 0.0
-        self._next = self._clock() + self.cycle
+        self.worst_work = 0.0
+        self.last_work = 0.0
+        self.last_late_start = 0.0
+        self._started = self._clock()
+        self._next = self._started + self.cycle
 
     def restart(self) -> None:
         """Start a fresh schedule from now (after a pause, or when the cycle length changes)."""
-        self._next = self._clock() + self.cycle
+        self._started = self._clock()
+        self._next = self._started + self.cycle
 
     def set_cycle(self, cycle: float) -> None:
         self.cycle = float(cycle)
@@ -48,10 +61,17 @@ class RealtimePacer:
         """
         self.cycles += 1
         now = self._clock()
+        work = now - self._started
+        self.worst_work = max(self.worst_work, work)
         overrun = now - self._next
         if overrun > 0.0:
             self.deadline_misses += 1
             self.worst_overrun = max(self.worst_overrun, overrun)
+            self.last_work = work
+            self.last_late_start = max(0.0, self._started - (self._next - self.cycle))
+            if work <= self.cycle:
+                self.late_starts += 1
+            self._started = now
             self._next = now + self.cycle
             return overrun
         remaining = self._next - now
@@ -59,6 +79,7 @@ class RealtimePacer:
             interrupted.wait(remaining)
         else:
             self._sleep(remaining)
+        self._started = self._clock()
         self._next += self.cycle
         return 0.0
 

@@ -115,6 +115,26 @@ def test_pacer_counts_a_miss_when_the_work_overruns_the_cycle():
     now[0] = 0.025  # the second cycle should have ended at 0.02
     assert pacer.wait_next() == pytest.approx(0.005)
     assert pacer.deadline_misses == 1 and pacer.cycles == 2 and pacer.miss_fraction == 0.5
+    assert pacer.late_starts == 0 and pacer.last_work == pytest.approx(0.021)
+
+
+def test_pacer_tells_a_late_start_from_work_that_overran():
+    """A sleep that oversleeps by more than the cycle's slack makes a miss whose own work fit
+    in the cycle: counted as a late start, with how late and how long the work was."""
+    now = [0.0]
+
+    def oversleep(seconds: float) -> None:
+        now[0] += seconds + 0.012  # the process is run 12 ms after it asked to be woken
+
+    pacer = RealtimePacer(0.01, clock=lambda: now[0], sleep=oversleep)
+    now[0] = 0.002
+    assert pacer.wait_next() == 0.0  # cycle 1 was due at 0.010, starts at 0.022
+    now[0] += 0.001  # one millisecond of work
+    assert pacer.wait_next() == pytest.approx(0.003)  # ended at 0.023, cycle 2 due at 0.020
+    assert pacer.deadline_misses == 1 and pacer.late_starts == 1
+    assert pacer.last_late_start == pytest.approx(0.012)
+    assert pacer.last_work == pytest.approx(0.001)
+    assert pacer.worst_work == pytest.approx(0.002)
 
 
 def test_roster_join_rules_tokens_deaths_and_rejoin():

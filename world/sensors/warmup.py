@@ -71,7 +71,9 @@ def warm_up() -> None:
     march.segments_hit(terrain, pos, pos[::-1], 1.0)
     from shoal.world import water
 
-    water._interpolate(np.arange(3.0), 10.0, np.array([-0.05, 1.0]), np.empty(2))
+    table = np.arange(3.0)
+    table.setflags(write=False)  # the water model's tables are read-only: that is the signature
+    water._interpolate(table, 10.0, np.array([-0.05, 1.0]), np.empty(2))
     from shoal.world.physics import kernel
 
     kernel.warm_up()  # the step's dynamics kernel too: build_model calls this one function
