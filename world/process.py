@@ -42,6 +42,7 @@ from shoal.world.runtime_roster import Roster
 
 from shoal import protocol
 from shoal.heap import freeze_startup_heap
+from shoal.threadstate import keep_thread_state
 
 log = logging.getLogger("shoal.world")
 
@@ -114,8 +115,14 @@ class WorldProcess:
         else:
             # realtime: the loop sleeps most of the cycle; acts are handled as they come, on
             # Zenoh's network thread (no thread hop)
+            on_sample = self.inbox.on_sample
+
+            def on_act(sample: zenoh.Sample) -> None:
+                keep_thread_state()
+                on_sample(sample)
+
             acts = s.declare_subscriber(
-                f"{p}/act/*", zenoh.handlers.Callback(self.inbox.on_sample, indirect=False))
+                f"{p}/act/*", zenoh.handlers.Callback(on_act, indirect=False))
         self._declared = [
             acts,
             s.liveliness().declare_subscriber(f"{p}/alive/*", self.roster.on_liveliness,
