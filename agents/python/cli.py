@@ -138,7 +138,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--dispatch", choices=DISPATCH, default="auto",
                    help="handle senses on Zenoh's thread (inline), a host thread fed by a queue "
                         "(thread), or a host thread draining one sense/* channel (channel); "
-                        f"auto: inline below {CHANNEL_FROM} agents, channel from there on")
+                        f"auto: channel from {CHANNEL_FROM} agents on or when this host holds "
+                        "at least half of the world's agents, inline otherwise")
     p.add_argument("--quiet", action="store_true", help="no start line on stdout")
     net.add_network_arguments(p)
     p.set_defaults(func=_run_cli)
