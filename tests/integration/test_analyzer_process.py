@@ -147,10 +147,14 @@ def test_killed_agent_shows_in_alive_within_one_tick_of_the_world_marking_it_dea
     assert np.all(alive[ticks < first_low] == 11)
     assert first_low - death_tick <= 1
     assert first_low >= death_tick
+    # the rows after the death and before the stop (the watcher saw 200 more ticks before
+    # run.stop(); the stop itself takes the other tokens away, so the last rows may show 0)
+    after = (ticks >= first_low) & (ticks < first_low + 150)
+    assert after.sum() >= 100
     tokens = np.array(metrics.column("alive.tokens").to_pylist(), dtype=float)
-    assert tokens[-1] == 10
-    supporters = metrics.column("alive.supporter").to_pylist()
-    assert supporters[0] == 10 and supporters[-1] == 9
+    assert np.all(tokens[after] == 10)
+    supporters = np.array(metrics.column("alive.supporter").to_pylist())
+    assert supporters[0] == 10 and np.all(supporters[after] == 9)
 
 
 def test_view_of_a_running_simulation_records_without_publishing_or_logging(tmp_path):
