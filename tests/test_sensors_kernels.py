@@ -131,13 +131,13 @@ def test_sonar_echoes_are_lost_per_beam() -> None:
 def test_warmed_up_kernels_are_not_recompiled_mid_run() -> None:
     from shoal.world import water
     from shoal.world.physics import kernel
-    from shoal.world.sensors import frames, motion, nearby, noise, signal, sonar
+    from shoal.world.sensors import frames, motion, nearby, noise, signal, sonar, wire
 
     warm_up()
     kernels = (march.sonar_ranges, sonar._silence, march.detect_pairs, signal._perceive,
                noise._finish, frames._into_body, frames._same, nearby._nearest,
                motion._wrap_compass, kernel.advance_bodies, kernel.wall_bodies,
-               water._interpolate)
+               water._interpolate, wire._write)
     before = [len(k.signatures) for k in kernels]
     pos = [[100.0, 100.0, -20.0], [110.0, 100.0, -20.0], [100.0, 120.0, -25.0]]
     model, state = make_world(pos, agent_emitting=[True, False, True], noise=True)
@@ -145,7 +145,8 @@ def test_warmed_up_kernels_are_not_recompiled_mid_run() -> None:
     alive = np.array([True, False, True])  # a dead agent: masks and ids built per tick
     bodies = replace(state.bodies, agent_alive=alive,
                      agent_heading=np.asfortranarray(state.bodies.agent_heading[::-1]))
-    compute_sensors(model, replace(state, bodies=bodies), np.random.default_rng(0))
+    readings = compute_sensors(model, replace(state, bodies=bodies), np.random.default_rng(0))
+    wire.sense_messages(readings, [2, 0], 7, 0.07)
     assert [len(k.signatures) for k in kernels] == before
 
 

@@ -79,7 +79,7 @@ class WorldProcess:
         self.times = SectionTimes()
         self.roster = Roster(engine.slot_kinds, on_death=self._on_death)
         self.ctl = CtlDesk(self._check_set)
-        self.outbox = Outbox(session, self.prefix, n, protocol.encode, protocol.encode_sense)
+        self.outbox = Outbox(session, self.prefix, n, protocol.encode)
         self.rejections = Rejections(n, self._send_error)
         self.inbox = ActInbox(n, protocol.decode_act, self.rejections, self.roster.is_live,
                               self.gate.arrived)
@@ -284,9 +284,9 @@ class WorldProcess:
             self.gate.arm(tick, live)
         mark = self.times.mark
         mark("roster")
-        readings = e.sense(ids)
+        messages = e.sense_messages(ids)
         mark("sensors")
-        self.outbox.sense(tick, time, ids, readings)
+        self.outbox.sense(ids, messages)
         mark("sense_put")
         self.last_state = self.outbox.state(state_message(tick, time, e.kind_names, arrays))
         self.outbox.clock(tick, time, e.dt, self.mode, True)

@@ -17,6 +17,7 @@ from typing import Any, Protocol
 
 import numpy as np
 from shoal.world.actions import Actions
+from shoal.world.sensors.wire import sense_messages
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,12 @@ class Engine(Protocol):
 
     def sense(self, ids: Sequence[int]) -> list[dict[str, Any]]:
         """Readings of the current state for ``ids`` (each restricted to that kind's suite)."""
+
+    def sense_messages(self, ids: Sequence[int]) -> list[bytes]:
+        """The packed ``sense`` message of each of ``ids`` for the current state.
+
+        The bytes of ``protocol.encode_sense`` of its :meth:`sense` reading.
+        """
 
     def step(self, actions: Actions) -> None:
         """Advance one tick with ``actions``."""
@@ -129,6 +136,12 @@ class ModelEngine:
             return []
         readings = self._compute_sensors(self.model, self.state, self._rng_sense)
         return list(readings.encode_all(ids))
+
+    def sense_messages(self, ids: Sequence[int]) -> list[bytes]:
+        if not len(ids):
+            return []
+        readings = self._compute_sensors(self.model, self.state, self._rng_sense)
+        return sense_messages(readings, ids, self.tick, self.time)
 
     def step(self, actions: Actions) -> None:
         self.state = self._step(self.model, self.state, actions, self._rng_step)

@@ -23,7 +23,6 @@ from shoal.protocol.codec import encode_clock, encode_state
 
 ENCODING = "application/msgpack"
 Encode = Callable[[str, dict[str, Any]], bytes]
-EncodeSense = Callable[[int, int, float, dict[str, Any]], bytes]
 
 
 def _le(array: np.ndarray, dtype: str) -> bytes:
@@ -61,12 +60,11 @@ def state_message(tick: int, time: float, kinds: Sequence[str],
 class Outbox:
     """The world's declared publishers and the latest sense per agent."""
 
-    def __init__(self, session: zenoh.Session, prefix: str, n_agents: int, encode: Encode,
-                 encode_sense: EncodeSense) -> None:
+    def __init__(self, session: zenoh.Session, prefix: str, n_agents: int,
+                 encode: Encode) -> None:
         self._session = session
         self._prefix = prefix
         self._encode = encode
-        self._encode_sense = encode_sense
         self.n = n_agents
         block = zenoh.CongestionControl.BLOCK
         reliable = zenoh.Reliability.RELIABLE
@@ -85,15 +83,12 @@ class Outbox:
         self.latest_sense: list[bytes | None] = [None] * n_agents
         self.senses_sent = 0
 
-    def sense(self, tick: int, time: float, ids: Iterable[int],
-              readings: Iterable[dict[str, Any]]) -> None:
-        """Encode and put one ``sense/<id>`` per agent in ``ids`` (``readings`` in that order)."""
-        encode = self._encode_sense
+    def sense(self, ids: Iterable[int], messages: Iterable[bytes]) -> None:
+        """Put one packed ``sense/<id>`` message per agent in ``ids`` (``messages`` in order)."""
         pubs = self._sense
         latest = self.latest_sense
         count = 0
-        for i, sensors in zip(ids, readings, strict=True):
-            data = encode(i, tick, time, sensors)
+        for i, data in zip(ids, messages, strict=True):
             latest[i] = data
             pubs[i].put(data)
             count += 1

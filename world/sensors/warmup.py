@@ -74,6 +74,18 @@ def warm_up() -> None:
     table = np.arange(3.0)
     table.setflags(write=False)  # the water model's tables are read-only: that is the signature
     water._interpolate(table, 10.0, np.array([-0.05, 1.0]), np.empty(2))
+    from shoal.world.sensors.readings import SensorReadings
+    from shoal.world.sensors.wire import sense_messages
+
+    suite = frozenset({"pressure", "flow", "collision", "signal"})
+    sense_messages(SensorReadings(
+        tick=0, time=0.0, agent_kind=np.zeros(2, np.int64), kind_suites=(suite,),
+        computed=suite, fields={"pressure": np.ones(2), "flow": np.ones((2, 3)),
+                                "collision": np.zeros(2, bool),
+                                "collision_normal": np.zeros((2, 3))},
+        signal={"signal_receiver": np.array([0]), "signal_emitter": np.array([1]),
+                "signal_dir": np.ones((1, 3)), "signal_strength": np.ones(1),
+                "signal_emitters": np.array([1])}), [0, 1], 1, 0.01)
     from shoal.world.physics import kernel
 
     kernel.warm_up()  # the step's dynamics kernel too: build_model calls this one function

@@ -1,0 +1,291 @@
+"""``sense/<id>`` messages packed straight from one tick's reading arrays.
+
+:func:`sense_messages` returns, for each agent id, exactly the bytes of
+``protocol.encode_sense(id, tick, time, readings.for_agent(id))`` (msgpack as
+``msgpack.packb`` writes it: floats as float64, the smallest encoding of each int and of each
+map, array and string header, a dropped reading as nil), without building the per-agent dicts:
+one compiled pass writes every message into one buffer. At the default scenario's 11 agents
+the dicts and ``packb`` took ~50 µs a tick, at 1000 agents ~4.5 ms.
+
+Readings of a type the pass does not write (anything but float64 and bool arrays) fall back to
+the dict path, so the result is always the reference's bytes; tests compare them on random
+worlds of every sensor, with dropouts, several emitters and several kinds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from functools import lru_cache
+from typing import Any
+
+import msgpack
+import numba
+import numpy as np
+from shoal.protocol.schema import VERSION
+from shoal.world.sensors.readings import SensorReadings, _layout
+
+_FLOAT, _FLOATS, _BOOL = 0, 1, 2
+_SIGNAL_KEYS = tuple(msgpack.packb(k) for k in ("signal_id", "signal_dir", "signal_strength"))
+SIGNAL_KEY_BYTES = sum(len(k) for k in _SIGNAL_KEYS)  # 10 + 11 + 16
+_TICK, _TIME, _SENSORS = (msgpack.packb(k) for k in ("tick", "time", "sensors"))
+_packb = msgpack.packb
+
+
+@lru_cache(maxsize=4)
+def _head(version: int) -> np.ndarray:
+    """``"v": version, "id"`` as msgpack (what follows the map header of every message)."""
+    head = np.frombuffer(msgpack.packb("v") + msgpack.packb(version) + msgpack.packb("id"),
+                         dtype=np.uint8)
+    return head
+
+
+def sense_messages(readings: SensorReadings, ids: Sequence[int], tick: int, time: float,
+                   version: int = VERSION) -> list[bytes]:
+    """The packed ``sense`` message of every agent in ``ids`` (in that order)."""
+    ids = [int(i) for i in ids]
+    if not ids:
+        return []
+    plan = _plan(readings)
+    if plan is None or tick < 0 or min(ids) < 0 or not 0 <= version < 128:
+        return _fallback(readings, ids, tick, time, version)
+    keys, signal_at, programs, starts, float_keys, bool_keys, signal_of_kind, fixed = plan
+    n = readings.num_agents
+    fields = readings.fields
+    floats = [fields[k].reshape(n, -1) for k in float_keys]
+    bools = [fields[k].reshape(n, 1) for k in bool_keys]
+    float_matrix = (np.ascontiguousarray(np.concatenate(floats, axis=1), dtype=np.float64)
+                    if floats else np.zeros((n, 1)))
+    bool_matrix = (np.ascontiguousarray(np.concatenate(bools, axis=1), dtype=np.uint8)
+                   if bools else np.zeros((n, 1), np.uint8))
+    if readings.signal and readings.signal.get("signal_receiver") is not None \
+            and readings.signal["signal_receiver"].size:
+        receiver = readings.signal["signal_receiver"]
+        offsets = np.searchsorted(receiver, np.arange(n + 1)).astype(np.int64)
+        sid = np.ascontiguousarray(readings.signal["signal_emitter"], dtype=np.int64)
+        sdir = np.ascontiguousarray(readings.signal["signal_dir"], dtype=np.float64)
+        sstr = np.ascontiguousarray(readings.signal["signal_strength"], dtype=np.float64)
+    else:
+        offsets = np.zeros(n + 1, np.int64)
+        sid, sdir, sstr = np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0)
+    head = _head(version)
+    middle = np.frombuffer(b"".join((_TICK, _packb(int(tick)), _TIME, _packb(float(time)),
+                                     _SENSORS)), dtype=np.uint8)
+    agent_ids = np.asarray(ids, dtype=np.int64)
+    kinds = np.ascontiguousarray(readings.agent_kind, dtype=np.int64)
+    # the most any message can take: envelope, map header, every key and value at its widest,
+    # the signal's keys and headers; then 46 bytes per detection (id, direction, strength)
+    per_agent = 1 + head.size + 9 + middle.size + fixed + SIGNAL_KEY_BYTES + 15
+    capacity = agent_ids.size * per_agent + 46 * int(sid.size)
+    buffer = np.empty(capacity, np.uint8)
+    bounds = np.empty(agent_ids.size + 1, np.int64)
+    _write(agent_ids, kinds, head, middle, keys, signal_at, programs, starts, signal_of_kind,
+           float_matrix, bool_matrix, offsets, sid, sdir, sstr, buffer, bounds)
+    if bounds[-1] > capacity:  # pragma: no cover - the bound above is exact
+        raise RuntimeError("sense messages overran their buffer")
+    data = buffer.tobytes()
+    edges = bounds.tolist()
+    return [data[edges[k]:edges[k + 1]] for k in range(len(ids))]
+
+
+def _fallback(readings: SensorReadings, ids: list[int], tick: int, time: float,
+              version: int) -> list[bytes]:
+    from shoal.protocol import encode_sense
+
+    if version != VERSION:
+        raise ValueError(f"sense messages: protocol version {version} is not spoken here")
+    return [encode_sense(i, tick, time, r) for i, r in zip(ids, readings.encode_all(ids),
+                                                            strict=True)]
+
+
+def _plan(readings: SensorReadings) -> tuple[Any, ...] | None:
+    """Key bytes, per-kind programs and column order for ``readings`` (None: use the dicts)."""
+    shapes = tuple((key, values.dtype.str, values.shape[1:])
+                   for key, values in readings.fields.items())
+    return _plan_for(readings.kind_suites, readings.computed, shapes)
+
+
+@lru_cache(maxsize=64)
+def _plan_for(suites: tuple[frozenset[str], ...], computed: frozenset[str],
+              shapes: tuple[tuple[str, str, tuple[int, ...]], ...]) -> tuple[Any, ...] | None:
+    """:func:`_plan` for one layout (the same every tick of a run, so it is made once)."""
+    field_shapes = {key: (np.dtype(dtype), shape) for key, dtype, shape in shapes}
+    layout = _layout(suites, computed, tuple(field_shapes))
+    columns: list[str] = []
+    for names, _ in layout:
+        for key in names:
+            if key not in columns:
+                columns.append(key)
+    float_start: dict[str, int] = {}
+    bool_col: dict[str, int] = {}
+    width_of: dict[str, int] = {}
+    nf = nb = 0
+    for key in columns:
+        dtype, shape = field_shapes[key]
+        if dtype == np.bool_ and not shape:
+            bool_col[key] = nb
+            nb += 1
+        elif dtype == np.float64 and len(shape) <= 1:
+            float_start[key] = nf
+            width_of[key] = shape[0] if shape else 0
+            nf += max(width_of[key], 1)
+        else:
+            return None
+    key_bytes = bytearray()
+    program: list[list[int]] = []
+    starts = [0]
+    signal_of_kind = []
+    for names, with_signal in layout:
+        for key in names:
+            encoded = msgpack.packb(key)
+            if key in bool_col:
+                kind, col, width = _BOOL, bool_col[key], 1
+            elif width_of[key] == 0:
+                kind, col, width = _FLOAT, float_start[key], 1
+            else:
+                kind, col, width = _FLOATS, float_start[key], width_of[key]
+            program.append([len(key_bytes), len(encoded), kind, col, width])
+            key_bytes += encoded
+        starts.append(len(program))
+        signal_of_kind.append(1 if with_signal else 0)
+    signal_at = len(key_bytes)
+    for encoded in _SIGNAL_KEYS:
+        key_bytes += encoded
+    programs = np.array(program, dtype=np.int64).reshape(-1, 5)
+    starts_array = np.array(starts, np.int64)
+    keys = np.frombuffer(bytes(key_bytes), dtype=np.uint8).copy()
+    for array in (keys, programs, starts_array):
+        array.setflags(write=False)
+    fixed = int(np.max(_fixed_bound(programs, starts_array)))
+    floats = tuple(k for k in columns if k in float_start)
+    bools = tuple(k for k in columns if k in bool_col)
+    return (keys, signal_at, programs, starts_array, floats, bools,
+            np.array(signal_of_kind, np.int64), fixed)
+
+
+def _fixed_bound(programs: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Per kind, an upper bound of the bytes of its sensors map without the signal lists."""
+    out = np.full(max(starts.size - 1, 1), 5, np.int64)  # the map header
+    for k in range(starts.size - 1):
+        rows = programs[starts[k]:starts[k + 1]]
+        out[k] += int(np.sum(rows[:, 1] + 5 + 9 * rows[:, 4]))  # key, list header, floats
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _uint(buffer, at, value):
+    """A non-negative int as msgpack-python packs it; returns the next position."""
+    if value < 128:
+        buffer[at] = value
+        return at + 1
+    if value < 256:
+        buffer[at] = 0xCC
+        buffer[at + 1] = value
+        return at + 2
+    if value < 65536:
+        buffer[at] = 0xCD
+        buffer[at + 1] = value >> 8
+        buffer[at + 2] = value & 0xFF
+        return at + 3
+    if value < 4294967296:
+        buffer[at] = 0xCE
+        for b in range(4):
+            buffer[at + 1 + b] = (value >> (24 - 8 * b)) & 0xFF
+        return at + 5
+    buffer[at] = 0xCF
+    for b in range(8):
+        buffer[at + 1 + b] = (value >> (56 - 8 * b)) & 0xFF
+    return at + 9
+
+
+@numba.njit(cache=True, nogil=True)
+def _header(buffer, at, count, small, mid, large):
+    """A map or array header for ``count`` items (fix, 16- or 32-bit form)."""
+    if count < 16:
+        buffer[at] = small | count
+        return at + 1
+    if count < 65536:
+        buffer[at] = mid
+        buffer[at + 1] = count >> 8
+        buffer[at + 2] = count & 0xFF
+        return at + 3
+    buffer[at] = large
+    for b in range(4):
+        buffer[at + 1 + b] = (count >> (24 - 8 * b)) & 0xFF
+    return at + 5
+
+
+@numba.njit(cache=True, nogil=True)
+def _float(buffer, at, bits, value):
+    """A float64 (0xcb and its eight big-endian bytes)."""
+    bits[0] = value
+    word = bits.view(np.uint64)[0]
+    buffer[at] = 0xCB
+    for b in range(8):
+        buffer[at + 1 + b] = (word >> np.uint64(56 - 8 * b)) & np.uint64(0xFF)
+    return at + 9
+
+
+@numba.njit(cache=True, nogil=True)
+def _copy(buffer, at, source, start, count):
+    for k in range(count):
+        buffer[at + k] = source[start + k]
+    return at + count
+
+
+@numba.njit(cache=True, nogil=True)
+def _write(ids, kinds, head, middle, keys, signal_at, programs, starts, signal_of_kind,
+           floats, bools, offsets, sid, sdir, sstr, buffer, bounds):
+    """Every agent's message into ``buffer``; message k is ``buffer[bounds[k]:bounds[k+1]]``."""
+    bits = np.empty(1, np.float64)
+    at = 0
+    for k in range(ids.shape[0]):
+        i = ids[k]
+        kind = kinds[i]
+        bounds[k] = at
+        buffer[at] = 0x85
+        at = _copy(buffer, at + 1, head, 0, head.shape[0])
+        at = _uint(buffer, at, i)
+        at = _copy(buffer, at, middle, 0, middle.shape[0])
+        first, last = starts[kind], starts[kind + 1]
+        lo, hi = offsets[i], offsets[i + 1]
+        with_signal = signal_of_kind[kind] == 1
+        count = last - first + (3 if with_signal else 0)
+        at = _header(buffer, at, count, 0x80, 0xDE, 0xDF)
+        for p in range(first, last):
+            at = _copy(buffer, at, keys, programs[p, 0], programs[p, 1])
+            form, col, width = programs[p, 2], programs[p, 3], programs[p, 4]
+            if form == 2:
+                buffer[at] = 0xC3 if bools[i, col] else 0xC2
+                at += 1
+                continue
+            lost = False
+            for c in range(col, col + width):
+                if np.isnan(floats[i, c]):
+                    lost = True
+            if lost:
+                buffer[at] = 0xC0
+                at += 1
+            elif form == 0:
+                at = _float(buffer, at, bits, floats[i, col])
+            else:
+                at = _header(buffer, at, width, 0x90, 0xDC, 0xDD)
+                for c in range(col, col + width):
+                    at = _float(buffer, at, bits, floats[i, c])
+        if with_signal:
+            n = hi - lo
+            at = _copy(buffer, at, keys, signal_at, 10)  # "signal_id" (a fixstr of 9)
+            at = _header(buffer, at, n, 0x90, 0xDC, 0xDD)
+            for m in range(lo, hi):
+                at = _uint(buffer, at, sid[m])
+            at = _copy(buffer, at, keys, signal_at + 10, 11)  # "signal_dir"
+            at = _header(buffer, at, n, 0x90, 0xDC, 0xDD)
+            for m in range(lo, hi):
+                buffer[at] = 0x93
+                at += 1
+                for c in range(3):
+                    at = _float(buffer, at, bits, sdir[m, c])
+            at = _copy(buffer, at, keys, signal_at + 21, 16)  # "signal_strength"
+            at = _header(buffer, at, n, 0x90, 0xDC, 0xDD)
+            for m in range(lo, hi):
+                at = _float(buffer, at, bits, sstr[m])
+    bounds[ids.shape[0]] = at
