@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 from shoal.analyzer import load_events, load_run
-from shoal.analyzer.runlog import FILES, STATE_SCHEMA, read_stream
+from shoal.analyzer.runlog import FILES, METRICS_SCHEMA, STATE_SCHEMA, read_stream
 from test_analyzer_support import SHOAL, MetricsWatcher, Run
 
 pytestmark = pytest.mark.integration
@@ -97,8 +97,13 @@ def test_sigkilled_analyzer_leaves_a_run_log_readable_up_to_its_last_flush(tmp_p
         run.default_agents([(1, 10)])
         state_file = tmp_path / "run" / FILES["state"]
         deadline = time.monotonic() + 60
+        metrics_file = tmp_path / "run" / FILES["metrics"]
         while time.monotonic() < deadline:  # wait for a few flushes (every 0.5 s)
-            if read_stream(state_file, STATE_SCHEMA).num_rows >= 11 * 300:
+            # both streams: at a thousand ticks a second one flush is hundreds of ticks, and
+            # the metrics of a tick are written after its state
+            logged = read_stream(metrics_file, METRICS_SCHEMA).column("tick").to_numpy()
+            if (read_stream(state_file, STATE_SCHEMA).num_rows >= 11 * 300
+                    and np.unique(logged).size >= 300):
                 break
             time.sleep(0.2)
         analyzer.send_signal(signal.SIGKILL)
@@ -148,8 +153,9 @@ def test_killed_agent_shows_in_alive_within_one_tick_of_the_world_marking_it_dea
     assert first_low - death_tick <= 1
     assert first_low >= death_tick
     # the rows after the death and before the stop (the watcher saw 200 more ticks before
-    # run.stop(); the stop itself takes the other tokens away, so the last rows may show 0)
-    after = (ticks >= first_low) & (ticks < first_low + 150)
+    # run.stop(); the stop itself takes the other tokens away, so the last rows may show 0);
+    # the analyzer sees the token go on its own link, a tick or so apart from the world
+    after = (ticks >= first_low + 10) & (ticks < first_low + 150)
     assert after.sum() >= 100
     tokens = np.array(metrics.column("alive.tokens").to_pylist(), dtype=float)
     assert np.all(tokens[after] == 10)
