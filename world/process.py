@@ -70,7 +70,6 @@ class WorldProcess:
         self.lockstep = settings.mode == "lockstep"
         self.cycle = float(settings.cycle)
         self.lockstep_timeout = float(settings.lockstep_timeout)
-        self.spin_wait = SPIN_WAIT
         self.prefix = keys.prefix(settings.sim)
         n = engine.n_agents
         self.stop_event = threading.Event()
@@ -228,7 +227,7 @@ class WorldProcess:
         channel, inbox, gate, wake_key = self._acts, self.inbox, self.gate, self._wake_key
         waker = self.waker
         armed_until = -1.0
-        spin_until = wallclock.perf_counter() + self.spin_wait if deadline is not None else 0.0
+        spin_until = wallclock.perf_counter() + SPIN_WAIT if deadline is not None else 0.0
         try:
             while True:
                 sample = channel.try_recv()

@@ -46,13 +46,11 @@ class Engine(Protocol):
     def slot_info(self, agent_id: int) -> dict[str, Any]:
         """Join data for a slot: ``pos``, ``heading``, ``sensors``, ``params``."""
 
-    def sense(self, ids: Sequence[int]) -> list[dict[str, Any]]:
-        """Readings of the current state for ``ids`` (each restricted to that kind's suite)."""
-
     def sense_messages(self, ids: Sequence[int]) -> list[bytes]:
         """The packed ``sense`` message of each of ``ids`` for the current state.
 
-        The bytes of ``protocol.encode_sense`` of its :meth:`sense` reading.
+        Each holds only that agent's kind's sensors: the bytes of ``protocol.encode_sense`` of
+        ``SensorReadings.for_agent``.
         """
 
     def step(self, actions: Actions) -> None:
@@ -130,12 +128,6 @@ class ModelEngine:
             "sensors": list(kind.sensors),
             "params": self._slot_params[agent_id],
         }
-
-    def sense(self, ids: Sequence[int]) -> list[dict[str, Any]]:
-        if not len(ids):
-            return []
-        readings = self._compute_sensors(self.model, self.state, self._rng_sense)
-        return list(readings.encode_all(ids))
 
     def sense_messages(self, ids: Sequence[int]) -> list[bytes]:
         if not len(ids):

@@ -57,9 +57,8 @@ def sense_messages(readings: SensorReadings, ids: Sequence[int], tick: int, time
                     if floats else np.zeros((n, 1)))
     bool_matrix = (np.ascontiguousarray(np.concatenate(bools, axis=1), dtype=np.uint8)
                    if bools else np.zeros((n, 1), np.uint8))
-    if readings.signal and readings.signal.get("signal_receiver") is not None \
-            and readings.signal["signal_receiver"].size:
-        receiver = readings.signal["signal_receiver"]
+    receiver = readings.signal.get("signal_receiver")
+    if receiver is not None and receiver.size:
         offsets = np.searchsorted(receiver, np.arange(n + 1)).astype(np.int64)
         sid = np.ascontiguousarray(readings.signal["signal_emitter"], dtype=np.int64)
         sdir = np.ascontiguousarray(readings.signal["signal_dir"], dtype=np.float64)
