@@ -43,6 +43,7 @@ from shoal.router.warmup import warm_up
 
 from shoal import net, protocol
 from shoal.errors import ProtocolError, ShoalError
+from shoal.iothreads import batch_zenoh_threads
 
 log = logging.getLogger("shoal.router")
 ENCODING = protocol.ENCODING
@@ -239,6 +240,7 @@ def main(
         # "up" means the world routes to us: a lockstep world does not wait for the router.
         # world/terrain is the one queryable every world (and every test's stand-in) serves.
         net.wait_until_reachable(session, keys.terrain(sim), READY_TIMEOUT, stop)
+        batch_zenoh_threads()  # linked: Zenoh's I/O threads stop preempting the router's own
         if not quiet:
             print(f"router {sim}: channel {channel.model}, seed {seed}", flush=True)
         process.run(stop)

@@ -42,6 +42,7 @@ from shoal.world.runtime_roster import Roster
 
 from shoal import protocol
 from shoal.heap import freeze_startup_heap
+from shoal.iothreads import batch_zenoh_threads
 from shoal.threadstate import keep_thread_state
 
 log = logging.getLogger("shoal.world")
@@ -326,6 +327,8 @@ class WorldProcess:
             self.roster.wait_all_ready(self.settings.join_timeout, self.stop_event)
             absent = [i for i in range(self.engine.n_agents) if not self.roster.joined[i]]
             self.engine.set_alive(absent, False)  # a slot nobody took has no live body
+            batch_zenoh_threads()  # the links are up: Zenoh's I/O threads stop preempting
+            # the cycle (shoal.iothreads)
             self.started = True
             self.started_at = wallclock.perf_counter()
             self.pacer.restart()

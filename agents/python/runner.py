@@ -49,6 +49,7 @@ from shoal.protocol.qos import ENCODING, per_tick_publisher_options
 
 from shoal.errors import ShoalError
 from shoal.heap import freeze_startup_heap
+from shoal.iothreads import batch_zenoh_threads
 
 log = logging.getLogger("shoal.agents")
 
@@ -498,6 +499,7 @@ class AgentHost:
         """Serve senses until stopped; 0 after a clean stop, 1 after a failure."""
         threaded = self.dispatch == "thread"
         freeze_startup_heap()  # the behaviours are built: keep the collector off the loop
+        batch_zenoh_threads()  # Zenoh's I/O threads stop preempting this one (shoal.iothreads)
         while not self.stop_event.is_set():
             if self.orphaned():
                 print(f"agents {self.id_text()}: the launcher is gone; stopping",

@@ -268,3 +268,33 @@ def test_signal_stops_the_world_cleanly(run_factory, sig):
     assert w.wait_for(lambda w: any(e["type"] == "stop" for e in w.events), 5)
     assert "stopped at tick" in (run.tmp / "world.log").read_text()
     assert sorted(run.sense_ticks()) == list(range(N))  # the agents saw the stop and exited
+
+
+def _thread_policies(pid: int) -> dict[str, int]:
+    """Scheduling policy of each thread of process ``pid``, by thread name (``main`` for pid)."""
+    policies = {}
+    for task in os.listdir(f"/proc/{pid}/task"):
+        try:
+            name = open(f"/proc/{pid}/task/{task}/comm").read().strip()
+            policy = os.sched_getscheduler(int(task))
+        except OSError:  # the thread ended while we looked
+            continue
+        policies["main" if int(task) == pid else f"{name}/{task}"] = policy
+    return policies
+
+
+@pytest.mark.skipif(not hasattr(os, "SCHED_BATCH"), reason="Linux scheduling only")
+def test_world_and_hosts_run_zenohs_io_threads_as_batch(run_factory):
+    from shoal.iothreads import ZENOH_THREAD_PREFIXES
+
+    run = run_factory(10**9, [[0], list(range(1, N))])
+    w = run.watcher
+    assert w.wait_for(lambda w: w.clocks and w.clocks[-1]["tick"] >= 50, 60)
+    for proc in (run.world, *run.hosts):
+        policies = _thread_policies(proc.pid)
+        zenoh = {k: v for k, v in policies.items() if k.startswith(ZENOH_THREAD_PREFIXES)}
+        assert any(k.startswith("tx-") for k in zenoh) and any(k.startswith("rx-") for k in zenoh)
+        assert set(zenoh.values()) == {os.SCHED_BATCH}, zenoh
+        assert policies["main"] == os.SCHED_OTHER  # the simulation's own thread is untouched
+    assert w.ctl({"cmd": "stop"})["ok"]
+    assert run.wait_world(20) == 0
