@@ -7,6 +7,12 @@ Beside it, the baseline of this machine in the same run: the same pacer
 (:class:`shoal.world.runtime_clock.RealtimePacer`) driving an empty cycle in a separate process
 for the same number of cycles, so a loaded machine's sleep jitter is visible as such.
 
+During both, a pause probe (a separate process that sleeps 1 ms at a time and notes every
+wake-up more than 2 ms late) records when the machine did not run processes at all; each of the
+world's ``deadline_miss`` events (read from ``world/events``) is then checked against it. A miss
+is *explained by a machine pause* when the pauses overlapping its cycle add up to at least its
+overrun: without them the cycle would have ended in time. The rest are the world's own misses.
+
     .venv/bin/python bench/realtime.py               # 2000 cycles (20 s)
     .venv/bin/python bench/realtime.py --ticks 6000  # the scenario's whole minute
 
@@ -24,9 +30,10 @@ import time
 
 from shoal.agents.cli import behaviour_for
 from shoal.agents.runner import AgentHost, AgentSpec
+from shoal.protocol import keys
 from shoal.scenarios import default_path, load
 
-from shoal import net
+from shoal import net, protocol
 
 PY = sys.executable
 
@@ -39,7 +46,52 @@ for _ in range(%d):
 print(pacer.deadline_misses, pacer.cycles, pacer.worst_overrun)
 """
 
+PAUSE_PROBE = r"""
+import time
+pc = time.perf_counter
+last = pc()
+while True:
+    time.sleep(0.001)
+    now = pc()
+    if now - last > 0.001 + %f:
+        print(f"{last + 0.001:.6f} {now:.6f}", flush=True)
+    last = now
+"""
+PAUSE_LATE = 0.002  # s: a wake-up this much later than asked counts as a machine pause
+PUBLISH_SLACK = 0.005  # s: a miss event may be read this long after its cycle ended (the
+# event leaves with the next cycle's publish and reaches this process's callback thread)
+
 STOP = re.compile(r"after (\d+) cycles, ([\d.]+) cycles/s \((\d+) deadline misses")
+
+
+class PauseProbe:
+    """A separate process noting the machine's pauses: ``(start, end)`` in perf_counter s."""
+
+    def __init__(self) -> None:
+        self.proc = subprocess.Popen([PY, "-c", PAUSE_PROBE % PAUSE_LATE],
+                                     stdout=subprocess.PIPE, text=True)
+
+    def stop(self) -> list[tuple[float, float]]:
+        self.proc.kill()
+        out, _ = self.proc.communicate(timeout=10)
+        return [(float(a), float(b)) for a, b in (line.split() for line in out.splitlines())]
+
+
+def paused_within(pauses: list[tuple[float, float]], start: float, end: float) -> float:
+    """Seconds of ``pauses`` inside ``[start, end]``."""
+    return sum(max(0.0, min(b, end) - max(a, start)) for a, b in pauses)
+
+
+def unexplained(misses: list[tuple[float, float]], pauses: list[tuple[float, float]],
+                cycle: float) -> list[tuple[float, float]]:
+    """``(overrun, paused)`` s of each miss ``(seen at, overrun)`` that the pauses in its cycle
+    do not account for (``paused < overrun``)."""
+    out = []
+    for seen, overrun in misses:
+        paused = paused_within(pauses, seen - PUBLISH_SLACK - cycle - overrun, seen)
+        if paused < overrun:
+            out.append((overrun, paused))
+    return out
 
 
 def baseline(cycle: float, cycles: int) -> tuple[int, int, float]:
@@ -57,6 +109,9 @@ def run_world(ticks: int, cycle: float) -> tuple[int, int, float, str]:
          "--mode", "realtime", "--cycle", str(cycle), "--ticks", str(ticks)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     session = net.open_session({"connect": [endpoint], "sim": sim})
+    misses: list[tuple[float, float]] = []
+    session.declare_subscriber(f"{keys.prefix(sim)}/world/events",
+                               lambda sample: _note_misses(sample, misses))
     status: dict = {}
     scenario = load(path)
     specs = [AgentSpec(kind=g.kind, behaviour=behaviour_for(g.kind, g.behaviour), id=i)
@@ -76,7 +131,15 @@ def run_world(ticks: int, cycle: float) -> tuple[int, int, float, str]:
         raise SystemExit(f"bench/realtime.py: the world did not report its stop\n{out}\n{err}")
     ms = next((line.split("ms per cycle:")[1].strip() for line in out.splitlines()
                if "ms per cycle" in line), "")
-    return int(match.group(1)), int(match.group(3)), float(match.group(2)), ms, status
+    return int(match.group(1)), int(match.group(3)), float(match.group(2)), ms, status, misses
+
+
+def _note_misses(sample, misses: list[tuple[float, float]]) -> None:
+    """Record ``(when seen, overrun s)`` of each ``deadline_miss`` in a world/events sample."""
+    seen = time.perf_counter()
+    for event in protocol.decode("events", sample.payload.to_bytes())["events"]:
+        if event.get("type") == "deadline_miss":
+            misses.append((seen, float(event["overrun"])))
 
 
 def _last_status(session, sim: str, status: dict) -> None:
@@ -100,8 +163,13 @@ def main() -> int:
     parser.add_argument("--ticks", type=int, default=2000)
     parser.add_argument("--cycle", type=float, default=0.01)
     args = parser.parse_args()
-    cycles, misses, rate, ms, status = run_world(args.ticks, args.cycle)
+    probe = PauseProbe()
+    t0 = time.perf_counter()
+    cycles, misses, rate, ms, status, seen = run_world(args.ticks, args.cycle)
+    t1 = time.perf_counter()
     base_misses, base_cycles, worst = baseline(args.cycle, args.ticks)
+    t2 = time.perf_counter()
+    pauses = probe.stop()
     frac = misses / max(cycles, 1)
     base_frac = base_misses / max(base_cycles, 1)
     print(f"realtime, default scenario, cycle {1e3 * args.cycle:g} ms, {cycles} cycles "
@@ -113,6 +181,22 @@ def main() -> int:
         print(f"  of which late starts (the cycle's own work fitted, the process was run late): "
               f"{late} (status before the last 0.5 s); the longest work of one cycle: "
               f"{status.get('worst_cycle_work_ms', float('nan')):.2f} ms of {1e3 * args.cycle:g}")
+    own_misses = unexplained(seen, pauses, args.cycle)
+    own = len(own_misses)
+    by_pause = len(seen) - own
+    print(f"  explained by a machine pause (pauses in the cycle >= its overrun): {by_pause} of "
+          f"the {len(seen)} miss events read; the world's own: {own} "
+          f"({100 * own / max(cycles, 1):.2f} %)  target < 1 %: "
+          f"{'ok' if own / max(cycles, 1) < 0.01 else 'MISSED'}")
+    if own_misses:
+        print("    the world's own (overrun / machine pause in the cycle, ms): " + ", ".join(
+            f"{1e3 * o:.2f}/{1e3 * p:.2f}" for o, p in own_misses[:12]))
+    for label, a, b in (("world run", t0, t1), ("baseline run", t1, t2)):
+        inside = [(max(x, a), min(y, b)) for x, y in pauses if y > a and x < b]
+        total = sum(y - x for x, y in inside)
+        longest = max((y - x for x, y in inside), default=0.0)
+        print(f"  machine pauses during the {label}: {len(inside)}, {1e3 * total:.0f} ms of "
+              f"{b - a:.1f} s ({100 * total / (b - a):.1f} %), longest {1e3 * longest:.1f} ms")
     print(f"  baseline (empty cycle, same pacer): {base_misses} of {base_cycles} "
           f"({100 * base_frac:.2f} %, worst overrun {1e3 * worst:.2f} ms)")
     print(f"  world ms per cycle: {ms}")
