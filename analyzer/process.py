@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 from shoal.protocol import keys
 
-from shoal import net
+from shoal import net, protocol
 from shoal.errors import ShoalError
 
 READY_TIMEOUT = 30.0
@@ -81,7 +81,8 @@ def main(scenario_name: str | None, *, config: zenoh.Config, sim: str | None = N
     try:
         process.declare()
         # "ready" means the world routes to us: a lockstep world does not wait for the analyzer
-        net.wait_until_reachable(session, keys.ctl(sim), READY_TIMEOUT, process.stop)
+        status = protocol.encode("ctl_request", {"v": 1, "cmd": "status"})
+        net.wait_until_reachable(session, keys.ctl(sim), READY_TIMEOUT, process.stop, status)
         if not quiet:
             where = f", run log {runlog.folder}" if runlog is not None else ""
             web = f", web viewer {recorder.web_url}" if recorder and recorder.web_url else ""

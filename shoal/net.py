@@ -337,8 +337,11 @@ def prefix(sim: str) -> str:
 
 
 def wait_until_reachable(session: zenoh.Session, key: str, timeout: float,
-                         stop: Any = None) -> bool:
+                         stop: Any = None, payload: bytes | None = None) -> bool:
     """Query ``key`` until some queryable answers (True), ``timeout`` passes or ``stop`` is set.
+
+    ``payload`` is the query's body: a queryable that checks its requests (``world/ctl``) needs
+    a valid one, or each probe is counted as a rejected message.
 
     Zenoh sends a session's declarations in order on each link, so once a query to the world
     (e.g. its ``world/ctl``) has been answered, the subscribers this session declared before it
@@ -349,7 +352,7 @@ def wait_until_reachable(session: zenoh.Session, key: str, timeout: float,
 
     deadline = time.monotonic() + timeout
     while True:
-        for reply in session.get(key, timeout=min(1.0, max(timeout, 0.05))):
+        for reply in session.get(key, payload=payload, timeout=min(1.0, max(timeout, 0.05))):
             if reply.ok is not None:
                 return True
         if time.monotonic() >= deadline or (stop is not None and stop.is_set()):

@@ -121,6 +121,10 @@ def test_run_records_an_rrd_through_the_analyzer(tmp_path):
     code = run.wait(120)
     assert code == 0, "\n".join(run.lines) + run.stderr
     assert "analyzer" in run.lines[0]
+    # none of our own components sent the world a message it had to reject (the analyzer's
+    # readiness probe of world/ctl once did)
+    stopped = next(line for line in run.lines if "stopped at tick 200" in line)
+    assert "0 rejected messages" in stopped, stopped
     chunks = list(RrdReader(str(rrd)).stream())
     assert chunks and any(not c.is_static for c in chunks)
 
