@@ -155,6 +155,9 @@ def test_ridge_blocks_optical_and_attenuates_acoustic_until_in_view(tmp_path, se
     t = s.world.tick
     s.bus.send(0, 0, "acoustic", 1, b"hello", tick=t)
     s.bus.send(0, 1, "optical", 1, b"hello", tick=t)
+    # the frames come on the bus's link, the states on the world's: wait until the router has
+    # the frames, or a frame handled after the last state of the 20 waits for a 21st forever
+    s.wait_router("accepted", 2)
     s.step_and_settle(20)  # 0.2 s: 20 m takes 13 ms plus 72 bits at 1 kbit/s
     behind = s.bus.wait_for(s.bus.rx, 1)
     assert [(m["medium"], m["frame"]) for m in behind] == [("acoustic", 0)]
@@ -168,6 +171,7 @@ def test_ridge_blocks_optical_and_attenuates_acoustic_until_in_view(tmp_path, se
     t = s.world.tick
     s.bus.send(0, 2, "acoustic", 1, b"hello", tick=t)
     s.bus.send(0, 3, "optical", 1, b"hello", tick=t)
+    s.wait_router("accepted", 4)
     s.step_and_settle(20)
     rx = s.bus.wait_for(s.bus.rx, 3)
     by_frame = {m["frame"]: m for m in rx}
@@ -185,6 +189,7 @@ def test_frame_at_3km_arrives_2s_of_simulated_time_later(tmp_path, setups):
     s = setups(tmp_path, "r3km", heights, 125.0, pos, channel)
     t0 = s.world.tick
     s.bus.send(0, 5, "acoustic", -1, b"ping", tick=t0)
+    s.wait_router("accepted", 1)  # in before the states of the steps below
     sent = t0 * 0.01
     duration = (32 + 32) / 1000.0
     s.step_and_settle(int(round((2.0 + duration) / 0.01)) - 2)  # the clock is short of arrival
@@ -233,6 +238,7 @@ def test_bad_input_gets_reasons_and_the_router_keeps_going(tmp_path, setups):
     s.bus.put(0, b"junk", key_id=None)
     s.bus.session.put(f"shoal/{s.bus.sim}/tx/abc", b"junk")  # no id: an event, no error reply
     s.bus.send(0, 9, "acoustic", 1, b"still here", tick=s.world.tick)
+    s.wait_router("accepted", 1)
     s.step_and_settle(20)
     rx = s.bus.wait_for(s.bus.rx, 1)
     assert [m["data"] for m in rx] == [b"still here"]
