@@ -366,7 +366,7 @@ class WorldProcess:
                 if now - self._rate_t0 >= 1.0:
                     self.cycle_rate = self._rate_n / (now - self._rate_t0)
                     self._rate_t0, self._rate_n = now, 0
-                for event in self.engine.collisions():
+                for event in self.engine.step_events():
                     self._event(event)
         finally:
             self._finish()

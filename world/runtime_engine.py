@@ -62,8 +62,8 @@ class Engine(Protocol):
         See :func:`shoal.world.runtime_publish.state_message` for the names and shapes.
         """
 
-    def collisions(self) -> list[dict[str, Any]]:
-        """``collision`` events of the last step."""
+    def step_events(self) -> list[dict[str, Any]]:
+        """Events of the last step: ``collision``, and ``dock``/``undock`` transitions."""
 
     def set_alive(self, ids: Sequence[int], alive: bool) -> None:
         """Mark bodies alive or dead (a dead body gets no actuation and drifts)."""
@@ -110,6 +110,7 @@ class ModelEngine:
         self.slot_kinds = tuple(self.kind_names[k] for k in np.asarray(bodies.agent_kind))
         self._slot_params = _slot_params(scenario, self.n_agents)
         self._params: dict[str, Any] | None = None
+        self._docked = np.asarray(self.state.bodies.agent_docked)  # for dock/undock events
 
     @property
     def tick(self) -> int:
@@ -153,14 +154,24 @@ class ModelEngine:
             "slick": _slick_nodes(self.state.slick) if f.slick else None,
         }
 
-    def collisions(self) -> list[dict[str, Any]]:
+    def step_events(self) -> list[dict[str, Any]]:
         b = self.state.bodies
         hit = np.flatnonzero(np.asarray(b.agent_impact) & np.asarray(b.agent_alive))
-        return [
+        events = [
             {"type": "collision", "id": int(i),
              "normal": [float(x) for x in b.agent_impact_normal[i]]}
             for i in hit
         ]
+        docked = np.asarray(b.agent_docked)
+        if docked is not self._docked:  # the step keeps the same array when nothing docks
+            for i in np.flatnonzero(docked != self._docked).tolist():
+                before, now = int(self._docked[i]), int(docked[i])
+                if before >= 0:
+                    events.append({"type": "undock", "id": i, "node": before})
+                if now >= 0:
+                    events.append({"type": "dock", "id": i, "node": now})
+            self._docked = docked
+        return events
 
     def set_alive(self, ids: Sequence[int], alive: bool) -> None:
         if not len(ids):
