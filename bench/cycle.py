@@ -96,6 +96,25 @@ def raw_rate(keys: int, count: int) -> float:
             proc.wait()
 
 
+def machine_pauses(seconds: float = 2.0, late: float = 0.002) -> str:
+    """How much of ``seconds`` of spinning on an otherwise idle machine was lost to pauses.
+
+    A loop that only reads the clock sees a gap wherever the machine did not run it; gaps over
+    ``late`` are counted. On the 2-core VM this is 4-12 % and it moves with the host's load: the
+    figure says how quiet the machine was around the rows.
+    """
+    clock = time.perf_counter
+    end = clock() + seconds
+    last, lost, count = clock(), 0.0, 0
+    while last < end:
+        now = clock()
+        if now - last > late:
+            lost += now - last
+            count += 1
+        last = now
+    return f"machine paused {100 * lost / seconds:.1f} % of {seconds:g} s idle ({count} pauses)"
+
+
 def scenario_with(n: int, folder: Path) -> Path:
     """The default scenario with 1 Explorer and n-1 Supporters."""
     text = default_path().read_text()
@@ -203,7 +222,8 @@ def main() -> int:
     parser.add_argument("--dispatch", choices=DISPATCH, default="auto",
                         help="where the host handles senses (AgentHost dispatch)")
     args = parser.parse_args()
-    print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores shared; noisy when high)")
+    print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores shared; noisy when high); "
+          f"{machine_pauses()}")
     sizes = args.n if args.n else [0, 10, 100, 1000]
     raw1 = raw_rate(1, args.raw_count)
     raw1000 = raw_rate(1000, args.raw_count)
@@ -232,7 +252,8 @@ def main() -> int:
             row = dict(runs[len(runs) // 2])  # the median run
             row["low"], row["high"] = runs[0]["cycles"], runs[-1]["cycles"]
             rows.append(row)
-    print(f"\nload average after: {os.getloadavg()[0]:.2f}; dispatch {args.dispatch}; "
+    print(f"\nload average after: {os.getloadavg()[0]:.2f}; {machine_pauses()}; "
+          f"dispatch {args.dispatch}; "
           f"median of {args.repeat} run(s) per row")
     print(f"{'N':>8} {'cycles/s':>10} {'runs':>15} {'agent-cycles/s':>15} {'/ raw 1 key':>12} "
           f"{'/ raw 1000 keys':>16} {'1/median':>9} {'stalls':>7} {'target':>8}")
