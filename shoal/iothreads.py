@@ -14,8 +14,11 @@ cycle.
 no privilege needed): a woken batch thread does not preempt the running one, so it runs on
 the other core or as soon as the Python thread waits, and a cycle's messages leave in one
 write. With it the host's first put took 5.6 µs and the rest under 1 µs, and
-``bench/cycle.py``'s default scenario went from a median of 1088 to 1243 lockstep cycles/s over
-five alternating runs (world and host both set). Linux only; elsewhere it does nothing.
+``bench/cycle.py``'s default scenario went from a median of 1088 to 1186 lockstep cycles/s over
+five alternating runs with the host's threads set, 1243 with the world's set as well (at that
+time only those that had started: ``tx`` and ``rx`` start with the first link, so the world now
+sets them once its agents have joined); the next full bench run gave 1232-1337. Linux only;
+elsewhere it does nothing.
 """
 
 from __future__ import annotations
