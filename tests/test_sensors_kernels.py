@@ -132,12 +132,14 @@ def test_warmed_up_kernels_are_not_recompiled_mid_run() -> None:
     from shoal.world import water
     from shoal.world.physics import kernel
     from shoal.world.sensors import frames, motion, nearby, noise, signal, sonar, wire
+    from shoal.world.terrain import mesh_kernel
 
     warm_up()
     kernels = (march.sonar_ranges, sonar._silence, march.detect_pairs, signal._perceive,
                noise._finish, frames._into_body, frames._same, nearby._nearest,
                motion._wrap_compass, kernel.advance_bodies, kernel.wall_bodies,
-               water._interpolate, wire._write)
+               water._interpolate, wire._write, mesh_kernel.triangle_heights,
+               mesh_kernel.triangle_normals)
     before = [len(k.signatures) for k in kernels]
     pos = [[100.0, 100.0, -20.0], [110.0, 100.0, -20.0], [100.0, 120.0, -25.0]]
     model, state = make_world(pos, agent_emitting=[True, False, True], noise=True)
@@ -147,6 +149,9 @@ def test_warmed_up_kernels_are_not_recompiled_mid_run() -> None:
                      agent_heading=np.asfortranarray(state.bodies.agent_heading[::-1]))
     readings = compute_sensors(model, replace(state, bodies=bodies), np.random.default_rng(0))
     wire.sense_messages(readings, [2, 0], 7, 0.07)
+    xy = np.asarray(pos)[:, :2]
+    model.terrain.mesh_height_at(xy)
+    model.terrain.normal_at(xy)
     assert [len(k.signatures) for k in kernels] == before
 
 

@@ -153,3 +153,27 @@ def test_flat():
     assert np.allclose(t.normal_at([[3.0, 4.0]]), [[0, 0, 1]])
     with pytest.raises(TerrainError, match="below sea level"):
         flat(-30.0)
+
+
+def test_compiled_mesh_queries_equal_the_numpy_reference_bit_for_bit():
+    t = random_grid(3, shape=(9, 13))
+    rng = np.random.default_rng(8)
+    x0, y0, x1, y1 = t.bounds
+    # inside, outside (clamped to the edge), on vertices, on the diagonals and the far edges
+    xy = np.column_stack([rng.uniform(x0 - 4, x1 + 4, 5000), rng.uniform(y0 - 4, y1 + 4, 5000)])
+    gx, gy = np.meshgrid(x0 + 1.5 * np.arange(11), y0 + 2.5 * np.arange(7))
+    vertices = np.column_stack([gx.ravel(), gy.ravel()])
+    steps = np.linspace(0, 10, 41)
+    diagonal = np.column_stack([x0 + 1.5 * steps, y0 + 2.5 * steps])
+    for points in (xy, vertices, diagonal, np.array([[x1, y1], [x0, y1], [x1, y0]])):
+        assert np.array_equal(t.mesh_height_at(points), t._triangle_slopes_numpy(points)[2])
+        assert np.array_equal(t.normal_at(points), t._normal_at_numpy(points))
+    grid = xy[:12].reshape(3, 4, 2)  # any leading shape
+    assert t.mesh_height_at(grid).shape == (3, 4) and t.normal_at(grid).shape == (3, 4, 3)
+    assert np.array_equal(t.mesh_height_at(grid), t._triangle_slopes_numpy(grid)[2])
+
+
+def test_mesh_queries_of_a_nan_point_are_nan():
+    t = random_grid()
+    assert np.isnan(t.mesh_height_at([[np.nan, 5.0]])).all()
+    assert np.isnan(t.normal_at([[1.0, np.nan]])).all()

@@ -183,10 +183,18 @@ class Terrain:
         fx, fy = self.cell_coords(xy)
         return self.bilinear_cells(fx, fy)
 
-    def _triangle_slopes(
+    def _kernel_args(self) -> tuple[Any, ...]:
+        ny, nx = self.shape
+        (x0, y0), (dx, dy) = self.origin, self.spacing
+        return self.cells, nx, ny, x0, y0, dx, dy, 1.0 / dx, 1.0 / dy
+
+    def _triangle_slopes_numpy(
         self, xy: ArrayLike
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        """Slopes dz/dx, dz/dy of the mesh triangle under each point, and the triangle's height."""
+        """Slopes dz/dx, dz/dy of the mesh triangle under each point, and its height, in numpy.
+
+        The reference arithmetic of the compiled :meth:`mesh_height_at` and :meth:`normal_at`.
+        """
         fx, fy = self.cell_coords(xy)
         ny, nx = self.shape
         i = np.minimum(fx.astype(np.intp), nx - 2)
@@ -202,15 +210,35 @@ class Terrain:
         return sx / self.spacing[0], sy / self.spacing[1], height
 
     def mesh_height_at(self, xy: ArrayLike) -> NDArray[np.float64]:
-        """Height of the :meth:`to_mesh` triangle under points ``xy (K, 2)`` -> ``(K,)`` metres."""
-        return self._triangle_slopes(xy)[2]
+        """Height of the :meth:`to_mesh` triangle under points ``xy (K, 2)`` -> ``(K,)`` metres.
+
+        One compiled pass (:mod:`.mesh_kernel`, like :meth:`normal_at`); the numpy version of
+        the same arithmetic, :meth:`_triangle_slopes_numpy`, is what the tests compare it with.
+        """
+        from shoal.world.terrain.mesh_kernel import triangle_heights
+
+        xy = np.asarray(xy, dtype=np.float64)
+        flat = np.ascontiguousarray(xy.reshape(-1, 2))
+        height = np.empty(flat.shape[0])
+        triangle_heights(*self._kernel_args(), flat, height)
+        return height.reshape(xy.shape[:-1])
 
     def normal_at(self, xy: ArrayLike) -> NDArray[np.float64]:
         """Unit upward normals ``(K, 3)`` of the mesh triangle under each point ``xy (K, 2)``.
 
         On a cell's diagonal the south-east triangle is used.
         """
-        gx, gy, _ = self._triangle_slopes(xy)
+        from shoal.world.terrain.mesh_kernel import triangle_normals
+
+        xy = np.asarray(xy, dtype=np.float64)
+        flat = np.ascontiguousarray(xy.reshape(-1, 2))
+        normal = np.empty((flat.shape[0], 3))
+        triangle_normals(*self._kernel_args(), flat, normal)
+        return normal.reshape(xy.shape[:-1] + (3,))
+
+    def _normal_at_numpy(self, xy: ArrayLike) -> NDArray[np.float64]:
+        """:meth:`normal_at` in plain numpy (the reference for the compiled pass)."""
+        gx, gy, _ = self._triangle_slopes_numpy(xy)
         normal = np.stack([-gx, -gy, np.ones_like(gx)], axis=-1)
         normal /= np.sqrt(gx * gx + gy * gy + 1.0)[..., None]
         return normal
