@@ -228,3 +228,22 @@ def test_footprint_maxima_cover_every_cell_under_the_sweep():
     near = narrowing.neighbourhood_max(p0, p1, radius)
     ok = ~np.isnan(near)
     assert ok.sum() > 50 and np.all(near[ok] >= exact[ok])
+
+
+def test_compiled_narrowing_equals_the_numpy_reference():
+    from shoal.world.physics.narrowing import SeabedNarrowing
+
+    rng = np.random.default_rng(12)
+    terrain = random_terrain(33, 40.0, 40.0, 0.9, rng, depth=30.0, relief=20.0)
+    narrowing = SeabedNarrowing.build(terrain)
+    k = 4000
+    xy = rng.uniform(-3, 43, (k, 2))  # some outside the grid (clamped)
+    p0 = np.column_stack([xy, terrain.height_at(xy) + rng.uniform(-2.0, 8.0, k)])
+    # still, ordinary, fast and very fast sweeps: narrow and wide footprints
+    p1 = p0 + rng.normal(0, 1, (k, 3)) * rng.choice([0.0, 0.01, 0.3, 3.0, 12.0], (k, 1))
+    radius = rng.uniform(0.1, 1.0, k)
+    got = narrowing.candidates(p0, p1, radius)
+    want = narrowing.candidates_numpy(p0, p1, radius)
+    assert 0 < want.sum() < k and np.array_equal(got, want)
+    high = p0 + np.array([0.0, 0.0, 100.0])  # test 1 alone: all above the highest vertex
+    assert not narrowing.candidates(high, high, radius).any()

@@ -130,7 +130,7 @@ def test_sonar_echoes_are_lost_per_beam() -> None:
 
 def test_warmed_up_kernels_are_not_recompiled_mid_run() -> None:
     from shoal.world import water
-    from shoal.world.physics import kernel
+    from shoal.world.physics import kernel, narrowing
     from shoal.world.sensors import frames, motion, nearby, noise, signal, sonar, wire
     from shoal.world.terrain import mesh_kernel
 
@@ -139,7 +139,7 @@ def test_warmed_up_kernels_are_not_recompiled_mid_run() -> None:
                noise._finish, frames._into_body, frames._same, nearby._nearest,
                motion._wrap_compass, kernel.advance_bodies, kernel.wall_bodies,
                water._interpolate, wire._write, mesh_kernel.triangle_heights,
-               mesh_kernel.triangle_normals)
+               mesh_kernel.triangle_normals, narrowing._near_cells)
     before = [len(k.signatures) for k in kernels]
     pos = [[100.0, 100.0, -20.0], [110.0, 100.0, -20.0], [100.0, 120.0, -25.0]]
     model, state = make_world(pos, agent_emitting=[True, False, True], noise=True)
@@ -152,6 +152,10 @@ def test_warmed_up_kernels_are_not_recompiled_mid_run() -> None:
     xy = np.asarray(pos)[:, :2]
     model.terrain.mesh_height_at(xy)
     model.terrain.normal_at(xy)
+    radius = np.full(3, 0.3)
+    radius.setflags(write=False)  # as the body model's arrays are
+    sweep = np.asarray(pos)
+    narrowing.SeabedNarrowing.build(model.terrain).candidates(sweep, sweep + 0.01, radius)
     assert [len(k.signatures) for k in kernels] == before
 
 

@@ -16,10 +16,13 @@ The result is conservative: it never misses a sphere that overlaps the mesh.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numba
 import numpy as np
+from shoal.world.physics.kernel import kernel_array
 
 if TYPE_CHECKING:
     from shoal.world.terrain import Terrain
@@ -66,7 +69,28 @@ class SeabedNarrowing:
         )
 
     def candidates(self, p0: np.ndarray, p1: np.ndarray, radius: np.ndarray) -> np.ndarray:
-        """``(N,)`` bool: spheres whose sweep from ``p0`` to ``p1`` may reach the seabed."""
+        """``(N,)`` bool: spheres whose sweep from ``p0`` to ``p1`` may reach the seabed.
+
+        Tests 1 and 2 in one compiled pass (:func:`_near_cells`; for the default scenario's
+        11 bodies ~2 µs against ~20 µs for the numpy calls of :meth:`candidates_numpy`, which
+        the tests compare it with), test 3 in numpy for the few wide footprints.
+        """
+        t = self.terrain
+        ny, nx = t.shape
+        n = p0.shape[0]
+        near = np.empty(n, dtype=np.bool_)
+        wide = np.empty(n, dtype=np.bool_)
+        if _near_cells(kernel_array(p0), kernel_array(p1), kernel_array(radius), self.top,
+                       self.range_max[min(1, self.range_max.shape[0] - 1)], t.origin[0],
+                       t.origin[1], self.inv_spacing[0], self.inv_spacing[1], nx, ny,
+                       self.cell_size, near, wide):
+            k = np.flatnonzero(wide)
+            top = self.footprint_max(p0[k], p1[k], radius[k])
+            near[k] = np.minimum(p0[k, 2], p1[k, 2]) - radius[k] <= top + 1e-9
+        return near
+
+    def candidates_numpy(self, p0: np.ndarray, p1: np.ndarray, radius: np.ndarray) -> np.ndarray:
+        """:meth:`candidates` in plain numpy (the reference for the compiled pass)."""
         low = np.minimum(p0[:, 2], p1[:, 2]) - radius
         near = low <= self.top
         if not near.any():
@@ -126,3 +150,42 @@ class SeabedNarrowing:
             np.maximum(table[level, j0, i0], table[level, j0, ia]),
             np.maximum(table[level, ja, i0], table[level, ja, ia]),
         )
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _nan_min(a, b):
+    """``np.minimum`` of two floats: NaN if either is."""
+    if a != a or b != b:
+        return math.nan
+    return a if a < b else b
+
+
+@numba.njit(cache=True, nogil=True)
+def _near_cells(p0, p1, radius, top, block, x0, y0, inv_dx, inv_dy, nx, ny, cell_size, near,
+                wide):
+    """Tests 1 and 2 of the module text for every sweep; returns how many need test 3.
+
+    ``near[k]``: sphere ``k`` may reach the seabed (decided unless ``wide[k]``); ``wide[k]``:
+    near the top and its footprint is wider than a cell, so the caller decides it with
+    :meth:`SeabedNarrowing.footprint_max`. ``block`` is level 1 of the sparse table (2 x 2
+    cells). The arithmetic is :meth:`SeabedNarrowing.candidates_numpy`'s.
+    """
+    count = 0
+    for k in range(p0.shape[0]):
+        r = radius[k]
+        low = _nan_min(p0[k, 2], p1[k, 2]) - r
+        wide[k] = False
+        near[k] = low <= top
+        if not near[k]:
+            continue
+        extent = max(abs(p1[k, 0] - p0[k, 0]), abs(p1[k, 1] - p0[k, 1])) + 2.0 * r
+        if extent > cell_size:  # wider than a cell: the full footprint query
+            wide[k] = True
+            count += 1
+            continue
+        fx = (_nan_min(p0[k, 0], p1[k, 0]) - r - x0) * inv_dx
+        fy = (_nan_min(p0[k, 1], p1[k, 1]) - r - y0) * inv_dy
+        i = min(max(int(fx), 0), nx - 2) if fx == fx else 0
+        j = min(max(int(fy), 0), ny - 2) if fy == fy else 0
+        near[k] = low <= block[j, i] + 1e-9
+    return count

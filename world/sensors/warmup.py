@@ -67,8 +67,11 @@ def warm_up() -> None:
         noise._finish(np.zeros((2, 2)), noisy, lost, 0.0, 0.1, 1, 0.0, 1.0)
     frames.world_to_body(pos, angles, angles)
     motion._wrap_compass(np.zeros((2, 2)), np.empty(2), np.empty(2))
-    terrain.mesh_height_at(pos[:, :2])  # the collision phase's mesh queries
+    terrain.mesh_height_at(pos[:, :2])  # the collision phase's mesh queries and narrowing
     terrain.normal_at(pos[:, :2])
+    from shoal.world.physics.narrowing import SeabedNarrowing
+
+    SeabedNarrowing.build(terrain).candidates(pos, pos, np.full(2, 0.1))
     march.lines_clear(terrain, pos, pos[::-1], 1.0)
     march.segments_hit(terrain, pos, pos[::-1], 1.0)
     from shoal.world import water
