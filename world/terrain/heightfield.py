@@ -183,7 +183,9 @@ class Terrain:
         fx, fy = self.cell_coords(xy)
         return self.bilinear_cells(fx, fy)
 
+    @cached_property
     def _kernel_args(self) -> tuple[Any, ...]:
+        """The grid as :mod:`.mesh_kernel`'s kernels take it (worked out once)."""
         ny, nx = self.shape
         (x0, y0), (dx, dy) = self.origin, self.spacing
         return self.cells, nx, ny, x0, y0, dx, dy, 1.0 / dx, 1.0 / dy
@@ -220,7 +222,7 @@ class Terrain:
         xy = np.asarray(xy, dtype=np.float64)
         flat = np.ascontiguousarray(xy.reshape(-1, 2))
         height = np.empty(flat.shape[0])
-        triangle_heights(*self._kernel_args(), flat, height)
+        triangle_heights(*self._kernel_args, flat, height)
         return height.reshape(xy.shape[:-1])
 
     def normal_at(self, xy: ArrayLike) -> NDArray[np.float64]:
@@ -233,7 +235,7 @@ class Terrain:
         xy = np.asarray(xy, dtype=np.float64)
         flat = np.ascontiguousarray(xy.reshape(-1, 2))
         normal = np.empty((flat.shape[0], 3))
-        triangle_normals(*self._kernel_args(), flat, normal)
+        triangle_normals(*self._kernel_args, flat, normal)
         return normal.reshape(xy.shape[:-1] + (3,))
 
     def _normal_at_numpy(self, xy: ArrayLike) -> NDArray[np.float64]:
