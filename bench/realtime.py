@@ -11,7 +11,11 @@ During both, a pause probe (a separate process that sleeps 1 ms at a time and no
 wake-up more than 2 ms late) records when the machine did not run processes at all; each of the
 world's ``deadline_miss`` events (read from ``world/events``) is then checked against it. A miss
 is *explained by a machine pause* when the pauses overlapping its cycle add up to at least its
-overrun: without them the cycle would have ended in time. The rest are the world's own misses.
+overrun: without them the cycle would have ended in time. (The cycle's end is known only to
+within the event's delivery, up to 30 ms after a pause: the best fit in that range is taken.)
+The rest are the world's own misses.
+The probe sees a pause only to within its 1 ms sleep (a wake-up ``g`` late means the machine
+stopped for between ``g - 1 ms`` and ``g``), so the world's own count is printed for both ends.
 
     .venv/bin/python bench/realtime.py               # 2000 cycles (20 s)
     .venv/bin/python bench/realtime.py --ticks 6000  # the scenario's whole minute
@@ -54,12 +58,14 @@ while True:
     time.sleep(0.001)
     now = pc()
     if now - last > 0.001 + %f:
-        print(f"{last + 0.001:.6f} {now:.6f}", flush=True)
+        print(f"{last:.6f} {now:.6f}", flush=True)
     last = now
 """
 PAUSE_LATE = 0.002  # s: a wake-up this much later than asked counts as a machine pause
-PUBLISH_SLACK = 0.005  # s: a miss event may be read this long after its cycle ended (the
-# event leaves with the next cycle's publish and reaches this process's callback thread)
+DELIVERY_MAX = 0.030  # s: a miss event may be read this long after its cycle ended: it leaves
+# with the next cycle's publish and reaches this process's callback thread, which right after
+# a pause (when the miss happens) waits behind every process catching up (~20 ms seen)
+DELIVERY_STEP = 0.0005  # s: the cycle's end is looked for in steps of this
 
 STOP = re.compile(r"after (\d+) cycles, ([\d.]+) cycles/s \((\d+) deadline misses")
 
@@ -71,10 +77,12 @@ class PauseProbe:
         self.proc = subprocess.Popen([PY, "-c", PAUSE_PROBE % PAUSE_LATE],
                                      stdout=subprocess.PIPE, text=True)
 
-    def stop(self) -> list[tuple[float, float]]:
+    def stop(self) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
+        """The pauses at their shortest and at their longest (the probe's 1 ms of sleep)."""
         self.proc.kill()
         out, _ = self.proc.communicate(timeout=10)
-        return [(float(a), float(b)) for a, b in (line.split() for line in out.splitlines())]
+        gaps = [(float(a), float(b)) for a, b in (line.split() for line in out.splitlines())]
+        return [(a + 0.001, b) for a, b in gaps], gaps
 
 
 def paused_within(pauses: list[tuple[float, float]], start: float, end: float) -> float:
@@ -85,10 +93,17 @@ def paused_within(pauses: list[tuple[float, float]], start: float, end: float) -
 def unexplained(misses: list[tuple[float, float]], pauses: list[tuple[float, float]],
                 cycle: float) -> list[tuple[float, float]]:
     """``(overrun, paused)`` s of each miss ``(seen at, overrun)`` that the pauses in its cycle
-    do not account for (``paused < overrun``)."""
+    do not account for (``paused < overrun``).
+
+    The missed cycle ran from ``end - cycle - overrun`` to its ``end``, which is up to
+    :data:`DELIVERY_MAX` before the event was seen; ``paused`` is the most the pauses cover
+    over the possible ends.
+    """
     out = []
+    steps = int(DELIVERY_MAX / DELIVERY_STEP) + 1
     for seen, overrun in misses:
-        paused = paused_within(pauses, seen - PUBLISH_SLACK - cycle - overrun, seen)
+        paused = max(paused_within(pauses, end - cycle - overrun, end)
+                     for end in (seen - k * DELIVERY_STEP for k in range(steps)))
         if paused < overrun:
             out.append((overrun, paused))
     return out
@@ -169,7 +184,7 @@ def main() -> int:
     t1 = time.perf_counter()
     base_misses, base_cycles, worst = baseline(args.cycle, args.ticks)
     t2 = time.perf_counter()
-    pauses = probe.stop()
+    pauses, pauses_longest = probe.stop()
     frac = misses / max(cycles, 1)
     base_frac = base_misses / max(base_cycles, 1)
     print(f"realtime, default scenario, cycle {1e3 * args.cycle:g} ms, {cycles} cycles "
@@ -182,15 +197,16 @@ def main() -> int:
               f"{late} (status before the last 0.5 s); the longest work of one cycle: "
               f"{status.get('worst_cycle_work_ms', float('nan')):.2f} ms of {1e3 * args.cycle:g}")
     own_misses = unexplained(seen, pauses, args.cycle)
-    own = len(own_misses)
-    by_pause = len(seen) - own
-    print(f"  explained by a machine pause (pauses in the cycle >= its overrun): {by_pause} of "
-          f"the {len(seen)} miss events read; the world's own: {own} "
-          f"({100 * own / max(cycles, 1):.2f} %)  target < 1 %: "
+    own, own_least = len(own_misses), len(unexplained(seen, pauses_longest, args.cycle))
+    print(f"  explained by a machine pause (pauses in the cycle >= its overrun): "
+          f"{len(seen) - own}-{len(seen) - own_least} of the {len(seen)} miss events read; the "
+          f"world's own: {own_least}-{own} ({100 * own_least / max(cycles, 1):.2f}-"
+          f"{100 * own / max(cycles, 1):.2f} %)  target < 1 %: "
           f"{'ok' if own / max(cycles, 1) < 0.01 else 'MISSED'}")
     if own_misses:
-        print("    the world's own (overrun / machine pause in the cycle, ms): " + ", ".join(
-            f"{1e3 * o:.2f}/{1e3 * p:.2f}" for o, p in own_misses[:12]))
+        listed = ", ".join(f"{1e3 * o:.2f}/{1e3 * p:.2f}" for o, p in own_misses[:12])
+        print(f"    not explained by the shortest pauses (overrun / pause in the cycle, ms): "
+              f"{listed}")
     for label, a, b in (("world run", t0, t1), ("baseline run", t1, t2)):
         inside = [(max(x, a), min(y, b)) for x, y in pauses if y > a and x < b]
         total = sum(y - x for x, y in inside)
