@@ -7,11 +7,7 @@ and ``SHOAL_TEST_SENSE_LOG`` naming a folder: at exit every hosted agent writes 
 
 from __future__ import annotations
 
-import atexit
-import json
-import os
-from pathlib import Path
-
+from probe_log import log_at_exit
 from shoal.agents.behaviour import Action, Behaviour, Reading, Rx
 
 _HOSTED: list[InboxProbe] = []
@@ -31,10 +27,4 @@ class InboxProbe(Behaviour):
         self.received.append([rx.src, rx.data.decode()])
 
 
-@atexit.register
-def _dump() -> None:
-    folder = os.environ.get("SHOAL_TEST_SENSE_LOG")
-    if not folder:
-        return
-    for probe in _HOSTED:
-        Path(folder, f"rx-{probe.info.id}.json").write_text(json.dumps(probe.received))
+log_at_exit("rx", _HOSTED, lambda agent: agent.received)

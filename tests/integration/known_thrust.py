@@ -7,11 +7,7 @@ the senses it received to ``<folder>/agent-<id>.json``.
 
 from __future__ import annotations
 
-import atexit
-import json
-import os
-from pathlib import Path
-
+from probe_log import log_at_exit
 from shoal.agents.behaviour import Action, Behaviour, Reading
 
 _HOSTED: list[KnownThrust] = []
@@ -35,10 +31,4 @@ class KnownThrust(Behaviour):
         return Action(thrust=thrust_for(reading.tick, self.info.id))
 
 
-@atexit.register
-def _dump() -> None:
-    folder = os.environ.get("SHOAL_TEST_SENSE_LOG")
-    if not folder:
-        return
-    for agent in _HOSTED:
-        Path(folder, f"agent-{agent.info.id}.json").write_text(json.dumps(agent.ticks))
+log_at_exit("agent", _HOSTED, lambda agent: agent.ticks)
