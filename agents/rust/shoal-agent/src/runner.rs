@@ -1,0 +1,602 @@
+//! Run behaviours as agents on the bus: join, declare, sense → behaviour → act.
+//!
+//! One [`Host`] runs K agents in one process over one Zenoh session; each keeps its own identity
+//! on the bus (protocol/SPEC.md §5.1): its own join, its own declared `act/<id>` publisher and
+//! its own `alive/<id>` token. The steps, as the Python SDK (`agents/python/runner.py`):
+//!
+//! 1. join: `get world/join {v, kind, id?, lang: "rust"}` for every agent at once, retried every
+//!    0.2 s until a reply arrives or `join_timeout` passes; a refusal stops with its reason;
+//! 2. declare the `act/<id>` publishers (BLOCK; DROP in realtime), subscribe to the agents'
+//!    senses, errors and delivered frames — per agent for one agent, else one `sense/*`,
+//!    `error/*` and `rx/*` subscription for the whole host (every declared subscription costs
+//!    each incoming sample a match: 1000 per-agent subscriptions in one session were measured
+//!    to cut a 1000-agent cycle rate fourfold) — *then* declare the tokens, so that no sense
+//!    after a token is missed;
+//! 3. every sense runs its agent's behaviour on the host's thread (Zenoh's callbacks only hand
+//!    the payload over); a burst of senses is handled in one go and its acts put together
+//!    after it (a put into an idle Zenoh pipeline wakes its sending thread each time);
+//! 4. stop on SIGINT/SIGTERM, when the world announces its stop (a `stop` event on
+//!    `world/events` without a `source`: only the world ends a run), when senses stop and
+//!    `world/ctl` no longer answers, or when the launcher that started the process is gone.
+//!    Tokens are undeclared first, so the world marks the agents dead at once.
+//!
+//! What it reads is checked (§6): a sense that does not decode, names another id, or whose tick
+//! goes backwards (a duplicate) or jumps ahead by more than [`MAX_TICK_STEP`] is dropped and
+//! counted; a foreign protocol version stops the host (§2).
+
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use rmpv::Value;
+use zenoh::bytes::Encoding;
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::Publisher;
+use zenoh::qos::CongestionControl;
+use zenoh::sample::Sample;
+use zenoh::{Session, Wait};
+
+use crate::behaviour::{Action, AgentInfo, Behaviour, Reading};
+use crate::protocol::{
+    decode, encode, CtlReply, CtlRequest, ErrorMsg, Eval, Events, JoinReply, JoinRequest, Map,
+    ProtocolError, RxMsg, Sense, TxMsg,
+};
+
+pub const ENCODING: &str = "application/msgpack";
+pub const JOIN_RETRY: Duration = Duration::from_millis(200);
+/// Wall time without any sense after which the host asks `world/ctl` whether the world is gone.
+pub const IDLE_CHECK: Duration = Duration::from_secs(2);
+/// How far ahead of the last one a sense's tick may be (a forged far-future tick would
+/// otherwise make every later genuine sense look like a duplicate).
+pub const MAX_TICK_STEP: i64 = 1_000_000;
+const POLL: Duration = Duration::from_millis(250);
+const REPORTED: u64 = 3;
+
+static SIGNALLED: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: i32) {
+    SIGNALLED.store(true, Ordering::SeqCst);
+}
+
+extern "C" {
+    fn signal(signum: i32, handler: extern "C" fn(i32)) -> usize;
+}
+
+/// Stop cleanly on SIGINT and SIGTERM (tokens undeclared first) instead of dying mid-put.
+pub fn stop_on_signals() {
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        signal(2, on_signal);
+        signal(15, on_signal);
+    }
+}
+
+/// One agent to host: its kind, the slot asked for (None: the first free one), its behaviour
+/// and the `--params` merged over the scenario's.
+pub struct AgentSpec {
+    pub kind: String,
+    pub id: Option<i64>,
+    pub behaviour: Box<dyn Behaviour>,
+    pub params: Map<Value>,
+}
+
+/// How the host runs.
+#[derive(Debug, Clone)]
+pub struct HostOptions {
+    pub sim: String,
+    pub join_timeout: Duration,
+    /// Simulated seconds between `eval/<id>` reports (0: none).
+    pub eval_interval: f64,
+    pub quiet: bool,
+    /// Subscribe per agent (`false`) or once per stream for the whole host (`true`);
+    /// None: shared from two agents on.
+    pub shared: Option<bool>,
+}
+
+/// What the Zenoh callbacks hand to the host's thread.
+enum Inbound {
+    Sense(usize, Vec<u8>),
+    Error(usize, Vec<u8>),
+    Rx(usize, Vec<u8>),
+    Events(Vec<u8>),
+}
+
+struct Slot {
+    info: AgentInfo,
+    behaviour: Box<dyn Behaviour>,
+    act: Publisher<'static>,
+    tx: Option<Publisher<'static>>,
+    eval: Option<Publisher<'static>>,
+    last_tick: i64,
+    frame: i64,
+    next_eval: f64,
+    inbox: Vec<RxMsg>,
+    errors: u64,
+    dropped: u64,
+    eval_due: bool,
+}
+
+/// K agents in one process: [`Host::join`], then [`Host::run`] until stopped.
+pub struct Host {
+    session: Session,
+    options: HostOptions,
+    prefix: String,
+    slots: Vec<Slot>,
+    tokens: Vec<LivelinessToken>,
+    subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    inbound: Option<Receiver<Inbound>>,
+    stop: Arc<AtomicBool>,
+    launcher: Option<u32>,
+    failure: Option<String>,
+    pub senses: u64,
+}
+
+fn zerr(what: &str) -> impl Fn(zenoh::Error) -> String + '_ {
+    move |e| format!("{what}: {e}")
+}
+
+impl Host {
+    pub fn new(session: Session, options: HostOptions) -> Result<Host, String> {
+        crate::net::check_sim_name(&options.sim)?;
+        let launcher = std::env::var("SHOAL_LAUNCHER_PID").ok().and_then(|s| s.parse().ok());
+        Ok(Host {
+            prefix: format!("shoal/{}", options.sim),
+            session,
+            options,
+            slots: Vec::new(),
+            tokens: Vec::new(),
+            subscribers: Vec::new(),
+            inbound: None,
+            stop: Arc::new(AtomicBool::new(false)),
+            launcher,
+            failure: None,
+            senses: 0,
+        })
+    }
+
+    /// True when started by a launcher (`SHOAL_LAUNCHER_PID`) that is no longer our parent.
+    pub fn orphaned(&self) -> bool {
+        self.launcher.is_some_and(|pid| std::os::unix::process::parent_id() != pid)
+    }
+
+    fn stopping(&self) -> bool {
+        SIGNALLED.load(Ordering::SeqCst) || self.stop.load(Ordering::SeqCst)
+    }
+
+    /// Join every agent (all queries in flight at once), set the behaviours up and declare
+    /// everything. Returns the join infos; an empty list when asked to stop while waiting.
+    pub fn join(&mut self, specs: Vec<AgentSpec>) -> Result<Vec<AgentInfo>, String> {
+        if specs.is_empty() {
+            return Err("no agents to host".into());
+        }
+        let replies = self.join_replies(&specs)?;
+        if replies.is_empty() {
+            return Ok(Vec::new());
+        }
+        let mut infos = Vec::new();
+        for (spec, reply) in specs.into_iter().zip(replies) {
+            let info = AgentInfo::from_reply(&reply, &spec.params);
+            let mut behaviour = spec.behaviour;
+            behaviour
+                .setup(&info)
+                .map_err(|e| format!("agent {} ({}): {e}", info.id, info.kind))?;
+            let key = format!("{}/act/{}", self.prefix, info.id);
+            let congestion = if info.mode == "realtime" {
+                CongestionControl::Drop
+            } else {
+                CongestionControl::Block
+            };
+            let act = self
+                .session
+                .declare_publisher(key)
+                .encoding(Encoding::from(ENCODING))
+                .congestion_control(congestion)
+                .wait()
+                .map_err(zerr("declare act publisher"))?;
+            infos.push(info.clone());
+            self.slots.push(Slot {
+                last_tick: info.tick - 1,
+                info,
+                behaviour,
+                act,
+                tx: None,
+                eval: None,
+                frame: 0,
+                next_eval: 0.0,
+                inbox: Vec::new(),
+                errors: 0,
+                dropped: 0,
+                eval_due: false,
+            });
+        }
+        self.declare()?;
+        Ok(infos)
+    }
+
+    fn join_replies(&self, specs: &[AgentSpec]) -> Result<Vec<JoinReply>, String> {
+        let key = format!("{}/world/join", self.prefix);
+        let deadline = Instant::now() + self.options.join_timeout;
+        let mut replies: Vec<Option<JoinReply>> = vec![None; specs.len()];
+        loop {
+            let mut handlers = Vec::new();
+            for (i, spec) in specs.iter().enumerate().filter(|(i, _)| replies[*i].is_none()) {
+                let request = JoinRequest { v: 1, kind: spec.kind.clone(), id: spec.id, lang: Some("rust".into()) };
+                let handler = self
+                    .session
+                    .get(&key)
+                    .payload(encode(&request))
+                    .encoding(Encoding::from(ENCODING))
+                    .timeout(Duration::from_secs(2))
+                    .wait()
+                    .map_err(zerr("join query"))?;
+                handlers.push((i, handler));
+            }
+            for (i, handler) in handlers {
+                while let Ok(reply) = handler.recv() {
+                    let Ok(sample) = reply.result() else { continue };
+                    let data = sample.payload().to_bytes();
+                    let reply: JoinReply = decode(&data).map_err(|e| format!("join reply: {e}"))?;
+                    if !reply.ok {
+                        let spec = &specs[i];
+                        let who = spec.id.map_or("an agent".to_string(), |id| format!("agent {id}"));
+                        return Err(format!(
+                            "{who} of kind {:?}: the world refused the join: {}",
+                            spec.kind,
+                            reply.error.unwrap_or_else(|| "no reason given".into())
+                        ));
+                    }
+                    replies[i] = Some(reply);
+                    break;
+                }
+            }
+            let missing = replies.iter().filter(|r| r.is_none()).count();
+            if missing == 0 {
+                return Ok(replies.into_iter().flatten().collect());
+            }
+            if self.stopping() || self.orphaned() {
+                return Ok(Vec::new());
+            }
+            if Instant::now() >= deadline {
+                return Err(format!(
+                    "no world answered on {key} within {:?} ({missing} of {} agents not joined); \
+                     is `shoal world` running with the same --sim and endpoints?",
+                    self.options.join_timeout,
+                    specs.len()
+                ));
+            }
+            std::thread::sleep(JOIN_RETRY);
+        }
+    }
+
+    /// Subscriptions (per agent, or one wildcard each for a host of several), then the tokens.
+    fn declare(&mut self) -> Result<(), String> {
+        let (sender, receiver) = mpsc::channel::<Inbound>();
+        let p = self.prefix.clone();
+        if !self.options.shared.unwrap_or(self.slots.len() > 1) {
+            let ids: Vec<i64> = self.slots.iter().map(|s| s.info.id).collect();
+            for (i, id) in ids.into_iter().enumerate() {
+                for (stream, make) in STREAMS {
+                    self.subscribe(&format!("{p}/{stream}/{id}"), sender.clone(), move |_, data| Some(make(i, data)))?;
+                }
+            }
+        } else {
+            let index: Arc<HashMap<String, usize>> =
+                Arc::new(self.slots.iter().enumerate().map(|(i, s)| (s.info.id.to_string(), i)).collect());
+            for (stream, make) in STREAMS {
+                let index = index.clone();
+                self.subscribe(&format!("{p}/{stream}/*"), sender.clone(), move |key, data| {
+                    let id = key.rsplit('/').next()?;
+                    index.get(id).map(|i| make(*i, data))
+                })?;
+            }
+        }
+        self.subscribe(&format!("{p}/world/events"), sender, |_, data| Some(Inbound::Events(data)))?;
+        self.inbound = Some(receiver);
+        let liveliness = self.session.liveliness();
+        for slot in &self.slots {
+            let token = liveliness
+                .declare_token(format!("{p}/alive/{}", slot.info.id))
+                .wait()
+                .map_err(zerr("declare token"))?;
+            self.tokens.push(token);
+        }
+        Ok(())
+    }
+
+    fn subscribe(
+        &mut self,
+        key: &str,
+        sender: Sender<Inbound>,
+        route: impl Fn(&str, Vec<u8>) -> Option<Inbound> + Send + Sync + 'static,
+    ) -> Result<(), String> {
+        let subscriber = self
+            .session
+            .declare_subscriber(key.to_string())
+            .callback(move |sample: Sample| {
+                if let Some(event) = route(sample.key_expr().as_str(), sample.payload().to_bytes().into_owned()) {
+                    let _ = sender.send(event);
+                }
+            })
+            .wait()
+            .map_err(zerr("declare subscriber"))?;
+        self.subscribers.push(subscriber);
+        Ok(())
+    }
+
+    /// Serve senses until stopped: Ok after a clean stop, Err with the reason after a failure.
+    pub fn run(&mut self) -> Result<(), String> {
+        let Some(inbound) = self.inbound.take() else {
+            return Err("run() before join()".into());
+        };
+        let mut last_sense = Instant::now();
+        let mut batch = Vec::new();
+        while !self.stopping() {
+            if self.orphaned() {
+                self.note("the launcher is gone; stopping");
+                break;
+            }
+            match inbound.recv_timeout(POLL) {
+                Ok(first) => {
+                    batch.push(first);
+                    batch.extend(inbound.try_iter().take(1 << 16));
+                    let before = self.senses;
+                    self.handle(&mut batch)?;
+                    if self.senses > before {
+                        last_sense = Instant::now();
+                    }
+                }
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => break,
+            }
+            if last_sense.elapsed() > IDLE_CHECK {
+                if self.world_gone() {
+                    self.note("the world is gone; stopping");
+                    break;
+                }
+                last_sense = Instant::now();
+            }
+        }
+        match self.failure.take() {
+            Some(reason) => Err(reason),
+            None => Ok(()),
+        }
+    }
+
+    fn note(&self, text: &str) {
+        eprintln!("agents {}: {text}", self.id_text());
+    }
+
+    /// Handle one burst of inbound messages, then put the acts it made.
+    fn handle(&mut self, batch: &mut Vec<Inbound>) -> Result<(), String> {
+        let realtime = self.slots.first().is_some_and(|s| s.info.mode == "realtime");
+        let mut latest: HashMap<usize, usize> = HashMap::new();
+        if realtime {
+            // in realtime only the newest sense of each agent is worth answering (SPEC §5.3)
+            for (k, event) in batch.iter().enumerate() {
+                if let Inbound::Sense(slot, _) = event {
+                    latest.insert(*slot, k);
+                }
+            }
+        }
+        let mut acts: Vec<(usize, Vec<u8>)> = Vec::new();
+        for (k, event) in batch.drain(..).enumerate() {
+            match event {
+                Inbound::Sense(slot, data) => {
+                    if realtime && latest.get(&slot) != Some(&k) {
+                        continue;
+                    }
+                    if let Some(act) = self.sense(slot, &data)? {
+                        acts.push((slot, act));
+                    }
+                }
+                Inbound::Error(slot, data) => self.error(slot, &data),
+                Inbound::Rx(slot, data) => match decode::<RxMsg>(&data) {
+                    Ok(rx) if rx.id == self.slots[slot].info.id => self.slots[slot].inbox.push(rx),
+                    Ok(rx) => self.dropped(slot, &format!("rx.id: {} is not this agent", rx.id)),
+                    Err(e) => self.dropped(slot, &e.0),
+                },
+                Inbound::Events(data) => self.events(&data),
+            }
+        }
+        for (slot, act) in &acts {
+            if let Err(e) = self.slots[*slot].act.put(act.clone()).wait() {
+                return Err(format!("agent {}: put act: {e}", self.slots[*slot].info.id));
+            }
+        }
+        for (slot, _) in acts {
+            self.after_act(slot)?;
+        }
+        Ok(())
+    }
+
+    /// One sense: check it, run the behaviour; the act's bytes (None: the sense was dropped).
+    fn sense(&mut self, index: usize, data: &[u8]) -> Result<Option<Vec<u8>>, String> {
+        let msg: Sense = match decode(data) {
+            Ok(msg) => msg,
+            Err(ProtocolError(reason)) if reason.starts_with("sense.v: unsupported") => {
+                return Err(format!("agent {}: {reason}", self.slots[index].info.id));
+            }
+            Err(e) => {
+                self.dropped(index, &e.0);
+                return Ok(None);
+            }
+        };
+        let slot = &mut self.slots[index];
+        if msg.id != slot.info.id {
+            let reason = format!("sense.id: {} does not match the key's id {}", msg.id, slot.info.id);
+            self.dropped(index, &reason);
+            return Ok(None);
+        }
+        if msg.tick <= slot.last_tick {
+            return Ok(None); // a duplicate: already acted on
+        }
+        if msg.tick - slot.last_tick > MAX_TICK_STEP {
+            let reason = format!(
+                "sense.tick: {} jumps more than {MAX_TICK_STEP} ticks past {}",
+                msg.tick, slot.last_tick
+            );
+            self.dropped(index, &reason);
+            return Ok(None);
+        }
+        slot.last_tick = msg.tick;
+        self.senses += 1;
+        for rx in std::mem::take(&mut slot.inbox) {
+            slot.behaviour.on_rx(&rx);
+        }
+        let reading = Reading { id: msg.id, tick: msg.tick, time: msg.time, sensors: msg.sensors };
+        let action: Action = slot.behaviour.act(&reading);
+        if self.options.eval_interval > 0.0 && reading.time >= slot.next_eval {
+            slot.next_eval = reading.time + self.options.eval_interval;
+            slot.eval_due = true;
+        }
+        Ok(Some(encode(&action.message(reading.id, reading.tick))))
+    }
+
+    fn dropped(&mut self, index: usize, reason: &str) {
+        let slot = &mut self.slots[index];
+        slot.dropped += 1;
+        if slot.dropped <= REPORTED {
+            eprintln!("agent {}: dropped a message from the world: {reason}", slot.info.id);
+        }
+    }
+
+    fn error(&mut self, index: usize, data: &[u8]) {
+        let slot = &mut self.slots[index];
+        match decode::<ErrorMsg>(data) {
+            Ok(error) => {
+                slot.errors += 1;
+                if slot.errors <= REPORTED {
+                    eprintln!("agent {}: the world rejected a message: {}", slot.info.id, error.reason);
+                }
+                slot.behaviour.on_error(&error);
+            }
+            Err(e) => self.dropped(index, &e.0),
+        }
+    }
+
+    /// A `stop` event from the world (not one a router or anyone else tags with `source`).
+    fn events(&mut self, data: &[u8]) {
+        if !data.windows(4).any(|w| w == b"stop") {
+            return;
+        }
+        let Ok(events) = decode::<Events>(data) else { return };
+        let stop = events.events.iter().any(|e| {
+            e.get("type").and_then(Value::as_str) == Some("stop") && e.get("source").is_none()
+        });
+        if stop {
+            self.stop.store(true, Ordering::SeqCst);
+        }
+    }
+
+    /// The eval report due at this tick (published after the act, as the Python SDK does).
+    fn eval(&mut self, index: usize) -> Result<(), String> {
+        let slot = &mut self.slots[index];
+        let tick = slot.last_tick;
+        let Some(values) = slot.behaviour.evaluate().filter(|v| !v.is_empty()) else {
+            return Ok(());
+        };
+        let id = slot.info.id;
+        let msg = Eval { v: 1, id, tick, params: values };
+        if self.slots[index].eval.is_none() {
+            let publisher = self.declare_stream("eval", id)?;
+            self.slots[index].eval = Some(publisher);
+        }
+        let publisher = self.slots[index].eval.as_ref().expect("declared above");
+        publisher.put(encode(&msg)).wait().map_err(zerr("put eval"))
+    }
+
+    fn declare_stream(&self, stream: &str, id: i64) -> Result<Publisher<'static>, String> {
+        self.session
+            .declare_publisher(format!("{}/{stream}/{id}", self.prefix))
+            .encoding(Encoding::from(ENCODING))
+            .congestion_control(CongestionControl::Block)
+            .wait()
+            .map_err(zerr("declare publisher"))
+    }
+
+    /// Frames the behaviour wants to send after its act (`tx/<id>`, tagged with the tick).
+    fn after_act(&mut self, index: usize) -> Result<(), String> {
+        let frames = self.slots[index].behaviour.messages();
+        for tx in frames {
+            let id = self.slots[index].info.id;
+            if self.slots[index].tx.is_none() {
+                let publisher = self.declare_stream("tx", id)?;
+                self.slots[index].tx = Some(publisher);
+            }
+            let slot = &mut self.slots[index];
+            slot.frame += 1;
+            let msg = TxMsg {
+                v: 1,
+                id,
+                frame: slot.frame,
+                medium: tx.medium,
+                dst: tx.dst,
+                data: serde_bytes::ByteBuf::from(tx.data),
+                tick: Some(slot.last_tick),
+            };
+            slot.tx.as_ref().unwrap().put(encode(&msg)).wait().map_err(zerr("put tx"))?;
+        }
+        if std::mem::take(&mut self.slots[index].eval_due) {
+            self.eval(index)?;
+        }
+        Ok(())
+    }
+
+    /// True when `world/ctl` gives no status, or one saying the world has stopped.
+    pub fn world_gone(&self) -> bool {
+        let request = CtlRequest { v: 1, cmd: "status".into(), n: None, param: None, value: None };
+        let Ok(replies) = self
+            .session
+            .get(format!("{}/world/ctl", self.prefix))
+            .payload(encode(&request))
+            .timeout(Duration::from_secs(1))
+            .wait()
+        else {
+            return true;
+        };
+        while let Ok(reply) = replies.recv() {
+            let Ok(sample) = reply.result() else { continue };
+            let Ok(reply) = decode::<CtlReply>(&sample.payload().to_bytes()) else { return false };
+            let status = reply.status.unwrap_or_default();
+            let flag = |k: &str| status.get(k).and_then(Value::as_bool).unwrap_or(false);
+            return flag("started") && !flag("running") && !flag("paused");
+        }
+        true
+    }
+
+    /// The hosted ids, `1..10` for a contiguous range.
+    pub fn id_text(&self) -> String {
+        let ids: Vec<i64> = self.slots.iter().map(|s| s.info.id).collect();
+        let contiguous = ids.windows(2).all(|w| w[1] == w[0] + 1);
+        if ids.len() > 3 && contiguous {
+            format!("{}..{}", ids[0], ids[ids.len() - 1])
+        } else {
+            ids.iter().map(|i| i.to_string()).collect::<Vec<_>>().join(",")
+        }
+    }
+
+    /// Undeclare the tokens (the world marks the agents dead), then everything else.
+    pub fn close(mut self) {
+        for token in self.tokens.drain(..) {
+            let _ = token.undeclare().wait();
+        }
+        for subscriber in self.subscribers.drain(..) {
+            let _ = subscriber.undeclare().wait();
+        }
+        for slot in self.slots.drain(..) {
+            let _ = slot.act.undeclare().wait();
+        }
+        let _ = self.session.close().wait();
+    }
+}
+
+type Make = fn(usize, Vec<u8>) -> Inbound;
+
+/// The per-agent streams a host subscribes to, and what each sample becomes.
+const STREAMS: [(&str, Make); 3] = [
+    ("error", Inbound::Error),
+    ("rx", Inbound::Rx),
+    ("sense", Inbound::Sense),
+];

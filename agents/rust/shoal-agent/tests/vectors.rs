@@ -1,0 +1,120 @@
+//! Every record of `protocol/vectors/`: valid ones decode to their `message` and re-encode to
+//! the same bytes (or to `canonical_hex`); `must_fail` ones are rejected with their `reason`.
+
+use std::path::PathBuf;
+
+use rmpv::Value;
+use serde_json::{json, Value as Json};
+use shoal_agent::protocol::*;
+
+fn vectors_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../protocol/vectors")
+}
+
+fn unhex(text: &str) -> Vec<u8> {
+    (0..text.len())
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&text[i..i + 2], 16).expect("hex"))
+        .collect()
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The vectors' JSON form of a msgpack value (`bin` as `{"$bin": hex}`).
+fn to_json(value: &Value) -> Json {
+    match value {
+        Value::Nil => Json::Null,
+        Value::Boolean(b) => json!(b),
+        Value::Integer(i) => match i.as_i64() {
+            Some(n) => json!(n),
+            None => json!(i.as_u64().unwrap()),
+        },
+        Value::F64(x) => json!(x),
+        Value::F32(x) => json!(f64::from(*x)),
+        Value::String(s) => json!(s.as_str().unwrap()),
+        Value::Binary(b) => json!({"$bin": hex(b)}),
+        Value::Array(a) => Json::Array(a.iter().map(to_json).collect()),
+        Value::Map(m) => {
+            Json::Object(m.iter().map(|(k, v)| (k.as_str().unwrap().to_string(), to_json(v))).collect())
+        }
+        Value::Ext(..) => panic!("no ext values in shoal"),
+    }
+}
+
+/// Decode as the kind's struct and re-encode; the decoder's error otherwise.
+fn roundtrip(kind: &str, data: &[u8]) -> Result<Vec<u8>> {
+    fn go<T: Message>(data: &[u8]) -> Result<Vec<u8>> {
+        Ok(encode(&decode::<T>(data)?))
+    }
+    match kind {
+        "join_request" => go::<JoinRequest>(data),
+        "join_reply" => go::<JoinReply>(data),
+        "sense" => go::<Sense>(data),
+        "act" => go::<Act>(data),
+        "clock" => go::<Clock>(data),
+        "state" => go::<State>(data),
+        "events" => go::<Events>(data),
+        "terrain" => go::<Terrain>(data),
+        "ctl_request" => go::<CtlRequest>(data),
+        "ctl_reply" => go::<CtlReply>(data),
+        "error" => go::<ErrorMsg>(data),
+        "tx" => go::<TxMsg>(data),
+        "rx" => go::<RxMsg>(data),
+        "eval" => go::<Eval>(data),
+        "metrics" => go::<Metrics>(data),
+        "links" => go::<Links>(data),
+        other => panic!("a vector of unknown kind {other}"),
+    }
+}
+
+fn records() -> Vec<Json> {
+    let mut files: Vec<_> = std::fs::read_dir(vectors_dir())
+        .expect("protocol/vectors")
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 16, "expected a vector file per message kind, found {}", files.len());
+    files
+        .iter()
+        .flat_map(|p| {
+            let text = std::fs::read_to_string(p).unwrap();
+            serde_json::from_str::<Vec<Json>>(&text).unwrap()
+        })
+        .collect()
+}
+
+#[test]
+fn valid_vectors_decode_and_reencode_byte_for_byte() {
+    let mut count = 0;
+    for record in records().iter().filter(|r| r.get("must_fail").is_none()) {
+        let name = record["name"].as_str().unwrap();
+        let kind = record["kind"].as_str().unwrap();
+        let input = unhex(record["hex"].as_str().unwrap());
+        let want = record.get("canonical_hex").unwrap_or(&record["hex"]).as_str().unwrap();
+        let bytes = roundtrip(kind, &input).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(hex(&bytes), want, "{name}: re-encoded bytes differ");
+        let decoded = rmpv::decode::read_value(&mut bytes.as_slice()).unwrap();
+        assert_eq!(to_json(&decoded), record["message"], "{name}: decoded message differs");
+        count += 1;
+    }
+    assert!(count >= 25, "only {count} valid vectors");
+}
+
+#[test]
+fn must_fail_vectors_are_rejected_with_their_reason() {
+    let mut count = 0;
+    for record in records().iter().filter(|r| r.get("must_fail").is_some()) {
+        let name = record["name"].as_str().unwrap();
+        let kind = record["kind"].as_str().unwrap();
+        let reason = record["reason"].as_str().unwrap();
+        match roundtrip(kind, &unhex(record["hex"].as_str().unwrap())) {
+            Ok(_) => panic!("{name}: decoded although it must fail ({reason})"),
+            Err(e) => assert!(e.reason().contains(reason), "{name}: reason {e:?} lacks {reason:?}"),
+        }
+        count += 1;
+    }
+    assert!(count >= 40, "only {count} must-fail vectors");
+}
