@@ -80,7 +80,9 @@ class AgentGroup:
     """One ``[[agents]]`` entry: ``count`` agents of one kind with one behaviour.
 
     Exactly one of ``behaviour`` (``"module:Class"``, a Python behaviour run by the SDK) and
-    ``command`` (an executable and its arguments, for other languages) is set. ``first_id`` is
+    ``command`` (an executable and its arguments, for other languages) is set, except for
+    ``language = "rust"`` groups, whose ``behaviour`` names a packaged Rust behaviour
+    (``supporter``, ...) run by the prebuilt ``shoal-host`` (``shoal.rust``). ``first_id`` is
     the id of the group's first agent (ids follow scenario order).
     """
 
@@ -92,6 +94,7 @@ class AgentGroup:
     command: tuple[str, ...] | None = None
     params: Mapping[str, Any] = field(default_factory=_empty)
     name: str = ""
+    language: str = "python"
 
     @property
     def ids(self) -> range:

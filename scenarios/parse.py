@@ -29,6 +29,9 @@ from shoal.scenarios.placement import parse_placement
 from shoal.world.model import Features
 
 from shoal.errors import ScenarioError
+from shoal.rust import BEHAVIOURS as RUST_BEHAVIOURS
+from shoal.rust import LANGUAGES
+from shoal.rust import default_behaviour as default_rust_behaviour
 
 TOP_LEVEL = ("simulation", "clock", "world", "features", "terrain", "water", "contaminants",
              "slick", "sensors", "kinds", "agents", "channel", "faults", "metrics")
@@ -156,7 +159,8 @@ def _kinds(t: Any, where: str) -> Mapping[str, Mapping[str, Any]]:
     return MappingProxyType(out)
 
 
-_GROUP_KEYS = ("kind", "behaviour", "command", "count", "placement", "params", "name")
+_GROUP_KEYS = ("kind", "behaviour", "command", "language", "count", "placement", "params",
+               "name")
 
 
 def _agents(t: Any, where: str, kinds: Mapping[str, Any]) -> tuple[AgentGroup, ...]:
@@ -177,7 +181,11 @@ def _agents(t: Any, where: str, kinds: Mapping[str, Any]) -> tuple[AgentGroup, .
             raise ScenarioError(f"{w}.kind", f"unknown kind {kind!r}; expected one of "
                                              f"{', '.join(kinds)} (declared as [kinds.<name>])")
         count = val.integer(g.get("count", 1), f"{w}.count", lo=1)
-        behaviour, command = _behaviour(g, w)
+        language = val.string(g.get("language", "python"), f"{w}.language", LANGUAGES)
+        if language == "rust":
+            behaviour, command = _rust_behaviour(g, w, kind), None
+        else:
+            behaviour, command = _behaviour(g, w)
         params = _params(g.get("params", {}), f"{w}.params")
         if "placement" not in g:
             raise ScenarioError(f"{w}.placement", "required, e.g. {kind = \"point\", pos = "
@@ -185,7 +193,8 @@ def _agents(t: Any, where: str, kinds: Mapping[str, Any]) -> tuple[AgentGroup, .
         placement = parse_placement(g["placement"], f"{w}.placement", count)
         name = val.string(g.get("name", f"{kind}"), f"{w}.name")
         groups.append(AgentGroup(kind=kind, count=count, placement=placement, first_id=first,
-                                 behaviour=behaviour, command=command, params=params, name=name))
+                                 behaviour=behaviour, command=command, params=params, name=name,
+                                 language=language))
         first += count
     return tuple(groups)
 
@@ -206,6 +215,24 @@ def _behaviour(g: Mapping[str, Any], w: str) -> tuple[str | None, tuple[str, ...
         raise ScenarioError(f"{w}.command", "expected a non-empty array of non-empty strings, "
                                             f"got {c!r}")
     return None, tuple(c)
+
+
+def _rust_behaviour(g: Mapping[str, Any], w: str, kind: str) -> str:
+    """A Rust group's behaviour: a packaged Rust behaviour's name (default: the kind's)."""
+    if "command" in g:
+        raise ScenarioError(f"{w}.command", "a language = \"rust\" group runs shoal-host; give "
+                                            "either language or command, not both")
+    names = ", ".join(sorted(RUST_BEHAVIOURS))
+    if "behaviour" not in g:
+        b = default_rust_behaviour(kind)
+        if b is None:
+            raise ScenarioError(f"{w}.behaviour", f"required for kind {kind!r} in Rust: one of "
+                                                  f"{names}")
+        return b
+    b = val.string(g["behaviour"], f"{w}.behaviour")
+    if b not in RUST_BEHAVIOURS:
+        raise ScenarioError(f"{w}.behaviour", f"expected a Rust behaviour ({names}), got {b!r}")
+    return RUST_BEHAVIOURS[b]
 
 
 def _params(t: Any, where: str) -> Mapping[str, Any]:

@@ -49,7 +49,7 @@ from typing import Any
 
 import msgpack
 
-from shoal import net
+from shoal import net, rust
 from shoal.errors import ShoalError
 from shoal.launcher_faults import fault_tick, step_to, wait_alive_at_most
 from shoal.launcher_procs import Component, stop_all, wait_all
@@ -149,6 +149,15 @@ def plan(scenario: Any, scenario_arg: str, sim: str, opts: RunOptions,
     per = max(1, int(opts.per_process))
     for group in scenario.agents:
         ids = list(group.ids)
+        if group.language == "rust":
+            for start in range(0, len(ids), per):
+                chunk = ids[start:start + per]
+                argv = rust.host_argv(group.kind, str(group.behaviour), chunk,
+                                      join_timeout=join_timeout, eval_interval=eval_interval,
+                                      network_argv=child_net.to_argv())
+                name = f"agent-{chunk[0]}" if len(chunk) == 1 else f"agents-{chunk[0]}-{chunk[-1]}"
+                components.append(Component(name, "agent", argv, log_dir, ids=tuple(chunk)))
+            continue
         if group.command:
             for i in ids:
                 argv = [*group.command, "--id", str(i), "--connect", endpoint, "--sim", sim]
@@ -419,6 +428,7 @@ def main(scenario_arg: str | None = None, opts: RunOptions | None = None) -> int
         listen, endpoint = choose_endpoints(network)
         if opts.per_process < 1:
             raise ShoalError(f"--per-process: expected at least 1, got {opts.per_process}")
+        rust.require(scenario)  # never compile at run time: fail now, naming the cargo command
     except ShoalError as exc:
         print(f"shoal run: {exc}", file=sys.stderr)
         return 2
