@@ -17,7 +17,12 @@ Each row runs ``--repeat`` times (default 3) and reports the median run, the ran
 the rate of a typical (median) cycle and the share of the run lost to stalls: on a shared VM a
 whole run moves by 20 % or more from pauses of the machine itself.
 
-Targets (2-core machine): default >= 1000 cycles/s; N = 1000 >= 20 cycles/s.
+Rust-hosted rows (``bench/cycle_rust.py``) run the same scenarios with the agents in
+``shoal-host`` processes (the Rust SDK, ``make rust``; ``--no-rust`` to skip them); both rows are
+then compared by the world's own mean cycle rate, with the world's split of the cycle.
+
+Targets (2-core machine): default >= 1000 cycles/s; N = 1000 >= 20 cycles/s (Python host),
+>= 60 cycles/s and >= 1.8x the Python host (Rust host).
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ import time
 from pathlib import Path
 
 import zenoh
+from cycle_rust import run_rust_cycle, split_text, world_figures
 from shoal.agents.cli import behaviour_for
 from shoal.agents.runner import DISPATCH, AgentHost, AgentSpec
 from shoal.scenarios import default_path
@@ -197,12 +203,14 @@ def run_cycle(path: Path, n: int, ticks: int, profile: bool, dispatch: str) -> d
     cycles = (ticks - 1 - warmup) / (meter.t_last - meter.t_first)
     world_ms = next((line.split("ms per cycle:")[1].strip() for line in out.splitlines()
                      if "ms per cycle" in line), "")
+    world_cycles, split = world_figures(out)
     periods = sorted(b - a for a, b in zip(meter.starts, meter.starts[1:], strict=False))
     median = periods[len(periods) // 2] if periods else float("nan")
     stalled = sum(p for p in periods if p > STALL * median)
     result = {"n": len(specs), "cycles": cycles, "agent_cycles": cycles * len(specs),
               "agent_share": meter.busy / (meter.t_last - meter.t_first), "world_ms": world_ms,
-              "median_cycle": median, "stall_share": stalled / max(sum(periods), 1e-12)}
+              "median_cycle": median, "stall_share": stalled / max(sum(periods), 1e-12),
+              "world_cycles": world_cycles, "split": split}
     if profile and meter.profiles:
         stats = io.StringIO()
         merged = pstats.Stats(*meter.profiles.values(), stream=stats)
@@ -221,14 +229,18 @@ def main() -> int:
                         help="runs per row; the row reports the median run (default 3)")
     parser.add_argument("--dispatch", choices=DISPATCH, default="auto",
                         help="where the host handles senses (AgentHost dispatch)")
+    parser.add_argument("--no-rust", action="store_true",
+                        help="no Rust-hosted rows (they need the release build, make rust)")
     args = parser.parse_args()
+    with_rust = not args.no_rust and rust_available()
     print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores shared; noisy when high); "
           f"{machine_pauses()}")
     sizes = args.n if args.n else [0, 10, 100, 1000]
     raw1 = raw_rate(1, args.raw_count)
     raw1000 = raw_rate(1000, args.raw_count)
     print(f"raw Zenoh puts/s, Python -> Python: 1 key {raw1:,.0f}; 1000 keys {raw1000:,.0f}")
-    rows = []
+    rows: list[dict] = []
+    rust_rows: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
             if n == 0:
@@ -252,6 +264,8 @@ def main() -> int:
             row = dict(runs[len(runs) // 2])  # the median run
             row["low"], row["high"] = runs[0]["cycles"], runs[-1]["cycles"]
             rows.append(row)
+            if with_rust:
+                rust_rows.append(rust_row(path, row["n"], ticks, args.repeat, row["label"]))
     print(f"\nload average after: {os.getloadavg()[0]:.2f}; {machine_pauses()}; "
           f"dispatch {args.dispatch}; "
           f"median of {args.repeat} run(s) per row")
@@ -268,7 +282,52 @@ def main() -> int:
     print("cycles/s: whole-run rate of the median run (the target's measure); 1/median: the "
           "rate of a typical cycle; stalls: share of the run in cycles over "
           f"{STALL:g}x the median (machine pauses).")
+    if rust_rows:
+        print_rust(rows, rust_rows)
     return 0
+
+
+def rust_available() -> bool:
+    from shoal import rust
+
+    try:
+        rust.binary(rust.HOST)
+    except rust.RustBinaryMissing as exc:
+        print(f"no Rust-hosted rows: {exc}")
+        return False
+    return True
+
+
+def rust_row(path: Path, n: int, ticks: int, repeat: int, label: str) -> dict:
+    """The median of ``repeat`` Rust-hosted runs of ``path`` (1 Explorer, n-1 Supporters)."""
+    runs = []
+    for k in range(repeat):
+        r = run_rust_cycle(path, [("explorer", 0, 1), ("supporter", 1, n - 1)], ticks)
+        print(f"  N={label:>7} Rust host run {k + 1}/{repeat}: {r['world_cycles']:8.1f} "
+              f"cycles/s (world: {split_text(r['split'])})", flush=True)
+        runs.append(r)
+    runs.sort(key=lambda r: r["world_cycles"])
+    row = dict(runs[len(runs) // 2], label=label)
+    row["low"], row["high"] = runs[0]["world_cycles"], runs[-1]["world_cycles"]
+    return row
+
+
+def print_rust(rows: list[dict], rust_rows: list[dict]) -> None:
+    """Python- and Rust-hosted rows side by side, by the world's own mean cycle rate."""
+    print(f"\n{'N':>8} {'Python host':>12} {'Rust host':>10} {'runs':>13} {'Rust/Python':>12} "
+          f"{'target':>14}  where a Rust-hosted cycle goes (world sections, ms per cycle)")
+    for py, rs in zip(rows, rust_rows, strict=True):
+        ratio = rs["world_cycles"] / max(py["world_cycles"], 1e-9)
+        tgt = ""
+        if py["n"] >= 1000:
+            ok = rs["world_cycles"] >= 60.0 and ratio >= 1.8
+            tgt = f">=60, >=1.8x {'ok' if ok else 'MISS'}"
+        spread = f"{rs['low']:.0f}-{rs['high']:.0f}"
+        print(f"{py['label']:>8} {py['world_cycles']:12.1f} {rs['world_cycles']:10.1f} "
+              f"{spread:>13} {ratio:11.2f}x {tgt:>14}  {split_text(rs['split'])}")
+    print("Python host / Rust host: the world's mean lockstep cycles/s with the agents in one "
+          "Python AgentHost / in shoal-host processes (median run); sections as the world "
+          "reports them in its stop line.")
 
 
 if __name__ == "__main__":

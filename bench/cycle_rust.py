@@ -1,0 +1,77 @@
+"""Rust-hosted rows of ``bench/cycle.py``: the same world and scenario, agents in ``shoal-host``.
+
+One ``shoal-host`` process per agent group (the Explorer, then the N-1 Supporters) runs the
+Rust SDK's behaviours; the figures come from the world process itself, the same measure for
+the Python-hosted row beside it: its mean lockstep cycle rate and its per-section wall time per
+cycle (world sensors and physics, sense puts, waiting for the acts, ...), so a row says where
+the cycle goes. Needs the release build (``make rust``).
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+from shoal import net, rust
+
+PY = sys.executable
+_RATE = re.compile(r"after (\d+) cycles, ([\d.]+) cycles/s")
+
+
+def world_figures(out: str) -> tuple[float, dict[str, float]]:
+    """The world's mean cycle rate and its ms per cycle by section, from its stop lines."""
+    rate = next((float(m.group(2)) for m in map(_RATE.search, out.splitlines()) if m), 0.0)
+    split: dict[str, float] = {}
+    for line in out.splitlines():
+        if "ms per cycle:" in line:
+            body = line.split("ms per cycle:", 1)[1]
+            sections, _, handled = body.partition("(acts handled:")
+            for part in sections.split(","):
+                name, _, value = part.strip().rpartition(" ")
+                if name:
+                    split[name] = float(value)
+            if handled.strip(" )"):
+                split["acts handled"] = float(handled.strip(" )"))
+    return rate, split
+
+
+def split_text(split: dict[str, float]) -> str:
+    """``name ms (share %)`` for the sections of one cycle, largest first."""
+    total = sum(v for k, v in split.items() if k != "acts handled") or 1.0
+    parts = sorted(((v, k) for k, v in split.items() if k != "acts handled"), reverse=True)
+    return ", ".join(f"{k} {v:.2f} ms ({100 * v / total:.0f}%)" for v, k in parts[:6])
+
+
+def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int) -> dict:
+    """One lockstep run of ``path`` with every group in its own ``shoal-host`` process.
+
+    ``groups`` holds ``(kind, first id, count)``. Returns the world's rate and split.
+    """
+    host = rust.binary(rust.HOST)
+    endpoint = f"tcp/127.0.0.1:{net.free_port()}"
+    n = sum(count for _, _, count in groups)
+    sim = f"bench-rust-{n}"
+    world = subprocess.Popen(
+        [PY, "-m", "shoal.cli", "world", str(path), "--sim", sim, "--listen", endpoint,
+         "--ticks", str(ticks), "--join-timeout", "120"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    hosts = [subprocess.Popen(
+        [str(host), kind, "--id", str(first), "--count", str(count), "--eval-interval", "0",
+         "--join-timeout", "120", "--quiet", "--connect", endpoint, "--sim", sim],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        for kind, first, count in groups]
+    try:
+        out, err = world.communicate(timeout=600)
+    finally:
+        for proc in hosts:
+            try:
+                proc.wait(20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+    rate, split = world_figures(out)
+    if not rate:
+        raise SystemExit(f"bench/cycle.py: Rust N={n}: no complete run\n{out}\n{err}")
+    return {"n": n, "world_cycles": rate, "split": split}
