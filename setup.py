@@ -38,7 +38,7 @@ setup(
     packages=PACKAGES,
     package_dir=PACKAGE_DIR,
     package_data={
-        "shoal.scenarios": ["*.toml", "*.png", "*.npy"],
+        "shoal.scenarios": ["*.toml", "*.png", "*.npy", "studies/*.toml"],
         "shoal.protocol": ["*.md", "vectors/*.json"],
     },
     include_package_data=True,

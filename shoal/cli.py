@@ -25,6 +25,8 @@ COMMANDS: dict[str, str] = {
     "ctl": "shoal.world.runtime_ctlclient",
     "kill": "shoal.kill",
     "conform": "shoal.protocol.conform",
+    "sweep": "shoal.analyzer.study.cli",
+    "plot": "shoal.analyzer.study.cli",
 }
 
 

@@ -1,0 +1,176 @@
+"""``shoal sweep`` and ``shoal plot``: the study commands (docs/studies.md).
+
+``shoal sweep SCENARIO_OR_STUDY [--grid PATH=v1,v2 ...] [--set PATH=VALUE ...] [--repeats R]
+[--seed S] [--jobs J] [--engine bus|inprocess] [--dask tcp://HOST:8786] [--out DIR]``.
+A TOML file with a ``[sweep]`` table is a study file (its keys are the flags' long names, plus
+``[sweep.grid]``, ``[sweep.set]`` and ``[sweep.axes.<name>]``); flags given as well extend or
+override it. Without ``--out`` the folder is ``studies/<study file name>`` or
+``studies/<scenario>-<hash of the design>``, so the same command resumes the same study.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import sys
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from shoal.errors import ScenarioError, ShoalError
+
+_SWEEP_KEYS = ("scenario", "repeats", "seed", "jobs", "engine", "out", "grid", "set", "axes",
+               "dask", "timeout")
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``shoal sweep`` and ``shoal plot``."""
+    p = subparsers.add_parser(
+        "sweep", help="run a study: a scenario over a grid of values, with repeats",
+        description="Run every combination of --grid values x --repeats of a scenario in "
+                    "lockstep, each with a seed derived from the study's seed, J at a time; "
+                    "record them in a resumable study folder with one table (results.parquet/"
+                    ".csv, a row per run) and default plots. See docs/studies.md.")
+    p.add_argument("study", help="a scenario (file or packaged name) or a study file with a "
+                                 "[sweep] table")
+    p.add_argument("--grid", action="append", default=[], metavar="PATH=V1,V2,...",
+                   help="vary a scenario value, e.g. agents.supporter.params.range=5,10,20")
+    p.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
+                   help="fix a value for the whole study, e.g. simulation.duration=5")
+    p.add_argument("--repeats", type=int, default=None, metavar="R", help="runs per combination "
+                   "(default 1)")
+    p.add_argument("--seed", type=int, default=None, help="the study's seed (default 0)")
+    p.add_argument("--jobs", type=int, default=None, metavar="J", help="runs at a time "
+                   "(default 1)")
+    p.add_argument("--engine", choices=("bus", "inprocess"), default=None,
+                   help="bus: each run a real `shoal run` (default); inprocess: Python "
+                        "behaviours, world, channel and metrics in one process per job")
+    p.add_argument("--dask", metavar="tcp://HOST:8786", default=None,
+                   help="submit the runs to this Dask scheduler instead of local processes")
+    p.add_argument("--out", metavar="DIR", default=None, help="the study folder")
+    p.add_argument("--timeout", type=float, default=None, metavar="S",
+                   help="wall seconds a bus run may take (default 120 + 10 x its duration)")
+    p.add_argument("--retry-failed", action="store_true", help="run failed runs again")
+    p.add_argument("--no-plots", action="store_true", help="draw no default plots")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=_run_sweep)
+
+    q = subparsers.add_parser(
+        "plot", help="plot a study's summary against one of its axes",
+        description="Draw METRIC (a runs-table column such as range_ratio.closest:mean; a bare "
+                    "metric name means its mean after the initial interval) against --x, mean "
+                    "± std over repeats, one line per --hue value, into a PNG.")
+    q.add_argument("study", help="the study folder")
+    q.add_argument("--x", required=True, metavar="PATH", help="the axis for x")
+    q.add_argument("--y", required=True, metavar="METRIC", help="the summary for y")
+    q.add_argument("--hue", default=None, metavar="PATH", help="one line per value of this axis")
+    q.add_argument("--out", default=None, metavar="FILE.png",
+                   help="default: STUDY/<METRIC>-vs-<X>.png")
+    q.set_defaults(func=_run_plot)
+    return p
+
+
+def _study_table(path: str) -> dict[str, Any] | None:
+    """The ``[sweep]`` table when ``path`` is a study file, else None (a scenario)."""
+    file = Path(path)
+    if not file.is_file():
+        return None
+    try:
+        doc = tomllib.loads(file.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ScenarioError(path, f"cannot read it as TOML: {exc}") from None
+    if "sweep" not in doc:
+        return None
+    table = doc["sweep"]
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{path}: sweep", "expected a table")
+    for key in table:
+        if key not in _SWEEP_KEYS:
+            raise ScenarioError(f"{path}: sweep.{key}", f"unknown key; expected one of "
+                                f"{', '.join(_SWEEP_KEYS)}")
+    if "scenario" not in table:
+        raise ScenarioError(f"{path}: sweep.scenario", "required: a scenario file (relative "
+                                                       "to this file) or a packaged name")
+    return table
+
+
+def design_from(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
+    """The :class:`Design` and the execution settings of the command line (and study file)."""
+    from shoal.analyzer.study import paths
+    from shoal.analyzer.study.design import Design, case_axis, grid_axis
+
+    table = _study_table(args.study) or {}
+    where = f"{args.study}: sweep"
+    scenario = args.study
+    if table:
+        scenario = str(table["scenario"])
+        if "/" in scenario or scenario.endswith(".toml"):
+            scenario = str((Path(args.study).parent / scenario).resolve())
+    axes = []
+    for path, values in (table.get("grid") or {}).items():
+        if not isinstance(values, list):
+            raise ScenarioError(f"{where}.grid.{path}", "expected an array of values")
+        axes.append(grid_axis(path, values))
+    for name, cases in (table.get("axes") or {}).items():
+        axes.append(case_axis(name, cases, f"{where}.axes.{name}"))
+    for text in args.grid:
+        path, values = paths.parse_assignment(text, "--grid")
+        axes.append(grid_axis(path, [paths.parse_value(v) for v in paths.split_values(values)]))
+    fixed = dict(table.get("set") or {})
+    for text in args.set:
+        path, value = paths.parse_assignment(text, "--set")
+        fixed[path] = paths.parse_value(value)
+    repeats = args.repeats if args.repeats is not None else table.get("repeats", 1)
+    seed = args.seed if args.seed is not None else table.get("seed", 0)
+    for name, value in (("repeats", repeats), ("seed", seed)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise ScenarioError(f"--{name}", f"expected a non-negative integer, got {value!r}")
+    design = Design(scenario=scenario, axes=tuple(axes), fixed=fixed, repeats=repeats, seed=seed)
+    run = {key: getattr(args, key) if getattr(args, key, None) is not None else table.get(key)
+           for key in ("jobs", "engine", "dask", "out", "timeout")}
+    if run["out"] is None:
+        stem = Path(args.study).stem if table else Path(scenario).stem
+        digest = "" if table else "-" + hashlib.blake2b(
+            repr(design.to_json()).encode(), digest_size=4).hexdigest()
+        run["out"] = str(Path("studies") / f"{stem}{digest}")
+    return design, run
+
+
+def _run_sweep(args: argparse.Namespace) -> int:
+    from shoal.analyzer.study.sweep import SweepOptions, sweep
+
+    try:
+        design, run = design_from(args)
+        engine = run["engine"] or "bus"
+        if engine not in ("bus", "inprocess"):
+            raise ScenarioError("--engine", f"expected bus or inprocess, got {engine!r}")
+        jobs = run["jobs"] or 1
+        if jobs < 1:
+            raise ScenarioError("--jobs", f"expected at least 1, got {jobs}")
+        options = SweepOptions(engine=engine, jobs=jobs, dask=run["dask"],
+                               retry_failed=args.retry_failed, quiet=args.quiet,
+                               plots=not args.no_plots, timeout=run["timeout"])
+        runs, _ = sweep(design, run["out"], options)
+    except ShoalError as exc:
+        print(f"shoal sweep: {exc}", file=sys.stderr)
+        return 2
+    status = runs.column("status").to_pylist() if runs.num_rows else []
+    failed = sum(1 for s in status if s != "ok")
+    print(f"shoal sweep: {len(status)} runs, {failed} failed; results in "
+          f"{Path(run['out']) / 'results.parquet'} (and .csv)", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def _run_plot(args: argparse.Namespace) -> int:
+    from shoal.analyzer.study.plots import plot
+    from shoal.analyzer.study.results import load_study
+
+    try:
+        runs, _ = load_study(args.study)
+        out = args.out or str(Path(args.study) / f"{args.y}-vs-{args.x}.png".replace(":", "_"))
+        path = plot(runs, args.x, args.y, args.hue, out)
+    except (ShoalError, FileNotFoundError) as exc:
+        print(f"shoal plot: {exc}", file=sys.stderr)
+        return 2
+    print(f"shoal plot: wrote {path}", file=sys.stderr)
+    return 0
