@@ -86,6 +86,7 @@ class StateEntropy(Metric):
                 isinstance(kinds, (list, tuple)) and all(isinstance(k, str) for k in kinds)):
             raise ScenarioError(f"{where}.kinds", f"expected an array of kind names, got {kinds!r}")
         self.members = np.array([kinds is None or k in kinds for k in setup.agent_kinds], bool)
+        self._last: dict[str, tuple[tuple[int, bytes], float]] = {}
 
     def update(self, frame: Frame, ctx: Context) -> Values:
         for key in ctx.params:
@@ -100,9 +101,22 @@ class StateEntropy(Metric):
                 mask = frame.alive & (column.time[:n] >= frame.time - self.max_age)
                 mask[: self.members.size] &= self.members[:n]
                 if mask.any():
-                    h = self._entropy(key, column, mask)
+                    h = self._cached(key, column, mask)
             values[f"entropy.{key}"] = h
         return values
+
+    def _cached(self, key: str, column: ParamColumn, mask: np.ndarray) -> float:
+        """The entropy, recomputed only when a report came in or the set of agents changed.
+
+        Reports arrive every ``eval_interval`` (ten ticks by default), so most ticks reuse it.
+        """
+        stamp = (column.version, mask.tobytes())
+        hit = self._last.get(key)
+        if hit is not None and hit[0] == stamp:
+            return hit[1]
+        h = self._entropy(key, column, mask)
+        self._last[key] = (stamp, h)
+        return h
 
     def _entropy(self, key: str, column: ParamColumn, mask: np.ndarray) -> float:
         floats = column.is_float[: mask.size][mask]

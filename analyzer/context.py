@@ -91,16 +91,19 @@ class ParamColumn:
     """One ``eval`` parameter's latest value per agent.
 
     ``time (N,)`` of the report (-inf: never), ``number (N,)`` (NaN unless numeric),
-    ``is_float (N,)``, ``label (N,) object`` (the value as a string unless it is a float).
+    ``is_float (N,)``, ``label (N,) object`` (the value as a string unless it is a float);
+    ``version`` counts the reports, so a metric can tell that nothing changed since it looked.
     """
 
     def __init__(self, n: int) -> None:
+        self.version = 0
         self.time = np.full(n, -np.inf)
         self.number = np.full(n, np.nan)
         self.is_float = np.zeros(n, dtype=bool)
         self.label = np.full(n, None, dtype=object)
 
     def set(self, i: int, time: float, value: Any) -> None:
+        self.version += 1
         self.time[i] = time
         numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
         self.number[i] = float(value) if numeric else np.nan

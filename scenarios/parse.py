@@ -80,7 +80,8 @@ def parse_document(data: Mapping[str, Any], label: str, *, path: Path | None = N
     kinds = _kinds(data.get("kinds"), where("kinds"))
     agents = _agents(data.get("agents"), where("agents"), kinds)
     total = sum(g.count for g in agents)
-    faults = _faults(data.get("faults", []), where("faults"), total)
+    faults = _faults(data.get("faults", []), where("faults"), total, simulation.seed,
+                     tuple(g.kind for g in agents for _ in range(g.count)))
     sensors = owned("sensors")
     for name, sub in sensors.items():
         val.table(sub, where(f"sensors.{name}"))
@@ -249,29 +250,64 @@ def _params(t: Any, where: str) -> Mapping[str, Any]:
     return MappingProxyType(out)
 
 
-def _faults(t: Any, where: str, total: int) -> tuple[Fault, ...]:
+def _faults(t: Any, where: str, total: int, seed: int = 0,
+            kinds: tuple[str, ...] = ()) -> tuple[Fault, ...]:
     if not isinstance(t, list):
         raise ScenarioError(where, "expected an array of [[faults]] tables")
     out = []
     for i, f in enumerate(t):
         w = f"{where}[{i}]"
         f = val.table(f, w)
-        val.reject_unknown(f, ("at", "kill"), w)
+        val.reject_unknown(f, ("at", "kill", "kill_fraction", "kinds"), w)
         at = val.number(f.get("at"), f"{w}.at", lo=0.0) if "at" in f else None
         if at is None:
             raise ScenarioError(f"{w}.at", "required: simulated time in seconds")
-        kill = f.get("kill")
-        if not isinstance(kill, list) or not kill:
-            raise ScenarioError(f"{w}.kill", "expected a non-empty array of agent ids or "
-                                             f"component names ({', '.join(COMPONENTS)})")
-        targets: list[int | str] = []
-        for j, k in enumerate(kill):
-            if isinstance(k, str):
-                val.string(k, f"{w}.kill[{j}]", COMPONENTS)
-            elif isinstance(k, bool) or not isinstance(k, int) or not 0 <= k < total:
-                raise ScenarioError(f"{w}.kill[{j}]", f"expected an agent id in 0..{total - 1} "
-                                                      f"or one of {', '.join(COMPONENTS)}, got "
-                                                      f"{k!r}")
-            targets.append(k)
+        if "kill" not in f and "kill_fraction" not in f:
+            raise ScenarioError(f"{w}.kill", "required: kill = [agent ids or component names] "
+                                             "and/or kill_fraction = 0..1")
+        targets = _kill_list(f["kill"], f"{w}.kill", total) if "kill" in f else []
+        if "kill_fraction" in f:
+            targets += [k for k in _kill_fraction(f, w, seed, i, kinds) if k not in targets]
+        elif "kinds" in f:
+            raise ScenarioError(f"{w}.kinds", "only with kill_fraction")
         out.append(Fault(at=at, kill=tuple(targets), table=MappingProxyType(dict(f))))
     return tuple(sorted(out, key=lambda fault: fault.at))
+
+
+def _kill_list(kill: Any, where: str, total: int) -> list[int | str]:
+    if not isinstance(kill, list) or not kill:
+        raise ScenarioError(where, "expected a non-empty array of agent ids or "
+                                   f"component names ({', '.join(COMPONENTS)})")
+    targets: list[int | str] = []
+    for j, k in enumerate(kill):
+        if isinstance(k, str):
+            val.string(k, f"{where}[{j}]", COMPONENTS)
+        elif isinstance(k, bool) or not isinstance(k, int) or not 0 <= k < total:
+            raise ScenarioError(f"{where}[{j}]", f"expected an agent id in 0..{total - 1} "
+                                                 f"or one of {', '.join(COMPONENTS)}, got {k!r}")
+        targets.append(k)
+    return targets
+
+
+def _kill_fraction(f: Mapping[str, Any], w: str, seed: int, index: int,
+                   kinds: tuple[str, ...]) -> list[int]:
+    """``round(kill_fraction x candidates)`` agent ids drawn from ``stream(seed, "faults", i)``.
+
+    Candidates are the agents of ``kinds`` (default: every agent); the draw depends only on the
+    scenario's seed and the fault's index, so a run and its rerun kill the same agents.
+    """
+    from shoal.rng import stream
+
+    fraction = val.number(f["kill_fraction"], f"{w}.kill_fraction", lo=0.0, hi=1.0)
+    wanted = f.get("kinds")
+    if wanted is not None:
+        if not isinstance(wanted, list) or not all(isinstance(k, str) for k in wanted):
+            raise ScenarioError(f"{w}.kinds", f"expected an array of kind names, got {wanted!r}")
+        for k in wanted:
+            if k not in kinds:
+                raise ScenarioError(f"{w}.kinds", f"no agent of kind {k!r} (kinds: "
+                                                  f"{', '.join(sorted(set(kinds)))})")
+    candidates = [i for i, k in enumerate(kinds) if wanted is None or k in wanted]
+    count = round(fraction * len(candidates))
+    rng = stream(seed, "faults", index)
+    return sorted(int(i) for i in rng.choice(candidates, size=count, replace=False))

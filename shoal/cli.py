@@ -27,6 +27,7 @@ COMMANDS: dict[str, str] = {
     "conform": "shoal.protocol.conform",
     "sweep": "shoal.analyzer.study.cli",
     "plot": "shoal.analyzer.study.cli",
+    "evolve": "shoal.analyzer.study.cli",
 }
 
 

@@ -67,6 +67,33 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     q.add_argument("--out", default=None, metavar="FILE.png",
                    help="default: STUDY/<METRIC>-vs-<X>.png")
     q.set_defaults(func=_run_plot)
+
+    e = subparsers.add_parser(
+        "evolve", help="evolve scenario parameters between runs (Optuna NSGA-II)",
+        description="Evolve --params within bounds to maximise (or --minimize) a --fitness "
+                    "expression over each run's metric summaries, e.g. "
+                    "'-abs(mean(\"range_ratio.closest\") - 1)'. Each candidate is run "
+                    "--repeats times in lockstep; the study resumes from OUT/optuna.db; the best "
+                    "parameters are written to OUT/best.toml. See docs/studies.md.")
+    e.add_argument("scenario", help="scenario file or packaged name")
+    e.add_argument("--params", action="append", required=True, metavar="PATH=LO:HI",
+                   help="a value to evolve within [LO, HI] (integers if both are)")
+    e.add_argument("--fitness", required=True, metavar="EXPR",
+                   help="final/mean/std/min/max(\"metric\") combined with + - * / ** abs ...")
+    e.add_argument("--minimize", action="store_true", help="minimise the fitness instead")
+    e.add_argument("--generations", type=int, default=5, metavar="G")
+    e.add_argument("--population", type=int, default=8, metavar="P")
+    e.add_argument("--repeats", type=int, default=1, metavar="R",
+                   help="runs per candidate, averaged (the same R seeds for every candidate)")
+    e.add_argument("--seed", type=int, default=0, help="the sampler's and the runs' seed")
+    e.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
+    e.add_argument("--engine", choices=("bus", "inprocess"), default="inprocess")
+    e.add_argument("--jobs", type=int, default=1, metavar="J")
+    e.add_argument("--dask", metavar="tcp://HOST:8786", default=None)
+    e.add_argument("--out", default=None, metavar="DIR",
+                   help="default: studies/evolve-<scenario>")
+    e.add_argument("--quiet", action="store_true")
+    e.set_defaults(func=_run_evolve)
     return p
 
 
@@ -159,6 +186,34 @@ def _run_sweep(args: argparse.Namespace) -> int:
     print(f"shoal sweep: {len(status)} runs, {failed} failed; results in "
           f"{Path(run['out']) / 'results.parquet'} (and .csv)", file=sys.stderr)
     return 1 if failed else 0
+
+
+def _run_evolve(args: argparse.Namespace) -> int:
+    from shoal.analyzer.study import paths
+    from shoal.analyzer.study.evolve import EvolveOptions, Param, evolve
+
+    try:
+        params = [Param.parse(text) for text in args.params]
+        fixed = {}
+        for text in args.set:
+            path, value = paths.parse_assignment(text, "--set")
+            fixed[path] = paths.parse_value(value)
+        for flag in ("generations", "population", "repeats", "jobs"):
+            if getattr(args, flag) < 1:
+                raise ScenarioError(f"--{flag}", f"expected at least 1, got {getattr(args, flag)}")
+        options = EvolveOptions(
+            generations=args.generations, population=args.population, repeats=args.repeats,
+            seed=args.seed, direction="minimize" if args.minimize else "maximize",
+            engine=args.engine, jobs=args.jobs, dask=args.dask, quiet=args.quiet)
+        out = args.out or str(Path("studies") / f"evolve-{Path(args.scenario).stem}")
+        best = evolve(args.scenario, params, args.fitness, out, options, fixed)
+    except ShoalError as exc:
+        print(f"shoal evolve: {exc}", file=sys.stderr)
+        return 2
+    print(f"shoal evolve: best fitness {best['fitness']:.6g} (trial {best['trial']}) with "
+          + ", ".join(f"{k}={v:.6g}" for k, v in best["params"].items())
+          + f"; scenario {Path(out) / 'best.toml'}", file=sys.stderr)
+    return 0
 
 
 def _run_plot(args: argparse.Namespace) -> int:

@@ -64,7 +64,7 @@ def _execute(task: Task, folder: Path) -> dict[str, Any]:
     ticks = None
     try:
         if task.engine == "inprocess":
-            _inprocess(task, folder)
+            result["setup_s"] = round(_inprocess(task, folder), 4)
         else:
             _bus(task, folder)
         from shoal.analyzer.runlog import load_run
@@ -108,11 +108,16 @@ def _scenario(task: Task, folder: Path) -> Any:
     return parse_document(doc, task.label, path=folder / "input.toml", default_name="study")
 
 
-def _inprocess(task: Task, folder: Path) -> None:
+def _inprocess(task: Task, folder: Path) -> float:
+    """Run in this process; the wall seconds before the first tick (imports, build, binding)."""
+    started = wallclock.perf_counter()
     from shoal.analyzer.study.inprocess import InProcessRun
 
     scenario = _scenario(task, folder)
-    InProcessRun(scenario, folder, sim=task.sim).run()
+    run = InProcessRun(scenario, folder, sim=task.sim)
+    setup = wallclock.perf_counter() - started
+    run.run()
+    return setup
 
 
 def _die_with_parent() -> None:

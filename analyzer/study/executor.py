@@ -35,28 +35,37 @@ def _worker_init() -> None:
 
 
 class LocalPool:
-    """``jobs`` local worker processes, at most ``jobs`` runs in flight."""
+    """``jobs`` local worker processes, at most ``jobs`` runs in flight.
+
+    The workers start with the first :meth:`map` and stay until :meth:`close`, so successive
+    batches (an evolution's generations) reuse warm workers.
+    """
 
     def __init__(self, jobs: int) -> None:
         self.jobs = max(1, int(jobs))
+        self._pool: ProcessPoolExecutor | None = None
 
     def map(self, tasks: Iterable[Task]) -> Iterator[tuple[Task, dict[str, Any]]]:
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(self.jobs,
+                                             mp_context=multiprocessing.get_context("spawn"),
+                                             initializer=_worker_init)
         pending = list(tasks)
         pending.reverse()
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(self.jobs, mp_context=context,
-                                 initializer=_worker_init) as pool:
-            running: dict[Any, Task] = {}
-            while pending or running:
-                while pending and len(running) < self.jobs:
-                    task = pending.pop()
-                    running[pool.submit(execute, task)] = task
-                done, _ = wait(running, return_when=FIRST_COMPLETED)
-                for future in done:
-                    yield running.pop(future), future.result()
+        running: dict[Any, Task] = {}
+        while pending or running:
+            while pending and len(running) < self.jobs:
+                task = pending.pop()
+                running[self._pool.submit(execute, task)] = task
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in done:
+                yield running.pop(future), future.result()
 
     def close(self) -> None:
-        """Nothing to release (the pool lives only inside :meth:`map`)."""
+        """Stop the workers (runs still queued are cancelled)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
 
 
 class DaskPool:

@@ -4,8 +4,9 @@ A study changes a scenario by paths into its TOML document, never by editing the
 
 - ``agents.<group>.<key>`` addresses an ``[[agents]]`` group by its ``name`` (which defaults to
   its ``kind``), e.g. ``agents.supporter.params.range`` or ``agents.supporter.count``;
-- ``faults[<i>].<key>`` addresses one ``[[faults]]`` entry, ``faults.<key>`` every entry (the
-  scenario must have at least one), e.g. ``faults.kill_fraction``;
+- ``faults[<i>].<key>`` addresses one ``[[faults]]`` entry (``i`` one past the last adds an
+  entry), ``faults.<key>`` every entry (the scenario must have one), e.g.
+  ``faults[0].kill_fraction``;
 - any other path is dotted into the tables, creating sub-tables that are absent, e.g.
   ``simulation.seed``, ``simulation.duration``, ``channel.acoustic.source_level``.
 
@@ -119,8 +120,14 @@ def _groups(doc: dict[str, Any], path: str, name: str) -> list[dict[str, Any]]:
 
 def _faults(doc: dict[str, Any], path: str, index: int | None) -> list[dict[str, Any]]:
     faults = doc.get("faults")
+    if index is not None and (faults is None or isinstance(faults, list)) \
+            and index == len(faults or []):
+        faults = doc.setdefault("faults", [])
+        faults.append({})  # the next entry: a study may add a fault to a scenario
+        return [faults[index]]
     if not isinstance(faults, list) or not faults:
-        raise ScenarioError(path, "the scenario has no [[faults]] entries to set")
+        raise ScenarioError(path, "the scenario has no [[faults]] entries to set (add one "
+                                  "with faults[0].at and faults[0].kill_fraction)")
     if index is None:
         return [f for f in faults if isinstance(f, dict)]
     if index >= len(faults):
