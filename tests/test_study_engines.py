@@ -2,9 +2,10 @@
 
 The bus run is a real ``shoal run`` (world, router, analyzer, 11 agent processes on loopback);
 the in-process run drives the same world step, sensors, behaviours and analyzer metrics with no
-bus. What may differ is documented in docs/studies.md: the wall-clock ``cycle.*`` metrics, and
+bus. What may differ is documented in docs/studies.md: the wall-clock ``cycle.*`` metrics,
 ``entropy.*`` at the few ticks where an agent's ``eval`` report and the world's state reach the
-bus analyzer in the other order.
+bus analyzer in the other order, and ``alive.tokens`` (liveliness tokens, heard on a channel of
+their own, a little before or after the states around the start and the stop).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from shoal.analyzer.study.store import scenario_toml
 from shoal.scenarios import load
 
 pytestmark = pytest.mark.integration
-TIMING = ("cycle.", "entropy.")
+TIMING = ("cycle.", "entropy.", "alive.tokens")
 
 
 def run(engine: str, folder, toml: bytes) -> dict:

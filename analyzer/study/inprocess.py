@@ -18,9 +18,10 @@ same run folder (:class:`~shoal.analyzer.runlog.RunLog`). Per tick ``t``:
 4. the actions of ``t`` step the world to ``t + 1``.
 
 What can differ from a bus run under one seed (docs/studies.md): the wall-clock ``cycle.*``
-metrics; the tick at which the analyzer hears an ``eval`` report (here always before the next
-state; on the bus it races the next state, which moves ``entropy.*`` by a tick now and then);
-and when a router delivery reaches a behaviour (here before the next act).
+metrics; ``alive.tokens`` around a bus run's start and stop (liveliness races the states);
+the tick at which the analyzer hears an ``eval`` report (here always before the next state; on
+the bus it races the next state, which moves ``entropy.*`` by a tick now and then); and when a
+router delivery reaches a behaviour (here before the next act).
 """
 
 from __future__ import annotations
