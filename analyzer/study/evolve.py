@@ -261,23 +261,9 @@ def _progress(total: int, quiet: bool) -> Any:
     """Candidates evaluated / total on stderr (rich), None with ``quiet``."""
     if quiet:
         return None
-    import sys
+    from shoal.analyzer.study.sweep import progress_bar
 
-    from rich.console import Console
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
-    bar = Progress(TextColumn("candidates"), BarColumn(), MofNCompleteColumn(),
-                   TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
-                   console=Console(file=sys.stderr))
-    bar.add_task("candidates", total=total)
-    bar.start()
+    bar = progress_bar("candidates", total)
     return bar
 
 

@@ -138,6 +138,28 @@ def _execute(prepared: Prepared, folder: StudyFolder, todo: list[Run], options: 
         pool.close()
 
 
+def progress_bar(label: str, total: int, done: int = 0, extra: str | None = None) -> Any:
+    """A started rich progress bar on stderr: ``label``, bar, done/total, elapsed, ETA."""
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    columns = [TextColumn(label), BarColumn(), MofNCompleteColumn()]
+    if extra:
+        columns.append(TextColumn(extra))
+    bar = Progress(*columns, TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+                   console=Console(file=sys.stderr))
+    bar.add_task(label, total=total, completed=done, failed=0)
+    bar.start()
+    return bar
+
+
 class _Progress:
     """Runs done/total, failures and ETA on stderr (rich), or nothing with ``quiet``."""
 
@@ -146,22 +168,9 @@ class _Progress:
         self.bar = None
         if quiet:
             return
-        from rich.console import Console
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeElapsedColumn,
-            TimeRemainingColumn,
-        )
-
-        console = Console(file=sys.stderr)
-        self.bar = Progress(TextColumn("runs"), BarColumn(), MofNCompleteColumn(),
-                            TextColumn("{task.fields[failed]} failed"), TimeElapsedColumn(),
-                            TextColumn("ETA"), TimeRemainingColumn(), console=console)
-        self.task = self.bar.add_task("runs", total=total, completed=done, failed=0)
-        self.bar.start()
+        self.bar = progress_bar("runs", total, done, "{task.fields[failed]} failed")
+        self.task = self.bar.task_ids[0]
+        console = self.bar.console
         if done:
             console.print(f"{done} of {total} runs already finished in this study folder")
 
