@@ -57,3 +57,14 @@ def test_a_study_path_adds_a_fault_and_inprocess_kills_on_its_tick(tmp_path):
     assert sorted(i for i, a in zip(dead.column("id").to_pylist(),
                                     dead.column("alive").to_pylist(), strict=True) if not a) \
         == list(victims)
+
+
+def test_a_rust_group_is_checked_by_the_bus_and_refused_in_process(tmp_path):
+    import copy
+
+    base = load("explorer_supporters")
+    doc = copy.deepcopy(dict(base.raw))
+    doc["agents"][1] = {**doc["agents"][1], "language": "rust", "behaviour": "supporter"}
+    scenario = paths.check(doc, base.label, base.path)  # no Python import of "supporter"
+    with pytest.raises(ScenarioError, match="--engine bus"):
+        InProcessRun(scenario, tmp_path / "run")

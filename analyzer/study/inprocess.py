@@ -61,9 +61,11 @@ def _agents(scenario: Any, engine: Any) -> list[_Agent]:
 
     agents = []
     for k, group in enumerate(scenario.agents):
-        if group.behaviour is None:
+        language = getattr(group, "language", "python")
+        if group.behaviour is None or language != "python":
+            what = "a command" if group.behaviour is None else f"language = {language!r}"
             raise ScenarioError(scenario.where(f"agents[{k}]"), "the in-process engine runs "
-                                "Python behaviours only; this group has a command (use "
+                                f"Python behaviours only; this group has {what} (use "
                                 "--engine bus)")
         cls = load_behaviour(group.behaviour)
         for i in group.ids:

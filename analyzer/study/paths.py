@@ -184,8 +184,8 @@ def check_behaviours(scenario: Any) -> None:
     from shoal.agents.cli import load_behaviour
 
     for k, group in enumerate(scenario.agents):
-        if group.behaviour is None:
-            continue
+        if group.behaviour is None or getattr(group, "language", "python") != "python":
+            continue  # a command, or a packaged Rust behaviour: its own process checks it
         where = scenario.where(f"agents[{k}]")
         try:
             cls = load_behaviour(group.behaviour)
