@@ -225,6 +225,7 @@ SPECS: dict[str, MessageSpec] = {
             _o("mode", _mode),
             _o("sensors", c.array_of(c.string(64), 64), "the kind's sensor suite"),
             _o("params", _params, "the agent group's behaviour parameters"),
+            _o("kind_params", c.map_of(c.any_value(64), 64), "the kind's physical parameters"),
             _o("error", c.string(1024), "why the join was refused"),
         ), _post_join_reply),
         MessageSpec("sense", "sense/<id>", 256 * KiB, (

@@ -17,6 +17,7 @@ from typing import Any, Protocol
 
 import numpy as np
 from shoal.world.actions import Actions
+from shoal.world.kindinfo import kind_params
 from shoal.world.sensors.wire import sense_messages
 
 
@@ -128,6 +129,7 @@ class ModelEngine:
             "heading": float(b.agent_heading[agent_id]),
             "sensors": list(kind.sensors),
             "params": self._slot_params[agent_id],
+            "kind_params": kind_params(kind, self.model.sensors),
         }
 
     def sense_messages(self, ids: Sequence[int]) -> list[bytes]:

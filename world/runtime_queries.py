@@ -64,6 +64,7 @@ class QueryDesk:
         }
         if info.get("params"):
             reply["params"] = info["params"]
+        reply["kind_params"] = info["kind_params"]
         return reply
 
     def on_ctl(self, query: zenoh.Query) -> None:
