@@ -36,20 +36,20 @@ def test_absent_fields_mean_no_thrust_no_fins_no_dock_and_emitter_unchanged():
 @pytest.mark.parametrize(
     "bad,reason",
     [
-        ({"thrust": [math.nan, 0, 0]}, "thrust[0]: expected a finite number, got nan"),
-        ({"thrust": [0, math.inf, 0]}, "thrust[1]: expected a finite number, got inf"),
-        ({"fins": [0, -math.inf]}, "fins[1]: expected a finite number"),
-        ({"thrust": "full ahead"}, "thrust: expected a list of 3 numbers, got str"),
-        ({"thrust": [0, "1", 0]}, "thrust[1]: expected a number, got str"),
-        ({"thrust": [True, 0, 0]}, "thrust[0]: expected a number, got bool"),
-        ({"thrust": [0.0] * 1_000_000}, "thrust: expected 3 numbers, got 1000000 items"),
-        ({"fins": [0.1]}, "fins: expected 2 numbers, got 1 items"),
-        ({"emit": 1}, "emit: expected true or false, got int"),
-        ({"dock": 2.0}, "dock: expected an agent id"),
-        ({"dock": True}, "dock: expected an agent id"),
-        ({"dock": 9}, "dock: no agent 9"),
-        ({"dock": -2}, "dock: no agent -2"),
-        ({1: 0.5}, "action: keys must be strings"),
+        ({"thrust": [math.nan, 0, 0]}, "act.thrust[0]: expected a finite number, got nan"),
+        ({"thrust": [0, math.inf, 0]}, "act.thrust[1]: expected a finite number, got inf"),
+        ({"fins": [0, -math.inf]}, "act.fins[1]: expected a finite number"),
+        ({"thrust": "full ahead"}, "act.thrust: expected a list of 3 numbers, got str"),
+        ({"thrust": [0, "1", 0]}, "act.thrust[1]: expected a number, got str"),
+        ({"thrust": [True, 0, 0]}, "act.thrust[0]: expected a number, got bool"),
+        ({"thrust": [0.0] * 1_000_000}, "act.thrust: expected 3 numbers, got 1000000 items"),
+        ({"fins": [0.1]}, "act.fins: expected 2 numbers, got 1 items"),
+        ({"emit": 1}, "act.emit: expected true or false, got int"),
+        ({"dock": 2.0}, "act.dock: expected an agent id"),
+        ({"dock": True}, "act.dock: expected an agent id"),
+        ({"dock": 9}, "act.dock: no agent 9"),
+        ({"dock": -2}, "act.dock: no agent -2"),
+        ({1: 0.5}, "act: keys must be strings"),
     ],
 )
 def test_non_finite_and_wrongly_typed_values_reject_the_action_with_a_reason(bad, reason):
@@ -59,7 +59,7 @@ def test_non_finite_and_wrongly_typed_values_reject_the_action_with_a_reason(bad
 
 
 def test_not_a_map_is_rejected():
-    assert validate_action([0, 0, 0], 4) == (None, ["action: expected a map, got list"])
+    assert validate_action([0, 0, 0], 4) == (None, ["act: expected a map, got list"])
     assert validate_action(None, 4)[0] is None
 
 
@@ -68,13 +68,13 @@ def test_finite_out_of_range_values_are_clipped_with_a_note():
     assert fields.thrust == (1.0, -1.0, 0.5)
     assert fields.fins == (1.0, -1.0)
     assert len(problems) == 4
-    assert problems[0] == "thrust[0]: 2.5 is outside [-1, 1], clipped to 1.0"
+    assert problems[0] == "act.thrust[0]: 2.5 is outside [-1, 1], clipped to 1.0"
 
 
 def test_unknown_keys_are_noted_and_ignored():
     fields, problems = validate_action({"thrust": [0.1, 0, 0], "warp": 9}, 2)
     assert fields.thrust == (0.1, 0.0, 0.0)
-    assert problems == ["warp: unknown action key, ignored"]
+    assert problems == ["act.warp: unknown action key, ignored"]
 
 
 def test_numpy_values_are_accepted():
@@ -95,7 +95,7 @@ def test_buffer_latest_wins_rejected_keeps_earlier_and_take_resets():
     buffer = ActionBuffer(3)
     assert buffer.put(0, {"thrust": [0.1, 0, 0]}) == []
     assert buffer.put(0, {"thrust": [0.2, 0, 0], "emit": True}) == []
-    assert buffer.put(0, {"thrust": [math.nan, 0, 0]})[0].startswith("thrust[0]")
+    assert buffer.put(0, {"thrust": [math.nan, 0, 0]})[0].startswith("act.thrust[0]")
     assert buffer.put(2, {"fins": [0.5, 0]}) == []
     assert buffer.put(5, {})[0].startswith("agent id: no agent 5")
     assert len(buffer) == 2

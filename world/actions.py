@@ -130,33 +130,34 @@ def validate_action(fields: object, n_agents: int) -> tuple[ActionFields | None,
     """
     problems: list[str] = []
     if not isinstance(fields, Mapping):
-        return None, [f"action: expected a map, got {type(fields).__name__}"]
+        return None, [f"act: expected a map, got {type(fields).__name__}"]
     try:
         for key in fields:
             if not isinstance(key, str):
-                raise _Rejected(f"action: keys must be strings, got {key!r:.40}")
+                raise _Rejected(f"act: keys must be strings, got {key!r:.40}")
         for key in sorted(set(fields) - ACTION_KEYS - ENVELOPE_KEYS):
-            problems.append(f"{key:.40}: unknown action key, ignored")
+            problems.append(f"act.{key:.40}: unknown action key, ignored")
         thrust = (0.0, 0.0, 0.0)
         fins = (0.0, 0.0)
         emit = None
         dock = -1
         if "thrust" in fields:
-            thrust = _unit_vector("thrust", fields["thrust"], 3, problems)
+            thrust = _unit_vector("act.thrust", fields["thrust"], 3, problems)
         if "fins" in fields:
-            fins = _unit_vector("fins", fields["fins"], 2, problems)
+            fins = _unit_vector("act.fins", fields["fins"], 2, problems)
         if "emit" in fields:
             value = fields["emit"]
             if not isinstance(value, (bool, np.bool_)):
-                raise _Rejected(f"emit: expected true or false, got {type(value).__name__}")
+                raise _Rejected(f"act.emit: expected true or false, got {type(value).__name__}")
             emit = bool(value)
         if "dock" in fields and fields["dock"] is not None:
             value = fields["dock"]
             if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-                raise _Rejected(f"dock: expected an agent id (integer) or -1, got {value!r:.40}")
+                raise _Rejected(f"act.dock: expected an agent id (integer) or -1, "
+                                f"got {value!r:.40}")
             dock = int(value)
             if not -1 <= dock < n_agents:
-                raise _Rejected(f"dock: no agent {dock} (ids are 0..{n_agents - 1}, or -1)")
+                raise _Rejected(f"act.dock: no agent {dock} (ids are 0..{n_agents - 1}, or -1)")
     except _Rejected as rejected:
         return None, [str(rejected)]
     return ActionFields(thrust=thrust, fins=fins, emit=emit, dock=dock), problems
