@@ -81,14 +81,21 @@ class AnalyzerCore:
         self.ctx.add_events(int(msg["tick"]), events)
         return int(msg["tick"]), float(msg["time"]), events
 
-    def eval(self, data: bytes) -> None:
+    def eval(self, data: bytes, key_id: int | None = None) -> str | None:
+        """Take one ``eval/<id>`` report; the reason it was refused, or None.
+
+        ``key_id`` is the id of the key it came on, which the message's ``id`` must equal.
+        """
         try:
             msg = protocol.decode("eval", data)
+            if key_id is not None and msg["id"] != key_id:
+                raise ProtocolError(f"eval.id: {msg['id']} does not match the key's id {key_id}")
         except ProtocolError as exc:
             self._reject("eval", exc)
-            return
+            return str(exc)
         tick = int(msg["tick"])
         self.ctx.add_eval(int(msg["id"]), tick, tick * self.setup.cycle, msg["params"])
+        return None
 
     def links(self, data: bytes) -> LinkReport | None:
         try:

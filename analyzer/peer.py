@@ -46,6 +46,7 @@ class AnalyzerProcess:
         self.stop = threading.Event()
         self.world_stopped = False
         self.dropped = 0
+        self._answered: dict[int, int] = {}  # agent id -> tick of its last error/<id> answer
         self.declared: list[Any] = []
         self.metrics_pub: zenoh.Publisher | None = None
         self.new_links: list[LinkReport] = []
@@ -72,7 +73,8 @@ class AnalyzerProcess:
             if kind == "state" and self.inbox.qsize() > MAX_BACKLOG:
                 self.dropped += 1
                 return
-            put((kind, sample.payload.to_bytes(), monotonic()))
+            data = sample.payload.to_bytes()
+            put((kind, (str(sample.key_expr), data) if kind == "eval" else data, monotonic()))
         return callback
 
     def _on_token(self, sample: zenoh.Sample) -> None:
@@ -119,13 +121,38 @@ class AnalyzerProcess:
                 if any(e.get("type") == "stop" for e in events):
                     self.world_stopped = True
         elif kind == "eval":
-            core.eval(data)
+            self._eval(*data)
         elif kind == "links":
             report = core.links(data)
             if report is not None:
                 self.new_links.append(report)
         elif kind == "token":
             core.token(*data)
+
+    def _eval(self, key: str, data: bytes) -> None:
+        """Take an ``eval/<id>`` report; a refused one is answered on ``error/<id>``.
+
+        As the world and the router answer the messages they refuse (SPEC §6): at most one
+        answer per agent per tick, none when the key names no agent.
+        """
+        try:
+            agent_id: int | None = keys.parse_id(key, "eval")
+        except protocol.ProtocolError:  # a key with no valid id: logged, nobody to answer
+            agent_id = None
+        reason = self.core.eval(data, agent_id)
+        if reason is None or agent_id is None:
+            return
+        tick = self.core.last_tick or 0
+        if self._answered.get(agent_id) == tick:
+            return
+        self._answered[agent_id] = tick
+        message = {"v": 1, "id": agent_id, "tick": tick, "key": key[:512],
+                   "reason": reason[:1024]}
+        try:
+            self.session.put(keys.error(self.sim, agent_id), protocol.encode("error", message),
+                             encoding=ENCODING, congestion_control=zenoh.CongestionControl.DROP)
+        except Exception as exc:  # noqa: BLE001 - a diagnostic must not stop the analyzer
+            log.warning("analyzer: could not answer a refused eval: %s", exc)
 
     def _tick(self, result: TickResult) -> None:
         if self.first_tick is None:
