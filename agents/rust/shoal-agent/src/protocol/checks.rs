@@ -114,12 +114,17 @@ fn items<'a>(value: &'a Value, max: usize, what: &str, path: &str) -> Result<&'a
     Ok(list)
 }
 
+/// Check every item; the item's own index goes into the path only when it fails (formatting a
+/// path per element cost more than the checks themselves).
 fn each(list: &[Value], path: &str, f: impl Fn(&Value, &str) -> Result<Value>) -> Result<Value> {
-    list.iter()
-        .enumerate()
-        .map(|(i, x)| f(x, &format!("{path}[{i}]")))
-        .collect::<Result<Vec<_>>>()
-        .map(Value::Array)
+    let mut out = Vec::with_capacity(list.len());
+    for (i, x) in list.iter().enumerate() {
+        match f(x, path) {
+            Ok(v) => out.push(v),
+            Err(_) => return Err(f(x, &format!("{path}[{i}]")).expect_err("fails again")),
+        }
+    }
+    Ok(Value::Array(out))
 }
 
 /// The keys of a free-form map must be strings (of at most `max_key` characters).
@@ -209,16 +214,8 @@ impl Check {
                 each(list, path, |x, p| integer(x, *lo, *hi, p))
             }
             Check::ArrayOf(item, max) => {
-                // the item's own path is the array's; an item that fails is named by index
                 let list = items(value, *max, "an array", path)?;
-                list.iter()
-                    .enumerate()
-                    .map(|(i, x)| {
-                        item.check(x, path)
-                            .or_else(|_| item.check(x, &format!("{path}[{i}]")))
-                    })
-                    .collect::<Result<Vec<_>>>()
-                    .map(Value::Array)
+                each(list, path, |x, p| item.check(x, p))
             }
             Check::MapOf(item, max, max_key) => {
                 let Value::Map(map) = value else {

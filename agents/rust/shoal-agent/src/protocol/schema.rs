@@ -194,20 +194,26 @@ pub fn check_sensors(value: &Value, path: &str) -> Result<Value> {
         return Err(super::checks::fail(path, "a map of sensor readings", value));
     };
     let known = sensor_fields();
-    let mut out: Vec<(Value, Value)> = Vec::with_capacity(map.len());
+    let mut out: Vec<(usize, Value, Value)> = Vec::with_capacity(map.len());
     for (key, item) in map {
         let Some(name) = key.as_str() else {
             return Err(ProtocolError(format!("{path}: sensor names must be strings")));
         };
-        let item_path = format!("{path}.{name}");
+        let item_path = || format!("{path}.{name}");
         match known.iter().position(|(k, _)| *k == name) {
-            Some(i) => out.push((key.clone(), known[i].1.check(item, &item_path)?)),
+            Some(i) => {
+                let rule = &known[i].1;
+                // the reason's path is formatted only for a failure (see checks::each)
+                let value = rule.check(item, path).or_else(|_| rule.check(item, &item_path()))?;
+                out.push((i, key.clone(), value));
+            }
             None => {
-                Any(MAX_BEAMS).check(item, &item_path)?;
+                Any(MAX_BEAMS).check(item, &item_path())?;
             }
         }
     }
-    out.sort_by_key(|(k, _)| known.iter().position(|(n, _)| Some(*n) == k.as_str()));
+    out.sort_by_key(|(i, ..)| *i);
+    let out: Vec<(Value, Value)> = out.into_iter().map(|(_, k, v)| (k, v)).collect();
     let count = |name: &str| {
         out.iter()
             .find(|(k, _)| k.as_str() == Some(name))
@@ -233,16 +239,16 @@ impl MessageSpec {
         check_version(kind, get(msg, "v"))?;
         let mut out = Vec::with_capacity(self.fields.len());
         for field in &self.fields {
-            let path = format!("{kind}.{}", field.name);
+            let path = || format!("{kind}.{}", field.name);
             match get(msg, field.name) {
-                None if field.required => return Err(ProtocolError(format!("{path}: required"))),
+                None if field.required => return Err(ProtocolError(format!("{}: required", path()))),
                 None => continue,
                 Some(Value::Nil) if !field.required => continue, // nil means absent (None)
                 Some(value) => {
                     let checked = if self.sensors && field.name == "sensors" {
-                        check_sensors(value, &path)?
+                        check_sensors(value, &path())?
                     } else {
-                        field.check.check(value, &path)?
+                        field.check.check(value, kind).or_else(|_| field.check.check(value, &path()))?
                     };
                     out.push((Value::from(field.name), checked));
                 }
