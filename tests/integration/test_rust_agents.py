@@ -11,7 +11,14 @@ import subprocess
 import time
 
 import pytest
-from launcher_support import REPO, EventWatcher, LauncherProcess, env_for, free_port
+from launcher_support import (
+    REPO,
+    EventWatcher,
+    LauncherProcess,
+    env_for,
+    free_port,
+    small_scenario,
+)
 from rust_support import rust_binary
 from test_protocol_conform import run_pair
 
@@ -19,80 +26,43 @@ from shoal import rust
 
 pytestmark = pytest.mark.integration
 
-MIXED = """
-[simulation]
-name = "{sim}"
-seed = 11
-duration = 60.0
-
-[clock]
-mode = "lockstep"
-cycle = 0.01
-lockstep_timeout = 2.0
-join_timeout = 60.0
-
-[features]
-collision = true
-currents = false
-contaminants = false
-slick = false
-surface = true
-docking = false
-
-[terrain]
-kind = "random"
-size = [64.0, 64.0]
-resolution = 33
-roughness = 0.5
-depth = 30.0
-relief = 10.0
-
-[sensors.signal]
-max_range = 80.0
-
-[kinds.explorer]
-mass = 20.0
-radius = 0.4
-buoyancy = 0.01
-speed_max = 1.5
-emits_signal = true
-sensors = ["pressure", "compass", "sonar"]
-
-[kinds.supporter]
-mass = 15.0
-radius = 0.35
-buoyancy = 0.01
-speed_max = 2.0
-sensors = ["pressure", "compass", "sonar", "signal"]
-
-[[agents]]
-kind = "explorer"
-language = "rust"
-count = 1
-placement = {{ kind = "point", pos = [32.0, 32.0, -10.0], heading = 0.0 }}
-
-[[agents]]
-kind = "supporter"
-language = "rust"
-count = {rust_supporters}
-placement = {{ kind = "random_box", min = [22.0, 22.0, -14.0], max = [42.0, 42.0, -6.0] }}
-params = {{ range = 8.0, tolerance = 1.0 }}
-
+PYTHON_SUPPORTERS = """
 [[agents]]
 kind = "supporter"
 behaviour = "shoal.agents.supporter:Supporter"
-count = {python_supporters}
+count = {count}
 placement = {{ kind = "random_box", min = [22.0, 22.0, -14.0], max = [42.0, 42.0, -6.0] }}
 params = {{ range = 8.0, tolerance = 1.0, variant = "sphere" }}
-{extra}
 """
 
 
 def mixed(tmp_path, sim, *, rust_supporters=5, python_supporters=5, extra=""):
-    path = tmp_path / f"{sim}.toml"
-    path.write_text(MIXED.format(sim=sim, rust_supporters=rust_supporters,
-                                 python_supporters=python_supporters, extra=extra))
+    """The launcher tests' small scenario with a Rust Explorer, then Rust, then Python
+    Supporters (ids 0; 1..R; R+1..R+P)."""
+    path = small_scenario(tmp_path / f"{sim}.toml", sim, supporters=rust_supporters,
+                          supporter="RUST", extra=PYTHON_SUPPORTERS.format(
+                              count=python_supporters) + extra)
+    text = path.read_text()
+    for python in ('"shoal.agents.explorer:Explorer"', '"RUST"'):
+        text = text.replace(f"behaviour = {python}", 'language = "rust"', 1)
+    path.write_text(text)
     return path
+
+
+def run_watched(tmp_path, sim, path, watcher_cls, *args):
+    """``shoal run`` of ``path`` (no analyzer, no router) with a watcher; it must exit 0."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    run = LauncherProcess([str(path), "--listen", endpoint, "--no-analyzer", "--no-router",
+                           *args], tmp_path)
+    watcher = watcher_cls(sim, endpoint)
+    try:
+        code = run.wait(240)
+        time.sleep(0.3)
+    finally:
+        watcher.close()
+    out = "\n".join(run.lines)
+    assert code == 0, out + run.stderr
+    return run, out, watcher
 
 
 @pytest.mark.parametrize("binary", ["shoal-supporter", "shoal-explorer"])
@@ -142,17 +112,8 @@ def test_a_mixed_swarm_runs_in_lockstep_and_every_agent_acts_every_tick(tmp_path
     """A Rust Explorer, five Rust and five Python Supporters from `shoal run`."""
     rust_binary()
     ticks = 300
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    run = LauncherProcess([str(mixed(tmp_path, "rmixed")), "--listen", endpoint, "--ticks",
-                           str(ticks), "--no-analyzer", "--no-router"], tmp_path)
-    acts = ActWatcher("rmixed", endpoint)
-    try:
-        code = run.wait(240)
-        time.sleep(0.3)
-    finally:
-        acts.close()
-    out = "\n".join(run.lines)
-    assert code == 0, out + run.stderr
+    run, out, acts = run_watched(tmp_path, "rmixed", mixed(tmp_path, "rmixed"), ActWatcher,
+                                 "--ticks", str(ticks))
     assert "11 agents in 11 processes" in out
     summary = run.wait_for_line("stopped at tick", 5)
     assert f"stopped at tick {ticks}" in summary
@@ -199,17 +160,8 @@ def test_sigkill_of_a_rust_agent_and_of_a_host_are_deaths_within_one_cycle(tmp_p
     rust_binary()
     faults = "\n[[faults]]\nat = 1.0\nkill = [0]\n\n[[faults]]\nat = 2.0\nkill = [3]\n"
     path = mixed(tmp_path, "rkill", rust_supporters=3, python_supporters=1, extra=faults)
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    run = LauncherProcess([str(path), "--listen", endpoint, "--ticks", "300", "--per-process",
-                           "3", "--no-analyzer", "--no-router"], tmp_path)
-    watcher = EventWatcher("rkill", endpoint)
-    try:
-        code = run.wait(180)
-        time.sleep(0.2)
-    finally:
-        watcher.close()
-    out = "\n".join(run.lines)
-    assert code == 0, out + run.stderr
+    _, out, watcher = run_watched(tmp_path, "rkill", path, EventWatcher, "--ticks", "300",
+                                  "--per-process", "3")
     assert "5 agents in 3 processes" in out
     deaths = {e["id"]: e for e in watcher.events if e.get("type") == "death"}
     assert set(deaths) == {0, 1, 2, 3}, deaths
