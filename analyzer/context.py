@@ -42,6 +42,7 @@ class Setup:
     sensors: Mapping[str, Any] = field(default_factory=lambda: _EMPTY)
     kinds: Mapping[str, Mapping[str, Any]] = field(default_factory=lambda: _EMPTY)
     ticks: int | None = None
+    label: str = ""  # the scenario file as errors name it
 
     @property
     def n_agents(self) -> int:
@@ -73,6 +74,7 @@ class Setup:
             sensors=scenario.sensors,
             kinds=scenario.kinds,
             ticks=scenario.simulation.total_ticks(float(scenario.clock.cycle)),
+            label=str(getattr(scenario, "label", "")),
         )
 
 

@@ -46,7 +46,8 @@ class AnalyzerCore:
     def __init__(self, setup: Setup, metrics: list[Metric] | None = None) -> None:
         self.setup = setup
         self.ctx = Context(setup.n_agents)
-        self.metrics = load_metrics(setup) if metrics is None else metrics
+        where = f"{setup.label}: metrics" if setup.label else "metrics"
+        self.metrics = load_metrics(setup, where=where) if metrics is None else metrics
         self.rejected = 0
         self.ticks = 0
         self.last_tick: int | None = None

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 from shoal.protocol import keys
 
 from shoal import net, protocol
+from shoal.argtypes import PORT, SEED
 from shoal.errors import ShoalError
 
 READY_TIMEOUT = 30.0
@@ -106,8 +107,8 @@ def _add_viewer_flags(p: argparse.ArgumentParser) -> None:
     g.add_argument("--save", metavar="FILE.rrd", default=None, help="record to an .rrd file")
     g.add_argument("--web", action="store_true",
                    help="serve the web viewer (gRPC + web server, no browser opened)")
-    g.add_argument("--grpc-port", type=int, default=9876, metavar="PORT")
-    g.add_argument("--web-port", type=int, default=9090, metavar="PORT")
+    g.add_argument("--grpc-port", type=PORT, default=9876, metavar="PORT")
+    g.add_argument("--web-port", type=PORT, default=9090, metavar="PORT")
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -124,7 +125,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--runs", metavar="ROOT", default="runs",
                    help="folder for new run folders (default: runs)")
     p.add_argument("--no-log", action="store_true", help="keep no run log")
-    p.add_argument("--seed", type=int, default=None,
+    p.add_argument("--seed", type=SEED, default=None,
                    help="accepted for symmetry with the world (the analyzer draws no numbers)")
     p.add_argument("--quiet", action="store_true", help="no start/stop lines on stdout")
     _add_viewer_flags(p)

@@ -54,8 +54,9 @@ LAYOUT_VERSION = 1
 
 def new_run_dir(sim: str, root: str | Path = "runs") -> Path:
     """A fresh folder ``<root>/<sim>-<UTC timestamp>`` (a suffix ``-2``... if it exists)."""
-    stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
-    base = Path(root) / f"{sim}-{stamp}"
+    from shoal.runstate import run_folder_name
+
+    base = Path(root) / run_folder_name(sim)
     path, k = base, 1
     while path.exists():
         k += 1

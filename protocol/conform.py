@@ -259,13 +259,15 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def _arguments(parser: argparse.ArgumentParser) -> None:
     from shoal import net
+    from shoal.argtypes import AGENT_ID, count, seconds
 
-    parser.add_argument("--ticks", type=int, default=10, help="sense/act exchanges (default 10)")
-    parser.add_argument("--timeout", type=float, default=20.0,
+    parser.add_argument("--ticks", type=count(1), default=10,
+                        help="sense/act exchanges (default 10)")
+    parser.add_argument("--timeout", type=seconds(0.0, open_low=True), default=20.0,
                         help="seconds to wait for the join and the token (default 20)")
-    parser.add_argument("--tick-timeout", type=float, default=2.0,
+    parser.add_argument("--tick-timeout", type=seconds(0.0, open_low=True), default=2.0,
                         help="seconds to wait for each act (default 2)")
-    parser.add_argument("--id", type=int, default=None,
+    parser.add_argument("--id", type=AGENT_ID, default=None,
                         help="id to assign when the join asks for none (default 0)")
     parser.add_argument("--sensors", default="",
                         help=f"comma-separated suite to send (default {','.join(SENSOR_SUITE)})")

@@ -25,7 +25,7 @@ MAX_EMITTERS = 4096
 MAX_TX_DATA = 4096
 MODES = ("lockstep", "realtime")
 MEDIA = ("acoustic", "optical")
-CTL_COMMANDS = ("status", "pause", "resume", "step", "stop", "set")
+CTL_COMMANDS = ("status", "start", "pause", "resume", "step", "stop", "set")
 
 KiB = 1024
 MiB = 1024 * KiB

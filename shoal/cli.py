@@ -11,11 +11,14 @@ import argparse
 import importlib
 import sys
 
-# The module behind each subcommand, in the order ``--help`` lists them. A command imports only
-# its own module (the router's scipy alone costs most of a second), so that a launch with one
-# process per agent stays quick; ``--help`` imports them all.
+# The module behind each subcommand (``module`` exposes ``add_parser``; ``module:function``
+# names another registration function), in the order ``--help`` lists them. A command imports
+# only its own module (the router's scipy alone costs most of a second), so that a launch with
+# one process per agent stays quick; ``shoal --help`` imports none of them (see HELP).
 COMMANDS: dict[str, str] = {
-    "run": "shoal.launcher",
+    "run": "shoal.launcher_cli",
+    "check": "shoal.preflight",
+    "scenarios": "shoal.preflight:add_scenarios_parser",
     "world": "shoal.world.process",
     "agent": "shoal.agents.cli",
     "router": "shoal.router.process",
@@ -30,13 +33,26 @@ COMMANDS: dict[str, str] = {
     "evolve": "shoal.analyzer.study.cli",
 }
 
+HELP: dict[str, str] = {
+    "run": "launch a scenario: world, router, analyzer and every agent",
+    "check": "validate a scenario and summarise it (a dry run: nothing is started)",
+    "scenarios": "list the packaged scenarios",
+    "world": "run the world process for a scenario",
+    "agent": "run a Python agent (or a host of several) against a running world",
+    "router": "run the channel-model router for a scenario",
+    "analyze": "compute live metrics, log the run, show rerun",
+    "analyzer": "compute live metrics, log the run, show rerun",
+    "view": "show a running simulation in rerun",
+    "ctl": "pause, resume, step, stop or inspect a running world",
+    "kill": "kill a running agent's process (fault injection)",
+    "conform": "check a running agent of any language against protocol/SPEC.md",
+}
+"""One line per command for ``shoal --help`` (each command's own parser has the full text)."""
 
-def _modules_for(argv: list[str]) -> list[str]:
-    """The command modules needed to parse ``argv``: one for a known command, else all."""
-    first = next((word for word in argv if not word.startswith("-")), None)
-    if first in COMMANDS and "--version" not in argv:
-        return [COMMANDS[first]]
-    return list(dict.fromkeys(COMMANDS.values()))
+
+def _register(name: str, subparsers: argparse._SubParsersAction) -> None:
+    module, _, function = COMMANDS[name].partition(":")
+    getattr(importlib.import_module(module), function or "add_parser")(subparsers)
 
 
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
@@ -51,8 +67,13 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
 
     parser.add_argument("--version", action="version", version=f"shoal {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in _modules_for([] if argv is None else argv):
-        importlib.import_module(name).add_parser(subparsers)
+    words = [] if argv is None else argv
+    first = next((word for word in words if not word.startswith("-")), None)
+    if first in COMMANDS:
+        _register(first, subparsers)
+    else:  # top-level help or an unknown command: names and one line each, nothing imported
+        for name, text in HELP.items():
+            subparsers.add_parser(name, help=text, add_help=False)
     return parser
 
 

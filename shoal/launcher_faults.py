@@ -87,3 +87,40 @@ def wait_alive_at_most(status: Status, expected: int, timeout: float) -> bool:
             return True
         time.sleep(0.005)
     return False
+
+
+def lockstep_faults(self: Any) -> None:
+    """Pause, step to each fault's exact tick, kill, wait for the deaths, resume.
+
+    ``self`` is the :class:`~shoal.launcher.Launcher` (its ctl, faults, progress).
+    """
+    if not self.command({"cmd": "pause"}):
+        return
+    try:
+        while self.faults and not self.stop_event.is_set():
+            fault = self.faults[0]
+            target = fault_tick(fault.at, self.dt)
+            if self.total_ticks is not None and target >= self.total_ticks:
+                self.faults.clear()  # the run ends first
+                break
+            tick = step_to(target, self.status, self.command,
+                           stopped=self.stop_event.is_set, seen=lambda st: _show(self, st))
+            if tick is None or self.stop_event.is_set():
+                break
+            self.started = True
+            self.faults.pop(0)
+            alive = int((self.status() or {}).get("alive", 0))
+            victims = {i for t in fault.kill if isinstance(t, int)
+                       for i in (self._by_id[t].ids if t in self._by_id else ())
+                       if self._by_id[i].running}
+            self.progress.say(self.execute(fault, tick * self.dt, tick))
+            wait_alive_at_most(self.status, alive - len(victims), 2.0)
+    finally:
+        self.command({"cmd": "resume"})
+
+
+def _show(self: Any, status: dict[str, Any]) -> None:
+    status = dict(self._fresh(status), paused=False)  # paused only between fault steps
+    if status.get("started"):
+        self.last_status = status
+    self.progress.ticks(int(status.get("tick", 0)), self.total_ticks, status)

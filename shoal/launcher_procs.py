@@ -51,6 +51,7 @@ class Component:
     stopping: bool = False  # asked to stop by the launcher
     forced: bool = False  # needed SIGKILL to stop
     started_at: float = 0.0
+    ready: bytes | None = None  # what it prints on stdout once ready (None: says nothing)
     env: dict[str, str] | None = field(default=None, repr=False)
 
     @property

@@ -1,7 +1,14 @@
-"""The launcher's progress display: one refreshing line on a terminal, periodic lines otherwise.
+"""The launcher's progress display, drawn by rich: a bar with percentage, elapsed time and ETA.
 
-The figures come from the world's ``world/ctl`` status (polled a few times a second, so the
-display costs the world nothing per tick): tick, simulated time, alive agents, cycle rate.
+On a terminal it is one live line (``rich.progress``) under the lines that stay (start-up,
+faults, the summary); otherwise (a pipe, a log file, CI) the same figures are printed as a plain
+line every ``every`` seconds. Either way rich's task keeps the counts, so the percentage and the
+ETA (from rich's speed estimate over the last ticks) are the same in both. rich was chosen over
+tqdm because its live display keeps lines printed above it intact and it has no extra deps here.
+
+The figures come from the world's ``world/ctl`` status and ``world/clock`` (polled a few times
+a second, so the display costs the world nothing per tick): tick, simulated time, alive agents,
+cycle rate.
 """
 
 from __future__ import annotations
@@ -9,28 +16,39 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Mapping
+from datetime import timedelta
 from typing import Any, TextIO
 
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    TaskProgressColumn,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+from rich.progress import Progress as RichProgress
 
-def format_progress(status: Mapping[str, Any], total_ticks: int | None) -> str:
-    """``tick 1200/6000  t 12.00 s  alive 11/11  1012 cycles/s`` from a ctl status."""
-    tick = int(status.get("tick", 0))
-    total = f"/{total_ticks}" if total_ticks else ""
-    parts = [f"tick {tick}{total}", f"t {float(status.get('time', 0.0)):.2f} s"]
+
+def format_status(status: Mapping[str, Any]) -> str:
+    """``t 12.00 s  alive 11/11  1012 cycles/s`` from a ctl status (the fields beside the bar)."""
+    parts = [f"t {float(status.get('time', 0.0)):.2f} s"]
     if "alive" in status:
         parts.append(f"alive {status['alive']}/{status.get('agents', '?')}")
     rate = status.get("cycle_rate")
-    if rate is not None:
+    if rate:
         parts.append(f"{float(rate):.0f} cycles/s")
     if status.get("paused"):
         parts.append("paused")
-    elif not status.get("started", True):
-        parts.append(f"waiting for joins ({status.get('joined', 0)}/{status.get('agents', '?')})")
     return "  ".join(parts)
 
 
+def _clock(seconds: float | None) -> str:
+    return "-:--:--" if seconds is None else str(timedelta(seconds=int(seconds)))
+
+
 class Progress:
-    """Prints progress lines: ``\\r``-refreshed on a TTY, one every ``every`` seconds otherwise."""
+    """Progress of one run: ``starting`` lines, then ``ticks``; ``say`` for lines that stay."""
 
     def __init__(self, out: TextIO | None = None, *, every: float = 2.0,
                  quiet: bool = False) -> None:
@@ -39,37 +57,75 @@ class Progress:
         self.every = every
         self.quiet = quiet
         self._last = -1e9
-        self._width = 0
+        self._last_start = ""
+        live = self.tty and not quiet
+        self.bar = RichProgress(
+            TextColumn("{task.description}"), BarColumn(), TaskProgressColumn(),
+            TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+            TextColumn("{task.fields[info]}"),
+            console=Console(file=self.out, force_terminal=live or None), disable=not live,
+            transient=False, refresh_per_second=4)
+        self.task: Any = None
+        self._live = False
 
-    def restart(self) -> None:
-        """Print the next non-TTY update at once."""
-        self._last = -1e9
+    def _console_print(self, line: str) -> None:
+        if self._live:
+            self.bar.console.print(line, markup=False, highlight=False, soft_wrap=True)
+        else:
+            self.out.write(line + "\n")
+            self.out.flush()
 
-    def update(self, line: str) -> None:
+    def starting(self, line: str) -> None:
+        """A start-up line: refreshed in place on a terminal, every few seconds otherwise."""
         if self.quiet:
             return
         if self.tty:
-            pad = max(0, self._width - len(line))
-            self.out.write("\r" + line + " " * pad)
+            self.out.write("\r" + line[:150].ljust(len(self._last_start)))
             self.out.flush()
-            self._width = len(line)
+            self._last_start = line[:150]
             return
+        self._periodic(line)
+
+    def _periodic(self, line: str) -> None:
         now = time.monotonic()
         if now - self._last >= self.every:
             self._last = now
-            self.say(line)
+            self._console_print(line)
+
+    def ticks(self, tick: int, total: int | None, status: Mapping[str, Any]) -> None:
+        """The run is at ``tick`` of ``total``."""
+        if self.quiet:
+            return
+        info = format_status(status)
+        if self.task is None:
+            self._end_starting()
+            self.task = self.bar.add_task("tick", total=total, info=info)
+            if self.tty:
+                self.bar.start()
+                self._live = True
+            self._last = -1e9
+        self.bar.update(self.task, completed=tick, info=info,
+                        description=f"tick {tick}" + (f"/{total}" if total else ""))
+        if not self.tty:
+            task = self.bar.tasks[0]
+            pct = f"  {task.percentage:3.0f}%" if total else ""
+            self._periodic(f"tick {tick}{f'/{total}' if total else ''}{pct}  {info}  elapsed "
+                           f"{_clock(task.elapsed)}  ETA {_clock(task.time_remaining)}")
+
+    def _end_starting(self) -> None:
+        if self.tty and self._last_start:
+            self.out.write("\r" + " " * len(self._last_start) + "\r")
+            self.out.flush()
+            self._last_start = ""
 
     def say(self, line: str) -> None:
-        """A line that stays (also breaks a refreshing line on a TTY)."""
-        if self.tty and self._width:
-            self.out.write("\n")
-            self._width = 0
-        self.out.write(line + "\n")
-        self.out.flush()
+        """A line that stays (printed above the live bar on a terminal)."""
+        self._end_starting()
+        self._console_print(line)
 
-    def finish(self, line: str | None = None) -> None:
-        if self.tty and self._width:
-            self.out.write("\n")
-            self._width = 0
-        if line and not self.quiet:
-            self.say(line)
+    def finish(self) -> None:
+        """Stop the live display (its last frame stays on screen)."""
+        self._end_starting()
+        if self._live:
+            self.bar.stop()
+            self._live = False

@@ -229,6 +229,47 @@ def port_free(port: int, host: str = LOOPBACK) -> bool:
     return True
 
 
+def report_bound_ports(config: zenoh.Config) -> None:
+    """Let a session that listens on port 0 tell which port it got (see :func:`bound_endpoints`).
+
+    The kernel picks the port when Zenoh binds it, so two runs started at once never race for
+    one; the session's own admin space (read-only) is the only place the bound port shows.
+    """
+    try:
+        listen = json.loads(config.get_json("listen/endpoints")) or []
+    except (zenoh.ZError, ValueError):
+        return
+    if isinstance(listen, dict):  # per-mode form {peer: [...], router: [...]}
+        listen = [e for v in listen.values() for e in (v or [])]
+    if any(str(e).split("#")[0].endswith(":0") for e in listen):
+        _set(config, "adminspace/enabled", True)
+
+
+def bound_endpoints(session: zenoh.Session, config: zenoh.Config) -> list[str]:
+    """The endpoints ``session`` (opened with ``config``) listens on, with the bound ports.
+
+    Read from the session's admin space when :func:`report_bound_ports` enabled it (an endpoint
+    with port 0); otherwise the configured endpoints are the bound ones.
+    """
+    try:
+        listen = json.loads(config.get_json("listen/endpoints")) or []
+        admin = json.loads(config.get_json("adminspace/enabled"))
+    except (zenoh.ZError, ValueError):
+        return []
+    if isinstance(listen, dict):
+        listen = [e for v in listen.values() for e in (v or [])]
+    if admin:
+        try:
+            for reply in session.get(f"@/{session.info.zid()}/*", timeout=2.0):
+                if reply.ok is not None:
+                    info = json.loads(reply.ok.payload.to_bytes())
+                    if isinstance(info, dict) and info.get("locators"):
+                        return [str(x) for x in info["locators"]]
+        except (zenoh.ZError, ValueError):
+            pass
+    return [str(e) for e in listen]
+
+
 def free_port(host: str = LOOPBACK) -> int:
     """A TCP port the kernel says is free now (bind port 0)."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:

@@ -51,7 +51,8 @@ def test_member_follows_the_run_state_endpoint():
 
     from shoal.runstate import RunState, remove_run_state, write_run_state
 
-    write_run_state(RunState(sim="s1", launcher=os.getpid(), endpoint="tcp/127.0.0.1:12345"))
+    state = RunState(sim="s1", launcher=os.getpid(), endpoint="tcp/127.0.0.1:12345")
+    write_run_state(state)
     try:
         assert get(session_config(parse("--sim", "s1")), "connect/endpoints") == [
             "tcp/127.0.0.1:12345"
@@ -60,7 +61,7 @@ def test_member_follows_the_run_state_endpoint():
             "tcp/127.0.0.1:12345"
         ]
     finally:
-        remove_run_state("s1", os.getpid())
+        remove_run_state(state)
 
 
 def test_discover_turns_multicast_on_and_listens_on_all_interfaces():

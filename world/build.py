@@ -43,8 +43,12 @@ def build_terrain(scenario: Scenario) -> Terrain:
                                rng=stream(scenario.simulation.seed, "terrain"))
 
 
-def build_model(scenario: Scenario, *, terrain: Terrain | None = None) -> Model:
-    """The frozen :class:`Model` the scenario describes (``terrain`` reuses a built one)."""
+def build_model(scenario: Scenario, *, terrain: Terrain | None = None,
+                warm: bool = True) -> Model:
+    """The frozen :class:`Model` the scenario describes (``terrain`` reuses a built one).
+
+    ``warm=False`` skips compiling the sensor kernels (``shoal check`` only validates).
+    """
     seed = scenario.simulation.seed
     features = scenario.features
     terrain = terrain if terrain is not None else build_terrain(scenario)
@@ -67,7 +71,8 @@ def build_model(scenario: Scenario, *, terrain: Terrain | None = None) -> Model:
             slick = parsed_slick
     sensors = SensorModel.from_config(dict(scenario.sensors), kinds,
                                       where=scenario.where("sensors"))
-    warm_up()  # compile or load the sensor kernels now, not in the first tick
+    if warm:
+        warm_up()  # compile or load the sensor kernels now, not in the first tick
     return Model(dt=scenario.clock.cycle, gravity=scenario.world.gravity, terrain=terrain,
                  water=water, bodies=bodies, collision=collision, contaminants=contaminants,
                  slick=slick, sensors=sensors, features=features)

@@ -100,6 +100,7 @@ class WorldProcess:
         self._acts: Any = None  # lockstep: the act subscriber's FIFO channel
         self._wake_key = f"{self.prefix}/act/wake"
         self.waker: Waker | None = None
+        self.wait_for_go = False  # --wait-go: see wait_go
 
     # -- set-up ------------------------------------------------------------------------------
     def declare(self) -> None:
@@ -321,9 +322,22 @@ class WorldProcess:
                 self._drain_acts(None)  # keep the queue short; these acts are late or early
         self.pacer.restart()
 
+    def wait_go(self) -> None:
+        """A ``--wait-go`` world: answer joins and ctl, but wait for ``ctl start`` (or stop).
+
+        The launcher starts the world first, then the router, analyzer and agents, and says go
+        once every one of them is ready: the join timeout and the clock start only then, so a
+        slow start-up (a cold kernel cache) cannot eat into them.
+        """
+        while not (self.ctl.go.is_set() or self.stop_event.is_set()
+                   or self.ctl.stop_requested.is_set()):
+            self.ctl.go.wait(0.05)
+
     def run(self) -> int:
         """Wait for joins, then cycle until stopped; always publishes the final clock."""
         try:
+            if self.wait_for_go:
+                self.wait_go()
             self.roster.wait_all_ready(self.settings.join_timeout, self.stop_event)
             absent = [i for i in range(self.engine.n_agents) if not self.roster.joined[i]]
             self.engine.set_alive(absent, False)  # a slot nobody took has no live body
@@ -411,11 +425,19 @@ def install_signal_handlers(stop: Callable[[], None]) -> None:
 
 
 def serve(engine: Engine, settings: ClockSettings, config: zenoh.Config,
-          on_ready: Callable[[WorldProcess], None] | None = None) -> int:
-    """Open a session, run the world until it stops, close everything; return the exit code."""
+          on_ready: Callable[[WorldProcess], None] | None = None, *,
+          wait_go: bool = False) -> int:
+    """Open a session, run the world until it stops, close everything; return the exit code.
+
+    ``wait_go``: tick only after a ``ctl start`` (see :meth:`WorldProcess.wait_go`).
+    """
+    from shoal import net
+
     zenoh.init_log_from_env_or("error")
+    net.report_bound_ports(config)
     session = zenoh.open(config)
     world = WorldProcess(engine, settings, session)
+    world.wait_for_go = wait_go
     try:
         install_signal_handlers(world.request_stop)
         world.declare()
@@ -452,11 +474,13 @@ def settings_for(scenario: Any, *, sim: str | None = None, mode: str | None = No
 def main(scenario: str | None = None, *, sim: str | None = None, mode: str | None = None,
          cycle: float | None = None, seed: int | None = None, ticks: int | None = None,
          lockstep_timeout: float | None = None, join_timeout: float | None = None,
-         config: zenoh.Config | None = None, quiet: bool = False) -> int:
+         config: zenoh.Config | None = None, quiet: bool = False, wait_go: bool = False) -> int:
     """Run the world for ``scenario`` (a path or packaged name; None: the default scenario).
 
     ``cycle`` overrides ``[clock] cycle`` (the simulated dt and the realtime period), ``seed``
-    the scenario seed, ``ticks`` the run length (default: the scenario's duration).
+    the scenario seed, ``ticks`` the run length (default: the scenario's duration);
+    ``wait_go`` holds the clock until ``ctl start``. The first line on stdout says where the
+    world listens (the port the kernel gave it when the endpoint asked for port 0).
     """
     import dataclasses
 
@@ -490,9 +514,15 @@ def main(scenario: str | None = None, *, sim: str | None = None, mode: str | Non
         config = net.default_config()
 
     def announce(world: WorldProcess) -> None:
+        from shoal import net
+
+        endpoints = net.bound_endpoints(world.session, config)
+        print(f"world {settings.sim}: listening on {' '.join(endpoints) or '(nothing)'}",
+              flush=True)
         if not quiet:
+            waits = "the launcher's go, then " if wait_go else ""
             print(f"world {settings.sim}: {engine.n_agents} agents, {settings.mode}, "
-                  f"dt {engine.dt:g} s, {settings.max_ticks} ticks; waiting for joins "
+                  f"dt {engine.dt:g} s, {settings.max_ticks} ticks; waiting for {waits}joins "
                   f"(up to {settings.join_timeout:g} s)", flush=True)
 
     world_box: list[WorldProcess] = []
@@ -501,12 +531,13 @@ def main(scenario: str | None = None, *, sim: str | None = None, mode: str | Non
         world_box.append(world)
         announce(world)
 
-    code = serve(engine, settings, config, on_ready=ready)
+    code = serve(engine, settings, config, on_ready=ready, wait_go=wait_go)
     if world_box and not quiet:
         st = world_box[0].status()
         print(f"world {settings.sim}: stopped at tick {st['tick']} after {st['cycles']} cycles, "
               f"{st['mean_cycle_rate']:.1f} cycles/s ({st['deadline_misses']} deadline misses, "
-              f"{st['lockstep_timeouts']} lockstep timeouts, {st['rejected']} rejected messages)",
+              f"{st['lockstep_timeouts']} lockstep timeouts, {st['rejected']} rejected messages, "
+              f"{st['acts_accepted']} acts accepted)",
               flush=True)
         sections = ", ".join(f"{k} {v:.3f}" for k, v in st["cycle_ms"].items())
         print(f"world {settings.sim}: ms per cycle: {sections} (acts handled: "
@@ -517,6 +548,7 @@ def main(scenario: str | None = None, *, sim: str | None = None, mode: str | Non
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``shoal world``."""
     from shoal import net
+    from shoal.argtypes import SEED, count, seconds
 
     p = subparsers.add_parser(
         "world", help="run the world process for a scenario",
@@ -527,14 +559,19 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--sim", default=None, help="simulation name (default: the scenario's)")
     p.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
                    help="clock mode (default: the scenario's [clock] mode)")
-    p.add_argument("--cycle", type=float, default=None, metavar="S",
+    p.add_argument("--cycle", type=seconds(0.0, 3600.0, open_low=True), default=None, metavar="S",
                    help="cycle length in seconds (simulated dt and realtime period)")
-    p.add_argument("--seed", type=int, default=None, help="override [simulation] seed")
-    p.add_argument("--ticks", type=int, default=None, metavar="N",
+    p.add_argument("--seed", type=SEED, default=None, help="override [simulation] seed")
+    p.add_argument("--ticks", type=count(1), default=None, metavar="N",
                    help="stop after N ticks (default: the scenario's duration)")
-    p.add_argument("--lockstep-timeout", type=float, default=None, metavar="S")
-    p.add_argument("--join-timeout", type=float, default=None, metavar="S")
-    p.add_argument("--quiet", action="store_true", help="no start/stop lines on stdout")
+    p.add_argument("--lockstep-timeout", type=seconds(0.0, 3600.0, open_low=True), default=None,
+                   metavar="S")
+    p.add_argument("--join-timeout", type=seconds(0.0, open_low=True), default=None, metavar="S")
+    p.add_argument("--wait-go", action="store_true",
+                   help="answer joins at once but start the join timeout and the clock only at "
+                        "`shoal ctl start` (how `shoal run` starts the world)")
+    p.add_argument("--quiet", action="store_true",
+                   help="no start/stop lines on stdout (the listening line stays)")
     net.add_arguments(p)
     p.set_defaults(func=_run_cli)
     return p
@@ -546,4 +583,4 @@ def _run_cli(args: argparse.Namespace) -> int:
     return main(args.scenario, sim=args.sim, mode=args.mode, cycle=args.cycle, seed=args.seed,
                 ticks=args.ticks, lockstep_timeout=args.lockstep_timeout,
                 join_timeout=args.join_timeout, config=net.config_from_args(args),
-                quiet=args.quiet)
+                quiet=args.quiet, wait_go=args.wait_go)

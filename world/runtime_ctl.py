@@ -1,10 +1,12 @@
-"""The ``world/ctl`` queryable: status, pause, resume, step N, stop, set a parameter.
+"""The ``world/ctl`` queryable: status, start, pause, resume, step N, stop, set a parameter.
 
 Requests are ``{v, cmd, n?, param?, value?}``; every reply is ``{v, ok, status, error?}``. The
 queryable thread only checks a request and records it: pause/resume/stop flip flags, ``step``
 adds to a budget of cycles to run while paused, ``set`` is checked at once (an unknown parameter
 or a bad value is an error reply) and applied by the world at its next cycle boundary. The
-status in a reply is the snapshot the world published after its latest cycle.
+status in a reply is the snapshot the world published after its latest cycle. ``start`` is the
+launcher's "go" for a world started with ``--wait-go`` (its join timeout and clock start then);
+for any other world it is accepted and changes nothing.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from typing import Any
 
 MAX_CTL_BYTES = 4096
 MAX_STEP = 1_000_000
-COMMANDS = ("status", "pause", "resume", "step", "stop", "set")
+COMMANDS = ("status", "start", "pause", "resume", "step", "stop", "set")
 
 
 class CtlDesk:
@@ -29,6 +31,7 @@ class CtlDesk:
         self._lock = threading.Lock()
         self.wake = threading.Event()  # set whenever a command may let a paused world move
         self.stop_requested = threading.Event()
+        self.go = threading.Event()  # ``start`` received (a --wait-go world waits for it)
         self.paused = paused
         self.step_budget = 0
         self._sets: list[tuple[str, Any]] = []
@@ -45,6 +48,10 @@ class CtlDesk:
         if cmd not in COMMANDS:
             return self._fail(f"ctl: unknown cmd {cmd!r:.40} (one of {', '.join(COMMANDS)})")
         if cmd == "status":
+            return True, None
+        if cmd == "start":
+            self.go.set()
+            self.wake.set()
             return True, None
         if cmd == "stop":
             self.stop_requested.set()

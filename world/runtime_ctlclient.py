@@ -114,6 +114,7 @@ def main(cmd: str, args: list[str], *, sim: str, config: zenoh.Config,
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``shoal ctl``."""
     from shoal import net
+    from shoal.argtypes import seconds
 
     p = subparsers.add_parser(
         "ctl", help="pause, resume, step, stop or inspect a running world",
@@ -123,7 +124,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("args", nargs="*", help="N for step; PARAM VALUE for set")
     p.add_argument("--sim", default=None,
                    help="simulation name (default: $SHOAL_SIM or the default scenario's name)")
-    p.add_argument("--timeout", type=float, default=5.0, metavar="S")
+    p.add_argument("--timeout", type=seconds(0.0, open_low=True), default=5.0, metavar="S")
     net.add_arguments(p)
     p.set_defaults(func=_run_cli)
     return p

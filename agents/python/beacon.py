@@ -19,6 +19,8 @@ REPORTED = ("battery", "temperature", "pressure", "conductance")
 class Beacon(Behaviour):
     """Emit, measure, report; see the module docstring."""
 
+    accepts = ("emit",)
+
     def setup(self, info: AgentInfo) -> None:
         self.emit = param(info.params, "emit", True, bool)
         self.last: dict[str, Any] = {}

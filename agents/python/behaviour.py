@@ -17,9 +17,12 @@ protocol/SPEC.md §4.4 (thrust and fins in [-1, 1], ``emit`` a switch that keeps
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
+
+from shoal.errors import ScenarioError
 
 
 @dataclass(frozen=True)
@@ -190,6 +193,10 @@ class Behaviour:
 
     info: AgentInfo
     params: Mapping[str, Any]
+    accepts: ClassVar[tuple[str, ...] | None] = None
+    """The ``params`` keys this behaviour reads. A key it does not list is an error (found by
+    ``shoal run``/``shoal check`` before any process starts, and again at ``bind``); None
+    (a behaviour that does not say) leaves its params unchecked."""
 
     def setup(self, info: AgentInfo) -> None:
         """Called once after joining; ``info.params`` holds the scenario's parameters."""
@@ -211,6 +218,7 @@ class Behaviour:
 
     def bind(self, info: AgentInfo) -> None:
         """Set ``info`` and ``params``, then call ``setup`` (the runner calls this)."""
+        check_params(type(self), info.params, "params")
         self.info = info
         self.params = info.params
         self.setup(info)
@@ -232,3 +240,20 @@ def param(params: Mapping[str, Any], name: str, default: Any, kind: type = float
         return kind(value)
     except (TypeError, ValueError):
         raise ValueError(f"params.{name}: expected a {kind.__name__}, got {value!r}") from None
+
+
+def check_params(cls: type, params: Mapping[str, Any], where: str) -> None:
+    """ScenarioError for the first key of ``params`` that ``cls.accepts`` does not list.
+
+    The message names the key (``where.key``), suggests the closest accepted key and lists all.
+    """
+    accepts = getattr(cls, "accepts", None)
+    if accepts is None:
+        return
+    for key in params:
+        if key in accepts:
+            continue
+        close = difflib.get_close_matches(key, accepts, n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        raise ScenarioError(f"{where}.{key}", f"{cls.__name__} has no parameter {key!r}; "
+                            f"{hint}it accepts {', '.join(accepts) or 'none'}")

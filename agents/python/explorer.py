@@ -42,6 +42,10 @@ DEFAULT_ELEVATIONS = (0.0, -45.0, -90.0, 0.0, 0.0)
 class Explorer(Behaviour):
     """Hill-climbing seabed seeker with an emitter; see the module docstring."""
 
+    accepts = ("altitude", "thrust", "turn_thrust", "turn", "slope_threshold", "smoothing",
+               "rest", "min_depth", "kp", "kd", "obstacle", "sonar_max_range", "sonar_down",
+               "sonar_ahead_down", "sonar_ahead", "beam_elevations", "emit")
+
     def setup(self, info: AgentInfo) -> None:
         p = info.params
         self.altitude = param(p, "altitude", 3.0)

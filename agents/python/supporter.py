@@ -55,6 +55,10 @@ VARIANTS = ("basic", "sphere")
 class Supporter(Behaviour):
     """Rules (i)-(iii) of §3 with the extra-thrust variant; see the module docstring."""
 
+    accepts = ("range", "tolerance", "variant", "extra_thrust", "thrust", "extra_thrust_level",
+               "target", "source_level", "spreading", "absorption", "smoothing", "wander",
+               "min_altitude", "min_depth", "sonar_down", "seed")
+
     def setup(self, info: AgentInfo) -> None:
         p = info.params
         self.range = param(p, "range", 10.0)

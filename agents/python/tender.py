@@ -42,6 +42,9 @@ from shoal.agents.frames import (
 class Tender(Behaviour):
     """Tour the beacons, docking with each; see the module docstring."""
 
+    accepts = ("thrust", "dock_distance", "hold_distance", "dock_time", "reserve", "source_level",
+               "spreading", "absorption", "smoothing", "min_altitude", "sonar_down")
+
     def setup(self, info: AgentInfo) -> None:
         p = info.params
         self.thrust = param(p, "thrust", 0.6)

@@ -16,6 +16,8 @@ _HOSTED: list[InboxProbe] = []
 class InboxProbe(Behaviour):
     """Holds still and remembers every delivered message."""
 
+    accepts = ()
+
     def setup(self, info) -> None:
         self.received: list[list] = []
         _HOSTED.append(self)

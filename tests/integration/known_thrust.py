@@ -22,6 +22,8 @@ def thrust_for(tick: int, agent_id: int) -> list[float]:
 class KnownThrust(Behaviour):
     """Sends ``thrust_for(tick, id)`` every tick and remembers which ticks it sensed."""
 
+    accepts = ()
+
     def setup(self, info) -> None:
         self.ticks: list[int] = []
         _HOSTED.append(self)

@@ -16,6 +16,9 @@ import msgpack
 import zenoh
 
 REPO = Path(__file__).resolve().parents[2]
+SHOAL = [str(Path(sys.executable).with_name("shoal"))]
+"""The ``shoal`` entry point a user runs (unlike ``python -m``, it keeps the working directory
+off ``sys.path``)."""
 
 SMALL = """
 [simulation]
@@ -100,11 +103,15 @@ def env_for(run_dir: Path) -> dict[str, str]:
 class LauncherProcess:
     """``shoal run`` as a real process, its stdout collected line by line."""
 
-    def __init__(self, args: list[str], run_dir: Path) -> None:
+    def __init__(self, args: list[str], run_dir: Path, *, cwd: Path = REPO,
+                 env: dict[str, str] | None = None) -> None:
         self.run_dir = run_dir
+        if "--run-dir" not in args and "--runs" not in args:
+            args = [*args, "--runs", str(run_dir / "runs")]  # never into the repository
+        shoal = SHOAL if cwd != REPO else [sys.executable, "-m", "shoal.cli"]
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "shoal.cli", "run", *args], stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE, env=env_for(run_dir), cwd=REPO, text=True)
+            [*shoal, "run", *args], stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE, env=env or env_for(run_dir), cwd=cwd, text=True)
         self.lines: list[str] = []
         self.err_lines: list[str] = []
         self._reader = threading.Thread(target=self._read, args=(self.proc.stdout, self.lines),
@@ -149,7 +156,12 @@ class LauncherProcess:
         self.proc.send_signal(signal.SIGINT)
 
     def run_state(self, sim: str) -> dict:
-        return json.loads((self.run_dir / f"shoal-{sim}" / "run.json").read_text())
+        """This launcher's run-state (the registry entry of its run, found by its pid)."""
+        for path in (self.run_dir / "shoal-runs").glob("*.json"):
+            state = json.loads(path.read_text())
+            if state["sim"] == sim and state["launcher"] == self.proc.pid:
+                return state
+        raise OSError(f"no run-state of sim {sim} by launcher {self.proc.pid}")
 
     def wait_run_state(self, sim: str, timeout: float = 30.0) -> dict:
         deadline = time.monotonic() + timeout

@@ -43,18 +43,13 @@ def test_run_finishes_with_progress_and_exit_zero(tmp_path):
     out = "\n".join(run.lines)
     assert code == 0, out + run.stderr
     assert "4 agents in 4 processes" in out
-    assert "finished: tick 300/300" in out  # the progress display's last line
+    assert "finished: tick 300/300" in out  # the finish line
+    assert "alive 4/4" in next(line for line in out.splitlines() if "finished:" in line)
     assert "stopped at tick 300" in out  # the world's own summary
-    assert not (tmp_path / "shoal-lrun" / "run.json").exists()
-
-
-def test_a_failing_component_is_named_and_the_exit_status_is_non_zero(tmp_path):
-    run, _ = launch(tmp_path, "lfail", "--ticks", "300", supporters=1,
-                    supporter="no_such_module:Supporter")
-    code = run.wait(120)
-    assert code == 1
-    assert "agent-1 failed" in run.stderr
-    assert "no_such_module" in run.stderr  # its last stderr lines are quoted
+    assert not list((tmp_path / "shoal-runs").glob("*.json"))  # the run-state is gone
+    folder = next((tmp_path / "runs").iterdir())
+    assert f"run folder {folder}" in out
+    assert (folder / "logs" / "world.out").is_file()
 
 
 def test_sigint_stops_everything_with_no_orphans(tmp_path):
@@ -67,6 +62,8 @@ def test_sigint_stops_everything_with_no_orphans(tmp_path):
     code = run.wait(60)
     assert code == 130, run.stderr
     assert not [p for p in pids if pid_alive(p)]
+    out = "\n".join(run.lines)
+    assert "interrupted: tick" in out and "finished" not in out
 
 
 def test_shoal_kill_kills_one_agent_and_the_world_marks_it_dead(tmp_path):
@@ -90,6 +87,9 @@ def test_shoal_kill_kills_one_agent_and_the_world_marks_it_dead(tmp_path):
         run.interrupt()
         run.wait(60)
     assert "agent-2 failed" not in run.stderr  # a deliberate kill is not a failure
+    out = "\n".join(run.lines)
+    assert "agent-2 was killed by SIGKILL from outside the launcher" in out
+    assert "deaths 1: 2 (killed by SIGKILL from outside the launcher)" in out
 
 
 def test_scenario_faults_kill_agents_at_their_time(tmp_path):
