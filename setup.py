@@ -1,45 +1,33 @@
-"""Map the repository's folders into one import namespace, ``shoal``.
+"""Install the repository's folders as one import namespace, ``shoal``, from ``src/``.
 
 The folders follow the design card (``world/``, ``router/``, ``agents/python/``, ...) while the
 installed packages are ``shoal.world``, ``shoal.router``, ``shoal.agents``, ... so that nothing
-installs a bare ``world`` or ``router`` module. Subpackages are found per folder: listing only the
-top-level packages would make wheels silently drop ``world/physics`` and ``world/terrain``.
+installs a bare ``world`` or ``router`` module. The mapping lives in the tree itself, as
+symbolic links: ``src/shoal`` links to ``shoal/``, and ``shoal/world``, ``shoal/router``,
+``shoal/agents``, ``shoal/analyzer``, ``shoal/scenarios``, ``shoal/protocol`` link to the
+folders. So ``src/`` is a plain src layout: an editable install is one ``.pth`` line naming
+``src/`` (no import hook, and so no setuptools notice about folders of the working directory
+shadowing the package: a regular package on the path always wins over a stray ``shoal/``
+folder), and ``python -m shoal.cli`` works from the repository root with no install at all.
+
+``protocol/vectors`` and ``scenarios/studies`` hold only data (no ``__init__.py``); Python can
+still import them as namespace packages, so they are found as packages whose files are package
+data (setuptools warns about an importable folder left out of ``packages``).
 """
 
-from setuptools import find_packages, setup
+from setuptools import find_namespace_packages, setup
 
-FOLDERS = {
-    "shoal": "shoal",
-    "shoal.world": "world",
-    "shoal.router": "router",
-    "shoal.agents": "agents/python",
-    "shoal.analyzer": "analyzer",
-    "shoal.scenarios": "scenarios",
-    "shoal.protocol": "protocol",
-}
-
-
-def _packages_and_dirs() -> tuple[list[str], dict[str, str]]:
-    packages: list[str] = []
-    package_dir: dict[str, str] = {}
-    for name, folder in FOLDERS.items():
-        packages.append(name)
-        package_dir[name] = folder
-        for sub in find_packages(where=folder):
-            full = f"{name}.{sub}"
-            packages.append(full)
-            package_dir[full] = f"{folder}/{sub.replace('.', '/')}"
-    return packages, package_dir
-
-
-PACKAGES, PACKAGE_DIR = _packages_and_dirs()
+PACKAGES = [name for name in find_namespace_packages(where="src", include=["shoal*"])
+            if "__pycache__" not in name]
 
 setup(
     packages=PACKAGES,
-    package_dir=PACKAGE_DIR,
+    package_dir={"": "src"},
     package_data={
-        "shoal.scenarios": ["*.toml", "*.png", "*.npy", "studies/*.toml"],
-        "shoal.protocol": ["*.md", "vectors/*.json"],
+        "shoal.scenarios": ["*.toml", "*.png", "*.npy"],
+        "shoal.protocol": ["*.md"],
+        "shoal.protocol.vectors": ["*.json"],
+        "shoal.scenarios.studies": ["*.toml"],
     },
     include_package_data=True,
 )
