@@ -123,7 +123,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("cmd", choices=("status", "pause", "resume", "step", "stop", "set"))
     p.add_argument("args", nargs="*", help="N for step; PARAM VALUE for set")
     p.add_argument("--sim", default=None,
-                   help="simulation name (default: $SHOAL_SIM or the default scenario's name)")
+                   help="simulation name (default: the only live `shoal run` on this machine, "
+                        "else $SHOAL_SIM or the default scenario's name)")
     p.add_argument("--timeout", type=seconds(0.0, open_low=True), default=5.0, metavar="S")
     net.add_arguments(p)
     p.set_defaults(func=_run_cli)
@@ -132,7 +133,19 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def _run_cli(args: argparse.Namespace) -> int:
     from shoal import net
+    from shoal.runstate import live_runs
 
-    sim = args.sim or net.default_sim()
+    sim = args.sim
+    if sim is None and not args.connect:  # as shoal kill: the only live run on this machine
+        runs = live_runs()
+        if len(runs) > 1:
+            names = ", ".join(f"{r.sim} ({r.run_id})" for r in runs)
+            print(f"shoal ctl: several runs are live ({names}); pick one with --sim",
+                  file=sys.stderr)
+            return 2
+        sim = runs[0].sim if runs else None
+    if sim is None:
+        sim = net.default_sim()
+    args.sim = sim  # the session connects to this sim's world (its run-state endpoint)
     return main(args.cmd, args.args, sim=sim, config=net.config_from_args(args),
                 timeout=args.timeout)

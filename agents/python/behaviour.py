@@ -18,6 +18,7 @@ protocol/SPEC.md §4.4 (thrust and fins in [-1, 1], ``emit`` a switch that keeps
 from __future__ import annotations
 
 import difflib
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -194,9 +195,10 @@ class Behaviour:
     info: AgentInfo
     params: Mapping[str, Any]
     accepts: ClassVar[tuple[str, ...] | None] = None
-    """The ``params`` keys this behaviour reads. A key it does not list is an error (found by
-    ``shoal run``/``shoal check`` before any process starts, and again at ``bind``); None
-    (a behaviour that does not say) leaves its params unchecked."""
+    """The ``params`` keys this behaviour reads. A key it does not list is an error found by
+    ``shoal run``/``shoal check`` before any process starts and by ``shoal agent --params``,
+    and a warning at ``bind`` (a hand-started world's scenario); None (a behaviour that does not
+    say) leaves its params unchecked."""
 
     def setup(self, info: AgentInfo) -> None:
         """Called once after joining; ``info.params`` holds the scenario's parameters."""
@@ -218,7 +220,10 @@ class Behaviour:
 
     def bind(self, info: AgentInfo) -> None:
         """Set ``info`` and ``params``, then call ``setup`` (the runner calls this)."""
-        check_params(type(self), info.params, "params")
+        try:  # the world's params: shoal run / shoal check reject a bad key before this
+            check_params(type(self), info.params, f"agent {info.id}: params")
+        except ScenarioError as exc:  # a hand-started world's scenario: say it, carry on
+            print(f"warning: {exc}", file=sys.stderr, flush=True)
         self.info = info
         self.params = info.params
         self.setup(info)

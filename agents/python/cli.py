@@ -23,7 +23,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from shoal.agents.behaviour import Behaviour
+from shoal.agents.behaviour import Behaviour, check_params
 from shoal.agents.runner import CHANNEL_FROM, DISPATCH, AgentError, AgentHost, AgentSpec
 
 from shoal import net
@@ -113,6 +113,7 @@ def main(kind: str, *, agent_id: int | None = None, count: int = 1,
     """
     try:
         cls = behaviour_for(kind, behaviour, path)
+        check_params(cls, params or {}, "--params")
         if count < 1:
             raise AgentError(f"--count: expected at least 1, got {count}")
         options = net.NetworkOptions.coerce(network or {})

@@ -82,12 +82,20 @@ def test_shoal_kill_kills_one_agent_and_the_world_marks_it_dead(tmp_path):
         run.wait_for_line("alive 3/4", 30)
         assert not pid_alive(state["agents"]["2"])
         assert pid_alive(state["agents"]["1"])
+        stop = subprocess.run(  # no --sim: the only live run, as shoal kill picks it
+            [sys.executable, "-m", "shoal.cli", "ctl", "stop"],
+            env=env_for(tmp_path), cwd=REPO, capture_output=True, text=True, timeout=30)
+        assert stop.returncode == 0, stop.stderr
+        assert "sim: lkill" in stop.stdout
+        assert run.wait(60) == 0, run.stderr
     finally:
         watcher.close()
-        run.interrupt()
-        run.wait(60)
+        if run.proc.poll() is None:
+            run.interrupt()
+            run.wait(60)
     assert "agent-2 failed" not in run.stderr  # a deliberate kill is not a failure
     out = "\n".join(run.lines)
+    assert "stopped early (shoal ctl stop" in out
     assert "agent-2 was killed by SIGKILL from outside the launcher" in out
     assert "deaths 1: 2 (killed by SIGKILL from outside the launcher)" in out
 
