@@ -102,7 +102,7 @@ class RunTally:
                 out.append(f"messages: {delivered} delivered, {sum(lost.values())} lost "
                            f"({loss})")
             shown = [f"{name} {_num(self.metrics[name])}" for name in HEADLINE
-                     if name in self.metrics]
+                     if self.metrics.get(name) is not None]
             if shown:
                 out.append(f"metrics at tick {self.metrics_tick}: " + ", ".join(shown))
         return out

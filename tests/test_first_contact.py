@@ -13,8 +13,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from shoal.agents.behaviour import AgentInfo, Behaviour, check_params
 
+from shoal.agents.behaviour import AgentInfo, Behaviour, check_params
 from shoal.argtypes import PORT, SEED, count, seconds
 from shoal.errors import ScenarioError, ShoalError
 from shoal.preflight import check_scenario, describe_packaged, summary
@@ -61,7 +61,8 @@ class Recording(dict):
 
 @pytest.mark.parametrize("path", ["shoal.agents.explorer:Explorer",
                                   "shoal.agents.supporter:Supporter",
-                                  "shoal.agents.beacon:Beacon", "shoal.agents.tender:Tender"])
+                                  "shoal.agents.beacon:Beacon", "shoal.agents.tender:Tender",
+                                  "shoal.agents.relay:Relay", "shoal.agents.relay:Gateway"])
 def test_every_shipped_behaviour_declares_exactly_the_params_it_reads(path):
     from shoal.agents.cli import load_behaviour
 

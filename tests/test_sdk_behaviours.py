@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+
 from shoal.agents.behaviour import AgentInfo, Reading
 from shoal.agents.explorer import Explorer
 from shoal.agents.frames import (
@@ -254,3 +255,44 @@ def test_explorer_climbs_a_hand_made_hill_to_its_top():
     assert math.hypot(x - 40.0, y - 25.0) < 5.0
     assert b.state in ("summit", "turn", "climb")
     assert z - seabed(x, y) == pytest.approx(3.0, abs=1.5)  # ~3 m above the seabed
+
+
+def test_relay_forwards_downhill_once_and_the_gateway_counts_hops():
+    from shoal.agents.behaviour import AgentInfo, Reading, Rx
+    from shoal.agents.relay import BEACON, REPORT, Gateway, Relay, pack_frame, unpack_frame
+
+    def info(i):
+        return AgentInfo(id=i, kind="node", sim="s", pos=(0.0, 0.0, -20.0), heading=0.0,
+                         dt=0.01, tick=0, mode="lockstep", sensors=(), params={"gap": 0.0})
+
+    def rx(src, data, snr=20.0, corrupted=False):
+        return Rx(src=src, frame=1, medium="acoustic", data=data, time_sent=0.0, time=0.1,
+                  snr_db=snr, level_db=80.0, corrupted=corrupted)
+
+    node = Relay()
+    node.bind(info(8))  # id 8: its first report is due at t = 0 (reports are staggered by id)
+    node.on_message(rx(2, pack_frame(BEACON, 2, 1, 0, 2), snr=3.0))  # too weak to route by
+    assert node.level == 255
+    node.on_message(rx(1, pack_frame(BEACON, 1, 1, 0, 1)))  # a level-1 neighbour: we are 2
+    assert node.level == 2
+    node.act(Reading(8, 0, 0.0, {"temperature": 12.5, "pressure": 20.0}))
+    sent = [unpack_frame(t.data) for t in node.messages()]
+    assert [f[:5] for f in sent] == [(REPORT, 8, 0, 0, 2)] and sent[0][5] == 12.5
+    far = pack_frame(REPORT, 5, 7, 1, 3, 11.0, 30.0)  # from level 3: farther away
+    node.on_message(rx(5, far))
+    node.on_message(rx(4, far))  # the same report again: forwarded once only
+    node.on_message(rx(1, pack_frame(REPORT, 6, 0, 1, 1)))  # from nearer the gateway: not ours
+    node.on_message(rx(5, far, corrupted=True))
+    node.on_message(rx(5, b"short"))
+    node.act(Reading(8, 1, 0.01, {}))
+    assert [unpack_frame(t.data)[:5] for t in node.messages()] == [(REPORT, 5, 7, 2, 2)]
+    assert node.messages() == [] and node.evaluate()["forwarded"] == 1
+    gateway = Gateway()
+    gateway.bind(info(0))
+    gateway.act(Reading(0, 0, 0.0, {}))
+    assert [unpack_frame(t.data)[:5] for t in gateway.messages()] == [(BEACON, 0, 1, 0, 0)]
+    gateway.on_message(rx(3, pack_frame(REPORT, 5, 7, 2, 1)))
+    gateway.on_message(rx(2, pack_frame(REPORT, 5, 7, 3, 1)))
+    gateway.on_message(rx(1, pack_frame(REPORT, 1, 0, 0, 1)))
+    report = gateway.evaluate()
+    assert report["received"] == 2 and report["origins"] == 2 and report["max_hops"] == 3
