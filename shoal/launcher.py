@@ -26,29 +26,24 @@ analyzer's run log. Its world listens on its own port and every child connects t
 only, so two runs of one scenario at once (same sim name) both run, each in its own Zenoh
 network: an agent can only join its own run's world.
 
-Progress (rich: percentage, elapsed, ETA, simulated time, alive agents, cycle rate) comes from
-``world/ctl`` status. ``[[faults]]`` are executed on time: in lockstep the launcher pauses the
-world, steps it to the fault's exact tick through ``world/ctl``, SIGKILLs the listed agents'
-processes (or the router/analyzer), waits for the world to count them gone and resumes
-(:mod:`shoal.launcher_faults`); in realtime it kills in its ``world/clock`` callback at the first
-clock at or after ``at``. The run ends when the world stops (its duration, ``--ticks``, or
-``shoal ctl stop``) or on Ctrl-C/SIGTERM ("interrupted"): the world is stopped first, then
-everything else (SIGINT, then SIGTERM, then SIGKILL, with timeouts). The summary
-(:mod:`shoal.launcher_summary`) follows. Exit status: 0, 1 when a component failed (named, with
-the last lines of its stderr), 2 for bad input, 130 when interrupted.
+Progress: :mod:`shoal.launcher_progress`; ``[[faults]]`` on time: :mod:`shoal.launcher_faults`
+(exact ticks in lockstep) or the ``world/clock`` callback (realtime). The run ends when the
+world stops (its duration, ``--ticks``, ``shoal ctl stop``) or on Ctrl-C/SIGTERM: the world is
+stopped first, then the rest (SIGINT, SIGTERM, SIGKILL); the summary follows
+(:mod:`shoal.launcher_report`). Exit status: 0, 1 when a component failed (named, with the last
+lines of its stderr), 2 for bad input, 130 when interrupted. docs/runtime.md has the details.
 """
 
 from __future__ import annotations
 
 import importlib.util
 import os
-import re
 import signal
 import sys
 import threading
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -56,73 +51,28 @@ import msgpack
 
 from shoal import net, rust
 from shoal.errors import ShoalError
+from shoal.launcher_cli import RunOptions
 from shoal.launcher_faults import lockstep_faults
 from shoal.launcher_procs import Component, stop_all, wait_all
 from shoal.launcher_progress import Progress
 from shoal.launcher_report import report_exits
-from shoal.launcher_start import READY_MARKERS, StartupFailed, wait_ready, wait_world_endpoint
+from shoal.launcher_start import (
+    READY_MARKERS,
+    StartupFailed,
+    wait_ready,
+    wait_world_endpoint,
+    world_ctl,
+)
 from shoal.launcher_summary import RunTally
 from shoal.runstate import RunState, new_run_folder, remove_run_state, write_run_state
 
 PYTHON_SHOAL = [sys.executable, "-P", "-m", "shoal.cli"]
 """How children are started: ``-P`` keeps the working directory off their ``sys.path``."""
 _unpackb = msgpack.unpackb
-_STOP_LINE = re.compile(rb"stopped at tick (\d+)")
-
-
-def _world_stop_tick(lines: list[Any]) -> int | None:
-    """The tick in the world's ``stopped at tick N`` line, if it printed one."""
-    for line in reversed(lines):
-        raw = line.encode() if isinstance(line, str) else line
-        match = _STOP_LINE.search(raw)
-        if match:
-            return int(match.group(1))
-    return None
-
-
 OPTIONAL = {"router": ("shoal.router.process", "channel"),
             "analyzer": ("shoal.analyzer.process", None)}
 """Optional components: the module that must exist and the scenario table that asks for it
 (None: always, when the module exists)."""
-
-
-@dataclass(frozen=True)
-class RunOptions:
-    """The launcher's settings (command-line flags).
-
-    ``run_dir``: the run folder (default: a new ``<runs>/<sim>-<UTC time>[-k]``); ``runs``: the
-    folder new run folders go in. ``analyzer_args`` are passed to ``shoal analyzer`` as they are
-    (a ``--run-dir``/``--runs`` among them is read as ``run_dir``/``runs``).
-    """
-
-    ticks: int | None = None
-    mode: str | None = None
-    seed: int | None = None
-    sim: str | None = None
-    per_process: int = 1
-    router: bool = True
-    analyzer: bool = True
-    quiet: bool = False
-    network: net.NetworkOptions | None = None
-    analyzer_args: tuple[str, ...] = ()
-    run_dir: str | None = None
-    runs: str = "runs"
-
-    def folder_options(self) -> RunOptions:
-        """These options with ``--run-dir``/``--runs`` moved out of ``analyzer_args``."""
-        args, rest = list(self.analyzer_args), []
-        run_dir, runs = self.run_dir, self.runs
-        while args:
-            flag = args.pop(0)
-            if flag in ("--run-dir", "--runs") and args:
-                value = args.pop(0)
-                if flag == "--run-dir":
-                    run_dir = run_dir or value
-                else:
-                    runs = value
-            else:
-                rest.append(flag)
-        return replace(self, analyzer_args=tuple(rest), run_dir=run_dir, runs=runs)
 
 
 def module_present(name: str) -> bool:
@@ -322,16 +272,7 @@ class Launcher:
 
     def ctl(self, request: dict[str, Any]) -> dict[str, Any] | None:
         """The world's reply to a ``world/ctl`` request (None: no reply)."""
-        from shoal.protocol import decode, encode, keys
-
-        payload = encode("ctl_request", {"v": 1, **request})
-        try:
-            for reply in self._session.get(keys.ctl(self.sim), payload=payload, timeout=0.5):
-                if reply.ok is not None:
-                    return decode("ctl_reply", reply.ok.payload.to_bytes())
-        except Exception:  # noqa: BLE001 - progress and faults are best effort
-            return None
-        return None
+        return world_ctl(self._session, self.sim, request)
 
     def status(self) -> dict[str, Any] | None:
         reply = self.ctl({"cmd": "status"})
@@ -465,10 +406,3 @@ def main(scenario_arg: str | None = None, opts: RunOptions | None = None) -> int
         launcher.close()
         for s, handler in previous.items():
             signal.signal(s, handler)
-
-
-def add_parser(subparsers: Any) -> Any:
-    """Register ``shoal run`` (see :mod:`shoal.launcher_cli`)."""
-    from shoal.launcher_cli import add_parser as add
-
-    return add(subparsers)

@@ -9,9 +9,50 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from dataclasses import dataclass, replace
 from typing import Any
 
 from shoal.argtypes import PORT, SEED, count
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """The launcher's settings (command-line flags).
+
+    ``run_dir``: the run folder (default: a new ``<runs>/<sim>-<UTC time>[-k]``); ``runs``: the
+    folder new run folders go in. ``analyzer_args`` are passed to ``shoal analyzer`` as they are
+    (a ``--run-dir``/``--runs`` among them is read as ``run_dir``/``runs``).
+    """
+
+    ticks: int | None = None
+    mode: str | None = None
+    seed: int | None = None
+    sim: str | None = None
+    per_process: int = 1
+    router: bool = True
+    analyzer: bool = True
+    quiet: bool = False
+    network: Any = None
+    analyzer_args: tuple[str, ...] = ()
+    run_dir: str | None = None
+    runs: str = "runs"
+
+    def folder_options(self) -> RunOptions:
+        """These options with ``--run-dir``/``--runs`` moved out of ``analyzer_args``."""
+        args, rest = list(self.analyzer_args), []
+        run_dir, runs = self.run_dir, self.runs
+        while args:
+            flag = args.pop(0)
+            if flag in ("--run-dir", "--runs") and args:
+                value = args.pop(0)
+                if flag == "--run-dir":
+                    run_dir = run_dir or value
+                else:
+                    runs = value
+            else:
+                rest.append(flag)
+        return replace(self, analyzer_args=tuple(rest), run_dir=run_dir, runs=runs)
+
 
 ANALYZER_FLAGS = (("--rerun", False), ("--save", True), ("--web", False), ("--viewer-url", True),
                   ("--grpc-port", True), ("--web-port", True), ("--no-log", False))
@@ -65,7 +106,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 def _run_cli(args: argparse.Namespace) -> int:
     from shoal import net
     from shoal.errors import ShoalError
-    from shoal.launcher import RunOptions, main
+    from shoal.launcher import main
 
     try:
         network = net.NetworkOptions.coerce(args)

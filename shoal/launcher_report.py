@@ -9,11 +9,24 @@ dockings, message deliveries and losses, the headline metrics, the run folder.
 
 from __future__ import annotations
 
+import re
 import sys
 import time
 from typing import Any
 
 from shoal.launcher_procs import stop_all
+
+STOP_LINE = re.compile(rb"stopped at tick (\d+)")
+
+
+def world_stop_tick(lines: list[Any]) -> int | None:
+    """The tick in the world's ``stopped at tick N`` line, if it printed one."""
+    for line in reversed(lines):
+        raw = line.encode() if isinstance(line, str) else line
+        match = STOP_LINE.search(raw)
+        if match:
+            return int(match.group(1))
+    return None
 
 
 def ending(launcher: Any, tick: int | None) -> str:
@@ -28,12 +41,10 @@ def ending(launcher: Any, tick: int | None) -> str:
 
 def report(launcher: Any) -> int:
     """Print the finish line and the summary; return the exit status."""
-    from shoal.launcher import _world_stop_tick
-
     p = launcher.progress
     p.finish()
     final = launcher._fresh(dict(launcher.last_status))
-    stopped = _world_stop_tick(launcher.world.stdout_lines())
+    stopped = world_stop_tick(launcher.world.stdout_lines())
     if stopped is not None and stopped > int(final.get("tick", -1)):
         final["tick"] = stopped
     tick = int(final["tick"]) if "tick" in final else None

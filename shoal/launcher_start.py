@@ -110,6 +110,20 @@ def wait_ready(components: Sequence[Component], n_agents: int,
     raise StartupFailed(None, "interrupted during start-up")
 
 
+def world_ctl(session: Any, sim: str, request: dict[str, Any]) -> dict[str, Any] | None:
+    """The world's reply to one ``world/ctl`` request (None: no reply; best effort)."""
+    from shoal.protocol import decode, encode, keys
+
+    payload = encode("ctl_request", {"v": 1, **request})
+    try:
+        for reply in session.get(keys.ctl(sim), payload=payload, timeout=0.5):
+            if reply.ok is not None:
+                return decode("ctl_reply", reply.ok.payload.to_bytes())
+    except Exception:  # noqa: BLE001 - progress and faults are best effort
+        return None
+    return None
+
+
 def _printed(component: Component, marker: bytes | None) -> bool:
     try:
         return marker in component.out_path.read_bytes()
