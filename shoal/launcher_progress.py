@@ -31,13 +31,13 @@ from rich.progress import Progress as RichProgress
 
 
 def format_status(status: Mapping[str, Any]) -> str:
-    """``t 12.00 s  alive 11/11  1012 cycles/s`` from a ctl status (the fields beside the bar)."""
+    """``t 12.00 s  alive 11/11  1012/s`` (cycles per wall second) from a ctl status."""
     parts = [f"t {float(status.get('time', 0.0)):.2f} s"]
     if "alive" in status:
         parts.append(f"alive {status['alive']}/{status.get('agents', '?')}")
     rate = status.get("cycle_rate")
     if rate:
-        parts.append(f"{float(rate):.0f} cycles/s")
+        parts.append(f"{float(rate):.0f}/s")
     if status.get("paused"):
         parts.append("paused")
     return "  ".join(parts)
@@ -59,8 +59,8 @@ class Progress:
         self._last = -1e9
         self._last_start = ""
         live = self.tty and not quiet
-        self.bar = RichProgress(
-            TextColumn("{task.description}"), BarColumn(), TaskProgressColumn(),
+        self.bar = RichProgress(  # fits 80 columns: "3998/6000 ━━━ 67% 0:00:39 ETA 0:00:20 t ..."
+            TextColumn("{task.description}"), BarColumn(bar_width=10), TaskProgressColumn(),
             TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
             TextColumn("{task.fields[info]}"),
             console=Console(file=self.out, force_terminal=live or None), disable=not live,
@@ -105,7 +105,7 @@ class Progress:
                 self._live = True
             self._last = -1e9
         self.bar.update(self.task, completed=tick, info=info,
-                        description=f"tick {tick}" + (f"/{total}" if total else ""))
+                        description=f"{tick}" + (f"/{total}" if total else ""))
         if not self.tty:
             task = self.bar.tasks[0]
             pct = f"  {task.percentage:3.0f}%" if total else ""
