@@ -131,7 +131,7 @@ class Relay(Behaviour):
 
 
 class Gateway(Behaviour):
-    """Beacon the gradient's level 0; collect the reports that arrive; forward nothing."""
+    """Beacon the gradient's level 0 (and ping); collect the reports; forward nothing."""
 
     accepts = ("interval",)
 
@@ -147,7 +147,7 @@ class Gateway(Behaviour):
 
     def act(self, reading: Reading) -> Action:
         self.now = reading.time
-        return Action(emit=False)
+        return Action(emit=True)  # its pinger marks it for whoever carries a signal sensor
 
     def messages(self) -> list[Tx]:
         if self.now < self.next_beacon:

@@ -16,7 +16,7 @@ _HOSTED: list[InboxProbe] = []
 class InboxProbe(Behaviour):
     """Holds still and remembers every delivered message."""
 
-    accepts = ()
+    accepts = ("range", "tolerance", "extra_thrust")  # test scenarios give these; it ignores them
 
     def setup(self, info) -> None:
         self.received: list[list] = []

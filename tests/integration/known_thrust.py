@@ -22,7 +22,7 @@ def thrust_for(tick: int, agent_id: int) -> list[float]:
 class KnownThrust(Behaviour):
     """Sends ``thrust_for(tick, id)`` every tick and remembers which ticks it sensed."""
 
-    accepts = ()
+    accepts = ("range", "tolerance", "extra_thrust")  # test scenarios give these; it ignores them
 
     def setup(self, info) -> None:
         self.ticks: list[int] = []
