@@ -46,6 +46,9 @@ HELP: dict[str, str] = {
     "ctl": "pause, resume, step, stop or inspect a running world",
     "kill": "kill a running agent's process (fault injection)",
     "conform": "check a running agent of any language against protocol/SPEC.md",
+    "sweep": "run a study: a scenario over a grid of values, with repeats",
+    "plot": "plot a study's summary against one of its axes",
+    "evolve": "evolve scenario parameters between runs (Optuna NSGA-II)",
 }
 """One line per command for ``shoal --help`` (each command's own parser has the full text)."""
 

@@ -67,6 +67,8 @@ def check_scenario(scenario_arg: str | None, *, seed: int | None = None,
 
 def _check_group(scenario: Any, index: int, group: Any) -> str:
     where = scenario.where(f"agents[{index}]")
+    if getattr(group, "language", "python") == "rust":  # the scenario parser checked the name;
+        return f"rust {group.behaviour} (shoal-host)"  # shoal.rust.require checks the binaries
     if group.command:
         exe = group.command[0]
         if shutil.which(exe) is None and not Path(scenario.base_dir, exe).is_file():

@@ -128,12 +128,12 @@ def _die_with_parent() -> None:
 
 
 def _bus(task: Task, folder: Path) -> None:
-    from shoal import net
 
     scenario = _scenario(task, folder)
+    # no --listen: the run's world binds a port of the kernel's choosing (port 0), so parallel
+    # runs never race for one (a port probed here could be taken before the world binds it)
     argv = [sys.executable, "-m", "shoal.cli", "run", str(folder / "input.toml"), "--quiet",
-            "--run-dir", str(folder), "--sim", task.sim,
-            "--listen", f"tcp/{net.LOOPBACK}:{net.free_port()}"]
+            "--run-dir", str(folder), "--sim", task.sim]
     timeout = task.timeout
     if timeout is None:
         simulated = scenario.simulation.total_ticks(scenario.clock.cycle) * scenario.clock.cycle
