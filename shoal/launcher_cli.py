@@ -79,7 +79,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=SEED, default=None, help="override [simulation] seed")
     p.add_argument("--sim", default=None, help="simulation name (default: the scenario's)")
     p.add_argument("--per-process", type=count(1), default=1, metavar="K",
-                   help="host up to K Python agents of a group per process (default 1)")
+                   help="host up to K agents of a group per process (default 1: faster with "
+                        "more, but a kill then takes the whole host down; docs/runtime.md)")
     p.add_argument("--no-router", action="store_true", help="do not start the router")
     p.add_argument("--no-analyzer", action="store_true", help="do not start the analyzer")
     p.add_argument("--quiet", action="store_true",
