@@ -73,8 +73,10 @@ def prepare(design: Design) -> Prepared:
 def _check_levels(design: Design, base: Any) -> None:
     """Each fixed value, and each axis level on its own: an error names that path and value."""
     fixed = dict(design.fixed)
-    checks: list[tuple[str, Mapping[str, Any]]] = [
-        (", ".join(f"--set {k}={v!r}" for k, v in fixed.items()) or "the scenario", fixed)]
+    checks: list[tuple[str, Mapping[str, Any]]] = []
+    if not design.axes:  # else each level is checked with the fixed values (they may need it)
+        checks.append((", ".join(f"--set {k}={v!r}" for k, v in fixed.items())
+                       or "the scenario", fixed))
     for axis in design.axes:
         for label, values in axis.levels:
             where = (f"--grid {axis.name}={label!r}" if not axis.cases
