@@ -67,11 +67,15 @@ def main() -> None:
             print(f"baseline bus run: start-up (a 1-tick run) {startup:.1f} s; a {duration:g} s "
                   f"run {wall:.1f} s wall = {ticks * 0.01 / wall:.2f} simulated s per wall s, "
                   f"{60.0 / wall:.2f} runs/minute (one at a time)")
+        before = {p.parent.name for p in out.glob("runs/*/result.json")}
         t0 = time.perf_counter()
         runs, _ = sweep(design, out, SweepOptions(engine=run["engine"], jobs=run["jobs"],
                                                   quiet=True))
         wall_study = time.perf_counter() - t0
-        rows = runs.to_pylist()
+        rows = [r for r in runs.to_pylist() if r["run"] not in before]  # run by this call
+        if before:
+            print(f"study: {len(before)} runs had finished before; figures are for the "
+                  f"{len(rows)} run now")
         ok = [r for r in rows if r["status"] == "ok"]
         simulated = sum(r["ticks"] for r in ok) * 0.01
         walls = sorted(r["wall_s"] for r in ok)

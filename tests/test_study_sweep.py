@@ -103,6 +103,13 @@ def test_sigkill_mid_way_then_resume_gives_the_unbroken_table(study, tmp_path):
     proc.wait()
     kept = {p: p.read_bytes() for p in out.glob("runs/*/result.json")}
     assert 2 <= len(kept) < 8
+    from shoal.analyzer.study.plots import plot
+    from shoal.analyzer.study.results import refresh
+
+    partial, _ = refresh(out)  # a stopped study can be collated and plotted as it is
+    assert partial.num_rows == len(kept)
+    assert plot(partial, "agents.supporter.params.range", "range_ratio.closest", None,
+                tmp_path / "partial.png").stat().st_size > 0
     time.sleep(1.0)  # the pool's workers die with it (parent-death signal)
     sweep(out)
     assert {p: p.read_bytes() for p in kept} == kept  # finished runs were not run again

@@ -59,7 +59,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "plot", help="plot a study's summary against one of its axes",
         description="Draw METRIC (a runs-table column such as range_ratio.closest:mean; a bare "
                     "metric name means its mean after the initial interval) against --x, mean "
-                    "± std over repeats, one line per --hue value, into a PNG.")
+                    "± std over repeats, one line per --hue value, into a PNG. The study's "
+                    "tables are collated first from the runs finished so far (a study still "
+                    "running, or stopped, can be plotted).")
     q.add_argument("study", help="the study folder")
     q.add_argument("--x", required=True, metavar="PATH", help="the axis for x")
     q.add_argument("--y", required=True, metavar="METRIC", help="the summary for y")
@@ -218,10 +220,10 @@ def _run_evolve(args: argparse.Namespace) -> int:
 
 def _run_plot(args: argparse.Namespace) -> int:
     from shoal.analyzer.study.plots import plot
-    from shoal.analyzer.study.results import load_study
+    from shoal.analyzer.study.results import refresh
 
     try:
-        runs, _ = load_study(args.study)
+        runs, _ = refresh(args.study)  # what has finished so far, even mid-study
         out = args.out or str(Path(args.study) / f"{args.y}-vs-{args.x}.png".replace(":", "_"))
         path = plot(runs, args.x, args.y, args.hue, out)
     except (ShoalError, FileNotFoundError) as exc:

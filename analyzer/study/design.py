@@ -116,6 +116,14 @@ class Design:
         }
 
 
+def design_from_json(data: Mapping[str, Any]) -> Design:
+    """The :class:`Design` a ``study.json`` records (:meth:`Design.to_json`)."""
+    axes = tuple(Axis(a["name"], tuple((label, dict(values)) for label, values in a["levels"]),
+                      cases=bool(a.get("cases"))) for a in data.get("axes", ()))
+    return Design(scenario=data["scenario"], axes=axes, fixed=dict(data.get("fixed", {})),
+                  repeats=int(data.get("repeats", 1)), seed=int(data.get("seed", 0)))
+
+
 def canonical(values: Mapping[str, Any]) -> str:
     """The JSON text a combination is hashed by: sorted keys, no spaces."""
     return json.dumps(dict(values), sort_keys=True, separators=(",", ":"), default=str)

@@ -85,7 +85,9 @@ def plot(runs: Any, x: str, metric: str, hue: str | None, out: str | Path, *,
         ax.axhline(reference, color="grey", linewidth=0.8, linestyle=":")
     ax.set_xlabel(x)
     ax.set_ylabel(y)
-    repeats = max((p[3] for pts in series.values() for p in pts), default=0)
+    counts = [p[3] for pts in series.values() for p in pts]
+    repeats = f"{min(counts)}" if counts and min(counts) == max(counts) else \
+        f"{min(counts, default=0)}-{max(counts, default=0)}"
     ax.set_title(title or f"{y} vs {x} (mean ± std over {repeats} repeats)", fontsize=10)
     if hue is not None:
         ax.legend(title=hue, fontsize=8)

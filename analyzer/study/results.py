@@ -157,6 +157,23 @@ def _ticks_table(ticks: list[tuple[Any, pa.Table]], axes: list[Any]) -> pa.Table
     return pa.concat_tables(parts, promote_options="permissive")
 
 
+def refresh(root: str | Path) -> tuple[pa.Table, pa.Table]:
+    """Collate a study folder's finished runs now (a study still running, or stopped early)."""
+    import json
+
+    from shoal.analyzer.study.design import design_from_json
+    from shoal.analyzer.study.store import StudyFolder
+
+    folder = StudyFolder(root)
+    meta = folder.root / "study.json"
+    if not meta.exists():
+        raise FileNotFoundError(f"{folder.root}: no study.json (not a study folder)")
+    design = design_from_json(json.loads(meta.read_text()))
+    runs, ticks = collate(folder, design.runs(), list(design.axes))
+    write_tables(folder.root, runs, ticks)
+    return runs, ticks
+
+
 def write_tables(root: Path, runs: pa.Table, ticks: pa.Table) -> None:
     """``results.parquet``, ``results.csv`` and ``ticks.parquet``, each replaced atomically."""
     import pyarrow.csv as pcsv

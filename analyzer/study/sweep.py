@@ -102,6 +102,8 @@ def sweep(design: Design, out: str | Path, options: SweepOptions) -> tuple[Any, 
         if old is not None and (old.get("status") == "ok" or not options.retry_failed):
             continue
         todo.append(run)
+    todo.sort(key=lambda r: (r.repeat, r.index))  # every combination once before any twice:
+    # a study stopped early still covers its whole grid
     progress = _Progress(len(prepared.runs), len(prepared.runs) - len(todo), options.quiet)
     if todo:
         _execute(prepared, folder, todo, options, progress)
