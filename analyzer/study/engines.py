@@ -6,9 +6,9 @@ table as Arrow IPC bytes; the caller stores both (:mod:`.store`). A run that fai
 exit, a behaviour that raises, no metrics logged) is a result with ``status = "failed"``, its
 error and the tail of its stderr; :func:`execute` itself never raises.
 
-- ``bus``: ``python -m shoal.cli run input.toml --quiet --run-dir <run folder> --sim <unique>
-  --listen tcp/127.0.0.1:<free port>``: world, router, analyzer and every agent as their own
-  processes, in lockstep, exactly as a user runs the scenario.
+- ``bus``: ``python -m shoal.cli run input.toml --quiet --run-dir <run folder> --sim <unique>``
+  (its world binds a loopback port the kernel chooses): world, router, analyzer and every agent
+  as their own processes, in lockstep, exactly as a user runs the scenario.
 - ``inprocess``: :class:`~shoal.analyzer.study.inprocess.InProcessRun` in the calling process
   (a pool worker keeps its imports and compiled kernels warm from one run to the next).
 """
@@ -128,7 +128,6 @@ def _die_with_parent() -> None:
 
 
 def _bus(task: Task, folder: Path) -> None:
-
     scenario = _scenario(task, folder)
     # no --listen: the run's world binds a port of the kernel's choosing (port 0), so parallel
     # runs never race for one (a port probed here could be taken before the world binds it)
