@@ -34,6 +34,13 @@ def _unpack(sample: Any) -> Any:
         return None
 
 
+def _events(sample: Any) -> list[Mapping[str, Any]]:
+    """The event maps of one ``events`` message (none for a malformed one)."""
+    msg = _unpack(sample)
+    events = msg.get("events") if isinstance(msg, Mapping) else None
+    return [e for e in events if isinstance(e, Mapping)] if isinstance(events, list) else []
+
+
 class RunTally:
     """Counts of one run's events (Zenoh callbacks add, the launcher reads at the end)."""
 
@@ -46,28 +53,21 @@ class RunTally:
         self.metrics_tick = -1
 
     def on_world_events(self, sample: Any) -> None:
-        msg = _unpack(sample)
-        if not isinstance(msg, Mapping):
-            return
+        events = _events(sample)
         with self._lock:
-            for event in msg.get("events") or ():
-                if not isinstance(event, Mapping):
-                    continue
+            for event in events:
                 kind = str(event.get("type"))
                 self.events[kind] += 1
                 if kind == "death" and isinstance(event.get("id"), int):
                     self.deaths.append(int(event["id"]))
 
     def on_router_events(self, sample: Any) -> None:
-        msg = _unpack(sample)
-        if not isinstance(msg, Mapping):
-            return
+        links = [e for e in _events(sample) if e.get("type") == "links"]
         with self._lock:
-            for event in msg.get("events") or ():
-                if isinstance(event, Mapping) and event.get("type") == "links":
-                    for name, n in event.items():
-                        if name != "type" and isinstance(n, int):
-                            self.links[name] += n
+            for event in links:
+                for name, n in event.items():
+                    if name != "type" and isinstance(n, int):
+                        self.links[name] += n
 
     def on_metrics(self, sample: Any) -> None:
         msg = _unpack(sample)

@@ -171,3 +171,27 @@ def test_live_runs_are_told_apart_by_run_id(tmp_path, monkeypatch):
     dead = RunState(sim="t", launcher=2**22 + 12345, endpoint="x", run_id="gone")
     write_run_state(dead)
     assert [r.run_id for r in live_runs()] == [b.name]  # a dead launcher's entry is ignored
+
+
+def test_the_run_summary_counts_deaths_dockings_and_messages():
+    import msgpack
+
+    from shoal.launcher_summary import RunTally
+
+    class Sample:
+        def __init__(self, msg):
+            self.payload = type("Payload", (), {"to_bytes": lambda _: msgpack.packb(msg)})()
+
+    tally = RunTally()
+    tally.on_world_events(Sample({"events": [{"type": "death", "id": 2}, {"type": "dock"},
+                                             {"type": "death", "id": 5}, "not a map"]}))
+    tally.on_world_events(Sample([1, 2]))  # malformed: ignored
+    tally.on_router_events(Sample({"events": [{"type": "links", "delivered": 3,
+                                               "below_threshold": 2, "half_duplex": 1}]}))
+    tally.on_metrics(Sample({"tick": 9, "values": {"alive": 9.0, "range_ratio.mean": None,
+                                                   "connectivity.largest_fraction": 0.5}}))
+    lines = tally.lines(killed={2: "fault at 1 s"}, router=True)
+    assert lines[0] == "deaths 2: 2 (fault at 1 s), 5 (process ended)"
+    assert lines[1].startswith("dockings 1, collisions 0")
+    assert lines[2] == "messages: 3 delivered, 3 lost (below_threshold 2, half_duplex 1)"
+    assert lines[3] == "metrics at tick 9: alive 9, connectivity.largest_fraction 0.5"
