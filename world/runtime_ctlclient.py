@@ -118,9 +118,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
     p = subparsers.add_parser(
         "ctl", help="pause, resume, step, stop or inspect a running world",
-        description="Drive a running world through world/ctl: status, pause, resume, "
+        description="Drive a running world through world/ctl: status, start (the go of a "
+                    "world started with --wait-go), pause, resume, "
                     "step [N] (while paused), stop, set PARAM VALUE.")
-    p.add_argument("cmd", choices=("status", "pause", "resume", "step", "stop", "set"))
+    p.add_argument("cmd", choices=("status", "start", "pause", "resume", "step", "stop", "set"))
     p.add_argument("args", nargs="*", help="N for step; PARAM VALUE for set")
     p.add_argument("--sim", default=None,
                    help="simulation name (default: the only live `shoal run` on this machine, "

@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
-from launcher_support import LauncherProcess, env_for, small_scenario
+from launcher_support import REPO, LauncherProcess, env_for, free_port, small_scenario
 
 pytestmark = pytest.mark.integration
 
@@ -141,3 +141,37 @@ def test_bad_scenarios_exit_2_before_any_process_starts(tmp_path):
     assert "did you mean 'range'?" in out.stderr
     assert not (tmp_path / "runs").exists()
     assert os.environ.get("SHOAL_SIM") != "ltypo"
+
+
+def test_a_world_started_to_wait_for_go_ticks_only_after_ctl_start(tmp_path):
+    path = small_scenario(tmp_path / "go.toml", "lgo", supporters=1)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    env = env_for(tmp_path)
+    world = subprocess.Popen(
+        [sys.executable, "-m", "shoal.cli", "world", str(path), "--wait-go", "--ticks", "50",
+         "--join-timeout", "0.5", "--listen", endpoint], env=env, cwd=REPO,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def ctl(cmd):
+        return subprocess.run([sys.executable, "-m", "shoal.cli", "ctl", cmd, "--sim", "lgo",
+                               "--connect", endpoint], env=env, cwd=REPO, capture_output=True,
+                              text=True, timeout=60)
+
+    try:
+        deadline = time.monotonic() + 120
+        status = ctl("status")
+        while status.returncode != 0 and time.monotonic() < deadline:
+            status = ctl("status")
+        assert status.returncode == 0, status.stderr
+        time.sleep(1.0)  # longer than its join timeout: a world without --wait-go would tick
+        status = ctl("status")
+        assert "started: False" in status.stdout and "   tick: 0" in status.stdout
+        assert ctl("start").returncode == 0
+        out, _ = world.communicate(timeout=120)
+    finally:
+        if world.poll() is None:
+            world.kill()
+            world.wait()
+    assert world.returncode == 0
+    assert "listening on " + endpoint in out
+    assert "stopped at tick 50" in out
