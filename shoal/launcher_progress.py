@@ -13,6 +13,7 @@ cycle rate.
 
 from __future__ import annotations
 
+import shutil
 import sys
 import time
 from collections.abc import Mapping
@@ -79,10 +80,11 @@ class Progress:
         """A start-up line: refreshed in place on a terminal, every few seconds otherwise."""
         if self.quiet:
             return
-        if self.tty:
-            self.out.write("\r" + line[:150].ljust(len(self._last_start)))
+        if self.tty:  # one terminal line, refreshed in place (a wrapped line would not be)
+            line = line[:max(20, shutil.get_terminal_size().columns - 1)]
+            self.out.write("\r" + line.ljust(len(self._last_start)))
             self.out.flush()
-            self._last_start = line[:150]
+            self._last_start = line
             return
         self._periodic(line)
 

@@ -68,7 +68,7 @@ def wait_world_endpoint(world: Component, stopped: Callable[[], bool],
         if world.poll() is not None:
             raise StartupFailed(world, "the world exited during start-up")
         waited = time.monotonic() - t0
-        hint = " (a first run compiles the numba kernels: a minute or two)" \
+        hint = " (first run: compiling kernels, a minute or two)" \
             if waited > COLD_HINT_AFTER else ""
         show(f"starting: world building the model{hint}  {waited:.0f} s")
         time.sleep(0.05)
