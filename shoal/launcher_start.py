@@ -70,7 +70,7 @@ def wait_world_endpoint(world: Component, stopped: Callable[[], bool],
         waited = time.monotonic() - t0
         hint = " (first run: compiling kernels, a minute or two)" \
             if waited > COLD_HINT_AFTER else ""
-        show(f"starting: world building the model{hint}  {waited:.0f} s")
+        show(f"starting: {waited:3.0f} s, world building the model{hint}")
         time.sleep(0.05)
     raise StartupFailed(None, "interrupted during start-up")
 
@@ -105,7 +105,7 @@ def wait_ready(components: Sequence[Component], n_agents: int,
                                       f"{', '.join(pending) or 'agents'})")
         parts = [f"{name} warming up" for name in pending]
         parts.append(f"agents {joined}/{n_agents} joined")
-        show(f"starting: {', '.join(parts)}  {now - t0:.0f} s")
+        show(f"starting: {now - t0:3.0f} s, {', '.join(parts)}")
         time.sleep(0.05)
     raise StartupFailed(None, "interrupted during start-up")
 
