@@ -400,12 +400,14 @@ impl Host {
                 Inbound::Events(data) => self.events(&data),
             }
         }
-        for (slot, act) in &acts {
-            if let Err(e) = self.slots[*slot].act.put(act.clone()).wait() {
-                return Err(format!("agent {}: put act: {e}", self.slots[*slot].info.id));
+        let mut acted = Vec::with_capacity(acts.len());
+        for (slot, act) in acts {
+            if let Err(e) = self.slots[slot].act.put(act).wait() {
+                return Err(format!("agent {}: put act: {e}", self.slots[slot].info.id));
             }
+            acted.push(slot);
         }
-        for (slot, _) in acts {
+        for slot in acted {
             self.after_act(slot)?;
         }
         Ok(())
