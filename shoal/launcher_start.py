@@ -88,7 +88,7 @@ def wait_ready(components: Sequence[Component], n_agents: int,
         dead = first_dead(components)
         if dead is not None:
             raise StartupFailed(dead, f"{dead.name} exited during start-up")
-        pending = [c.name for c in services if not _printed(c, c.ready)]
+        pending = [f"{c.name} warming up" for c in services if not _printed(c, c.ready)]
         set_up = sum(len(c.ids) for c in hosts if _printed(c, c.ready))
         if set_up < sum(len(c.ids) for c in hosts):
             pending.append("agents setting up")
@@ -103,7 +103,7 @@ def wait_ready(components: Sequence[Component], n_agents: int,
         if now - t0 > timeout:
             raise StartupFailed(None, f"start-up took over {timeout:g} s (waiting for "
                                       f"{', '.join(pending) or 'agents'})")
-        parts = [f"{name} warming up" for name in pending]
+        parts = list(pending)
         parts.append(f"agents {joined}/{n_agents} joined")
         show(f"starting: {now - t0:3.0f} s, {', '.join(parts)}")
         time.sleep(0.05)
