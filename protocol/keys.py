@@ -9,6 +9,11 @@ against 12 ms with this one.
 'shoal/demo/sense/3'
 >>> parse_id("shoal/demo/act/17")
 17
+
+:func:`parse_id` is the one parser of agent ids in keys and liveliness tokens for every role
+(world, router, analyzer, SDK): ASCII decimal digits without leading zeros, as §3 writes them.
+``str.isdigit`` alone also accepts ``"٠"`` (an Arabic-Indic zero) and ``"07"``, which ``int``
+reads as 0 and 7: a token ``alive/07`` declared and removed by anyone then "killed" agent 7.
 """
 
 from __future__ import annotations
@@ -22,6 +27,8 @@ PER_AGENT = ("sense", "act", "alive", "error", "tx", "rx", "eval")
 """Streams with one key per agent, ``<stream>/<id>``."""
 
 _SIM = re.compile(r"^[A-Za-z0-9_\-.]{1,64}$")
+_ID = re.compile(r"(?:0|[1-9][0-9]{0,9})", re.ASCII)
+MAX_ID = 2**31 - 1
 
 
 def prefix(sim: str) -> str:
@@ -119,6 +126,11 @@ def events(sim: str) -> str:
     return f"{prefix(sim)}/world/events"
 
 
+def world_alive(sim: str) -> str:
+    """``world/alive``: the world's liveliness token; every other role exits when it is gone."""
+    return f"{prefix(sim)}/world/alive"
+
+
 def terrain(sim: str) -> str:
     return f"{prefix(sim)}/world/terrain"
 
@@ -151,17 +163,28 @@ def parse_id(key: object, stream: str | None = None) -> int:
     text = str(key)
     head, sep, tail = text.rpartition("/")
     if not sep or not tail:
-        raise ProtocolError(f"key {text!r}: expected '<stream>/<id>' at the end")
-    if not tail.isdigit() or not tail.isascii() or (len(tail) > 1 and tail[0] == "0"):
-        raise ProtocolError(f"key {text!r}: agent id {tail!r} is not a non-negative integer")
-    if len(tail) > 10 or int(tail) > 2**31 - 1:
-        raise ProtocolError(f"key {text!r}: agent id {tail} is out of range")
+        raise ProtocolError(f"key {text[:200]!r}: expected '<stream>/<id>' at the end")
+    if _ID.fullmatch(tail) is None:
+        if len(tail) <= 11 and tail.isascii() and tail.isdigit() and tail[0] != "0":
+            raise ProtocolError(f"key {text[:200]!r}: agent id {tail} is out of range")
+        raise ProtocolError(f"key {text[:200]!r}: agent id {tail[:20]!r} is not a non-negative "
+                            "integer in decimal without leading zeros")
+    if int(tail) > MAX_ID:
+        raise ProtocolError(f"key {text[:200]!r}: agent id {tail} is out of range")
     got = head.rpartition("/")[2]
     if stream is not None and got != stream:
-        raise ProtocolError(f"key {text!r}: expected a {stream}/<id> key")
+        raise ProtocolError(f"key {text[:200]!r}: expected a {stream}/<id> key")
     if stream is None and got not in PER_AGENT:
-        raise ProtocolError(f"key {text!r}: {got!r} is not a per-agent stream")
+        raise ProtocolError(f"key {text[:200]!r}: {got[:40]!r} is not a per-agent stream")
     return int(tail)
+
+
+def id_or_none(key: object, stream: str | None = None) -> int | None:
+    """:func:`parse_id`, with None for a key that carries no valid id (for receive paths)."""
+    try:
+        return parse_id(key, stream)
+    except ProtocolError:
+        return None
 
 
 globals()["eval"] = eval_  # keys.eval(sim, id), like the other stream names

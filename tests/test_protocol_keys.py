@@ -54,3 +54,37 @@ def test_agent_id_must_be_a_non_negative_int():
         keys.act("demo", -1)
     with pytest.raises(ProtocolError, match="agent id"):
         keys.sense("demo", True)
+
+
+HOSTILE = ["shoal/d/alive/07", "shoal/d/alive/٠", "shoal/d/alive/²", "shoal/d/alive/+7",
+           "shoal/d/alive/ 7", "shoal/d/alive/7 ", "shoal/d/alive/7\n", "shoal/d/alive/0x7",
+           "shoal/d/alive/7.0", "shoal/d/alive/1_0", "shoal/d/alive/00", "shoal/d/alive/７",
+           "shoal/d/alive/2147483648", "shoal/d/alive/" + "9" * 400]
+
+
+@pytest.mark.parametrize("key", HOSTILE)
+def test_hostile_token_keys_name_no_agent(key):
+    """``int()`` reads all of these as ids (``alive/07`` as 7, ``alive/٠`` as 0): never again."""
+    with pytest.raises(ProtocolError, match="agent id"):
+        keys.parse_id(key, "alive")
+    assert keys.id_or_none(key, "alive") is None
+
+
+def test_every_role_parses_tokens_with_the_one_parser():
+    from shoal.world.runtime_roster import Roster
+
+    roster = Roster(["explorer"] * 8, on_death=lambda i: None)
+    roster.join("explorer", 7)
+    roster.join("explorer", 0)
+
+    class Sample:
+        def __init__(self, key, kind):
+            self.key_expr, self.kind = key, kind
+
+    roster.on_liveliness(Sample("shoal/d/alive/7", "PUT"))
+    roster.on_liveliness(Sample("shoal/d/alive/0", "PUT"))
+    for key in HOSTILE:
+        roster.on_liveliness(Sample(key, "PUT"))
+        roster.on_liveliness(Sample(key, "DELETE"))
+    assert roster.live_ids() == [0, 7]
+    assert keys.world_alive("d") == "shoal/d/world/alive"

@@ -26,8 +26,6 @@ from typing import Any
 from shoal.protocol import keys
 from shoal.world.actions import ActionFields, Actions, validate_action
 
-from shoal.errors import ProtocolError
-
 
 @dataclass
 class Rejection:
@@ -135,10 +133,7 @@ class Rejections:
 
 def parse_id(key: str) -> int | None:
     """The agent id at the end of a key like ``shoal/sim/act/3`` (None if not a valid id)."""
-    try:
-        return keys.parse_id(key)
-    except ProtocolError:
-        return None
+    return keys.id_or_none(key)
 
 
 class ActInbox:

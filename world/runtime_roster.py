@@ -4,13 +4,18 @@ Each scenario agent slot ``i`` (0..N-1, scenario order) has a kind. An agent joi
 ``world/join`` (:meth:`Roster.join`), which reserves a free slot of its kind (or the slot it
 asked for), then declares its liveliness token ``alive/<id>``. An agent is *live* while it has
 joined, holds its token and has not died; only live agents get senses, only their acts count,
-and the lockstep gate waits only for them. A reservation whose token does not appear within
-the join timeout is released (:meth:`Roster.release_stale`). When a live agent's token
-disappears (its process ended or was killed) the agent is dead: :meth:`Roster.take_changes`
-hands the world the joins and deaths to apply at the next cycle boundary, and ``on_death`` is
-called at once (on the Zenoh thread) so a lockstep wait ends without waiting for the timeout.
-A dead agent's body drifts on; its slot may be joined again by asking for that id
-(protocol/SPEC.md §5.1), which brings the body back to life.
+and the lockstep gate waits only for them. **A body is alive only while its slot is live**: a
+join only reserves the slot, and the body comes (back) to life when the token appears (the
+``join`` event says so); a reservation whose token does not appear within the join timeout is
+released (:meth:`Roster.release_stale`) and leaves the body as it was (dead, for a slot that
+died or was never taken). When a live agent's token disappears (its process ended or was
+killed) the agent is dead: :meth:`Roster.take_changes` hands the world the joins and deaths to
+apply at the next cycle boundary, and ``on_death`` is called at once (on the Zenoh thread) so a
+lockstep wait ends without waiting for the timeout. A dead agent's body drifts on; its slot may
+be joined again by asking for that id (protocol/SPEC.md §5.1).
+
+Token keys are parsed by the protocol's one parser (:func:`shoal.protocol.keys.parse_id`):
+``alive/07`` or ``alive/٠`` name no agent.
 """
 
 from __future__ import annotations
@@ -19,6 +24,8 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+
+from shoal.protocol import keys
 
 
 @dataclass(frozen=True)
@@ -58,7 +65,7 @@ class Roster:
                 if self.slot_kinds[wanted] != kind:
                     have = self.slot_kinds[wanted]
                     return JoinResult(None, f"join: slot {wanted} is a {have!r}, not a {kind!r}")
-                if self.joined[wanted] and not self.dead[wanted]:
+                if (self.joined[wanted] and not self.dead[wanted]) or wanted in self._reserved:
                     return JoinResult(None, f"join: slot {wanted} is taken")
                 slot = wanted
             else:
@@ -75,19 +82,26 @@ class Roster:
                     return JoinResult(None, f"join: every {kind!r} slot is taken")
                 slot = free[0]
             self.joined[slot] = True
-            self.dead[slot] = False
-            if not self.token[slot]:
+            if self.token[slot]:
+                self._come_alive(slot)  # the token was there before the join reply arrived
+            else:
                 self._reserved[slot] = time.monotonic()
-            self._new_joins.append(slot)
             self._check_ready()
             return JoinResult(slot)
+
+    def _come_alive(self, slot: int) -> None:
+        """A joined slot's token is present: the agent (and its body) is live (lock held)."""
+        self._reserved.pop(slot, None)
+        self.dead[slot] = False
+        self._new_joins.append(slot)
 
     # -- liveliness (subscriber thread) --------------------------------------------------
     def token_put(self, agent_id: int) -> None:
         with self._lock:
-            if 0 <= agent_id < self.n:
+            if 0 <= agent_id < self.n and not self.token[agent_id]:
                 self.token[agent_id] = True
-                self._reserved.pop(agent_id, None)
+                if self.joined[agent_id]:
+                    self._come_alive(agent_id)
                 self._check_ready()
 
     def token_gone(self, agent_id: int) -> None:
@@ -104,10 +118,9 @@ class Roster:
     def on_liveliness(self, sample) -> None:
         """Liveliness subscriber callback for ``alive/*`` (PUT: token appeared, DELETE: gone)."""
         try:
-            tail = str(sample.key_expr).rpartition("/")[2]
-            if not tail.isdigit() or len(tail) > 9:
+            agent_id = keys.id_or_none(sample.key_expr, "alive")
+            if agent_id is None:
                 return
-            agent_id = int(tail)
             if str(sample.kind).upper().endswith("PUT"):
                 self.token_put(agent_id)
             else:
@@ -164,6 +177,7 @@ class Roster:
             return {
                 "agents": self.n,
                 "joined": sum(self.joined),
-                "alive": sum(1 for i in range(self.n) if self.joined[i] and not self.dead[i]),
+                "alive": sum(1 for i in range(self.n)
+                             if self.joined[i] and self.token[i] and not self.dead[i]),
                 "dead": sum(self.dead),
             }
