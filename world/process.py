@@ -132,6 +132,9 @@ class WorldProcess:
             s.declare_queryable(f"{p}/world/ctl", self.queries.on_ctl),
             s.declare_queryable(f"{p}/world/terrain", self.queries.on_terrain),
             s.declare_queryable(f"{p}/sense/*", self.queries.on_sense_query),
+            # every other role exits when this token goes (shoal.worldwatch): undeclared last,
+            # after the final clock and events, or by Zenoh when this process dies or hangs
+            s.liveliness().declare_token(keys.world_alive(self.settings.sim)),
         ]
 
     def _send_error(self, agent_id: int, message: dict[str, Any]) -> None:
@@ -273,6 +276,8 @@ class WorldProcess:
                 self._event({"type": "leave", "id": i})
                 self._event({"type": "death", "id": i, "reason": "token",
                              "detected_tick": detected, "cycles_to_mark": tick - detected})
+            # a slot that died and came back within one cycle: its body follows its token
+            self.engine.set_alive([i for i in joins if self.roster.is_live(i)], True)
 
     def _publish(self) -> None:
         e = self.engine
@@ -339,8 +344,8 @@ class WorldProcess:
             if self.wait_for_go:
                 self.wait_go()
             self.roster.wait_all_ready(self.settings.join_timeout, self.stop_event)
-            absent = [i for i in range(self.engine.n_agents) if not self.roster.joined[i]]
-            self.engine.set_alive(absent, False)  # a slot nobody took has no live body
+            absent = [i for i in range(self.engine.n_agents) if not self.roster.is_live(i)]
+            self.engine.set_alive(absent, False)  # a body lives only while its token does
             batch_zenoh_threads()  # the links are up: Zenoh's I/O threads stop preempting
             # the cycle (shoal.iothreads)
             self.started = True
