@@ -1,5 +1,6 @@
 """Units for the SDK's runner path: Action encoding, the per-sense path, behaviour loading."""
 
+import io
 import textwrap
 
 import msgpack
@@ -8,6 +9,7 @@ from shoal.agents.behaviour import Action, AgentInfo, Behaviour, Tx
 from shoal.agents.cli import behaviour_for, load_behaviour, parse_params
 from shoal.agents.runner import AgentError, AgentHost, AgentSpec, _Slot
 from shoal.protocol import decode, encode_sense
+from shoal.protocol.ticks import TickFollower
 
 
 class FakePublisher:
@@ -88,11 +90,28 @@ def test_a_repeated_or_old_sense_is_not_acted_on_twice():
     assert len(slot.act_pub.sent) == 2
 
 
-def test_a_foreign_protocol_version_stops_the_agent():
-    host, slot = host_with(Echo())
-    data = msgpack.packb({"v": 2, "id": 4, "tick": 0, "time": 0.0, "sensors": {}})
-    with pytest.raises(AgentError, match="sense.v"):
+def test_a_bad_sense_is_dropped_and_counted_never_acted_on():
+    behaviour = Echo()
+    host, slot = host_with(behaviour)
+    host.out = io.StringIO()
+    host.clock = TickFollower(1000, start=0)
+    bad = [msgpack.packb({"v": 2, "id": 4, "tick": 0, "time": 0.0, "sensors": {}}),
+           msgpack.packb(7),  # once an AttributeError that stopped the agent
+           b"\xc1 not msgpack",
+           msgpack.packb({"v": 1, "id": 5, "tick": 0, "time": 0.0, "sensors": {}}),
+           msgpack.packb({"v": 1, "id": 4, "tick": 0, "time": float("nan"), "sensors": {}}),
+           sense(2**62),  # far past the world's clock: once made every real sense "old"
+           sense(3)]  # the clock says 0: at most SENSE_AHEAD = 2 past it
+    for data in bad:
         host.handle_sense(slot, data)
+    assert behaviour.seen == [] and slot.act_pub.sent == []
+    assert host.dropped == {"sense": len(bad)}
+    host.handle_sense(slot, sense(1))
+    host.handle_sense(slot, sense(2))
+    assert behaviour.seen == [1, 2]
+    printed = host.out.getvalue()
+    assert "sense.v: unsupported protocol version 2" in printed
+    assert "sense: expected a map" in printed
 
 
 def test_eval_reports_follow_the_interval_in_simulated_time():

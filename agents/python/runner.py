@@ -15,13 +15,21 @@ declared ``act/<id>`` publisher), as protocol/SPEC.md §5 asks:
    (Zenoh delivers on several threads, so different agents' behaviours may overlap — their puts
    release the GIL, which pipelines the host: one host-wide lock measured 1.5x slower at 100 and
    1000 agents; a per-agent lock keeps each behaviour to one call at a time)
-   or on the host's main thread fed by a queue (``dispatch="thread"``): unpack,
-   ``behaviour.act``, pack, put (with the sense's tick). Nothing else happens per message: no
-   validation of the world's own output beyond the version and tick;
-4. stop on SIGINT/SIGTERM, when the world announces its stop (a ``stop`` event on
-   ``world/events``), when senses stop coming and ``world/ctl`` no longer answers (the world is
-   gone), or when the launcher that started the process (``SHOAL_LAUNCHER_PID``) is gone.
+   or on the host's main thread fed by a queue (``dispatch="thread"``): decode and validate
+   (protocol/SPEC.md §4.3 and §6: schema, limits, finite floats, the key's id), check the tick,
+   ``behaviour.act``, pack, put (with the sense's tick);
+4. stop on SIGINT/SIGTERM, when the world's liveliness token ``world/alive`` is gone
+   (:class:`shoal.worldwatch.WorldWatch`: the world stopped, was killed or hung past its
+   lease), or when the launcher that started the process (``SHOAL_LAUNCHER_PID``) is gone.
    Tokens are undeclared first, so the world marks the agents dead at once.
+
+Every role checks what it reads (protocol/SPEC.md §6): a sense, rx, error, clock or join reply
+that is malformed, of a foreign id, or whose tick is not after the agent's last one and at most
+:data:`SENSE_AHEAD` past the world's clock (``world/clock``, itself followed by a
+:class:`~shoal.protocol.ticks.TickFollower`) is dropped and counted (:attr:`AgentHost.dropped`),
+the first few reasons printed, the counts printed at exit; it never reaches the behaviour. A
+``stop`` event on ``world/events`` does not stop the host: anyone can put one; only the world's
+token going does.
 
 A behaviour that raises stops the host with the traceback (exit status 1): a broken behaviour is
 a bug to see, not a silent no-op.
@@ -44,17 +52,18 @@ from typing import Any
 import msgpack
 import zenoh
 from shoal.agents.behaviour import AgentInfo, Behaviour, Reading, Rx, overrides
-from shoal.protocol import decode, encode, keys
+from shoal.protocol import decode, decode_sense, encode, keys
 from shoal.protocol.qos import ENCODING, per_tick_publisher_options
+from shoal.protocol.ticks import TickFollower
 
 from shoal.errors import ShoalError
 from shoal.heap import freeze_startup_heap
 from shoal.iothreads import batch_zenoh_threads
+from shoal.worldwatch import WorldWatch
 
 log = logging.getLogger("shoal.agents")
 
 _packb = msgpack.packb
-_unpackb = msgpack.unpackb
 
 DISPATCH = ("auto", "inline", "thread", "channel")
 """Where senses are handled: on Zenoh's receiving thread (``inline``: no hand-off, measured 1.8x
@@ -68,9 +77,20 @@ senses it filters out are no more than its own); ``inline`` otherwise. For the d
 11 agents in one host, channel measured 609/571 against 536/473 cycles/s for inline."""
 CHANNEL_FROM = 32
 SENSE_QUEUE = 1 << 16
+INBOX_LIMIT = 4096
+"""Received frames an agent holds for its next sense; more are dropped (counted)."""
 JOIN_RETRY = 0.2
 IDLE_CHECK = 2.0
-"""Wall seconds without any sense after which the host asks ``world/ctl`` whether it is gone."""
+"""Wall seconds without any sense after which a host that never saw the world's token asks
+``world/ctl`` whether it is gone."""
+SENSE_AHEAD = 2
+"""A sense may be at most this many ticks past the world's latest clock: the world puts
+``sense/<id>`` of tick t after ``world/clock`` of t-1 (one more for a clock still on its way)."""
+CLOCK_STEP = 1000
+"""The largest jump of ``world/clock`` taken from one message (a longer one takes three in a
+row, :class:`~shoal.protocol.ticks.TickFollower`)."""
+REPORTED = 3
+"""Dropped messages whose reason is printed (the rest are counted)."""
 
 
 class AgentError(ShoalError):
@@ -133,7 +153,7 @@ class AgentHost:
         self._senses: Any = None
         self._wake_key = f"{keys.prefix(sim)}/sense/wake"
         self._slot_by_key: dict[str, _Slot] = {}
-        self._slot_by_id: dict[str, _Slot] = {}
+        self._slot_by_id: dict[int, _Slot] = {}
         self._held: list[tuple[Any, bytes]] | None = None  # channel: acts not yet put
         self._queue: queue.SimpleQueue[tuple[_Slot, bytes]] = queue.SimpleQueue()
         launcher = os.environ.get("SHOAL_LAUNCHER_PID", "")
@@ -146,6 +166,10 @@ class AgentHost:
         self._last_sense = wallclock.monotonic()
         self._host_entities: list[Any] = []
         self._tokens: list[zenoh.LivelinessToken] = []
+        self.clock: TickFollower | None = None  # the world's tick, from world/clock
+        self.watch: WorldWatch | None = None
+        self.dropped: dict[str, int] = {}  # stream -> bad messages dropped
+        self._drop_lock = threading.Lock()
 
     # -- joining -----------------------------------------------------------------------------
     def join(self) -> list[AgentInfo]:
@@ -169,7 +193,9 @@ class AgentHost:
                 for reply in handler:
                     if reply.ok is None:
                         continue
-                    data = decode("join_reply", reply.ok.payload.to_bytes())
+                    data = self._join_reply(self.specs[index], reply.ok.payload.to_bytes())
+                    if data is None:
+                        continue
                     if not data["ok"]:
                         spec = self.specs[index]
                         who = f"agent {spec.id}" if spec.id is not None else "an agent"
@@ -187,6 +213,7 @@ class AgentHost:
                                  f"({len(pending)} of {len(self.specs)} agents not joined); "
                                  "is `shoal world` running with the same --sim and endpoints?")
             self.stop_event.wait(JOIN_RETRY)
+        self.clock = TickFollower(CLOCK_STEP, start=max(r["tick"] for r in replies.values()))
         infos = []
         for index, spec in enumerate(self.specs):
             info = AgentInfo.from_reply(replies[index], spec.params)
@@ -200,6 +227,33 @@ class AgentHost:
                 self.dispatch = "channel"
         self._declare()
         return infos
+
+    def _join_reply(self, spec: AgentSpec, data: bytes) -> dict[str, Any] | None:
+        """A validated join reply for ``spec`` (None: dropped and counted)."""
+        try:
+            reply = decode("join_reply", data)
+            if reply["ok"]:
+                if spec.id is not None and reply["id"] != spec.id:
+                    raise AgentError(f"join_reply.id: {reply['id']} is not the slot asked for, "
+                                     f"{spec.id}")
+                if reply["kind"] != spec.kind:
+                    raise AgentError(f"join_reply.kind: {reply['kind']!r:.70} is not the kind "
+                                     f"asked for, {spec.kind!r}")
+                if reply["sim"] != self.sim:
+                    raise AgentError(f"join_reply.sim: {reply['sim']!r:.70} is not {self.sim!r}")
+            return reply
+        except ShoalError as exc:
+            self.drop("join_reply", str(exc))
+            return None
+
+    def drop(self, stream: str, reason: str) -> None:
+        """Count one bad inbound message; print the first few reasons."""
+        with self._drop_lock:
+            count = self.dropped[stream] = self.dropped.get(stream, 0) + 1
+            total = sum(self.dropped.values())
+        if total <= REPORTED:
+            print(f"agents {self.id_text()}: dropped a bad {stream} message ({count} so far): "
+                  f"{reason[:300]}", file=self.out, flush=True)
 
     def _world_agents(self) -> int | None:
         """The world's number of agent slots from ``world/ctl`` status (None: no answer)."""
@@ -216,43 +270,49 @@ class AgentHost:
         return None
 
     def _declare(self) -> None:
-        s, p = self.session, self.prefix
+        s = self.session
         for slot in self.slots:
             realtime = slot.info.mode == "realtime"
-            slot.act_pub = s.declare_publisher(f"{p}/act/{slot.id}",
+            slot.act_pub = s.declare_publisher(keys.act(self.sim, slot.id),
                                                **per_tick_publisher_options(realtime=realtime))
             slot.entities.append(slot.act_pub)
             b = slot.behaviour
             if overrides(b, "messages"):
                 slot.tx_pub = s.declare_publisher(
-                    f"{p}/tx/{slot.id}", encoding=ENCODING,
+                    keys.tx(self.sim, slot.id), encoding=ENCODING,
                     congestion_control=zenoh.CongestionControl.BLOCK)
                 slot.entities.append(slot.tx_pub)
             if overrides(b, "evaluate") and self.eval_interval > 0:
                 slot.eval_pub = s.declare_publisher(
-                    f"{p}/eval/{slot.id}", encoding=ENCODING,
+                    keys.eval_(self.sim, slot.id), encoding=ENCODING,
                     congestion_control=zenoh.CongestionControl.BLOCK)
                 slot.eval_every = self.eval_interval
                 slot.entities.append(slot.eval_pub)
             if overrides(b, "on_message"):
                 slot.inbox = deque()
             if self.dispatch == "channel":
-                self._slot_by_key[f"{p}/sense/{slot.id}"] = slot
-                self._slot_by_id[str(slot.id)] = slot
+                self._slot_by_key[keys.sense(self.sim, slot.id)] = slot
+                self._slot_by_id[slot.id] = slot
                 continue
             if slot.inbox is not None:
                 slot.entities.append(s.declare_subscriber(
-                    f"{p}/rx/{slot.id}", self._rx_callback(slot)))
+                    keys.rx(self.sim, slot.id), self._rx_callback(slot)))
             slot.entities.append(s.declare_subscriber(
-                f"{p}/error/{slot.id}", self._error_callback(slot)))
+                keys.error(self.sim, slot.id), self._error_callback(slot)))
             slot.entities.append(s.declare_subscriber(
-                f"{p}/sense/{slot.id}", self._sense_callback(slot)))
+                keys.sense(self.sim, slot.id), self._sense_callback(slot)))
         if self.dispatch == "channel":
             self._declare_wildcards()
-        self._host_entities.append(s.declare_subscriber(f"{p}/world/events", self._on_events))
+        # the clock runs on Zenoh's receiving thread (not a callback thread of its own), so it
+        # is up to date before the next sense is even handed on
+        self._host_entities.append(s.declare_subscriber(
+            keys.clock(self.sim), zenoh.handlers.Callback(self._on_clock, indirect=False)))
+        self._host_entities.append(s.declare_subscriber(keys.events(self.sim), self._on_events))
+        self.watch = WorldWatch(s, self.sim)
         self._last_sense = wallclock.monotonic()
         liveliness = s.liveliness()
-        self._tokens = [liveliness.declare_token(f"{p}/alive/{slot.id}") for slot in self.slots]
+        self._tokens = [liveliness.declare_token(keys.alive(self.sim, slot.id))
+                        for slot in self.slots]
 
     def _declare_wildcards(self) -> None:
         """One ``sense/*`` channel and one ``error/*`` (and ``rx/*``) subscriber for the host.
@@ -262,15 +322,15 @@ class AgentHost:
         (bench/cycle.py's note), one ``error/*`` kept it at 84. Samples of agents this host does
         not hold are dropped by key.
         """
-        s, p = self.session, self.prefix
-        self._senses = s.declare_subscriber(f"{p}/sense/*",
+        s, sim = self.session, self.sim
+        self._senses = s.declare_subscriber(keys.sense_wildcard(sim),
                                             zenoh.handlers.FifoChannel(SENSE_QUEUE))
         self._host_entities.append(self._senses)
         self._host_entities.append(s.declare_subscriber(
-            f"{p}/error/*", self._by_id(self._error_callback)))
+            keys.error_wildcard(sim), self._by_id(self._error_callback)))
         if any(slot.inbox is not None for slot in self.slots):
             self._host_entities.append(s.declare_subscriber(
-                f"{p}/rx/*", self._by_id(self._rx_callback, rx_only=True)))
+                keys.rx_wildcard(sim), self._by_id(self._rx_callback, rx_only=True)))
 
     def _by_id(self, make: Callable[[_Slot], Callable[[zenoh.Sample], None]],
                rx_only: bool = False) -> Callable[[zenoh.Sample], None]:
@@ -279,7 +339,7 @@ class AgentHost:
                     if not rx_only or slot.inbox is not None}
 
         def dispatch(sample: zenoh.Sample) -> None:
-            handler = handlers.get(str(sample.key_expr).rpartition("/")[2])
+            handler = handlers.get(keys.id_or_none(sample.key_expr))
             if handler is not None:
                 handler(sample)
         return dispatch
@@ -307,14 +367,24 @@ class AgentHost:
         return on_sense
 
     def handle_sense(self, slot: _Slot, data: bytes) -> None:
-        """Unpack one sense, run the behaviour, put its act (the whole per-tick path)."""
-        msg = _unpackb(data)
-        if msg.get("v") != 1:
-            raise AgentError(f"sense.v: unsupported protocol version {msg.get('v')!r} "
-                             "(this side speaks 1)")
+        """Check one sense, run the behaviour, put its act (the whole per-tick path).
+
+        A malformed sense, or one whose tick is beyond the world's clock, is dropped and
+        counted; the behaviour never sees it.
+        """
+        try:
+            msg = decode_sense(data, slot.id)
+        except ShoalError as exc:
+            self.drop("sense", str(exc))
+            return
         tick = msg["tick"]
         if tick <= slot.last_tick:
             return  # a duplicate (e.g. also answered by a query): already acted on
+        horizon = self.clock.horizon(SENSE_AHEAD) if self.clock is not None else None
+        if horizon is not None and tick > horizon:
+            self.drop("sense", f"sense.tick: {tick} is ahead of the world's clock "
+                      f"({self.clock.tick})")  # type: ignore[union-attr]
+            return
         slot.last_tick = tick
         self.senses += 1
         self._last_sense = wallclock.monotonic()
@@ -354,34 +424,56 @@ class AgentHost:
     def _rx_callback(self, slot: _Slot) -> Callable[[zenoh.Sample], None]:
         def on_rx(sample: zenoh.Sample) -> None:
             try:
-                slot.inbox.append(Rx.from_message(  # type: ignore[union-attr]
-                    decode("rx", sample.payload.to_bytes())))
+                msg = decode("rx", sample.payload.to_bytes())
+                if msg["id"] != slot.id:
+                    raise ShoalError(f"rx.id: {msg['id']} does not match the key's id {slot.id}")
+                if len(slot.inbox) >= INBOX_LIMIT:  # type: ignore[arg-type]
+                    raise ShoalError(f"rx: {INBOX_LIMIT} frames wait for the next sense")
             except ShoalError as exc:
-                log.warning("agent %s: dropped a malformed rx message: %s", slot.id, exc)
+                self.drop("rx", str(exc))
+                return
+            slot.inbox.append(Rx.from_message(msg))  # type: ignore[union-attr]
         return on_rx
 
     def _error_callback(self, slot: _Slot) -> Callable[[zenoh.Sample], None]:
         def on_error(sample: zenoh.Sample) -> None:
+            try:
+                msg = decode("error", sample.payload.to_bytes())
+                if msg["id"] != slot.id:
+                    raise ShoalError(f"error.id: {msg['id']} does not match the key's id "
+                                     f"{slot.id}")
+            except ShoalError as exc:
+                self.drop("error", str(exc))
+                return
             slot.errors += 1
-            if slot.errors <= 3:
-                try:
-                    reason = decode("error", sample.payload.to_bytes())["reason"]
-                except ShoalError as exc:
-                    reason = f"(unreadable error message: {exc})"
-                print(f"agent {slot.id}: the world rejected a message: {reason}",
+            if slot.errors <= REPORTED:
+                print(f"agent {slot.id}: the world rejected a message: {msg['reason']}",
                       file=self.out, flush=True)
         return on_error
 
+    def _on_clock(self, sample: zenoh.Sample) -> None:
+        try:
+            tick = decode("clock", sample.payload.to_bytes())["tick"]
+        except ShoalError as exc:
+            self.drop("clock", str(exc))
+            return
+        clock = self.clock
+        if clock is not None and tick != clock.tick:
+            problem = clock.check(tick)
+            if problem is not None:
+                self.drop("clock", f"clock.tick: {problem}")
+
     def _on_events(self, sample: zenoh.Sample) -> None:
+        """A ``stop`` event only shortens the wait once the world's token is gone."""
         data = sample.payload.to_bytes()
-        if b"stop" not in data:
+        if b"stop" not in data or self.watch is None:
             return
         try:
             events = decode("events", data)["events"]
         except ShoalError:
             return
         if any(event.get("type") == "stop" for event in events):
-            self.stop_event.set()
+            self.watch.announce_stop()
 
     # -- control -----------------------------------------------------------------------------
     def fail(self, reason: str) -> None:
@@ -513,16 +605,28 @@ class AgentHost:
                 break
             if self.stop_event.is_set():
                 break
-            if wallclock.monotonic() - self._last_sense > IDLE_CHECK:
-                if self.world_gone():
-                    print(f"agents {self.id_text()}: the world is gone; stopping",
-                          file=self.out, flush=True)
-                    break
-                self._last_sense = wallclock.monotonic()
+            if self._world_left():
+                print(f"agents {self.id_text()}: the world is gone; stopping",
+                      file=self.out, flush=True)
+                break
+        if self.dropped:
+            counts = ", ".join(f"{k} {v}" for k, v in sorted(self.dropped.items()))
+            print(f"agents {self.id_text()}: dropped {sum(self.dropped.values())} bad messages "
+                  f"({counts})", file=self.out, flush=True)
         if self.failure:
             print(self.failure, file=self.out, flush=True)
             return 1
         return 0
+
+    def _world_left(self) -> bool:
+        """The world's token is gone (or, never having seen it, ``world/ctl`` says so)."""
+        watch = self.watch
+        if watch is not None and watch.seen:
+            return watch.gone()
+        if wallclock.monotonic() - self._last_sense > IDLE_CHECK:
+            self._last_sense = wallclock.monotonic()
+            return self.world_gone()
+        return False
 
     def id_text(self) -> str:
         ids = [slot.id for slot in self.slots]
@@ -538,6 +642,8 @@ class AgentHost:
         self._tokens = []
         for entity in self._host_entities:
             _undeclare(entity)
+        if self.watch is not None:
+            self.watch.close()
         for slot in self.slots:
             for entity in slot.entities:
                 _undeclare(entity)
