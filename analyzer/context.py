@@ -20,6 +20,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 _EMPTY: Mapping[str, Any] = MappingProxyType({})
+MAX_PARAMS = 256
+"""Distinct ``eval`` parameter names the analyzer keeps columns for (SPEC §4.13 allows 64 per
+message; the built-in behaviours use a handful)."""
+MAX_DEATHS = 100_000
 
 
 @dataclass(frozen=True)
@@ -129,15 +133,23 @@ class Context:
         self.events_seen = 0
         self.last_links: LinkReport | None = None
         self.params: dict[str, ParamColumn] = {}
+        self.params_dropped = 0  # parameter values not kept: beyond MAX_PARAMS names
 
     def add_eval(self, agent_id: int, tick: int, time: float, params: Mapping[str, Any]) -> None:
-        """Record agent ``agent_id``'s report (kept per parameter as columns over all agents)."""
-        self.evals[agent_id] = (tick, time, params)
+        """Record agent ``agent_id``'s report (kept per parameter as columns over all agents).
+
+        Only ids of the scenario are kept, and at most :data:`MAX_PARAMS` parameter names over
+        the run (each is a column of N entries): a peer inventing names cannot grow it.
+        """
         if not 0 <= agent_id < self.n_agents:
             return
+        self.evals[agent_id] = (tick, time, params)
         for key, value in params.items():
             column = self.params.get(key)
             if column is None:
+                if len(self.params) >= MAX_PARAMS:
+                    self.params_dropped += 1
+                    continue
                 column = self.params[key] = ParamColumn(self.n_agents)
             column.set(agent_id, time, value)
 
@@ -165,7 +177,8 @@ class Context:
             self.events_seen += 1
             kind = event.get("type")
             if kind == "death" and isinstance(event.get("id"), int):
-                self.deaths.append((tick, int(event["id"])))
+                if len(self.deaths) < MAX_DEATHS:
+                    self.deaths.append((tick, int(event["id"])))
             elif kind == "deadline_miss":
                 misses = event.get("misses")
                 self.deadline_misses = int(misses) if isinstance(misses, int) else (

@@ -4,8 +4,13 @@ Zenoh's callback threads only copy each payload into one FIFO queue (so the worl
 publishes with BLOCK, never waits on the analyzer); a single worker thread takes messages in
 arrival order, computes the metrics of every state tick (:class:`AnalyzerCore`), publishes them
 on ``metrics``, appends state, metrics and events to the run log and hands the tick to the rerun
-:class:`~shoal.analyzer.viewer.Recorder`. The world's ``stop`` event ends the loop once the
-queue is quiet.
+:class:`~shoal.analyzer.viewer.Recorder`. The loop ends when the world's liveliness token
+``world/alive`` is gone (:class:`shoal.worldwatch.WorldWatch`) and the queue is quiet: after the
+world's ``stop`` event that is within a fraction of a second; a killed or hung world takes a
+lease at most. A ``stop`` event alone ends nothing (anyone can put one).
+
+A refused ``eval/<id>`` is answered on ``error/<id>`` (SPEC §4.10, one per agent per tick), as
+the world answers a refused act and the router a refused tx.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from shoal.protocol import keys
 
 from shoal import protocol
 from shoal.errors import ShoalError
+from shoal.worldwatch import WorldWatch
 
 log = logging.getLogger("shoal.analyzer")
 ENCODING = "application/msgpack"
@@ -51,6 +57,8 @@ class AnalyzerProcess:
         self.metrics_pub: zenoh.Publisher | None = None
         self.new_links: list[LinkReport] = []
         self.first_tick: int | None = None
+        self.watch: WorldWatch | None = None
+        self.world_gone = False
 
     def declare(self) -> None:
         s, sim = self.session, self.sim
@@ -64,13 +72,14 @@ class AnalyzerProcess:
             self.declared.append(s.declare_subscriber(key, self._on(kind)))
         self.declared.append(s.liveliness().declare_subscriber(
             keys.alive_wildcard(sim), self._on_token, history=True))
+        self.watch = WorldWatch(s, sim)
 
     def _on(self, kind: str):
         put = self.inbox.put
         monotonic = wallclock.monotonic
 
         def callback(sample: zenoh.Sample) -> None:
-            if kind == "state" and self.inbox.qsize() > MAX_BACKLOG:
+            if self.inbox.qsize() > MAX_BACKLOG:  # bounded memory whatever floods in
                 self.dropped += 1
                 return
             data = sample.payload.to_bytes()
@@ -140,8 +149,8 @@ class AnalyzerProcess:
         except protocol.ProtocolError:  # a key with no valid id: logged, nobody to answer
             agent_id = None
         reason = self.core.eval(data, agent_id)
-        if reason is None or agent_id is None:
-            return
+        if reason is None or agent_id is None or agent_id >= self.core.setup.n_agents:
+            return  # accepted, or nobody to answer (SPEC §6: no error for an unknown id)
         tick = self.core.last_tick or 0
         if self._answered.get(agent_id) == tick:
             return
@@ -169,19 +178,46 @@ class AnalyzerProcess:
         """Process messages until ``stop``, or until the world stopped and the queue is quiet."""
         if self.recorder is not None:
             threading.Thread(target=self._terrain_thread, name="terrain", daemon=True).start()
+        next_look = 0.0
+        left: int | None = None  # messages still to handle once the world is gone
         while not self.stop.is_set():
+            now = wallclock.monotonic()
+            if left is None and now >= next_look:  # also under a flood (never an empty queue)
+                next_look = now + 0.1
+                if self._world_left():
+                    left = self.inbox.qsize()  # what the world sent before it left
+            if left is not None:
+                if left <= 0:
+                    break
+                left -= 1
             try:
                 kind, data, wall = self.inbox.get(timeout=linger if self.world_stopped else 0.2)
             except queue.Empty:
-                if self.world_stopped:
-                    break
                 if self.runlog is not None:
                     self.runlog.maybe_flush()
                 continue
             self.handle(kind, data, wall)
 
+    def _world_left(self) -> bool:
+        """The world's token is gone (a stop event first only skips the grace period).
+
+        A world whose token was never seen (a stand-in speaking only the streams) ends the loop
+        with its stop event, as before the token existed.
+        """
+        watch = self.watch
+        if watch is None or not watch.seen:
+            return self.world_stopped and self.inbox.empty()
+        if self.world_stopped:
+            watch.announce_stop()
+        if watch.gone():
+            self.world_gone = not self.world_stopped
+            return True
+        return False
+
     def close(self) -> None:
         self.stop.set()
+        if self.watch is not None:
+            self.watch.close()
         for entity in self.declared:
             try:
                 entity.undeclare()

@@ -14,6 +14,7 @@ Every decode error is a :class:`~shoal.errors.ProtocolError` whose message names
 from shoal.protocol import keys
 from shoal.protocol.arrays import pack_array, unpack_array
 from shoal.protocol.codec import (
+    check_state,
     decode,
     decode_act,
     decode_sense,
@@ -35,6 +36,7 @@ __all__ = [
     "SPECS",
     "VERSION",
     "ProtocolError",
+    "check_state",
     "decode",
     "decode_act",
     "decode_sense",

@@ -226,3 +226,30 @@ def _finite3(x: list[float]) -> bool:
 def _finite2(x: list[float]) -> bool:
     s = x[0] + x[1]
     return s - s == 0.0 and x[0] - x[0] == 0.0
+
+
+_STATE_FLOATS = (("pos", 3), ("vel", 3), ("heading", 1), ("battery", 1))
+
+
+def check_state(msg: dict[str, Any], n_agents: int) -> None:
+    """A decoded ``state`` that a reader knowing the scenario may believe (ProtocolError if not).
+
+    The schema checks the layout (byte counts match ``n``); this checks what only a reader with
+    the scenario knows, and what a ``bin`` hides from the schema: ``n`` is the scenario's agent
+    count, every float is finite (SPEC §1), kind indexes name an entry of ``kinds``.
+    """
+    import numpy as np
+
+    if msg["n"] != n_agents:
+        raise ProtocolError(f"state.n: {msg['n']} agents, the scenario has {n_agents}")
+    for name, _ in _STATE_FLOATS:
+        values = np.frombuffer(msg[name], "<f8")
+        if not np.isfinite(values).all():
+            raise ProtocolError(f"state.{name}: expected finite numbers, got "
+                                f"{int(np.count_nonzero(~np.isfinite(values)))} that are not")
+    for name in ("droplets", "slick"):
+        if name in msg and not np.isfinite(np.frombuffer(msg[name], "<f8")).all():
+            raise ProtocolError(f"state.{name}: expected finite numbers")
+    kind = np.frombuffer(msg["kind"], "<i2")
+    if kind.size and (kind.min() < 0 or kind.max() >= len(msg["kinds"])):
+        raise ProtocolError(f"state.kind: indexes must name one of {len(msg['kinds'])} kinds")

@@ -18,7 +18,15 @@ callback threads only enqueue payloads; one loop thread feeds them, in arrival o
   ``world/events`` so that one subscription sees every delivery, loss and rejection;
 - ``router/stats`` (queryable) — cumulative counts per link (see docs/router.md).
 
-It stops on SIGINT/SIGTERM.
+Every inbound message is checked before the core believes it (protocol/SPEC.md §6): a
+``world/state`` must decode, carry the scenario's agent count, finite floats and a tick after the
+last one by at most :data:`STATE_STEP` (:class:`~shoal.protocol.ticks.TickFollower`; a forged
+tick 2^62 once froze every later delivery); a ``world/clock`` is taken for its ``dt`` only when
+its tick is one the states have reached. Bad ones are dropped, counted (``bad_states``,
+``bad_clocks``) and the first few logged.
+
+It stops on SIGINT/SIGTERM, and when the world's liveliness token is gone
+(:class:`shoal.worldwatch.WorldWatch`), however it was started.
 """
 
 from __future__ import annotations
@@ -35,6 +43,7 @@ import msgpack
 import numpy as np
 import zenoh
 from shoal.protocol import keys
+from shoal.protocol.ticks import TickFollower
 from shoal.router.config import ChannelConfig
 from shoal.router.core import Output, RouterCore
 from shoal.router.los import LineOfSight
@@ -44,21 +53,17 @@ from shoal.router.warmup import warm_up
 from shoal import net, protocol
 from shoal.errors import ProtocolError, ShoalError
 from shoal.iothreads import batch_zenoh_threads
+from shoal.worldwatch import WorldWatch
 
 log = logging.getLogger("shoal.router")
 ENCODING = protocol.ENCODING
 READY_TIMEOUT = 30.0
 """Wall seconds the router waits for the world to answer before it announces itself anyway."""
-
-
-def events_key(sim: str) -> str:
-    """``shoal/<sim>/router/events``: the router's counts and rejections per tick."""
-    return f"{keys.prefix(sim)}/router/events"
-
-
-def stats_key(sim: str) -> str:
-    """``shoal/<sim>/router/stats``: queryable with the cumulative counts per link."""
-    return f"{keys.prefix(sim)}/router/stats"
+STATE_STEP = 1000
+"""The largest tick step one ``world/state`` may take (a longer one needs a run of states)."""
+MAX_DT = 3600.0
+LOGGED = 5
+"""Bad messages of each kind logged with their reason (the rest are counted)."""
 
 
 def fetch_terrain(
@@ -102,14 +107,20 @@ def sound_speed_for(channel: ChannelConfig, scenario: Any, min_height_m: float) 
 class RouterProcess:
     """Session-side declarations around one :class:`RouterCore`."""
 
-    def __init__(self, core: RouterCore, session: zenoh.Session, sim: str) -> None:
+    def __init__(self, core: RouterCore, session: zenoh.Session, sim: str,
+                 n_agents: int | None = None) -> None:
         self.core = core
         self.session = session
         self.sim = sim
+        self.n_agents = n_agents  # the scenario's; None: not checked (tests of the core)
+        self.ticks = TickFollower(STATE_STEP)
+        self.bad: dict[str, int] = {"state": 0, "clock": 0}
+        self.watch: WorldWatch | None = None
         self.inbox: queue.SimpleQueue[tuple[str, str, bytes]] = queue.SimpleQueue()
         self.lock = threading.Lock()
         self.rx_publishers: dict[int, zenoh.Publisher] = {}
         self.delivered = 0
+        self.world_gone = False
         self.declared: list[Any] = []
 
     def declare(self) -> None:
@@ -117,14 +128,16 @@ class RouterProcess:
         self.links_pub = s.declare_publisher(
             keys.links(sim), encoding=ENCODING, congestion_control=zenoh.CongestionControl.DROP)
         self.events_pub = s.declare_publisher(
-            events_key(sim), encoding=ENCODING, congestion_control=zenoh.CongestionControl.BLOCK)
+            keys.router_events(sim), encoding=ENCODING,
+            congestion_control=zenoh.CongestionControl.BLOCK)
         self.world_events_pub = s.declare_publisher(
             keys.events(sim), encoding=ENCODING, congestion_control=zenoh.CongestionControl.BLOCK)
+        self.watch = WorldWatch(s, sim)
         self.declared = [
             s.declare_subscriber(keys.tx_wildcard(sim), self._on("tx")),
             s.declare_subscriber(keys.state(sim), self._on("state")),
             s.declare_subscriber(keys.clock(sim), self._on("clock")),
-            s.declare_queryable(stats_key(sim), self._on_stats),
+            s.declare_queryable(keys.router_stats(sim), self._on_stats),
             self.links_pub, self.events_pub, self.world_events_pub,
         ]  # fmt: skip
 
@@ -156,15 +169,43 @@ class RouterProcess:
                 out = self.core.on_tx(key, key_id, payload)
             else:
                 try:
-                    msg = protocol.decode(kind, payload)
+                    msg = self._checked(kind, payload)
                 except ProtocolError as exc:
-                    log.warning("%s: %s", key, exc)
+                    self.bad[kind] += 1
+                    if self.bad[kind] <= LOGGED:
+                        log.warning("router: dropped a bad %s message (%d so far): %s", kind,
+                                    self.bad[kind], exc)
                     return
                 if kind == "clock":
-                    self.core.on_clock(msg)
+                    if msg is not None:
+                        self.core.on_clock(msg)
                     return
                 out = self.core.on_state(msg)
         self.publish(out)
+
+    def _checked(self, kind: str, payload: bytes) -> dict[str, Any] | None:
+        """A decoded state or clock the router may believe (ProtocolError naming the field).
+
+        None for a clock that comes before any state (nothing to compare it with yet).
+        """
+        msg = protocol.decode(kind, payload)
+        tick = msg["tick"]
+        if kind == "clock":
+            if not 0.0 < msg["dt"] <= MAX_DT:
+                raise ProtocolError(f"clock.dt: expected seconds in (0, {MAX_DT:g}], got "
+                                    f"{msg['dt']!r}")
+            known = self.ticks.tick
+            if known is None:
+                return None
+            if not known - STATE_STEP <= tick <= known + 1:
+                raise ProtocolError(f"clock.tick: {tick} is not near the states' tick {known}")
+            return msg
+        if self.n_agents is not None:
+            protocol.check_state(msg, self.n_agents)
+        problem = self.ticks.check(tick)
+        if problem is not None:
+            raise ProtocolError(f"state.tick: {problem}")
+        return msg
 
     def publish(self, out: Output) -> None:
         for agent_id, msg in out.rx:
@@ -188,6 +229,10 @@ class RouterProcess:
 
     def run(self, stop: threading.Event) -> None:
         while not stop.is_set():
+            if self.watch is not None and self.watch.gone():
+                log.info("router %s: the world is gone; stopping", self.sim)
+                self.world_gone = True
+                return
             try:
                 item = self.inbox.get(timeout=0.1)
             except queue.Empty:
@@ -198,6 +243,8 @@ class RouterProcess:
                 log.exception("router: failed to handle %s", item[1])
 
     def close(self) -> None:
+        if self.watch is not None:
+            self.watch.close()
         for d in [*self.declared, *self.rx_publishers.values()]:
             try:
                 d.undeclare()
@@ -235,7 +282,7 @@ def main(
             sound = sound_speed_for(channel, scenario, float(np.min(los.heights)))
         warm_up(channel, seed=seed, los=los, sound=sound)
         core = RouterCore(channel, seed=seed, los=los, sound=sound, settle_ticks=settle_ticks)
-        process = RouterProcess(core, session, sim)
+        process = RouterProcess(core, session, sim, n_agents=len(scenario.agent_kinds))
         process.declare()
         # "up" means the world routes to us: a lockstep world does not wait for the router.
         # world/terrain is the one queryable every world (and every test's stand-in) serves.
@@ -248,8 +295,10 @@ def main(
         if process is not None:
             process.close()
             if not quiet:
-                print(f"router {sim}: stopped after {process.delivered} deliveries, "
-                      f"{process.core.rejected} rejected messages", flush=True)
+                gone = "the world is gone; " if process.world_gone else ""
+                print(f"router {sim}: {gone}stopped after {process.delivered} deliveries, "
+                      f"{process.core.rejected} rejected messages, {process.bad['state']} bad "
+                      f"states, {process.bad['clock']} bad clocks dropped", flush=True)
         session.close()
     return 0
 
