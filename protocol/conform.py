@@ -5,7 +5,12 @@ The checker is a minimal world for one agent: it answers ``world/join``, watches
 unknown top-level key and an unknown sensor key that the agent must ignore), and checks every
 ``act/<id>`` it receives: it decodes per SPEC, arrives on the assigned id's key, carries that id
 and the tick of the sense it answers, once per tick. Midway it sends an ``error/<id>`` message,
-which the agent must survive. It prints one line per check and exits 0 when none failed.
+which the agent must survive. Like the world it declares the ``world/alive`` token and puts
+``world/clock`` after each tick's senses. At a third of the run it puts the hostile messages of
+:func:`~shoal.protocol.conform_checks.hostile_messages` (forged ticks, a forged clock and
+``stop`` event, malformed payloads) just before that tick's real sense: the agent must drop
+them all and go on answering every real tick. It prints one line per check and exits 0 when
+none failed.
 
     shoal conform --sim demo --ticks 20        # listens where the world of "demo" would
     shoal agent supporter --sim demo           # (another shell) the agent under test
@@ -32,6 +37,7 @@ from shoal.protocol.conform_checks import (
     ActLog,
     Report,
     SideLog,
+    hostile_messages,
     synthetic_sensors,
 )
 from shoal.protocol.qos import ENCODING
@@ -123,6 +129,7 @@ class MinimalWorld:
             s.declare_subscriber(keys.act_wildcard(self.sim), self._on_act),
             s.declare_subscriber(keys.eval_wildcard(self.sim), self._on_side("eval")),
             s.declare_subscriber(keys.tx_wildcard(self.sim), self._on_side("tx")),
+            s.liveliness().declare_token(keys.world_alive(self.sim)),
         ]
         try:
             self._run()
@@ -175,6 +182,7 @@ class MinimalWorld:
         sense_q = s.declare_queryable(keys.sense(self.sim, agent_id), self._on_sense_query)
         log = ActLog(agent_id)
         self._drain(log, None)
+        hostile_at = self.ticks // 3 if self.ticks >= 3 else None
         try:
             for tick in range(self.ticks):
                 msg = {"v": VERSION, "id": agent_id, "tick": tick, "time": tick * self.dt,
@@ -182,7 +190,14 @@ class MinimalWorld:
                        "conformance_extra": "readers ignore unknown keys"}
                 self.latest_sense = msgpack.packb(msg, use_bin_type=True)
                 decode("sense", self.latest_sense)  # the checker's own output must conform
+                if tick == hostile_at:
+                    for key, payload in hostile_messages(self.sim, agent_id, tick,
+                                                         msg["sensors"]):
+                        s.put(key, payload, encoding=ENCODING)
                 pub.put(self.latest_sense)
+                s.put(keys.clock(self.sim), encode("clock", {
+                    "tick": tick, "time": tick * self.dt, "dt": self.dt, "mode": "lockstep",
+                    "running": True}), encoding=ENCODING)
                 if tick == self.ticks // 2:
                     s.put(keys.error(self.sim, agent_id), encode("error", {
                         "id": agent_id, "tick": tick, "key": keys.act(self.sim, agent_id),
@@ -199,6 +214,17 @@ class MinimalWorld:
             sense_q.undeclare()
             pub.undeclare()
         log.report(self.report, self.ticks)
+        if hostile_at is not None:
+            later = range(hostile_at, self.ticks)
+            missed = [t for t in later if not log.answered_tick(t)]
+            self.report.check(
+                not missed and not log.bad_tick,
+                "hostile: forged and malformed messages are dropped (every real tick answered, "
+                "none of them acted on)",
+                f"{len(hostile_messages(self.sim, agent_id, 0, {}))} put before the sense of "
+                f"tick {hostile_at}" + (f"; ticks missed after them: {missed[:8]}" if missed
+                                        else "") + (f"; {log.bad_tick[0]}" if log.bad_tick
+                                                    else ""))
         side = {name: SideLog(name, agent_id) for name in ("eval", "tx")}
         while not self.side.empty():
             stream, key, payload = self.side.get()

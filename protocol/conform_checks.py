@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from shoal.protocol import keys
+from shoal.protocol.schema import VERSION
 
 from shoal.errors import ProtocolError
 
@@ -211,3 +212,42 @@ def _summary(problems: list[str], total: int) -> str:
     if not problems:
         return f"{total} messages"
     return f"{len(problems)} of {total}: {problems[0]}"
+
+
+FORGED_TICK = 2**62
+
+
+def hostile_messages(sim: str, agent_id: int, tick: int,
+                     sensors: dict[str, Any]) -> list[tuple[str, bytes]]:
+    """What a buggy or forging peer can put on the agent's keys just before the sense of ``tick``.
+
+    Every one must be dropped by the agent: it must answer the real sense of ``tick`` (and of
+    every later tick) and never act on one of these. Found against the Python SDK (issue 17):
+    a forged tick 2^62 made it drop every real sense, ``msgpack 7`` crashed it, a ``stop``
+    event from anyone stopped it.
+    """
+    import msgpack
+
+    def sense(**fields: Any) -> bytes:
+        msg = {"v": VERSION, "id": agent_id, "tick": tick, "time": 0.0, "sensors": sensors}
+        msg.update(fields)
+        return msgpack.packb(msg, use_bin_type=True)
+
+    key = keys.sense(sim, agent_id)
+    pack = msgpack.packb
+    return [
+        (key, sense(tick=FORGED_TICK)),
+        (key, sense(tick=tick + 1)),  # the next tick, before the real one of this tick
+        (key, pack(7)),
+        (key, b"\xc1\x00 not msgpack"),
+        (key, sense(id=agent_id + 1)),
+        (key, sense(time=float("nan"))),
+        (key, sense(v=VERSION + 1)),
+        (key, sense(sensors={"pressure": float("inf")})),
+        (keys.clock(sim), pack({"v": VERSION, "tick": FORGED_TICK, "time": 1.0, "dt": 0.01,
+                                "mode": "lockstep", "running": True})),
+        (keys.events(sim), pack({"v": VERSION, "tick": tick, "time": 0.0,
+                                 "events": [{"type": "stop", "cycles": tick}]})),
+        (keys.error(sim, agent_id), pack([1, 2, 3])),
+        (keys.rx(sim, agent_id), pack({"v": VERSION, "id": agent_id, "src": -5})),
+    ]

@@ -101,14 +101,20 @@ def test_a_bad_sense_is_dropped_and_counted_never_acted_on():
            msgpack.packb({"v": 1, "id": 5, "tick": 0, "time": 0.0, "sensors": {}}),
            msgpack.packb({"v": 1, "id": 4, "tick": 0, "time": float("nan"), "sensors": {}}),
            sense(2**62),  # far past the world's clock: once made every real sense "old"
-           sense(3)]  # the clock says 0: at most SENSE_AHEAD = 2 past it
+           sense(2)]  # the clock says 0: at most SENSE_AHEAD = 1 past it
     for data in bad:
         host.handle_sense(slot, data)
     assert behaviour.seen == [] and slot.act_pub.sent == []
     assert host.dropped == {"sense": len(bad)}
+    host.handle_sense(slot, sense(0))
+    assert host.clock.check(1) is None  # the world's clock of tick 0 comes after its sense...
+    host.handle_sense(slot, sense(2))  # ...so a sense of tick 2 now skips the coming one
     host.handle_sense(slot, sense(1))
-    host.handle_sense(slot, sense(2))
-    assert behaviour.seen == [1, 2]
+    assert behaviour.seen == [0, 1]
+    assert host.dropped == {"sense": len(bad) + 1}
+    assert host.clock.check(9) is None
+    host.handle_sense(slot, sense(8))  # the clock moved on without this agent: it catches up
+    assert behaviour.seen == [0, 1, 8]
     printed = host.out.getvalue()
     assert "sense.v: unsupported protocol version 2" in printed
     assert "sense: expected a map" in printed

@@ -83,10 +83,12 @@ JOIN_RETRY = 0.2
 IDLE_CHECK = 2.0
 """Wall seconds without any sense after which a host that never saw the world's token asks
 ``world/ctl`` whether it is gone."""
-SENSE_AHEAD = 2
+SENSE_AHEAD = 1
 """A sense may be at most this many ticks past the world's latest clock: the world puts
-``sense/<id>`` of tick t after ``world/clock`` of t-1 (one more for a clock still on its way)."""
-CLOCK_STEP = 1000
+``sense/<id>`` of tick t after ``world/clock`` of t-1 on the same link, and the clock is
+handled on Zenoh's receiving thread as it arrives, so it is never behind a sense that follows
+it. A forged sense of the next tick, put before the real one, is therefore refused."""
+CLOCK_STEP = 8
 """The largest jump of ``world/clock`` taken from one message (a longer one takes three in a
 row, :class:`~shoal.protocol.ticks.TickFollower`)."""
 REPORTED = 3
@@ -378,12 +380,12 @@ class AgentHost:
             self.drop("sense", str(exc))
             return
         tick = msg["tick"]
-        if tick <= slot.last_tick:
+        last = slot.last_tick
+        if tick <= last:
             return  # a duplicate (e.g. also answered by a query): already acted on
-        horizon = self.clock.horizon(SENSE_AHEAD) if self.clock is not None else None
-        if horizon is not None and tick > horizon:
-            self.drop("sense", f"sense.tick: {tick} is ahead of the world's clock "
-                      f"({self.clock.tick})")  # type: ignore[union-attr]
+        problem = _tick_problem(tick, last, self.clock.tick if self.clock is not None else None)
+        if problem is not None:
+            self.drop("sense", problem)
             return
         slot.last_tick = tick
         self.senses += 1
@@ -648,6 +650,27 @@ class AgentHost:
             for entity in slot.entities:
                 _undeclare(entity)
             slot.entities = []
+
+
+def _tick_problem(tick: int, last: int, clock: int | None) -> str | None:
+    """Why a sense of ``tick`` is not believed after one of ``last``, the world at ``clock``.
+
+    The world puts the sense of tick t after its clock of t-1, to every live agent every tick,
+    so the next sense is ``last + 1`` and at most :data:`SENSE_AHEAD` past the clock. Another
+    tick is believed only when the clock shows the agent fell behind (it is at ``last + 2`` or
+    later: the agent was away, or its thread lags in realtime). The clock is read when the
+    sense is handled, which may be later than when it arrived (Zenoh hands senses to another
+    thread), so "at most one past the clock" alone would let a forged next-tick sense, put
+    just before the real one, through; "the next tick only" does not.
+    """
+    if clock is None:
+        return None
+    if tick > clock + SENSE_AHEAD:
+        return f"sense.tick: {tick} is ahead of the world's clock ({clock})"
+    if tick != last + 1 and clock < last + 2:
+        return (f"sense.tick: {tick} skips tick {last + 1} (the world's clock is at {clock}, "
+                "so that one is still coming)")
+    return None
 
 
 def _undeclare(entity: Any) -> None:

@@ -36,9 +36,38 @@ AGENT = textwrap.dedent('''
     pub = session.declare_publisher(f"shoal/{sim}/act/{act_id}",
                                     congestion_control=zenoh.CongestionControl.BLOCK)
     done = threading.Event()
+    clock = {"tick": reply["tick"]}  # the world's tick (SPEC: senses at most 1 past it)
+    last = {"tick": -1}
+
+    def finite(x):
+        if isinstance(x, float):
+            return math.isfinite(x)
+        if isinstance(x, list):
+            return all(finite(y) for y in x)
+        return True
+
+    def on_clock(sample):
+        msg = msgpack.unpackb(sample.payload.to_bytes())
+        if isinstance(msg, dict) and type(msg.get("tick")) is int \
+                and clock["tick"] < msg["tick"] <= clock["tick"] + 8:
+            clock["tick"] = msg["tick"]
+
+    def believable(msg):
+        return (isinstance(msg, dict) and msg.get("v") == 1 and msg.get("id") == me
+                and type(msg.get("tick")) is int and last["tick"] < msg["tick"] <= clock["tick"] + 1
+                and (msg["tick"] == last["tick"] + 1 or clock["tick"] >= last["tick"] + 2)
+                and isinstance(msg.get("time"), float) and math.isfinite(msg["time"])
+                and isinstance(msg.get("sensors"), dict)
+                and all(finite(v) for v in msg["sensors"].values()))
 
     def on_sense(sample):
-        msg = msgpack.unpackb(sample.payload.to_bytes())
+        try:
+            msg = msgpack.unpackb(sample.payload.to_bytes())
+        except Exception:
+            return
+        if defect != "trusting" and not believable(msg):
+            return
+        last["tick"] = msg["tick"]
         signal = msg["sensors"].get("signal_dir") or [[1.0, 0.0, 0.0]]
         act = {"v": 1, "id": me, "tick": msg["tick"], "thrust": list(signal[0]),
                "fins": [0.0, 0.0], "emit": False, "dock": -1}
@@ -54,6 +83,8 @@ AGENT = textwrap.dedent('''
         msgpack.unpackb(sample.payload.to_bytes())
 
     sub = session.declare_subscriber(f"shoal/{sim}/sense/{me}", on_sense)
+    clk = session.declare_subscriber(f"shoal/{sim}/world/clock",
+                                     zenoh.handlers.Callback(on_clock, indirect=False))
     err = session.declare_subscriber(f"shoal/{sim}/error/{me}", on_error)
     token = session.liveliness().declare_token(f"shoal/{sim}/alive/{me}")
     time.sleep(float(sys.argv[4]))
@@ -114,6 +145,7 @@ def test_the_python_sdk_agents_conform(tmp_path, kind):
     ("wrong_tick", "FAIL  act: tick is the tick of the sense it answers"),
     ("float_tick", "FAIL  act: every payload decodes per SPEC (act) — 4 of 4: act.tick"),
     ("wrong_key", "FAIL  act: put on act/0, the assigned id"),
+    ("trusting", "FAIL  hostile: forged and malformed messages are dropped"),
 ])
 def test_a_broken_agent_fails_with_the_reason(tmp_path, defect, failing):
     code, out = run_pair(tmp_path, defect, ticks=4)
