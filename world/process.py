@@ -149,13 +149,18 @@ class WorldProcess:
 
     # -- ctl helpers -------------------------------------------------------------------------
     def _check_set(self, param: str, value: Any) -> str | None:
+        """Why ``ctl set param value`` is refused (None: accepted); a refusal is an event."""
         if param in CLOCK_PARAMS:
+            problem = None
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                return f"expected a number of seconds, got {type(value).__name__}"
-            if not math.isfinite(float(value)) or not 1e-4 <= float(value) <= 3600.0:
-                return f"expected seconds in [0.0001, 3600], got {value}"
-            return None
-        return self.engine.check_param(param, value)
+                problem = f"expected a number of seconds, got {type(value).__name__}"
+            elif not math.isfinite(float(value)) or not 1e-4 <= float(value) <= 3600.0:
+                problem = f"expected seconds in [0.0001, 3600], got {value}"
+        else:
+            problem = self.engine.check_param(param, value)
+        if problem is not None:
+            self._event({"type": "set_failed", "param": param[:128], "reason": problem[:300]})
+        return problem
 
     def _apply_sets(self) -> None:
         for param, value in self.ctl.take_sets():

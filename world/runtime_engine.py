@@ -195,16 +195,30 @@ class ModelEngine:
         }
 
     def check_param(self, path: str, value: Any) -> str | None:
-        from shoal.world.runtime_params import ParamError, replace_path
+        """Why ``path = value`` cannot be set (None: it can).
 
-        if path.split(".", 1)[0] in ("terrain", "bodies", "collision", "dt"):
-            return f"{path.split('.', 1)[0]} cannot change during a run"
+        Refused: a path not declared settable, a value out of its range, or one with which the
+        readings of the current state would not all be finite (computed once, as a probe).
+        """
+        from shoal.world.runtime_params import ParamError, replace_path, settable
+
+        spec = settable(path) if path in self.params() else None
+        if spec is None:
+            return (f"{path[:80]!r} is not a parameter ctl set can change during a run "
+                    f"(status.params lists the {len(self.params())} that can)")
+        problem = spec.check(path, value)
+        if problem is not None:
+            return problem
         try:
-            replace_path(self.model, path, value)
+            model = replace_path(self.model, path, value)
+            readings = self._compute_sensors(model, self.state, np.random.default_rng(0))
         except ParamError as exc:
             return str(exc)
         except Exception as exc:  # noqa: BLE001 - a sub-model's own check refused the value
             return f"{path}: {exc}"
+        bad = _non_finite_reading(readings)
+        if bad is not None:
+            return f"{path} = {value!r} would make the {bad} readings non-finite"
         return None
 
     def set_param(self, path: str, value: Any) -> None:
@@ -215,10 +229,26 @@ class ModelEngine:
 
     def params(self) -> dict[str, Any]:
         if self._params is None:
-            from shoal.world.runtime_params import scalar_leaves
+            from shoal.world.runtime_params import scalar_leaves, settable
 
-            self._params = scalar_leaves(self.model.sensors, "sensors")
+            leaves = scalar_leaves(self.model.sensors, "sensors")
+            self._params = {k: v for k, v in leaves.items() if settable(k) is not None}
         return self._params
+
+
+def _non_finite_reading(readings: Any) -> str | None:
+    """The first reading key holding ±inf, or NaN where NaN is not a dropout (None: none).
+
+    A NaN in a sensor field is a reading lost to dropout (sent as nil); the signal's arrays
+    have no dropout, so any NaN there would go out as NaN.
+    """
+    for key, array in readings.fields.items():
+        if array.dtype.kind == "f" and np.isinf(array).any():
+            return key
+    for key, array in readings.signal.items():
+        if array.dtype.kind == "f" and not np.isfinite(array).all():
+            return key
+    return None
 
 
 def _droplets(particles: Any) -> np.ndarray:

@@ -5,6 +5,11 @@ branch from the root with :func:`dataclasses.replace`, so nothing is mutated in 
 other sub-model is shared. Only scalars can be set, and only with a value of the same kind as
 the current one (a finite number for a number, a bool for a bool, a string for a string), so a
 ``ctl set`` can never put a wrong type or a NaN into the physics.
+
+Which parameters may change at all, and within which range, is declared once in
+:data:`SETTABLE` (``status.params`` lists exactly those): ``gravity``, ``water.*`` or
+``features.*`` are not in it, and no range in it can make a reading non-finite (``ctl set
+sensors.signal.source_level 1e308`` once put ``inf`` into senses).
 """
 
 from __future__ import annotations
@@ -12,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -116,3 +122,71 @@ def scalar_leaves(root: Any, prefix: str, max_depth: int = 4, limit: int = 200) 
 
     walk(root, prefix, 0)
     return out
+
+
+@dataclass(frozen=True)
+class Settable:
+    """A model parameter ``ctl set`` may change during a run: its type and its range.
+
+    ``pattern`` is a dotted path where ``*`` stands for one name (``sensors.noise.*.sigma``).
+    Ranges are chosen so that no value in them can make a reading non-finite (SPEC §1) or a
+    cycle unbounded (a sampling step is not settable: 1e-9 m would freeze the world).
+    """
+
+    pattern: str
+    kind: type
+    low: float = -math.inf
+    high: float = math.inf
+    choices: tuple[str, ...] = ()
+
+    def matches(self, path: str) -> bool:
+        parts, want = path.split("."), self.pattern.split(".")
+        return len(parts) == len(want) and all(w in ("*", p) for p, w in zip(parts, want,
+                                                                           strict=True))
+
+    def check(self, path: str, value: Any) -> str | None:
+        """Why ``value`` does not fit (None: it does)."""
+        if self.kind is bool:
+            return None if isinstance(value, bool) else f"{path} is a boolean, got {value!r:.40}"
+        if self.kind is str:
+            if value in self.choices:
+                return None
+            return f"{path} is one of {', '.join(self.choices)}; got {value!r:.40}"
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return f"{path} is a number, got {type(value).__name__}"
+        if self.kind is int and float(value) != int(value):
+            return f"{path} is an integer, got {value!r}"
+        if not (math.isfinite(float(value)) and self.low <= value <= self.high):
+            return f"{path} must be in [{self.low:g}, {self.high:g}], got {value!r}"
+        return None
+
+
+SETTABLE: tuple[Settable, ...] = (
+    Settable("sensors.noise.*.sigma", float, 0.0, 1e3),
+    Settable("sensors.noise.*.bias", float, -1e3, 1e3),
+    Settable("sensors.noise.*.resolution", float, 0.0, 1e3),
+    Settable("sensors.noise.*.dropout", float, 0.0, 1.0),
+    Settable("sensors.chemical_radius", float, 1e-3, 1e3),
+    Settable("sensors.slick_depth", float, 0.0, 1e3),
+    Settable("sensors.include_gravity", bool),
+    Settable("sensors.sonar.max_range", float, 0.1, 1e4),
+    Settable("sensors.sonar.bodies", bool),
+    Settable("sensors.sonar.neighbours", int, 0, 64),
+    Settable("sensors.signal.source_level", float, 0.0, 300.0),
+    Settable("sensors.signal.spreading", float, 0.0, 40.0),
+    Settable("sensors.signal.absorption", float, 0.0, 1e3),
+    Settable("sensors.signal.detection", str, choices=("gaussian", "logistic")),
+    Settable("sensors.signal.range_scale", float, 1e-3, 1e5),
+    Settable("sensors.signal.width", float, 1e-3, 1e5),
+    Settable("sensors.signal.max_range", float, 1e-3, 1e5),
+    Settable("sensors.signal.strength_sigma", float, 0.0, 100.0),
+    Settable("sensors.signal.strength_resolution", float, 0.0, 100.0),
+    Settable("sensors.signal.angle_sigma", float, 0.0, math.pi),
+    Settable("sensors.signal.angle_sigma_per_m", float, 0.0, 0.1),
+)
+"""Every model parameter ``ctl set`` accepts; ``status.params`` lists those the model has."""
+
+
+def settable(path: str) -> Settable | None:
+    """The declaration that covers ``path`` (None: ``ctl set`` refuses it)."""
+    return next((s for s in SETTABLE if s.matches(path)), None)
