@@ -170,9 +170,13 @@ def _run_analyze(args: argparse.Namespace) -> int:
     config = _config(args, "analyze")
     if config is None:
         return 2
-    return main(args.scenario, config=config, sim=args.sim, run_dir=args.run_dir,
+    code = main(args.scenario, config=config, sim=args.sim, run_dir=args.run_dir,
                 runs_root=args.runs, log_run=not args.no_log,
                 viewer=_viewer_options(args, default_spawn=False), quiet=args.quiet)
+    from shoal.worldwatch import exit_at_once
+
+    exit_at_once(code)  # run log and recording are closed: skip the interpreter teardown
+    return code
 
 
 def _run_view(args: argparse.Namespace) -> int:

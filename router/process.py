@@ -22,8 +22,9 @@ Every inbound message is checked before the core believes it (protocol/SPEC.md Â
 ``world/state`` must decode, carry the scenario's agent count, finite floats and a tick after the
 last one by at most :data:`STATE_STEP` (:class:`~shoal.protocol.ticks.TickFollower`; a forged
 tick 2^62 once froze every later delivery); a ``world/clock`` is taken for its ``dt`` only when
-its tick is one the states have reached. Bad ones are dropped, counted (``bad_states``,
-``bad_clocks``) and the first few logged.
+its tick is within that step of the states' (the two streams reach the loop through different
+callback threads, so a clock may come a few ticks before its state). Bad ones are dropped,
+counted (``bad_states``, ``bad_clocks``) and the first few logged.
 
 It stops on SIGINT/SIGTERM, and when the world's liveliness token is gone
 (:class:`shoal.worldwatch.WorldWatch`), however it was started.
@@ -53,7 +54,7 @@ from shoal.router.warmup import warm_up
 from shoal import net, protocol
 from shoal.errors import ProtocolError, ShoalError
 from shoal.iothreads import batch_zenoh_threads
-from shoal.worldwatch import WorldWatch
+from shoal.worldwatch import WorldWatch, exit_at_once
 
 log = logging.getLogger("shoal.router")
 ENCODING = protocol.ENCODING
@@ -197,7 +198,7 @@ class RouterProcess:
             known = self.ticks.tick
             if known is None:
                 return None
-            if not known - STATE_STEP <= tick <= known + 1:
+            if not known - STATE_STEP <= tick <= known + STATE_STEP:
                 raise ProtocolError(f"clock.tick: {tick} is not near the states' tick {known}")
             return msg
         if self.n_agents is not None:
@@ -332,5 +333,7 @@ def _run_cli(args: argparse.Namespace) -> int:
     except ShoalError as exc:
         print(f"shoal router: {exc}", file=sys.stderr)
         return 2
-    return main(args.scenario, sim=args.sim, seed=args.seed, config=config,
+    code = main(args.scenario, sim=args.sim, seed=args.seed, config=config,
                 settle_ticks=args.settle_ticks, quiet=args.quiet)
+    exit_at_once(code)  # the session is closed: skip a second of interpreter teardown
+    return code

@@ -85,3 +85,24 @@ class WorldWatch:
             self._subscriber.undeclare()
         except Exception:  # noqa: BLE001, S110 - already gone with the session
             pass
+
+
+def exit_at_once(code: int) -> None:
+    """End a role's process now that it has closed everything (after ``main`` returned).
+
+    A router's interpreter shutdown measured ~1 s after its session was closed (the teardown
+    of its compiled kernels), half of the two-lease budget a role has to follow a killed world
+    out. Everything the role writes is closed by then, so only the standard streams and the
+    logging handlers are flushed before ``os._exit``.
+    """
+    import logging
+    import os
+    import sys
+
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)

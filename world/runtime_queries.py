@@ -50,7 +50,7 @@ class QueryDesk:
             request = protocol.decode("join_request", payload.to_bytes())
         except protocol.ProtocolError as exc:
             w.rejections.reject(key, str(exc), None)
-            return {"v": 1, "ok": False, "error": str(exc)[:1000]}
+            return {"v": 1, "ok": False, "error": _join_error(payload.to_bytes(), str(exc))}
         result = w.roster.join(request["kind"], request.get("id"))
         if result.id is None:
             w.rejections.reject(key, result.error or "join refused", None)
@@ -132,3 +132,18 @@ class QueryDesk:
             query.reply(query.key_expr, data, encoding=ENCODING)
         except Exception as exc:  # noqa: BLE001
             log.warning("sense query failed: %s", exc)
+
+
+def _join_error(data: bytes, reason: str) -> str:
+    """The reply's ``error``: SPEC §2's exact text for a foreign version, else the reason.
+
+    (The ``rejected`` event keeps the reason with its field path, ``join_request.v: ...``.)
+    """
+    try:
+        v = protocol.codec.unpack("join_request", data, protocol.SPECS["join_request"].max_size)
+        v = v.get("v")
+    except protocol.ProtocolError:
+        v = None
+    if type(v) is int and v != protocol.VERSION:
+        return f"unsupported protocol version {v} (this side speaks {protocol.VERSION})"
+    return reason[:1000]
