@@ -34,7 +34,8 @@ from shoal.worldwatch import WorldWatch
 
 log = logging.getLogger("shoal.analyzer")
 ENCODING = "application/msgpack"
-MAX_BACKLOG = 20000  # queued messages beyond which new states are dropped (counted)
+MAX_BACKLOG = 20000  # queued messages beyond which new ones are dropped (counted)
+MAX_LINKS_PER_TICK = 1024  # link reports kept for the viewer until the next state
 
 
 class AnalyzerProcess:
@@ -79,8 +80,9 @@ class AnalyzerProcess:
         monotonic = wallclock.monotonic
 
         def callback(sample: zenoh.Sample) -> None:
-            if self.inbox.qsize() > MAX_BACKLOG:  # bounded memory whatever floods in
-                self.dropped += 1
+            backlog = self.inbox.qsize()
+            if backlog > MAX_BACKLOG and (kind == "state" or backlog > 2 * MAX_BACKLOG):
+                self.dropped += 1  # states first; anything once the queue is twice as long
                 return
             data = sample.payload.to_bytes()
             put((kind, (str(sample.key_expr), data) if kind == "eval" else data, monotonic()))
@@ -133,7 +135,7 @@ class AnalyzerProcess:
             self._eval(*data)
         elif kind == "links":
             report = core.links(data)
-            if report is not None:
+            if report is not None and len(self.new_links) < MAX_LINKS_PER_TICK:
                 self.new_links.append(report)
         elif kind == "token":
             core.token(*data)

@@ -40,6 +40,11 @@ IDEAL_SNR_DB = 300.0  # what the ideal channel reports (no noise; SPEC floats mu
 _KEPT_TICKS = 512
 _MAX_TICK_AHEAD = 10_000
 _MAX_HELD = 100_000
+_MAX_TICK_EVENTS = 1024
+"""Rejections listed in one tick's events; the rest are counted in one ``rejected`` event."""
+_MAX_HELD_BYTES = 64 << 20
+"""Frames held for a later tick (or before the first state): at most this many, and this many
+payload bytes (100 000 frames of 4 KiB each were allowed, 400 MB)."""
 
 
 @dataclass
@@ -94,6 +99,8 @@ class RouterCore:
         self.states: dict[int, tuple[float, np.ndarray, np.ndarray]] = {}
         self.held: list[_Frame] = []
         self.early: list[tuple[str, int | None, Any]] = []
+        self.held_bytes = 0  # payload bytes in held and early
+        self.suppressed = 0  # rejections not listed in this tick's events (beyond the bound)
         self.payloads: dict[tuple[str, int], bytes] = {}
         self.remaining: dict[tuple[str, int], int] = {}  # addressed receptions left to decide
         self.outgoing: list[_Frame] = []
@@ -155,10 +162,12 @@ class RouterCore:
             del self.states[old]
         out = Output()
         early, self.early = self.early, []
+        self.held_bytes -= sum(len(item[2]) for item in early)
         for item in early:
             out.extend(self.on_tx(*item))
         ready = [f for f in self.held if f.tick <= tick]
         self.held = [f for f in self.held if f.tick > tick]
+        self.held_bytes -= sum(len(f.data) for f in ready)
         for frame in ready:
             out.extend(self._send(frame))
         self._flush()
@@ -174,7 +183,9 @@ class RouterCore:
 
     def on_tx(self, key: str, key_id: int | None, payload: Any) -> Output:
         """A raw ``tx/<id>`` payload; bad input becomes a reason on ``error/<id>``."""
-        if self.tick is None and len(self.early) < _MAX_HELD:
+        if self.tick is None and self._room(len(self.early), payload):
+            payload = protocol.to_bytes(payload)
+            self.held_bytes += len(payload)
             self.early.append((key, key_id, payload))  # checked once the first state is in
             return Output()
         try:
@@ -185,11 +196,16 @@ class RouterCore:
             return self._reject(key, key_id, str(exc))
         self.accepted += 1
         if frame.tick > (self.tick if self.tick is not None else -1):
-            if len(self.held) >= _MAX_HELD:
+            if not self._room(len(self.held), frame.data):
                 return self._reject(key, key_id, "tx.tick: too many frames wait for their tick")
+            self.held_bytes += len(frame.data)
             self.held.append(frame)  # its tick's state has not arrived yet
             return Output()
         return self._send(frame)
+
+    def _room(self, count: int, payload: Any) -> bool:
+        size = len(payload) if isinstance(payload, (bytes, bytearray, memoryview)) else 8192
+        return count < _MAX_HELD and self.held_bytes + size <= _MAX_HELD_BYTES
 
     # -- checks --------------------------------------------------------------------------------
 
@@ -237,7 +253,10 @@ class RouterCore:
                 self._error_tick[key_id] = tick
                 out.errors.append((key_id, {"id": key_id, "tick": tick, "key": key[:512],
                                             "reason": reason[:1024]}))
-        self._tick_events.append(event)
+        if len(self._tick_events) < _MAX_TICK_EVENTS:
+            self._tick_events.append(event)
+        else:  # a flood while no state comes (a paused world): counted, not kept
+            self.suppressed += 1
         return out
 
     # -- sending and delivering ----------------------------------------------------------------
@@ -344,6 +363,10 @@ class RouterCore:
     def _tick_summary(self) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
         link_msg = events_msg = None
         events, self._tick_events = self._tick_events, []
+        if self.suppressed:
+            events.append({"type": "rejected", "key": "*", "reason": "more rejections",
+                           "count": self.suppressed})
+            self.suppressed = 0
         if self._tick_links:
             src, dst, outcome, snr = (np.concatenate(c) for c in zip(*self._tick_links,
                                                                      strict=True))

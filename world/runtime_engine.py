@@ -200,12 +200,16 @@ class ModelEngine:
         Refused: a path not declared settable, a value out of its range, or one with which the
         readings of the current state would not all be finite (computed once, as a probe).
         """
-        from shoal.world.runtime_params import ParamError, replace_path, settable
+        from shoal.world.runtime_params import ParamError, get_path, replace_path, settable
 
         spec = settable(path) if path in self.params() else None
         if spec is None:
-            return (f"{path[:80]!r} is not a parameter ctl set can change during a run "
-                    f"(status.params lists the {len(self.params())} that can)")
+            try:
+                get_path(self.model, path)
+                what = f"{path[:80]!r} cannot change during a run"
+            except ParamError:
+                what = f"unknown parameter {path[:80]!r}"
+            return f"{what} (status.params lists the {len(self.params())} that can)"
         problem = spec.check(path, value)
         if problem is not None:
             return problem

@@ -10,6 +10,8 @@ slot info, the roster, the latest senses, the status) and hands ``ctl`` commands
 from __future__ import annotations
 
 import logging
+import threading
+import time
 from typing import Any
 
 import zenoh
@@ -19,6 +21,35 @@ from shoal.world.runtime_publish import ENCODING
 from shoal import protocol
 
 log = logging.getLogger("shoal.world")
+TERRAIN_BURST = 8
+TERRAIN_PER_S = 2.0
+"""``world/terrain`` replies: at most ``TERRAIN_BURST`` at once, then ``TERRAIN_PER_S`` a second
+(a token bucket). A query of 64 bytes got a reply of 133 kB for the default scenario (512 MiB
+allowed): 240 of them queued 32 MB in the world. Each role asks once (retrying every 0.2 s until
+the world answers), so the bucket never refuses one of them; a refusal is a ``reply_err``
+saying when to retry."""
+
+
+class TokenBucket:
+    """Allows ``burst`` events at once and ``rate`` per second on average (thread-safe)."""
+
+    def __init__(self, burst: int, rate: float) -> None:
+        self.burst, self.rate = float(burst), float(rate)
+        self._tokens = float(burst)
+        self._at = time.monotonic()
+        self._lock = threading.Lock()
+        self.refused = 0
+
+    def take(self) -> bool:
+        with self._lock:
+            now = time.monotonic()
+            self._tokens = min(self.burst, self._tokens + (now - self._at) * self.rate)
+            self._at = now
+            if self._tokens >= 1.0:
+                self._tokens -= 1.0
+                return True
+            self.refused += 1
+            return False
 
 
 class QueryDesk:
@@ -27,6 +58,7 @@ class QueryDesk:
     def __init__(self, world: Any) -> None:
         self.world = world
         self.terrain_bytes: bytes | None = None
+        self.terrain_bucket = TokenBucket(TERRAIN_BURST, TERRAIN_PER_S)
 
     def on_join(self, query: zenoh.Query) -> None:
         """Reserve a slot for the asking agent and reply with its pose and the world's clock."""
@@ -98,9 +130,15 @@ class QueryDesk:
             log.warning("ctl reply failed: %s", exc)
 
     def on_terrain(self, query: zenoh.Query) -> None:
-        """Reply with the heightfield (encoded once, on the first query)."""
+        """Reply with the heightfield (encoded once, on the first query), rate limited."""
         w = self.world
         try:
+            if not self.terrain_bucket.take():
+                reason = (f"world/terrain: more than {TERRAIN_BURST} queries at once or "
+                          f"{TERRAIN_PER_S:g} a second; retry in {1 / TERRAIN_PER_S:g} s")
+                w.rejections.reject(str(query.key_expr), reason, None)
+                query.reply_err(reason.encode())
+                return
             if self.terrain_bytes is None:
                 self.terrain_bytes = protocol.encode("terrain", w.engine.terrain_message())
             query.reply(query.key_expr, self.terrain_bytes, encoding=ENCODING)

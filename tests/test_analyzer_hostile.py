@@ -1,0 +1,70 @@
+"""The analyzer's core against forged and buggy messages: dropped, counted, nothing believed."""
+
+import sys
+from pathlib import Path
+
+import msgpack
+import numpy as np
+from shoal.analyzer.context import MAX_PARAMS, Setup
+from shoal.analyzer.core import AnalyzerCore
+
+sys.path.insert(0, str(Path(__file__).parent / "integration"))
+from hostile_support import FORGED_TICK, state_payload  # noqa: E402
+
+N = 4
+
+
+def core() -> AnalyzerCore:
+    setup = Setup(sim="t", agent_kinds=("supporter",) * N, agent_params=({},) * N)
+    return AnalyzerCore(setup)
+
+
+def test_forged_states_are_refused_and_real_ticks_go_on():
+    c = core()
+    assert c.state(state_payload(0, N)) is not None
+    refused = [state_payload(FORGED_TICK, N), state_payload(1, 200_000),
+               state_payload(1, N, np.full((N, 3), np.nan)), b"\x81\xa1v\x01"]
+    for data in refused:
+        assert c.state(data) is None
+    assert c.bad == {"state": len(refused)} and c.last_tick == 0
+    assert c.state(state_payload(1, N)).frame.tick == 1  # the real stream goes on
+
+
+def test_evals_of_unknown_ids_store_nothing_and_bad_ones_say_why():
+    c = core()
+    c.state(state_payload(5, N))
+    for i in range(1000):
+        refused = c.eval(f"shoal/t/eval/{N + i}", msgpack.packb(
+            {"v": 1, "id": N + i, "tick": 5, "params": {"x": 1.0}}))
+        assert refused is not None and refused[0] is None  # no one to answer
+    assert c.ctx.evals == {} and c.ctx.params == {}
+    key_id, reason = c.eval("shoal/t/eval/2", msgpack.packb({"v": 1, "id": 3, "tick": 5,
+                                                            "params": {}}))
+    assert key_id == 2 and reason.startswith("eval.id: 3 does not match the key's id 2")
+    key_id, reason = c.eval("shoal/t/eval/2", msgpack.packb({"v": 1, "id": 2, "tick": FORGED_TICK,
+                                                            "params": {}}))
+    assert key_id == 2 and reason.startswith("eval.tick")
+
+
+def test_invented_parameter_names_are_capped():
+    c = core()
+    c.state(state_payload(5, N))
+    for i in range(MAX_PARAMS + 100):
+        assert c.eval("shoal/t/eval/1", msgpack.packb(
+            {"v": 1, "id": 1, "tick": 5, "params": {f"name{i}": 1.0}})) is None
+    assert len(c.ctx.params) == MAX_PARAMS and c.ctx.params_dropped == 100
+
+
+def test_events_and_links_must_name_agents_of_the_scenario():
+    c = core()
+    c.state(state_payload(5, N))
+    bad_event = msgpack.packb({"v": 1, "tick": 5, "time": 0.0,
+                               "events": [{"type": "death", "id": 999}]})
+    assert c.events(bad_event) is None and c.ctx.deaths == []
+    far = msgpack.packb({"v": 1, "tick": FORGED_TICK, "time": 0.0, "events": []})
+    assert c.events(far) is None
+    src = np.array([0, 77], "<i4").tobytes()
+    links = msgpack.packb({"v": 1, "tick": 5, "time": 0.0, "src": src, "dst": src,
+                           "snr_db": np.zeros(2).tobytes(), "delivered": b"\1\1"})
+    assert c.links(links) is None
+    assert c.bad == {"events": 2, "links": 1}
