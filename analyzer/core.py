@@ -94,6 +94,8 @@ class AnalyzerCore:
         try:
             msg = protocol.decode("state", data)
             protocol.check_state(msg, self.setup.n_agents)
+            if msg["tick"] == self.follower.tick:
+                return None  # a repeat of the latest state (not a bad message)
             problem = self.follower.check(msg["tick"])
             if problem is not None:
                 raise ProtocolError(f"state.tick: {problem}")

@@ -105,11 +105,12 @@ class WorldProcess:
     # -- set-up ------------------------------------------------------------------------------
     def declare(self) -> None:
         """Declare the subscribers and queryables (publishers are declared by the Outbox)."""
-        s, p = self.session, self.prefix
+        s, sim = self.session, self.settings.sim
         if self.lockstep:
             # drained by the world's own thread while it waits: no callback thread contends
             # with the loop for the GIL (at 1000 agents that contention cost ~15 µs per act)
-            acts = s.declare_subscriber(f"{p}/act/*", zenoh.handlers.FifoChannel(ACT_QUEUE))
+            acts = s.declare_subscriber(keys.act_wildcard(sim),
+                                        zenoh.handlers.FifoChannel(ACT_QUEUE))
             self._acts = acts
             self.waker = Waker(lambda: s.put(self._wake_key, b"",
                                              allowed_destination=zenoh.Locality.SESSION_LOCAL))
@@ -123,18 +124,18 @@ class WorldProcess:
                 on_sample(sample)
 
             acts = s.declare_subscriber(
-                f"{p}/act/*", zenoh.handlers.Callback(on_act, indirect=False))
+                keys.act_wildcard(sim), zenoh.handlers.Callback(on_act, indirect=False))
         self._declared = [
             acts,
-            s.liveliness().declare_subscriber(f"{p}/alive/*", self.roster.on_liveliness,
+            s.liveliness().declare_subscriber(keys.alive_wildcard(sim), self.roster.on_liveliness,
                                               history=True),
-            s.declare_queryable(f"{p}/world/join", self.queries.on_join),
-            s.declare_queryable(f"{p}/world/ctl", self.queries.on_ctl),
-            s.declare_queryable(f"{p}/world/terrain", self.queries.on_terrain),
-            s.declare_queryable(f"{p}/sense/*", self.queries.on_sense_query),
+            s.declare_queryable(keys.join(sim), self.queries.on_join),
+            s.declare_queryable(keys.ctl(sim), self.queries.on_ctl),
+            s.declare_queryable(keys.terrain(sim), self.queries.on_terrain),
+            s.declare_queryable(keys.sense_wildcard(sim), self.queries.on_sense_query),
             # every other role exits when this token goes (shoal.worldwatch): undeclared last,
             # after the final clock and events, or by Zenoh when this process dies or hangs
-            s.liveliness().declare_token(keys.world_alive(self.settings.sim)),
+            s.liveliness().declare_token(keys.world_alive(sim)),
         ]
 
     def _send_error(self, agent_id: int, message: dict[str, Any]) -> None:

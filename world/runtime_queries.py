@@ -15,6 +15,7 @@ import time
 from typing import Any
 
 import zenoh
+from shoal.protocol import keys
 from shoal.world.runtime_ingress import parse_id
 from shoal.world.runtime_publish import ENCODING
 
@@ -74,7 +75,7 @@ class QueryDesk:
     def join_reply(self, payload: zenoh.ZBytes | None) -> dict[str, Any]:
         """The ``join_reply`` for one request payload (refusals name the reason)."""
         w = self.world
-        key = f"{w.prefix}/world/join"
+        key = keys.join(w.settings.sim)
         if payload is None:
             w.rejections.reject(key, "join: empty request (expected {v, kind, id?})", None)
             return {"v": 1, "ok": False, "error": "join: empty request (expected {v, kind, id?})"}
@@ -154,7 +155,7 @@ class QueryDesk:
             if key.endswith("/*") or key.endswith("/**"):
                 for i, data in enumerate(latest):
                     if data is not None:
-                        query.reply(f"{w.prefix}/sense/{i}", data, encoding=ENCODING)
+                        query.reply(keys.sense(w.settings.sim, i), data, encoding=ENCODING)
                 return
             agent_id = parse_id(key)
             if agent_id is None or agent_id >= w.engine.n_agents:

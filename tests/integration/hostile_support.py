@@ -44,7 +44,9 @@ class HostilePeer:
         self.sent = 0
 
     def put(self, key: str, payload: bytes) -> None:
-        self.session.put(f"{self.p}/{key}", payload)
+        # BLOCK: a forged message dropped on the way would prove nothing
+        self.session.put(f"{self.p}/{key}", payload,
+                         congestion_control=zenoh.CongestionControl.BLOCK)
         self.sent += 1
 
     def fake_tokens(self) -> None:
@@ -94,3 +96,28 @@ class HostilePeer:
             if reply.ok is not None:
                 return msgpack.unpackb(reply.ok.payload.to_bytes())
         return {}
+
+
+def sdk_agents(endpoint: str, sim: str, kind: str, first: int, count: int) -> list[str]:
+    """``shoal agent`` arguments hosting ``first..first+count-1`` with the KnownThrust probe."""
+    return ["-m", "shoal.cli", "agent", kind, "--id", str(first), "--count", str(count),
+            "--behaviour", "known_thrust:KnownThrust", "--eval-interval", "0",
+            "--connect", endpoint, "--sim", sim]
+
+
+def wait_world(watcher, world, timeout: float = 60.0) -> None:
+    """Until the world answers ``world/ctl`` (its subscriptions are then in place)."""
+    deadline = time.monotonic() + timeout
+    while not watcher.ctl({"cmd": "status"}, timeout=1.0).get("ok"):
+        assert time.monotonic() < deadline, "the world never answered world/ctl"
+        assert world.poll() is None, "the world exited"
+        time.sleep(0.1)
+
+
+def wait_logs(folder, needles: dict[str, str], timeout: float = 120.0) -> None:
+    """Until each ``<folder>/<name>.log`` holds its needle (a role saying it is ready)."""
+    for name, needle in needles.items():
+        deadline = time.monotonic() + timeout
+        while needle not in (folder / f"{name}.log").read_text():
+            assert time.monotonic() < deadline, f"the {name} never got ready"
+            time.sleep(0.1)

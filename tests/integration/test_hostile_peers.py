@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 import pytest
-from hostile_support import FORGED_TICK, HostilePeer
+from hostile_support import FORGED_TICK, HostilePeer, sdk_agents, wait_logs, wait_world
 from runtime_world_support import HERE, Watcher, free_port, start, stop
 from shoal.analyzer import load_run
 
@@ -30,12 +30,6 @@ TICKS = 2500
 BAD_SETS = [("gravity", 1e308), ("sensors.signal.source_level", 1e308),
             ("sensors.signal.angle_sigma", 1e308), ("water.viscosity", 1.0),
             ("features.collision", False)]
-
-
-def agents(endpoint: str, kind: str, first: int, count: int) -> list[str]:
-    return ["-m", "shoal.cli", "agent", kind, "--id", str(first), "--count", str(count),
-            "--behaviour", "known_thrust:KnownThrust", "--eval-interval", "0",
-            "--connect", endpoint, "--sim", SIM]
 
 
 def test_forged_and_buggy_messages_change_nothing(tmp_path):
@@ -50,24 +44,19 @@ def test_forged_and_buggy_messages_change_nothing(tmp_path):
     try:
         time.sleep(0.3)
         watcher = Watcher(SIM, endpoint)
-        deadline = time.monotonic() + 60
-        while not watcher.ctl({"cmd": "status"}, timeout=1.0).get("ok"):
-            assert time.monotonic() < deadline and procs["world"].poll() is None
-            time.sleep(0.1)
+        wait_world(watcher, procs["world"])
         procs["router"] = start(["-m", "shoal.cli", "router", "--sim", SIM, "--connect",
                                  endpoint], tmp_path / "router.log")
         procs["analyzer"] = start(["-m", "shoal.cli", "analyze", "--sim", SIM, "--connect",
                                    endpoint, "--run-dir", str(tmp_path / "run")],
                                   tmp_path / "analyzer.log")
-        for name, needle in (("analyzer", "ready"), ("router", "channel")):
-            deadline = time.monotonic() + 120
-            while needle not in (tmp_path / f"{name}.log").read_text():
-                assert time.monotonic() < deadline, f"the {name} never got ready"
-                time.sleep(0.1)
-        procs["explorer"] = start(agents(endpoint, "explorer", 0, 1), tmp_path / "a0.log", env)
-        procs["supporters"] = start(agents(endpoint, "supporter", 1, 9), tmp_path / "a1.log",
-                                    env)
-        doomed = start(agents(endpoint, "supporter", 10, 1), tmp_path / "a10.log", env)
+        wait_logs(tmp_path, {"analyzer": "ready", "router": "channel"})
+        procs["explorer"] = start(sdk_agents(endpoint, SIM, "explorer", 0, 1),
+                                  tmp_path / "a0.log", env)
+        procs["supporters"] = start(sdk_agents(endpoint, SIM, "supporter", 1, 9),
+                                    tmp_path / "a1.log", env)
+        doomed = start(sdk_agents(endpoint, SIM, "supporter", 10, 1), tmp_path / "a10.log",
+                       env)
         w = watcher
         assert w.wait_for(lambda w: w.clocks and w.clocks[-1]["tick"] >= 300, 90), "no ticks"
         doomed.send_signal(signal.SIGKILL)  # slot 10 dies: its body must stay dead

@@ -14,6 +14,7 @@ import signal
 import time
 
 import pytest
+from hostile_support import sdk_agents, wait_logs, wait_world
 from runtime_world_support import HERE, Watcher, free_port, start, stop
 
 from shoal.net import LEASE_MS
@@ -21,12 +22,6 @@ from shoal.net import LEASE_MS
 pytestmark = pytest.mark.integration
 
 SIM = "gone"
-
-
-def agents(endpoint: str, kind: str, first: int, count: int) -> list[str]:
-    return ["-m", "shoal.cli", "agent", kind, "--id", str(first), "--count", str(count),
-            "--behaviour", "known_thrust:KnownThrust", "--eval-interval", "0",
-            "--connect", endpoint, "--sim", SIM]
 
 
 def test_a_sigkilled_hand_started_world_ends_every_role_within_two_leases(tmp_path):
@@ -40,22 +35,16 @@ def test_a_sigkilled_hand_started_world_ends_every_role_within_two_leases(tmp_pa
     try:
         time.sleep(0.3)
         watcher = Watcher(SIM, endpoint)
-        deadline = time.monotonic() + 60
-        while not watcher.ctl({"cmd": "status"}, timeout=1.0).get("ok"):
-            assert time.monotonic() < deadline and world.poll() is None
-            time.sleep(0.1)
+        wait_world(watcher, world)
         procs["router"] = start(["-m", "shoal.cli", "router", "--sim", SIM, "--connect",
                                  endpoint], tmp_path / "router.log")
         procs["analyzer"] = start(["-m", "shoal.cli", "analyze", "--sim", SIM, "--connect",
                                    endpoint, "--no-log"], tmp_path / "analyzer.log")
-        procs["explorer"] = start(agents(endpoint, "explorer", 0, 1), tmp_path / "a0.log", env)
-        procs["supporters"] = start(agents(endpoint, "supporter", 1, 10), tmp_path / "a1.log",
-                                    env)
-        for name, needle in (("analyzer", "ready"), ("router", "channel")):
-            deadline = time.monotonic() + 120
-            while needle not in (tmp_path / f"{name}.log").read_text():
-                assert time.monotonic() < deadline, f"the {name} never got ready"
-                time.sleep(0.1)
+        procs["explorer"] = start(sdk_agents(endpoint, SIM, "explorer", 0, 1),
+                                  tmp_path / "a0.log", env)
+        procs["supporters"] = start(sdk_agents(endpoint, SIM, "supporter", 1, 10),
+                                    tmp_path / "a1.log", env)
+        wait_logs(tmp_path, {"analyzer": "ready", "router": "channel"})
         w = watcher
         assert w.wait_for(lambda w: sum(e["type"] == "join" for e in w.events) >= 11, 60)
 
