@@ -17,6 +17,11 @@ messages, beside the same figures for a quiet baseline measured first in the sam
 same processes, no malformed messages).
 
     .venv/bin/python bench/soak.py [--minutes 3] [--rate 400] [--every 10] [--warmup 30]
+    .venv/bin/python bench/soak.py --only terrain --no-terrain-limit   # what the limit prevents
+
+``--only`` keeps the entries of the mix whose key contains the word; ``--no-terrain-limit``
+starts the world with its ``world/terrain`` token bucket opened wide (as before issue 17), to
+show what an unlimited queryable costs beside the limited one.
 """
 
 from __future__ import annotations
@@ -50,16 +55,23 @@ def rss_mib(pid: int) -> float:
     return 0.0
 
 
-def start_roles(endpoint: str, folder: Path) -> dict[str, subprocess.Popen]:
+UNLIMITED_WORLD = ("import sys; import shoal.world.runtime_queries as q; "
+                   "q.TERRAIN_BURST = 10**9; q.TERRAIN_PER_S = 1e9; "
+                   "from shoal.cli import main; sys.exit(main(sys.argv[1:]))")
+
+
+def start_roles(endpoint: str, folder: Path,
+                terrain_limit: bool = True) -> dict[str, subprocess.Popen]:
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     shoal = [PYTHON, "-m", "shoal.cli"]
     net = ["--sim", SIM]
+    world = shoal if terrain_limit else [PYTHON, "-c", UNLIMITED_WORLD]
 
     def run(name: str, argv: list[str]) -> subprocess.Popen:
         log = open(folder / f"{name}.log", "wb")  # noqa: SIM115 - closed with the process
         return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env)
 
-    procs = {"world": run("world", [*shoal, "world", *net, "--listen", endpoint, "--mode",
+    procs = {"world": run("world", [*world, "world", *net, "--listen", endpoint, "--mode",
                                     "realtime", "--ticks", str(10**9)])}
     time.sleep(1.0)
     procs["router"] = run("router", [*shoal, "router", *net, "--connect", endpoint])
@@ -119,13 +131,16 @@ MIX = (
 class Flooder:
     """Puts the mix in a fixed order at a steady rate; counts what it sent."""
 
-    def __init__(self, session, sim: str) -> None:
+    def __init__(self, session, sim: str, only: str | None = None) -> None:
         self.session = session
         self.p = f"shoal/{sim}"
         self.sent = 0
+        self.mix = [m for m in MIX if only is None or only in m[0]]
+        if not self.mix:
+            raise SystemExit(f"soak: no entry of the mix has {only!r} in its key")
 
     def send(self, k: int) -> None:
-        key, make = MIX[k % len(MIX)]
+        key, make = self.mix[k % len(self.mix)]
         payload = make(1000 + k)
         if key.startswith("?"):
             target = {"?join": "world/join", "?ctl": "world/ctl", "?terrain": "world/terrain"}
@@ -189,6 +204,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--warmup", type=float, default=30.0)
     ap.add_argument("--baseline", type=float, default=60.0,
                     help="seconds of a quiet run first (same processes), for comparison")
+    ap.add_argument("--only", default=None, metavar="WORD",
+                    help="only the mix entries whose key contains WORD (e.g. terrain, act)")
+    ap.add_argument("--no-terrain-limit", action="store_true",
+                    help="open the world's world/terrain rate limit wide (to compare)")
     args = ap.parse_args(argv)
     import zenoh
 
@@ -196,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
 
     folder = Path(tempfile.mkdtemp(prefix="shoal-soak-"))
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    procs = start_roles(endpoint, folder)
+    procs = start_roles(endpoint, folder, terrain_limit=not args.no_terrain_limit)
     session = None
     try:
         wait_ready(folder)
@@ -206,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"soak: logs in {folder}; RSS in MiB", flush=True)
         print(f"{'phase':8s} {'t (s)':>7s} {'sent':>9s} " + " ".join(f"{n:>9s}" for n in names))
         quiet = sample_loop(procs, args.baseline, args.every, label="quiet")
-        flood = Flooder(session, SIM)
+        flood = Flooder(session, SIM, args.only)
         loud = sample_loop(procs, 60.0 * args.minutes, args.every, flood, args.rate,
                            label="flood")
         print(f"\nsoak: {flood.sent} malformed messages in {args.minutes:g} min "

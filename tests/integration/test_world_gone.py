@@ -72,6 +72,8 @@ def test_a_sigkilled_hand_started_world_ends_every_role_within_two_leases(tmp_pa
             stop(proc)
         if watcher is not None:
             watcher.close()
+    print("seconds from the world's SIGKILL to each exit:",
+          {name: round(t, 2) for name, t in exited.items()})
     assert sorted(exited) == sorted(procs), exited
     assert all(t <= 2 * LEASE_MS / 1000 for t in exited.values()), exited
     assert {name: procs[name].returncode for name in procs} == dict.fromkeys(procs, 0)
