@@ -1,8 +1,8 @@
 """One tick of ground truth as numpy arrays, decoded from ``world/state`` without per-agent Python.
 
-:func:`decode_state` turns the wire bytes (protocol/SPEC.md §4.6) into a :class:`Frame`: every
-bulk field is a read-only ``numpy.frombuffer`` view of the message, reshaped; nothing loops
-over agents.
+:func:`frame_from_message` turns a decoded ``world/state`` (protocol/SPEC.md §4.6; the analyzer
+checks it first, :mod:`.core`) into a :class:`Frame`: every bulk field is a read-only
+``numpy.frombuffer`` view of the message, reshaped; nothing loops over agents.
 """
 
 from __future__ import annotations
@@ -12,8 +12,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-
-from shoal import protocol
 
 _EMPTY3 = np.zeros((0, 3), dtype=np.float64)
 _EMPTY3.flags.writeable = False
@@ -77,11 +75,3 @@ def frame_from_message(msg: dict[str, Any], wall: float = 0.0) -> Frame:
         slick=np.frombuffer(slick, "<f8").reshape(-1, 3) if slick else _EMPTY3,
         wall=wall,
     )
-
-
-def decode_state(data: bytes, wall: float = 0.0) -> Frame:
-    """Validate ``world/state`` bytes with the codec and view them as a :class:`Frame`.
-
-    Raises :class:`~shoal.errors.ProtocolError` naming the field when the message is malformed.
-    """
-    return frame_from_message(protocol.decode("state", data), wall)

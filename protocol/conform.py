@@ -6,11 +6,11 @@ unknown top-level key and an unknown sensor key that the agent must ignore), and
 ``act/<id>`` it receives: it decodes per SPEC, arrives on the assigned id's key, carries that id
 and the tick of the sense it answers, once per tick. Midway it sends an ``error/<id>`` message,
 which the agent must survive. Like the world it declares the ``world/alive`` token and puts
-``world/clock`` after each tick's senses. At a third of the run it puts the hostile messages of
-:func:`~shoal.protocol.conform_checks.hostile_messages` (forged ticks, a forged clock and
-``stop`` event, malformed payloads) just before that tick's real sense: the agent must drop
-them all and go on answering every real tick. It prints one line per check and exits 0 when
-none failed.
+``world/clock`` after each tick's senses. With ``--hostile``, at a third of the run it puts the
+hostile messages of :func:`~shoal.protocol.conform_checks.hostile_messages` (forged ticks, a
+forged clock and ``stop`` event, malformed payloads) just before that tick's real sense: the
+agent must drop them all and go on answering every real tick (protocol/SPEC.md §6.1). It
+prints one line per check and exits 0 when none failed.
 
     shoal conform --sim demo --ticks 20        # listens where the world of "demo" would
     shoal agent supporter --sim demo           # (another shell) the agent under test
@@ -51,7 +51,7 @@ class MinimalWorld:
 
     def __init__(self, session: Any, sim: str, *, ticks: int = 10, timeout: float = 10.0,
                  tick_timeout: float = 2.0, agent_id: int | None = None, dt: float = 0.01,
-                 sensors: tuple[str, ...] = SENSOR_SUITE) -> None:
+                 sensors: tuple[str, ...] = SENSOR_SUITE, hostile: bool = False) -> None:
         import zenoh
 
         self.zenoh = zenoh
@@ -63,6 +63,7 @@ class MinimalWorld:
         self.default_id = agent_id
         self.dt = dt
         self.sensors = tuple(sensors)
+        self.hostile = hostile
         self.report = Report()
         self.joins: queue.Queue[tuple[bytes | None, dict[str, Any] | None, str | None]] = (
             queue.Queue())
@@ -182,7 +183,7 @@ class MinimalWorld:
         sense_q = s.declare_queryable(keys.sense(self.sim, agent_id), self._on_sense_query)
         log = ActLog(agent_id)
         self._drain(log, None)
-        hostile_at = self.ticks // 3 if self.ticks >= 3 else None
+        hostile_at = self.ticks // 3 if self.hostile and self.ticks >= 3 else None
         try:
             for tick in range(self.ticks):
                 msg = {"v": VERSION, "id": agent_id, "tick": tick, "time": tick * self.dt,
@@ -262,7 +263,8 @@ def run(args: argparse.Namespace) -> int:
     sensors = tuple(args.sensors.split(",")) if args.sensors else SENSOR_SUITE
     with session:
         world = MinimalWorld(session, sim, ticks=args.ticks, timeout=args.timeout,
-                             tick_timeout=args.tick_timeout, agent_id=args.id, sensors=sensors)
+                             tick_timeout=args.tick_timeout, agent_id=args.id, sensors=sensors,
+                             hostile=args.hostile)
         print(f"shoal conform: waiting for an agent to join {keys.join(sim)} "
               f"(timeout {args.timeout} s)", flush=True)
         report = world.run()
@@ -298,6 +300,9 @@ def _arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sensors", default="",
                         help=f"comma-separated suite to send (default {','.join(SENSOR_SUITE)})")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
+    parser.add_argument("--hostile", action="store_true",
+                        help="also put forged and malformed messages the agent must drop "
+                             "(SPEC §6.1) and check it goes on acting on every real tick")
     net.add_network_arguments(parser, role="hub")  # the checker stands where the world would
 
 

@@ -97,7 +97,7 @@ def free_port():
         return s.getsockname()[1]
 
 
-def run_pair(tmp_path, defect, ticks=8, agent_argv=None):
+def run_pair(tmp_path, defect, ticks=8, agent_argv=None, hostile=False):
     script = tmp_path / "agent.py"
     script.write_text(AGENT)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
@@ -107,7 +107,8 @@ def run_pair(tmp_path, defect, ticks=8, agent_argv=None):
         agent_argv = [a.replace("ENDPOINT", endpoint) for a in agent_argv]
     checker = subprocess.Popen(
         [sys.executable, "-m", "shoal.cli", "conform", "--sim", "conformtest", "--listen",
-         endpoint, "--ticks", str(ticks), "--timeout", "15", "--tick-timeout", "1.5"],
+         endpoint, "--ticks", str(ticks), "--timeout", "15", "--tick-timeout", "1.5",
+         *(["--hostile"] if hostile else [])],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     agent = subprocess.Popen(agent_argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                              text=True)
@@ -122,7 +123,7 @@ def run_pair(tmp_path, defect, ticks=8, agent_argv=None):
 
 
 def test_a_conforming_agent_passes(tmp_path):
-    code, out = run_pair(tmp_path, "none")
+    code, out = run_pair(tmp_path, "none", hostile=True)
     assert code == 0, out
     assert "conforms: " in out and "FAIL" not in out
     assert "PASS  act: one arrives for every sense tick — 8/8 ticks answered" in out
@@ -134,9 +135,10 @@ def test_a_conforming_agent_passes(tmp_path):
 def test_the_python_sdk_agents_conform(tmp_path, kind):
     code, out = run_pair(tmp_path, "none", ticks=10, agent_argv=[
         sys.executable, "-m", "shoal.cli", "agent", kind, "--sim", "conformtest",
-        "--connect", "ENDPOINT", "--quiet"])
+        "--connect", "ENDPOINT", "--quiet"], hostile=True)
     assert code == 0, out
     assert "PASS  act: one arrives for every sense tick — 10/10 ticks answered" in out
+    assert "PASS  hostile: forged and malformed messages are dropped" in out
     assert "FAIL" not in out
 
 
@@ -148,7 +150,7 @@ def test_the_python_sdk_agents_conform(tmp_path, kind):
     ("trusting", "FAIL  hostile: forged and malformed messages are dropped"),
 ])
 def test_a_broken_agent_fails_with_the_reason(tmp_path, defect, failing):
-    code, out = run_pair(tmp_path, defect, ticks=4)
+    code, out = run_pair(tmp_path, defect, ticks=4, hostile=defect == "trusting")
     assert code == 1, out
     assert "DOES NOT CONFORM" in out
     assert failing in out
