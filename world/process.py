@@ -426,9 +426,19 @@ class WorldProcess:
 
 
 def install_signal_handlers(stop: Callable[[], None]) -> None:
-    """SIGINT and SIGTERM stop the world at its next cycle boundary."""
+    """SIGINT and SIGTERM stop the world at its next cycle boundary.
+
+    Only the first signal acts: ``stop`` takes locks (``Event.set``), and a second signal
+    landing while the first handler holds one ran the handler again on the same thread, which
+    waited for that lock for ever (seen with gdb: a world given two SIGTERMs in quick
+    succession when its launcher was SIGKILLed never exited).
+    """
+    stopping: list[bool] = []
 
     def handler(signum: int, frame: object) -> None:
+        if stopping:
+            return
+        stopping.append(True)
         stop()
 
     signal.signal(signal.SIGINT, handler)
