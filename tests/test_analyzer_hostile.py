@@ -34,24 +34,23 @@ def test_evals_of_unknown_ids_store_nothing_and_bad_ones_say_why():
     c = core()
     c.state(state_payload(5, N))
     for i in range(1000):
-        refused = c.eval(f"shoal/t/eval/{N + i}", msgpack.packb(
-            {"v": 1, "id": N + i, "tick": 5, "params": {"x": 1.0}}))
-        assert refused is not None and refused[0] is None  # no one to answer
+        reason = c.eval(msgpack.packb({"v": 1, "id": N + i, "tick": 5, "params": {"x": 1.0}}),
+                        N + i)
+        assert reason is not None
+        assert c.eval(msgpack.packb({"v": 1, "id": N + i, "tick": 5, "params": {}})) is not None
     assert c.ctx.evals == {} and c.ctx.params == {}
-    key_id, reason = c.eval("shoal/t/eval/2", msgpack.packb({"v": 1, "id": 3, "tick": 5,
-                                                            "params": {}}))
-    assert key_id == 2 and reason.startswith("eval.id: 3 does not match the key's id 2")
-    key_id, reason = c.eval("shoal/t/eval/2", msgpack.packb({"v": 1, "id": 2, "tick": FORGED_TICK,
-                                                            "params": {}}))
-    assert key_id == 2 and reason.startswith("eval.tick")
+    reason = c.eval(msgpack.packb({"v": 1, "id": 3, "tick": 5, "params": {}}), 2)
+    assert reason.startswith("eval.id: 3 does not match the key's id 2")
+    reason = c.eval(msgpack.packb({"v": 1, "id": 2, "tick": FORGED_TICK, "params": {}}), 2)
+    assert reason.startswith("eval.tick")
 
 
 def test_invented_parameter_names_are_capped():
     c = core()
     c.state(state_payload(5, N))
     for i in range(MAX_PARAMS + 100):
-        assert c.eval("shoal/t/eval/1", msgpack.packb(
-            {"v": 1, "id": 1, "tick": 5, "params": {f"name{i}": 1.0}})) is None
+        assert c.eval(msgpack.packb(
+            {"v": 1, "id": 1, "tick": 5, "params": {f"name{i}": 1.0}}), 1) is None
     assert len(c.ctx.params) == MAX_PARAMS and c.ctx.params_dropped == 100
 
 

@@ -35,9 +35,7 @@ def state(tick, pos, alive=None, kind=None, dt=0.01):
 
 
 def eval_msg(i, tick, params):
-    """``(key, payload)`` of agent ``i``'s eval, as the analyzer's core takes it."""
-    return f"shoal/t/eval/{i}", protocol.encode("eval", {"v": 1, "id": i, "tick": tick,
-                                                          "params": params})
+    return protocol.encode("eval", {"v": 1, "id": i, "tick": tick, "params": params})
 
 
 def links_msg(tick, src, dst, delivered, dt=0.01):
@@ -90,7 +88,7 @@ def test_range_ratio_skips_dead_supporters_and_averages_after_the_initial_interv
 
 def test_range_ratio_uses_a_reported_range_and_none_without_a_live_explorer():
     core = AnalyzerCore(setup(metrics={"use": ["range_ratio"]}))
-    core.eval(*eval_msg(1, 0, {"state": "hold", "range": 5.0}))
+    core.eval(eval_msg(1, 0, {"state": "hold", "range": 5.0}))
     v = core.state(state(0, POS)).values
     assert v["range_ratio.1"] == pytest.approx(2.0)
     v = core.state(state(1, POS, alive=[0, 1, 1, 1, 1])).values
@@ -100,12 +98,12 @@ def test_range_ratio_uses_a_reported_range_and_none_without_a_live_explorer():
 def test_state_entropy_of_reported_states():
     core = AnalyzerCore(setup(metrics={"use": ["state_entropy"]}))
     for i, s in enumerate(["approach", "retreat", "hold", "orbit"], start=1):
-        core.eval(*eval_msg(i, 0, {"state": s}))
-    core.eval(*eval_msg(0, 0, {"state": "seek"}))
+        core.eval(eval_msg(i, 0, {"state": s}))
+    core.eval(eval_msg(0, 0, {"state": "seek"}))
     v = core.state(state(0, POS, alive=[0, 1, 1, 1, 1])).values
     assert v["entropy.state"] == pytest.approx(2.0)  # 4 alive, 4 states
     for i in range(1, 5):
-        core.eval(*eval_msg(i, 1, {"state": "hold"}))
+        core.eval(eval_msg(i, 1, {"state": "hold"}))
     assert core.state(state(1, POS)).values["entropy.state"] == pytest.approx(
         -(0.8 * math.log2(0.8) + 0.2 * math.log2(0.2)))
 
@@ -114,21 +112,21 @@ def test_state_entropy_bins_continuous_values_with_the_scenario_binning():
     m = {"use": ["state_entropy"], "state_entropy": {"bins": {"range_estimate": 2.0}}}
     core = AnalyzerCore(setup(metrics=m))
     for i, x in zip(range(1, 5), [0.5, 1.5, 2.5, 3.5], strict=True):  # two bins of width 2
-        core.eval(*eval_msg(i, 0, {"range_estimate": x}))
+        core.eval(eval_msg(i, 0, {"range_estimate": x}))
     v = core.state(state(0, POS, alive=[0, 1, 1, 1, 1])).values
     assert v["entropy.range_estimate"] == pytest.approx(1.0)
     m["state_entropy"]["bins"]["range_estimate"] = {"edges": [10.0]}
     core = AnalyzerCore(setup(metrics=m))
     for i, x in zip(range(1, 5), [0.5, 1.5, 2.5, 3.5], strict=True):
-        core.eval(*eval_msg(i, 0, {"range_estimate": x}))
+        core.eval(eval_msg(i, 0, {"range_estimate": x}))
     assert core.state(state(0, POS)).values["entropy.range_estimate"] == 0.0
 
 
 def test_state_entropy_ignores_stale_reports():
     m = {"use": ["state_entropy"], "state_entropy": {"max_age": 0.05}}
     core = AnalyzerCore(setup(metrics=m))
-    core.eval(*eval_msg(1, 0, {"state": "a"}))
-    core.eval(*eval_msg(2, 0, {"state": "b"}))
+    core.eval(eval_msg(1, 0, {"state": "a"}))
+    core.eval(eval_msg(2, 0, {"state": "b"}))
     assert core.state(state(1, POS)).values["entropy.state"] == pytest.approx(1.0)
     assert core.state(state(100, POS)).values["entropy.state"] is None
 
@@ -240,8 +238,8 @@ def test_every_shipped_scenario_gets_its_metrics(name):
 
 def test_malformed_bus_messages_are_counted_and_skipped():
     core = AnalyzerCore(setup())
-    core.eval("shoal/t/eval/0", b"\xc1")
-    core.eval("shoal/t/eval/1", protocol.encode("act", {"v": 1, "id": 1, "tick": 0}))
+    core.eval(b"\xc1")
+    core.eval(protocol.encode("act", {"v": 1, "id": 1, "tick": 0}))
     core.links(b"not msgpack")
     assert core.events(b"") is None
     assert core.rejected == 4
@@ -252,7 +250,7 @@ def test_malformed_bus_messages_are_counted_and_skipped():
 def test_state_entropy_restricted_to_kinds():
     m = {"use": ["state_entropy"], "state_entropy": {"kinds": ["supporter"]}}
     core = AnalyzerCore(setup(metrics=m))
-    core.eval(*eval_msg(0, 0, {"state": "seek"}))
+    core.eval(eval_msg(0, 0, {"state": "seek"}))
     for i in range(1, 5):
-        core.eval(*eval_msg(i, 0, {"state": "hold"}))
+        core.eval(eval_msg(i, 0, {"state": "hold"}))
     assert core.state(state(0, POS)).values["entropy.state"] == 0.0

@@ -234,11 +234,10 @@ class InProcessRun:
             values = b.evaluate()
             if values:
                 from shoal.agents.runner import _plain
-                from shoal.protocol import keys
 
                 params = {str(k): _plain(v) for k, v in values.items()}
-                self.analyzer.eval(keys.eval_(self.sim, agent.id), protocol.encode("eval", {
-                    "v": 1, "id": agent.id, "tick": tick, "params": params}))
+                self.analyzer.eval(protocol.encode("eval", {"v": 1, "id": agent.id,
+                                                            "tick": tick, "params": params}))
 
     def _send(self, agent: _Agent, txs: Any, tick: int) -> None:
         from shoal.protocol import keys
