@@ -73,7 +73,7 @@ class Roster:
                 free = [i for i in range(self.n) if kinds[i] == kind and not joined[i]]
                 if not free:  # then a dead agent's slot (SPEC §5.1: later joiners take free slots)
                     free = [i for i in range(self.n) if kinds[i] == kind and self.dead[i]
-                            and not self.token[i]]
+                            and not self.token[i] and i not in self._reserved]
                 if not free:
                     if kind not in self.slot_kinds:
                         kinds = sorted(set(self.slot_kinds))
