@@ -17,7 +17,6 @@ building the ``shoal`` parser stays cheap for every other command.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -27,6 +26,7 @@ from shoal.protocol import keys
 from shoal import net, protocol
 from shoal.argtypes import PORT, SEED
 from shoal.errors import ShoalError
+from shoal.signals import on_stop_signals
 
 READY_TIMEOUT = 30.0
 """Wall seconds the analyzer waits for the world to answer before it says it is ready anyway
@@ -77,8 +77,7 @@ def main(scenario_name: str | None, *, config: zenoh.Config, sim: str | None = N
         return 2
     session = net.open_session(config)
     process = AnalyzerProcess(core, session, publish=publish, runlog=runlog, recorder=recorder)
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: process.stop.set())
+    on_stop_signals(process.stop.set)
     try:
         process.declare()
         # "ready" means the world routes to us: a lockstep world does not wait for the analyzer

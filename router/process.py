@@ -35,7 +35,6 @@ from __future__ import annotations
 import argparse
 import logging
 import queue
-import signal
 import sys
 import threading
 from typing import Any
@@ -54,6 +53,7 @@ from shoal.router.warmup import warm_up
 from shoal import net, protocol
 from shoal.errors import ProtocolError, ShoalError
 from shoal.iothreads import batch_zenoh_threads
+from shoal.signals import on_stop_signals
 from shoal.worldwatch import WorldWatch, exit_at_once
 
 log = logging.getLogger("shoal.router")
@@ -269,8 +269,7 @@ def main(
     sim = net.check_sim_name(sim or scenario.name)
     seed = scenario.simulation.seed if seed is None else seed
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    on_stop_signals(stop.set)
     session = net.open_session(config)
     process = None
     try:

@@ -65,6 +65,7 @@ from shoal.launcher_start import (
 )
 from shoal.launcher_summary import RunTally
 from shoal.runstate import RunState, new_run_folder, remove_run_state, write_run_state
+from shoal.signals import on_stop_signals
 
 PYTHON_SHOAL = [sys.executable, "-P", "-m", "shoal.cli"]
 """How children are started: ``-P`` keeps the working directory off their ``sys.path``."""
@@ -386,11 +387,11 @@ def main(scenario_arg: str | None = None, opts: RunOptions | None = None) -> int
         + "".join(f", {c.role}" for c in groups if c.role in OPTIONAL)
         + f"; run folder {folder}")
 
-    def on_signal(signum: int, frame: object) -> None:
+    def on_signal() -> None:
         launcher.interrupted = True
         launcher.stop_event.set()
 
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = on_stop_signals(on_signal)
     try:
         try:
             launcher.start()

@@ -23,7 +23,6 @@ import argparse
 import logging
 import math
 import os
-import signal
 import sys
 import threading
 import time as wallclock
@@ -43,6 +42,7 @@ from shoal.world.runtime_roster import Roster
 from shoal import protocol
 from shoal.heap import freeze_startup_heap
 from shoal.iothreads import batch_zenoh_threads
+from shoal.signals import on_stop_signals
 from shoal.threadstate import keep_thread_state
 
 log = logging.getLogger("shoal.world")
@@ -426,23 +426,8 @@ class WorldProcess:
 
 
 def install_signal_handlers(stop: Callable[[], None]) -> None:
-    """SIGINT and SIGTERM stop the world at its next cycle boundary.
-
-    Only the first signal acts: ``stop`` takes locks (``Event.set``), and a second signal
-    landing while the first handler holds one ran the handler again on the same thread, which
-    waited for that lock for ever (seen with gdb: a world given two SIGTERMs in quick
-    succession when its launcher was SIGKILLed never exited).
-    """
-    stopping: list[bool] = []
-
-    def handler(signum: int, frame: object) -> None:
-        if stopping:
-            return
-        stopping.append(True)
-        stop()
-
-    signal.signal(signal.SIGINT, handler)
-    signal.signal(signal.SIGTERM, handler)
+    """SIGINT and SIGTERM stop the world at its next cycle boundary (:mod:`shoal.signals`)."""
+    on_stop_signals(stop)
 
 
 def serve(engine: Engine, settings: ClockSettings, config: zenoh.Config,

@@ -29,6 +29,7 @@ from shoal.agents.runner import CHANNEL_FROM, DISPATCH, AgentError, AgentHost, A
 from shoal import net
 from shoal.argtypes import AGENT_ID, count, seconds
 from shoal.errors import ShoalError
+from shoal.signals import on_stop_signals
 
 DEFAULT_BEHAVIOURS = {
     "explorer": "shoal.agents.explorer:Explorer",
@@ -129,8 +130,7 @@ def main(kind: str, *, agent_id: int | None = None, count: int = 1,
         return 2
     host = AgentHost(session, options.sim, specs, join_timeout=join_timeout,
                      eval_interval=eval_interval, dispatch=dispatch)
-    previous = {sig: signal.signal(sig, lambda *_: host.request_stop())
-                for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = on_stop_signals(host.request_stop)
     try:
         try:
             infos = host.join()
