@@ -2,10 +2,11 @@
 
 A link evaluation is one sender–receiver pair: line of sight over the 257 × 257 heightfield,
 transmission loss (+ shadowing), noise, SNR, fading, BER/PER and the keyed error draw
-(``links.evaluate_acoustic`` + ``links.decide_acoustic``). Optical rows: Beer–Lambert power,
-LOS only for pairs within optical range. The baseline, measured in the same run on a sample of
-the same pairs, is the naive path: ``shoal.world.terrain.line_of_sight`` per directed pair plus
-one ``shoal.rng.stream`` Generator per link for the draws. The ``los`` column says which
+(the acoustic medium's ``evaluate`` + ``decide``, :mod:`shoal.router.media.acoustic`).
+Optical rows: Beer–Lambert power, LOS only for pairs within optical range. The baseline,
+measured in the same run on a sample of the same pairs, is the naive path:
+``shoal.world.terrain.line_of_sight`` per directed pair plus one ``shoal.rng.stream``
+Generator per link for the draws. The ``los`` column says which
 line-of-sight kernel answered (``[channel] los_engine``: the world's ``terrain`` kernel, the
 default, or the router's own).
 
@@ -19,8 +20,10 @@ import time
 
 import numpy as np
 from shoal.router import keyed, links
-from shoal.router.config import AcousticConfig, OpticalConfig
 from shoal.router.los import ENGINES, LineOfSight
+from shoal.router.media import Surroundings
+from shoal.router.media import acoustic as ac
+from shoal.router.media import optical as op
 from shoal.router.sound import SoundSpeed
 from shoal.world.terrain import line_of_sight, random_terrain
 
@@ -72,8 +75,8 @@ def main() -> None:
     rng = np.random.default_rng(7)
     terrain = random_terrain(257, SIZE_M, SIZE_M, 0.6, stream(7, "terrain"), depth=30, relief=20)
     engines = {e: LineOfSight.from_terrain(terrain, step=1.0, engine=e) for e in ENGINES}
-    acoustic = AcousticConfig(rician_k=4.0)
-    optical = OpticalConfig(attenuation_per_m=0.15)
+    acoustic = ac.AcousticConfig(rician_k=4.0)
+    optical = op.OpticalConfig(attenuation_per_m=0.15)
     sound = SoundSpeed.fixed(1500.0)
     word = keyed.seed_word(1)
     print(f"terrain 257 x 257 over {SIZE_M:.0f} m x {SIZE_M:.0f} m, agents 1-10 m above the seabed")
@@ -88,14 +91,15 @@ def main() -> None:
             out: dict[str, links.Receptions] = {}
 
             def run_acoustic(r: int, n=n, pos=pos, alive=alive, out=out, los=los) -> None:
-                rec = links.evaluate_acoustic(acoustic, sound, los, broadcast(n, r), pos,
-                                              alive, word)
-                links.decide_acoustic(acoustic, rec)
+                around = Surroundings(los, sound, word, 1)
+                rec = ac.evaluate(acoustic, around, broadcast(n, r), pos, alive)
+                ac.decide(acoustic, rec)
                 out["acoustic"] = rec
 
             def run_optical(r: int, n=n, pos=pos, alive=alive, out=out, los=los) -> None:
-                rec = links.evaluate_optical(optical, los, broadcast(n, r), pos, alive, word)
-                links.decide_optical(optical, rec)
+                rec = op.evaluate(optical, Surroundings(los, sound, word, 1), broadcast(n, r),
+                                  pos, alive)
+                op.decide(optical, rec)
                 out["optical"] = rec
 
             for medium, fn in (("acoustic", run_acoustic), ("optical", run_optical)):

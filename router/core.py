@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 from shoal.router import keyed, links
 from shoal.router.config import ChannelConfig
-from shoal.router.corrupt import flip_bits
 from shoal.router.los import LineOfSight
+from shoal.router.media import Surroundings
 from shoal.router.schedule import Decisions, MediumSchedule
 from shoal.router.sound import SoundSpeed
 from shoal.router.tally import LinkTally
@@ -110,38 +110,24 @@ class RouterCore:
         self._error_tick: dict[int, int] = {}
         self._tick_links: list[tuple[np.ndarray, ...]] = []
         self._tick_events: list[dict[str, Any]] = []
-        self.schedules = {m: self._schedule(m) for m in channel.media if channel.model != "ideal"}
+        self.around = Surroundings(los, self.sound, self.word, self.seed)
+        self.schedules = {m: self._schedule(m) for m in channel.configs}
 
     # -- set-up --------------------------------------------------------------------------------
 
     def _schedule(self, medium: str) -> MediumSchedule:
-        if medium == "acoustic":
-            cfg = self.channel.acoustic
-            assert cfg is not None and self.los is not None
-            los, sound, word = self.los, self.sound, self.word
+        """The frames in flight on ``medium``, evaluated and decided by its :class:`Medium`."""
+        model, cfg, around = self.channel.models[medium], self.channel.configs[medium], self.around
 
-            def evaluate(tx, pos, alive):
-                return links.evaluate_acoustic(cfg, sound, los, tx, pos, alive, word)
+        def evaluate(tx, pos, alive):
+            return model.evaluate(cfg, around, tx, pos, alive)
 
-            def decide(rec, interference):
-                return links.decide_acoustic(cfg, rec, interference)
+        def decide(rec, interference):
+            return model.decide(cfg, rec, interference)
 
-            interference, half_duplex = cfg.interference, cfg.half_duplex
-        else:
-            cfg = self.channel.optical
-            assert cfg is not None and self.los is not None
-            los, word = self.los, self.word
-
-            def evaluate(tx, pos, alive):
-                return links.evaluate_optical(cfg, los, tx, pos, alive, word)
-
-            def decide(rec, interference):
-                return links.decide_optical(cfg, rec)
-
-            interference, half_duplex = False, cfg.half_duplex
         longest = (cfg.overhead_bits + 8 * cfg.max_frame_bytes) / cfg.bit_rate
-        return MediumSchedule(cfg.bit_rate, evaluate, decide, interference=interference,
-                              half_duplex=half_duplex, longest_s=longest)
+        return MediumSchedule(cfg.bit_rate, evaluate, decide, interference=cfg.interference,
+                              half_duplex=cfg.half_duplex, longest_s=longest)
 
     # -- inputs --------------------------------------------------------------------------------
 
@@ -290,8 +276,7 @@ class RouterCore:
         for f in frames:
             groups.setdefault((f.medium, f.tick), []).append(f)
         for (medium, tick), batch in sorted(groups.items(), key=lambda g: (g[0][1], g[0][0])):
-            cfg = self.channel.acoustic if medium == "acoustic" else self.channel.optical
-            assert cfg is not None
+            cfg = self.channel.configs[medium]
             time_sent, pos, alive = self._state_at(tick)
             tx = links.Transmissions(
                 src=np.array([f.src for f in batch], np.int64),
@@ -327,14 +312,13 @@ class RouterCore:
         if d.size == 0:
             return out
         self._record(d.src, d.dst, d.outcome, d.snr_db)
-        acoustic = self.channel.acoustic
+        model, cfg = self.channel.models[medium], self.channel.configs[medium]
         for k in np.flatnonzero(d.delivered):
             data = self.payloads[(medium, int(d.serial[k]))]
             corrupted = bool(d.outcome[k] == links.CORRUPTED)
-            if corrupted and acoustic is not None:
-                ber = float(links.ber_of(acoustic, np.array([d.snr_db[k]]))[0])
-                data = flip_bits(data, acoustic.overhead_bits, ber, self.seed, int(d.src[k]),
-                                 int(d.dst[k]), int(d.frame[k]))
+            if corrupted:
+                data = model.corrupt(cfg, data, float(d.snr_db[k]), self.seed, int(d.src[k]),
+                                     int(d.dst[k]), int(d.frame[k]))
             out.rx.append((int(d.dst[k]), {
                 "id": int(d.dst[k]), "src": int(d.src[k]), "frame": int(d.frame[k]),
                 "medium": medium, "data": data, "time_sent": float(d.time_sent[k]),

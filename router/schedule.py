@@ -11,7 +11,7 @@ has arrived by simulated time ``now``:
   reception hears nothing (``half_duplex``);
 - **interference** (acoustic): every other reception at the same receiver overlapping in time
   adds its received power to the noise, ``SINR = S·g / (N + ΣIᵢ)``;
-- then the channel's own decision (:func:`links.decide_acoustic` / :func:`links.decide_optical`).
+- then the medium's own decision (its :class:`~shoal.router.media.Medium`'s ``decide``).
 
 A reception can only overlap frames transmitted before it ends, and frames are transmitted in
 simulated-time order, so deciding at ``now ≥ end`` sees every interferer: the outcome does not

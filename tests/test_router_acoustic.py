@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from shoal.router import acoustic as ac
+from shoal.router.media import acoustic as ac
 
 
 @pytest.mark.parametrize(

@@ -3,7 +3,9 @@
 import math
 
 import pytest
-from shoal.router.config import AcousticConfig, ChannelConfig, OpticalConfig
+from shoal.router.config import ChannelConfig
+from shoal.router.media.acoustic import AcousticConfig
+from shoal.router.media.optical import OpticalConfig
 
 from shoal.errors import ScenarioError
 

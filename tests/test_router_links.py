@@ -3,14 +3,22 @@
 import numpy as np
 import pytest
 from shoal.router import keyed, links
-from shoal.router.config import AcousticConfig, OpticalConfig
 from shoal.router.corrupt import error_count, flip_bits
 from shoal.router.los import LineOfSight
+from shoal.router.media import Surroundings
+from shoal.router.media import acoustic as ac
+from shoal.router.media import optical as op
+from shoal.router.media.acoustic import AcousticConfig
+from shoal.router.media.optical import OpticalConfig
 from shoal.router.schedule import MediumSchedule
 from shoal.router.sound import SoundSpeed
 from shoal.world.terrain import Terrain
 
 WORD = keyed.seed_word(11)
+
+
+def around(los, sound=None):
+    return Surroundings(los, sound or SoundSpeed.fixed(1500.0), WORD, 11)
 
 
 def flat(size=8000.0, depth=-200.0):
@@ -42,7 +50,7 @@ def per_at(cfg, rec):
     return np.where(
         sinr < cfg.threshold_db,
         1.0,
-        1 - (1 - links.ber_of(cfg, sinr)) ** rec.bits,
+        1 - (1 - ac.ber_of(cfg, sinr)) ** rec.bits,
     )
 
 
@@ -53,7 +61,7 @@ def test_per_rises_with_distance_and_falls_with_source_level():
     pers = []
     for sl in (160.0, 170.0, 180.0):
         cfg = AcousticConfig(source_level_db=sl, threshold_db=-100.0)
-        rec = links.evaluate_acoustic(cfg, SoundSpeed.fixed(1500.0), flat(), tx, pos, alive, WORD)
+        rec = ac.evaluate(cfg, around(flat()), tx, pos, alive)
         per = per_at(cfg, rec)[np.argsort(rec.distance_m)]
         assert np.all(np.diff(per) >= 0) and per[0] < 1e-6 and per[-1] > 0.99
         pers.append(per)
@@ -66,15 +74,12 @@ def test_graded_loss_matches_per_statistically():
     cfg = AcousticConfig(threshold_db=-100.0)
     dist = np.linspace(4000, 9000, 200)
     pos, _ = one_to_many(dist)
-    rec0 = links.evaluate_acoustic(
-        cfg, SoundSpeed.fixed(1500.0), flat(), one_to_many(dist)[1], pos,
-        np.ones(pos.shape[0], bool), WORD,
-    )  # fmt: skip
+    rec0 = ac.evaluate(cfg, around(flat()), one_to_many(dist)[1], pos,
+                       np.ones(pos.shape[0], bool))
     target = np.argmin(np.abs(per_at(cfg, rec0) - 0.5))
     pos, tx = one_to_many([dist[target]], frames=4000)
-    rec = links.evaluate_acoustic(cfg, SoundSpeed.fixed(1500.0), flat(), tx, pos,
-                                  np.ones(2, bool), WORD)
-    outcome, _ = links.decide_acoustic(cfg, rec)
+    rec = ac.evaluate(cfg, around(flat()), tx, pos, np.ones(2, bool))
+    outcome, _ = ac.decide(cfg, rec)
     per = per_at(cfg, rec)[0]
     lost = np.mean(outcome == links.BIT_ERRORS)
     assert 0.2 < per < 0.8
@@ -84,11 +89,10 @@ def test_graded_loss_matches_per_statistically():
 def test_fading_grades_threshold_losses():
     pos, tx = one_to_many([3000.0], frames=2000)
     base = AcousticConfig()
-    rec = links.evaluate_acoustic(base, SoundSpeed.fixed(1500.0), flat(), tx, pos,
-                                  np.ones(2, bool), WORD)
+    rec = ac.evaluate(base, around(flat()), tx, pos, np.ones(2, bool))
     threshold = float(rec.snr_db[0])  # at the mean SNR: fading decides
     faded = AcousticConfig(rician_k=2.0, threshold_db=threshold)
-    outcome, sinr = links.decide_acoustic(faded, rec)
+    outcome, sinr = ac.decide(faded, rec)
     share = np.mean(outcome == links.BELOW_THRESHOLD)
     assert 0.3 < share < 0.8
     assert np.std(sinr) > 1.0
@@ -97,8 +101,7 @@ def test_fading_grades_threshold_losses():
 def test_delay_and_duration():
     pos, tx = one_to_many([3000.0])
     cfg = AcousticConfig(bit_rate=1000.0)
-    rec = links.evaluate_acoustic(cfg, SoundSpeed.fixed(1500.0), flat(), tx, pos,
-                                  np.ones(2, bool), WORD)
+    rec = ac.evaluate(cfg, around(flat()), tx, pos, np.ones(2, bool))
     assert rec.start_s[0] == pytest.approx(2.0)
     assert rec.end_s[0] - rec.start_s[0] == pytest.approx(288 / 1000.0)
 
@@ -119,25 +122,25 @@ def test_ridge_blocks_optical_and_shadows_acoustic():
     tx = links.Transmissions(np.array([0, 2]), np.array([0, 0]), np.array([1, 3]),
                              np.array([288, 288]), np.zeros(2))
     ocfg = OpticalConfig()
-    orec = links.evaluate_optical(ocfg, los, tx, pos, alive, WORD)
+    orec = op.evaluate(ocfg, around(los), tx, pos, alive)
     pick = orec.addressed
-    oout, _ = links.decide_optical(ocfg, orec.take(np.flatnonzero(pick)))
+    oout, _ = op.decide(ocfg, orec.take(np.flatnonzero(pick)))
     assert list(oout) == [links.NO_LINE_OF_SIGHT, links.DELIVERED]
     acfg = AcousticConfig(shadowing_db=25.0)
-    arec = links.evaluate_acoustic(acfg, SoundSpeed.fixed(1500.0), los, tx, pos, alive, WORD)
+    arec = ac.evaluate(acfg, around(los), tx, pos, alive)
     arec = arec.take(np.flatnonzero(arec.addressed))
     assert list(arec.clear) == [False, True]
     assert arec.snr_db[1] - arec.snr_db[0] == pytest.approx(25.0)
-    aout, _ = links.decide_acoustic(acfg, arec)
+    aout, _ = ac.decide(acfg, arec)
     assert list(aout) == [links.DELIVERED, links.DELIVERED]
 
 
 def schedule(cfg, los, **kw):
     def evaluate(tx, pos, alive):
-        return links.evaluate_acoustic(cfg, SoundSpeed.fixed(1500.0), los, tx, pos, alive, WORD)
+        return ac.evaluate(cfg, around(los), tx, pos, alive)
 
     def decide(rec, interference):
-        return links.decide_acoustic(cfg, rec, interference)
+        return ac.decide(cfg, rec, interference)
 
     opts = dict(interference=cfg.interference, half_duplex=cfg.half_duplex, longest_s=1.0)
     opts.update(kw)

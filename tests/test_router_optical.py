@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from shoal.router import optical as op
+from shoal.router.media import optical as op
 
 
 def test_beer_lambert_closed_form():
