@@ -5,9 +5,9 @@ module each with its configuration, link evaluation and decision —
 :mod:`~shoal.router.media.acoustic` (delay, Thorp absorption, transmission loss, Urick/Wenz
 noise, SNR) and :mod:`~shoal.router.media.optical` (Beer–Lambert, beam spreading);
 :mod:`~shoal.router.detection` (Eb/N0, BER by modulation, Rician fading, packet error),
-:mod:`~shoal.router.los` and :mod:`~shoal.router.los_kernel` (line of sight over the
-heightfield), :mod:`~shoal.router.keyed` (counter-based draws keyed by seed, sender,
-receiver, frame), :mod:`~shoal.router.sound` (travel times, fixed or gsw profile),
+:mod:`~shoal.router.los` (line of sight over the heightfield, by the kernels of
+:mod:`shoal.world.terrain.geometry`), :mod:`~shoal.router.keyed` (counter-based draws keyed
+by seed, sender, receiver, frame), :mod:`~shoal.router.sound` (travel times, fixed or gsw profile),
 :mod:`~shoal.router.links` (what every medium's receptions share), :mod:`~shoal.router.intervals`
 and :mod:`~shoal.router.schedule` (frames in flight: modem queues, interference, half-duplex),
 :mod:`~shoal.router.corrupt` (bit flips), :mod:`~shoal.router.tally` (counts per link),

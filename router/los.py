@@ -3,7 +3,7 @@
 The router decides, for every sender–receiver pair, whether the straight segment between them
 clears the seabed (optical links need it; blocked acoustic paths get a shadowing loss). At 1000
 agents that is half a million segments per tick, so the test is hierarchical and vectorised
-over all pairs at once:
+over all pairs at once (the levels are built here, the kernels are the geometry library's):
 
 1. **Sea surface**: with ``surface=True`` a segment with an endpoint above the sea surface
    (z > 0) is blocked (both endpoints below it means the whole segment is). A segment with a
@@ -28,10 +28,11 @@ symmetric in the endpoints, so ``clear(a, b) == clear(b, a)`` and a broadcast ne
 unordered pair once (:meth:`LineOfSight.clear_among`).
 
 Who answers: ``engine = "terrain"`` (the default, ``[channel] los_engine``) calls the world's
-own compiled :func:`shoal.world.terrain.line_of_sight`, one kernel for the whole project;
-``"router"`` runs this module's compiled kernel (:mod:`shoal.router.los_kernel`), about twice
-as fast on a 1000-agent broadcast because of the "certainly under the seabed" shortcut.
-``clear_numpy`` is the vectorised numpy reference of the router's algorithm.
+own compiled :func:`shoal.world.terrain.line_of_sight`; ``"router"`` runs the levels above in
+:func:`shoal.world.terrain.geometry.clear_hierarchical`, about twice as fast on a 1000-agent
+broadcast because of the "certainly under the seabed" shortcut. Both kernels are in the one
+geometry library and sample with the same bilinear arithmetic; the vectorised numpy
+reference of the levels is ``tests/reference/router_los.py``.
 """
 
 from __future__ import annotations
@@ -46,9 +47,7 @@ from scipy.ndimage import maximum_filter, minimum_filter
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-_PAIRS_PER_CHUNK = 1 << 14
 ENGINES = ("terrain", "router")
-_SAMPLES = 1 << 20
 
 
 @dataclass(frozen=True)
@@ -149,8 +148,8 @@ class LineOfSight:
         """``(K,)`` True where the segment ``a[k] → b[k]`` (``(K, 3)`` each) clears the seabed.
 
         With ``engine = "terrain"`` this is :func:`shoal.world.terrain.line_of_sight`; with
-        ``"router"`` the compiled kernel of :mod:`shoal.router.los_kernel`. :meth:`clear_numpy`
-        is the vectorised numpy reference; all three give the same answers.
+        ``"router"`` the levels' kernel :func:`shoal.world.terrain.geometry.clear_hierarchical`;
+        both give the same answers.
         """
         if self.engine == "terrain":
             from shoal.world.terrain import line_of_sight
@@ -159,16 +158,15 @@ class LineOfSight:
         return self.clear_router(a, b, surface)
 
     def clear_router(self, a: FloatArray, b: FloatArray, surface: bool = True) -> BoolArray:
-        """The router's compiled kernel (see :mod:`shoal.router.los_kernel`)."""
-        from shoal.router.los_kernel import clear_kernel
+        """The levels' kernel, :func:`shoal.world.terrain.geometry.clear_hierarchical`."""
+        from shoal.world.terrain import geometry
 
         a = np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3)
         b = np.ascontiguousarray(b, dtype=np.float64).reshape(-1, 3)
         out = np.empty(a.shape[0], dtype=bool)
-        ny, nx = self.heights.shape
-        clear_kernel(a, b, self.heights.ravel(), nx, ny, self.origin[0], self.origin[1],
-                     self.spacing[0], self.spacing[1], self.step, self._blocks, self._maxes,
-                     self._mins, float(self.heights.max()), surface, out)
+        t = geometry.tables(self.terrain)
+        geometry.clear_hierarchical(a, b, t.cells, t.geometry, self.step, self._blocks,
+                                    self._maxes, self._mins, surface, out)
         return out
 
     @property
@@ -189,22 +187,6 @@ class LineOfSight:
             cache[name] = np.ascontiguousarray(np.stack([getattr(lv, name) for lv in self.levels]))
         return cache[name]
 
-    def clear_numpy(self, a: FloatArray, b: FloatArray, surface: bool = True) -> BoolArray:
-        """The same test as :meth:`clear` in vectorised numpy (the reference)."""
-        a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
-        b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
-        k = a.shape[0]
-        visible = np.all(np.isfinite(a), axis=1) & np.all(np.isfinite(b), axis=1)
-        if surface:
-            visible &= (a[:, 2] <= 0.0) & (b[:, 2] <= 0.0)
-        # a segment entirely above the highest vertex is clear
-        top = float(self.heights.max())
-        todo = np.flatnonzero(visible & (np.minimum(a[:, 2], b[:, 2]) <= top))
-        for lo in range(0, todo.size, _PAIRS_PER_CHUNK):
-            idx = todo[lo : lo + _PAIRS_PER_CHUNK]
-            visible[idx] = self._clear_pairs(a[idx], b[idx])
-        return visible if k else np.zeros(0, dtype=bool)
-
     def clear_among(self, pos: FloatArray, surface: bool = True) -> BoolArray:
         """``(N, N)`` symmetric matrix: True where agents i and j see each other (diagonal True)."""
         pos = np.asarray(pos, dtype=np.float64).reshape(-1, 3)
@@ -215,132 +197,3 @@ class LineOfSight:
         vis[iu, ju] = upper
         vis[ju, iu] = upper
         return vis
-
-    # -- internals ----------------------------------------------------------------------------
-
-    def _clear_pairs(self, a: FloatArray, b: FloatArray) -> BoolArray:
-        """Refine pieces level by level; evaluate fine samples only in the undecided pieces."""
-        d = b - a
-        blocked = np.zeros(a.shape[0], dtype=bool)
-        # pieces: owner, t0, t1 (half-open [t0, t1) partitions of [0, 1] per owner)
-        owner = np.arange(a.shape[0])
-        t0 = np.zeros(a.shape[0])
-        t1 = np.ones(a.shape[0])
-        dx, dy = self.spacing
-        au = (a[:, 0] - self.origin[0]) * (1.0 / dx)
-        av = (a[:, 1] - self.origin[1]) * (1.0 / dy)
-        grid = (au, av, d[:, 0] * (1.0 / dx), d[:, 1] * (1.0 / dy), a[:, 2], d[:, 2])
-        for level in self.levels:
-            owner, t0, t1 = self._refine(level, grid, owner, t0, t1, blocked)
-            if owner.size == 0:
-                break
-        if owner.size:
-            blocked |= self._fine(a, d, owner, t0, t1, blocked)
-        return ~blocked
-
-    def _refine(
-        self,
-        level: _Level,
-        grid: tuple[FloatArray, ...],
-        owner: NDArray[np.int64],
-        t0: FloatArray,
-        t1: FloatArray,
-        blocked: BoolArray,
-    ) -> tuple[NDArray[np.int64], FloatArray, FloatArray]:
-        """Cut pieces to ``level.block`` cells, test them, return the undecided ones.
-
-        Pieces are bucketed by how many sub-pieces they split into, so each bucket is a dense
-        2-D array (pieces × sub-pieces) handled with broadcasting.
-        """
-        au, av, du, dv, az, dz = grid
-        ncx = self.heights.shape[1] - 1
-        ncy = self.heights.shape[0] - 1
-        span = t1 - t0
-        cells = np.maximum(np.abs(du[owner]), np.abs(dv[owner])) * (span * (1.0 / level.block))
-        m = np.maximum(np.ceil(cells), 1.0).astype(np.int64)
-        order = np.argsort(m, kind="stable")
-        counts = np.bincount(m)
-        owners: list[NDArray[np.int64]] = []
-        starts: list[FloatArray] = []
-        ends: list[FloatArray] = []
-        pos = 0
-        for pieces in np.flatnonzero(counts):
-            rows_in = order[pos : pos + counts[pieces]]
-            pos += counts[pieces]
-            group = owner[rows_in]
-            frac = np.arange(pieces + 1) / pieces
-            k = t0[rows_in, None] + span[rows_in, None] * frac  # sub-piece edges
-            k[:, -1] = t1[rows_in]
-            tm = 0.5 * (k[:, :-1] + k[:, 1:])
-            u = au[group, None] + du[group, None] * tm
-            v = av[group, None] + dv[group, None] * tm
-            cell = np.clip(v.astype(np.int64), 0, ncy - 1) * ncx
-            cell += np.clip(u.astype(np.int64), 0, ncx - 1)
-            z = az[group, None] + dz[group, None] * k
-            zlo = np.minimum(z[:, :-1], z[:, 1:])
-            zhi = np.maximum(z[:, :-1], z[:, 1:])
-            under = (zhi < level.dilated_min[cell]).any(axis=1)
-            blocked[group[under]] = True
-            keep = zlo <= level.dilated_max[cell]
-            keep &= ~blocked[group, None]
-            rows, cols = np.nonzero(keep)
-            owners.append(group[rows])
-            starts.append(k[rows, cols])
-            ends.append(k[rows, cols + 1])
-        if not owners:
-            return np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
-        return np.concatenate(owners), np.concatenate(starts), np.concatenate(ends)
-
-    def _fine(
-        self,
-        a: FloatArray,
-        d: FloatArray,
-        owner: NDArray[np.int64],
-        t0: FloatArray,
-        t1: FloatArray,
-        blocked: BoolArray,
-    ) -> BoolArray:
-        """Bilinear samples ``t = (i + ½)/n`` of each owner that fall in the pieces left."""
-        ny, nx = self.heights.shape
-        dx, dy = self.spacing
-        flat = self.heights.ravel()
-        length = np.hypot(d[:, 0], d[:, 1])
-        n_all = np.maximum(np.ceil(length / self.step), 1.0)
-        n = n_all[owner]
-        # lattice samples t = i / n (i = 0..n) inside [t0, t1]; neighbours share edge samples
-        first = np.maximum(np.ceil(t0 * n - 1e-9), 0.0)
-        last = np.minimum(np.floor(t1 * n + 1e-9), n)  # inclusive
-        count = np.maximum(last - first + 1, 0).astype(np.int64)
-        hit = np.zeros(a.shape[0], dtype=bool)
-        total = np.cumsum(count)
-        bounds = [0, *np.searchsorted(total, np.arange(_SAMPLES, total[-1] if total.size else 0,
-                                                       _SAMPLES)), owner.size]
-        for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
-            if hi <= lo:
-                continue
-            c = count[lo:hi]
-            own = np.repeat(owner[lo:hi], c)
-            starts = np.cumsum(c) - c
-            i = np.repeat(first[lo:hi] - starts, c) + np.arange(own.size)
-            t = i / n_all[own]
-            u = (a[own, 0] + t * d[own, 0] - self.origin[0]) * (1.0 / dx)
-            v = (a[own, 1] + t * d[own, 1] - self.origin[1]) * (1.0 / dy)
-            np.clip(u, 0.0, nx - 1.0, out=u)
-            np.clip(v, 0.0, ny - 1.0, out=v)
-            ci = np.minimum(u.astype(np.int64), nx - 2)
-            cj = np.minimum(v.astype(np.int64), ny - 2)
-            fu = u - ci
-            fv = v - cj
-            k = cj * nx + ci
-            h00 = flat[k]
-            h10 = flat[k + 1]
-            k += nx
-            h01 = flat[k]
-            h11 = flat[k + 1]
-            south = h00 + fu * (h10 - h00)
-            north = h01 + fu * (h11 - h01)
-            h = south + fv * (north - south)
-            z = a[own, 2] + t * d[own, 2]
-            hit[own[z < h]] = True
-        return hit
-

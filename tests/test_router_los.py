@@ -1,7 +1,9 @@
-"""The router's hierarchical line of sight equals full sampling (terrain.line_of_sight)."""
+"""The router's hierarchical line of sight equals full sampling (the numpy terrain rule)."""
 
 import numpy as np
 import pytest
+from reference import terrain_los
+from reference.router_los import clear_numpy
 from shoal.router.los import LineOfSight
 from shoal.world.terrain import Terrain, line_of_sight, random_terrain
 
@@ -31,9 +33,10 @@ def test_equals_terrain_line_of_sight(terrain, step):
     a[120] = np.nan
     los = LineOfSight.from_terrain(terrain, step=step, engine="router")
     mine = los.clear(a, b)
-    theirs = line_of_sight(terrain, a, b, step=step)
+    theirs = terrain_los.line_of_sight(terrain, a, b, step=step)
+    assert np.array_equal(line_of_sight(terrain, a, b, step=step), theirs)
     assert np.array_equal(mine, theirs)
-    assert np.array_equal(los.clear_numpy(a, b), theirs)
+    assert np.array_equal(clear_numpy(los, a, b), theirs)
     assert np.array_equal(LineOfSight.from_terrain(terrain, step=step).clear(a, b), theirs)
     assert 0.2 < mine.mean() < 0.95  # a mixed sample
     assert np.array_equal(los.clear(b, a), mine)  # symmetric
@@ -46,7 +49,7 @@ def test_surface_bound_switch(terrain, engine):
     b = np.array([[200.0, 150.0, 5.0]])
     assert not los.clear(a, b)[0]
     assert los.clear(a, b, surface=False)[0] == line_of_sight(terrain, a, b, surface=False)[0]
-    assert los.clear_numpy(a, b, surface=False)[0] == los.clear(a, b, surface=False)[0]
+    assert clear_numpy(los, a, b, surface=False)[0] == los.clear(a, b, surface=False)[0]
     with pytest.raises(ValueError):
         LineOfSight.from_terrain(terrain, engine="magic")
 

@@ -2,16 +2,15 @@
 
 import numpy as np
 from numba.core.registry import CPUDispatcher
-from shoal.router import intervals, keyed, los_kernel
+from shoal.router import intervals, keyed
 from shoal.router.config import ChannelConfig
 from shoal.router.los import LineOfSight
 from shoal.router.warmup import warm_up
-from shoal.world.terrain import Terrain
-from shoal.world.terrain import los_kernel as terrain_los_kernel
+from shoal.world.terrain import Terrain, geometry
 
 
 def _kernels():
-    for module in (intervals, keyed, los_kernel, terrain_los_kernel):
+    for module in (intervals, keyed, geometry):
         for name, value in vars(module).items():
             if isinstance(value, CPUDispatcher) and value.py_func.__module__ == module.__name__:
                 yield f"{module.__name__}.{name}", value
@@ -24,4 +23,4 @@ def test_warm_up_compiles_the_router_kernels():
     compiled = {name for name, kernel in _kernels() if kernel.signatures}
     wanted = {"shoal.router.intervals._overlap_kernel", "shoal.router.keyed._mix64_kernel"}
     assert wanted <= compiled
-    assert any("los_kernel" in name for name in compiled)
+    assert any("geometry" in name for name in compiled)

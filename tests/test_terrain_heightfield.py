@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from reference import heightfield as reference
 from shoal.world.terrain import Terrain, flat
 
 from shoal.errors import TerrainError
@@ -166,11 +167,11 @@ def test_compiled_mesh_queries_equal_the_numpy_reference_bit_for_bit():
     steps = np.linspace(0, 10, 41)
     diagonal = np.column_stack([x0 + 1.5 * steps, y0 + 2.5 * steps])
     for points in (xy, vertices, diagonal, np.array([[x1, y1], [x0, y1], [x1, y0]])):
-        assert np.array_equal(t.mesh_height_at(points), t._triangle_slopes_numpy(points)[2])
-        assert np.array_equal(t.normal_at(points), t._normal_at_numpy(points))
+        assert np.array_equal(t.mesh_height_at(points), reference.triangle_slopes(t, points)[2])
+        assert np.array_equal(t.normal_at(points), reference.normal_at(t, points))
     grid = xy[:12].reshape(3, 4, 2)  # any leading shape
     assert t.mesh_height_at(grid).shape == (3, 4) and t.normal_at(grid).shape == (3, 4, 3)
-    assert np.array_equal(t.mesh_height_at(grid), t._triangle_slopes_numpy(grid)[2])
+    assert np.array_equal(t.mesh_height_at(grid), reference.triangle_slopes(t, grid)[2])
 
 
 def test_mesh_queries_of_a_nan_point_are_nan():

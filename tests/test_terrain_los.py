@@ -1,7 +1,12 @@
-"""Line of sight, first hits and ray ranges against the bilinear heightfield."""
+"""Line of sight, first hits and ray ranges against the bilinear heightfield.
+
+The library (the geometry kernels) and its numpy reference (``tests/reference/terrain_los.py``,
+through its tree and its direct path) are both checked against full sampling.
+"""
 
 import numpy as np
 import pytest
+from reference import terrain_los as reference
 from shoal.world.terrain import (
     Terrain,
     flat,
@@ -10,7 +15,6 @@ from shoal.world.terrain import (
     ray_terrain_distance,
     segment_terrain_hit,
 )
-from shoal.world.terrain import los as los_module
 
 
 def ridge(top=-5.0, floor=-30.0):
@@ -21,9 +25,11 @@ def ridge(top=-5.0, floor=-30.0):
 
 
 def use(impl, monkeypatch):
-    """Select the compiled kernels, or the numpy code's tree or direct path."""
-    monkeypatch.setattr(los_module, "COMPILED", impl == "compiled")
-    monkeypatch.setattr(los_module, "DIRECT_SAMPLES", 1 << 30 if impl == "direct" else 0)
+    """The library's (line_of_sight, segment_terrain_hit), or the reference's tree or direct."""
+    if impl == "compiled":
+        return line_of_sight, segment_terrain_hit
+    monkeypatch.setattr(reference, "DIRECT_SAMPLES", 1 << 30 if impl == "direct" else 0)
+    return reference.line_of_sight, reference.segment_terrain_hit
 
 
 def brute_force(terrain, a, b, step):
@@ -91,7 +97,7 @@ def test_buried_endpoint_blocks():
 )
 @pytest.mark.parametrize("impl", ["compiled", "tree", "direct"])
 def test_matches_full_sampling(roughness, relief, above, step, impl, monkeypatch):
-    use(impl, monkeypatch)
+    line_of_sight, segment_terrain_hit = use(impl, monkeypatch)
     rng = np.random.default_rng(7)
     t = random_terrain(65, 150.0, 100.0, roughness, rng, relief=relief)
     xy = rng.uniform(-10, 160, (600, 2))
@@ -120,11 +126,11 @@ def test_numpy_batching_matches_compiled(monkeypatch, impl):
     i, j = np.triu_indices(120, 1)
     want_v = line_of_sight(t, pos[i], pos[j])
     want_h = segment_terrain_hit(t, pos[i], pos[j])
-    use(impl, monkeypatch)
-    monkeypatch.setattr(los_module, "MAX_SEGMENTS", 97)
-    monkeypatch.setattr(los_module, "MAX_SAMPLES", 300)
-    assert np.array_equal(line_of_sight(t, pos[i], pos[j]), want_v)
-    hit = segment_terrain_hit(t, pos[i], pos[j])
+    numpy_line_of_sight, numpy_hit = use(impl, monkeypatch)
+    monkeypatch.setattr(reference, "MAX_SEGMENTS", 97)
+    monkeypatch.setattr(reference, "MAX_SAMPLES", 300)
+    assert np.array_equal(numpy_line_of_sight(t, pos[i], pos[j]), want_v)
+    hit = numpy_hit(t, pos[i], pos[j])
     found = np.isfinite(want_h)
     assert np.array_equal(np.isfinite(hit), found)
     # the same bracket between two samples (it may hold several crossings: either is right)

@@ -9,7 +9,7 @@ detected when
    ``1 / (1 + exp((d - range_scale) / width))`` (``logistic``), and 0 beyond ``max_range``;
 2. the straight line between the two is not blocked by the seabed (or the sea surface): the
    definition of ``shoal.world.terrain.line_of_sight`` (the test the router uses for optical
-   links, so the two never disagree), evaluated by ``shoal.world.sensors.march``.
+   links, so the two never disagree), evaluated by ``shoal.world.terrain.geometry``.
 
 Detected pairs report the received level ``source_level - spreading * log10(d) - absorption *
 d / 1000`` dB plus gaussian noise ``strength_sigma`` (quantised to ``strength_resolution``), and
@@ -29,10 +29,10 @@ from typing import Any
 import numba
 import numpy as np
 from shoal.world.sensors.frames import body_trig
-from shoal.world.sensors.march import detect_pairs, tables
 from shoal.world.sensors.noise import quantise
 from shoal.world.sensors.plan import plan_for
 from shoal.world.sensors.warmup import kernel_array
+from shoal.world.terrain.geometry import detect_pairs, tables
 
 _EMPTY_IDS = np.zeros(0, dtype=np.int64)
 _EMPTY_IDS.setflags(write=False)

@@ -9,7 +9,7 @@ flat seabed reads 0 straight down and a body at depth ``d`` over a flat seabed a
 echo, with probability ``dropout``) reads ``max_range``.
 
 One compiled kernel does every beam of every carrier: the terrain echo is the first seabed hit
-of the beam's segment (``shoal.world.sensors.march``, the definition of
+of the beam's segment (``shoal.world.terrain.geometry``, the definition of
 ``shoal.world.terrain.ray_terrain_distance``: samples every ``step`` metres, skipped where
 clearly above the seabed, then the crossing), and the body echo an exact ray–sphere test
 against the agent's ``neighbours`` nearest bodies within reach (``shoal.world.sensors.nearby``,
@@ -23,10 +23,10 @@ from typing import Any
 import numba
 import numpy as np
 from shoal.world.sensors.frames import body_trig
-from shoal.world.sensors.march import sonar_ranges, tables
 from shoal.world.sensors.nearby import nearest_bodies
 from shoal.world.sensors.plan import plan_for
 from shoal.world.sensors.warmup import kernel_array
+from shoal.world.terrain.geometry import sonar_ranges, tables
 
 
 @numba.njit(cache=True, nogil=True)

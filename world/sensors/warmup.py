@@ -36,11 +36,11 @@ def warm_up() -> None:
     global _WARM
     if _WARM:
         return
-    from shoal.world.sensors import frames, march, motion, nearby, noise, signal, sonar
-    from shoal.world.terrain import Terrain
+    from shoal.world.sensors import frames, motion, nearby, noise, signal, sonar
+    from shoal.world.terrain import Terrain, geometry, line_of_sight, segment_terrain_hit
 
     terrain = Terrain(np.full((3, 3), -10.0), spacing=(1.0, 1.0))
-    t = march.tables(terrain)
+    t = geometry.tables(terrain)
     pos = np.array([[0.5, 0.5, -5.0], [1.5, 1.5, -5.0]])
     angles = np.zeros(2)
     rows = np.arange(2, dtype=np.int64)
@@ -50,15 +50,16 @@ def warm_up() -> None:
     echo = np.zeros((2, 2), dtype=np.bool_)
     trig = frames.body_trig(angles, angles)
     frames.body_trig(angles, angles)  # compiles the comparison
-    march.sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, trig,
-                        np.full(2, 0.1), rows, beams, 5.0, 1.0, near, true, echo)
+    geometry.sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, trig,
+                          np.full(2, 0.1), rows, beams, 5.0, 1.0, near, true, echo)
     sonar._silence(true, echo, 5.0)
     recv = np.empty(4, dtype=np.int64)
     emit = np.empty(4, dtype=np.int64)
     dist = np.empty(4)
     for logistic in (False, True):
-        march.detect_pairs(t.cells, t.coarse, t.fine, t.geometry, pos, rows, np.ones(2, np.bool_),
-                       np.zeros((2, 2)), logistic, 1.0, 1.0, 10.0, 1.0, recv, emit, dist)
+        geometry.detect_pairs(t.cells, t.coarse, t.fine, t.geometry, pos, rows,
+                              np.ones(2, np.bool_), np.zeros((2, 2)), logistic, 1.0, 1.0, 10.0,
+                              1.0, recv, emit, dist)
     body = np.empty((1, 3))
     for jitter in (np.zeros((0, 3)), np.zeros((1, 3))):
         signal._perceive(pos, trig, rows, recv[:1].copy(), emit[:1].copy(),
@@ -72,8 +73,8 @@ def warm_up() -> None:
     from shoal.world.physics.narrowing import SeabedNarrowing
 
     SeabedNarrowing.build(terrain).candidates(pos, pos, np.full(2, 0.1))
-    march.lines_clear(terrain, pos, pos[::-1], 1.0)
-    march.segments_hit(terrain, pos, pos[::-1], 1.0)
+    line_of_sight(terrain, pos, pos[::-1], 1.0)
+    segment_terrain_hit(terrain, pos, pos[::-1], 1.0)
     from shoal.world import water
 
     table = np.arange(3.0)

@@ -190,32 +190,11 @@ class Terrain:
         (x0, y0), (dx, dy) = self.origin, self.spacing
         return self.cells, nx, ny, x0, y0, dx, dy, 1.0 / dx, 1.0 / dy
 
-    def _triangle_slopes_numpy(
-        self, xy: ArrayLike
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        """Slopes dz/dx, dz/dy of the mesh triangle under each point, and its height, in numpy.
-
-        The reference arithmetic of the compiled :meth:`mesh_height_at` and :meth:`normal_at`.
-        """
-        fx, fy = self.cell_coords(xy)
-        ny, nx = self.shape
-        i = np.minimum(fx.astype(np.intp), nx - 2)
-        j = np.minimum(fy.astype(np.intp), ny - 2)
-        tx = fx - i
-        ty = fy - j
-        c = np.take(self.cells, j * nx + i, axis=0)
-        h00, d10, d01, twist = c[..., 0], c[..., 1], c[..., 2], c[..., 3]
-        lower = tx >= ty  # south-east triangle (v00, v10, v11); else north-west (v00, v11, v01)
-        sx = np.where(lower, d10, d10 + twist)  # h10 - h00 or h11 - h01
-        sy = np.where(lower, d01 + twist, d01)  # h11 - h10 or h01 - h00
-        height = h00 + tx * sx + ty * sy
-        return sx / self.spacing[0], sy / self.spacing[1], height
-
     def mesh_height_at(self, xy: ArrayLike) -> NDArray[np.float64]:
         """Height of the :meth:`to_mesh` triangle under points ``xy (K, 2)`` -> ``(K,)`` metres.
 
-        One compiled pass (:mod:`.mesh_kernel`, like :meth:`normal_at`); the numpy version of
-        the same arithmetic, :meth:`_triangle_slopes_numpy`, is what the tests compare it with.
+        One compiled pass (:mod:`.mesh_kernel`, like :meth:`normal_at`); the tests compare it
+        with the numpy version of the same arithmetic (``tests/reference/heightfield.py``).
         """
         from shoal.world.terrain.mesh_kernel import triangle_heights
 
@@ -237,13 +216,6 @@ class Terrain:
         normal = np.empty((flat.shape[0], 3))
         triangle_normals(*self._kernel_args, flat, normal)
         return normal.reshape(xy.shape[:-1] + (3,))
-
-    def _normal_at_numpy(self, xy: ArrayLike) -> NDArray[np.float64]:
-        """:meth:`normal_at` in plain numpy (the reference for the compiled pass)."""
-        gx, gy, _ = self._triangle_slopes_numpy(xy)
-        normal = np.stack([-gx, -gy, np.ones_like(gx)], axis=-1)
-        normal /= np.sqrt(gx * gx + gy * gy + 1.0)[..., None]
-        return normal
 
     # ------------------------------------------------------------ export
     def vertex_positions(self) -> NDArray[np.float64]:

@@ -1,11 +1,11 @@
 """Compiled queries of the seabed's triangle mesh: slopes, heights and normals under points.
 
 ``Terrain.mesh_height_at`` and ``Terrain.normal_at`` (:mod:`shoal.world.terrain`) run here: the
-collision phase asks them every step for the few bodies near the seabed, and
-for one or two points the dozen small numpy calls of the same arithmetic took 18-29 µs (about
-half of the default scenario's whole step) against ~1 µs for one compiled pass. The arithmetic
-is that of :meth:`Terrain._triangle_slopes_numpy` operation for operation, so both give the
-same bits (the tests compare them); a NaN coordinate gives NaN results instead of an index.
+collision phase asks them every step for the few bodies near the seabed, and for one or two
+points the dozen small numpy calls of the same arithmetic cost several times one compiled pass
+(figures in docs/terrain.md). The arithmetic is that of the numpy reference
+(``tests/reference/heightfield.py``) operation for operation, so both give the same bits (the
+tests compare them); a NaN coordinate gives NaN results instead of an index.
 """
 
 from __future__ import annotations

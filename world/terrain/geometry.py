@@ -1,20 +1,22 @@
-"""Compiled heightfield queries for the sensors: first seabed hits along rays, line of sight.
+"""The one geometry library over the bilinear heightfield: height, line of sight, first hits.
 
-The same definitions as :mod:`shoal.world.terrain.los`, one segment at a time in a numba
-kernel instead of vectorised numpy passes. A segment ``a -> b`` is sampled at ``t = k / n``,
-``k = 0..n``, ``n = max(1, ceil(horizontal length / step))``; a sample is below the seabed when
-its z is strictly below the bilinear height under it (coordinates clamped to the grid). Line of
-sight is blocked by any sample below (or, with ``surface``, by an endpoint above z = 0); a
-ray's hit is the crossing between the last sample above and the first below, found by
-halving the bracket to 1/16 of a cell and then false position (Illinois) to within 1e-10 m.
+Used by the world's terrain API (:func:`shoal.world.terrain.line_of_sight`), the sensors (sonar,
+signal) and the router (:class:`shoal.router.los.LineOfSight`). The kernels that call each other
+live in this file: numba's cache notices a change only in the file of the function it compiled.
+Their numpy definitions, the tests' references, are in ``tests/reference/``.
 
-Runs of samples are skipped when their lowest z clears the highest vertex of the blocks of
-cells under them (two levels: ``COARSE`` and ``FINE`` cells a side), so only samples near the
-seabed are evaluated; the answer is that of evaluating every sample. The bilinear height uses
-the terrain's per-cell coefficients (``c0 + tx (c1 + ty c3) + ty c2``), the form
-:meth:`Terrain.bilinear_cells` evaluates, so both agree to the last bit. Sonar and signal call
-:func:`segment_hit` and :func:`segment_clear` from inside their own kernels, per ray and per
-pair; tests/test_sensors_kernels.py checks both against ``shoal.world.terrain``.
+A segment ``a -> b`` is sampled at ``t = k / n``, ``k = 0..n``, ``n = max(1, ceil(horizontal
+length / step))``; a sample is below the seabed when its z is strictly below the bilinear height
+under it (:func:`clearance`: ``c0 + tx (c1 + ty c3) + ty c2`` over :attr:`Terrain.cells`, as
+:meth:`Terrain.bilinear_cells`, so both agree to the last bit; coordinates clamped to the grid).
+Line of sight is blocked by any sample below (or, with ``surface``, by an endpoint above z = 0,
+or a non-finite endpoint); a first hit is the crossing between the last sample above and the
+first below: halvings to 1/16 of a cell, then false position (Illinois) to within 1e-10 m.
+Both ways of skipping samples are sound (the answer is that of evaluating every sample):
+:func:`first_below` skips runs whose lowest z clears the highest vertex of the blocks under them
+(``COARSE`` and ``FINE`` cells a side); :func:`clear_hierarchical` (``los_engine = "router"``)
+refines pieces against the router's dilated min/max windows and also stops at a piece certainly
+under the seabed.
 """
 
 from __future__ import annotations
@@ -26,8 +28,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 from numpy.typing import NDArray
-from shoal.world.sensors.warmup import kernel_array
-from shoal.world.terrain import Terrain
+from shoal.world.terrain.heightfield import Terrain
 
 #: Block sides (cells) of the two levels of height bounds.
 COARSE = 32
@@ -40,6 +41,8 @@ CROSSING_ITERATIONS = 40
 #: A run is skipped only when it clears the block's highest vertex by this much (metres),
 #: which covers rounding in the bilinear evaluation.
 MARGIN = 1e-9
+#: Pieces :func:`clear_hierarchical` keeps at once per segment (deeper ones are sampled).
+_STACK = 4096
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,17 +53,6 @@ class Tables:
     coarse: NDArray[np.float64]  # (nby, nbx) highest vertex of each COARSE block
     fine: NDArray[np.float64]  # (nby, nbx) highest vertex of each FINE block
     geometry: NDArray[np.float64]  # x0, y0, dx, dy, nx, ny, max_height
-
-
-def _cell_coefficients(h: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``h00, h10 - h00, h01 - h00, h11 - h10 - h01 + h00`` per vertex; far edges degenerate."""
-    ny, nx = h.shape
-    c = np.zeros((ny, nx, 4))
-    c[..., 0] = h
-    c[:, :-1, 1] = h[:, 1:] - h[:, :-1]
-    c[:-1, :, 2] = h[1:, :] - h[:-1, :]
-    c[:-1, :-1, 3] = h[1:, 1:] - h[1:, :-1] - h[:-1, 1:] + h[:-1, :-1]
-    return np.ascontiguousarray(c.reshape(ny * nx, 4))
 
 
 def _block_maxima(h: NDArray[np.float64], block: int) -> NDArray[np.float64]:
@@ -84,8 +76,8 @@ def tables(terrain: Terrain) -> Tables:
         ny, nx = h.shape
         (x0, y0), (dx, dy) = terrain.origin, terrain.spacing
         geometry = np.array([x0, y0, dx, dy, nx, ny, terrain.max_height], dtype=np.float64)
-        found = Tables(_cell_coefficients(h), _block_maxima(h, COARSE), _block_maxima(h, FINE),
-                       geometry)
+        cells = np.array(terrain.cells, dtype=np.float64, order="C")  # writeable: one signature
+        found = Tables(cells, _block_maxima(h, COARSE), _block_maxima(h, FINE), geometry)
         _TABLES[terrain] = found
     return found
 
@@ -198,19 +190,30 @@ def crossing(cells, nx, ny, fx0, fy0, dfx, dfy, za, dz, n, j):
     return min(max(t, lo), hi)
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _finite(ax, ay, az, bx, by, bz):
+    return (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az)
+            and math.isfinite(bx) and math.isfinite(by) and math.isfinite(bz))
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _in_grid(geometry, ax, ay, bx, by, step):
+    """Grid size, the segment's start and run in grid units, and its sample count ``n``."""
+    x0, y0, dx, dy = geometry[0], geometry[1], geometry[2], geometry[3]
+    run_x, run_y = bx - ax, by - ay
+    n = max(1, int(math.ceil(math.hypot(run_x, run_y) / step)))
+    return (int(geometry[4]), int(geometry[5]), (ax - x0) / dx, (ay - y0) / dy, run_x / dx,
+            run_y / dy, n)
+
+
 @numba.njit(cache=True, nogil=True)
 def segment_hit(cells, coarse, fine, geometry, ax, ay, az, bx, by, bz, step):
     """First fraction in [0, 1] where ``a -> b`` meets the seabed; ``inf`` none, ``nan`` bad."""
-    if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az)
-            and math.isfinite(bx) and math.isfinite(by) and math.isfinite(bz)):
+    if not _finite(ax, ay, az, bx, by, bz):
         return math.nan
     if min(az, bz) >= geometry[6]:
         return math.inf
-    x0, y0, dx, dy = geometry[0], geometry[1], geometry[2], geometry[3]
-    nx, ny = int(geometry[4]), int(geometry[5])
-    run_x, run_y = bx - ax, by - ay
-    n = max(1, int(math.ceil(math.hypot(run_x, run_y) / step)))
-    fx0, fy0, dfx, dfy = (ax - x0) / dx, (ay - y0) / dy, run_x / dx, run_y / dy
+    nx, ny, fx0, fy0, dfx, dfy, n = _in_grid(geometry, ax, ay, bx, by, step)
     j = first_below(cells, coarse, fine, nx, ny, fx0, fy0, dfx, dfy, az, bz - az, n)
     if j < 0:
         return math.inf
@@ -222,18 +225,13 @@ def segment_hit(cells, coarse, fine, geometry, ax, ay, az, bx, by, bz, step):
 @numba.njit(cache=True, nogil=True)
 def segment_clear(cells, coarse, fine, geometry, ax, ay, az, bx, by, bz, step, surface):
     """Whether nothing blocks the line ``a -> b`` (see the module docstring)."""
-    if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az)
-            and math.isfinite(bx) and math.isfinite(by) and math.isfinite(bz)):
+    if not _finite(ax, ay, az, bx, by, bz):
         return False
     if surface and (az > 0.0 or bz > 0.0):
         return False
     if min(az, bz) >= geometry[6]:
         return True
-    x0, y0, dx, dy = geometry[0], geometry[1], geometry[2], geometry[3]
-    nx, ny = int(geometry[4]), int(geometry[5])
-    run_x, run_y = bx - ax, by - ay
-    n = max(1, int(math.ceil(math.hypot(run_x, run_y) / step)))
-    fx0, fy0, dfx, dfy = (ax - x0) / dx, (ay - y0) / dy, run_x / dx, run_y / dy
+    nx, ny, fx0, fy0, dfx, dfy, n = _in_grid(geometry, ax, ay, bx, by, step)
     return first_below(cells, coarse, fine, nx, ny, fx0, fy0, dfx, dfy, az, bz - az, n) < 0
 
 
@@ -251,8 +249,76 @@ def _segments_hit(cells, coarse, fine, geometry, a, b, step, out):
                              b[p, 0], b[p, 1], b[p, 2], step)
 
 
-# The sensors' kernels that call the ones above live here too: numba's cache notices a
-# change only in the file of the function it compiled, so callers and callees stay together.
+@numba.njit(cache=True, nogil=True)
+def _piece_below(cells, nx, ny, fx0, fy0, dfx, dfy, za, dz, n, t0, t1):
+    """Whether a lattice sample ``t = k / n`` within ``[t0, t1]`` is below the seabed."""
+    k = max(math.ceil(t0 * n - 1e-9), 0.0)
+    last = min(math.floor(t1 * n + 1e-9), n)
+    while k <= last:
+        if clearance(cells, nx, ny, fx0, fy0, dfx, dfy, za, dz, k / n) < 0.0:
+            return True
+        k += 1.0
+    return False
+
+
+@numba.njit(cache=True, nogil=True)
+def _pieces_clear(cells, nx, ny, au, av, du, dv, az, dz, n, blocks, level_max, level_min,
+                  st0, st1, slv):
+    """One segment of :func:`clear_hierarchical` (grid units): True when nothing blocks it."""
+    ncx, ncy, levels = nx - 1, ny - 1, blocks.shape[0]
+    st0[0], st1[0], slv[0] = 0.0, 1.0, 0
+    top = 1
+    while top > 0:
+        top -= 1
+        t0, t1, lv = st0[top], st1[top], slv[top]
+        span = t1 - t0
+        m = max(math.ceil(max(abs(du), abs(dv)) * (span * (1.0 / blocks[min(lv, levels - 1)]))),
+                1.0)
+        if lv == levels or top + int(m) > _STACK:  # finest level, or too deep to keep
+            if _piece_below(cells, nx, ny, au, av, du, dv, az, dz, n, t0, t1):
+                return False
+            continue
+        mi = int(m)
+        for k in range(mi - 1, -1, -1):  # pushed in reverse: handled in order
+            e0 = t0 + span * (k / m)
+            e1 = t1 if k == mi - 1 else t0 + span * ((k + 1) / m)
+            tm = 0.5 * (e0 + e1)
+            cell = (min(max(int(av + dv * tm), 0), ncy - 1) * ncx
+                    + min(max(int(au + du * tm), 0), ncx - 1))
+            z0, z1 = az + dz * e0, az + dz * e1
+            if max(z0, z1) < level_min[lv, cell]:
+                return False  # certainly under the seabed
+            if min(z0, z1) <= level_max[lv, cell]:
+                st0[top], st1[top], slv[top] = e0, e1, lv + 1
+                top += 1
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def clear_hierarchical(a, b, cells, geometry, step, blocks, level_max, level_min, surface, out):
+    """``out[p]``: segment ``a[p] -> b[p]`` clears the seabed, by the router's window levels.
+
+    ``level_max[l, c]`` / ``level_min[l, c]``: highest / lowest vertex within the window of a
+    piece of at most ``blocks[l]`` cells whose midpoint is in cell ``c``
+    (:class:`shoal.router.los.LineOfSight`); pieces still open after the last level are
+    sampled on the segment's lattice.
+    """
+    st0, st1, slv = np.empty(_STACK), np.empty(_STACK), np.empty(_STACK, np.int64)
+    for p in range(a.shape[0]):
+        ax, ay, az, bx, by, bz = a[p, 0], a[p, 1], a[p, 2], b[p, 0], b[p, 1], b[p, 2]
+        if not _finite(ax, ay, az, bx, by, bz) or (surface and (az > 0.0 or bz > 0.0)):
+            out[p] = False
+        elif min(az, bz) > geometry[6]:
+            out[p] = True
+        else:
+            nx, ny, fx0, fy0, dfx, dfy, n = _in_grid(geometry, ax, ay, bx, by, step)
+            out[p] = _pieces_clear(cells, nx, ny, fx0, fy0, dfx, dfy, az, bz - az, n, blocks,
+                                   level_max, level_min, st0, st1, slv)
+
+
+# The sensors' and the router's kernels that call the ones above live here too: numba's cache
+# notices a change only in the file of the function it compiled, so callers and callees stay
+# together.
 
 
 @numba.njit(cache=True, nogil=True)
@@ -314,26 +380,3 @@ def detect_pairs(cells, coarse, fine, geometry, pos, emitters, listen, draw, log
                 recv[m], emit[m], dist[m] = i, e, d
                 m += 1
     return m
-
-
-def _points(value: NDArray) -> NDArray[np.float64]:
-    return kernel_array(np.reshape(value, (-1, 3)))
-
-
-def lines_clear(terrain: Terrain, a: NDArray, b: NDArray, step: float,
-                surface: bool = True) -> NDArray[np.bool_]:
-    """``(K,)`` True where nothing blocks ``a (K, 3) -> b (K, 3)``; as ``line_of_sight``."""
-    t = tables(terrain)
-    a, b = _points(a), _points(b)
-    out = np.empty(a.shape[0], dtype=np.bool_)
-    _lines_clear(t.cells, t.coarse, t.fine, t.geometry, a, b, float(step), bool(surface), out)
-    return out
-
-
-def segments_hit(terrain: Terrain, a: NDArray, b: NDArray, step: float) -> NDArray[np.float64]:
-    """``(K,)`` first hit fraction along ``a -> b``; as ``segment_terrain_hit``."""
-    t = tables(terrain)
-    a, b = _points(a), _points(b)
-    out = np.empty(a.shape[0])
-    _segments_hit(t.cells, t.coarse, t.fine, t.geometry, a, b, float(step), out)
-    return out
