@@ -79,8 +79,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=SEED, default=None, help="override [simulation] seed")
     p.add_argument("--sim", default=None, help="simulation name (default: the scenario's)")
     p.add_argument("--per-process", type=count(1), default=1, metavar="K",
-                   help="host up to K agents of a group per process (default 1: faster with "
-                        "more, but a kill then takes the whole host down; docs/runtime.md)")
+                   help="host up to K consecutive agents of a Python or Rust group per process "
+                        "(`shoal agent --count K` or `shoal-host --count K`; a group's own "
+                        "`command` always runs one process per agent). Default 1: faster with "
+                        "more, but a kill then takes the whole host down; docs/runtime.md")
     p.add_argument("--no-router", action="store_true", help="do not start the router")
     p.add_argument("--no-analyzer", action="store_true", help="do not start the analyzer")
     p.add_argument("--quiet", action="store_true",

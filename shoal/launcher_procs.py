@@ -4,8 +4,8 @@ Every component (world, router, analyzer, each agent process) is a :class:`Compo
 process in its own session (so a terminal's Ctrl-C reaches only the launcher, which then stops
 the children in order). So that a launcher that dies hard leaves no orphans, the components
 started before the launcher opens its Zenoh session get ``PR_SET_PDEATHSIG`` (SIGTERM), and every
-child gets ``SHOAL_LAUNCHER_PID``: Python agents stop when their parent is no longer that
-process. Standard output and error go to ``<log dir>/<name>.out`` and
+child gets ``SHOAL_LAUNCHER_PID``: Python and Rust agents stop when their parent is no longer
+that process. Standard output and error go to ``<log dir>/<name>.out`` and
 ``.err``; a failure report quotes the last lines of the latter.
 """
 
@@ -22,7 +22,8 @@ from pathlib import Path
 from typing import Any
 
 LAUNCHER_PID_ENV = "SHOAL_LAUNCHER_PID"
-"""Every child gets the launcher's pid here; Python agents stop when their parent changes."""
+"""Every child gets the launcher's pid here; Python and Rust agents stop when their parent
+changes."""
 _PR_SET_PDEATHSIG = 1
 try:
     _libc = ctypes.CDLL(None, use_errno=True)

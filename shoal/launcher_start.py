@@ -24,8 +24,8 @@ from typing import Any
 from shoal.launcher_procs import Component
 
 READY_MARKERS = {"router": b": channel ", "analyzer": b": ready", "agent": b") joined "}
-"""What the router, the analyzer and a Python agent host print once they are up (an agent host
-once every behaviour it hosts has joined and been set up)."""
+"""What the router, the analyzer and a Python or Rust agent host print once they are up (an agent
+host once every behaviour it hosts has joined and been set up)."""
 LISTENING = re.compile(rb": listening on (\S+)")
 COLD_HINT_AFTER = 5.0  # s: when waiting for the world, say why it may take a while
 

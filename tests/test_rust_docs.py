@@ -57,3 +57,14 @@ def test_scenario_groups_in_rust_name_packaged_behaviours(tmp_path: Path) -> Non
         assert "agents[1].language" in str(exc)
     else:
         raise AssertionError("an unknown language must be refused")
+
+
+def test_run_help_says_per_process_hosts_python_and_rust_groups() -> None:
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "shoal.cli", "run", "--help"], cwd=ROOT,
+                         capture_output=True, text=True, check=True).stdout
+    text = " ".join(out.split())
+    assert "agents of a Python or Rust group per process" in text
+    assert "shoal agent --count K" in text and "host --count K" in text
