@@ -16,7 +16,7 @@
 
 use rmpv::Value;
 
-use crate::protocol::{Act, ErrorMsg, JoinReply, Map, RxMsg, Scalar, Sensors};
+use crate::protocol::{Act, ErrorMsg, JoinReply, Map, RxMsg, Scalar, Sense, Sensors};
 
 /// The world's join reply: who this agent is and how the world runs.
 ///
@@ -75,16 +75,24 @@ fn scalar_value(s: &Scalar) -> Value {
 /// One `sense/<id>` message: `tick`, simulated `time` and the sensor readings.
 ///
 /// A sensor field is `None` when the kind does not carry it, `Some(None)` when the reading was
-/// lost to dropout: `reading.sensors.pressure.flatten()` is the value or nothing.
+/// lost to dropout: `reading.sensors.pressure.flatten()` is the value or nothing. Sensor keys
+/// this SDK does not know (a sensor newer than it, protocol/SPEC.md §4.3) are in `extra`,
+/// checked as plain data, as the Python SDK passes them to its behaviour in `reading.sensors`.
 #[derive(Debug, Clone, Default)]
 pub struct Reading {
     pub id: i64,
     pub tick: i64,
     pub time: f64,
     pub sensors: Sensors,
+    pub extra: Map<Value>,
 }
 
 impl Reading {
+    /// The reading of a decoded sense and its unknown sensor keys ([`crate::protocol::decode_sense`]).
+    pub fn from_sense(sense: Sense, extra: Map<Value>) -> Reading {
+        Reading { id: sense.id, tick: sense.tick, time: sense.time, sensors: sense.sensors, extra }
+    }
+
     /// The beam ranges (empty when the kind has no sonar).
     pub fn sonar(&self) -> &[f64] {
         self.sensors.sonar.as_deref().unwrap_or(&[])

@@ -118,3 +118,24 @@ fn must_fail_vectors_are_rejected_with_their_reason() {
     }
     assert!(count >= 40, "only {count} must-fail vectors");
 }
+
+/// The sense hot path (`decode_sense`, no value tree) answers every sense vector as the general
+/// decoder does: the same message, or an error with the record's reason.
+#[test]
+fn the_fast_sense_path_agrees_with_the_general_decoder_on_every_sense_vector() {
+    let mut count = 0;
+    for record in records().iter().filter(|r| r["kind"] == "sense") {
+        let name = record["name"].as_str().unwrap();
+        let input = unhex(record["hex"].as_str().unwrap());
+        match (decode_sense(&input), record["reason"].as_str()) {
+            (Ok((sense, extra)), None) => {
+                assert_eq!(sense, decode::<Sense>(&input).unwrap(), "{name}");
+                assert!(extra.is_empty(), "{name}: no unknown sensors in the vectors");
+            }
+            (Err(e), Some(reason)) => assert!(e.reason().contains(reason), "{name}: {e:?}"),
+            (got, want) => panic!("{name}: got {got:?}, want the reason {want:?}"),
+        }
+        count += 1;
+    }
+    assert!(count >= 9, "only {count} sense vectors");
+}

@@ -10,7 +10,7 @@ use std::io::{Read, Write};
 use clap::Parser;
 use shoal_agent::agents;
 use shoal_agent::cli::parse_params;
-use shoal_agent::protocol::{decode, encode, JoinReply, Sense};
+use shoal_agent::protocol::{decode, decode_sense, encode, JoinReply};
 use shoal_agent::{AgentInfo, Reading};
 
 #[derive(Parser, Debug)]
@@ -48,8 +48,8 @@ fn replay(args: &Args) -> Result<(), String> {
     behaviour.setup(&info)?;
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     while let Some(bytes) = next_message(&mut rest)? {
-        let sense: Sense = decode(&bytes).map_err(|e| e.to_string())?;
-        let reading = Reading { id: sense.id, tick: sense.tick, time: sense.time, sensors: sense.sensors };
+        let (sense, extra) = decode_sense(&bytes).map_err(|e| e.to_string())?;
+        let reading = Reading::from_sense(sense, extra);
         let act = behaviour.act(&reading).message(reading.id, reading.tick);
         out.write_all(&encode(&act)).map_err(|e| format!("stdout: {e}"))?;
     }

@@ -10,6 +10,8 @@ pub mod error;
 pub mod map;
 pub mod messages;
 pub mod schema;
+pub mod sense;
+pub mod ticks;
 pub mod wire;
 
 use rmpv::Value;
@@ -19,6 +21,8 @@ use serde::Serialize;
 pub use error::{ProtocolError, Result};
 pub use messages::*;
 pub use schema::VERSION;
+pub use sense::decode_sense;
+pub use ticks::TickFollower;
 
 /// A message type and the SPEC kind name its payloads are checked as.
 pub trait Message: Serialize + DeserializeOwned {

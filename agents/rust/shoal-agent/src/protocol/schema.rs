@@ -187,8 +187,9 @@ fn check_version(kind: &str, v: Option<&Value>) -> Result<()> {
     }
 }
 
-/// Check the `sensors` map: known keys checked and kept, unknown ones checked as plain data
-/// (bounded nesting) and dropped; `signal_dir` and `signal_strength` as long as `signal_id`.
+/// Check the `sensors` map: known keys checked, in table order, then unknown ones (new
+/// sensors) checked as plain data (bounded nesting) and passed through, as the Python codec
+/// does; `signal_dir` and `signal_strength` as long as `signal_id`.
 pub fn check_sensors(value: &Value, path: &str) -> Result<Value> {
     let Value::Map(map) = value else {
         return Err(super::checks::fail(path, "a map of sensor readings", value));
@@ -208,7 +209,8 @@ pub fn check_sensors(value: &Value, path: &str) -> Result<Value> {
                 out.push((i, key.clone(), value));
             }
             None => {
-                Any(MAX_BEAMS).check(item, &item_path())?;
+                // a sensor this side does not know: kept, checked as plain data (§4.3)
+                out.push((known.len(), key.clone(), Any(MAX_BEAMS).check(item, &item_path())?));
             }
         }
     }
