@@ -66,22 +66,24 @@ def run_watched(tmp_path, sim, path, watcher_cls, *args):
 
 
 @pytest.mark.parametrize("binary", ["shoal-supporter", "shoal-explorer"])
-def test_the_rust_agents_conform(tmp_path, binary):
+def test_the_rust_agents_conform_against_hostile_peers(tmp_path, binary):
     code, out = run_pair(tmp_path, "none", ticks=10, agent_argv=[
         str(rust_binary(binary)), "--sim", "conformtest",
-        "--connect", "ENDPOINT", "--quiet"])
+        "--connect", "ENDPOINT", "--quiet"], hostile=True)
     assert code == 0, out
     assert "PASS  act: one arrives for every sense tick — 10/10 ticks answered" in out
     assert "PASS  error/<id>: the agent keeps acting after an error message" in out
+    assert "PASS  hostile: forged and malformed messages are dropped" in out
     assert "FAIL" not in out
 
 
-def test_the_rust_host_conforms_with_shared_subscriptions(tmp_path):
+def test_the_rust_host_conforms_with_shared_subscriptions_against_hostile_peers(tmp_path):
     code, out = run_pair(tmp_path, "none", ticks=10, agent_argv=[
         str(rust_binary()), "supporter", "--subscriptions", "shared", "--sim", "conformtest",
-        "--connect", "ENDPOINT", "--quiet"])
+        "--connect", "ENDPOINT", "--quiet"], hostile=True)
     assert code == 0, out
     assert "PASS  act: one arrives for every sense tick — 10/10 ticks answered" in out
+    assert "PASS  hostile: forged and malformed messages are dropped" in out
     assert "FAIL" not in out
 
 

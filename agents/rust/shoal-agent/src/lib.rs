@@ -17,5 +17,6 @@ pub mod net;
 pub mod protocol;
 pub mod rng;
 pub mod runner;
+pub mod watch;
 
 pub use behaviour::{Action, AgentInfo, Behaviour, EvalValues, Params, Reading, Rx, Tx};

@@ -15,14 +15,19 @@
 //! 3. every sense runs its agent's behaviour on the host's thread (Zenoh's callbacks only hand
 //!    the payload over); a burst of senses is handled in one go and its acts put together
 //!    after it (a put into an idle Zenoh pipeline wakes its sending thread each time);
-//! 4. stop on SIGINT/SIGTERM, when the world announces its stop (a `stop` event on
-//!    `world/events` without a `source`: only the world ends a run), when senses stop and
-//!    `world/ctl` no longer answers, or when the launcher that started the process is gone.
+//! 4. stop on SIGINT/SIGTERM, when the world's liveliness token `world/alive` is gone
+//!    ([`WorldWatch`]: the world stopped, was killed or hung past its lease), or when the
+//!    launcher that started the process is gone; a host that never saw the token asks
+//!    `world/ctl` after [`IDLE_CHECK`] without senses. A `stop` event on `world/events` does
+//!    not stop it (anyone can put one): it only skips the grace period once the token is gone.
 //!    Tokens are undeclared first, so the world marks the agents dead at once.
 //!
-//! What it reads is checked (§6): a sense that does not decode, names another id, or whose tick
-//! goes backwards (a duplicate) or jumps ahead by more than [`MAX_TICK_STEP`] is dropped and
-//! counted; a foreign protocol version stops the host (§2).
+//! What it reads is checked (§6.1): a sense, clock, error or rx that does not decode (a foreign
+//! `v` included: anyone can put one), names another id, or whose tick the world's clock does not
+//! allow (after the agent's last one, at most [`SENSE_AHEAD`] past `world/clock`, and the next
+//! one unless the clock shows the agent fell behind) is dropped and counted, the first few
+//! reasons printed and the counts printed at exit; it never reaches the behaviour. The clock
+//! itself is followed by a [`TickFollower`] (a forged far tick is refused).
 
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -40,17 +45,24 @@ use zenoh::{Session, Wait};
 
 use crate::behaviour::{Action, AgentInfo, Behaviour, Reading};
 use crate::protocol::{
-    decode, encode, CtlReply, CtlRequest, ErrorMsg, Eval, Events, JoinReply, JoinRequest, Map,
-    ProtocolError, RxMsg, Sense, TxMsg,
+    decode, decode_sense, encode, Clock, CtlReply, CtlRequest, ErrorMsg, Eval, Events, JoinReply,
+    JoinRequest, Map, RxMsg, TickFollower, TxMsg,
 };
+use crate::watch::WorldWatch;
 
 pub const ENCODING: &str = "application/msgpack";
 pub const JOIN_RETRY: Duration = Duration::from_millis(200);
-/// Wall time without any sense after which the host asks `world/ctl` whether the world is gone.
+/// Wall time without any sense after which a host that never saw the world's token asks
+/// `world/ctl` whether the world is gone.
 pub const IDLE_CHECK: Duration = Duration::from_secs(2);
-/// How far ahead of the last one a sense's tick may be (a forged far-future tick would
-/// otherwise make every later genuine sense look like a duplicate).
-pub const MAX_TICK_STEP: i64 = 1_000_000;
+/// A sense may be at most this many ticks past the world's latest clock: the world puts
+/// `sense/<id>` of tick t after `world/clock` of t-1 on the same link, so a forged sense of a
+/// later tick is refused (SPEC §6.1).
+pub const SENSE_AHEAD: i64 = 1;
+/// The largest jump of `world/clock` taken from one message (longer: three in a row).
+pub const CLOCK_STEP: i64 = 8;
+/// Received frames an agent holds for its next sense; more are dropped (counted).
+pub const INBOX_LIMIT: usize = 4096;
 const POLL: Duration = Duration::from_millis(250);
 const REPORTED: u64 = 3;
 
@@ -100,6 +112,7 @@ enum Inbound {
     Sense(usize, Vec<u8>),
     Error(usize, Vec<u8>),
     Rx(usize, Vec<u8>),
+    Clock(Vec<u8>),
     Events(Vec<u8>),
 }
 
@@ -114,7 +127,6 @@ struct Slot {
     next_eval: f64,
     inbox: Vec<RxMsg>,
     errors: u64,
-    dropped: u64,
     eval_due: bool,
 }
 
@@ -130,6 +142,11 @@ pub struct Host {
     stop: Arc<AtomicBool>,
     launcher: Option<u32>,
     failure: Option<String>,
+    /// The world's tick, from `world/clock` (started at the join replies' tick).
+    clock: Option<TickFollower>,
+    watch: Option<WorldWatch>,
+    /// Bad inbound messages dropped, per stream.
+    pub dropped: Vec<(&'static str, u64)>,
     pub senses: u64,
 }
 
@@ -152,6 +169,9 @@ impl Host {
             stop: Arc::new(AtomicBool::new(false)),
             launcher,
             failure: None,
+            clock: None,
+            watch: None,
+            dropped: Vec::new(),
             senses: 0,
         })
     }
@@ -175,6 +195,8 @@ impl Host {
         if replies.is_empty() {
             return Ok(Vec::new());
         }
+        let start = replies.iter().filter_map(|r| r.tick).max();
+        self.clock = Some(TickFollower::new(CLOCK_STEP, start));
         let mut infos = Vec::new();
         for (spec, reply) in specs.into_iter().zip(replies) {
             let info = AgentInfo::from_reply(&reply, &spec.params);
@@ -197,7 +219,7 @@ impl Host {
                 .map_err(zerr("declare act publisher"))?;
             infos.push(info.clone());
             self.slots.push(Slot {
-                last_tick: info.tick - 1,
+                last_tick: -1,
                 info,
                 behaviour,
                 act,
@@ -207,7 +229,6 @@ impl Host {
                 next_eval: 0.0,
                 inbox: Vec::new(),
                 errors: 0,
-                dropped: 0,
                 eval_due: false,
             });
         }
@@ -292,8 +313,10 @@ impl Host {
                 })?;
             }
         }
+        self.subscribe(&format!("{p}/world/clock"), sender.clone(), |_, data| Some(Inbound::Clock(data)))?;
         self.subscribe(&format!("{p}/world/events"), sender, |_, data| Some(Inbound::Events(data)))?;
         self.inbound = Some(receiver);
+        self.watch = Some(WorldWatch::new(&self.session, &p)?);
         let liveliness = self.session.liveliness();
         for slot in &self.slots {
             let token = liveliness
@@ -350,18 +373,33 @@ impl Host {
                 Err(RecvTimeoutError::Timeout) => {}
                 Err(RecvTimeoutError::Disconnected) => break,
             }
-            if last_sense.elapsed() > IDLE_CHECK {
-                if self.world_gone() {
-                    self.note("the world is gone; stopping");
-                    break;
-                }
-                last_sense = Instant::now();
+            if self.world_left(&mut last_sense) {
+                self.note("the world is gone; stopping");
+                break;
             }
+        }
+        if !self.dropped.is_empty() {
+            let total: u64 = self.dropped.iter().map(|(_, n)| n).sum();
+            let counts: Vec<String> = self.dropped.iter().map(|(k, n)| format!("{k} {n}")).collect();
+            self.note(&format!("dropped {total} bad messages ({})", counts.join(", ")));
         }
         match self.failure.take() {
             Some(reason) => Err(reason),
             None => Ok(()),
         }
+    }
+
+    /// The world's token is gone (or, never having seen it, `world/ctl` says so after a while
+    /// without senses).
+    fn world_left(&mut self, last_sense: &mut Instant) -> bool {
+        if let Some(watch) = self.watch.as_mut().filter(|w| w.seen()) {
+            return watch.gone();
+        }
+        if last_sense.elapsed() > IDLE_CHECK {
+            *last_sense = Instant::now();
+            return self.world_gone();
+        }
+        false
     }
 
     fn note(&self, text: &str) {
@@ -380,6 +418,13 @@ impl Host {
                 }
             }
         }
+        // the clocks first, as the Python SDK reads them on Zenoh's thread as they arrive: a
+        // sense is then judged against the newest clock (SPEC §6.1), however the batch fell
+        for event in batch.iter() {
+            if let Inbound::Clock(data) = event {
+                self.on_clock(data);
+            }
+        }
         let mut acts: Vec<(usize, Vec<u8>)> = Vec::new();
         for (k, event) in batch.drain(..).enumerate() {
             match event {
@@ -392,11 +437,8 @@ impl Host {
                     }
                 }
                 Inbound::Error(slot, data) => self.error(slot, &data),
-                Inbound::Rx(slot, data) => match decode::<RxMsg>(&data) {
-                    Ok(rx) if rx.id == self.slots[slot].info.id => self.slots[slot].inbox.push(rx),
-                    Ok(rx) => self.dropped(slot, &format!("rx.id: {} is not this agent", rx.id)),
-                    Err(e) => self.dropped(slot, &e.0),
-                },
+                Inbound::Rx(slot, data) => self.rx(slot, &data),
+                Inbound::Clock(_) => {}
                 Inbound::Events(data) => self.events(&data),
             }
         }
@@ -415,39 +457,34 @@ impl Host {
 
     /// One sense: check it, run the behaviour; the act's bytes (None: the sense was dropped).
     fn sense(&mut self, index: usize, data: &[u8]) -> Result<Option<Vec<u8>>, String> {
-        let msg: Sense = match decode(data) {
-            Ok(msg) => msg,
-            Err(ProtocolError(reason)) if reason.starts_with("sense.v: unsupported") => {
-                return Err(format!("agent {}: {reason}", self.slots[index].info.id));
-            }
+        let (msg, extra) = match decode_sense(data) {
+            Ok(decoded) => decoded,
             Err(e) => {
-                self.dropped(index, &e.0);
+                self.drop("sense", &e.0);
                 return Ok(None);
             }
         };
-        let slot = &mut self.slots[index];
+        let slot = &self.slots[index];
         if msg.id != slot.info.id {
             let reason = format!("sense.id: {} does not match the key's id {}", msg.id, slot.info.id);
-            self.dropped(index, &reason);
+            self.drop("sense", &reason);
             return Ok(None);
         }
         if msg.tick <= slot.last_tick {
             return Ok(None); // a duplicate: already acted on
         }
-        if msg.tick - slot.last_tick > MAX_TICK_STEP {
-            let reason = format!(
-                "sense.tick: {} jumps more than {MAX_TICK_STEP} ticks past {}",
-                msg.tick, slot.last_tick
-            );
-            self.dropped(index, &reason);
+        let clock = self.clock.as_ref().and_then(|c| c.tick);
+        if let Some(problem) = tick_problem(msg.tick, slot.last_tick, clock) {
+            self.drop("sense", &problem);
             return Ok(None);
         }
+        let slot = &mut self.slots[index];
         slot.last_tick = msg.tick;
         self.senses += 1;
         for rx in std::mem::take(&mut slot.inbox) {
             slot.behaviour.on_rx(&rx);
         }
-        let reading = Reading { id: msg.id, tick: msg.tick, time: msg.time, sensors: msg.sensors };
+        let reading = Reading::from_sense(msg, extra);
         let action: Action = slot.behaviour.act(&reading);
         if self.options.eval_interval > 0.0 && reading.time >= slot.next_eval {
             slot.next_eval = reading.time + self.options.eval_interval;
@@ -456,39 +493,79 @@ impl Host {
         Ok(Some(encode(&action.message(reading.id, reading.tick))))
     }
 
-    fn dropped(&mut self, index: usize, reason: &str) {
-        let slot = &mut self.slots[index];
-        slot.dropped += 1;
-        if slot.dropped <= REPORTED {
-            eprintln!("agent {}: dropped a message from the world: {reason}", slot.info.id);
+    /// Count one bad inbound message; print the first few reasons.
+    fn drop(&mut self, stream: &'static str, reason: &str) {
+        let count = match self.dropped.iter_mut().find(|(k, _)| *k == stream) {
+            Some(entry) => {
+                entry.1 += 1;
+                entry.1
+            }
+            None => {
+                self.dropped.push((stream, 1));
+                1
+            }
+        };
+        let total: u64 = self.dropped.iter().map(|(_, n)| n).sum();
+        if total <= REPORTED {
+            let reason: String = reason.chars().take(300).collect();
+            self.note(&format!("dropped a bad {stream} message ({count} so far): {reason}"));
+        }
+    }
+
+    fn on_clock(&mut self, data: &[u8]) {
+        let tick = match decode::<Clock>(data) {
+            Ok(clock) => clock.tick,
+            Err(e) => return self.drop("clock", &e.0),
+        };
+        let Some(clock) = self.clock.as_mut() else { return };
+        if clock.tick != Some(tick) {
+            if let Some(problem) = clock.check(tick) {
+                self.drop("clock", &format!("clock.tick: {problem}"));
+            }
+        }
+    }
+
+    fn rx(&mut self, index: usize, data: &[u8]) {
+        let id = self.slots[index].info.id;
+        match decode::<RxMsg>(data) {
+            Ok(rx) if rx.id != id => self.drop("rx", &format!("rx.id: {} does not match the key's id {id}", rx.id)),
+            Ok(_) if self.slots[index].inbox.len() >= INBOX_LIMIT => {
+                self.drop("rx", &format!("rx: {INBOX_LIMIT} frames wait for the next sense"))
+            }
+            Ok(rx) => self.slots[index].inbox.push(rx),
+            Err(e) => self.drop("rx", &e.0),
         }
     }
 
     fn error(&mut self, index: usize, data: &[u8]) {
-        let slot = &mut self.slots[index];
+        let id = self.slots[index].info.id;
         match decode::<ErrorMsg>(data) {
+            Ok(error) if error.id != id => {
+                self.drop("error", &format!("error.id: {} does not match the key's id {id}", error.id))
+            }
             Ok(error) => {
+                let slot = &mut self.slots[index];
                 slot.errors += 1;
                 if slot.errors <= REPORTED {
                     eprintln!("agent {}: the world rejected a message: {}", slot.info.id, error.reason);
                 }
                 slot.behaviour.on_error(&error);
             }
-            Err(e) => self.dropped(index, &e.0),
+            Err(e) => self.drop("error", &e.0),
         }
     }
 
-    /// A `stop` event from the world (not one a router or anyone else tags with `source`).
+    /// A `stop` event only shortens the wait once the world's token is gone (anyone can put
+    /// one, SPEC §5.1).
     fn events(&mut self, data: &[u8]) {
         if !data.windows(4).any(|w| w == b"stop") {
             return;
         }
         let Ok(events) = decode::<Events>(data) else { return };
-        let stop = events.events.iter().any(|e| {
-            e.get("type").and_then(Value::as_str) == Some("stop") && e.get("source").is_none()
-        });
-        if stop {
-            self.stop.store(true, Ordering::SeqCst);
+        if events.events.iter().any(|e| e.get("type").and_then(Value::as_str) == Some("stop")) {
+            if let Some(watch) = self.watch.as_mut() {
+                watch.announce_stop();
+            }
         }
     }
 
@@ -587,6 +664,9 @@ impl Host {
         for subscriber in self.subscribers.drain(..) {
             let _ = subscriber.undeclare().wait();
         }
+        if let Some(watch) = self.watch.as_mut() {
+            watch.close();
+        }
         for slot in self.slots.drain(..) {
             let _ = slot.act.undeclare().wait();
         }
@@ -602,3 +682,25 @@ const STREAMS: [(&str, Make); 3] = [
     ("rx", Inbound::Rx),
     ("sense", Inbound::Sense),
 ];
+
+/// Why a sense of `tick` is not believed after one of `last`, the world at `clock` (SPEC §6.1).
+///
+/// The world puts the sense of tick t after its clock of t-1, to every live agent every tick,
+/// so the next sense is `last + 1` and at most [`SENSE_AHEAD`] past the clock. Another tick is
+/// believed only when the clock shows the agent fell behind (it is at `last + 2` or later: the
+/// agent was away, or lags in realtime); so a forged next-tick sense put just before the real
+/// one is refused.
+pub fn tick_problem(tick: i64, last: i64, clock: Option<i64>) -> Option<String> {
+    let clock = clock?;
+    if tick > clock.saturating_add(SENSE_AHEAD) {
+        return Some(format!("sense.tick: {tick} is ahead of the world's clock ({clock})"));
+    }
+    if tick != last + 1 && clock < last + 2 {
+        return Some(format!(
+            "sense.tick: {tick} skips tick {} (the world's clock is at {clock}, so that one is \
+             still coming)",
+            last + 1
+        ));
+    }
+    None
+}
