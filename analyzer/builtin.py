@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 from shoal.analyzer import functions as fn
+from shoal.analyzer import kernels
 from shoal.analyzer.context import Context, ParamColumn, Setup
 from shoal.analyzer.frame import Frame
 from shoal.analyzer.metrics import Metric, Values, register
@@ -174,12 +175,13 @@ class SpatialEntropy(Metric):
         self.origin = np.array([*setup.origin, -setup.depth])
         self.size = np.array([*setup.size, setup.depth])
         self.total = int(np.prod(self.cells))
+        self._cells = np.array(self.cells, dtype=np.int64)
 
     def update(self, frame: Frame, ctx: Context) -> Values:
-        d = len(self.cells)
-        pts = frame.pos[frame.alive][:, :d]
-        h = fn.spatial_entropy(pts, self.origin[:d], self.size[:d], self.cells)
-        k = min(pts.shape[0], self.total)
+        # kernels.grid_counts is fn.grid_counts of the alive agents in one compiled pass
+        counts = kernels.grid_counts(frame.pos, self.origin, self.size, self._cells, frame.alive)
+        h = fn.shannon_entropy(counts)
+        k = min(int(np.count_nonzero(frame.alive)), self.total)
         return {"spatial_entropy": h,
                 "spatial_entropy.normalised": h / np.log2(k) if k > 1 else None}
 
@@ -212,36 +214,31 @@ class RangeRatio(Metric):
             specified.append(float(r) if isinstance(r, (int, float)) and r > 0 else np.nan)
         self.specified = np.array(specified, dtype=np.float64)
         self.per_agent = bool(self.option("per_agent", self.followers.size <= 100, bool))
+        self.names = [f"range_ratio.{i}" for i in self.followers.tolist()]
         self.sums = np.zeros(2)
         self.count = np.zeros(2, dtype=np.int64)
 
     def update(self, frame: Frame, ctx: Context) -> Values:
         values: Values = {}
         f, lead = self.followers, self.leaders
-        f = f[f < frame.n]
-        lead = lead[lead < frame.n]
-        specified = self.specified[: f.size].copy()
+        if f.size and f[-1] >= frame.n or lead.size and lead[-1] >= frame.n:
+            f, lead = f[f < frame.n], lead[lead < frame.n]
+        specified = self.specified[: f.size]
         reported = ctx.param(self.range_param)
         if reported is not None:
+            specified = specified.copy()
             r = reported.number[f]
             ok = np.isfinite(r) & (r > 0)
             specified[ok] = r[ok]
-        lead = lead[frame.alive[lead]]
-        ratios = np.full(f.size, np.nan)
-        dist = np.full(f.size, np.inf)
-        live = frame.alive[f] & np.isfinite(specified)
-        if lead.size and live.any():
-            j, d = fn.nearest(frame.pos[f[live]], frame.pos[lead])
-            ratios[live] = fn.range_ratios(frame.pos[f[live]], frame.pos[lead][j],
-                                           specified[live])
-            dist[live] = d
+        # fn.nearest + fn.range_ratios over the alive followers and leaders, in one pass
+        ratios, dist = kernels.nearest_ratios(frame.pos, frame.alive, f, lead, specified)
         if self.per_agent:
-            for k, i in enumerate(f.tolist()):
-                r = ratios[k]
-                values[f"range_ratio.{i}"] = None if r != r else float(r)
+            for name, r in zip(self.names, ratios.tolist(), strict=False):  # f: a prefix
+                values[name] = None if r != r else r
         mean = closest = None
         if np.isfinite(ratios).any():
-            mean = float(np.nanmean(ratios))
+            valid = ratios == ratios  # np.nanmean's own sum and count, without its overhead
+            mean = float(np.where(valid, ratios, 0.0).sum() / np.count_nonzero(valid))
             closest = float(ratios[int(np.argmin(dist))])
             if frame.time >= self.after:
                 self.sums += (mean, closest)

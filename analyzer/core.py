@@ -108,6 +108,22 @@ class AnalyzerCore:
         self.ticks += 1
         return TickResult(frame, values, payload, [])
 
+    def own_state(self, msg: dict[str, Any], wall: float = 0.0) -> TickResult:
+        """The tick's result for a state this process's own world just made (not from the bus).
+
+        The in-process study engine's path: ``msg`` is the world's ``state_message`` dict, so
+        the encode, decode and checks a bus message needs are skipped, and so is the encoded
+        ``metrics`` message nobody subscribes to (``payload`` is ``b""``). The frame is built
+        from the same bytes, so the metric values are those :meth:`state` gives.
+        """
+        problem = self.follower.check(msg["tick"])
+        if problem is not None:
+            raise ProtocolError(f"state.tick: {problem}")
+        frame = frame_from_message(msg, wall)
+        values = compute(self.metrics, frame, self.ctx)
+        self.ticks += 1
+        return TickResult(frame, values, b"", [])
+
     def events(self, data: bytes) -> tuple[int, float, list[dict[str, Any]]] | None:
         try:
             msg = protocol.decode("events", data)

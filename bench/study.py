@@ -5,12 +5,16 @@
 
 Baseline, measured in the same run: one bus run (a real `shoal run`) of the same scenario and
 length, and one bus run of a single tick (its start-up). The study runs with the study file's
-engine (in-process) and jobs; its figures are printed beside the baseline's, with the ratio.
+engine (in-process) and jobs; its figures are printed beside the baseline's, with the ratio, the
+load average before and after (a loaded machine's figures are marked as such), and then the
+results table (range x behaviour: runs, team ratio, closest Supporter's ratio, spatial entropy)
+that docs/figure3.md shows.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import tempfile
 import time
@@ -25,6 +29,11 @@ from shoal.analyzer.study.sweep import SweepOptions, sweep
 from shoal.scenarios import load
 
 STUDY = Path(__file__).resolve().parents[1] / "scenarios" / "studies" / "figure3.toml"
+RANGE = "agents.supporter.params.range"
+SUMMARIES = [("team ratio", "range_ratio.mean:mean"),
+             ("closest Supporter's ratio", "range_ratio.closest:mean"),
+             ("spatial entropy, normalised", "spatial_entropy.normalised:mean")]
+COLUMNS = [(label, metric) for label, metric in SUMMARIES]
 
 
 def bus_run(duration: float, seed: int, folder: Path) -> tuple[float, int]:
@@ -40,6 +49,30 @@ def bus_run(duration: float, seed: int, folder: Path) -> tuple[float, int]:
         raise SystemExit(f"baseline bus run failed: {out['result']['error']}\n"
                          f"{out['result']['stderr_tail']}")
     return wall, int(out["result"]["ticks"])
+
+
+def _load(avg: tuple[float, float, float]) -> str:
+    return "/".join(f"{x:.1f}" for x in avg)
+
+
+def print_results(runs) -> None:
+    """docs/figure3.md's table and per-behaviour averages, from every finished run."""
+    from shoal.analyzer.study.report import groups, markdown_table
+
+    print("\nresults (mean ± std over the repeats that finished; paste into docs/figure3.md):\n")
+    print(markdown_table(runs, [RANGE, "behaviour"], COLUMNS))
+    means: dict[str, list[list[float]]] = {}
+    for (_, behaviour), rows in groups(runs, [RANGE, "behaviour"]).items():
+        per_range = [sum(r[m] for r in rows) / len(rows) if all(r[m] is not None for r in rows)
+                     else None for _, m in SUMMARIES]
+        means.setdefault(behaviour, []).append(per_range)
+    print("\naveraged over the ranges (one mean per range first):")
+    for behaviour, per_range in means.items():
+        cells = []
+        for k, (label, _) in enumerate(SUMMARIES):
+            values = [v[k] for v in per_range if v[k] is not None]
+            cells.append(f"{label} {sum(values) / len(values):.2f}" if values else f"{label} —")
+        print(f"  {behaviour}: " + ", ".join(cells))
 
 
 def main() -> None:
@@ -68,10 +101,12 @@ def main() -> None:
                   f"run {wall:.1f} s wall = {ticks * 0.01 / wall:.2f} simulated s per wall s, "
                   f"{60.0 / wall:.2f} runs/minute (one at a time)")
         before = {p.parent.name for p in out.glob("runs/*/result.json")}
+        load_before = os.getloadavg()
         t0 = time.perf_counter()
         runs, _ = sweep(design, out, SweepOptions(engine=run["engine"], jobs=run["jobs"],
                                                   quiet=True))
         wall_study = time.perf_counter() - t0
+        load_after = os.getloadavg()
         rows = [r for r in runs.to_pylist() if r["run"] not in before]  # run by this call
         if before:
             print(f"study: {len(before)} runs had finished before; figures are for the "
@@ -83,6 +118,11 @@ def main() -> None:
         print(f"study: {len(rows)} runs ({len(rows) - len(ok)} failed), engine {run['engine']}, "
               f"{run['jobs']} jobs, {wall_study:.1f} s wall = {60.0 * len(rows) / wall_study:.2f} "
               f"runs/minute, {simulated / wall_study:.2f} simulated s per wall s")
+        print(f"study: {wall_study / 60.0:.1f} min wall for {len(rows)} runs (the issue's goal "
+              f"for the whole 90-run study: under 10 min on an idle machine); load average "
+              f"(1, 5, 15 min) {_load(load_before)} before, {_load(load_after)} after: "
+              + ("an idle machine" if max(load_before[0], load_after[0]) < 2.5 else
+                 "a LOADED machine: these figures say nothing about the goal"))
         if setup:
             print(f"study: start-up per run (model build, behaviours bound; imports warm after a "
                   f"worker's first run): median {sorted(setup)[len(setup) // 2]:.2f} s, "
@@ -91,6 +131,7 @@ def main() -> None:
         if not args.no_baseline:
             print(f"ratio: study simulated s per wall s / baseline bus run's = "
                   f"{simulated / wall_study / (ticks * 0.01 / wall):.2f}")
+        print_results(runs)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

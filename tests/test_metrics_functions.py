@@ -125,3 +125,34 @@ def test_connectivity_restricted_to_alive_nodes_drops_their_edges():
 
 def test_connectivity_ignores_out_of_range_ids():
     assert fn.connectivity(3, [0, 7, -1], [1, 0, 2], None) == (2, pytest.approx(2 / 3))
+
+
+def test_compiled_kernels_equal_the_numpy_forms_to_the_bit():
+    from shoal.analyzer import kernels
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        n = int(rng.integers(1, 40))
+        pos = rng.normal(0.0, 50.0, (n, 3))
+        alive = rng.random(n) < 0.8
+        cells = tuple(int(c) for c in rng.integers(1, 9, int(rng.integers(2, 4))))
+        origin, size = np.array([-60.0, -40.0, -30.0]), np.array([120.0, 90.0, 30.0])
+        d = len(cells)
+        want = fn.grid_counts(pos[alive][:, :d], origin[:d], size[:d], cells)
+        got = kernels.grid_counts(pos, origin, size, np.array(cells, np.int64), alive)
+        assert got.tolist() == want.tolist()
+        ids = rng.permutation(n)
+        leaders, followers = np.sort(ids[: max(1, n // 4)]), np.sort(ids[max(1, n // 4):])
+        specified = rng.uniform(1.0, 30.0, followers.size)
+        specified[rng.random(followers.size) < 0.1] = np.nan
+        ratios, dist = kernels.nearest_ratios(pos, alive, followers, leaders, specified)
+        lead = leaders[alive[leaders]]
+        live = alive[followers] & np.isfinite(specified)
+        want_r = np.full(followers.size, np.nan)
+        want_d = np.full(followers.size, np.inf)
+        if lead.size and live.any():
+            j, dd = fn.nearest(pos[followers[live]], pos[lead])
+            want_r[live] = fn.range_ratios(pos[followers[live]], pos[lead][j], specified[live])
+            want_d[live] = dd
+        np.testing.assert_array_equal(ratios, want_r)
+        np.testing.assert_array_equal(dist, want_d)

@@ -70,6 +70,20 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="default: STUDY/<METRIC>-vs-<X>.png")
     q.set_defaults(func=_run_plot)
 
+    t = subparsers.add_parser(
+        "table", help="print a study's summaries as a Markdown table",
+        description="Print one row per combination of the --by columns (e.g. an axis and a "
+                    "case axis) with the number of runs that finished and, per --y METRIC, the "
+                    "mean ± std over those runs (a bare metric name means its mean after the "
+                    "initial interval). Paste it into a page; docs/studies.md.")
+    t.add_argument("study", help="the study folder")
+    t.add_argument("--by", action="append", required=True, metavar="PATH",
+                   help="a runs-table column to group by (repeat for more)")
+    t.add_argument("--y", action="append", required=True, metavar="METRIC",
+                   help="a summary column (repeat for more); LABEL=METRIC names its header")
+    t.add_argument("--digits", type=int, default=2, help="decimals (default 2)")
+    t.set_defaults(func=_run_table)
+
     e = subparsers.add_parser(
         "evolve", help="evolve scenario parameters between runs (Optuna NSGA-II)",
         description="Evolve --params within bounds to maximise (or --minimize) a --fitness "
@@ -230,4 +244,18 @@ def _run_plot(args: argparse.Namespace) -> int:
         print(f"shoal plot: {exc}", file=sys.stderr)
         return 2
     print(f"shoal plot: wrote {path}", file=sys.stderr)
+    return 0
+
+
+def _run_table(args: argparse.Namespace) -> int:
+    from shoal.analyzer.study.report import markdown_table
+    from shoal.analyzer.study.results import refresh
+
+    try:
+        runs, _ = refresh(args.study)
+        metrics = [tuple(y.split("=", 1)) if "=" in y else (y, y) for y in args.y]
+        print(markdown_table(runs, args.by, metrics, args.digits))
+    except (ShoalError, FileNotFoundError) as exc:
+        print(f"shoal table: {exc}", file=sys.stderr)
+        return 2
     return 0

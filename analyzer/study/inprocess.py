@@ -143,8 +143,6 @@ class InProcessRun:
         self.events: list[dict[str, Any]] = [
             {"type": "join", "id": a.id, "kind": self.engine.slot_kinds[a.id]}
             for a in self.agents]
-        self.state_payloads: list[bytes] = []  # kept only when ``keep_states`` is set
-        self.keep_states = False
 
     def run(self) -> int:
         """Run to the scenario's duration; returns the number of ticks stepped."""
@@ -161,13 +159,10 @@ class InProcessRun:
                 alive = e.state_arrays()["alive"]
                 live = [a for a in self.agents if a.id not in self.dead and alive[a.id]]
                 senses = e.sense_messages([a.id for a in live])
-                state = protocol.encode("state", state_message(e.tick, e.time, e.kind_names,
-                                                               e.state_arrays()))
-                if self.keep_states:
-                    self.state_payloads.append(state)
+                state = state_message(e.tick, e.time, e.kind_names, e.state_arrays())
                 self._to_analyzer(state)
                 if self.router is not None:
-                    self._route(self.router.on_state(protocol.decode("state", state)))
+                    self._route(self.router.on_state(state))
                 if e.tick >= self.max_ticks:
                     break
                 for agent, data in zip(live, senses, strict=True):
@@ -202,10 +197,11 @@ class InProcessRun:
                              "detected_tick": tick, "cycles_to_mark": 0}]
             self.analyzer.token(i, False)
 
-    def _to_analyzer(self, state: bytes) -> None:
-        result = self.analyzer.state(state, wallclock.perf_counter())
-        if result is not None:
-            self.runlog.append(result.frame, result.values)
+    def _to_analyzer(self, state: dict[str, Any]) -> None:
+        # the world's own message: no encode/decode/check round trip (the bus analyzer's frame
+        # is built from the same bytes, so its metrics are the same)
+        result = self.analyzer.own_state(state, wallclock.perf_counter())
+        self.runlog.append(result.frame, result.values)
         self._events_to_analyzer()
 
     def _events_to_analyzer(self) -> None:

@@ -47,14 +47,15 @@ def _series(runs: Any, x: str, y: str, hue: str | None) -> dict[Any, list[tuple]
     out = {}
     for level, by_x in groups.items():
         points = []
-        for xv in sorted(by_x, key=_order):
+        for xv in sorted(by_x, key=value_order):
             v = np.array(by_x[xv])
             points.append((xv, float(v.mean()), float(v.std()), int(v.size)))
         out[level] = points
     return out
 
 
-def _order(value: Any) -> tuple:
+def value_order(value: Any) -> tuple:
+    """Sort key of an axis value: numbers ascending before names (tables and plots agree)."""
     return (0, float(value), "") if isinstance(value, (int, float)) else (1, 0.0, str(value))
 
 
@@ -75,7 +76,7 @@ def plot(runs: Any, x: str, metric: str, hue: str | None, out: str | Path, *,
     series = _series(runs, x, y, hue)
     fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
     numeric = all(isinstance(p[0], (int, float)) for pts in series.values() for p in pts)
-    for level, points in sorted(series.items(), key=lambda kv: _order(kv[0])):
+    for level, points in sorted(series.items(), key=lambda kv: value_order(kv[0])):
         xs = [p[0] for p in points] if numeric else [str(p[0]) for p in points]
         mean = np.array([p[1] for p in points])
         std = np.array([p[2] for p in points])

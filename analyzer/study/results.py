@@ -133,7 +133,7 @@ def collate(folder: Any, runs: list[Any], axes: list[Any]) -> tuple[pa.Table, pa
         if axis.cases:
             for path in axis.paths:
                 columns[path] = [r.values.get(path) for r, _ in rows]
-    for key in ("status", "wall_s", "ticks", "error", "stderr_tail"):
+    for key in ("status", "wall_s", "setup_s", "ticks", "error", "stderr_tail"):
         columns[key] = [res.get(key) for _, res in rows]
     names = list(dict.fromkeys(k for _, res in rows for k in (res.get("summary") or {})))
     for name in names:

@@ -1,0 +1,81 @@
+"""Compiled (numba) passes behind the per-tick metrics that run every tick of every run.
+
+At the default scenario's 11 agents, a metric made of ten small numpy calls spends its time in
+the calls, not the arithmetic: the spatial occupancy and the range ratio were the two largest
+parts of a study run's analyzer work. Each kernel here is one pass over the agents doing the
+same IEEE operations in the same order as the numpy expressions it replaces (documented beside
+each), so the values are the same to the last bit; ``tests/test_metrics_functions.py`` checks
+them against the numpy forms. ``cache=True``: compiled once per machine, like the world's
+kernels (read-only frame arrays compile as their own signature, also cached).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True, nogil=True)
+def grid_counts(points: np.ndarray, origin: np.ndarray, size: np.ndarray, cells: np.ndarray,
+                alive: np.ndarray) -> np.ndarray:
+    """Occupancy (prod(cells),) of the grid by ``points[alive]`` (K, >= D); D = len(cells).
+
+    Per axis ``floor((p - origin) / size * cells)`` clamped to ``0 .. cells - 1``, flattened in
+    C order (numpy's ``ravel_multi_index``).
+    """
+    d = cells.size
+    total = 1
+    for k in range(d):
+        total *= cells[k]
+    counts = np.zeros(total, np.int64)
+    for i in range(points.shape[0]):
+        if not alive[i]:
+            continue
+        flat = 0
+        for k in range(d):
+            c = cells[k]
+            j = int(math.floor((points[i, k] - origin[k]) / size[k] * c))
+            j = 0 if j < 0 else (c - 1 if j > c - 1 else j)
+            flat = flat * c + j
+        counts[flat] += 1
+    return counts
+
+
+@numba.njit(cache=True, nogil=True)
+def nearest_ratios(pos: np.ndarray, alive: np.ndarray, followers: np.ndarray,
+                   leaders: np.ndarray, specified: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each follower's distance to its nearest alive leader, and that over its range.
+
+    ``(ratios (F,), dist (F,))``: NaN and inf for a follower that is dead, has no finite range,
+    or has no alive leader. The squared distance sums x, y, z in that order (numpy's sum over
+    the last axis of three), the first leader of least squared distance wins (``argmin``), and
+    the distance is its square root, so both equal ``functions.nearest`` and
+    ``functions.range_ratios``.
+    """
+    nf = followers.size
+    ratios = np.full(nf, np.nan)
+    dist = np.full(nf, np.inf)
+    for k in range(nf):
+        f = followers[k]
+        r = specified[k]
+        if not alive[f] or not np.isfinite(r):
+            continue
+        best = np.inf
+        found = False
+        for m in range(leaders.size):
+            lead = leaders[m]
+            if not alive[lead]:
+                continue
+            dx = pos[f, 0] - pos[lead, 0]
+            dy = pos[f, 1] - pos[lead, 1]
+            dz = pos[f, 2] - pos[lead, 2]
+            d2 = dx * dx + dy * dy + dz * dz
+            if not found or d2 < best:
+                best = d2
+                found = True
+        if found:
+            dist[k] = math.sqrt(best)
+            ratios[k] = dist[k] / r
+    return ratios, dist
