@@ -1,8 +1,9 @@
 """The built-in metrics (docs/analyzer.md has the formulas and the ``[metrics.*]`` keys).
 
 ``alive``, ``state_entropy``, ``spatial_entropy``, ``range_ratio``, ``connectivity`` and
-``cycle``. Each is a thin class over :mod:`.functions`; per tick they do a few numpy calls over
-all agents at once.
+``cycle`` (``powered``, ``delivery``, ``coverage`` and ``reported`` are in
+:mod:`.builtin_service`, registered from here). Each is a thin class over :mod:`.functions`;
+per tick they do a few numpy calls over all agents at once.
 """
 
 from __future__ import annotations
@@ -12,8 +13,11 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from shoal.analyzer import (
+    builtin_service,  # noqa: F401  (registers its metrics)
+    kernels,
+)
 from shoal.analyzer import functions as fn
-from shoal.analyzer import kernels
 from shoal.analyzer.context import Context, ParamColumn, Setup
 from shoal.analyzer.frame import Frame
 from shoal.analyzer.metrics import Metric, Values, register
@@ -21,7 +25,7 @@ from shoal.analyzer.metrics import Metric, Values, register
 from shoal.errors import ScenarioError
 
 DEFAULT_USE = ("alive", "state_entropy", "spatial_entropy", "range_ratio", "connectivity",
-               "cycle")
+               "powered", "delivery", "cycle")
 
 
 @register

@@ -226,7 +226,7 @@ def test_unknown_keys_are_named():
         load_metrics(setup(metrics={"usee": ["alive"]}))
     with pytest.raises(ScenarioError, match="metrics.eval_interval"):
         load_metrics(setup(metrics={"eval_interval": -1}))
-    assert len(load_metrics(setup(metrics={"eval_interval": 0.5}))) == 6
+    assert len(load_metrics(setup(metrics={"eval_interval": 0.5}))) == 8
 
 
 @pytest.mark.parametrize("name", ["explorer_supporters", "oil_spill", "realtime", "reef",
@@ -254,3 +254,63 @@ def test_state_entropy_restricted_to_kinds():
     for i in range(1, 5):
         core.eval(eval_msg(i, 0, {"state": "hold"}))
     assert core.state(state(0, POS)).values["entropy.state"] == 0.0
+
+
+def battery_state(tick, pos, battery, alive=None):
+    msg = protocol.decode("state", state(tick, pos, alive))
+    msg["battery"] = np.asarray(battery, "<f8").tobytes()
+    return protocol.encode("state", msg)
+
+
+def test_powered_counts_alive_agents_with_charge_per_kind():
+    core = AnalyzerCore(setup(metrics={"use": ["powered"]}))
+    v = core.state(battery_state(0, POS, [5.0, 0.0, 3.0, 1.0, 2.0],
+                                 alive=[1, 1, 1, 0, 1])).values
+    assert v["powered.explorer"] == 1 and v["powered.supporter"] == 2  # empty, dead: not
+    assert v["powered.fraction"] == pytest.approx(3 / 5)
+    assert v["powered.battery.supporter"] == pytest.approx((0.0 + 3.0 + 2.0) / 3)
+    kinds = AnalyzerCore(setup(metrics={"use": ["powered"], "powered": {"kinds": ["supporter"]}}))
+    v = kinds.state(battery_state(0, POS, [5.0, 0.0, 3.0, 1.0, 2.0])).values
+    assert v["powered.fraction"] == pytest.approx(3 / 4) and "powered.explorer" not in v
+    with pytest.raises(ScenarioError, match="metrics.powered.kinds: no agents of kind 'node'"):
+        load_metrics(setup(metrics={"use": ["powered"], "powered": {"kinds": ["node"]}}))
+
+
+def test_delivery_ratio_over_the_window_and_totals_over_the_run():
+    core = AnalyzerCore(setup(metrics={"use": ["delivery"], "delivery": {"window": 0.05}}))
+    v = core.state(state(0, POS)).values
+    assert v["delivery.ratio"] is None and v["delivery.decided"] == 0
+    core.links(links_msg(0, [0, 0, 0, 0], [1, 2, 3, 4], [1, 1, 0, 0]))
+    v = core.state(state(1, POS)).values
+    assert v["delivery.ratio"] == 0.5 and v["delivery.delivered"] == 2
+    core.links(links_msg(1, [1], [2], [1]))
+    v = core.state(state(2, POS)).values
+    assert v["delivery.ratio"] == pytest.approx(3 / 5) and v["delivery.decided"] == 5
+    for tick in range(3, 12):  # the window (5 ticks) forgets them, the totals do not
+        v = core.state(state(tick, POS)).values
+    assert v["delivery.ratio"] is None and v["delivery.delivered"] == 3
+
+
+def test_coverage_is_the_area_fraction_within_radius():
+    one = [[50.0, 50.0, -10.0]]
+    core = AnalyzerCore(Setup(sim="t", agent_kinds=("explorer",), agent_params=({},),
+                              size=(100.0, 100.0), depth=40.0,
+                              metrics={"use": ["coverage"],
+                                       "coverage": {"radius": 20.0, "samples": [200, 200]}}))
+    v = core.state(state(0, one, kind=[0])).values
+    assert v["coverage"] == pytest.approx(math.pi * 20.0**2 / 100.0**2, rel=0.01)
+    v = core.state(state(1, one, alive=[0], kind=[0])).values
+    assert v["coverage"] == 0.0
+
+
+def test_reported_sums_each_kinds_latest_numbers():
+    core = AnalyzerCore(setup(metrics={"use": ["reported"],
+                                       "reported": {"params": ["received"]}}))
+    assert core.state(state(0, POS)).values["reported.received.supporter"] is None
+    core.eval(eval_msg(1, 0, {"received": 3}))
+    core.eval(eval_msg(2, 0, {"received": 4.5}))
+    core.eval(eval_msg(0, 0, {"received": "many"}))  # not a number: not added
+    v = core.state(state(1, POS)).values
+    assert v["reported.received.supporter"] == 7.5 and v["reported.received.explorer"] is None
+    with pytest.raises(ScenarioError, match="metrics.reported.params"):
+        load_metrics(setup(metrics={"use": ["reported"]}))
