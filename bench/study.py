@@ -60,7 +60,7 @@ def print_results(runs) -> None:
     from shoal.analyzer.study.report import groups, markdown_table
 
     print("\nresults (mean ± std over the repeats that finished; paste into docs/figure3.md):\n")
-    print(markdown_table(runs, [RANGE, "behaviour"], COLUMNS))
+    print(markdown_table(runs, [RANGE, "behaviour"], COLUMNS, headers={RANGE: "range (m)"}))
     means: dict[str, list[list[float]]] = {}
     for (_, behaviour), rows in groups(runs, [RANGE, "behaviour"]).items():
         per_range = [sum(r[m] for r in rows) / len(rows) if all(r[m] is not None for r in rows)

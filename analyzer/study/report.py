@@ -44,10 +44,13 @@ def cell(values: Sequence[float | None], digits: int = 2) -> str:
 
 
 def markdown_table(runs: Any, by: Sequence[str], metrics: Sequence[tuple[str, str]],
-                   digits: int = 2) -> str:
-    """Rows of ``by`` values; a ``runs`` column, then one column per ``(label, metric)``."""
+                   digits: int = 2, headers: dict[str, str] | None = None) -> str:
+    """Rows of ``by`` values; a ``runs`` column, then one column per ``(label, metric)``.
+
+    ``headers`` renames ``by`` columns in the header row (e.g. a path to "range (m)").
+    """
     columns = [(label, column_for(runs.column_names, metric)) for label, metric in metrics]
-    head = [*by, "runs", *(label for label, _ in columns)]
+    head = [*((headers or {}).get(p, p) for p in by), "runs", *(label for label, _ in columns)]
     align = ["---:" if _numeric(runs, p) else "---" for p in by] + ["---:"] * (1 + len(columns))
     lines = ["| " + " | ".join(head) + " |", "| " + " | ".join(align) + " |"]
     for key, rows in groups(runs, by).items():
