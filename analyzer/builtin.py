@@ -24,8 +24,8 @@ from shoal.analyzer.metrics import Metric, Values, register
 
 from shoal.errors import ScenarioError
 
-DEFAULT_USE = ("alive", "state_entropy", "spatial_entropy", "range_ratio", "connectivity",
-               "powered", "delivery", "cycle")
+DEFAULT_USE = ("alive", "state_entropy", "spatial_entropy", "range_ratio", "bearing_spread",
+               "connectivity", "powered", "delivery", "cycle")
 
 
 @register

@@ -1,10 +1,11 @@
-"""Built-in metrics of the service a network gives: power, delivery, coverage, reported counts.
+"""Built-in metrics of what a swarm delivers: power, delivery, coverage, reports, spread.
 
 The degradation and symbiosis studies (docs/degradation.md, docs/symbiosis.md) ask how long the
 nodes stay powered, how much of what is sent arrives, and how much of the seabed the swarm still
 watches. ``powered`` and ``delivery`` are on by default (a few numpy calls a tick); ``coverage``
 (a grid of sample points against every agent) and ``reported`` (needs the names of what to
-add up) are named in ``[metrics] use``. docs/analyzer.md has the formulas and keys.
+add up) are named in ``[metrics] use``; ``bearing_spread`` (Figure 3's "spreads the team") is
+on by default. docs/analyzer.md has the formulas and keys.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from shoal.analyzer import functions as fn
 from shoal.analyzer.context import Context, Setup
 from shoal.analyzer.frame import Frame
 from shoal.analyzer.metrics import Metric, Values, register
@@ -191,3 +193,43 @@ class Reported(Metric):
                     value = float(numbers.sum()) if numbers.size else None
                 values[f"reported.{param}.{kind}"] = value
         return values
+
+
+@register
+class BearingSpread(Metric):
+    """How evenly the followers surround their leader: the paper's "equidistant spatial spread".
+
+    ``bearing_spread``: the entropy (bits) of the alive followers' horizontal bearings from
+    their nearest alive leader in ``sectors`` equal sectors (default 8), and
+    ``bearing_spread.normalised``: that divided by ``log2(min(followers, sectors))`` (1: as
+    evenly round the leader as their number allows; 0: all on one side). Where
+    ``spatial_entropy`` counts the team over the whole world's cells, this looks at the sphere
+    round the Explorer that sphere tracing (rule iii) is meant to fill. Undefined without an
+    alive leader or with fewer than two alive followers.
+    """
+
+    name = "bearing_spread"
+    keys = ("leader", "follower", "sectors")
+
+    def __init__(self, config: Mapping[str, Any], setup: Setup, *, where: str = "metrics") -> None:
+        super().__init__(config, setup, where=where)
+        self.leaders = setup.ids_of_kind(self.option("leader", "explorer", str))
+        self.followers = setup.ids_of_kind(self.option("follower", "supporter", str))
+        self.sectors = self.option("sectors", 8, int)
+        if self.sectors < 2:
+            raise ScenarioError(f"{where}.sectors", "expected an integer >= 2")
+
+    def update(self, frame: Frame, ctx: Context) -> Values:
+        lead = self.leaders[self.leaders < frame.n]
+        f = self.followers[self.followers < frame.n]
+        lead, f = lead[frame.alive[lead]], f[frame.alive[f]]
+        if not lead.size or f.size < 2:
+            return {"bearing_spread": None, "bearing_spread.normalised": None}
+        j, _ = fn.nearest(frame.pos[f], frame.pos[lead])
+        d = frame.pos[f, :2] - frame.pos[lead[j], :2]
+        angle = np.arctan2(d[:, 1], d[:, 0])  # -pi .. pi
+        sector = np.floor((angle + np.pi) / (2.0 * np.pi) * self.sectors).astype(np.int64)
+        np.clip(sector, 0, self.sectors - 1, out=sector)
+        h = fn.shannon_entropy(np.bincount(sector, minlength=self.sectors))
+        return {"bearing_spread": h,
+                "bearing_spread.normalised": h / np.log2(min(f.size, self.sectors))}

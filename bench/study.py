@@ -7,8 +7,8 @@ Baseline, measured in the same run: one bus run (a real `shoal run`) of the same
 length, and one bus run of a single tick (its start-up). The study runs with the study file's
 engine (in-process) and jobs; its figures are printed beside the baseline's, with the ratio, the
 load average before and after (a loaded machine's figures are marked as such), and then the
-results table (range x behaviour: runs, team ratio, closest Supporter's ratio, spatial entropy)
-that docs/figure3.md shows.
+results table (range x behaviour: runs, team ratio, closest Supporter's ratio, spatial entropy,
+bearing spread round the Explorer) that docs/figure3.md shows.
 """
 
 from __future__ import annotations
@@ -32,8 +32,8 @@ STUDY = Path(__file__).resolve().parents[1] / "scenarios" / "studies" / "figure3
 RANGE = "agents.supporter.params.range"
 SUMMARIES = [("team ratio", "range_ratio.mean:mean"),
              ("closest Supporter's ratio", "range_ratio.closest:mean"),
-             ("spatial entropy, normalised", "spatial_entropy.normalised:mean")]
-COLUMNS = [(label, metric) for label, metric in SUMMARIES]
+             ("spatial entropy, normalised", "spatial_entropy.normalised:mean"),
+             ("bearing spread, normalised", "bearing_spread.normalised:mean")]
 
 
 def bus_run(duration: float, seed: int, folder: Path) -> tuple[float, int]:
@@ -56,20 +56,24 @@ def _load(avg: tuple[float, float, float]) -> str:
 
 
 def print_results(runs) -> None:
-    """docs/figure3.md's table and per-behaviour averages, from every finished run."""
+    """docs/figure3.md's table and per-behaviour averages, from every finished run.
+
+    A study that ran before a metric existed has no column for it: that column is left out.
+    """
     from shoal.analyzer.study.report import groups, markdown_table
 
     print("\nresults (mean ± std over the repeats that finished; paste into docs/figure3.md):\n")
-    print(markdown_table(runs, [RANGE, "behaviour"], COLUMNS, headers={RANGE: "range (m)"}))
+    summaries = [(label, m) for label, m in SUMMARIES if m in runs.column_names]
+    print(markdown_table(runs, [RANGE, "behaviour"], summaries, headers={RANGE: "range (m)"}))
     means: dict[str, list[list[float]]] = {}
     for (_, behaviour), rows in groups(runs, [RANGE, "behaviour"]).items():
         per_range = [sum(r[m] for r in rows) / len(rows) if all(r[m] is not None for r in rows)
-                     else None for _, m in SUMMARIES]
+                     else None for _, m in summaries]
         means.setdefault(behaviour, []).append(per_range)
     print("\naveraged over the ranges (one mean per range first):")
     for behaviour, per_range in means.items():
         cells = []
-        for k, (label, _) in enumerate(SUMMARIES):
+        for k, (label, _) in enumerate(summaries):
             values = [v[k] for v in per_range if v[k] is not None]
             cells.append(f"{label} {sum(values) / len(values):.2f}" if values else f"{label} —")
         print(f"  {behaviour}: " + ", ".join(cells))

@@ -23,7 +23,7 @@ def test_the_metrics_table_example_loads_every_metric():
     setup = dataclasses.replace(Setup.from_scenario(load(None)), metrics=table)
     names = [m.name for m in load_metrics(setup)]
     assert names == ["alive", "state_entropy", "spatial_entropy", "range_ratio",
-                     "connectivity", "powered", "delivery", "cycle"]
+                     "bearing_spread", "connectivity", "powered", "delivery", "cycle"]
 
 
 def test_the_custom_metric_example_runs():

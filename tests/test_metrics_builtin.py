@@ -226,7 +226,7 @@ def test_unknown_keys_are_named():
         load_metrics(setup(metrics={"usee": ["alive"]}))
     with pytest.raises(ScenarioError, match="metrics.eval_interval"):
         load_metrics(setup(metrics={"eval_interval": -1}))
-    assert len(load_metrics(setup(metrics={"eval_interval": 0.5}))) == 8
+    assert len(load_metrics(setup(metrics={"eval_interval": 0.5}))) == 9
 
 
 @pytest.mark.parametrize("name", ["explorer_supporters", "oil_spill", "realtime", "reef",
@@ -314,3 +314,17 @@ def test_reported_sums_each_kinds_latest_numbers():
     assert v["reported.received.supporter"] == 7.5 and v["reported.received.explorer"] is None
     with pytest.raises(ScenarioError, match="metrics.reported.params"):
         load_metrics(setup(metrics={"use": ["reported"]}))
+
+
+def test_bearing_spread_counts_sectors_round_the_leader():
+    core = AnalyzerCore(setup(n_sup=4, metrics={"use": ["bearing_spread"]}))
+    ring = [[50.0, 50.0, -10.0], [60.0, 50.0, -10.0], [50.0, 61.0, -10.0], [39.0, 50.0, -12.0],
+            [50.0, 40.0, -5.0]]  # east, north, west, south: four of eight sectors
+    v = core.state(state(0, ring)).values
+    assert v["bearing_spread"] == pytest.approx(2.0)
+    assert v["bearing_spread.normalised"] == pytest.approx(1.0)  # 4 followers, 4 sectors
+    one_side = [[50.0, 50.0, -10.0]] + [[60.0, 50.0 + 0.1 * k, -10.0] for k in range(4)]
+    v = core.state(state(1, one_side)).values
+    assert v["bearing_spread"] == 0.0
+    v = core.state(state(2, ring, alive=[0, 1, 1, 1, 1])).values  # no leader alive
+    assert v["bearing_spread"] is None
