@@ -24,7 +24,7 @@ RANGES = [8.0, 12.0]
 GRID = ["--grid", "agents.supporter.params.range=8.0,12.0",
         "--grid", "agents.supporter.params.variant=basic,sphere"]
 FIXED = ["--set", "simulation.duration=8", "--set", "metrics.range_ratio.after=4"]
-VOLATILE = ("wall_s", "cycle.")  # wall-clock figures: not part of a run's outcome
+VOLATILE = ("wall_s", "setup_s", "cycle.")  # wall-clock figures: not part of a run's outcome
 
 
 def sweep(out: Path, *extra: str, check: bool = True, env=None) -> subprocess.CompletedProcess:
