@@ -63,7 +63,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                     "tables are collated first from the runs finished so far (a study still "
                     "running, or stopped, can be plotted).")
     q.add_argument("study", help="the study folder")
-    q.add_argument("--x", required=True, metavar="PATH", help="the axis for x")
+    q.add_argument("--x", required=True, metavar="PATH", help="the axis for x, or 'time': "
+                   "the per-tick METRIC over simulated time, a line per --hue value")
     q.add_argument("--y", required=True, metavar="METRIC", help="the summary for y")
     q.add_argument("--hue", default=None, metavar="PATH", help="one line per value of this axis")
     q.add_argument("--out", default=None, metavar="FILE.png",
@@ -233,13 +234,16 @@ def _run_evolve(args: argparse.Namespace) -> int:
 
 
 def _run_plot(args: argparse.Namespace) -> int:
-    from shoal.analyzer.study.plots import plot
+    from shoal.analyzer.study.plots import plot, plot_time
     from shoal.analyzer.study.results import refresh
 
     try:
-        runs, _ = refresh(args.study)  # what has finished so far, even mid-study
+        runs, ticks = refresh(args.study)  # what has finished so far, even mid-study
         out = args.out or str(Path(args.study) / f"{args.y}-vs-{args.x}.png".replace(":", "_"))
-        path = plot(runs, args.x, args.y, args.hue, out)
+        if args.x == "time":
+            path = plot_time(ticks, args.y, args.hue, out)
+        else:
+            path = plot(runs, args.x, args.y, args.hue, out)
     except (ShoalError, FileNotFoundError) as exc:
         print(f"shoal plot: {exc}", file=sys.stderr)
         return 2

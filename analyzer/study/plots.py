@@ -122,3 +122,52 @@ def default_plots(root: Path, runs: Any, design: Any) -> list[Path]:
         ref = 1.0 if metric.startswith("range_ratio") else None
         made.append(plot(runs, x, metric, hue, root / f"{metric}.png", reference=ref))
     return made
+
+
+def plot_time(ticks: Any, metric: str, hue: str | None, out: str | Path, *,
+              title: str | None = None) -> Path:
+    """Draw ``metric`` over simulated time from the tidy tick table (``--x time``).
+
+    One line per ``hue`` level: the mean over that level's runs at each logged time, with a
+    band of ± one standard deviation.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data = ticks.to_pydict() if ticks.num_rows else {}
+    known = sorted(set(data.get("metric", [])))
+    if metric not in known:
+        raise ShoalError(f"--y {metric}: not a per-tick metric of this study (--x time reads "
+                         f"the tick table); metrics: {', '.join(known[:40])}")
+    if hue is not None and hue not in data:
+        raise ShoalError(f"--hue {hue}: not an axis of this study")
+    groups: dict[Any, dict[float, list[float]]] = {}
+    runs: dict[Any, set] = {}
+    for k, name in enumerate(data["metric"]):
+        value = data["value"][k]
+        if name != metric or value is None or not math.isfinite(value):
+            continue
+        level = data[hue][k] if hue else None
+        groups.setdefault(level, {}).setdefault(round(data["time"][k], 6), []).append(value)
+        runs.setdefault(level, set()).add(data["run"][k])
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
+    for level in sorted(groups, key=value_order):
+        times = sorted(groups[level])
+        mean = np.array([np.mean(groups[level][t]) for t in times])
+        std = np.array([np.std(groups[level][t]) for t in times])
+        label = None if hue is None else f"{hue} = {level} ({len(runs[level])} runs)"
+        (line,) = ax.plot(times, mean, label=label)
+        ax.fill_between(times, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+    ax.set_xlabel("simulated time (s)")
+    ax.set_ylabel(metric)
+    ax.set_title(title or f"{metric} over time (mean ± std over runs)", fontsize=10)
+    if hue is not None:
+        ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = Path(out)
+    fig.savefig(path)
+    plt.close(fig)
+    return path

@@ -49,11 +49,12 @@ def markdown_table(runs: Any, by: Sequence[str], metrics: Sequence[tuple[str, st
 
     ``headers`` renames ``by`` columns in the header row (e.g. a path to "range (m)").
     """
+    rows_by = groups(runs, by)  # names an unknown --by column first
     columns = [(label, column_for(runs.column_names, metric)) for label, metric in metrics]
     head = [*((headers or {}).get(p, p) for p in by), "runs", *(label for label, _ in columns)]
     align = ["---:" if _numeric(runs, p) else "---" for p in by] + ["---:"] * (1 + len(columns))
     lines = ["| " + " | ".join(head) + " |", "| " + " | ".join(align) + " |"]
-    for key, rows in groups(runs, by).items():
+    for key, rows in rows_by.items():
         cells = [_fmt(v) for v in key] + [str(len(rows))]
         cells += [cell([r[c] for r in rows], digits) for _, c in columns]
         lines.append("| " + " | ".join(cells) + " |")
