@@ -180,11 +180,15 @@ class SpatialEntropy(Metric):
         self.size = np.array([*setup.size, setup.depth])
         self.total = int(np.prod(self.cells))
         self._cells = np.array(self.cells, dtype=np.int64)
+        self._last: tuple[bytes, float] = (b"", 0.0)  # occupancy counts -> their entropy
 
     def update(self, frame: Frame, ctx: Context) -> Values:
         # kernels.grid_counts is fn.grid_counts of the alive agents in one compiled pass
         counts = kernels.grid_counts(frame.pos, self.origin, self.size, self._cells, frame.alive)
-        h = fn.shannon_entropy(counts)
+        key = counts.tobytes()  # the team changes cells far less often than every tick
+        if key != self._last[0]:
+            self._last = (key, fn.shannon_entropy(counts))
+        h = self._last[1]
         k = min(int(np.count_nonzero(frame.alive)), self.total)
         return {"spatial_entropy": h,
                 "spatial_entropy.normalised": h / np.log2(k) if k > 1 else None}
@@ -275,7 +279,11 @@ class Connectivity(Metric):
 
     def update(self, frame: Frame, ctx: Context) -> Values:
         src, dst = ctx.links_since(frame.time - self.window)
-        count, largest = fn.connectivity(frame.n, src, dst, frame.alive)
+        if src.size:
+            count, largest = fn.connectivity(frame.n, src, dst, frame.alive)
+        else:  # no edges: every alive agent is its own component (fn.connectivity's answer)
+            count = int(np.count_nonzero(frame.alive))
+            largest = 1.0 / count if count else 0.0
         pairs = 0
         if src.size:
             a, b = np.minimum(src, dst).astype(np.int64), np.maximum(src, dst).astype(np.int64)

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 from shoal.analyzer import functions as fn
+from shoal.analyzer import kernels
 from shoal.analyzer.context import Context, Setup
 from shoal.analyzer.frame import Frame
 from shoal.analyzer.metrics import Metric, Values, register
@@ -62,7 +63,8 @@ class Powered(Metric):
         values: Values = {}
         count = 0
         for kind, ids in self.members.items():
-            ids = ids[ids < frame.n]
+            if ids.size and ids[-1] >= frame.n:
+                ids = ids[ids < frame.n]
             k = int(np.count_nonzero(powered[ids]))
             count += k
             values[f"powered.{kind}"] = float(k)
@@ -218,18 +220,20 @@ class BearingSpread(Metric):
         self.sectors = self.option("sectors", 8, int)
         if self.sectors < 2:
             raise ScenarioError(f"{where}.sectors", "expected an integer >= 2")
+        self._last: tuple[bytes, Values] = (b"", {})
 
     def update(self, frame: Frame, ctx: Context) -> Values:
         lead = self.leaders[self.leaders < frame.n]
         f = self.followers[self.followers < frame.n]
-        lead, f = lead[frame.alive[lead]], f[frame.alive[f]]
-        if not lead.size or f.size < 2:
-            return {"bearing_spread": None, "bearing_spread.normalised": None}
-        j, _ = fn.nearest(frame.pos[f], frame.pos[lead])
-        d = frame.pos[f, :2] - frame.pos[lead[j], :2]
-        angle = np.arctan2(d[:, 1], d[:, 0])  # -pi .. pi
-        sector = np.floor((angle + np.pi) / (2.0 * np.pi) * self.sectors).astype(np.int64)
-        np.clip(sector, 0, self.sectors - 1, out=sector)
-        h = fn.shannon_entropy(np.bincount(sector, minlength=self.sectors))
-        return {"bearing_spread": h,
-                "bearing_spread.normalised": h / np.log2(min(f.size, self.sectors))}
+        counts = kernels.bearing_counts(frame.pos, frame.alive, f, lead, self.sectors)
+        key = counts.tobytes()  # the same sectors as last tick: the same values
+        if key != self._last[0]:
+            k = int(counts.sum())
+            if k < 2:
+                values: Values = {"bearing_spread": None, "bearing_spread.normalised": None}
+            else:
+                h = fn.shannon_entropy(counts)
+                values = {"bearing_spread": h,
+                          "bearing_spread.normalised": h / np.log2(min(k, self.sectors))}
+            self._last = (key, values)
+        return dict(self._last[1])

@@ -5,8 +5,9 @@ the calls, not the arithmetic: the spatial occupancy and the range ratio were th
 parts of a study run's analyzer work. Each kernel here is one pass over the agents doing the
 same IEEE operations in the same order as the numpy expressions it replaces (documented beside
 each), so the values are the same to the last bit; ``tests/test_metrics_functions.py`` checks
-them against the numpy forms. ``cache=True``: compiled once per machine, like the world's
-kernels (read-only frame arrays compile as their own signature, also cached).
+them against the numpy forms (``bearing_counts`` has none: it was born a kernel).
+``cache=True``: compiled once per machine, like the world's kernels (read-only frame arrays
+compile as their own signature, also cached).
 """
 
 from __future__ import annotations
@@ -79,3 +80,38 @@ def nearest_ratios(pos: np.ndarray, alive: np.ndarray, followers: np.ndarray,
             dist[k] = math.sqrt(best)
             ratios[k] = dist[k] / r
     return ratios, dist
+
+
+@numba.njit(cache=True, nogil=True)
+def bearing_counts(pos: np.ndarray, alive: np.ndarray, followers: np.ndarray,
+                   leaders: np.ndarray, sectors: int) -> np.ndarray:
+    """Alive followers per sector (sectors,) of their bearing from the nearest alive leader.
+
+    The nearest by 3-D distance (first of equals, as above); the horizontal bearing's sector is
+    ``floor((atan2(dy, dx) + pi) / (2 pi) x sectors)``, the last one also holding pi. All zero
+    without an alive leader.
+    """
+    counts = np.zeros(sectors, np.int64)
+    for k in range(followers.size):
+        f = followers[k]
+        if not alive[f]:
+            continue
+        best = np.inf
+        near = -1
+        for m in range(leaders.size):
+            lead = leaders[m]
+            if not alive[lead]:
+                continue
+            dx = pos[f, 0] - pos[lead, 0]
+            dy = pos[f, 1] - pos[lead, 1]
+            dz = pos[f, 2] - pos[lead, 2]
+            d2 = dx * dx + dy * dy + dz * dz
+            if near < 0 or d2 < best:
+                best = d2
+                near = lead
+        if near < 0:
+            continue
+        angle = math.atan2(pos[f, 1] - pos[near, 1], pos[f, 0] - pos[near, 0])
+        s = int(math.floor((angle + math.pi) / (2.0 * math.pi) * sectors))
+        counts[s if s < sectors else sectors - 1] += 1
+    return counts
