@@ -85,6 +85,9 @@ class _Stream:
         for name in names:
             field = self.schema.field(name)
             chunks = [p[name] for p in self.parts]
+            if len(chunks) == 1 and isinstance(chunks[0], pa.DictionaryArray):
+                arrays.append(chunks[0].cast(field.type))
+                continue
             if all(isinstance(c, np.ndarray) for c in chunks):
                 arrays.append(pa.array(np.concatenate(chunks), type=field.type))
                 continue
@@ -125,25 +128,58 @@ class RunLog:
         self.flush_every = float(flush_every)
         self.last_flush = wallclock.monotonic()
         self.ticks = 0
+        self._ticks: list[tuple[Frame, list[str], list[float | None]]] = []
+        self._names: list[str] = []
 
     def append(self, frame: Frame, values: Mapping[str, float | None]) -> None:
-        """One tick: every agent's row and every metric's row (flushes when one is due)."""
-        n = frame.n
-        self.state.add({
-            "tick": np.full(n, frame.tick, dtype=np.int64),
-            "time": np.full(n, frame.time),
-            "id": np.arange(n, dtype=np.int32), "kind": frame.kind,
-            "x": frame.pos[:, 0], "y": frame.pos[:, 1], "z": frame.pos[:, 2],
-            "vx": frame.vel[:, 0], "vy": frame.vel[:, 1], "vz": frame.vel[:, 2],
-            "heading": frame.heading, "battery": frame.battery,
-            "alive": frame.alive, "emitting": frame.emitting,
-        })
+        """One tick: every agent's row and every metric's row (flushes when one is due).
+
+        The tick is only kept (its frame's arrays are read-only views of one state message) and
+        turned into rows at the flush, all ticks at once: a few numpy calls per column per
+        flush instead of per tick.
+        """
         names = list(values)
-        self.metrics.add({"tick": np.full(len(names), frame.tick, dtype=np.int64),
-                          "time": np.full(len(names), frame.time), "name": names,
-                          "value": list(values.values())})
+        if names == self._names:
+            names = self._names  # the same list object: the flush encodes it once
+        else:
+            self._names = names
+        self._ticks.append((frame, names, list(values.values())))
         self.ticks += 1
         self.maybe_flush()
+
+    def _rows(self) -> None:
+        """The kept ticks as one chunk of state rows and one of metric rows."""
+        ticks, self._ticks = self._ticks, []
+        if not ticks:
+            return
+        frames = [t[0] for t in ticks]
+        ns = np.array([f.n for f in frames], dtype=np.int64)
+        pos = np.concatenate([f.pos for f in frames])
+        vel = np.concatenate([f.vel for f in frames])
+        self.state.add({
+            "tick": np.repeat(np.array([f.tick for f in frames], dtype=np.int64), ns),
+            "time": np.repeat(np.array([f.time for f in frames], dtype=np.float64), ns),
+            "id": np.concatenate([np.arange(n, dtype=np.int32) for n in ns.tolist()]),
+            "kind": np.concatenate([f.kind for f in frames]),
+            "x": pos[:, 0].copy(), "y": pos[:, 1].copy(), "z": pos[:, 2].copy(),
+            "vx": vel[:, 0].copy(), "vy": vel[:, 1].copy(), "vz": vel[:, 2].copy(),
+            "heading": np.concatenate([f.heading for f in frames]),
+            "battery": np.concatenate([f.battery for f in frames]),
+            "alive": np.concatenate([f.alive for f in frames]),
+            "emitting": np.concatenate([f.emitting for f in frames]),
+        })
+        ks = np.array([len(t[1]) for t in ticks], dtype=np.int64)
+        first = ticks[0][1]
+        if all(t[1] is first for t in ticks):  # one set of names: indices into it
+            names: Any = pa.DictionaryArray.from_arrays(
+                pa.array(np.tile(np.arange(len(first), dtype=np.int32), len(ticks))),
+                pa.array(first, type=pa.string()))
+        else:
+            names = [name for t in ticks for name in t[1]]
+        self.metrics.add({
+            "tick": np.repeat(np.array([f.tick for f in frames], dtype=np.int64), ks),
+            "time": np.repeat(np.array([f.time for f in frames], dtype=np.float64), ks),
+            "name": names, "value": [v for t in ticks for v in t[2]]})
 
     def append_events(self, tick: int, time: float, events: Sequence[Mapping[str, Any]]) -> None:
         if not events:
@@ -162,11 +198,13 @@ class RunLog:
         return True
 
     def flush(self, now: float | None = None) -> None:
+        self._rows()
         for stream in (self.state, self.metrics, self.events):
             stream.flush()
         self.last_flush = wallclock.monotonic() if now is None else now
 
     def close(self) -> None:
+        self._rows()
         for stream in (self.state, self.metrics, self.events):
             stream.close()
 
