@@ -71,7 +71,7 @@ def rx(sim: str, agent_id: int) -> str:
 
 
 def eval_(sim: str, agent_id: int) -> str:
-    """``eval/<id>`` (named ``eval_`` to leave the builtin alone; also exported as ``eval``)."""
+    """``eval/<id>`` (named ``eval_`` to leave the builtin alone)."""
     return _agent(sim, "eval", agent_id)
 
 
@@ -186,5 +186,3 @@ def id_or_none(key: object, stream: str | None = None) -> int | None:
     except ProtocolError:
         return None
 
-
-globals()["eval"] = eval_  # keys.eval(sim, id), like the other stream names

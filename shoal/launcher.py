@@ -36,7 +36,6 @@ lines of its stderr), 2 for bad input, 130 when interrupted. docs/runtime.md has
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import signal
 import sys
@@ -70,18 +69,9 @@ from shoal.signals import on_stop_signals
 PYTHON_SHOAL = [sys.executable, "-P", "-m", "shoal.cli"]
 """How children are started: ``-P`` keeps the working directory off their ``sys.path``."""
 _unpackb = msgpack.unpackb
-OPTIONAL = {"router": ("shoal.router.process", "channel"),
-            "analyzer": ("shoal.analyzer.process", None)}
-"""Optional components: the module that must exist and the scenario table that asks for it
-(None: always, when the module exists)."""
-
-
-def module_present(name: str) -> bool:
-    """Whether ``name`` can be imported (its parent packages are imported to find out)."""
-    try:
-        return importlib.util.find_spec(name) is not None
-    except (ImportError, ValueError):
-        return False
+OPTIONAL = {"router": "channel", "analyzer": None}
+"""Components a run may leave out (``--no-router``, ``--no-analyzer``): the scenario table that
+asks for each (None: always)."""
 
 
 def world_listen(options: net.NetworkOptions) -> list[str]:
@@ -109,8 +99,8 @@ def plan(scenario: Any, scenario_arg: str, sim: str, opts: RunOptions, endpoint:
     child_net = replace(network, sim=sim, listen=(), connect=(endpoint, *network.connect))
     components = []
     raw: Mapping[str, Any] = scenario.raw
-    for name, (module, table) in OPTIONAL.items():
-        if getattr(opts, name) and (table is None or table in raw) and module_present(module):
+    for name, table in OPTIONAL.items():
+        if getattr(opts, name) and (table is None or table in raw):
             argv = [*PYTHON_SHOAL, name, scenario_arg, *child_net.to_argv()]
             if opts.seed is not None:
                 argv += ["--seed", str(opts.seed)]
@@ -153,12 +143,10 @@ def plan(scenario: Any, scenario_arg: str, sim: str, opts: RunOptions, endpoint:
 
 
 def eval_interval_of(scenario: Any) -> float:
-    """``[metrics] eval_interval`` as the analyzer reads it (0.1 s without the analyzer)."""
-    if module_present("shoal.analyzer.metrics"):
-        from shoal.analyzer.metrics import eval_interval
+    """``[metrics] eval_interval`` as the analyzer reads it."""
+    from shoal.analyzer.metrics import eval_interval
 
-        return float(eval_interval(scenario.metrics))
-    return float(scenario.metrics.get("eval_interval", 0.1))
+    return float(eval_interval(scenario.metrics))
 
 
 class Launcher:

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from shoal.world.actions import ActionBuffer, ActionFields, Actions, validate_action
+from shoal.world.actions import ActionFields, Actions, validate_action
 
 
 def test_clean_action_passes_unchanged():
@@ -91,23 +91,16 @@ def test_numpy_values_are_accepted():
     assert fields == ActionFields((0.1, 0.2, 0.3), (0.5, 0.0), False, 1)
 
 
-def test_buffer_latest_wins_rejected_keeps_earlier_and_take_resets():
-    buffer = ActionBuffer(3)
-    assert buffer.put(0, {"thrust": [0.1, 0, 0]}) == []
-    assert buffer.put(0, {"thrust": [0.2, 0, 0], "emit": True}) == []
-    assert buffer.put(0, {"thrust": [math.nan, 0, 0]})[0].startswith("act.thrust[0]")
-    assert buffer.put(2, {"fins": [0.5, 0]}) == []
-    assert buffer.put(5, {})[0].startswith("agent id: no agent 5")
-    assert len(buffer) == 2
-    actions = buffer.take()
+def test_from_fields_latest_per_agent_as_arrays():
+    fields = {0: validate_action({"thrust": [0.2, 0, 0], "emit": True}, 3)[0],
+              2: validate_action({"fins": [0.5, 0]}, 3)[0]}
+    actions = Actions.from_fields(3, fields)
     np.testing.assert_array_equal(actions.present, [True, False, True])
     np.testing.assert_array_equal(actions.thrust[0], [0.2, 0, 0])
     np.testing.assert_array_equal(actions.emit_set, [True, False, False])
     np.testing.assert_array_equal(actions.emit, [True, False, False])
     np.testing.assert_array_equal(actions.fins[2], [0.5, 0])
     np.testing.assert_array_equal(actions.dock, [-1, -1, -1])
-    again = buffer.take()
-    assert not again.present.any() and len(buffer) == 0
 
 
 def test_actions_none_is_no_effect():

@@ -10,7 +10,7 @@ def test_per_agent_keys_put_the_stream_first():
     assert keys.sense("demo", 3) == "shoal/demo/sense/3"
     assert keys.act("demo", 0) == "shoal/demo/act/0"
     assert keys.alive("demo", 12) == "shoal/demo/alive/12"
-    assert keys.eval("demo", 1) == "shoal/demo/eval/1"
+    assert keys.eval_("demo", 1) == "shoal/demo/eval/1"
     assert keys.act_wildcard("demo") == "shoal/demo/act/*"
     assert keys.alive_wildcard("demo") == "shoal/demo/alive/*"
 

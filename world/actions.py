@@ -15,8 +15,9 @@ means zero thrust, centred fins, no docking. ``emit`` is a switch that keeps its
 uses. A finite value outside its range is clipped and noted; a non-finite number, a wrong type,
 a list of the wrong length or an unknown agent id rejects the whole action with the reason.
 Envelope keys added by the protocol (``v``, ``tick``, ``t``, ``id``) are ignored; other unknown
-keys are ignored with a note. :class:`ActionBuffer` collects the latest valid action per agent
-during a cycle; :meth:`ActionBuffer.take` hands them to ``step`` as :class:`Actions` arrays.
+keys are ignored with a note. The world's act intake
+(:class:`shoal.world.runtime_ingress.ActInbox`) keeps the latest valid action per agent during a
+cycle and hands them to ``step`` as :class:`Actions` arrays (:meth:`Actions.from_fields`).
 """
 
 from __future__ import annotations
@@ -161,35 +162,3 @@ def validate_action(fields: object, n_agents: int) -> tuple[ActionFields | None,
     except _Rejected as rejected:
         return None, [str(rejected)]
     return ActionFields(thrust=thrust, fins=fins, emit=emit, dock=dock), problems
-
-
-class ActionBuffer:
-    """The latest valid action of each agent during one cycle (a later one replaces it).
-
-    A rejected action leaves the agent's earlier valid action of the cycle in place.
-    """
-
-    def __init__(self, n: int) -> None:
-        self.n = int(n)
-        self._fields: dict[int, ActionFields] = {}
-
-    def put(self, agent_id: int, fields: object) -> list[str]:
-        """Validate and store ``fields`` for ``agent_id``; return the problems (empty if clean)."""
-        if (
-            isinstance(agent_id, (bool, np.bool_))
-            or not isinstance(agent_id, (int, np.integer))
-            or not 0 <= agent_id < self.n
-        ):
-            return [f"agent id: no agent {agent_id!r:.40} (ids are 0..{self.n - 1})"]
-        validated, problems = validate_action(fields, self.n)
-        if validated is not None:
-            self._fields[int(agent_id)] = validated
-        return problems
-
-    def __len__(self) -> int:
-        return len(self._fields)
-
-    def take(self) -> Actions:
-        """Return the cycle's actions as arrays and empty the buffer."""
-        fields, self._fields = self._fields, {}
-        return Actions.from_fields(self.n, fields)
