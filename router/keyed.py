@@ -31,11 +31,6 @@ from numpy.typing import ArrayLike, NDArray
 from shoal.rng import seed_sequence
 
 GOLDEN = np.uint64(0x9E3779B97F4A7C15)
-_M1 = np.uint64(0xBF58476D1CE4E5B9)
-_M2 = np.uint64(0x94D049BB133111EB)
-_S30 = np.uint64(30)
-_S27 = np.uint64(27)
-_S31 = np.uint64(31)
 _S11 = np.uint64(11)
 _TO_UNIT = 1.0 / float(1 << 53)
 
@@ -43,15 +38,6 @@ _TO_UNIT = 1.0 / float(1 << 53)
 DRAW_FADING_1 = 0
 DRAW_FADING_2 = 1
 DRAW_ERROR = 2
-
-
-def mix64_numpy(x: NDArray[np.uint64]) -> NDArray[np.uint64]:
-    """SplitMix64's finaliser: a bijective avalanche mix of 64-bit words (wrapping arithmetic)."""
-    z = np.asarray(x, dtype=np.uint64)
-    with np.errstate(over="ignore"):
-        z = (z ^ (z >> _S30)) * _M1
-        z = (z ^ (z >> _S27)) * _M2
-    return z ^ (z >> _S31)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -66,7 +52,10 @@ def _mix64_kernel(x: NDArray[np.uint64], add: np.uint64, out: NDArray[np.uint64]
 
 
 def mix64(x: NDArray[np.uint64], add: int | np.uint64 = 0) -> NDArray[np.uint64]:
-    """``mix64_numpy(x + add)`` as a compiled loop (same bits; wrapping arithmetic)."""
+    """SplitMix64's finaliser of ``x + add``: a bijective avalanche mix of 64-bit words.
+
+    Wrapping arithmetic, one compiled loop; tests/reference/keyed.py is its numpy twin.
+    """
     shape = np.shape(x)
     z = np.ascontiguousarray(x, dtype=np.uint64).reshape(-1)
     out = np.empty_like(z)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from reference.narrowing import candidates_numpy
 from shoal.world.actions import Actions
 from shoal.world.bodies import KindSpec
 from shoal.world.physics.collision import CollisionModel
@@ -243,7 +244,7 @@ def test_compiled_narrowing_equals_the_numpy_reference():
     p1 = p0 + rng.normal(0, 1, (k, 3)) * rng.choice([0.0, 0.01, 0.3, 3.0, 12.0], (k, 1))
     radius = rng.uniform(0.1, 1.0, k)
     got = narrowing.candidates(p0, p1, radius)
-    want = narrowing.candidates_numpy(p0, p1, radius)
+    want = candidates_numpy(narrowing, p0, p1, radius)
     assert 0 < want.sum() < k and np.array_equal(got, want)
     high = p0 + np.array([0.0, 0.0, 100.0])  # test 1 alone: all above the highest vertex
     assert not narrowing.candidates(high, high, radius).any()

@@ -198,7 +198,7 @@ def test_same_seed_same_run():
 
 
 def test_expanded_thrust_matches_the_body_axes_formulas():
-    from shoal.world.physics import thrust
+    from reference import thrust
 
     rng = np.random.default_rng(2)
     n = 64

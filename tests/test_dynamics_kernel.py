@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from reference.dynamics import advance_numpy
 from shoal.world.bodies import BodyModel, KindSpec
-from shoal.world.physics.dynamics import advance, advance_numpy
+from shoal.world.physics.dynamics import advance
 
 
 def bodies(n: int) -> BodyModel:
@@ -50,7 +51,8 @@ def test_compiled_advance_matches_the_vectorised_one(currents, thrusting, steeri
 
 
 def test_compiled_world_edges_match_the_vectorised_ones() -> None:
-    from shoal.world.physics.bounds import _world_edges_numpy, world_edges
+    from reference.world_edges import world_edges_numpy
+    from shoal.world.physics.bounds import world_edges
 
     rng = np.random.default_rng(3)
     pos = np.c_[rng.uniform(-2.0, 102.0, (400, 2)), rng.uniform(-30.0, -1.0, 400)]
@@ -59,7 +61,7 @@ def test_compiled_world_edges_match_the_vectorised_ones() -> None:
     bounds = (0.0, 0.0, 100.0, 100.0)
     p1, v1, p2, v2 = pos.copy(), vel.copy(), pos.copy(), vel.copy()
     moved = world_edges(p1, v1, radius, bounds)
-    expected = _world_edges_numpy(p2, v2, radius, bounds)
+    expected = world_edges_numpy(p2, v2, radius, bounds)
     assert moved.tolist() == expected.tolist() and moved.size > 10
     assert np.array_equal(p1, p2) and np.array_equal(v1, v2)
     inside = np.c_[rng.uniform(10.0, 90.0, (5, 2)), np.full(5, -5.0)]

@@ -1,6 +1,7 @@
 """The router's keyed draws: uniform, independent, and a pure function of the key."""
 
 import numpy as np
+from reference.keyed import mix64_numpy
 from scipy import stats
 from shoal.router import keyed
 
@@ -57,6 +58,6 @@ def test_seed_word_is_fixed_by_seed():
 
 def test_compiled_mix_equals_numpy_reference():
     x = np.random.default_rng(3).integers(0, 2**63, 10_000, dtype=np.uint64)
-    assert np.array_equal(keyed.mix64(x), keyed.mix64_numpy(x))
+    assert np.array_equal(keyed.mix64(x), mix64_numpy(x))
     with np.errstate(over="ignore"):
-        assert np.array_equal(keyed.mix64(x, keyed.GOLDEN), keyed.mix64_numpy(x + keyed.GOLDEN))
+        assert np.array_equal(keyed.mix64(x, keyed.GOLDEN), mix64_numpy(x + keyed.GOLDEN))

@@ -278,7 +278,8 @@ def test_gsw_sound_speed_from_the_scenario_water_column():
 
 
 def test_compiled_overlap_sums_equal_the_numpy_reference():
-    from shoal.router.intervals import overlap_sums, overlap_sums_numpy
+    from reference.intervals import overlap_sums_numpy
+    from shoal.router.intervals import overlap_sums
 
     rng = np.random.default_rng(5)
     n = 3000

@@ -5,6 +5,7 @@ from __future__ import annotations
 import gsw
 import numpy as np
 import pytest
+from reference.water import lookup_numpy
 from shoal.world.water import WaterModel, layer_shape
 
 from shoal.errors import ScenarioError
@@ -164,8 +165,8 @@ def test_compiled_lookup_equals_the_numpy_reference(name):
     rng = np.random.default_rng(7)
     z = np.concatenate([rng.uniform(-48.0, 3.0, 300),
                         [0.0, 2.0, -40.0, -40.0 - 1e-9, -39.95, -0.7, -45.0]])
-    assert np.array_equal(water._lookup(name, z), water._lookup_numpy(name, z))
+    assert np.array_equal(water._lookup(name, z), lookup_numpy(water, name, z))
     grid = rng.uniform(-45.0, 0.0, (5, 7))  # any shape
-    assert np.array_equal(water._lookup(name, grid), water._lookup_numpy(name, grid))
+    assert np.array_equal(water._lookup(name, grid), lookup_numpy(water, name, grid))
     column = rng.uniform(-45.0, 0.0, (9, 3))[:, 2]  # a strided view, as pos[:, 2] is
-    assert np.array_equal(water._lookup(name, column), water._lookup_numpy(name, column))
+    assert np.array_equal(water._lookup(name, column), lookup_numpy(water, name, column))

@@ -130,10 +130,9 @@ class WaterModel:
     def _lookup(self, name: str, z: Any) -> np.ndarray:
         """Linear interpolation in the uniform depth table (an index, not a search).
 
-        One compiled pass (:func:`_interpolate`; the numpy version of the same arithmetic,
-        :meth:`_lookup_numpy`, is what the tests compare it with): at the default scenario's
-        11 agents ~1 µs against ~8 µs for the eight numpy calls, and physics and three sensors
-        look up every tick.
+        One compiled pass (:func:`_interpolate`; the tests compare it with the numpy version of
+        the same arithmetic, ``tests/reference/water.py``): physics and three sensors look up
+        every tick, and for a few agents eight small numpy calls cost several times one pass.
         """
         z = np.ascontiguousarray(z, dtype=np.float64)  # one compiled signature
         values = self._table[name]
@@ -141,19 +140,6 @@ class WaterModel:
         if _interpolate(values, 1.0 / self.table_step, z.reshape(-1), out.reshape(-1)):
             depth = np.maximum(-z, 0.0)
             deep = depth > self._table["depth"][-1]
-            out[deep] = self.column(depth[deep])[name]
-        return out
-
-    def _lookup_numpy(self, name: str, z: Any) -> np.ndarray:
-        """:meth:`_lookup` in plain numpy (the reference the compiled pass is tested against)."""
-        depth = np.maximum(-np.asarray(z, dtype=np.float64), 0.0)
-        values = self._table[name]
-        f = depth * (1.0 / self.table_step)
-        i = np.minimum(f.astype(np.intp), values.shape[0] - 2)
-        low = values[i]
-        out = low + (values[i + 1] - low) * (f - i)
-        deep = depth > self._table["depth"][-1]
-        if np.any(deep):
             out[deep] = self.column(depth[deep])[name]
         return out
 
@@ -263,8 +249,9 @@ def _cast(table: Mapping[str, Any], key: str, *, where: str, lowest: float) -> n
 def _interpolate(values, inv_step, z, out):
     """``out[k]``: ``values`` (tabulated every ``1 / inv_step`` m) at depth ``max(-z[k], 0)``.
 
-    The arithmetic of :meth:`WaterModel._lookup_numpy` point by point. Returns True when some
-    point lies below the table's last depth: the caller computes those directly.
+    The arithmetic of the numpy reference (``tests/reference/water.py``) point by point.
+    Returns True when some point lies below the table's last depth: the caller computes those
+    directly.
     """
     last = values.shape[0] - 2
     deepest = (values.shape[0] - 1) / inv_step

@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from shoal.world.terrain.heightfield import Terrain, clamp
 
-from reference.bounds import seabed_bound
+from reference.seabed_bound import seabed_bound
 
 #: Most segments refined together (bounds the pieces held at once).
 MAX_SEGMENTS = 1 << 15

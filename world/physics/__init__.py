@@ -1,9 +1,8 @@
-"""Bodies' physics, one concern per module, all vectorised over the N agents.
+"""Bodies' physics, one concern per module, all over the N agents at once.
 
-``buoyancy`` (gravity and buoyancy), ``drag`` (quadratic drag relative to the current),
-``thrust`` (body-axis thrusters and their power), ``fins`` (turning), ``bounds`` (speed cap,
-sea surface, world edges, moorings), ``energy`` (battery drain and docking), ``narrowing``
-(which sweeps can reach the seabed), ``collision`` (sphere versus seabed mesh) and
-``dynamics`` (the integrator). ``shoal.world.step`` runs them in a fixed order; ``testing``
-builds small models for tests and benchmarks.
+``dynamics`` (the integrator: fins, buoyancy, thrust and its power, drag, speed cap, as one
+compiled pass of ``kernel``), ``bounds`` (speed cap, sea surface, world edges, moorings),
+``energy`` (battery drain and docking), ``narrowing`` (which sweeps can reach the seabed) and
+``collision`` (sphere versus seabed mesh). ``shoal.world.step`` runs them in a fixed order;
+``testing`` builds small models for tests and benchmarks.
 """

@@ -51,30 +51,12 @@ def world_edges(
         return None
     if not (pos.dtype == np.float64 and pos.flags.c_contiguous and vel.dtype == np.float64
             and vel.flags.c_contiguous):
-        return _world_edges_numpy(pos, vel, radius, bounds)
+        raise ValueError("world_edges: pos and vel must be float64 arrays in C order (they are "
+                         f"changed in place), got {pos.dtype} and {vel.dtype}")
     moved = np.empty(pos.shape[0], dtype=np.bool_)
     count = kernel.wall_bodies(pos, vel, kernel.kernel_array(radius), float(bounds[0]),
                                float(bounds[1]), float(bounds[2]), float(bounds[3]), moved)
     return np.flatnonzero(moved) if count else None
-
-
-def _world_edges_numpy(
-    pos: np.ndarray, vel: np.ndarray, radius: np.ndarray, bounds: tuple[float, float, float, float]
-) -> np.ndarray | None:
-    """:func:`world_edges` for arrays the kernel does not take (not float64 C order)."""
-    xy = pos[:, :2]
-    lo = np.array(bounds[:2]) + radius[:, None]
-    hi = np.array(bounds[2:]) - radius[:, None]
-    under = xy < lo
-    over = xy > hi
-    if not (under.any() or over.any()):
-        return None
-    np.copyto(xy, lo, where=under)
-    np.copyto(xy, hi, where=over)
-    vxy = vel[:, :2]
-    np.copyto(vxy, np.maximum(vxy, 0.0), where=under)
-    np.copyto(vxy, np.minimum(vxy, 0.0), where=over)
-    return np.flatnonzero((under | over).any(axis=1))
 
 
 def tether_velocity(

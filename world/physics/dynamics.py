@@ -2,10 +2,12 @@
 
 Per step of ``dt``, from state ``(x_n, v_n)``:
 
-1. fins turn the body and its velocity through the water (:mod:`.fins`);
-2. ``a = (F_buoyancy + F_thrust) / m`` (:mod:`.buoyancy`, :mod:`.thrust`);
-3. ``v_{n+1} = (v_n + dt a + dt c w) / (1 + dt c)`` with the drag rate ``c`` of :mod:`.drag`
-   (drag is linearly implicit, the other forces explicit);
+1. fins turn the body and its velocity through the water;
+2. ``a = (F_buoyancy + F_thrust) / m``;
+3. ``v_{n+1} = (v_n + dt a + dt c w) / (1 + dt c)`` with the drag rate
+   ``c = rho (C_d A / 2) |u| / m`` frozen at the start of the step (drag is linearly implicit,
+   the other forces explicit: stable for small light bodies, and its fixed point is exactly
+   the terminal velocity);
 4. the speed cap, then the position update ``x_{n+1} = x_n + dt v_{n+1}``, which the collision
    phase carries out as a sweep.
 
@@ -20,8 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from shoal.world.bodies import BodyModel
-from shoal.world.physics import fins, kernel, thrust
-from shoal.world.physics.bounds import cap_speed
+from shoal.world.physics import kernel
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,9 +50,9 @@ def advance(
     """One step of dynamics; commands are already masked (zero rows for agents that can't act).
 
     ``current`` None means still water; ``thrust_cmd``/``fin_cmd`` None mean no actuation.
-    One compiled pass (:func:`shoal.world.physics.kernel.advance_bodies`); the same as
-    :func:`advance_numpy` to rounding. Without fins the heading and pitch arrays are returned
-    as they came.
+    One compiled pass (:func:`shoal.world.physics.kernel.advance_bodies`); the same as the
+    vectorised formulation of ``tests/reference/dynamics.py`` to rounding. Without fins the
+    heading and pitch arrays are returned as they came.
     """
     n = vel.shape[0]
     arr = kernel.kernel_array
@@ -74,59 +75,3 @@ def advance(
         new_heading, new_pitch = heading, pitch
     return Motion(vel=new_vel, heading=new_heading, pitch=new_pitch,
                   thrust_power=power if thrust_cmd is not None else None)
-
-
-def advance_numpy(
-    bodies: BodyModel,
-    vel: np.ndarray,
-    heading: np.ndarray,
-    pitch: np.ndarray,
-    density: np.ndarray,
-    current: np.ndarray | None,
-    thrust_cmd: np.ndarray | None,
-    fin_cmd: np.ndarray | None,
-    gravity: float,
-    dt: float,
-) -> Motion:
-    """One step of dynamics; commands are already masked (zero rows for agents that can't act).
-
-    ``current`` None means still water; ``thrust_cmd``/``fin_cmd`` None mean no actuation.
-    The vectorised reference of :func:`advance` (tests compare the two).
-    """
-    rel = vel if current is None else vel - current
-    rel_speed = np.sqrt(np.einsum("ij,ij->i", rel, rel))
-    if fin_cmd is not None:
-        heading, pitch, rel = fins.turn(
-            heading,
-            pitch,
-            rel,
-            rel_speed,
-            fin_cmd,
-            bodies.agent_fin_gain,
-            bodies.agent_pitch_max,
-            dt,
-        )
-        vel = rel if current is None else rel + current
-    # buoyancy: dv_z = dt (rho V - m) g / m = dt g (rho V/m - 1)
-    rhs = vel.copy()  # vel may be the input state's array, or rel (read by thrust below)
-    rhs[:, 2] += (density * bodies.agent_volume_per_mass - 1.0) * (gravity * dt)
-    power = None
-    if thrust_cmd is not None:
-        force, power = thrust.thrust_and_power(
-            thrust_cmd,
-            bodies.agent_thrust_max,
-            heading,
-            pitch,
-            rel,
-            bodies.agent_thrust_power_speed,
-        )
-        force *= bodies.agent_inv_mass[:, None] * dt
-        rhs += force
-    # drag rate c dt = dt rho (C_d A / 2) |u| / m
-    rate = density * bodies.agent_drag_per_mass * rel_speed * dt
-    if current is not None:
-        rhs += rate[:, None] * current
-    rhs /= (1.0 + rate)[:, None]
-    new_vel = rhs
-    cap_speed(new_vel, bodies.agent_speed_max, bodies.agent_speed_max_sq)
-    return Motion(vel=new_vel, heading=heading, pitch=pitch, thrust_power=power)

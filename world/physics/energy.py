@@ -2,7 +2,7 @@
 
 Drain per step, for an agent whose process is alive (J):
 ``dE = (drain_coefficient * P_thrust + hotel_power + emit_power * emitting) * dt``, with
-``P_thrust`` from :func:`shoal.world.physics.thrust.thrust_power`. The battery never goes below
+``P_thrust`` the thrusters' power (docs/physics.md). The battery never goes below
 zero; an empty battery disables thrust, fins, the emitter and docking (the body drifts).
 
 Docking: a mobile vehicle ``i`` that commands ``dock = j`` transfers energy to the anchored node

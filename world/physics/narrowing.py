@@ -71,9 +71,9 @@ class SeabedNarrowing:
     def candidates(self, p0: np.ndarray, p1: np.ndarray, radius: np.ndarray) -> np.ndarray:
         """``(N,)`` bool: spheres whose sweep from ``p0`` to ``p1`` may reach the seabed.
 
-        Tests 1 and 2 in one compiled pass (:func:`_near_cells`; for the default scenario's
-        11 bodies ~2 µs against ~20 µs for the numpy calls of :meth:`candidates_numpy`, which
-        the tests compare it with), test 3 in numpy for the few wide footprints.
+        Tests 1 and 2 in one compiled pass (:func:`_near_cells`: for a few bodies the numpy
+        calls of the same arithmetic, ``tests/reference/narrowing.py``, which the tests compare
+        it with, cost several times more), test 3 in numpy for the few wide footprints.
         """
         t = self.terrain
         ny, nx = t.shape
@@ -87,21 +87,6 @@ class SeabedNarrowing:
             k = np.flatnonzero(wide)
             top = self.footprint_max(p0[k], p1[k], radius[k])
             near[k] = np.minimum(p0[k, 2], p1[k, 2]) - radius[k] <= top + 1e-9
-        return near
-
-    def candidates_numpy(self, p0: np.ndarray, p1: np.ndarray, radius: np.ndarray) -> np.ndarray:
-        """:meth:`candidates` in plain numpy (the reference for the compiled pass)."""
-        low = np.minimum(p0[:, 2], p1[:, 2]) - radius
-        near = low <= self.top
-        if not near.any():
-            return near
-        idx = np.flatnonzero(near)
-        top = self.neighbourhood_max(p0[idx], p1[idx], radius[idx])
-        wide = np.isnan(top)
-        if wide.any():
-            k = np.flatnonzero(wide)
-            top[k] = self.footprint_max(p0[idx[k]], p1[idx[k]], radius[idx[k]])
-        near[idx] = low[idx] <= top + 1e-9
         return near
 
     def neighbourhood_max(self, p0: np.ndarray, p1: np.ndarray, radius: np.ndarray) -> np.ndarray:
@@ -168,7 +153,7 @@ def _near_cells(p0, p1, radius, top, block, x0, y0, inv_dx, inv_dy, nx, ny, cell
     ``near[k]``: sphere ``k`` may reach the seabed (decided unless ``wide[k]``); ``wide[k]``:
     near the top and its footprint is wider than a cell, so the caller decides it with
     :meth:`SeabedNarrowing.footprint_max`. ``block`` is level 1 of the sparse table (2 x 2
-    cells). The arithmetic is :meth:`SeabedNarrowing.candidates_numpy`'s.
+    cells). The arithmetic is that of the numpy reference, ``tests/reference/narrowing.py``.
     """
     count = 0
     for k in range(p0.shape[0]):
