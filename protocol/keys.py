@@ -2,8 +2,8 @@
 
 Per-agent streams put the stream name first and the agent id last (``sense/<id>``, not
 ``agent/<id>/sense``): zenoh 1.10 matches a message without a cached route against every key
-declared under the same parent, which made a 1000-agent cycle 101 ms with the agent-first layout
-against 12 ms with this one.
+declared under the same parent, so the agent-first layout made a large swarm's cycle many
+times slower (figures in bench/README.md).
 
 >>> sense("demo", 3)
 'shoal/demo/sense/3'

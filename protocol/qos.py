@@ -1,9 +1,9 @@
 """Quality-of-service settings that SPEC.md prescribes, as keyword arguments for zenoh.
 
 Per-tick streams (``sense/<id>``, ``act/<id>``, ``world/state``, ``world/clock``) are put through
-one declared publisher per key, reliable, with BLOCK congestion control: a probe with the default
-DROP lost actions in bursts of ~1000 messages, BLOCK lost none. Declared publishers cost ~1.5 µs
-per put against ~2.3 µs for ``session.put``.
+one declared publisher per key, reliable, with BLOCK congestion control: with the default DROP a
+probe lost actions in bursts, with BLOCK none, and a declared publisher's put is cheaper than
+``session.put`` (figures in bench/README.md).
 """
 
 from __future__ import annotations

@@ -7,8 +7,8 @@ arrive or on how many other frames the router handles; two runs with the same se
 transmissions make exactly the same decisions.
 
 Creating a ``numpy.random.Generator`` per reception (``shoal.rng.stream(seed, "router", src,
-dst, frame)``) costs 10–20 µs, too slow for a million link evaluations a second, so the keyed
-stream is a counter-based hash in numpy: SplitMix64's finaliser (Steele, Lea & Flood, "Fast
+dst, frame)``) is far too slow for a million link evaluations a second (bench/README.md), so
+the keyed stream is a counter-based hash: SplitMix64's finaliser (Steele, Lea & Flood, "Fast
 splittable pseudorandom number generators", 2014; the same mixer that seeds xoshiro) applied in
 a chain::
 

@@ -5,20 +5,14 @@ Zenoh runs its transport on a few Rust threads of our process (named ``app-0``, 
 Linux places a woken thread beside the one that woke it and lets it preempt that thread at
 once, so the Python thread that is putting a cycle's messages is pushed off its core while
 ``tx`` writes the first message alone, then again for the second, and so on until the puts
-outrun the writes. In the agent host of the default scenario (11 acts a cycle) the first four
-puts of each burst took 62, 39, 32 and 23 µs of wall time for 14, 7, 6 and 4 µs of the
-thread's own CPU time (the rest ~1.3 µs); the host's main thread was preempted ~6 times a
-cycle.
+outrun the writes.
 
 :func:`batch_zenoh_threads` gives those threads the ``SCHED_BATCH`` policy (same nice value,
 no privilege needed): a woken batch thread does not preempt the running one, so it runs on
 the other core or as soon as the Python thread waits, and a cycle's messages leave in one
-write. With it the host's first put took 5.6 µs and the rest under 1 µs, and
-``bench/cycle.py``'s default scenario went from a median of 1088 to 1186 lockstep cycles/s over
-five alternating runs with the host's threads set, 1243 with the world's set as well (at that
-time only those that had started: ``tx`` and ``rx`` start with the first link, so the world now
-sets them once its agents have joined); the next full bench run gave 1232-1337. Linux only;
-elsewhere it does nothing.
+write (the puts' wall times and ``bench/cycle.py``'s cycle rates before and after are in
+bench/README.md). ``tx`` and ``rx`` start with the first link, so the world sets them once its
+agents have joined. Linux only; elsewhere it does nothing.
 """
 
 from __future__ import annotations

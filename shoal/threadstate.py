@@ -4,9 +4,8 @@ A callback declared with ``zenoh.handlers.Callback(f, indirect=False)`` runs on 
 (Rust) receiving thread, with no hop to a Python thread (the realtime world takes its acts so).
 Such a thread has no Python thread state of its own, so every call creates one and destroys it
 afterwards, and with it the 16 KiB frame stack CPython maps for each thread state: an
-``mmap``, fresh pages faulted in, an ``munmap``, per sample. In the realtime world that was
-~1100 page faults a second at the default scenario's 100 cycles/s (strace: ``gettid,
-mmap(16384), munmap`` on Zenoh's ``rx`` threads); 44 a second with this helper.
+``mmap``, fresh pages faulted in, an ``munmap``, per sample (strace shows ``gettid,
+mmap(16384), munmap`` on Zenoh's ``rx`` threads; the page-fault rates are in bench/README.md).
 :func:`keep_thread_state`, called at the top of such a callback, takes one extra
 ``PyGILState_Ensure`` the first time it runs on a thread, so that thread's state outlives the
 call and is reused by every later one (one thread state per Zenoh thread, for the process's

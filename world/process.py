@@ -52,10 +52,10 @@ WAKE_PERIOD = 0.2  # s: the longest a blocked lockstep wait goes without looking
 ACT_QUEUE = 1 << 16  # lockstep: acts queued in zenoh (Rust) until the world's thread drains them
 SPIN_WAIT = 1e-3
 """Lockstep: wall seconds the world polls the act channel (yielding the core between polls)
-before it blocks in ``recv()``. At the default scenario's 11 agents the acts of a cycle arrive
-within ~0.5 ms; polling took the median cycle from 1.07 to 0.85 ms (the thread wake-up of a
-blocking receive is on the critical path). Beyond this budget the wait blocks, so a large swarm
-or a slow agent costs no more than 1 ms of polling per cycle."""
+before it blocks in ``recv()``: a small swarm's acts arrive within this budget, and the thread
+wake-up of a blocking receive is on the cycle's critical path (figures in bench/README.md).
+Beyond it the wait blocks, so a large swarm or a slow agent costs no more than 1 ms of polling
+per cycle."""
 _yield_cpu = getattr(os, "sched_yield", lambda: wallclock.sleep(0))
 LINGER = 0.25  # seconds between the final publish and closing the session
 

@@ -13,8 +13,8 @@ declared ``act/<id>`` publisher), as protocol/SPEC.md §5 asks:
    each and hands every sample to the agent its key names;
 3. every ``sense/<id>`` runs, on Zenoh's receiving thread (``dispatch="inline"``, the default)
    (Zenoh delivers on several threads, so different agents' behaviours may overlap — their puts
-   release the GIL, which pipelines the host: one host-wide lock measured 1.5x slower at 100 and
-   1000 agents; a per-agent lock keeps each behaviour to one call at a time)
+   release the GIL, which pipelines the host, where one host-wide lock was slower (figures in
+   bench/README.md); a per-agent lock keeps each behaviour to one call at a time)
    or on the host's main thread fed by a queue (``dispatch="thread"``): decode and validate
    (protocol/SPEC.md §4.3 and §6: schema, limits, finite floats, the key's id), check the tick,
    ``behaviour.act``, pack, put (with the sense's tick);
@@ -66,15 +66,15 @@ log = logging.getLogger("shoal.agents")
 _packb = msgpack.packb
 
 DISPATCH = ("auto", "inline", "thread", "channel")
-"""Where senses are handled: on Zenoh's receiving thread (``inline``: no hand-off, measured 1.8x
-the cycle rate of a queue for 11 agents), on the host's main thread fed by a queue
+"""Where senses are handled: on Zenoh's receiving thread (``inline``: no hand-off, the fastest
+for a few agents), on the host's main thread fed by a queue
 (``thread``), or on the main thread draining one Zenoh FIFO channel of ``sense/*``
 (``channel``: no Python callback at all, so Zenoh's threads never contend for the GIL; the
 host filters out senses of agents it does not host). ``auto`` is ``channel`` from
 :data:`CHANNEL_FROM` agents on, and also for a host of several agents that hosts at least half
 of the world's agents (``world/ctl`` status, asked once after the join: then the other hosts'
-senses it filters out are no more than its own); ``inline`` otherwise. For the default scenario's
-11 agents in one host, channel measured 609/571 against 536/473 cycles/s for inline."""
+senses it filters out are no more than its own); ``inline`` otherwise. The cycle rates behind
+these choices are in bench/README.md."""
 CHANNEL_FROM = 32
 SENSE_QUEUE = 1 << 16
 INBOX_LIMIT = 4096
@@ -319,10 +319,9 @@ class AgentHost:
     def _declare_wildcards(self) -> None:
         """One ``sense/*`` channel and one ``error/*`` (and ``rx/*``) subscriber for the host.
 
-        Every declared subscription costs each incoming sample a match: 1000 ``error/<id>``
-        subscribers in one session cut a bare 1000-agent ping-pong from 87 to 21 cycles/s
-        (bench/cycle.py's note), one ``error/*`` kept it at 84. Samples of agents this host does
-        not hold are dropped by key.
+        Every declared subscription costs each incoming sample a match, so a thousand
+        ``error/<id>`` subscribers in one session cut a bare ping-pong's rate by four (figures
+        in bench/README.md). Samples of agents this host does not hold are dropped by key.
         """
         s, sim = self.session, self.sim
         self._senses = s.declare_subscriber(keys.sense_wildcard(sim),
@@ -574,9 +573,9 @@ class AgentHost:
         """Put the acts held back while more senses were queued (in the order they were made).
 
         A channel host holds each act until the channel is momentarily empty, then puts them
-        together: a put into an idle Zenoh pipeline wakes its sending thread (measured ~10 µs
-        per put at 11 agents against ~2.5 µs in a burst), and the world waits for all of a
-        tick's acts anyway. No act waits longer than the host's next idle moment.
+        together: a put into an idle Zenoh pipeline wakes its sending thread, which costs a put
+        several times one in a burst (bench/README.md), and the world waits for all of a tick's
+        acts anyway. No act waits longer than the host's next idle moment.
         """
         held = self._held
         if not held:

@@ -4,8 +4,8 @@
 ``protocol.encode_sense(id, tick, time, readings.for_agent(id))`` (msgpack as
 ``msgpack.packb`` writes it: floats as float64, the smallest encoding of each int and of each
 map, array and string header, a dropped reading as nil), without building the per-agent dicts:
-one compiled pass writes every message into one buffer. At the default scenario's 11 agents
-the dicts and ``packb`` took ~50 µs a tick, at 1000 agents ~4.5 ms.
+one compiled pass writes every message into one buffer, since building the dicts and calling
+``packb`` cost a noticeable share of a tick (figures in bench/README.md).
 
 Readings of a type the pass does not write (anything but float64 and bool arrays) fall back to
 the dict path, so the result is always the reference's bytes; tests compare them on random
