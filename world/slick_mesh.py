@@ -10,13 +10,26 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-if TYPE_CHECKING:
-    from shoal.world.slick import SlickModel
+
+class MeshParameters(Protocol):
+    """What the mesh's bookkeeping reads of the slick's parameters (``SlickModel`` has them).
+
+    Named here, not imported, so the mesh does not depend on the physics built on it.
+    """
+
+    capacity: int
+    max_links: int
+    link_radius: float
+    merge_distance: float
+
+    @property
+    def active(self) -> bool: ...
+
 
 ARRAY_FIELDS = (
     "node_pos", "node_vel", "node_volume", "node_radius", "node_active",
@@ -71,7 +84,7 @@ class SlickState:
         return self._index["tree"]
 
 
-def initial_slick(sm: SlickModel) -> SlickState:
+def initial_slick(sm: MeshParameters) -> SlickState:
     """An empty slick with ``sm.capacity`` node slots (none when disabled)."""
     m = sm.capacity if sm.active else 0
     springs = m * sm.max_links
@@ -99,7 +112,7 @@ def _nearest(pos: np.ndarray, idx: np.ndarray, xy: np.ndarray) -> tuple[np.ndarr
 
 
 def join_oil(
-    sm: SlickModel,
+    sm: MeshParameters,
     arrays: dict[str, np.ndarray],
     xy: np.ndarray,
     volume: np.ndarray,
@@ -165,7 +178,7 @@ def _groups(xy: np.ndarray, reach: float) -> np.ndarray:
     return label
 
 
-def _link(sm: SlickModel, arrays: dict[str, np.ndarray], new: np.ndarray) -> None:
+def _link(sm: MeshParameters, arrays: dict[str, np.ndarray], new: np.ndarray) -> None:
     """Springs from each new node to up to ``max_links`` nearest nodes within ``link_radius``.
 
     Partners are older nodes or new nodes made before it in this step, so no pair is linked
