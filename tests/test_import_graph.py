@@ -27,7 +27,7 @@ KNOWN = [
      "shoal.world.sensors.sonar", "shoal.world.sensors.warmup"),
     ("shoal.world.terrain.config", "shoal.world.terrain.diamond_square",
      "shoal.world.terrain.heightfield", "shoal.world.terrain.heightmap"),
-    ("shoal.analyzer.builtin", "shoal.analyzer.metrics"),
+    ("shoal.analyzer.builtin", "shoal.analyzer.builtin_service", "shoal.analyzer.metrics"),
     ("shoal.launcher", "shoal.launcher_cli"),
 ]
 

@@ -17,6 +17,8 @@ import pytest
 from shoal.analyzer.study.inprocess import InProcessRun
 from shoal.scenarios import load, parse_document, resolve
 
+from shoal import protocol
+
 PINNED = {
     # scenario, simulated seconds: sha256 over every encoded world/state (+ router stats)
     ("explorer_supporters", 2.0):
@@ -25,19 +27,27 @@ PINNED = {
 }
 
 
+class Recording(InProcessRun):
+    """The in-process run, hashing each ``world/state`` as the world would put it."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.sha = hashlib.sha256()
+
+    def _to_analyzer(self, state) -> None:
+        self.sha.update(protocol.encode("state", state))
+        super()._to_analyzer(state)
+
+
 def digest(name: str, duration: float, folder) -> str:
     base = load(name)
     doc = copy.deepcopy(dict(base.raw))
     doc["simulation"] = {**doc["simulation"], "duration": duration}
-    run = InProcessRun(parse_document(doc, name, path=resolve(name)[0]), folder)
-    run.keep_states = True
+    run = Recording(parse_document(doc, name, path=resolve(name)[0]), folder)
     run.run()
-    h = hashlib.sha256()
-    for payload in run.state_payloads:
-        h.update(payload)
     if run.router is not None:
-        h.update(msgpack.packb(run.router.stats()))
-    return h.hexdigest()
+        run.sha.update(msgpack.packb(run.router.stats()))
+    return run.sha.hexdigest()
 
 
 @pytest.mark.parametrize(("name", "duration"), list(PINNED))
