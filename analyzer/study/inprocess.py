@@ -7,8 +7,10 @@ packed ``sense`` bytes the SDK unpacks and the same packed ``act`` bytes it send
 the world's own :class:`~shoal.world.runtime_ingress.ActInbox`: decode, checks, the one
 validation gate), the router's :class:`~shoal.router.core.RouterCore` (only when a behaviour
 sends messages), and the analyzer's :class:`~shoal.analyzer.core.AnalyzerCore` fed the
-encoded ``world/state``, ``world/events``, ``eval`` and ``router/links`` payloads, writing the
-same run folder (:class:`~shoal.analyzer.runlog.RunLog`). Per tick ``t``:
+encoded ``world/events``, ``eval`` and ``router/links`` payloads and the world's own
+``world/state`` message (:meth:`~shoal.analyzer.core.AnalyzerCore.own_state`: the same bytes
+a bus analyzer decodes, without the round trip), writing the same run folder
+(:class:`~shoal.analyzer.runlog.RunLog`). Per tick ``t``:
 
 1. faults due at ``t`` (``[[faults]] kill`` of agent ids: those bodies are marked dead, as the
    world marks an agent whose token went; router/analyzer kills do not apply here);
