@@ -19,7 +19,8 @@ import numpy as np
 from shoal.errors import ShoalError
 
 DEFAULT_METRICS = ("range_ratio.mean", "range_ratio.closest", "spatial_entropy",
-                   "connectivity.largest_fraction", "alive")
+                   "bearing_spread.normalised", "coverage", "connectivity.largest_fraction",
+                   "delivery.ratio", "powered.fraction", "alive")
 STATS = ("final", "mean", "std", "min", "max")
 
 
