@@ -115,3 +115,20 @@ def bearing_counts(pos: np.ndarray, alive: np.ndarray, followers: np.ndarray,
         s = int(math.floor((angle + math.pi) / (2.0 * math.pi) * sectors))
         counts[s if s < sectors else sectors - 1] += 1
     return counts
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) every kernel for the frames' read-only arrays.
+
+    The analyzer process calls it before it says it is ready: on a cold cache the compiles
+    take seconds, and a lockstep world does not wait for the analyzer, whose queues would
+    overflow while its first state compiled them.
+    """
+    pos = np.zeros((2, 3))
+    alive = np.ones(2, dtype=bool)
+    for a in (pos, alive):
+        a.flags.writeable = False
+    ids = np.array([0, 1], dtype=np.int64)
+    grid_counts(pos, np.zeros(3), np.ones(3), np.array([2, 2], dtype=np.int64), alive)
+    nearest_ratios(pos, alive, ids[1:], ids[:1], np.ones(1))
+    bearing_counts(pos, alive, ids[1:], ids[:1], 8)

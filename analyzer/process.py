@@ -54,6 +54,9 @@ def main(scenario_name: str | None, *, config: zenoh.Config, sim: str | None = N
         sim = net.check_sim_name(sim or scenario.name)
         setup = Setup.from_scenario(scenario, sim=sim)
         core = AnalyzerCore(setup)
+        from shoal.analyzer.kernels import warm_up
+
+        warm_up()  # compiled before "ready" (a cold numba cache takes seconds)
     except ShoalError as exc:
         print(f"shoal {name}: {exc}", file=sys.stderr)
         return 2
