@@ -118,7 +118,8 @@ def default_plots(root: Path, runs: Any, design: Any) -> list[Path]:
     hue = others[0] if others else None
     made = []
     for metric in DEFAULT_METRICS:
-        if f"{metric}:mean" not in names:
+        if f"{metric}:mean" not in names or runs.column(f"{metric}:mean").null_count \
+                == runs.num_rows:  # absent, or never defined (no links: no delivered share)
             continue
         ref = 1.0 if metric.startswith("range_ratio") else None
         made.append(plot(runs, x, metric, hue, root / f"{metric}.png", reference=ref))
