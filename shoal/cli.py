@@ -49,7 +49,7 @@ HELP: dict[str, str] = {
     "conform": "check a running agent of any language against protocol/SPEC.md",
     "sweep": "run a study: a scenario over a grid of values, with repeats",
     "plot": "plot a study's summary against one of its axes",
-    "table": "print a study's summaries as a Markdown table (mean ± std over repeats)",
+    "table": "print a study's summaries as a Markdown table",
     "evolve": "evolve scenario parameters between runs (Optuna NSGA-II)",
 }
 """One line per command for ``shoal --help`` (each command's own parser has the full text)."""
