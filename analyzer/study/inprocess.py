@@ -142,8 +142,6 @@ class InProcessRun:
             "agent_kinds": list(setup.agent_kinds), "cycle": setup.cycle, "mode": "lockstep",
             "engine": "inprocess"})
         self.dead: set[int] = set()
-        self.state_payloads: list[bytes] = []  # the encoded states, kept with ``keep_states``
-        self.keep_states = False  # (tests/test_state_hash.py pins their digest)
         self.events: list[dict[str, Any]] = [
             {"type": "join", "id": a.id, "kind": self.engine.slot_kinds[a.id]}
             for a in self.agents]
@@ -164,8 +162,6 @@ class InProcessRun:
                 live = [a for a in self.agents if a.id not in self.dead and alive[a.id]]
                 senses = e.sense_messages([a.id for a in live])
                 state = state_message(e.tick, e.time, e.kind_names, e.state_arrays())
-                if self.keep_states:
-                    self.state_payloads.append(protocol.encode("state", state))
                 self._to_analyzer(state)
                 if self.router is not None:
                     self._route(self.router.on_state(state))
