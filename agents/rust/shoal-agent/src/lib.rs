@@ -13,6 +13,7 @@ pub mod agents;
 pub mod behaviour;
 pub mod cli;
 pub mod frames;
+pub mod iothreads;
 pub mod net;
 pub mod protocol;
 pub mod rng;

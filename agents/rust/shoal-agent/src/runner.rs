@@ -36,7 +36,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use rmpv::Value;
-use zenoh::bytes::Encoding;
+use zenoh::bytes::{Encoding, ZBytes};
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;
@@ -107,13 +107,14 @@ pub struct HostOptions {
     pub shared: Option<bool>,
 }
 
-/// What the Zenoh callbacks hand to the host's thread.
+/// What the Zenoh callbacks hand to the host's thread: the payload itself (reference-counted,
+/// not copied: a copy per sample was a malloc and a free per agent per tick).
 enum Inbound {
-    Sense(usize, Vec<u8>),
-    Error(usize, Vec<u8>),
-    Rx(usize, Vec<u8>),
-    Clock(Vec<u8>),
-    Events(Vec<u8>),
+    Sense(usize, ZBytes),
+    Error(usize, ZBytes),
+    Rx(usize, ZBytes),
+    Clock(ZBytes),
+    Events(ZBytes),
 }
 
 struct Slot {
@@ -308,7 +309,7 @@ impl Host {
             for (stream, make) in STREAMS {
                 let index = index.clone();
                 self.subscribe(&format!("{p}/{stream}/*"), sender.clone(), move |key, data| {
-                    let id = key.rsplit('/').next()?;
+                    let id = &key[key.rfind('/')? + 1..];
                     index.get(id).map(|i| make(*i, data))
                 })?;
             }
@@ -332,13 +333,13 @@ impl Host {
         &mut self,
         key: &str,
         sender: Sender<Inbound>,
-        route: impl Fn(&str, Vec<u8>) -> Option<Inbound> + Send + Sync + 'static,
+        route: impl Fn(&str, ZBytes) -> Option<Inbound> + Send + Sync + 'static,
     ) -> Result<(), String> {
         let subscriber = self
             .session
             .declare_subscriber(key.to_string())
             .callback(move |sample: Sample| {
-                if let Some(event) = route(sample.key_expr().as_str(), sample.payload().to_bytes().into_owned()) {
+                if let Some(event) = route(sample.key_expr().as_str(), sample.payload().clone()) {
                     let _ = sender.send(event);
                 }
             })
@@ -355,6 +356,9 @@ impl Host {
         };
         let mut last_sense = Instant::now();
         let mut batch = Vec::new();
+        // the links are up (the joins went through them): Zenoh's I/O threads stop preempting
+        // the host's thread at every put (crate::iothreads)
+        crate::iothreads::batch_zenoh_threads();
         while !self.stopping() {
             if self.orphaned() {
                 self.note("the launcher is gone; stopping");
@@ -422,7 +426,7 @@ impl Host {
         // sense is then judged against the newest clock (SPEC §6.1), however the batch fell
         for event in batch.iter() {
             if let Inbound::Clock(data) = event {
-                self.on_clock(data);
+                self.on_clock(&data.to_bytes());
             }
         }
         let mut acts: Vec<(usize, Vec<u8>)> = Vec::new();
@@ -432,14 +436,14 @@ impl Host {
                     if realtime && latest.get(&slot) != Some(&k) {
                         continue;
                     }
-                    if let Some(act) = self.sense(slot, &data)? {
+                    if let Some(act) = self.sense(slot, &data.to_bytes())? {
                         acts.push((slot, act));
                     }
                 }
-                Inbound::Error(slot, data) => self.error(slot, &data),
-                Inbound::Rx(slot, data) => self.rx(slot, &data),
+                Inbound::Error(slot, data) => self.error(slot, &data.to_bytes()),
+                Inbound::Rx(slot, data) => self.rx(slot, &data.to_bytes()),
                 Inbound::Clock(_) => {}
-                Inbound::Events(data) => self.events(&data),
+                Inbound::Events(data) => self.events(&data.to_bytes()),
             }
         }
         let mut acted = Vec::with_capacity(acts.len());
@@ -674,7 +678,7 @@ impl Host {
     }
 }
 
-type Make = fn(usize, Vec<u8>) -> Inbound;
+type Make = fn(usize, ZBytes) -> Inbound;
 
 /// The per-agent streams a host subscribes to, and what each sample becomes.
 const STREAMS: [(&str, Make); 3] = [
