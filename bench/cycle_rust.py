@@ -4,14 +4,17 @@ One ``shoal-host`` process per agent group (the Explorer, then the N-1 Supporter
 Rust SDK's behaviours; the figures come from the world process itself, the same measure for
 the Python-hosted row beside it: its mean lockstep cycle rate and its per-section wall time per
 cycle (world sensors and physics, sense puts, waiting for the acts, ...), so a row says where
-the cycle goes. Needs the release build (``make rust``).
+the cycle goes, and the hosts' own CPU time per cycle (from ``os.wait4``; joins included), so it
+says how much of the wait for acts was the host working. Needs the release build (``make rust``).
 """
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 from shoal import net, rust
@@ -62,16 +65,30 @@ def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int) -
          "--join-timeout", "120", "--quiet", "--connect", endpoint, "--sim", sim],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         for kind, first, count in groups]
+    cpu = 0.0
     try:
         out, err = world.communicate(timeout=600)
     finally:
         for proc in hosts:
-            try:
-                proc.wait(20)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+            cpu += _reap(proc, 20.0)
     rate, split = world_figures(out)
     if not rate:
         raise SystemExit(f"bench/cycle.py: Rust N={n}: no complete run\n{out}\n{err}")
-    return {"n": n, "world_cycles": rate, "split": split}
+    return {"n": n, "world_cycles": rate, "split": split, "host_cpu_ms": 1e3 * cpu / ticks}
+
+
+def _reap(proc: subprocess.Popen, timeout: float) -> float:
+    """Wait for ``proc`` (kill it after ``timeout`` s); its user + system CPU seconds.
+
+    ``os.wait4`` gives the child's own resource usage, so a row can say how much of the
+    world's wait for acts was the host's work (joins included) and how much was not.
+    """
+    deadline = time.monotonic() + timeout
+    while True:
+        pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+        if pid:
+            proc.returncode = os.waitstatus_to_exitcode(status)
+            return usage.ru_utime + usage.ru_stime
+        if time.monotonic() >= deadline:
+            proc.kill()
+        time.sleep(0.02)
