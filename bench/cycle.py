@@ -233,7 +233,8 @@ def main() -> int:
                         help="no Rust-hosted rows (they need the release build, make rust)")
     args = parser.parse_args()
     with_rust = not args.no_rust and rust_available()
-    print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores shared; noisy when high); "
+    load_before = os.getloadavg()[0]
+    print(f"load average before: {load_before:.2f} (2 cores shared; noisy when high); "
           f"{machine_pauses()}")
     sizes = args.n if args.n else [0, 10, 100, 1000]
     raw1 = raw_rate(1, args.raw_count)
@@ -266,14 +267,16 @@ def main() -> int:
             rows.append(row)
             if with_rust:
                 rust_rows.append(rust_row(path, row["n"], ticks, args.repeat, row["label"]))
-    print(f"\nload average after: {os.getloadavg()[0]:.2f}; {machine_pauses()}; "
+    load_after = os.getloadavg()[0]
+    loaded = max(load_before, load_after) > CALM_LOAD
+    print(f"\nload average after: {load_after:.2f}; {machine_pauses()}; "
           f"dispatch {args.dispatch}; "
           f"median of {args.repeat} run(s) per row")
     print(f"{'N':>8} {'cycles/s':>10} {'runs':>15} {'agent-cycles/s':>15} {'/ raw 1 key':>12} "
           f"{'/ raw 1000 keys':>16} {'1/median':>9} {'stalls':>7} {'target':>8}")
     for r in rows:
         target = 1000.0 if r["label"] == "default" else 20.0 if r["n"] >= 1000 else None
-        verdict = "" if target is None else ("ok" if r["cycles"] >= target else "MISS")
+        verdict = "" if target is None else _verdict(r["cycles"] >= target, loaded)
         tgt = "" if target is None else f">={target:.0f} {verdict}"
         spread = f"{r['low']:.0f}-{r['high']:.0f}"
         print(f"{r['label']:>8} {r['cycles']:10.1f} {spread:>15} {r['agent_cycles']:15,.0f} "
@@ -283,8 +286,20 @@ def main() -> int:
           "rate of a typical cycle; stalls: share of the run in cycles over "
           f"{STALL:g}x the median (machine pauses).")
     if rust_rows:
-        print_rust(rows, rust_rows)
+        print_rust(rows, rust_rows, loaded)
+    if loaded:
+        print(f"LOADED: the load average exceeded {CALM_LOAD:g} on 2 cores, so a target verdict "
+              "(marked ?) is not a claim either way; read the ratios, and take the targets from "
+              "a calm run.")
     return 0
+
+
+CALM_LOAD = 1.5
+"""Above this load average (2 cores) the run shares the machine and its targets are not judged."""
+
+
+def _verdict(met: bool, loaded: bool) -> str:
+    return ("ok" if met else "MISS") + ("?" if loaded else "")
 
 
 def rust_available() -> bool:
@@ -312,22 +327,26 @@ def rust_row(path: Path, n: int, ticks: int, repeat: int, label: str) -> dict:
     return row
 
 
-def print_rust(rows: list[dict], rust_rows: list[dict]) -> None:
+def print_rust(rows: list[dict], rust_rows: list[dict], loaded: bool) -> None:
     """Python- and Rust-hosted rows side by side, by the world's own mean cycle rate."""
     print(f"\n{'N':>8} {'Python host':>12} {'Rust host':>10} {'runs':>13} {'Rust/Python':>12} "
-          f"{'target':>14}  where a Rust-hosted cycle goes (world sections, ms per cycle)")
+          f"{'target':>17} {'host CPU':>9}  where a Rust-hosted cycle goes (world sections, ms "
+          "per cycle)")
     for py, rs in zip(rows, rust_rows, strict=True):
         ratio = rs["world_cycles"] / max(py["world_cycles"], 1e-9)
         tgt = ""
         if py["n"] >= 1000:
             ok = rs["world_cycles"] >= 60.0 and ratio >= 1.8
-            tgt = f">=60, >=1.8x {'ok' if ok else 'MISS'}"
+            tgt = f">=60, >=1.8x {_verdict(ok, loaded)}"
         spread = f"{rs['low']:.0f}-{rs['high']:.0f}"
         print(f"{py['label']:>8} {py['world_cycles']:12.1f} {rs['world_cycles']:10.1f} "
-              f"{spread:>13} {ratio:11.2f}x {tgt:>14}  {split_text(rs['split'])}")
+              f"{spread:>13} {ratio:11.2f}x {tgt:>17} {rs['host_cpu_ms']:6.2f} ms  "
+              f"{split_text(rs['split'])}")
     print("Python host / Rust host: the world's mean lockstep cycles/s with the agents in one "
-          "Python AgentHost / in shoal-host processes (median run); sections as the world "
-          "reports them in its stop line.")
+          "Python AgentHost / in shoal-host processes (median run); host CPU: the shoal-host "
+          "processes' own CPU time per cycle (joins included), the part of wait_acts that was "
+          "the host working; sections as the world reports them in its stop line (wait_acts "
+          "includes the world handling the acts as they arrive).")
 
 
 if __name__ == "__main__":
