@@ -19,7 +19,9 @@ whole run moves by 20 % or more from pauses of the machine itself.
 
 Rust-hosted rows (``bench/cycle_rust.py``) run the same scenarios with the agents in
 ``shoal-host`` processes (the Rust SDK, ``make rust``; ``--no-rust`` to skip them); both rows are
-then compared by the world's own mean cycle rate, with the world's split of the cycle.
+then compared by the world's own mean cycle rate, with the world's split of the cycle and the
+Rust hosts' own CPU time per cycle. Above a load average of 1.5 the target verdicts are marked
+``?``: a loaded run shows ratios, not targets.
 
 Targets (2-core machine): default >= 1000 cycles/s; N = 1000 >= 20 cycles/s (Python host),
 >= 60 cycles/s and >= 1.8x the Python host (Rust host).
