@@ -346,7 +346,7 @@ def print_rust(rows: list[dict], rust_rows: list[dict], loaded: bool) -> None:
               f"{split_text(rs['split'])}")
     print("Python host / Rust host: the world's mean lockstep cycles/s with the agents in one "
           "Python AgentHost / in shoal-host processes (median run); host CPU: the shoal-host "
-          "processes' own CPU time per cycle (joins included), the part of wait_acts that was "
+          "processes' own CPU time per cycle after their joins, the part of wait_acts that was "
           "the host working; sections as the world reports them in its stop line (wait_acts "
           "includes the world handling the acts as they arrive).")
 

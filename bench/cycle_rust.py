@@ -4,8 +4,9 @@ One ``shoal-host`` process per agent group (the Explorer, then the N-1 Supporter
 Rust SDK's behaviours; the figures come from the world process itself, the same measure for
 the Python-hosted row beside it: its mean lockstep cycle rate and its per-section wall time per
 cycle (world sensors and physics, sense puts, waiting for the acts, ...), so a row says where
-the cycle goes, and the hosts' own CPU time per cycle (from ``os.wait4``; joins included), so it
-says how much of the wait for acts was the host working. Needs the release build (``make rust``).
+the cycle goes, and the hosts' own CPU time per cycle (``os.wait4`` less what the joins took),
+so it says how much of the wait for acts was the host working. Needs the release build
+(``make rust``).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import os
 import re
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -62,19 +64,48 @@ def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int) -
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     hosts = [subprocess.Popen(
         [str(host), kind, "--id", str(first), "--count", str(count), "--eval-interval", "0",
-         "--join-timeout", "120", "--quiet", "--connect", endpoint, "--sim", sim],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+         "--join-timeout", "120", "--connect", endpoint, "--sim", sim],
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
         for kind, first, count in groups]
+    joined = [_JoinWatch(proc) for proc in hosts]
     cpu = 0.0
     try:
         out, err = world.communicate(timeout=600)
     finally:
-        for proc in hosts:
-            cpu += _reap(proc, 20.0)
+        for proc, watch in zip(hosts, joined, strict=True):
+            cpu += _reap(proc, 20.0) - watch.cpu_at_join
     rate, split = world_figures(out)
     if not rate:
         raise SystemExit(f"bench/cycle.py: Rust N={n}: no complete run\n{out}\n{err}")
     return {"n": n, "world_cycles": rate, "split": split, "host_cpu_ms": 1e3 * cpu / ticks}
+
+
+class _JoinWatch:
+    """Reads a host's stdout; notes its CPU seconds when it prints that its agents joined.
+
+    The joins (one query per agent) are start-up, not the cycle: subtracted from the host's
+    total, what is left is the CPU its agents' cycles cost.
+    """
+
+    def __init__(self, proc: subprocess.Popen) -> None:
+        self.cpu_at_join = 0.0
+        self._proc = proc
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        assert self._proc.stdout is not None
+        for line in self._proc.stdout:
+            if ") joined " in line and not self.cpu_at_join:
+                self.cpu_at_join = _cpu_seconds(self._proc.pid)
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU seconds of a running process so far (Linux /proc)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _reap(proc: subprocess.Popen, timeout: float) -> float:
