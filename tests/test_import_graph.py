@@ -25,8 +25,6 @@ KNOWN = [
     ("shoal.world.sensors.config", "shoal.world.sensors.frames", "shoal.world.sensors.motion",
      "shoal.world.sensors.nearby", "shoal.world.sensors.plan", "shoal.world.sensors.signal",
      "shoal.world.sensors.sonar", "shoal.world.sensors.warmup"),
-    ("shoal.world.terrain.config", "shoal.world.terrain.diamond_square",
-     "shoal.world.terrain.heightfield", "shoal.world.terrain.heightmap"),
     ("shoal.analyzer.builtin", "shoal.analyzer.builtin_service", "shoal.analyzer.metrics"),
     ("shoal.launcher", "shoal.launcher_cli"),
 ]

@@ -1,9 +1,9 @@
-"""Terrain.from_config: the [terrain] scenario table for every kind, and its errors."""
+"""terrain_from_config: the [terrain] scenario table for every kind, and its errors."""
 
 import numpy as np
 import pytest
 from PIL import Image
-from shoal.world.terrain import Terrain
+from shoal.world.terrain import terrain_from_config
 
 from shoal.errors import ScenarioError, TerrainError
 from shoal.rng import stream
@@ -12,7 +12,7 @@ WHERE = "scenarios/x.toml: terrain"
 
 
 def build(table, tmp_path=None, rng=None):
-    return Terrain.from_config(table, where=WHERE, base_dir=tmp_path or ".", rng=rng)
+    return terrain_from_config(table, where=WHERE, base_dir=tmp_path or ".", rng=rng)
 
 
 def png(tmp_path, gray, name="map.png"):
@@ -130,7 +130,7 @@ def test_committed_reef_map_is_reproducible_and_usable():
     # the worked example of docs/terrain.md
     table = {"kind": "smoothed", "path": "reef.png", "size": [256.0, 256.0],
              "origin": [0.0, 0.0], "levels": 2, "noise": 0.8, "roughness": 0.55, "seed": 7}
-    t = Terrain.from_config(table, where="reef.toml: terrain", base_dir=folder, rng=None)
+    t = terrain_from_config(table, where="reef.toml: terrain", base_dir=folder, rng=None)
     assert t.shape == (257, 257) and t.spacing == (1.0, 1.0)
     assert np.array_equal(t.heights[::4, ::4], (gray * 0.2 - 48.0)[::-1])
     assert t.max_height < 0

@@ -24,7 +24,7 @@ from shoal.world.physics.collision import CollisionModel
 from shoal.world.sensors import SensorModel, warm_up
 from shoal.world.slick import SlickModel, initial_slick
 from shoal.world.state import State
-from shoal.world.terrain import Terrain
+from shoal.world.terrain import Terrain, terrain_from_config
 from shoal.world.water import WaterModel
 
 from shoal.rng import stream
@@ -38,7 +38,7 @@ def build_kinds(scenario: Scenario) -> tuple[KindSpec, ...]:
 
 def build_terrain(scenario: Scenario) -> Terrain:
     """The ``[terrain]`` table's heightfield (relative paths from the scenario's folder)."""
-    return Terrain.from_config(dict(scenario.terrain), where=scenario.where("terrain"),
+    return terrain_from_config(dict(scenario.terrain), where=scenario.where("terrain"),
                                base_dir=scenario.base_dir,
                                rng=stream(scenario.simulation.seed, "terrain"))
 

@@ -3,7 +3,7 @@
 Three ways in, as in DISCOVERY: a user height map (:func:`load_heightmap`), a smoothed height
 map expanded by diamond–square (:func:`smoothed_heightmap`) and random terrain from four
 corners (:func:`random_terrain`); also a ``.npy`` array (:func:`load_npy`) and a flat seabed
-(:func:`flat`). :meth:`Terrain.from_config` reads a scenario's ``[terrain]`` table.
+(:func:`flat`). :func:`terrain_from_config` reads a scenario's ``[terrain]`` table.
 :func:`line_of_sight`, :func:`segment_terrain_hit` and :func:`ray_terrain_distance` test many
 segments against the bilinear heightfield at once, by the kernels of the project's one
 geometry library, :mod:`~shoal.world.terrain.geometry`. See ``docs/terrain.md``.

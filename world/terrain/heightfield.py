@@ -11,10 +11,8 @@ Points outside the grid are clamped to its edge.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -247,21 +245,3 @@ class Terrain:
         return self.vertex_positions(), triangles
 
     # ------------------------------------------------------------ building
-    @classmethod
-    def from_config(
-        cls,
-        table: Mapping[str, Any],
-        *,
-        where: str,
-        base_dir: str | Path = ".",
-        rng: np.random.Generator | None = None,
-    ) -> Terrain:
-        """Build the terrain a scenario's ``[terrain]`` table describes (see ``docs/terrain.md``).
-
-        ``where`` names the table for errors (``"scenarios/x.toml: terrain"``); relative paths
-        are resolved against ``base_dir`` (the scenario file's folder); ``rng`` drives the
-        random and smoothed kinds unless the table gives its own ``seed``.
-        """
-        from shoal.world.terrain.config import terrain_from_config
-
-        return terrain_from_config(table, where=where, base_dir=base_dir, rng=rng)
