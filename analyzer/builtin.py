@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+
 from shoal.analyzer import (
     builtin_service,  # noqa: F401  (registers its metrics)
     kernels,
@@ -21,7 +22,6 @@ from shoal.analyzer import functions as fn
 from shoal.analyzer.context import Context, ParamColumn, Setup
 from shoal.analyzer.frame import Frame
 from shoal.analyzer.metrics import Metric, Values, register
-
 from shoal.errors import ScenarioError
 
 DEFAULT_USE = ("alive", "state_entropy", "spatial_entropy", "range_ratio", "bearing_spread",

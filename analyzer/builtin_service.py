@@ -14,12 +14,12 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+
 from shoal.analyzer import functions as fn
 from shoal.analyzer import kernels
 from shoal.analyzer.context import Context, Setup
 from shoal.analyzer.frame import Frame
 from shoal.analyzer.metrics import Metric, Values, register
-
 from shoal.errors import ScenarioError
 
 

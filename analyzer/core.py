@@ -23,13 +23,13 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from shoal import protocol
 from shoal.analyzer.context import Context, LinkReport, Setup
 from shoal.analyzer.frame import Frame, frame_from_message
 from shoal.analyzer.metrics import Metric, Values, compute, load_metrics
-from shoal.protocol.ticks import TickFollower
-
-from shoal import protocol
 from shoal.errors import ProtocolError
+from shoal.protocol.ticks import TickFollower
 
 log = logging.getLogger("shoal.analyzer")
 TICK_STEP = 100_000

@@ -21,7 +21,6 @@ from typing import Any, ClassVar
 
 from shoal.analyzer.context import Context, Setup
 from shoal.analyzer.frame import Frame
-
 from shoal.errors import ScenarioError
 
 Values = dict[str, float | None]

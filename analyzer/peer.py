@@ -22,14 +22,14 @@ import time as wallclock
 from typing import Any
 
 import zenoh
+
+from shoal import protocol
 from shoal.analyzer.context import LinkReport
 from shoal.analyzer.core import AnalyzerCore, TickResult
 from shoal.analyzer.runlog import RunLog
 from shoal.analyzer.viewer import Recorder
-from shoal.protocol import keys
-
-from shoal import protocol
 from shoal.errors import ShoalError
+from shoal.protocol import keys
 from shoal.worldwatch import WorldWatch
 
 log = logging.getLogger("shoal.analyzer")

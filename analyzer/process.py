@@ -21,11 +21,10 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from shoal.protocol import keys
-
 from shoal import net, protocol
 from shoal.argtypes import PORT, SEED
 from shoal.errors import ShoalError
+from shoal.protocol import keys
 from shoal.signals import on_stop_signals
 
 READY_TIMEOUT = 30.0
@@ -34,6 +33,7 @@ READY_TIMEOUT = 30.0
 
 if TYPE_CHECKING:
     import zenoh
+
     from shoal.analyzer.viewer import ViewerOptions
 
 

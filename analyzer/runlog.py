@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
+
 from shoal.analyzer.frame import Frame
 
 STATE_SCHEMA = pa.schema([

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
 from shoal.analyzer.frame import Frame
 
 # deep water -> shallow -> sand -> land, RGB at normalised depth stops 0 (deepest) .. 1 (top)

@@ -35,6 +35,7 @@ from urllib.parse import quote
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+
 from shoal.analyzer import scene
 from shoal.analyzer.context import LinkReport, Setup
 from shoal.analyzer.frame import Frame

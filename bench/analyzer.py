@@ -31,12 +31,12 @@ from pathlib import Path
 import msgpack
 import numpy as np
 import zenoh
+
+from shoal import net, protocol
 from shoal.analyzer.context import Setup
 from shoal.analyzer.core import AnalyzerCore
 from shoal.analyzer.runlog import RunLog
 from shoal.scenarios import default_path, load
-
-from shoal import net, protocol
 
 SIM = "bench_analyzer"
 

@@ -44,11 +44,11 @@ from pathlib import Path
 
 import zenoh
 from cycle_rust import run_rust_cycle, split_text, world_figures
+
+from shoal import net
 from shoal.agents.cli import behaviour_for
 from shoal.agents.runner import DISPATCH, AgentHost, AgentSpec
 from shoal.scenarios import default_path
-
-from shoal import net
 
 PY = sys.executable
 STALL = 3.0

@@ -32,12 +32,11 @@ import sys
 import threading
 import time
 
+from shoal import net, protocol
 from shoal.agents.cli import behaviour_for
 from shoal.agents.runner import AgentHost, AgentSpec
 from shoal.protocol import keys
 from shoal.scenarios import default_path, load
-
-from shoal import net, protocol
 
 PY = sys.executable
 

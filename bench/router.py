@@ -19,6 +19,8 @@ import argparse
 import time
 
 import numpy as np
+
+from shoal.rng import stream
 from shoal.router import keyed, links
 from shoal.router.los import ENGINES, LineOfSight
 from shoal.router.media import Surroundings
@@ -26,8 +28,6 @@ from shoal.router.media import acoustic as ac
 from shoal.router.media import optical as op
 from shoal.router.sound import SoundSpeed
 from shoal.world.terrain import line_of_sight, random_terrain
-
-from shoal.rng import stream
 
 SIZE_M = 1000.0
 
@@ -118,10 +118,10 @@ def main() -> None:
 def pipeline(n: int, terrain, rng: np.random.Generator, seconds: float = 2.0) -> None:
     """The whole router core (decode, batch, evaluate, interference, decide, rx messages)."""
     import msgpack
-    from shoal.router.config import ChannelConfig
-    from shoal.router.core import RouterCore
 
     from shoal import protocol
+    from shoal.router.config import ChannelConfig
+    from shoal.router.core import RouterCore
 
     pos = scene(n, rng, terrain)
     core = RouterCore(ChannelConfig.from_config({"model": "acoustic"}, where="bench"), seed=1,

@@ -14,6 +14,7 @@ import time
 from collections import defaultdict
 
 import numpy as np
+
 from shoal.world import contaminants as contaminants_module
 from shoal.world import slick as slick_module
 from shoal.world.actions import Actions

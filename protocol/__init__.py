@@ -11,6 +11,7 @@ is the Python side of it::
 Every decode error is a :class:`~shoal.errors.ProtocolError` whose message names the field.
 """
 
+from shoal.errors import ProtocolError
 from shoal.protocol import keys
 from shoal.protocol.arrays import pack_array, unpack_array
 from shoal.protocol.codec import (
@@ -27,8 +28,6 @@ from shoal.protocol.codec import (
 )
 from shoal.protocol.qos import ENCODING, per_tick_publisher_options
 from shoal.protocol.schema import KINDS, SPECS, VERSION
-
-from shoal.errors import ProtocolError
 
 __all__ = [
     "ENCODING",

@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable
 
 import msgpack
+
 from shoal.protocol.codec import decode, decode_act, encode, encode_sense
 from shoal.protocol.conform_checks import SENSOR_SUITE, synthetic_sensors
 

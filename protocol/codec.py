@@ -16,10 +16,10 @@ from __future__ import annotations
 from typing import Any
 
 import msgpack
-from shoal.protocol.checks import vector
-from shoal.protocol.schema import SPECS, VERSION, MessageSpec
 
 from shoal.errors import ProtocolError
+from shoal.protocol.checks import vector
+from shoal.protocol.schema import SPECS, VERSION, MessageSpec
 
 _packb = msgpack.packb
 _unpackb = msgpack.unpackb

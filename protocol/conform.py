@@ -30,6 +30,8 @@ import time
 from typing import Any
 
 import msgpack
+
+from shoal.errors import ProtocolError
 from shoal.protocol import keys
 from shoal.protocol.codec import decode, decode_act, encode
 from shoal.protocol.conform_checks import (
@@ -42,8 +44,6 @@ from shoal.protocol.conform_checks import (
 )
 from shoal.protocol.qos import ENCODING
 from shoal.protocol.schema import VERSION
-
-from shoal.errors import ProtocolError
 
 
 class MinimalWorld:

@@ -11,10 +11,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from shoal.errors import ProtocolError
 from shoal.protocol import keys
 from shoal.protocol.schema import VERSION
-
-from shoal.errors import ProtocolError
 
 SENSOR_SUITE: tuple[str, ...] = (
     "chemical", "slick", "temperature", "pressure", "conductance", "flow", "battery",

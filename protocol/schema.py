@@ -11,9 +11,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
-from shoal.protocol import checks as c
-
 from shoal.errors import ProtocolError
+from shoal.protocol import checks as c
 
 VERSION = 1
 """The protocol major version every message carries as ``v``."""

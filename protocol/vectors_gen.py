@@ -19,10 +19,10 @@ from pathlib import Path
 from typing import Any
 
 import msgpack
-from shoal.protocol.codec import decode, encode
-from shoal.protocol.vectors_cases import MUST_FAIL, VALID
 
 from shoal.errors import ProtocolError
+from shoal.protocol.codec import decode, encode
+from shoal.protocol.vectors_cases import MUST_FAIL, VALID
 
 DEFAULT_DIR = Path(__file__).resolve().parent / "vectors"
 

@@ -26,11 +26,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from shoal.errors import ScenarioError
 from shoal.router import media as registry
 from shoal.router.media import Medium
 from shoal.router.media import check as ck
-
-from shoal.errors import ScenarioError
 
 IDEAL = "ideal"
 _SHARED = ("los_step_m", "los_engine")

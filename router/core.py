@@ -25,6 +25,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from shoal import protocol
+from shoal.errors import ProtocolError
 from shoal.router import keyed, links
 from shoal.router.config import ChannelConfig
 from shoal.router.los import LineOfSight
@@ -32,9 +35,6 @@ from shoal.router.media import Surroundings
 from shoal.router.schedule import Decisions, MediumSchedule
 from shoal.router.sound import SoundSpeed
 from shoal.router.tally import LinkTally
-
-from shoal import protocol
-from shoal.errors import ProtocolError
 
 IDEAL_SNR_DB = 300.0  # what the ideal channel reports (no noise; SPEC floats must be finite)
 _KEPT_TICKS = 512

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+
 from shoal.router import keyed
 from shoal.router.los import LineOfSight
 

@@ -42,6 +42,10 @@ from typing import Any
 import msgpack
 import numpy as np
 import zenoh
+
+from shoal import net, protocol
+from shoal.errors import ProtocolError, ShoalError
+from shoal.iothreads import batch_zenoh_threads
 from shoal.protocol import keys
 from shoal.protocol.ticks import TickFollower
 from shoal.router.config import ChannelConfig
@@ -49,10 +53,6 @@ from shoal.router.core import Output, RouterCore
 from shoal.router.los import LineOfSight
 from shoal.router.sound import SoundSpeed
 from shoal.router.warmup import warm_up
-
-from shoal import net, protocol
-from shoal.errors import ProtocolError, ShoalError
-from shoal.iothreads import batch_zenoh_threads
 from shoal.signals import on_stop_signals
 from shoal.worldwatch import WorldWatch, exit_at_once
 

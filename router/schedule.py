@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+
 from shoal.router import links
 from shoal.router.intervals import overlap_sums
 

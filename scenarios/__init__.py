@@ -13,6 +13,7 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
+from shoal.errors import ScenarioError
 from shoal.scenarios.model import (
     AgentGroup,
     Clock,
@@ -23,8 +24,6 @@ from shoal.scenarios.model import (
     WorldSettings,
 )
 from shoal.scenarios.parse import TOP_LEVEL, parse_document, parse_file
-
-from shoal.errors import ScenarioError
 
 DEFAULT = "explorer_supporters"
 """The scenario ``shoal run`` uses when none is named."""

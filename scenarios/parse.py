@@ -16,6 +16,10 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from shoal.errors import ScenarioError
+from shoal.rust import BEHAVIOURS as RUST_BEHAVIOURS
+from shoal.rust import LANGUAGES
+from shoal.rust import default_behaviour as default_rust_behaviour
 from shoal.scenarios import values as val
 from shoal.scenarios.model import (
     AgentGroup,
@@ -27,11 +31,6 @@ from shoal.scenarios.model import (
 )
 from shoal.scenarios.placement import parse_placement
 from shoal.world.model import Features
-
-from shoal.errors import ScenarioError
-from shoal.rust import BEHAVIOURS as RUST_BEHAVIOURS
-from shoal.rust import LANGUAGES
-from shoal.rust import default_behaviour as default_rust_behaviour
 
 TOP_LEVEL = ("simulation", "clock", "world", "features", "terrain", "water", "contaminants",
              "slick", "sensors", "kinds", "agents", "channel", "faults", "metrics")

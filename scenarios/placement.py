@@ -23,10 +23,10 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
-from shoal.scenarios.model import Placement
-from shoal.scenarios.values import number, number_list, reject_unknown
 
 from shoal.errors import ScenarioError
+from shoal.scenarios.model import Placement
+from shoal.scenarios.values import number, number_list, reject_unknown
 
 KINDS = ("point", "random_box", "grid", "seabed")
 _KEYS = {

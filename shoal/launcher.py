@@ -343,10 +343,9 @@ class Launcher:
 
 def main(scenario_arg: str | None = None, opts: RunOptions | None = None) -> int:
     """Run a scenario (path or packaged name; None: the default) with its agents."""
-    from shoal.scenarios import DEFAULT
-
     from shoal.launcher_cli import check_options
     from shoal.preflight import check_scenario
+    from shoal.scenarios import DEFAULT
 
     opts = (opts or RunOptions()).folder_options()
     scenario_arg = scenario_arg or DEFAULT

@@ -20,9 +20,8 @@ import threading
 import time
 from typing import Any
 
-from shoal.protocol import keys
-
 from shoal.net import LEASE_MS
+from shoal.protocol import keys
 
 GRACE = 0.75 * LEASE_MS / 1000.0
 CONFIRM_TIMEOUT = 0.3

@@ -1,6 +1,7 @@
 """A blue-green LED modem: a frame arrives when the receiver is in view and within range."""
 
 import numpy as np
+
 from shoal.router import links
 from shoal.router.media import Medium, check
 

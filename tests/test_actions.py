@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from shoal.world.actions import ActionFields, Actions, validate_action
 
 

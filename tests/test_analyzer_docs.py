@@ -6,6 +6,7 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
+
 from shoal.analyzer.context import Context, Setup
 from shoal.analyzer.frame import Frame
 from shoal.analyzer.metrics import load_metrics

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import msgpack
 import numpy as np
+
 from shoal.analyzer.context import MAX_PARAMS, Setup
 from shoal.analyzer.core import AnalyzerCore
 

@@ -5,6 +5,7 @@ import os
 import numpy as np
 import pyarrow as pa
 import pytest
+
 from shoal.analyzer import load_events, load_run
 from shoal.analyzer.frame import Frame
 from shoal.analyzer.runlog import (

@@ -5,12 +5,12 @@ import dataclasses
 import numpy as np
 import pytest
 from rerun.chunk import RrdReader
+
+from shoal import protocol
 from shoal.analyzer import scene
 from shoal.analyzer.context import LinkReport, Setup
 from shoal.analyzer.frame import Frame
 from shoal.analyzer.viewer import Recorder, ViewerOptions, metric_path
-
-from shoal import protocol
 
 KINDS = {"explorer": {"radius": 0.4, "sensors": ["sonar"], "emits_signal": True},
          "supporter": {"radius": 0.35, "sensors": ["signal"]}}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from reference.narrowing import candidates_numpy
+
 from shoal.world.actions import Actions
 from shoal.world.bodies import KindSpec
 from shoal.world.physics.collision import CollisionModel

@@ -8,6 +8,9 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+
+from shoal.errors import ScenarioError
+from shoal.rng import stream
 from shoal.world import droplets
 from shoal.world.contaminants import (
     ContaminantModel,
@@ -19,9 +22,6 @@ from shoal.world.contaminants import (
     step_particles,
 )
 from shoal.world.water import WaterModel
-
-from shoal.errors import ScenarioError
-from shoal.rng import stream
 
 WHERE = "scenarios/t.toml: contaminants"
 G = 9.81

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
+from shoal.rng import stream
 from shoal.world.actions import Actions
 from shoal.world.contaminants import ContaminantModel, droplet_concentration_at
 from shoal.world.model import Features
@@ -12,8 +14,6 @@ from shoal.world.slick import SlickModel, slick_thickness_at, slick_volume
 from shoal.world.step import step
 from shoal.world.terrain import flat
 from shoal.world.water import WaterModel
-
-from shoal.rng import stream
 
 
 def build(features: Features | None = None):

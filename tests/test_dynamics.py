@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from shoal.world.actions import Actions
 from shoal.world.bodies import KindSpec
 from shoal.world.currents import CurrentField

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from reference.dynamics import advance_numpy
+
 from shoal.world.bodies import BodyModel, KindSpec
 from shoal.world.physics.dynamics import advance
 
@@ -52,6 +53,7 @@ def test_compiled_advance_matches_the_vectorised_one(currents, thrusting, steeri
 
 def test_compiled_world_edges_match_the_vectorised_ones() -> None:
     from reference.world_edges import world_edges_numpy
+
     from shoal.world.physics.bounds import world_edges
 
     rng = np.random.default_rng(3)

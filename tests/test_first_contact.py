@@ -13,8 +13,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from shoal.agents.behaviour import AgentInfo, Behaviour, check_params
 
+from shoal.agents.behaviour import AgentInfo, Behaviour, check_params
 from shoal.argtypes import PORT, SEED, count, seconds
 from shoal.errors import ScenarioError, ShoalError
 from shoal.preflight import check_scenario, describe_packaged, summary

@@ -4,11 +4,11 @@ import math
 
 import numpy as np
 import pytest
+
+from shoal import protocol
 from shoal.analyzer.context import Setup
 from shoal.analyzer.core import AnalyzerCore
 from shoal.analyzer.metrics import Metric, load_metrics, resolve
-
-from shoal import protocol
 from shoal.errors import ScenarioError
 
 KINDS = ["explorer", "supporter"]

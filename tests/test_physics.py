@@ -6,14 +6,14 @@ import math
 
 import numpy as np
 import pytest
+
+from shoal.errors import ScenarioError
 from shoal.world.actions import Actions
 from shoal.world.bodies import REFERENCE_DENSITY, BodyModel, KindSpec
 from shoal.world.model import Features
 from shoal.world.physics.testing import make_model, make_state
 from shoal.world.step import step
 from shoal.world.terrain import flat
-
-from shoal.errors import ScenarioError
 
 WHERE = "x.toml: kinds.auv"
 

@@ -5,6 +5,8 @@ import math
 import msgpack
 import numpy as np
 import pytest
+
+from shoal.errors import ProtocolError
 from shoal.protocol import (
     SPECS,
     decode,
@@ -16,8 +18,6 @@ from shoal.protocol import (
     unpack_array,
     validate,
 )
-
-from shoal.errors import ProtocolError
 
 
 def test_encode_orders_keys_as_the_spec_and_fills_version():

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import msgpack
 import numpy as np
-from shoal.protocol import SPECS, decode, encode
 
 from shoal.errors import ProtocolError
+from shoal.protocol import SPECS, decode, encode
 from shoal.rng import stream
 
 VECTORS = Path(__file__).resolve().parents[1] / "protocol" / "vectors"

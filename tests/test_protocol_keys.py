@@ -1,9 +1,9 @@
 """Key builders and id parsing."""
 
 import pytest
-from shoal.protocol import keys
 
 from shoal.errors import ProtocolError
+from shoal.protocol import keys
 
 
 def test_per_agent_keys_put_the_stream_first():

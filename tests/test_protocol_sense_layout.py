@@ -4,15 +4,15 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+
 from shoal.protocol import decode, encode_sense
 from shoal.protocol.schema import SENSOR_FIELDS
+from shoal.rng import stream
 from shoal.scenarios import load, packaged
 from shoal.world.actions import Actions
 from shoal.world.build import build_initial_state, build_model
 from shoal.world.sensors import compute_sensors
 from shoal.world.step import step
-
-from shoal.rng import stream
 
 # sensor name (a kind's suite entry) -> the keys it contributes (docs/sensors.md)
 KEYS = {

@@ -4,6 +4,7 @@ import re
 from pathlib import Path
 
 import pytest
+
 from shoal.protocol.schema import SENSOR_FIELDS, SPECS
 
 SPEC = (Path(__file__).resolve().parents[1] / "protocol" / "SPEC.md").read_text()

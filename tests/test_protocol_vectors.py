@@ -5,10 +5,10 @@ import shutil
 from pathlib import Path
 
 import pytest
-from shoal.protocol import decode, encode
-from shoal.protocol import vectors_gen as gen
 
 from shoal.errors import ProtocolError
+from shoal.protocol import decode, encode
+from shoal.protocol import vectors_gen as gen
 
 VECTOR_DIR = Path(gen.__file__).resolve().parent / "vectors"
 RECORDS = [r for p in sorted(VECTOR_DIR.glob("*.json")) for r in json.loads(p.read_text())]

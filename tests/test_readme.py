@@ -6,7 +6,6 @@ import re
 from pathlib import Path
 
 from shoal.agents import Reading
-
 from shoal.cli import COMMANDS
 
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text()

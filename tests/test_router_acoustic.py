@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from shoal.router.media import acoustic as ac
 
 

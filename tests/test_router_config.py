@@ -3,11 +3,11 @@
 import math
 
 import pytest
+
+from shoal.errors import ScenarioError
 from shoal.router.config import ChannelConfig
 from shoal.router.media.acoustic import AcousticConfig
 from shoal.router.media.optical import OpticalConfig
-
-from shoal.errors import ScenarioError
 
 W = "scenarios/x.toml: channel"
 

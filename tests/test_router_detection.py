@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 from scipy.special import erfc
+
 from shoal.router import detection as dt
 from shoal.router import keyed
 

@@ -3,6 +3,7 @@
 import numpy as np
 from reference.keyed import mix64_numpy
 from scipy import stats
+
 from shoal.router import keyed
 
 

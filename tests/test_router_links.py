@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from shoal.router import keyed, links
 from shoal.router.corrupt import error_count, flip_bits
 from shoal.router.los import LineOfSight
@@ -236,10 +237,10 @@ def test_corruption_flips_bits_deterministically():
 
 def test_core_holds_a_frame_until_its_tick_and_stamps_that_tick():
     import msgpack
-    from shoal.router.config import ChannelConfig
-    from shoal.router.core import RouterCore
 
     from shoal import protocol
+    from shoal.router.config import ChannelConfig
+    from shoal.router.core import RouterCore
 
     core = RouterCore(ChannelConfig.from_config({"model": "acoustic"}, where="w"), seed=1,
                       los=flat())
@@ -279,6 +280,7 @@ def test_gsw_sound_speed_from_the_scenario_water_column():
 
 def test_compiled_overlap_sums_equal_the_numpy_reference():
     from reference.intervals import overlap_sums_numpy
+
     from shoal.router.intervals import overlap_sums
 
     rng = np.random.default_rng(5)
@@ -316,10 +318,10 @@ def test_link_tally_dense_and_sparse_agree():
 
 def test_ideal_channel_delivers_every_frame_at_once_on_both_media():
     import msgpack
-    from shoal.router.config import ChannelConfig
-    from shoal.router.core import IDEAL_SNR_DB, RouterCore
 
     from shoal import protocol
+    from shoal.router.config import ChannelConfig
+    from shoal.router.core import IDEAL_SNR_DB, RouterCore
 
     core = RouterCore(ChannelConfig.from_config({}, where="w"), seed=1, los=None)
     pos = np.array([[0.0, 0, -50], [5000.0, 0, -50], [9000.0, 0, -50]])
@@ -339,10 +341,10 @@ def test_ideal_channel_delivers_every_frame_at_once_on_both_media():
 @pytest.mark.parametrize("deliver_corrupted", [True, False])
 def test_corrupted_frames_are_delivered_flipped_or_dropped(deliver_corrupted):
     import msgpack
-    from shoal.router.config import ChannelConfig
-    from shoal.router.core import RouterCore
 
     from shoal import protocol
+    from shoal.router.config import ChannelConfig
+    from shoal.router.core import RouterCore
 
     cfg = {"model": "acoustic", "threshold_db": -100.0, "deliver_corrupted": deliver_corrupted,
            "interference": False, "half_duplex": False}

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from reference import terrain_los
 from reference.router_los import clear_numpy
-from shoal.router.los import LineOfSight
-from shoal.world.terrain import Terrain, line_of_sight, random_terrain
 
 from shoal.rng import stream
+from shoal.router.los import LineOfSight
+from shoal.world.terrain import Terrain, line_of_sight, random_terrain
 
 
 @pytest.fixture(scope="module")

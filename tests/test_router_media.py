@@ -11,6 +11,9 @@ from pathlib import Path
 import msgpack
 import numpy as np
 import pytest
+
+from shoal import protocol
+from shoal.errors import ScenarioError
 from shoal.router import links
 from shoal.router.config import ChannelConfig
 from shoal.router.core import RouterCore
@@ -18,9 +21,6 @@ from shoal.router.los import LineOfSight
 from shoal.router.media import REGISTRY, Medium, resolve
 from shoal.scenarios import load
 from shoal.world.terrain import Terrain
-
-from shoal import protocol
-from shoal.errors import ScenarioError
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = """\

@@ -2,6 +2,7 @@
 
 import numpy as np
 from numba.core.registry import CPUDispatcher
+
 from shoal.router import intervals, keyed
 from shoal.router.config import ChannelConfig
 from shoal.router.los import LineOfSight

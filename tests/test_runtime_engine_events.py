@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+
 from shoal.scenarios import load
 from shoal.world.actions import ActionFields, Actions
 from shoal.world.runtime_engine import ModelEngine

@@ -7,6 +7,7 @@ import itertools
 import msgpack
 import numpy as np
 import pytest
+
 from shoal.protocol import decode_act, encode, encode_clock, encode_state
 from shoal.world.actions import validate_action
 from shoal.world.runtime_ingress import _in_range

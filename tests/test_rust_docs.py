@@ -5,9 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from shoal.scenarios import load
-
 from shoal import rust
+from shoal.scenarios import load
 
 ROOT = Path(__file__).resolve().parents[1]
 CRATE = ROOT / "agents" / "rust" / "shoal-agent"

@@ -2,13 +2,13 @@
 
 import numpy as np
 import pytest
+
+from shoal.rng import stream
 from shoal.scenarios import load, packaged
 from shoal.world.actions import Actions
 from shoal.world.build import build_initial_state, build_model
 from shoal.world.sensors import compute_sensors
 from shoal.world.step import step
-
-from shoal.rng import stream
 
 
 @pytest.fixture(scope="module")

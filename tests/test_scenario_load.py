@@ -4,11 +4,11 @@ import textwrap
 
 import numpy as np
 import pytest
-from shoal.scenarios import TOP_LEVEL, default_path, load, packaged
-from shoal.scenarios.placement import place
 
 from shoal.errors import ScenarioError
 from shoal.rng import stream
+from shoal.scenarios import TOP_LEVEL, default_path, load, packaged
+from shoal.scenarios.placement import place
 
 MINIMAL = """
 [simulation]

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+
 from shoal.agents.behaviour import AgentInfo, Reading
 from shoal.agents.explorer import Explorer
 from shoal.agents.frames import (

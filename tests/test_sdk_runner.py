@@ -5,6 +5,7 @@ import textwrap
 
 import msgpack
 import pytest
+
 from shoal.agents.behaviour import Action, AgentInfo, Behaviour, Tx
 from shoal.agents.cli import behaviour_for, load_behaviour, parse_params
 from shoal.agents.runner import AgentError, AgentHost, AgentSpec, _Slot

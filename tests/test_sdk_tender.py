@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from shoal.agents.beacon import Beacon
 from shoal.agents.behaviour import AgentInfo, Reading
 from shoal.agents.tender import Tender

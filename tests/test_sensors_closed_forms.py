@@ -7,10 +7,11 @@ import math
 import gsw
 import numpy as np
 import pytest
+from test_sensors_world import make_world
+
 from shoal.world.currents import CurrentField
 from shoal.world.sensors import compute_sensors
 from shoal.world.water import Profile, WaterModel
-from test_sensors_world import make_world
 
 RNG = np.random.default_rng(0)
 

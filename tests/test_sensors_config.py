@@ -6,10 +6,10 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from shoal.world.bodies import KindSpec
-from shoal.world.sensors import DEFAULT_NOISE, SENSOR_NAMES, NoiseSpec, SensorModel
 
 from shoal.errors import ScenarioError
+from shoal.world.bodies import KindSpec
+from shoal.world.sensors import DEFAULT_NOISE, SENSOR_NAMES, NoiseSpec, SensorModel
 
 WHERE = "scenarios/x.toml: sensors"
 

@@ -14,12 +14,13 @@ import numpy as np
 import pytest
 from reference import terrain_los
 from scipy.spatial import cKDTree
+from test_sensors_world import make_world
+
 from shoal.world.sensors import compute_sensors, warm_up
 from shoal.world.sensors.frames import body_to_world, world_to_body
 from shoal.world.sensors.nearby import nearest_bodies
 from shoal.world.sensors.noise import NoiseSpec, quantise
 from shoal.world.terrain import geometry, line_of_sight, random_terrain, segment_terrain_hit
-from test_sensors_world import make_world
 
 
 @pytest.fixture(scope="module")

@@ -7,8 +7,9 @@ import math
 import gsw
 import numpy as np
 import pytest
-from shoal.world.sensors import NoiseSpec, compute_sensors
 from test_sensors_world import make_world
+
+from shoal.world.sensors import NoiseSpec, compute_sensors
 
 N = 4000
 

@@ -7,8 +7,9 @@ import math
 import msgpack
 import numpy as np
 import pytest
-from shoal.world.sensors import READING_KEYS, SENSOR_FUNCTIONS, compute_sensors
 from test_sensors_world import ALL, make_world
+
+from shoal.world.sensors import READING_KEYS, SENSOR_FUNCTIONS, compute_sensors
 
 KINDS = {
     "explorer": {"sensors": ["pressure", "compass", "sonar"]},

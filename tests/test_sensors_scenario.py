@@ -5,14 +5,14 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+
+from shoal import protocol
+from shoal.rng import stream
 from shoal.scenarios import load
 from shoal.world.actions import Actions
 from shoal.world.build import build_initial_state, build_model
 from shoal.world.sensors import READING_KEYS, SENSOR_NAMES, compute_sensors
 from shoal.world.step import step
-
-from shoal import protocol
-from shoal.rng import stream
 
 
 def test_default_scenario_readings_follow_each_kind_and_pass_the_protocol_codec() -> None:

@@ -6,9 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from test_sensors_world import make_world
+
 from shoal.world.sensors import compute_sensors
 from shoal.world.terrain import Terrain
-from test_sensors_world import make_world
 
 SURE = {"signal": {"range_scale": 1e9, "absorption": 1.0}}  # p_detect = 1 at these ranges
 LISTENERS = {"auv": {"sensors": ["signal"]}}

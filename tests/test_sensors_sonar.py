@@ -6,9 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from test_sensors_world import make_world
+
 from shoal.world.sensors import compute_sensors
 from shoal.world.terrain import Terrain
-from test_sensors_world import make_world
 
 BEAMS = {"beams": [[0, 0], [0, -90], [0, -45], [90, 0], [0, 90]], "max_range": 60.0}
 

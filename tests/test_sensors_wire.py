@@ -10,10 +10,11 @@ from __future__ import annotations
 import msgpack
 import numpy as np
 import pytest
+from test_sensors_world import ALL, make_world
+
 from shoal.protocol import encode_sense
 from shoal.world.sensors import compute_sensors
 from shoal.world.sensors.wire import sense_messages
-from test_sensors_world import ALL, make_world
 
 KINDS = {
     "explorer": {"sensors": list(ALL)},

@@ -10,6 +10,7 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
+
 from shoal.world.bodies import BodyModel, KindSpec, initial_bodies
 from shoal.world.contaminants import ContaminantModel, initial_particles
 from shoal.world.currents import CurrentField

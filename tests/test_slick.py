@@ -7,6 +7,9 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+
+from shoal.errors import ScenarioError
+from shoal.rng import stream
 from shoal.world.contaminants import (
     ContaminantModel,
     SurfacedOil,
@@ -24,9 +27,6 @@ from shoal.world.slick import (
     step_slick,
 )
 from shoal.world.water import WaterModel
-
-from shoal.errors import ScenarioError
-from shoal.rng import stream
 
 WHERE = "scenarios/t.toml: slick"
 G = 9.81

@@ -14,10 +14,10 @@ import hashlib
 
 import msgpack
 import pytest
-from shoal.analyzer.study.inprocess import InProcessRun
-from shoal.scenarios import load, parse_document, resolve
 
 from shoal import protocol
+from shoal.analyzer.study.inprocess import InProcessRun
+from shoal.scenarios import load, parse_document, resolve
 
 PINNED = {
     # scenario, simulated seconds: sha256 over every encoded world/state (+ router stats)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from shoal.analyzer import load_study
 from shoal.analyzer.study.design import Design, grid_axis
 from shoal.analyzer.study.sweep import SweepOptions, sweep

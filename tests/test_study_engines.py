@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 
 import pytest
+
 from shoal.analyzer.runlog import load_run
 from shoal.analyzer.study import paths
 from shoal.analyzer.study.engines import Task, execute

@@ -7,6 +7,7 @@ real class that raises in the middle of its runs (tests/failing_behaviour.py).
 from __future__ import annotations
 
 import pytest
+
 from shoal.analyzer.study.design import Design, grid_axis
 from shoal.analyzer.study.sweep import SweepOptions, sweep
 

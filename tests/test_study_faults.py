@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import pytest
+
 from shoal.analyzer.runlog import load_run
 from shoal.analyzer.study import paths
 from shoal.analyzer.study.inprocess import InProcessRun
-from shoal.scenarios import load, parse_document
-
 from shoal.errors import ScenarioError
+from shoal.scenarios import load, parse_document
 
 
 def with_faults(faults, seed=42):

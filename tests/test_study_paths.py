@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import pytest
+
 from shoal.analyzer.study import paths
 from shoal.analyzer.study.design import Design, grid_axis, run_seed
-from shoal.scenarios import load
-
 from shoal.errors import ScenarioError
+from shoal.scenarios import load
 
 
 @pytest.fixture(scope="module")

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pyarrow as pa
 import pytest
+
 from shoal.analyzer.study.plots import plot_time
 from shoal.analyzer.study.report import markdown_table
-
 from shoal.errors import ShoalError
 
 

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import pytest
+
 from shoal.analyzer import load_study
 from shoal.analyzer.study.design import Design, grid_axis
 

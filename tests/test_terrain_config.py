@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 from PIL import Image
-from shoal.world.terrain import terrain_from_config
 
 from shoal.errors import ScenarioError, TerrainError
 from shoal.rng import stream
+from shoal.world.terrain import terrain_from_config
 
 WHERE = "scenarios/x.toml: terrain"
 

@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 from PIL import Image
+
+from shoal.errors import TerrainError
 from shoal.world.terrain import (
     diamond_square,
     is_two_power_plus_one,
     random_terrain,
     smoothed_heightmap,
 )
-
-from shoal.errors import TerrainError
 
 
 def neighbour_roughness(h):

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 from reference import heightfield as reference
-from shoal.world.terrain import Terrain, flat
 
 from shoal.errors import TerrainError
+from shoal.world.terrain import Terrain, flat
 
 
 def plane(a=0.3, b=-0.2, c=-20.0, shape=(6, 9), spacing=(2.0, 3.0), origin=(10.0, -5.0)):

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 from PIL import Image
-from shoal.world.terrain import load_heightmap, load_npy, read_gray, resample
 
 from shoal.errors import TerrainError
+from shoal.world.terrain import load_heightmap, load_npy, read_gray, resample
 
 
 def save(tmp_path, array, name="map.png"):

@@ -7,6 +7,7 @@ through its tree and its direct path) are both checked against full sampling.
 import numpy as np
 import pytest
 from reference import terrain_los as reference
+
 from shoal.world.terrain import (
     Terrain,
     flat,

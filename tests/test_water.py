@@ -6,9 +6,9 @@ import gsw
 import numpy as np
 import pytest
 from reference.water import lookup_numpy
-from shoal.world.water import WaterModel, layer_shape
 
 from shoal.errors import ScenarioError
+from shoal.world.water import WaterModel, layer_shape
 
 WHERE = "scenarios/t.toml: water"
 

@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from shoal.world.currents import CurrentField
-from shoal.world.water import WaterModel
 
 from shoal.errors import ScenarioError
 from shoal.rng import stream
+from shoal.world.currents import CurrentField
+from shoal.world.water import WaterModel
 
 WHERE = "scenarios/t.toml: water"
 

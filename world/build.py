@@ -15,6 +15,8 @@ change when, say, an agent group is added. A sub-table given while its feature i
 from __future__ import annotations
 
 import numpy as np
+
+from shoal.rng import stream
 from shoal.scenarios import Scenario
 from shoal.scenarios.placement import place
 from shoal.world.bodies import BodyModel, KindSpec, initial_bodies
@@ -26,8 +28,6 @@ from shoal.world.slick import SlickModel, initial_slick
 from shoal.world.state import State
 from shoal.world.terrain import Terrain, terrain_from_config
 from shoal.world.water import WaterModel
-
-from shoal.rng import stream
 
 
 def build_kinds(scenario: Scenario) -> tuple[KindSpec, ...]:

@@ -13,9 +13,9 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
-from shoal.world import water_config as cfg
 
 from shoal.errors import ScenarioError
+from shoal.world import water_config as cfg
 
 CONTAMINANT_KEYS = (
     "enabled", "capacity", "diffusivity", "vertical_diffusivity", "drag_coefficient", "release",

@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
+
 from shoal.world import droplets
 from shoal.world.contaminant_model import ContaminantModel, DropletSource
 

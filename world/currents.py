@@ -22,9 +22,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from shoal.world import water_config as cfg
 
 from shoal.errors import ScenarioError
+from shoal.world import water_config as cfg
 
 CURRENT_KEYS = (
     "kind", "velocity", "origin", "spacing", "levels", "velocities", "generate", "shape",

@@ -30,7 +30,13 @@ from collections.abc import Callable
 from typing import Any
 
 import zenoh
+
+from shoal import protocol
+from shoal.heap import freeze_startup_heap
+from shoal.iothreads import batch_zenoh_threads
 from shoal.protocol import keys
+from shoal.signals import on_stop_signals
+from shoal.threadstate import keep_thread_state
 from shoal.world.runtime_clock import LockstepGate, RealtimePacer, SectionTimes, Waker
 from shoal.world.runtime_ctl import CtlDesk
 from shoal.world.runtime_engine import ClockSettings, Engine
@@ -38,12 +44,6 @@ from shoal.world.runtime_ingress import ActInbox, Rejections
 from shoal.world.runtime_publish import Outbox, state_message
 from shoal.world.runtime_queries import QueryDesk
 from shoal.world.runtime_roster import Roster
-
-from shoal import protocol
-from shoal.heap import freeze_startup_heap
-from shoal.iothreads import batch_zenoh_threads
-from shoal.signals import on_stop_signals
-from shoal.threadstate import keep_thread_state
 
 log = logging.getLogger("shoal.world")
 
@@ -490,10 +490,9 @@ def main(scenario: str | None = None, *, sim: str | None = None, mode: str | Non
     """
     import dataclasses
 
+    from shoal.errors import ShoalError
     from shoal.scenarios import load
     from shoal.world.runtime_engine import ModelEngine
-
-    from shoal.errors import ShoalError
 
     try:
         parsed = load(scenario)

@@ -12,9 +12,9 @@ import sys
 from typing import Any
 
 import zenoh
-from shoal.protocol import keys
 
 from shoal import protocol
+from shoal.protocol import keys
 
 EXIT_REFUSED = 1
 EXIT_NO_WORLD = 3

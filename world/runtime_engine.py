@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
+
 from shoal.world.actions import Actions
 from shoal.world.kindinfo import kind_params
 from shoal.world.sensors.wire import sense_messages
@@ -90,11 +91,10 @@ class ModelEngine:
     """
 
     def __init__(self, scenario: Any) -> None:
+        from shoal.rng import stream
         from shoal.world.build import build_initial_state, build_model
         from shoal.world.sensors import compute_sensors
         from shoal.world.step import step
-
-        from shoal.rng import stream
 
         self.scenario = scenario
         self.seed = int(scenario.simulation.seed)

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 import zenoh
+
 from shoal.protocol.codec import encode_clock, encode_state
 
 ENCODING = "application/msgpack"

@@ -15,11 +15,11 @@ import time
 from typing import Any
 
 import zenoh
+
+from shoal import protocol
 from shoal.protocol import keys
 from shoal.world.runtime_ingress import parse_id
 from shoal.world.runtime_publish import ENCODING
-
-from shoal import protocol
 
 log = logging.getLogger("shoal.world")
 TERRAIN_BURST = 8

@@ -43,6 +43,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+
 from shoal.world import water_config as cfg
 from shoal.world.slick_mesh import SlickState, initial_slick, join_oil, node_thickness
 

@@ -31,6 +31,7 @@ from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
+
 from shoal.world.bodies import BodyState
 from shoal.world.physics import bounds, energy
 from shoal.world.physics.dynamics import advance

@@ -36,10 +36,10 @@ from typing import Any
 import gsw
 import numba
 import numpy as np
-from shoal.world import water_config as cfg
-from shoal.world.currents import CurrentField
 
 from shoal.errors import ScenarioError
+from shoal.world import water_config as cfg
+from shoal.world.currents import CurrentField
 
 WATER_KEYS = (
     "temperature_surface", "temperature_deep", "mixed_layer_depth", "thermocline_thickness",

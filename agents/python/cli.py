@@ -23,10 +23,9 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from shoal import net
 from shoal.agents.behaviour import Behaviour, check_params
 from shoal.agents.runner import CHANNEL_FROM, DISPATCH, AgentError, AgentHost, AgentSpec
-
-from shoal import net
 from shoal.argtypes import AGENT_ID, count, seconds
 from shoal.errors import ShoalError
 from shoal.signals import on_stop_signals

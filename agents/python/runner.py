@@ -51,14 +51,14 @@ from typing import Any
 
 import msgpack
 import zenoh
-from shoal.agents.behaviour import AgentInfo, Behaviour, Reading, Rx, overrides
-from shoal.protocol import decode, decode_sense, encode, keys
-from shoal.protocol.qos import ENCODING, per_tick_publisher_options
-from shoal.protocol.ticks import TickFollower
 
+from shoal.agents.behaviour import AgentInfo, Behaviour, Reading, Rx, overrides
 from shoal.errors import ShoalError
 from shoal.heap import freeze_startup_heap
 from shoal.iothreads import batch_zenoh_threads
+from shoal.protocol import decode, decode_sense, encode, keys
+from shoal.protocol.qos import ENCODING, per_tick_publisher_options
+from shoal.protocol.ticks import TickFollower
 from shoal.worldwatch import WorldWatch
 
 log = logging.getLogger("shoal.agents")

@@ -46,7 +46,6 @@ from shoal.agents.frames import (
     unit,
     world_to_body,
 )
-
 from shoal.rng import stream
 
 VARIANTS = ("basic", "sphere")

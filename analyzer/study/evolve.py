@@ -34,7 +34,6 @@ from shoal.analyzer.study.design import SEED_PATH, run_seed
 from shoal.analyzer.study.engines import Task
 from shoal.analyzer.study.fitness import Fitness, scenario_metrics
 from shoal.analyzer.study.store import StudyFolder, scenario_toml, write_atomic
-
 from shoal.errors import ScenarioError, ShoalError
 
 

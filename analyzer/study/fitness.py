@@ -118,12 +118,11 @@ def scenario_metrics(scenario: Any) -> tuple[set[str], set[str]]:
     A family that gives no value on the first tick (``entropy``: one per reported ``eval``
     parameter) is accepted by its prefix.
     """
+    from shoal import protocol
     from shoal.analyzer.context import Setup
     from shoal.analyzer.core import AnalyzerCore
     from shoal.world.runtime_engine import ModelEngine
     from shoal.world.runtime_publish import state_message
-
-    from shoal import protocol
 
     engine = ModelEngine(scenario)
     core = AnalyzerCore(Setup.from_scenario(scenario))

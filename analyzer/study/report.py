@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+
 from shoal.analyzer.study.plots import column_for, value_order
 
 

@@ -178,6 +178,7 @@ def write_tables(root: Path, runs: pa.Table, ticks: pa.Table) -> None:
     """``results.parquet``, ``results.csv`` and ``ticks.parquet``, each replaced atomically."""
     import pyarrow.csv as pcsv
     import pyarrow.parquet as pq
+
     from shoal.analyzer.study.store import write_atomic
 
     for name, table in (("results.parquet", runs), ("ticks.parquet", ticks)):

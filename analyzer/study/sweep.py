@@ -20,7 +20,6 @@ from shoal.analyzer.study import paths, results
 from shoal.analyzer.study.design import Design, Run
 from shoal.analyzer.study.engines import Task
 from shoal.analyzer.study.store import StudyFolder, scenario_toml
-
 from shoal.errors import ScenarioError, ShoalError
 
 

@@ -22,9 +22,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from shoal.protocol.schema import MEDIA as WIRE_MEDIA
 
 from shoal.errors import ScenarioError
+from shoal.protocol.schema import MEDIA as WIRE_MEDIA
 
 REGISTRY: dict[str, str] = {
     "acoustic": "shoal.router.media.acoustic:MEDIUM",

@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from shoal.errors import ScenarioError
 from shoal.router import keyed, links
 from shoal.router.corrupt import flip_bits
 from shoal.router.detection import (
@@ -36,8 +38,6 @@ from shoal.router.detection import (
 )
 from shoal.router.media import Medium, Surroundings
 from shoal.router.media import check as ck
-
-from shoal.errors import ScenarioError
 
 FloatArray = NDArray[np.float64]
 

@@ -21,11 +21,11 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from shoal.errors import ScenarioError
 from shoal.router import links
 from shoal.router.media import Medium, Surroundings
 from shoal.router.media import check as ck
-
-from shoal.errors import ScenarioError
 
 FloatArray = NDArray[np.float64]
 

@@ -12,9 +12,9 @@ import time
 import msgpack
 import numpy as np
 import zenoh
-from shoal.world.runtime_publish import state_message
 
 from shoal import protocol
+from shoal.world.runtime_publish import state_message
 
 FORGED_TICK = 2**62
 KINDS = ["explorer", "supporter", "tender"]

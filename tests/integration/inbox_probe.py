@@ -8,6 +8,7 @@ and ``SHOAL_TEST_SENSE_LOG`` naming a folder: at exit every hosted agent writes 
 from __future__ import annotations
 
 from probe_log import log_at_exit
+
 from shoal.agents.behaviour import Action, Behaviour, Reading, Rx
 
 _HOSTED: list[InboxProbe] = []

@@ -8,6 +8,7 @@ the senses it received to ``<folder>/agent-<id>.json``.
 from __future__ import annotations
 
 from probe_log import log_at_exit
+
 from shoal.agents.behaviour import Action, Behaviour, Reading
 
 _HOSTED: list[KnownThrust] = []

@@ -9,8 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rerun.chunk import RrdReader
-from shoal.analyzer import load_run
 from test_analyzer_support import EXPLORER, SHOAL, Run
+
+from shoal.analyzer import load_run
 
 pytestmark = pytest.mark.integration
 TICKS = 400

@@ -14,9 +14,10 @@ import time
 import numpy as np
 import pytest
 from rerun.chunk import RrdReader
+from test_analyzer_support import SHOAL, MetricsWatcher, Run
+
 from shoal.analyzer import load_events, load_run
 from shoal.analyzer.runlog import FILES, METRICS_SCHEMA, STATE_SCHEMA, read_stream
-from test_analyzer_support import SHOAL, MetricsWatcher, Run
 
 pytestmark = pytest.mark.integration
 TICKS = 300

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from hostile_support import FORGED_TICK, HostilePeer, sdk_agents, wait_logs, wait_world
 from runtime_world_support import HERE, Watcher, free_port, start, stop
+
 from shoal.analyzer import load_run
 
 pytestmark = pytest.mark.integration

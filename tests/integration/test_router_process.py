@@ -15,10 +15,10 @@ import msgpack
 import numpy as np
 import pytest
 import zenoh
-from shoal.protocol import keys
 from test_router_support import StubWorld, start_router, stop_process, write_scenario, zenoh_config
 
 from shoal import protocol
+from shoal.protocol import keys
 
 pytestmark = pytest.mark.integration
 

@@ -144,9 +144,9 @@ def stop_process(proc) -> int | None:
 
 def _serve(args: argparse.Namespace) -> None:
     import zenoh
-    from shoal.protocol import keys
 
     from shoal import protocol
+    from shoal.protocol import keys
 
     zenoh.init_log_from_env_or("error")
     conf = zenoh.Config.from_json5(json.dumps({

@@ -101,6 +101,7 @@ def run_factory(tmp_path):
 def reference_run(ticks: int) -> dict[str, np.ndarray]:
     """The default scenario stepped in-process with the actions the test agents send."""
     from known_thrust import thrust_for
+
     from shoal.scenarios import load
     from shoal.world.actions import ActionFields, Actions
     from shoal.world.runtime_engine import ModelEngine

@@ -7,14 +7,14 @@ import threading
 
 import msgpack
 import pytest
+
+from shoal import protocol
 from shoal.world.runtime_clock import LockstepGate, RealtimePacer
 from shoal.world.runtime_ctl import CtlDesk
 from shoal.world.runtime_ctlclient import build_request, format_status, parse_value
 from shoal.world.runtime_ingress import ActInbox, Rejections
 from shoal.world.runtime_params import ParamError, replace_path, scalar_leaves
 from shoal.world.runtime_roster import Roster
-
-from shoal import protocol
 
 KEY = "shoal/t/act/"
 

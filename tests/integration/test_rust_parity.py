@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from launcher_support import REPO, LauncherProcess, free_port
 from rust_support import rust_binary
+
 from shoal.agents.beacon import Beacon
 from shoal.agents.behaviour import AgentInfo, Reading
 from shoal.agents.explorer import Explorer

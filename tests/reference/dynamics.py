@@ -8,11 +8,11 @@ implicit drag, speed cap); tests/test_dynamics_kernel.py checks that both agree 
 from __future__ import annotations
 
 import numpy as np
+
+from reference import fins, thrust
 from shoal.world.bodies import BodyModel
 from shoal.world.physics.bounds import cap_speed
 from shoal.world.physics.dynamics import Motion
-
-from reference import fins, thrust
 
 
 def advance_numpy(

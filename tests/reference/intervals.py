@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
+
 from shoal.router.intervals import EPSILON_S
 
 FloatArray = NDArray[np.float64]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
+
 from shoal.router.los import LineOfSight
 
 FloatArray = NDArray[np.float64]

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+
 from shoal.world.terrain.heightfield import Terrain
 
 #: At most this many blocks along an axis (the table holds ~ (log2 of it)^2 copies).

@@ -38,9 +38,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from shoal.world.terrain.heightfield import Terrain, clamp
 
 from reference.seabed_bound import seabed_bound
+from shoal.world.terrain.heightfield import Terrain, clamp
 
 #: Most segments refined together (bounds the pieces held at once).
 MAX_SEGMENTS = 1 << 15

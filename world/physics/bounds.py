@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import numpy as np
+
 from shoal.world.physics import kernel
 
 

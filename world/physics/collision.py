@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING
 
 import fcl
 import numpy as np
+
 from shoal.world.physics.narrowing import SeabedNarrowing
 
 if TYPE_CHECKING:

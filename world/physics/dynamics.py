@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from shoal.world.bodies import BodyModel
 from shoal.world.physics import kernel
 

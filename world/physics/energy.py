@@ -16,6 +16,7 @@ vehicles docking one node share its free capacity in proportion to what they off
 from __future__ import annotations
 
 import numpy as np
+
 from shoal.world.bodies import BodyModel
 
 

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
+
 from shoal.world.physics.kernel import kernel_array
 
 if TYPE_CHECKING:

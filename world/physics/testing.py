@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+
 from shoal.world.bodies import BodyModel, KindSpec, initial_bodies
 from shoal.world.contaminants import ContaminantModel, initial_particles
 from shoal.world.model import Features, Model

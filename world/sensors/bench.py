@@ -19,6 +19,7 @@ from dataclasses import replace
 
 import msgpack
 import numpy as np
+
 from shoal.world.bodies import BodyModel, KindSpec, initial_bodies
 from shoal.world.contaminants import ContaminantModel, initial_particles
 from shoal.world.model import Features, Model

@@ -12,6 +12,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+
 from shoal.world.sensors import environment, motion
 from shoal.world.sensors.config import SENSOR_NAMES
 from shoal.world.sensors.plan import plan_for

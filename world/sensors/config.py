@@ -13,10 +13,10 @@ from functools import cached_property
 from typing import Any, Protocol
 
 import numpy as np
-from shoal.world.sensors.frames import beam_vectors
-from shoal.world.sensors.noise import NOISE_KEYS, NoiseSpec, check_finite, read_bool, read_float
 
 from shoal.errors import ScenarioError
+from shoal.world.sensors.frames import beam_vectors
+from shoal.world.sensors.noise import NOISE_KEYS, NoiseSpec, check_finite, read_bool, read_float
 
 SENSOR_NAMES: tuple[str, ...] = (
     "chemical", "slick", "temperature", "pressure", "conductance", "flow", "battery",

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+
 from shoal.world.sensors.warmup import kernel_array
 
 

@@ -20,6 +20,7 @@ from typing import Any
 
 import numba
 import numpy as np
+
 from shoal.world.sensors.frames import compass_bearing_deg, world_to_body
 
 

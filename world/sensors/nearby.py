@@ -15,6 +15,7 @@ import math
 import numba
 import numpy as np
 from numpy.typing import NDArray
+
 from shoal.world.sensors.warmup import kernel_array
 
 

@@ -28,6 +28,7 @@ from typing import Any
 
 import numba
 import numpy as np
+
 from shoal.world.sensors.frames import body_trig
 from shoal.world.sensors.noise import quantise
 from shoal.world.sensors.plan import plan_for

@@ -22,6 +22,7 @@ from typing import Any
 
 import numba
 import numpy as np
+
 from shoal.world.sensors.frames import body_trig
 from shoal.world.sensors.nearby import nearest_bodies
 from shoal.world.sensors.plan import plan_for

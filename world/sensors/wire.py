@@ -21,6 +21,7 @@ from typing import Any
 import msgpack
 import numba
 import numpy as np
+
 from shoal.protocol.schema import VERSION
 from shoal.world.sensors.readings import SensorReadings, _layout
 

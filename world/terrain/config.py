@@ -26,6 +26,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from shoal.errors import ScenarioError, TerrainError
+from shoal.rng import stream
 from shoal.world.terrain.diamond_square import (
     is_two_power_plus_one,
     random_terrain,
@@ -33,9 +36,6 @@ from shoal.world.terrain.diamond_square import (
 )
 from shoal.world.terrain.heightfield import Terrain
 from shoal.world.terrain.heightmap import flat, load_heightmap, load_npy, resample
-
-from shoal.errors import ScenarioError, TerrainError
-from shoal.rng import stream
 
 KEYS: dict[str, frozenset[str]] = {
     "heightmap": frozenset({"path", "size", "scale", "offset", "resolution"}),

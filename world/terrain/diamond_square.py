@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from shoal.errors import TerrainError
 from shoal.world.terrain.heightfield import MIN_VERTICES, Terrain
 from shoal.world.terrain.heightmap import (
     DEFAULT_OFFSET,
@@ -29,8 +31,6 @@ from shoal.world.terrain.heightmap import (
     read_npy,
     stretched,
 )
-
-from shoal.errors import TerrainError
 
 #: The most refinement levels accepted (a 2 x 2 seed grows to 4097 x 4097).
 MAX_LEVELS = 12

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 from numpy.typing import NDArray
+
 from shoal.world.terrain.heightfield import Terrain
 
 #: Block sides (cells) of the two levels of height bounds.

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 from PIL import Image, UnidentifiedImageError
-from shoal.world.terrain.heightfield import MIN_VERTICES, Terrain
 
 from shoal.errors import TerrainError
+from shoal.world.terrain.heightfield import MIN_VERTICES, Terrain
 
 #: DISCOVERY's mapping from gray value to metres: ``v * SCALE + OFFSET``.
 DEFAULT_SCALE = 0.2

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
 from shoal.world.terrain.geometry import _lines_clear, _segments_hit, tables
 from shoal.world.terrain.heightfield import Terrain
 
