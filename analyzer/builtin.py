@@ -273,9 +273,7 @@ class Connectivity(Metric):
 
     def __init__(self, config: Mapping[str, Any], setup: Setup, *, where: str = "metrics") -> None:
         super().__init__(config, setup, where=where)
-        self.window = float(self.option("window", 5.0))
-        if not self.window > 0:
-            raise ScenarioError(f"{where}.window", "expected a number of seconds > 0")
+        self.window = self.positive_option("window", 5.0)
 
     def update(self, frame: Frame, ctx: Context) -> Values:
         src, dst = ctx.links_since(frame.time - self.window)
@@ -309,7 +307,7 @@ class CycleHealth(Metric):
 
     def __init__(self, config: Mapping[str, Any], setup: Setup, *, where: str = "metrics") -> None:
         super().__init__(config, setup, where=where)
-        self.window = float(self.option("window", 1.0))
+        self.window = self.positive_option("window", 1.0)
         self.nominal = 1.0 / setup.cycle if setup.cycle > 0 else None
         self.history: deque[tuple[float, int, float]] = deque()
         self.last_tick: int | None = None

@@ -89,9 +89,7 @@ class Delivery(Metric):
 
     def __init__(self, config: Mapping[str, Any], setup: Setup, *, where: str = "metrics") -> None:
         super().__init__(config, setup, where=where)
-        self.window = float(self.option("window", 5.0))
-        if not self.window > 0:
-            raise ScenarioError(f"{where}.window", "expected a number of seconds > 0")
+        self.window = self.positive_option("window", 5.0)
         self.delivered = 0
         self.decided = 0
         self.counted = -1  # the newest link report's tick already in the run's totals

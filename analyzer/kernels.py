@@ -45,6 +45,30 @@ def grid_counts(points: np.ndarray, origin: np.ndarray, size: np.ndarray, cells:
 
 
 @numba.njit(cache=True, nogil=True)
+def _nearest_leader(pos: np.ndarray, alive: np.ndarray, f: int,
+                    leaders: np.ndarray) -> tuple[int, float]:
+    """(index, squared distance) of the alive leader nearest agent ``f``; (-1, inf) if none.
+
+    The squared distance sums x, y, z in that order and the first leader of least squared
+    distance wins, as numpy's sum over the last axis and ``argmin`` do.
+    """
+    best = np.inf
+    near = -1
+    for m in range(leaders.size):
+        lead = leaders[m]
+        if not alive[lead]:
+            continue
+        dx = pos[f, 0] - pos[lead, 0]
+        dy = pos[f, 1] - pos[lead, 1]
+        dz = pos[f, 2] - pos[lead, 2]
+        d2 = dx * dx + dy * dy + dz * dz
+        if near < 0 or d2 < best:
+            best = d2
+            near = lead
+    return near, best
+
+
+@numba.njit(cache=True, nogil=True)
 def nearest_ratios(pos: np.ndarray, alive: np.ndarray, followers: np.ndarray,
                    leaders: np.ndarray, specified: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Each follower's distance to its nearest alive leader, and that over its range.
@@ -63,20 +87,8 @@ def nearest_ratios(pos: np.ndarray, alive: np.ndarray, followers: np.ndarray,
         r = specified[k]
         if not alive[f] or not np.isfinite(r):
             continue
-        best = np.inf
-        found = False
-        for m in range(leaders.size):
-            lead = leaders[m]
-            if not alive[lead]:
-                continue
-            dx = pos[f, 0] - pos[lead, 0]
-            dy = pos[f, 1] - pos[lead, 1]
-            dz = pos[f, 2] - pos[lead, 2]
-            d2 = dx * dx + dy * dy + dz * dz
-            if not found or d2 < best:
-                best = d2
-                found = True
-        if found:
+        near, best = _nearest_leader(pos, alive, f, leaders)
+        if near >= 0:
             dist[k] = math.sqrt(best)
             ratios[k] = dist[k] / r
     return ratios, dist
@@ -96,19 +108,7 @@ def bearing_counts(pos: np.ndarray, alive: np.ndarray, followers: np.ndarray,
         f = followers[k]
         if not alive[f]:
             continue
-        best = np.inf
-        near = -1
-        for m in range(leaders.size):
-            lead = leaders[m]
-            if not alive[lead]:
-                continue
-            dx = pos[f, 0] - pos[lead, 0]
-            dy = pos[f, 1] - pos[lead, 1]
-            dz = pos[f, 2] - pos[lead, 2]
-            d2 = dx * dx + dy * dy + dz * dz
-            if near < 0 or d2 < best:
-                best = d2
-                near = lead
+        near, _ = _nearest_leader(pos, alive, f, leaders)
         if near < 0:
             continue
         angle = math.atan2(pos[f, 1] - pos[near, 1], pos[f, 0] - pos[near, 0])

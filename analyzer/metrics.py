@@ -52,6 +52,13 @@ class Metric:
                                 f"got {value!r}")
         return value
 
+    def positive_option(self, key: str, default: float) -> float:
+        """``option(key, default)`` as a float that must be > 0 (a window, a radius, a period)."""
+        value = float(self.option(key, default))
+        if not value > 0:
+            raise ScenarioError(f"{self.where}.{key}", f"expected a number > 0, got {value!r}")
+        return value
+
 
 def _kind_name(kind: type | tuple[type, ...]) -> str:
     names = {int: "an integer", float: "a number", str: "a string", bool: "true or false",

@@ -91,14 +91,7 @@ def plot(runs: Any, x: str, metric: str, hue: str | None, out: str | Path, *,
     repeats = f"{min(counts)}" if counts and min(counts) == max(counts) else \
         f"{min(counts, default=0)}-{max(counts, default=0)}"
     ax.set_title(title or f"{y} vs {x} (mean ± std over {repeats} repeats)", fontsize=10)
-    if hue is not None:
-        ax.legend(title=hue, fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = Path(out)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, ax, out, legend=hue is not None, legend_title=hue)
 
 
 def default_plots(root: Path, runs: Any, design: Any) -> list[Path]:
@@ -165,8 +158,16 @@ def plot_time(ticks: Any, metric: str, hue: str | None, out: str | Path, *,
     ax.set_xlabel("simulated time (s)")
     ax.set_ylabel(metric)
     ax.set_title(title or f"{metric} over time (mean ± std over runs)", fontsize=10)
-    if hue is not None:
-        ax.legend(fontsize=8)
+    return _save(fig, ax, out, legend=hue is not None)
+
+
+def _save(fig: Any, ax: Any, out: str | Path, *, legend: bool,
+          legend_title: str | None = None) -> Path:
+    """Legend (when there are lines to tell apart), grid, tight layout, PNG written, closed."""
+    import matplotlib.pyplot as plt
+
+    if legend:
+        ax.legend(title=legend_title, fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     path = Path(out)
