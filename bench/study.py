@@ -6,7 +6,8 @@
 Baseline, measured in the same run: one bus run (a real `shoal run`) of the same scenario and
 length, and one bus run of a single tick (its start-up). The study runs with the study file's
 engine (in-process) and jobs; its figures are printed beside the baseline's, with the ratio, the
-load average before and after (a loaded machine's figures are marked as such), and then the
+load average at the start, before the study and after it (a loaded machine's figures are
+marked as such; the one before the study includes the baseline's own processes), and then the
 results table (range x behaviour: runs, team ratio, closest Supporter's ratio, spatial entropy,
 bearing spread round the Explorer) that docs/figure3.md shows.
 """
@@ -98,6 +99,7 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="shoal-bench-study-"))
     try:
         out = Path(args.out) if args.out else tmp / "study"
+        load_start = os.getloadavg()  # before the baseline's 15 processes load the machine
         if not args.no_baseline:
             startup, _ = bus_run(0.01, 1, tmp / "startup")
             wall, ticks = bus_run(duration, 1, tmp / "bus")
@@ -124,8 +126,9 @@ def main() -> None:
               f"runs/minute, {simulated / wall_study:.2f} simulated s per wall s")
         print(f"study: {wall_study / 60.0:.1f} min wall for {len(rows)} runs (the issue's goal "
               f"for the whole 90-run study: under 10 min on an idle machine); load average "
-              f"(1, 5, 15 min) {_load(load_before)} before, {_load(load_after)} after: "
-              + ("an idle machine" if max(load_before[0], load_after[0]) < 2.5 else
+              f"(1, 5, 15 min) {_load(load_start)} at the start, {_load(load_before)} before "
+              f"the study (after the baseline), {_load(load_after)} after: "
+              + ("an idle machine" if max(load_start[0], load_after[0]) < 2.5 else
                  "a LOADED machine: these figures say nothing about the goal"))
         if setup:
             print(f"study: start-up per run (model build, behaviours bound; imports warm after a "
