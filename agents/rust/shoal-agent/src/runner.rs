@@ -237,7 +237,7 @@ impl Host {
         Ok(infos)
     }
 
-    fn join_replies(&self, specs: &[AgentSpec]) -> Result<Vec<JoinReply>, String> {
+    fn join_replies(&mut self, specs: &[AgentSpec]) -> Result<Vec<JoinReply>, String> {
         let key = format!("{}/world/join", self.prefix);
         let deadline = Instant::now() + self.options.join_timeout;
         let mut replies: Vec<Option<JoinReply>> = vec![None; specs.len()];
@@ -259,7 +259,18 @@ impl Host {
                 while let Ok(reply) = handler.recv() {
                     let Ok(sample) = reply.result() else { continue };
                     let data = sample.payload().to_bytes();
-                    let reply: JoinReply = decode(&data).map_err(|e| format!("join reply: {e}"))?;
+                    let checked = decode::<JoinReply>(&data).map_err(|e| e.to_string()).and_then(|r| {
+                        join_reply_problem(&r, specs[i].id, &specs[i].kind, &self.options.sim).map_or(Ok(r), Err)
+                    });
+                    let reply = match checked {
+                        Ok(reply) => reply,
+                        Err(reason) => {
+                            // A forged or stray answer (any peer may answer a query): dropped and
+                            // counted as the Python SDK does; the world's own answer may follow.
+                            self.drop("join_reply", &reason);
+                            continue;
+                        }
+                    };
                     if !reply.ok {
                         let spec = &specs[i];
                         let who = spec.id.map_or("an agent".to_string(), |id| format!("agent {id}"));
@@ -707,4 +718,60 @@ pub fn tick_problem(tick: i64, last: i64, clock: Option<i64>) -> Option<String> 
         ));
     }
     None
+}
+
+/// Why an accepted join reply is not the answer to a join of `kind` (slot `id`, if one was asked
+/// for) in simulation `sim` (None: it is).
+///
+/// The same checks as the Python SDK's: the slot asked for, the kind asked for, this simulation.
+fn join_reply_problem(reply: &JoinReply, id: Option<i64>, kind: &str, sim: &str) -> Option<String> {
+    if !reply.ok {
+        return None;
+    }
+    if let (Some(asked), got) = (id, reply.id) {
+        if got != Some(asked) {
+            return Some(format!("join_reply.id: {got:?} is not the slot asked for, {asked}"));
+        }
+    }
+    if reply.kind.as_deref() != Some(kind) {
+        let got: String = format!("{:?}", reply.kind).chars().take(70).collect();
+        return Some(format!("join_reply.kind: {got} is not the kind asked for, {kind:?}"));
+    }
+    if reply.sim.as_deref() != Some(sim) {
+        let got: String = format!("{:?}", reply.sim).chars().take(70).collect();
+        return Some(format!("join_reply.sim: {got} is not {sim:?}"));
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reply(id: i64, kind: &str, sim: &str) -> JoinReply {
+        let map = rmpv::Value::Map(vec![
+            ("v".into(), 1.into()),
+            ("ok".into(), true.into()),
+            ("id".into(), id.into()),
+            ("kind".into(), kind.into()),
+            ("sim".into(), sim.into()),
+        ]);
+        rmpv::ext::from_value(map).expect("a join reply")
+    }
+
+    #[test]
+    fn the_answer_to_this_join_is_taken() {
+        assert_eq!(join_reply_problem(&reply(3, "supporter", "sim"), Some(3), "supporter", "sim"), None);
+        assert_eq!(join_reply_problem(&reply(7, "supporter", "sim"), None, "supporter", "sim"), None);
+    }
+
+    #[test]
+    fn another_slot_kind_or_simulation_is_refused_with_its_path() {
+        let slot = join_reply_problem(&reply(4, "supporter", "sim"), Some(3), "supporter", "sim");
+        assert!(slot.unwrap().starts_with("join_reply.id: "));
+        let kind = join_reply_problem(&reply(3, "explorer", "sim"), Some(3), "supporter", "sim");
+        assert!(kind.unwrap().starts_with("join_reply.kind: "));
+        let sim = join_reply_problem(&reply(3, "supporter", "other"), Some(3), "supporter", "sim");
+        assert!(sim.unwrap().starts_with("join_reply.sim: "));
+    }
 }
