@@ -9,6 +9,7 @@ and contaminants (droplets + slick). Run: ``.venv/bin/python bench/world_step.py
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from collections import defaultdict
@@ -139,7 +140,12 @@ def measure(n: int, terrain, collision, repeats: int = 3) -> dict:
 
 
 def main(argv: list[str]) -> int:
-    counts = [int(a) for a in argv] or [10, 11, 100, 1000, 10_000]
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("counts", nargs="*", type=int, metavar="N",
+                    help="agent counts (default: 10 11 100 1000 10000)")
+    counts = ap.parse_args(argv).counts or [10, 11, 100, 1000, 10_000]
+    if any(n < 1 for n in counts):
+        ap.error(f"agent counts must be at least 1, got {counts}")
     t0 = time.perf_counter()
     terrain = random_terrain(
         257, SIZE, SIZE, 0.6, np.random.default_rng(7), depth=40.0, relief=30.0
