@@ -96,10 +96,7 @@ class AnalyzerCore:
             protocol.check_state(msg, self.setup.n_agents)
             if msg["tick"] == self.follower.tick:
                 return None  # a repeat of the latest state (not a bad message)
-            problem = self.follower.check(msg["tick"])
-            if problem is not None:
-                raise ProtocolError(f"state.tick: {problem}")
-            frame = frame_from_message(msg, wall)
+            frame = self._frame(msg, wall)
         except ProtocolError as exc:
             self._reject("state", exc)
             return None
@@ -116,13 +113,17 @@ class AnalyzerCore:
         ``metrics`` message nobody subscribes to (``payload`` is ``b""``). The frame is built
         from the same bytes, so the metric values are those :meth:`state` gives.
         """
-        problem = self.follower.check(msg["tick"])
-        if problem is not None:
-            raise ProtocolError(f"state.tick: {problem}")
-        frame = frame_from_message(msg, wall)
+        frame = self._frame(msg, wall)
         values = compute(self.metrics, frame, self.ctx)
         self.ticks += 1
         return TickResult(frame, values, b"", [])
+
+    def _frame(self, msg: dict[str, Any], wall: float) -> Frame:
+        """The frame of a state whose tick the follower takes (ProtocolError if it does not)."""
+        problem = self.follower.check(msg["tick"])
+        if problem is not None:
+            raise ProtocolError(f"state.tick: {problem}")
+        return frame_from_message(msg, wall)
 
     def events(self, data: bytes) -> tuple[int, float, list[dict[str, Any]]] | None:
         try:
