@@ -85,3 +85,40 @@ def test_a_bad_set_or_grid_value_stops_the_sweep_before_any_run(tmp_path, capsys
     err = capsys.readouterr().err
     assert err.startswith("shoal sweep: ") and words in err, err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("sweep_table, words", [
+    ("jobs = 0", "[sweep] jobs: expected an integer >= 1, got 0"),
+    ('jobs = "two"', "[sweep] jobs: expected an integer >= 1, got 'two'"),
+    ("timeout = -3", "[sweep] timeout: expected seconds > 0, got -3"),
+])
+def test_bad_run_options_in_a_study_file_stop_the_sweep_before_any_run(tmp_path, capsys,
+                                                                        sweep_table, words):
+    from shoal.cli import main
+
+    study = tmp_path / "study.toml"
+    study.write_text(f'[sweep]\nscenario = "explorer_supporters"\n{sweep_table}\n'
+                     '[sweep.grid]\n"simulation.seed" = [1, 2]\n')
+    out = tmp_path / "out"
+    assert main(["sweep", str(study), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("shoal sweep: ") and words in err, err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("argv", [
+    ["sweep", "explorer_supporters", "--grid", "simulation.seed=1,2", "--jobs", "0"],
+    ["sweep", "explorer_supporters", "--grid", "simulation.seed=1,2", "--timeout", "-1"],
+    ["evolve", "explorer_supporters", "--params", "agents.supporter.params.range=3:6",
+     "--fitness=-1", "--population", "0"],
+    ["table", "studies/none", "--by", "behaviour", "--y", "alive", "--digits", "-1"],
+])
+def test_bad_numbers_on_the_study_command_lines_exit_2_at_once(tmp_path, capsys, argv):
+    from shoal.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--out", str(tmp_path / "out")] if argv[0] != "table" else argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument {argv[-2]}: expected " in err and argv[-1] in err, err
+    assert not (tmp_path / "out").exists()

@@ -17,6 +17,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from shoal.argtypes import SEED, count, seconds
 from shoal.errors import ScenarioError, ShoalError
 
 _SWEEP_KEYS = ("scenario", "repeats", "seed", "jobs", "engine", "out", "grid", "set", "axes",
@@ -37,10 +38,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="vary a scenario value, e.g. agents.supporter.params.range=5,10,20")
     p.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                    help="fix a value for the whole study, e.g. simulation.duration=5")
-    p.add_argument("--repeats", type=int, default=None, metavar="R", help="runs per combination "
-                   "(default 1)")
-    p.add_argument("--seed", type=int, default=None, help="the study's seed (default 0)")
-    p.add_argument("--jobs", type=int, default=None, metavar="J", help="runs at a time "
+    p.add_argument("--repeats", type=count(1), default=None, metavar="R",
+                   help="runs per combination (default 1)")
+    p.add_argument("--seed", type=SEED, default=None, help="the study's seed (default 0)")
+    p.add_argument("--jobs", type=count(1), default=None, metavar="J", help="runs at a time "
                    "(default 1)")
     p.add_argument("--engine", choices=("bus", "inprocess"), default=None,
                    help="bus: each run a real `shoal run` (default); inprocess: Python "
@@ -48,7 +49,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--dask", metavar="tcp://HOST:8786", default=None,
                    help="submit the runs to this Dask scheduler instead of local processes")
     p.add_argument("--out", metavar="DIR", default=None, help="the study folder")
-    p.add_argument("--timeout", type=float, default=None, metavar="S",
+    p.add_argument("--timeout", type=seconds(0.0, open_low=True), default=None, metavar="S",
                    help="wall seconds a bus run may take (default 120 + 10 x its duration)")
     p.add_argument("--retry-failed", action="store_true", help="run failed runs again")
     p.add_argument("--no-plots", action="store_true", help="draw no default plots")
@@ -82,7 +83,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="a runs-table column to group by (repeat for more)")
     t.add_argument("--y", action="append", required=True, metavar="METRIC",
                    help="a summary column (repeat for more); LABEL=METRIC names its header")
-    t.add_argument("--digits", type=int, default=2, help="decimals (default 2)")
+    t.add_argument("--digits", type=count(0, 15), default=2, help="decimals (default 2)")
     t.set_defaults(func=_run_table)
 
     e = subparsers.add_parser(
@@ -98,14 +99,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     e.add_argument("--fitness", required=True, metavar="EXPR",
                    help="final/mean/std/min/max(\"metric\") combined with + - * / ** abs ...")
     e.add_argument("--minimize", action="store_true", help="minimise the fitness instead")
-    e.add_argument("--generations", type=int, default=5, metavar="G")
-    e.add_argument("--population", type=int, default=8, metavar="P")
-    e.add_argument("--repeats", type=int, default=1, metavar="R",
+    e.add_argument("--generations", type=count(1), default=5, metavar="G")
+    e.add_argument("--population", type=count(1), default=8, metavar="P")
+    e.add_argument("--repeats", type=count(1), default=1, metavar="R",
                    help="runs per candidate, averaged (the same R seeds for every candidate)")
-    e.add_argument("--seed", type=int, default=0, help="the sampler's and the runs' seed")
+    e.add_argument("--seed", type=SEED, default=0, help="the sampler's and the runs' seed")
     e.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
     e.add_argument("--engine", choices=("bus", "inprocess"), default="inprocess")
-    e.add_argument("--jobs", type=int, default=1, metavar="J")
+    e.add_argument("--jobs", type=count(1), default=1, metavar="J")
     e.add_argument("--dask", metavar="tcp://HOST:8786", default=None)
     e.add_argument("--out", default=None, metavar="DIR",
                    help="default: studies/evolve-<scenario>")
@@ -180,6 +181,11 @@ def design_from(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
     return design, run
 
 
+def _where(args: argparse.Namespace, key: str) -> str:
+    """Where a run option came from: its flag, or the study file's [sweep] table."""
+    return f"--{key}" if getattr(args, key, None) is not None else f"{args.study}: [sweep] {key}"
+
+
 def _run_sweep(args: argparse.Namespace) -> int:
     from shoal.analyzer.study.sweep import SweepOptions, sweep
 
@@ -188,12 +194,16 @@ def _run_sweep(args: argparse.Namespace) -> int:
         engine = run["engine"] or "bus"
         if engine not in ("bus", "inprocess"):
             raise ScenarioError("--engine", f"expected bus or inprocess, got {engine!r}")
-        jobs = run["jobs"] or 1
-        if jobs < 1:
-            raise ScenarioError("--jobs", f"expected at least 1, got {jobs}")
+        jobs = 1 if run["jobs"] is None else run["jobs"]
+        if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+            raise ScenarioError(_where(args, "jobs"), f"expected an integer >= 1, got {jobs!r}")
+        timeout = run["timeout"]
+        if timeout is not None and (isinstance(timeout, bool)
+                                    or not isinstance(timeout, int | float) or not timeout > 0):
+            raise ScenarioError(_where(args, "timeout"), f"expected seconds > 0, got {timeout!r}")
         options = SweepOptions(engine=engine, jobs=jobs, dask=run["dask"],
                                retry_failed=args.retry_failed, quiet=args.quiet,
-                               plots=not args.no_plots, timeout=run["timeout"])
+                               plots=not args.no_plots, timeout=timeout)
         runs, _ = sweep(design, run["out"], options)
     except ShoalError as exc:
         print(f"shoal sweep: {exc}", file=sys.stderr)
