@@ -72,7 +72,7 @@ def test_terminal_velocity_limits():
     d = np.array([2e-5])
     stokes = G * (1027 - 850) * d**2 / (18 * mu)
     got = droplets.terminal_velocity(d, np.array([850.0]), np.array([1027.0]), gravity=G,
-                                     viscosity=mu, drag_coefficient=0.44)
+                                     viscosity=mu)
     assert got == pytest.approx(stokes, rel=2e-3)
     d = np.array([2e-2])
     newton = np.sqrt(4 * G * (1027 - 850) * d / (3 * 0.44 * 1027))
@@ -80,8 +80,53 @@ def test_terminal_velocity_limits():
                                      viscosity=1e-9, drag_coefficient=0.44)
     assert got == pytest.approx(newton, rel=1e-6)
     sink = droplets.terminal_velocity(d, np.array([1200.0]), np.array([1027.0]), gravity=G,
-                                      viscosity=mu, drag_coefficient=0.44)
+                                      viscosity=mu)
     assert sink[0] < 0
+    still = droplets.terminal_velocity(d, np.array([1027.0]), np.array([1027.0]), gravity=G,
+                                       viscosity=mu)
+    assert still[0] == 0.0
+
+
+def _schiller_naumann_terminal(d: float, rho_o: float, rho_w: float, mu: float) -> float:
+    """The terminal speed from the force balance solved by bracketing, independent of the model."""
+    from scipy.optimize import brentq
+
+    def imbalance(u: float) -> float:
+        re = rho_w * u * d / mu
+        cd = 24.0 / re * (1.0 + 0.15 * re**0.687)
+        weight = (np.pi * d**3 / 6) * (rho_w - rho_o) * G
+        return weight - 0.5 * rho_w * cd * (np.pi * d * d / 4) * u * u
+
+    return brentq(imbalance, 1e-12, 10.0, xtol=1e-15)
+
+
+@pytest.mark.parametrize("diameter, published", [(1e-4, None), (5e-4, 0.0143), (3e-3, None)])
+def test_terminal_speed_follows_the_standard_drag_curve(diameter, published):
+    """0.1, 0.5 and 3 mm crude-oil droplets (850 kg/m³) in sea water: Schiller–Naumann's speeds.
+
+    A Stokes + constant-C_D sum gave 1.92 cm/s at 0.5 mm (C_D ≈ 3.1 at Re ≈ 7) against
+    1.43 cm/s on the standard curve (C_D ≈ 5.5).
+    """
+    mu, rho_w = 1.08e-3, 1027.0
+    got = droplets.terminal_velocity(np.array([diameter]), np.array([850.0]),
+                                     np.array([rho_w]), gravity=G, viscosity=mu)[0]
+    want = _schiller_naumann_terminal(diameter, 850.0, rho_w, mu)
+    assert got == pytest.approx(want, rel=1e-9)
+    if published is not None:
+        assert got == pytest.approx(published, abs=5e-5)
+    re = rho_w * got * diameter / mu
+    cd = droplets.drag_coefficient(np.array([re]), 0.44)[0]
+    assert cd * re * re == pytest.approx(
+        4 / 3 * G * (rho_w - 850.0) * rho_w * diameter**3 / mu**2, rel=1e-9)
+
+
+def test_drag_curve_joins_newton_plateau_continuously():
+    re = np.geomspace(1e-3, 1e5, 2001)
+    cd = droplets.drag_coefficient(re, 0.44)
+    assert cd[0] == pytest.approx(24.0 / re[0], rel=2e-3)   # Stokes
+    assert np.all(np.diff(cd) <= 0.0)                      # monotone in Re
+    assert np.max(np.abs(np.diff(np.log(cd)))) < 0.02       # no jump where the branches meet
+    assert cd[-1] == 0.44
 
 
 @pytest.mark.parametrize("diameter", [1e-4, 5e-4, 3e-3])
@@ -95,8 +140,7 @@ def test_droplets_rise_at_the_closed_form_terminal_velocity(diameter):
     mid = 0.5 * (-40.0 + z[0])
     rho_w = model.water.density_at([mid])
     want = droplets.terminal_velocity(np.array([diameter]), np.array([850.0]), rho_w,
-                                      gravity=G, viscosity=model.water.viscosity,
-                                      drag_coefficient=0.44)[0]
+                                      gravity=G, viscosity=model.water.viscosity)[0]
     rise = (z + 40.0) / (steps * dt)
     assert np.allclose(rise, want, rtol=0.01)
     assert np.allclose(state.particle_vel[state.particle_active, 2], want, rtol=0.01)

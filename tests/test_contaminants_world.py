@@ -42,7 +42,7 @@ def run(model, steps, seed=4):
 
 def test_the_world_step_releases_droplets_that_surface_into_the_slick():
     model = build()
-    state = run(model, 400)
+    state = run(model, 500)  # 2 mm droplets rise 1.5 m in ~19 s
     particles, slick = state.particles, state.slick
     assert particles.released > 3000 and particles.surfaced > 500 and particles.dropped == 0
     assert particles.time == pytest.approx(state.time) and slick.time == pytest.approx(state.time)

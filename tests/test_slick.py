@@ -187,6 +187,30 @@ def test_oil_joins_near_nodes_and_makes_linked_nodes_elsewhere():
     assert slick_volume(state) == pytest.approx(1.3e-3 + 3e-4, rel=1e-12)
 
 
+def first_moment(state) -> np.ndarray:
+    a = state.node_active
+    return (state.node_pos[a] * state.node_volume[a, None]).sum(axis=0)
+
+
+def test_a_streak_merges_at_its_volume_weighted_centre():
+    """100 droplets surfacing along a 0.5 m streak, one at a time, into the patch they make.
+
+    Adding each to the first patch without moving it put the slick's centroid at the first
+    landing point (108.005 m against the oil's 107.75 m): the first moment must be what the
+    oil brought, and the volume exact.
+    """
+    model = world({"merge_distance": 0.5})
+    xs = np.linspace(107.5, 108.0, 100)
+    v = np.full(100, 2e-9)
+    state = initial_slick(model.slick)
+    for x, dv in zip(xs, v, strict=True):
+        state = step_slick(model, state, SurfacedOil(np.array([[x, 3.0]]), np.array([dv])), None)
+    assert state.count == 1
+    assert slick_volume(state) == pytest.approx(v.sum(), rel=1e-12)
+    assert first_moment(state) == pytest.approx([np.dot(v, xs), 3.0 * v.sum()], rel=1e-12)
+    assert slick_centroid(state)[0] == pytest.approx(107.75, abs=1e-9)
+
+
 def test_a_full_mesh_merges_into_the_nearest_node():
     model = world({"capacity": 3, "merge_distance": 0.0})
     state = seeded(model, [[0, 0], [10, 0], [20, 0]], 1e-4)
@@ -194,6 +218,7 @@ def test_a_full_mesh_merges_into_the_nearest_node():
                        None)
     assert state.count == 3
     assert state.node_volume[1] == pytest.approx(6e-4)
+    assert state.node_pos[1] == pytest.approx([(10 * 1e-4 + 11 * 5e-4) / 6e-4, 40 * 5 / 6])
 
 
 def test_droplets_surface_into_the_slick_and_volume_is_conserved():

@@ -228,13 +228,11 @@ def step_particles(
         oil_density = cm.source_oil_density[arrays["particle_source"][slots]]
         water_density = water.density_at(pos[:, 2])
         diameter = 2.0 * radius
-        alpha, beta = droplets.drag_rates(
-            diameter, oil_density, water_density, water.viscosity, cm.drag_coefficient
-        )
-        g = droplets.reduced_gravity(oil_density, water_density, float(model.gravity))
-        terminal = droplets.terminal_from_rates(alpha, beta, g)
+        terminal, rate = droplets.terminal_slip(
+            diameter, oil_density, water_density, gravity=float(model.gravity),
+            viscosity=water.viscosity, drag_coefficient=cm.drag_coefficient)
         water_vel = _water_velocity(model, pos, t0)
-        vel, move = droplets.advance(vel, water_vel, terminal, alpha + beta * np.abs(terminal), dt)
+        vel, move = droplets.advance(vel, water_vel, terminal, rate, dt)
         pos = pos + move
         if cm.diffusivity > 0.0 or cm.vertical_diffusivity > 0.0:
             sigma = np.sqrt(2.0 * dt * np.array(

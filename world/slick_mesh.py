@@ -120,7 +120,8 @@ def join_oil(
 ) -> float:
     """Add surfaced oil ``xy (S, 2)``, ``volume (S,)`` to the mesh in ``arrays`` (in place).
 
-    Oil landing within a node's radius plus ``merge_distance`` joins that node. The rest is
+    Oil landing within a node's radius plus ``merge_distance`` joins that node, which moves to
+    the volume-weighted centre of the two (the first moment is conserved). The rest is
     grouped (each group: the points within ``merge_distance`` of its first point) into new
     nodes at the group's volume-weighted centre, moving with ``drift(xy)`` and linked to their
     neighbours; groups beyond the capacity join the nearest node. Returns the volume added.
@@ -132,7 +133,7 @@ def join_oil(
     if idx.size:
         node, dist = _nearest(pos, idx, xy)
         merge = dist <= radius[node] + sm.merge_distance
-        np.add.at(vol, node[merge], volume[merge])
+        _merge_into(pos, vol, node[merge], xy[merge], volume[merge])
         pending = pending[~merge]
     if pending.size == 0:
         return float(np.sum(volume))
@@ -153,9 +154,30 @@ def join_oil(
     active[slots] = True
     if made < n_groups:  # the mesh is full: the rest joins the nearest node
         node, _ = _nearest(pos, np.flatnonzero(active), centre[made:])
-        np.add.at(vol, node, group_volume[made:])
+        _merge_into(pos, vol, node, centre[made:], group_volume[made:])
     _link(sm, arrays, slots)
     return float(np.sum(volume))
+
+
+def _merge_into(
+    pos: np.ndarray, vol: np.ndarray, node: np.ndarray, xy: np.ndarray, volume: np.ndarray
+) -> None:
+    """Add oil ``xy (S, 2)``, ``volume (S,)`` to the nodes ``node (S,)``, in place.
+
+    Each node moves to the volume-weighted centre of its oil and the new oil, so the slick's
+    first moment (and with it the centroid) is what the oil brought; adding volume at a fixed
+    node would pull a long streak onto its first landing point.
+    """
+    if node.size == 0:
+        return
+    n = vol.shape[0]
+    added = np.bincount(node, weights=volume, minlength=n)
+    moment = np.column_stack([np.bincount(node, weights=volume * xy[:, axis], minlength=n)
+                              for axis in (0, 1)])
+    hit = np.flatnonzero(added)
+    total = vol[hit] + added[hit]
+    pos[hit] = (pos[hit] * vol[hit, None] + moment[hit]) / total[:, None]
+    vol[hit] = total
 
 
 def _groups(xy: np.ndarray, reach: float) -> np.ndarray:
