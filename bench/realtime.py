@@ -4,7 +4,7 @@ Starts ``shoal world`` in realtime mode on a free loopback port, hosts the scena
 (the real SDK and behaviours) in this process, and reads the world's own count of deadline
 misses (a cycle whose work ended after the next cycle should have started) from its stop line.
 Beside it, the baseline of this machine in the same run: the same pacer
-(:class:`shoal.world.runtime_clock.RealtimePacer`) driving an empty cycle in a separate process
+(:class:`shoal.world.runtime.clock.RealtimePacer`) driving an empty cycle in a separate process
 for the same number of cycles, so a loaded machine's sleep jitter is visible as such.
 
 During both, a pause probe (a separate process that sleeps 1 ms at a time and notes every
@@ -42,7 +42,7 @@ PY = sys.executable
 
 BASELINE = r"""
 import sys
-from shoal.world.runtime_clock import RealtimePacer
+from shoal.world.runtime.clock import RealtimePacer
 pacer = RealtimePacer(%f)
 for _ in range(%d):
     pacer.wait_next()

@@ -55,7 +55,7 @@ def rss_mib(pid: int) -> float:
     return 0.0
 
 
-UNLIMITED_WORLD = ("import sys; import shoal.world.runtime_queries as q; "
+UNLIMITED_WORLD = ("import sys; import shoal.world.runtime.queries as q; "
                    "q.TERRAIN_BURST = 10**9; q.TERRAIN_PER_S = 1e9; "
                    "from shoal.cli import main; sys.exit(main(sys.argv[1:]))")
 

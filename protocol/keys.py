@@ -90,6 +90,15 @@ def act_wildcard(sim: str) -> str:
     return wildcard(sim, "act")
 
 
+def act_wake(sim: str) -> str:
+    """``act/wake``: the world's session-local put that ends its own blocked act wait.
+
+    Not an agent's key (``wake`` is no id): the act wildcard matches it, so the world's act
+    channel receives it and the world drops it (``shoal.world.runtime.lockstep``).
+    """
+    return f"{prefix(sim)}/act/wake"
+
+
 def alive_wildcard(sim: str) -> str:
     return wildcard(sim, "alive")
 

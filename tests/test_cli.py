@@ -24,7 +24,8 @@ def test_a_command_imports_only_its_own_module() -> None:
         "from shoal.cli import main\n"
         "try:\n    main(['kill', '--help'])\nexcept SystemExit:\n    pass\n"
         "print(sorted(m for m in sys.modules if m in ('shoal.router.process', "
-        "'shoal.analyzer.process', 'shoal.world.process', 'shoal.kill')))\n"
+        "'shoal.analyzer.process', 'shoal.world.runtime.cli', 'shoal.world.runtime.process', "
+        "'shoal.kill')))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip().splitlines()[-1] == "['shoal.kill']"

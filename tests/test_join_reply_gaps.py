@@ -8,7 +8,7 @@ from shoal.protocol import decode, encode
 from shoal.scenarios import load
 from shoal.world.build import build_model
 from shoal.world.kindinfo import kind_params
-from shoal.world.runtime_roster import Roster
+from shoal.world.runtime.roster import Roster
 
 
 def test_kind_params_give_the_meaning_of_the_commands_and_the_sonar_beams():

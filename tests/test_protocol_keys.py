@@ -71,7 +71,7 @@ def test_hostile_token_keys_name_no_agent(key):
 
 
 def test_every_role_parses_tokens_with_the_one_parser():
-    from shoal.world.runtime_roster import Roster
+    from shoal.world.runtime.roster import Roster
 
     roster = Roster(["explorer"] * 8, on_death=lambda i: None)
     roster.join("explorer", 7)

@@ -13,7 +13,7 @@ import numpy as np
 
 from shoal.scenarios import load
 from shoal.world.actions import ActionFields, Actions
-from shoal.world.runtime_engine import ModelEngine
+from shoal.world.runtime.engine import ModelEngine
 
 VEHICLE, NODE = 4, 0
 

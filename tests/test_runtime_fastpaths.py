@@ -10,8 +10,8 @@ import pytest
 
 from shoal.protocol import decode_act, encode, encode_clock, encode_state
 from shoal.world.actions import validate_action
-from shoal.world.runtime_ingress import _in_range
-from shoal.world.runtime_publish import state_message
+from shoal.world.runtime.ingress import _in_range
+from shoal.world.runtime.publish import state_message
 
 VALUES = [0.0, -0.0, 1.0, -1.0, 0.5, 1.5, -2.0, 1e300]
 ACTS = [
@@ -75,7 +75,7 @@ def test_waker_fires_for_an_earlier_deadline_after_a_later_one():
     import threading
     import time
 
-    from shoal.world.runtime_clock import Waker
+    from shoal.world.runtime.clock import Waker
 
     fired = threading.Event()
     waker = Waker(fired.set)

@@ -16,7 +16,7 @@ uses. A finite value outside its range is clipped and noted; a non-finite number
 a list of the wrong length or an unknown agent id rejects the whole action with the reason.
 Envelope keys added by the protocol (``v``, ``tick``, ``t``, ``id``) are ignored; other unknown
 keys are ignored with a note. The world's act intake
-(:class:`shoal.world.runtime_ingress.ActInbox`) keeps the latest valid action per agent during a
+(:class:`shoal.world.runtime.ingress.ActInbox`) keeps the latest valid action per agent during a
 cycle and hands them to ``step`` as :class:`Actions` arrays (:meth:`Actions.from_fields`).
 """
 

@@ -121,8 +121,8 @@ def scenario_metrics(scenario: Any) -> tuple[set[str], set[str]]:
     from shoal import protocol
     from shoal.analyzer.context import Setup
     from shoal.analyzer.core import AnalyzerCore
-    from shoal.world.runtime_engine import ModelEngine
-    from shoal.world.runtime_publish import state_message
+    from shoal.world.runtime.engine import ModelEngine
+    from shoal.world.runtime.publish import state_message
 
     engine = ModelEngine(scenario)
     core = AnalyzerCore(Setup.from_scenario(scenario))

@@ -1,10 +1,10 @@
 """The in-process engine: one lockstep run with no bus, for studies of Python behaviours.
 
 It drives the same pieces the bus connects, in the world process's cycle order
-(:mod:`shoal.world.process`): the world's :class:`~shoal.world.runtime_engine.ModelEngine`
+(:mod:`shoal.world.runtime.process`): the world's :class:`~shoal.world.runtime.engine.ModelEngine`
 (build, step, sensors and their seeded streams), the agents' behaviours through the same
 packed ``sense`` bytes the SDK unpacks and the same packed ``act`` bytes it sends (taken in by
-the world's own :class:`~shoal.world.runtime_ingress.ActInbox`: decode, checks, the one
+the world's own :class:`~shoal.world.runtime.ingress.ActInbox`: decode, checks, the one
 validation gate), the router's :class:`~shoal.router.core.RouterCore` (only when a behaviour
 sends messages), and the analyzer's :class:`~shoal.analyzer.core.AnalyzerCore` fed the
 encoded ``world/events``, ``eval`` and ``router/links`` payloads and the world's own
@@ -124,7 +124,7 @@ class InProcessRun:
         from shoal.analyzer.core import AnalyzerCore
         from shoal.analyzer.metrics import eval_interval
         from shoal.analyzer.runlog import RunLog
-        from shoal.world.runtime_engine import ModelEngine
+        from shoal.world.runtime.engine import ModelEngine
 
         self.scenario = scenario
         self.engine = ModelEngine(scenario)
@@ -148,7 +148,7 @@ class InProcessRun:
 
     def run(self) -> int:
         """Run to the scenario's duration; returns the number of ticks stepped."""
-        from shoal.world.runtime_publish import state_message
+        from shoal.world.runtime.publish import state_message
 
         e, analyzer = self.engine, self.analyzer
         for a in self.agents:
@@ -180,7 +180,7 @@ class InProcessRun:
 
     def _inbox(self) -> Any:
         """The world's own act intake (decode, range check, validation gate, latest per agent)."""
-        from shoal.world.runtime_ingress import ActInbox, Rejections
+        from shoal.world.runtime.ingress import ActInbox, Rejections
 
         n = self.engine.n_agents
         self.rejections = Rejections(n, lambda agent_id, message: None)

@@ -14,7 +14,7 @@ import numpy as np
 import zenoh
 
 from shoal import protocol
-from shoal.world.runtime_publish import state_message
+from shoal.world.runtime.publish import state_message
 
 FORGED_TICK = 2**62
 KINDS = ["explorer", "supporter", "tender"]

@@ -104,7 +104,7 @@ def reference_run(ticks: int) -> dict[str, np.ndarray]:
 
     from shoal.scenarios import load
     from shoal.world.actions import ActionFields, Actions
-    from shoal.world.runtime_engine import ModelEngine
+    from shoal.world.runtime.engine import ModelEngine
 
     engine = ModelEngine(load(None))
     for t in range(ticks):

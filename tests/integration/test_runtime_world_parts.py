@@ -9,12 +9,12 @@ import msgpack
 import pytest
 
 from shoal import protocol
-from shoal.world.runtime_clock import LockstepGate, RealtimePacer
-from shoal.world.runtime_ctl import CtlDesk
-from shoal.world.runtime_ctlclient import build_request, format_status, parse_value
-from shoal.world.runtime_ingress import ActInbox, Rejections
-from shoal.world.runtime_params import ParamError, replace_path, scalar_leaves
-from shoal.world.runtime_roster import Roster
+from shoal.world.runtime.clock import LockstepGate, RealtimePacer
+from shoal.world.runtime.ctl import CtlDesk
+from shoal.world.runtime.ctlclient import build_request, format_status, parse_value
+from shoal.world.runtime.ingress import ActInbox, Rejections
+from shoal.world.runtime.params import ParamError, replace_path, scalar_leaves
+from shoal.world.runtime.roster import Roster
 
 KEY = "shoal/t/act/"
 

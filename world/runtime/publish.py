@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
+from shoal.protocol import keys
 from shoal.protocol.codec import encode_clock, encode_state
 
 ENCODING = "application/msgpack"
@@ -61,10 +62,10 @@ def state_message(tick: int, time: float, kinds: Sequence[str],
 class Outbox:
     """The world's declared publishers and the latest sense per agent."""
 
-    def __init__(self, session: zenoh.Session, prefix: str, n_agents: int,
+    def __init__(self, session: zenoh.Session, sim: str, n_agents: int,
                  encode: Encode) -> None:
         self._session = session
-        self._prefix = prefix
+        self._sim = sim
         self._encode = encode
         self.n = n_agents
         block = zenoh.CongestionControl.BLOCK
@@ -72,13 +73,13 @@ class Outbox:
 
         def declare(key: str, cc: zenoh.CongestionControl) -> zenoh.Publisher:
             return session.declare_publisher(
-                f"{prefix}/{key}", encoding=ENCODING, congestion_control=cc, reliability=reliable
+                key, encoding=ENCODING, congestion_control=cc, reliability=reliable
             )
 
-        self._sense = [declare(f"sense/{i}", block) for i in range(n_agents)]
-        self._state = declare("world/state", block)
-        self._clock = declare("world/clock", block)
-        self._events = declare("world/events", block)
+        self._sense = [declare(keys.sense(sim, i), block) for i in range(n_agents)]
+        self._state = declare(keys.state(sim), block)
+        self._clock = declare(keys.clock(sim), block)
+        self._events = declare(keys.events(sim), block)
         self._errors: dict[int, zenoh.Publisher] = {}
         self._errors_lock = threading.Lock()
         self.latest_sense: list[bytes | None] = [None] * n_agents
@@ -119,7 +120,7 @@ class Outbox:
             pub = self._errors.get(agent_id)
             if pub is None:
                 pub = self._session.declare_publisher(
-                    f"{self._prefix}/error/{agent_id}", encoding=ENCODING,
+                    keys.error(self._sim, agent_id), encoding=ENCODING,
                     congestion_control=zenoh.CongestionControl.DROP,
                 )
                 self._errors[agent_id] = pub
@@ -136,3 +137,21 @@ class Outbox:
                 pub.undeclare()
             except Exception:  # noqa: BLE001, S110 - already gone with the session
                 pass
+
+
+class EventLog:
+    """The ``world/events`` of the coming publish, added from any thread, taken by the loop."""
+
+    def __init__(self) -> None:
+        self._events: list[dict[str, Any]] = []
+        self._lock = threading.Lock()
+
+    def add(self, event: dict[str, Any]) -> None:
+        with self._lock:
+            self._events.append(event)
+
+    def take(self) -> list[dict[str, Any]]:
+        """Every event added since the last take, oldest first."""
+        with self._lock:
+            events, self._events = self._events, []
+        return events

@@ -4,7 +4,7 @@ Each handler runs on a Zenoh thread, always answers (a refusal is ``{ok: false, 
 ``reply_err``), never raises, and records bad requests as ``rejected`` events (no id: the key
 carries none). The world process owns the state; :class:`QueryDesk` only reads it (the engine's
 slot info, the roster, the latest senses, the status) and hands ``ctl`` commands to the
-:class:`~shoal.world.runtime_ctl.CtlDesk`.
+:class:`~shoal.world.runtime.ctl.CtlDesk`.
 """
 
 from __future__ import annotations
@@ -12,14 +12,18 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 import zenoh
 
 from shoal import protocol
 from shoal.protocol import keys
-from shoal.world.runtime_ingress import parse_id
-from shoal.world.runtime_publish import ENCODING
+from shoal.world.runtime.ctl import CtlDesk
+from shoal.world.runtime.engine import Engine
+from shoal.world.runtime.ingress import Rejections, parse_id
+from shoal.world.runtime.publish import ENCODING, Outbox
+from shoal.world.runtime.roster import Roster
 
 log = logging.getLogger("shoal.world")
 TERRAIN_BURST = 8
@@ -54,10 +58,20 @@ class TokenBucket:
 
 
 class QueryDesk:
-    """Handlers for the world's queryables, over a running world (``WorldProcess``)."""
+    """Handlers for the world's queryables, given the parts of the world each one reads.
 
-    def __init__(self, world: Any) -> None:
-        self.world = world
+    ``status`` is the world's readable snapshot (a ``ctl_reply``'s ``status``) and
+    ``request_stop`` stops it at the next cycle boundary (an accepted ``ctl stop``).
+    """
+
+    def __init__(self, sim: str, mode: str, *, engine: Engine, roster: Roster,
+                 rejections: Rejections, ctl: CtlDesk, outbox: Outbox,
+                 status: Callable[[], dict[str, Any]],
+                 request_stop: Callable[[], None]) -> None:
+        self.sim, self.mode = sim, mode
+        self.engine, self.roster, self.rejections = engine, roster, rejections
+        self.ctl, self.outbox = ctl, outbox
+        self.status, self.request_stop = status, request_stop
         self.terrain_bytes: bytes | None = None
         self.terrain_bucket = TokenBucket(TERRAIN_BURST, TERRAIN_PER_S)
 
@@ -74,25 +88,24 @@ class QueryDesk:
 
     def join_reply(self, payload: zenoh.ZBytes | None) -> dict[str, Any]:
         """The ``join_reply`` for one request payload (refusals name the reason)."""
-        w = self.world
-        key = keys.join(w.settings.sim)
+        key = keys.join(self.sim)
         if payload is None:
-            w.rejections.reject(key, "join: empty request (expected {v, kind, id?})", None)
+            self.rejections.reject(key, "join: empty request (expected {v, kind, id?})", None)
             return {"v": 1, "ok": False, "error": "join: empty request (expected {v, kind, id?})"}
         try:
             request = protocol.decode("join_request", payload.to_bytes())
         except protocol.ProtocolError as exc:
-            w.rejections.reject(key, str(exc), None)
+            self.rejections.reject(key, str(exc), None)
             return {"v": 1, "ok": False, "error": _join_error(payload.to_bytes(), str(exc))}
-        result = w.roster.join(request["kind"], request.get("id"))
+        result = self.roster.join(request["kind"], request.get("id"))
         if result.id is None:
-            w.rejections.reject(key, result.error or "join refused", None)
+            self.rejections.reject(key, result.error or "join refused", None)
             return {"v": 1, "ok": False, "error": result.error}
-        info = w.engine.slot_info(result.id)
+        info = self.engine.slot_info(result.id)
         reply = {
             "v": 1, "ok": True, "id": result.id, "kind": request["kind"],
-            "sim": w.settings.sim, "pos": info["pos"], "heading": info["heading"],
-            "dt": w.engine.dt, "tick": w.engine.tick, "mode": w.mode,
+            "sim": self.sim, "pos": info["pos"], "heading": info["heading"],
+            "dt": self.engine.dt, "tick": self.engine.tick, "mode": self.mode,
             "sensors": info["sensors"],
         }
         if info.get("params"):
@@ -102,7 +115,6 @@ class QueryDesk:
 
     def on_ctl(self, query: zenoh.Query) -> None:
         """Apply one ``ctl_request`` and reply with the status."""
-        w = self.world
         try:
             payload = query.payload
             if payload is None:
@@ -113,12 +125,12 @@ class QueryDesk:
                 except protocol.ProtocolError as exc:
                     ok, error = False, str(exc)
                 else:
-                    ok, error = w.ctl.handle(request)
+                    ok, error = self.ctl.handle(request)
             if not ok:
-                w.rejections.reject(str(query.key_expr), error or "ctl refused", None)
-            if ok and w.ctl.stop_requested.is_set():
-                w.request_stop()
-            reply = {"v": 1, "ok": ok, "status": w.status()}
+                self.rejections.reject(str(query.key_expr), error or "ctl refused", None)
+            if ok and self.ctl.stop_requested.is_set():
+                self.request_stop()
+            reply = {"v": 1, "ok": ok, "status": self.status()}
             if error:
                 reply["error"] = error[:1000]
             data = protocol.encode("ctl_reply", reply)
@@ -132,35 +144,33 @@ class QueryDesk:
 
     def on_terrain(self, query: zenoh.Query) -> None:
         """Reply with the heightfield (encoded once, on the first query), rate limited."""
-        w = self.world
         try:
             if not self.terrain_bucket.take():
                 reason = (f"world/terrain: more than {TERRAIN_BURST} queries at once or "
                           f"{TERRAIN_PER_S:g} a second; retry in {1 / TERRAIN_PER_S:g} s")
-                w.rejections.reject(str(query.key_expr), reason, None)
+                self.rejections.reject(str(query.key_expr), reason, None)
                 query.reply_err(reason.encode())
                 return
             if self.terrain_bytes is None:
-                self.terrain_bytes = protocol.encode("terrain", w.engine.terrain_message())
+                self.terrain_bytes = protocol.encode("terrain", self.engine.terrain_message())
             query.reply(query.key_expr, self.terrain_bytes, encoding=ENCODING)
         except Exception as exc:  # noqa: BLE001
             log.warning("terrain reply failed: %s", exc)
 
     def on_sense_query(self, query: zenoh.Query) -> None:
         """Answer ``sense/<id>`` (or ``sense/*``) with the latest sense published."""
-        w = self.world
         try:
             key = str(query.key_expr)
-            latest = w.outbox.latest_sense
+            latest = self.outbox.latest_sense
             if key.endswith("/*") or key.endswith("/**"):
                 for i, data in enumerate(latest):
                     if data is not None:
-                        query.reply(keys.sense(w.settings.sim, i), data, encoding=ENCODING)
+                        query.reply(keys.sense(self.sim, i), data, encoding=ENCODING)
                 return
             agent_id = parse_id(key)
-            if agent_id is None or agent_id >= w.engine.n_agents:
+            if agent_id is None or agent_id >= self.engine.n_agents:
                 reason = f"sense query: no agent {key.rpartition('/')[2][:20]!r}"
-                w.rejections.reject(key, reason, None)
+                self.rejections.reject(key, reason, None)
                 query.reply_err(reason.encode())
                 return
             data = latest[agent_id]

@@ -61,7 +61,7 @@ class Engine(Protocol):
     def state_arrays(self) -> dict[str, np.ndarray | None]:
         """Arrays for ``world/state`` (``droplets``/``slick`` None when that feature is off).
 
-        See :func:`shoal.world.runtime_publish.state_message` for the names and shapes.
+        See :func:`shoal.world.runtime.publish.state_message` for the names and shapes.
         """
 
     def step_events(self) -> list[dict[str, Any]]:
@@ -200,7 +200,7 @@ class ModelEngine:
         Refused: a path not declared settable, a value out of its range, or one with which the
         readings of the current state would not all be finite (computed once, as a probe).
         """
-        from shoal.world.runtime_params import ParamError, get_path, replace_path, settable
+        from shoal.world.runtime.params import ParamError, get_path, replace_path, settable
 
         spec = settable(path) if path in self.params() else None
         if spec is None:
@@ -226,14 +226,14 @@ class ModelEngine:
         return None
 
     def set_param(self, path: str, value: Any) -> None:
-        from shoal.world.runtime_params import replace_path
+        from shoal.world.runtime.params import replace_path
 
         self.model = replace_path(self.model, path, value)
         self._params = None
 
     def params(self) -> dict[str, Any]:
         if self._params is None:
-            from shoal.world.runtime_params import scalar_leaves, settable
+            from shoal.world.runtime.params import scalar_leaves, settable
 
             leaves = scalar_leaves(self.model.sensors, "sensors")
             self._params = {k: v for k, v in leaves.items() if settable(k) is not None}

@@ -11,6 +11,7 @@ for any other world it is accepted and changes nothing.
 
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Callable
 from typing import Any
@@ -18,6 +19,17 @@ from typing import Any
 MAX_CTL_BYTES = 4096
 MAX_STEP = 1_000_000
 COMMANDS = ("status", "start", "pause", "resume", "step", "stop", "set")
+CLOCK_PARAMS = ("cycle", "lockstep_timeout")
+"""The world process's own settable parameters (every other one is the model's)."""
+
+
+def clock_param_problem(value: Any) -> str | None:
+    """Why ``value`` cannot be a clock parameter (seconds in [1e-4, 3600]); None: it can."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return f"expected a number of seconds, got {type(value).__name__}"
+    if not math.isfinite(float(value)) or not 1e-4 <= float(value) <= 3600.0:
+        return f"expected seconds in [0.0001, 3600], got {value}"
+    return None
 
 
 class CtlDesk:

@@ -1,6 +1,6 @@
 """The world process: ``shoal world SCENARIO`` runs the model as a Zenoh peer.
 
-One :class:`WorldProcess` owns the :class:`~shoal.world.runtime_engine.Engine` (model and state)
+One :class:`WorldProcess` owns the :class:`~shoal.world.runtime.engine.Engine` (model and state)
 and runs the discrete action model. Every cycle, for tick ``t``:
 
 1. apply what happened since the last cycle: joins, deaths (liveliness tokens gone), ``ctl set``;
@@ -12,18 +12,14 @@ and runs the discrete action model. Every cycle, for tick ``t``:
 4. take the latest valid action per agent (none: no effect) and step to ``t + 1``.
 
 Inbound work (decoding and validating acts, joins, ctl, sense queries) runs on Zenoh's callback
-threads (:mod:`.runtime_ingress`, :mod:`.runtime_roster`, :mod:`.runtime_ctl`); the loop itself
+threads (:mod:`.ingress`, :mod:`.roster`, :mod:`.ctl`); the loop itself
 only swaps buffers, steps and puts. It stops on SIGINT/SIGTERM, ``ctl stop`` or the scenario's
 duration, publishes a final clock with ``running = false``, undeclares and closes the session.
 """
 
 from __future__ import annotations
 
-import argparse
 import logging
-import math
-import os
-import sys
 import threading
 import time as wallclock
 from collections.abc import Callable
@@ -37,26 +33,16 @@ from shoal.iothreads import batch_zenoh_threads
 from shoal.protocol import keys
 from shoal.signals import on_stop_signals
 from shoal.threadstate import keep_thread_state
-from shoal.world.runtime_clock import LockstepGate, RealtimePacer, SectionTimes, Waker
-from shoal.world.runtime_ctl import CtlDesk
-from shoal.world.runtime_engine import ClockSettings, Engine
-from shoal.world.runtime_ingress import ActInbox, Rejections
-from shoal.world.runtime_publish import Outbox, state_message
-from shoal.world.runtime_queries import QueryDesk
-from shoal.world.runtime_roster import Roster
+from shoal.world.runtime.clock import LockstepGate, RealtimePacer, SectionTimes
+from shoal.world.runtime.ctl import CLOCK_PARAMS, CtlDesk, clock_param_problem
+from shoal.world.runtime.engine import ClockSettings, Engine
+from shoal.world.runtime.ingress import ActInbox, Rejections
+from shoal.world.runtime.lockstep import ActQueue
+from shoal.world.runtime.publish import EventLog, Outbox, state_message
+from shoal.world.runtime.queries import QueryDesk
+from shoal.world.runtime.roster import Roster
 
 log = logging.getLogger("shoal.world")
-
-CLOCK_PARAMS = ("cycle", "lockstep_timeout")
-WAKE_PERIOD = 0.2  # s: the longest a blocked lockstep wait goes without looking up
-ACT_QUEUE = 1 << 16  # lockstep: acts queued in zenoh (Rust) until the world's thread drains them
-SPIN_WAIT = 1e-3
-"""Lockstep: wall seconds the world polls the act channel (yielding the core between polls)
-before it blocks in ``recv()``: a small swarm's acts arrive within this budget, and the thread
-wake-up of a blocking receive is on the cycle's critical path (figures in bench/README.md).
-Beyond it the wait blocks, so a large swarm or a slow agent costs no more than 1 ms of polling
-per cycle."""
-_yield_cpu = getattr(os, "sched_yield", lambda: wallclock.sleep(0))
 LINGER = 0.25  # seconds between the final publish and closing the session
 
 
@@ -71,7 +57,6 @@ class WorldProcess:
         self.lockstep = settings.mode == "lockstep"
         self.cycle = float(settings.cycle)
         self.lockstep_timeout = float(settings.lockstep_timeout)
-        self.prefix = keys.prefix(settings.sim)
         n = engine.n_agents
         self.stop_event = threading.Event()
         self.gate = LockstepGate()
@@ -79,12 +64,11 @@ class WorldProcess:
         self.times = SectionTimes()
         self.roster = Roster(engine.slot_kinds, on_death=self._on_death)
         self.ctl = CtlDesk(self._check_set)
-        self.outbox = Outbox(session, self.prefix, n, protocol.encode)
+        self.outbox = Outbox(session, settings.sim, n, protocol.encode)
         self.rejections = Rejections(n, self._send_error)
         self.inbox = ActInbox(n, protocol.decode_act, self.rejections, self.roster.is_live,
                               self.gate.arrived)
-        self._events: list[dict[str, Any]] = []
-        self._events_lock = threading.Lock()
+        self.events = EventLog()
         self.started = False
         self.started_at = 0.0
         self.stopped_at = 0.0
@@ -95,11 +79,11 @@ class WorldProcess:
         self._rate_n = 0
         self.cycle_rate = 0.0
         self.last_state: bytes | None = None
-        self.queries = QueryDesk(self)
+        self.queries = QueryDesk(settings.sim, self.mode, engine=engine, roster=self.roster,
+                                 rejections=self.rejections, ctl=self.ctl, outbox=self.outbox,
+                                 status=self.status, request_stop=self.request_stop)
         self._declared: list[Any] = []
-        self._acts: Any = None  # lockstep: the act subscriber's FIFO channel
-        self._wake_key = f"{self.prefix}/act/wake"
-        self.waker: Waker | None = None
+        self.acts: ActQueue | None = None  # lockstep: the act channel the loop drains
         self.wait_for_go = False  # --wait-go: see wait_go
 
     # -- set-up ------------------------------------------------------------------------------
@@ -107,13 +91,9 @@ class WorldProcess:
         """Declare the subscribers and queryables (publishers are declared by the Outbox)."""
         s, sim = self.session, self.settings.sim
         if self.lockstep:
-            # drained by the world's own thread while it waits: no callback thread contends
-            # with the loop for the GIL (at 1000 agents that contention cost ~15 µs per act)
-            acts = s.declare_subscriber(keys.act_wildcard(sim),
-                                        zenoh.handlers.FifoChannel(ACT_QUEUE))
-            self._acts = acts
-            self.waker = Waker(lambda: s.put(self._wake_key, b"",
-                                             allowed_destination=zenoh.Locality.SESSION_LOCAL))
+            # drained by the world's own thread while it waits (shoal.world.runtime.lockstep)
+            self.acts = ActQueue(s, sim, self.inbox, self.gate, self.stop_event)
+            acts = self.acts.subscriber
         else:
             # realtime: the loop sleeps most of the cycle; acts are handled as they come, on
             # Zenoh's network thread (no thread hop)
@@ -144,23 +124,15 @@ class WorldProcess:
         except Exception as exc:  # noqa: BLE001 - an error reply must never raise into ingress
             log.debug("error reply to %s failed: %s", agent_id, exc)
 
-    def _event(self, event: dict[str, Any]) -> None:
-        with self._events_lock:
-            self._events.append(event)
-
     # -- ctl helpers -------------------------------------------------------------------------
     def _check_set(self, param: str, value: Any) -> str | None:
         """Why ``ctl set param value`` is refused (None: accepted); a refusal is an event."""
         if param in CLOCK_PARAMS:
-            problem = None
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                problem = f"expected a number of seconds, got {type(value).__name__}"
-            elif not math.isfinite(float(value)) or not 1e-4 <= float(value) <= 3600.0:
-                problem = f"expected seconds in [0.0001, 3600], got {value}"
+            problem = clock_param_problem(value)
         else:
             problem = self.engine.check_param(param, value)
         if problem is not None:
-            self._event({"type": "set_failed", "param": param[:128], "reason": problem[:300]})
+            self.events.add({"type": "set_failed", "param": param[:128], "reason": problem[:300]})
         return problem
 
     def _apply_sets(self) -> None:
@@ -174,9 +146,10 @@ class WorldProcess:
                 try:
                     self.engine.set_param(param, value)
                 except Exception as exc:  # noqa: BLE001 - checked already; report, go on
-                    self._event({"type": "set_failed", "param": param, "reason": str(exc)[:300]})
+                    self.events.add({"type": "set_failed", "param": param,
+                                     "reason": str(exc)[:300]})
                     continue
-            self._event({"type": "set", "param": param, "value": value})
+            self.events.add({"type": "set", "param": param, "value": value})
 
     def status(self) -> dict[str, Any]:
         """A readable snapshot for ``world/ctl`` replies and logs (safe from any thread)."""
@@ -224,49 +197,14 @@ class WorldProcess:
         self.stop_event.set()
         self.ctl.wake.set()
         self.gate.interrupt()
-        if self.waker is not None:
-            self.waker.wake()
+        if self.acts is not None:
+            self.acts.wake()
 
     def _on_death(self, agent_id: int) -> None:
         """A live agent's token went (liveliness thread): stop waiting for it at once."""
         self.gate.gone(agent_id)
-        if self.waker is not None:
-            self.waker.wake()
-
-    def _drain_acts(self, deadline: float | None) -> None:
-        """Handle queued acts; with ``deadline``, block until the gate is done or it passes."""
-        channel, inbox, gate, wake_key = self._acts, self.inbox, self.gate, self._wake_key
-        waker = self.waker
-        armed_until = -1.0
-        spin_until = wallclock.perf_counter() + SPIN_WAIT if deadline is not None else 0.0
-        try:
-            while True:
-                sample = channel.try_recv()
-                if sample is None:
-                    now = wallclock.perf_counter()
-                    if (deadline is None or gate.done() or self.stop_event.is_set()
-                            or now >= deadline):
-                        return
-                    if now < spin_until:
-                        # an act is usually a fraction of a millisecond away: polling (giving
-                        # the core to anyone runnable between polls) saves the thread wake-up
-                        # a blocking recv() costs on the cycle's critical path
-                        _yield_cpu()
-                        continue
-                    if now >= armed_until and waker is not None:
-                        # wake at the deadline, and at least every WAKE_PERIOD so that a
-                        # signal handler (which runs only between bytecodes) is not held up
-                        armed_until = min(deadline, now + WAKE_PERIOD)
-                        waker.arm(armed_until)
-                    sample = channel.recv()
-                key = str(sample.key_expr)
-                if key != wake_key:
-                    inbox.on_sample(sample, key)
-                if deadline is not None and gate.done():
-                    return
-        finally:
-            if armed_until > 0.0 and waker is not None:
-                waker.disarm()
+        if self.acts is not None:
+            self.acts.wake()
 
     # -- the loop ----------------------------------------------------------------------------
     def _apply_roster(self) -> None:
@@ -275,12 +213,12 @@ class WorldProcess:
         if joins:
             self.engine.set_alive(joins, True)
             for i in joins:
-                self._event({"type": "join", "id": i, "kind": self.engine.slot_kinds[i]})
+                self.events.add({"type": "join", "id": i, "kind": self.engine.slot_kinds[i]})
         if deaths:
             self.engine.set_alive([i for i, _ in deaths], False)
             for i, detected in deaths:
-                self._event({"type": "leave", "id": i})
-                self._event({"type": "death", "id": i, "reason": "token",
+                self.events.add({"type": "leave", "id": i})
+                self.events.add({"type": "death", "id": i, "reason": "token",
                              "detected_tick": detected, "cycles_to_mark": tick - detected})
             # a slot that died and came back within one cycle: its body follows its token
             self.engine.set_alive([i for i in joins if self.roster.is_live(i)], True)
@@ -302,26 +240,25 @@ class WorldProcess:
         mark("sense_put")
         self.last_state = self.outbox.state(state_message(tick, time, e.kind_names, arrays))
         self.outbox.clock(tick, time, e.dt, self.mode, True)
-        with self._events_lock:
-            events, self._events = self._events, []
+        events = self.events.take()
         events.extend(self.rejections.take_events())
         self.outbox.events(tick, time, events)
         mark("state_clock_events")
 
     def _collect(self) -> None:
         if self.lockstep:
-            self._drain_acts(wallclock.perf_counter() + self.lockstep_timeout)
+            self.acts.drain(wallclock.perf_counter() + self.lockstep_timeout)
             missing = self.gate.wait(0.0)
             if missing and not self.stop_event.is_set():
                 self.lockstep_timeouts += 1
-                self._event({"type": "lockstep_timeout", "missing": missing[:64],
+                self.events.add({"type": "lockstep_timeout", "missing": missing[:64],
                              "count": len(missing)})
         else:
             overrun = self.pacer.wait_next(self.stop_event)
             if overrun > 0.0:
                 self.deadline_misses += 1
                 pacer = self.pacer
-                self._event({"type": "deadline_miss", "cycle_ms": 1e3 * (self.cycle + overrun),
+                self.events.add({"type": "deadline_miss", "cycle_ms": 1e3 * (self.cycle + overrun),
                              "overrun": overrun, "misses": self.deadline_misses,
                              "work": pacer.last_work, "late_start": pacer.last_late_start})
 
@@ -329,8 +266,8 @@ class WorldProcess:
         self.outbox.clock(self.engine.tick, self.engine.time, self.engine.dt, self.mode, False)
         while not self.stop_event.is_set() and not self.ctl.may_run():
             self.ctl.wake.wait(0.05)
-            if self._acts is not None:
-                self._drain_acts(None)  # keep the queue short; these acts are late or early
+            if self.acts is not None:
+                self.acts.drain(None)  # keep the queue short; these acts are late or early
         self.pacer.restart()
 
     def wait_go(self) -> None:
@@ -392,7 +329,7 @@ class WorldProcess:
                     self.cycle_rate = self._rate_n / (now - self._rate_t0)
                     self._rate_t0, self._rate_n = now, 0
                 for event in self.engine.step_events():
-                    self._event(event)
+                    self.events.add(event)
         finally:
             self._finish()
         return 0
@@ -401,8 +338,7 @@ class WorldProcess:
         e = self.engine
         self.stopped_at = wallclock.perf_counter()
         try:
-            with self._events_lock:
-                events, self._events = self._events, []
+            events = self.events.take()
             events.extend(self.rejections.take_events())
             events.append({"type": "stop", "cycles": self.cycles,
                            "deadline_misses": self.deadline_misses,
@@ -420,8 +356,8 @@ class WorldProcess:
             except Exception:  # noqa: BLE001, S110
                 pass
         self._declared = []
-        if self.waker is not None:
-            self.waker.close()
+        if self.acts is not None:
+            self.acts.close()
         self.outbox.close()
 
 
@@ -457,135 +393,3 @@ def serve(engine: Engine, settings: ClockSettings, config: zenoh.Config,
         wallclock.sleep(LINGER)
         world.close()
         session.close()
-
-
-# -- command line -------------------------------------------------------------------------------
-def settings_for(scenario: Any, *, sim: str | None = None, mode: str | None = None,
-                 ticks: int | None = None, lockstep_timeout: float | None = None,
-                 join_timeout: float | None = None, dt: float) -> ClockSettings:
-    """The clock settings of a scenario with command-line overrides applied."""
-    clock = scenario.clock
-    return ClockSettings(
-        sim=sim or scenario.simulation.name,
-        seed=int(scenario.simulation.seed),
-        mode=mode or clock.mode,
-        cycle=float(clock.cycle),
-        lockstep_timeout=float(clock.lockstep_timeout if lockstep_timeout is None
-                               else lockstep_timeout),
-        join_timeout=float(clock.join_timeout if join_timeout is None else join_timeout),
-        max_ticks=int(ticks) if ticks is not None else scenario.simulation.total_ticks(dt),
-    )
-
-
-def main(scenario: str | None = None, *, sim: str | None = None, mode: str | None = None,
-         cycle: float | None = None, seed: int | None = None, ticks: int | None = None,
-         lockstep_timeout: float | None = None, join_timeout: float | None = None,
-         config: zenoh.Config | None = None, quiet: bool = False, wait_go: bool = False) -> int:
-    """Run the world for ``scenario`` (a path or packaged name; None: the default scenario).
-
-    ``cycle`` overrides ``[clock] cycle`` (the simulated dt and the realtime period), ``seed``
-    the scenario seed, ``ticks`` the run length (default: the scenario's duration);
-    ``wait_go`` holds the clock until ``ctl start``. The first line on stdout says where the
-    world listens (the port the kernel gave it when the endpoint asked for port 0).
-    """
-    import dataclasses
-
-    from shoal.errors import ShoalError
-    from shoal.scenarios import load
-    from shoal.world.runtime_engine import ModelEngine
-
-    try:
-        parsed = load(scenario)
-        if seed is not None:
-            parsed = dataclasses.replace(
-                parsed, simulation=dataclasses.replace(parsed.simulation, seed=int(seed)))
-        if cycle is not None:
-            if not math.isfinite(cycle) or cycle <= 0:
-                raise ShoalError(f"--cycle: expected a positive number of seconds, got {cycle}")
-            parsed = dataclasses.replace(
-                parsed, clock=dataclasses.replace(parsed.clock, cycle=float(cycle)))
-        if sim is not None:
-            keys.prefix(sim)  # checks the name
-        engine = ModelEngine(parsed)
-        settings = settings_for(parsed, sim=sim, mode=mode, ticks=ticks,
-                                lockstep_timeout=lockstep_timeout, join_timeout=join_timeout,
-                                dt=engine.dt)
-    except ShoalError as exc:
-        print(f"shoal world: {exc}", file=sys.stderr)
-        return 2
-    if config is None:
-        from shoal import net
-
-        config = net.default_config()
-
-    def announce(world: WorldProcess) -> None:
-        from shoal import net
-
-        endpoints = net.bound_endpoints(world.session, config)
-        print(f"world {settings.sim}: listening on {' '.join(endpoints) or '(nothing)'}",
-              flush=True)
-        if not quiet:
-            waits = "the launcher's go, then " if wait_go else ""
-            print(f"world {settings.sim}: {engine.n_agents} agents, {settings.mode}, "
-                  f"dt {engine.dt:g} s, {settings.max_ticks} ticks; waiting for {waits}joins "
-                  f"(up to {settings.join_timeout:g} s)", flush=True)
-
-    world_box: list[WorldProcess] = []
-
-    def ready(world: WorldProcess) -> None:
-        world_box.append(world)
-        announce(world)
-
-    code = serve(engine, settings, config, on_ready=ready, wait_go=wait_go)
-    if world_box and not quiet:
-        st = world_box[0].status()
-        print(f"world {settings.sim}: stopped at tick {st['tick']} after {st['cycles']} cycles, "
-              f"{st['mean_cycle_rate']:.1f} cycles/s ({st['deadline_misses']} deadline misses, "
-              f"{st['lockstep_timeouts']} lockstep timeouts, {st['rejected']} rejected messages, "
-              f"{st['acts_accepted']} acts accepted)",
-              flush=True)
-        sections = ", ".join(f"{k} {v:.3f}" for k, v in st["cycle_ms"].items())
-        print(f"world {settings.sim}: ms per cycle: {sections} (acts handled: "
-              f"{st['act_handling_ms']:.3f})", flush=True)
-    return code
-
-
-def add_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Register ``shoal world``."""
-    from shoal import net
-    from shoal.argtypes import SEED, count, seconds
-
-    p = subparsers.add_parser(
-        "world", help="run the world process for a scenario",
-        description="Run the world: owns the model, publishes sense/state/clock/events, "
-                    "collects acts, serves world/join, world/ctl, world/terrain.")
-    p.add_argument("scenario", nargs="?", default=None,
-                   help="scenario file or packaged name (default: explorer_supporters)")
-    p.add_argument("--sim", default=None, help="simulation name (default: the scenario's)")
-    p.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
-                   help="clock mode (default: the scenario's [clock] mode)")
-    p.add_argument("--cycle", type=seconds(0.0, 3600.0, open_low=True), default=None, metavar="S",
-                   help="cycle length in seconds (simulated dt and realtime period)")
-    p.add_argument("--seed", type=SEED, default=None, help="override [simulation] seed")
-    p.add_argument("--ticks", type=count(1), default=None, metavar="N",
-                   help="stop after N ticks (default: the scenario's duration)")
-    p.add_argument("--lockstep-timeout", type=seconds(0.0, 3600.0, open_low=True), default=None,
-                   metavar="S")
-    p.add_argument("--join-timeout", type=seconds(0.0, open_low=True), default=None, metavar="S")
-    p.add_argument("--wait-go", action="store_true",
-                   help="answer joins at once but start the join timeout and the clock only at "
-                        "`shoal ctl start` (how `shoal run` starts the world)")
-    p.add_argument("--quiet", action="store_true",
-                   help="no start/stop lines on stdout (the listening line stays)")
-    net.add_arguments(p)
-    p.set_defaults(func=_run_cli)
-    return p
-
-
-def _run_cli(args: argparse.Namespace) -> int:
-    from shoal import net
-
-    return main(args.scenario, sim=args.sim, mode=args.mode, cycle=args.cycle, seed=args.seed,
-                ticks=args.ticks, lockstep_timeout=args.lockstep_timeout,
-                join_timeout=args.join_timeout, config=net.config_from_args(args),
-                quiet=args.quiet, wait_go=args.wait_go)
