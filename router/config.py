@@ -7,7 +7,7 @@ los_step_m = 1.0                  # line-of-sight sampling step (m)
 los_engine = "terrain"            # or "router": the router's own (faster) LOS kernel
 [channel.acoustic]
 frequency_khz = 25.0  source_level_db = 170.0  bandwidth_hz = 5000.0  bit_rate = 1000.0
-sound_speed = 1500.0              # m/s, or "gsw" for the water column's profile
+sound_speed = "column"            # the [water] column's profile (default), or a fixed m/s
 [channel.optical]
 water_type = "coastal"            # or attenuation_per_m = 0.3
 ```

@@ -1,6 +1,6 @@
 """The router process: ``shoal router [SCENARIO]``, its own Zenoh peer.
 
-It loads the scenario's ``[channel]`` table (and ``[water]`` when the sound speed is ``"gsw"``),
+It loads the scenario's ``[channel]`` table (and ``[water]`` for the sound-speed column),
 opens a session with the shared networking flags (:mod:`shoal.net`), fetches the heightfield
 once from the ``world/terrain`` queryable (retrying until the world answers; never
 re-generated), then subscribes to ``tx/*``, ``world/state`` and ``world/clock``. Zenoh's
@@ -93,9 +93,14 @@ def line_of_sight_from(
 
 
 def sound_speed_for(channel: ChannelConfig, scenario: Any, min_height_m: float) -> SoundSpeed:
-    """Fixed, or tabulated from the scenario's water column via gsw (``sound_speed = "gsw"``)."""
+    """The acoustic paths' sound speed: a fixed one, or by default the scenario's water column.
+
+    The column (``sound_speed = "column"``, TEOS-10 via gsw, the same profile the world's
+    sensors read) is tabulated once down past the deepest terrain, so a path's travel time is
+    its length times the mean slowness over the depths it crosses: the harmonic-mean speed.
+    """
     acoustic = channel.acoustic
-    if acoustic is None or acoustic.sound_speed != "gsw":
+    if acoustic is None or acoustic.sound_speed != "column":
         return SoundSpeed.fixed(1500.0 if acoustic is None else float(acoustic.sound_speed))
     from shoal.world.water import WaterModel
 

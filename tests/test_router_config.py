@@ -24,7 +24,7 @@ def test_sub_tables_and_inferred_model():
         where=W,
     )
     assert cfg.model == "acoustic+optical"
-    assert cfg.acoustic.sound_speed == "gsw" and cfg.acoustic.rician_k == 4.0
+    assert cfg.acoustic.sound_speed == "column" and cfg.acoustic.rician_k == 4.0
     assert cfg.optical.attenuation_per_m == 2.0
     assert cfg.frame_limit_bytes("acoustic") == AcousticConfig().max_frame_bytes
 
@@ -55,6 +55,7 @@ def test_flat_keys_for_one_medium():
         ({"model": "acoustic+optical", "wind_m_s": 3}, "channel.wind_m_s"),
         ({"acoustic": {"modulation": "qam"}}, "acoustic.modulation"),
         ({"acoustic": {"sound_speed": 900}}, "acoustic.sound_speed"),
+        ({"acoustic": {"sound_speed": "teos"}}, "acoustic.sound_speed"),
         ({"acoustic": {"deliver_corrupted": 1}}, "acoustic.deliver_corrupted"),
         ({"optical": {"water_type": "muddy"}}, "optical.water_type"),
         ({"optical": {"water_type": "coastal", "attenuation_per_m": 1}}, "optical.water_type"),

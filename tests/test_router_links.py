@@ -261,20 +261,31 @@ def test_core_holds_a_frame_until_its_tick_and_stamps_that_tick():
     assert got[1]["time"] == pytest.approx(2.0 + 1.0 + (32 + 24) / 1000.0)
 
 
-def test_gsw_sound_speed_from_the_scenario_water_column():
+def test_sound_speed_defaults_to_the_water_columns_harmonic_mean_along_the_path():
     from types import SimpleNamespace
+
+    from scipy.integrate import quad
 
     from shoal.router.config import ChannelConfig
     from shoal.router.process import sound_speed_for
+    from shoal.world.water import WaterModel
 
     scenario = SimpleNamespace(water={}, where=lambda key: f"x.toml: {key}")
-    channel = ChannelConfig.from_config({"acoustic": {"sound_speed": "gsw"}}, where="w")
-    speed = sound_speed_for(channel, scenario, -120.0)
+    speed = sound_speed_for(ChannelConfig.from_config({"acoustic": {}}, where="w"), scenario,
+                            -120.0)
+    column = WaterModel.from_config({}, where="x", deepest=120.0)
     c = speed.speed_m_s(np.array([-5.0, -100.0]))
+    assert c == pytest.approx(column.sound_speed_at(np.array([-5.0, -100.0])), rel=1e-5)
     assert np.all((c > 1450.0) & (c < 1550.0))  # sea water, TEOS-10
+    # a 1 km path from 5 m to 100 m deep: length × the mean slowness over the depths crossed
+    slowness = quad(lambda z: 1.0 / float(column.sound_speed_at(np.array([z]))[0]), -100.0, -5.0)
     t = speed.travel_time_s(np.array([1000.0]), np.array([-5.0]), np.array([-100.0]))
-    assert 1000.0 / c.max() <= t[0] <= 1000.0 / c.min()
-    fixed = sound_speed_for(ChannelConfig.from_config({"acoustic": {}}, where="w"), scenario, -1)
+    assert t[0] == pytest.approx(1000.0 * slowness[0] / 95.0, rel=1e-6)
+    alias = sound_speed_for(ChannelConfig.from_config({"acoustic": {"sound_speed": "gsw"}},
+                                                      where="w"), scenario, -120.0)
+    assert alias.travel_time_s(1000.0, -5.0, -100.0) == pytest.approx(t[0], rel=1e-15)
+    fixed = sound_speed_for(ChannelConfig.from_config({"acoustic": {"sound_speed": 1500}},
+                                                      where="w"), scenario, -1)
     assert fixed.travel_time_s(1500.0, -1.0, -2.0) == pytest.approx(1.0)
 
 

@@ -155,11 +155,15 @@ class AcousticConfig:
     threshold_db: float = 0.0  # least SINR (dB, after fading) the modem can detect
     rician_k: float = math.inf  # Rician K factor; inf = no fading, 0 = Rayleigh
     shadowing_db: float = 20.0  # extra loss of a path blocked by the seabed
-    sound_speed: float | str = 1500.0  # m/s, or "gsw"
+    sound_speed: float | str = "column"  # m/s (fixed), or "column": the [water] column's profile
     max_frame_bytes: int = 256
     deliver_corrupted: bool = False
     interference: bool = True
     half_duplex: bool = True
+
+
+SOUND_SPEED_PROFILES = ("column", "gsw")
+"""Names of the water column's sound-speed profile (``"gsw"`` is the older spelling)."""
 
 
 def parse(value: Any, where: str) -> AcousticConfig:
@@ -171,7 +175,13 @@ def parse(value: Any, where: str) -> AcousticConfig:
     if modulation not in MODULATIONS:
         raise ScenarioError(f"{where}.modulation", f"expected one of {MODULATIONS}")
     speed: float | str = t.get("sound_speed", d.sound_speed)
-    if speed != "gsw":
+    if isinstance(speed, str):
+        if speed not in SOUND_SPEED_PROFILES:
+            raise ScenarioError(f"{where}.sound_speed",
+                                f"expected a speed in m/s or one of {SOUND_SPEED_PROFILES}, "
+                                f"got {speed!r}")
+        speed = "column"
+    else:
         speed = ck.number(t, "sound_speed", 1500.0, where, low=1300.0, high=1700.0)
     rician = t.get("rician_k", d.rician_k)
     if isinstance(rician, str) and rician.lower() in ("none", "inf"):
