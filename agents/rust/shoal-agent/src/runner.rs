@@ -37,6 +37,7 @@ use std::time::{Duration, Instant};
 
 use rmpv::Value;
 use zenoh::bytes::{Encoding, ZBytes};
+use zenoh::key_expr::KeyExpr;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;
@@ -139,6 +140,8 @@ pub struct Host {
     slots: Vec<Slot>,
     tokens: Vec<LivelinessToken>,
     subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    /// The hosted agents' own inbound keys, declared ([`Host::declare_agent_keys`]).
+    keys: Vec<KeyExpr<'static>>,
     inbound: Option<Receiver<Inbound>>,
     stop: Arc<AtomicBool>,
     launcher: Option<u32>,
@@ -166,6 +169,7 @@ impl Host {
             slots: Vec::new(),
             tokens: Vec::new(),
             subscribers: Vec::new(),
+            keys: Vec::new(),
             inbound: None,
             stop: Arc::new(AtomicBool::new(false)),
             launcher,
@@ -324,6 +328,7 @@ impl Host {
                     index.get(id).map(|i| make(*i, data))
                 })?;
             }
+            self.declare_agent_keys()?;
         }
         self.subscribe(&format!("{p}/world/clock"), sender.clone(), |_, data| Some(Inbound::Clock(data)))?;
         self.subscribe(&format!("{p}/world/events"), sender, |_, data| Some(Inbound::Events(data)))?;
@@ -336,6 +341,27 @@ impl Host {
                 .wait()
                 .map_err(zerr("declare token"))?;
             self.tokens.push(token);
+        }
+        Ok(())
+    }
+
+    /// Declare every hosted agent's own `sense/<id>`, `error/<id>` and `rx/<id>` key in this
+    /// session, after the wildcard subscriptions they feed.
+    ///
+    /// Zenoh caches a sample's route on the routing-table resource of its exact key. Under the
+    /// wildcards alone no such resource exists for `sense/<id>`, so every incoming sense had its
+    /// route computed afresh by a walk of the session's table, which holds the host's N
+    /// `act/<id>` publishers and N `alive/<id>` tokens: O(N) per sense, O(N²) per cycle, the
+    /// largest single cost of a large host (docs/runtime.md). With the key declared, the route
+    /// is computed once and the sample reaches the wildcard's callback by the declared id.
+    /// Nothing goes on the wire: a key declaration is local to this session and its router.
+    fn declare_agent_keys(&mut self) -> Result<(), String> {
+        for slot in &self.slots {
+            for (stream, _) in STREAMS {
+                let key = format!("{}/{stream}/{}", self.prefix, slot.info.id);
+                let declared = self.session.declare_keyexpr(key).wait().map_err(zerr("declare key"))?;
+                self.keys.push(declared);
+            }
         }
         Ok(())
     }
