@@ -77,6 +77,11 @@ class Outbox:
             )
 
         self._sense = [declare(keys.sense(sim, i), block) for i in range(n_agents)]
+        # The act keys too, though the world only receives on them: Zenoh caches a sample's
+        # route on its exact key's resource, so under the act/* wildcard alone every act had its
+        # route recomputed by a walk over the N sense/<id> and alive/<id> resources (O(N) per
+        # act). A key declaration stays in this session: nothing changes on the wire.
+        self._act_keys = [session.declare_keyexpr(keys.act(sim, i)) for i in range(n_agents)]
         self._state = declare(keys.state(sim), block)
         self._clock = declare(keys.clock(sim), block)
         self._events = declare(keys.events(sim), block)
@@ -127,7 +132,7 @@ class Outbox:
         pub.put(self._encode("error", message))
 
     def close(self) -> None:
-        """Undeclare every publisher."""
+        """Undeclare every publisher and key."""
         pubs = [*self._sense, self._state, self._clock, self._events]
         with self._errors_lock:
             pubs.extend(self._errors.values())
@@ -137,6 +142,12 @@ class Outbox:
                 pub.undeclare()
             except Exception:  # noqa: BLE001, S110 - already gone with the session
                 pass
+        for key in self._act_keys:
+            try:
+                self._session.undeclare(key)
+            except Exception:  # noqa: BLE001, S110 - already gone with the session
+                pass
+        self._act_keys = []
 
 
 class EventLog:
