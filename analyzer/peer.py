@@ -5,7 +5,7 @@ publishes with BLOCK, never waits on the analyzer); a single worker thread takes
 arrival order, computes the metrics of every state tick (:class:`AnalyzerCore`), publishes them
 on ``metrics``, appends state, metrics and events to the run log and hands the tick to the rerun
 :class:`~shoal.analyzer.viewer.Recorder`. The loop ends when the world's liveliness token
-``world/alive`` is gone (:class:`shoal.worldwatch.WorldWatch`) and the queue is quiet: after the
+``world/alive`` is gone (:class:`shoal.bus.worldwatch.WorldWatch`) and the queue is quiet: after the
 world's ``stop`` event that is within a fraction of a second; a killed or hung world takes a
 lease at most. A ``stop`` event alone ends nothing (anyone can put one).
 
@@ -28,9 +28,9 @@ from shoal.analyzer.context import LinkReport
 from shoal.analyzer.core import AnalyzerCore, TickResult
 from shoal.analyzer.runlog import RunLog
 from shoal.analyzer.viewer import Recorder
+from shoal.bus.worldwatch import WorldWatch
 from shoal.errors import ShoalError
 from shoal.protocol import keys
-from shoal.worldwatch import WorldWatch
 
 log = logging.getLogger("shoal.analyzer")
 ENCODING = "application/msgpack"

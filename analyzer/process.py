@@ -21,8 +21,9 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from shoal import net, protocol
+from shoal import protocol
 from shoal.argtypes import PORT, SEED
+from shoal.bus import flags, net
 from shoal.errors import ShoalError
 from shoal.protocol import keys
 from shoal.signals import on_stop_signals
@@ -131,7 +132,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="accepted for symmetry with the world (the analyzer draws no numbers)")
     p.add_argument("--quiet", action="store_true", help="no start/stop lines on stdout")
     _add_viewer_flags(p)
-    net.add_arguments(p)
+    flags.add_network_arguments(p)
     p.set_defaults(func=_run_analyze)
 
     v = subparsers.add_parser(
@@ -143,7 +144,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="scenario file or packaged name (default: explorer_supporters)")
     v.add_argument("--quiet", action="store_true", help="no start/stop lines on stdout")
     _add_viewer_flags(v)
-    net.add_arguments(v)
+    flags.add_network_arguments(v)
     v.set_defaults(func=_run_view)
     return p
 
@@ -162,7 +163,7 @@ def _config(args: argparse.Namespace, name: str) -> zenoh.Config | None:
     try:
         if args.sim is None:
             args.sim = load(args.scenario).name
-        return net.config_from_args(args)
+        return flags.config_from_args(args)
     except ShoalError as exc:
         print(f"shoal {name}: {exc}", file=sys.stderr)
         return None
@@ -175,7 +176,7 @@ def _run_analyze(args: argparse.Namespace) -> int:
     code = main(args.scenario, config=config, sim=args.sim, run_dir=args.run_dir,
                 runs_root=args.runs, log_run=not args.no_log,
                 viewer=_viewer_options(args, default_spawn=False), quiet=args.quiet)
-    from shoal.worldwatch import exit_at_once
+    from shoal.bus.worldwatch import exit_at_once
 
     exit_at_once(code)  # run log and recording are closed: skip the interpreter teardown
     return code

@@ -32,10 +32,11 @@ import msgpack
 import numpy as np
 import zenoh
 
-from shoal import net, protocol
+from shoal import protocol
 from shoal.analyzer.context import Setup
 from shoal.analyzer.core import AnalyzerCore
 from shoal.analyzer.runlog import RunLog
+from shoal.bus import net
 from shoal.scenarios import default_path, load
 
 SIM = "bench_analyzer"

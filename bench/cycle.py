@@ -45,9 +45,9 @@ from pathlib import Path
 import zenoh
 from cycle_rust import run_rust_cycle, split_text, world_figures
 
-from shoal import net
 from shoal.agents.cli import behaviour_for
 from shoal.agents.runner import DISPATCH, AgentHost, AgentSpec
+from shoal.bus import net
 from shoal.scenarios import default_path
 
 PY = sys.executable

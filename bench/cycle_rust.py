@@ -19,7 +19,8 @@ import threading
 import time
 from pathlib import Path
 
-from shoal import net, rust
+from shoal import rust
+from shoal.bus import net
 
 PY = sys.executable
 _RATE = re.compile(r"after (\d+) cycles, ([\d.]+) cycles/s")

@@ -32,9 +32,10 @@ import sys
 import threading
 import time
 
-from shoal import net, protocol
+from shoal import protocol
 from shoal.agents.cli import behaviour_for
 from shoal.agents.runner import AgentHost, AgentSpec
+from shoal.bus import net
 from shoal.protocol import keys
 from shoal.scenarios import default_path, load
 

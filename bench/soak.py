@@ -38,7 +38,7 @@ from pathlib import Path
 import msgpack
 import numpy as np
 
-from shoal.net import free_port
+from shoal.bus.net import free_port
 
 PYTHON = sys.executable
 SIM = "soak"
@@ -211,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     import zenoh
 
-    from shoal import net
+    from shoal.bus import net
 
     folder = Path(tempfile.mkdtemp(prefix="shoal-soak-"))
     endpoint = f"tcp/127.0.0.1:{free_port()}"

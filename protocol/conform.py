@@ -15,7 +15,7 @@ prints one line per check and exits 0 when none failed.
     shoal conform --sim demo --ticks 20        # listens where the world of "demo" would
     shoal agent supporter --sim demo           # (another shell) the agent under test
 
-The network flags are those of every shoal command (``shoal.net``); like the world, the checker
+The network flags are those of every shoal command (``shoal.bus.net``); like the world, the checker
 listens on the simulation's loopback hub endpoint unless given ``--listen``/``--connect``.
 """
 
@@ -250,7 +250,7 @@ class MinimalWorld:
 
 def run(args: argparse.Namespace) -> int:
     """Run the checker with parsed arguments; print the report; 0 when nothing failed."""
-    from shoal import net
+    from shoal.bus import net
 
     try:
         options = net.NetworkOptions.coerce(args)
@@ -286,8 +286,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def _arguments(parser: argparse.ArgumentParser) -> None:
-    from shoal import net
     from shoal.argtypes import AGENT_ID, count, seconds
+    from shoal.bus import flags
 
     parser.add_argument("--ticks", type=count(1), default=10,
                         help="sense/act exchanges (default 10)")
@@ -303,7 +303,7 @@ def _arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hostile", action="store_true",
                         help="also put forged and malformed messages the agent must drop "
                              "(SPEC §6.1) and check it goes on acting on every real tick")
-    net.add_network_arguments(parser, role="hub")  # the checker stands where the world would
+    flags.add_network_arguments(parser, role="hub")  # the checker stands where the world would
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,7 +1,7 @@
 """The router process: ``shoal router [SCENARIO]``, its own Zenoh peer.
 
 It loads the scenario's ``[channel]`` table (and ``[water]`` for the sound-speed column),
-opens a session with the shared networking flags (:mod:`shoal.net`), fetches the heightfield
+opens a session with the shared networking flags (:mod:`shoal.bus.net`), fetches the heightfield
 once from the ``world/terrain`` queryable (retrying until the world answers; never
 re-generated), then subscribes to ``tx/*``, ``world/state`` and ``world/clock``. Zenoh's
 callback threads only enqueue payloads; one loop thread feeds them, in arrival order, to
@@ -27,7 +27,7 @@ callback threads, so a clock may come a few ticks before its state). Bad ones ar
 counted (``bad_states``, ``bad_clocks``) and the first few logged.
 
 It stops on SIGINT/SIGTERM, and when the world's liveliness token is gone
-(:class:`shoal.worldwatch.WorldWatch`), however it was started.
+(:class:`shoal.bus.worldwatch.WorldWatch`), however it was started.
 """
 
 from __future__ import annotations
@@ -43,9 +43,11 @@ import msgpack
 import numpy as np
 import zenoh
 
-from shoal import net, protocol
+from shoal import protocol
+from shoal.bus import flags, net
+from shoal.bus.iothreads import batch_zenoh_threads
+from shoal.bus.worldwatch import WorldWatch, exit_at_once
 from shoal.errors import ProtocolError, ShoalError
-from shoal.iothreads import batch_zenoh_threads
 from shoal.protocol import keys
 from shoal.protocol.ticks import TickFollower
 from shoal.router.config import ChannelConfig
@@ -54,7 +56,6 @@ from shoal.router.los import LineOfSight
 from shoal.router.sound import SoundSpeed
 from shoal.router.warmup import warm_up
 from shoal.signals import on_stop_signals
-from shoal.worldwatch import WorldWatch, exit_at_once
 
 log = logging.getLogger("shoal.router")
 ENCODING = protocol.ENCODING
@@ -322,7 +323,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--settle-ticks", type=count(0), default=1, metavar="N",
                    help="decide receptions N ticks after their last bit (default 1)")
     p.add_argument("--quiet", action="store_true", help="no start/stop lines on stdout")
-    net.add_arguments(p)
+    flags.add_network_arguments(p)
     p.set_defaults(func=_run_cli)
     return p
 
@@ -333,7 +334,7 @@ def _run_cli(args: argparse.Namespace) -> int:
     try:
         if args.sim is None:  # like the world: the scenario's name, so the hub is found
             args.sim = load(args.scenario).name
-        config = net.config_from_args(args)
+        config = flags.config_from_args(args)
     except ShoalError as exc:
         print(f"shoal router: {exc}", file=sys.stderr)
         return 2

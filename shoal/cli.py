@@ -16,7 +16,7 @@ import sys
 # only its own module (the router's scipy alone costs most of a second), so that a launch with
 # one process per agent stays quick; ``shoal --help`` imports none of them (see HELP).
 COMMANDS: dict[str, str] = {
-    "run": "shoal.launcher_cli",
+    "run": "shoal.launch.cli",
     "check": "shoal.preflight",
     "scenarios": "shoal.preflight:add_scenarios_parser",
     "world": "shoal.world.runtime.cli",

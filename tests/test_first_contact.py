@@ -176,7 +176,7 @@ def test_live_runs_are_told_apart_by_run_id(tmp_path, monkeypatch):
 def test_the_run_summary_counts_deaths_dockings_and_messages():
     import msgpack
 
-    from shoal.launcher_summary import RunTally
+    from shoal.launch.summary import RunTally
 
     class Sample:
         def __init__(self, msg):

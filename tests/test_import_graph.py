@@ -26,7 +26,6 @@ KNOWN = [
      "shoal.world.sensors.nearby", "shoal.world.sensors.plan", "shoal.world.sensors.signal",
      "shoal.world.sensors.sonar", "shoal.world.sensors.warmup"),
     ("shoal.analyzer.builtin", "shoal.analyzer.builtin_service", "shoal.analyzer.metrics"),
-    ("shoal.launcher", "shoal.launcher_cli"),
 ]
 
 

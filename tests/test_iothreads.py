@@ -13,7 +13,7 @@ import threading
 import pytest
 import zenoh
 
-from shoal.iothreads import batch_zenoh_threads, zenoh_threads
+from shoal.bus.iothreads import batch_zenoh_threads, zenoh_threads
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "SCHED_BATCH"), reason="Linux scheduling only")
 
@@ -58,6 +58,7 @@ def test_without_zenoh_threads_nothing_is_touched() -> None:
     import sys
 
     out = subprocess.run(
-        [sys.executable, "-c", "from shoal.iothreads import batch_zenoh_threads as b; print(b())"],
+        [sys.executable, "-c",
+         "from shoal.bus.iothreads import batch_zenoh_threads as b; print(b())"],
         capture_output=True, text=True, check=True, timeout=60)
     assert out.stdout.strip() == "[]"

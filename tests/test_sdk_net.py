@@ -1,15 +1,15 @@
-"""Units for shoal.net: flags -> Zenoh configuration (no sessions opened)."""
+"""Units for shoal.bus.net and shoal.bus.flags: flags -> Zenoh configuration (no sessions)."""
 
 import argparse
 import json
 
 import pytest
 
-from shoal.net import (
+from shoal.bus.flags import add_network_arguments
+from shoal.bus.net import (
     DEFAULT_PORT,
     NetworkError,
     NetworkOptions,
-    add_network_arguments,
     session_config,
 )
 
@@ -119,7 +119,7 @@ def test_commands_with_their_own_mode_and_sim_keep_them():
 
 
 def test_config_from_args_uses_the_registered_role():
-    from shoal.net import config_from_args
+    from shoal.bus.flags import config_from_args
 
     hub = argparse.ArgumentParser(prog="shoal world")
     add_network_arguments(hub)

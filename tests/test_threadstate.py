@@ -13,7 +13,7 @@ import time
 
 import zenoh
 
-from shoal.threadstate import keep_thread_state
+from shoal.bus.threadstate import keep_thread_state
 
 
 def _config(listen: str | None = None, connect: str | None = None) -> zenoh.Config:

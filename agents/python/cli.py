@@ -23,10 +23,10 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from shoal import net
 from shoal.agents.behaviour import Behaviour, check_params
 from shoal.agents.runner import CHANNEL_FROM, DISPATCH, AgentError, AgentHost, AgentSpec
 from shoal.argtypes import AGENT_ID, count, seconds
+from shoal.bus import flags, net
 from shoal.errors import ShoalError
 from shoal.signals import on_stop_signals
 
@@ -176,7 +176,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                         f"auto: channel from {CHANNEL_FROM} agents on or when this host holds "
                         "at least half of the world's agents, inline otherwise")
     p.add_argument("--quiet", action="store_true", help="no start line on stdout")
-    net.add_network_arguments(p)
+    flags.add_network_arguments(p)
     p.set_defaults(func=_run_cli)
     return p
 

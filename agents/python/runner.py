@@ -19,7 +19,7 @@ declared ``act/<id>`` publisher), as protocol/SPEC.md §5 asks:
    (protocol/SPEC.md §4.3 and §6: schema, limits, finite floats, the key's id), check the tick,
    ``behaviour.act``, pack, put (with the sense's tick);
 4. stop on SIGINT/SIGTERM, when the world's liveliness token ``world/alive`` is gone
-   (:class:`shoal.worldwatch.WorldWatch`: the world stopped, was killed or hung past its
+   (:class:`shoal.bus.worldwatch.WorldWatch`: the world stopped, was killed or hung past its
    lease), or when the launcher that started the process (``SHOAL_LAUNCHER_PID``) is gone.
    Tokens are undeclared first, so the world marks the agents dead at once.
 
@@ -53,13 +53,13 @@ import msgpack
 import zenoh
 
 from shoal.agents.behaviour import AgentInfo, Behaviour, Reading, Rx, overrides
+from shoal.bus.iothreads import batch_zenoh_threads
+from shoal.bus.worldwatch import WorldWatch
 from shoal.errors import ShoalError
 from shoal.heap import freeze_startup_heap
-from shoal.iothreads import batch_zenoh_threads
 from shoal.protocol import decode, decode_sense, encode, keys
 from shoal.protocol.qos import ENCODING, per_tick_publisher_options
 from shoal.protocol.ticks import TickFollower
-from shoal.worldwatch import WorldWatch
 
 log = logging.getLogger("shoal.agents")
 
@@ -592,7 +592,7 @@ class AgentHost:
         """Serve senses until stopped; 0 after a clean stop, 1 after a failure."""
         threaded = self.dispatch == "thread"
         freeze_startup_heap()  # the behaviours are built: keep the collector off the loop
-        batch_zenoh_threads()  # Zenoh's I/O threads stop preempting this one (shoal.iothreads)
+        batch_zenoh_threads()  # Zenoh's I/O threads stop preempting this one (shoal.bus.iothreads)
         while not self.stop_event.is_set():
             if self.orphaned():
                 print(f"agents {self.id_text()}: the launcher is gone; stopping",

@@ -122,7 +122,7 @@ def _inprocess(task: Task, folder: Path) -> float:
 
 def _die_with_parent() -> None:
     """Between fork and exec: SIGTERM this run when the worker that started it dies."""
-    from shoal.launcher_procs import _child_setup
+    from shoal.launch.procs import _child_setup
 
     _child_setup()
 

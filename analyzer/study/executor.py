@@ -29,7 +29,7 @@ from shoal.analyzer.study.engines import Task, execute
 
 def _worker_init() -> None:
     """A pool worker dies when the study's process does (SIGTERM from the kernel)."""
-    from shoal.launcher_procs import _child_setup
+    from shoal.launch.procs import _child_setup
 
     _child_setup()
 

@@ -106,7 +106,7 @@ def _router(scenario: Any, engine: Any) -> Any:
 
 def _fault_plan(scenario: Any, dt: float) -> dict[int, list[int]]:
     """Agent ids each fault kills, by the tick it happens at (the launcher's rounding)."""
-    from shoal.launcher_faults import fault_tick
+    from shoal.launch.faults import fault_tick
 
     plan: dict[int, list[int]] = {}
     for fault in scenario.faults:

@@ -8,7 +8,7 @@ import msgpack
 import pytest
 from test_analyzer_support import Run
 
-from shoal.net import NetworkOptions, open_session
+from shoal.bus.net import NetworkOptions, open_session
 
 pytestmark = pytest.mark.integration
 

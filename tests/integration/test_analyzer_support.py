@@ -1,6 +1,6 @@
 """Helpers for the analyzer's integration tests: world, analyzer and agents as real processes.
 
-Everything on loopback with explicit endpoints (shoal.net keeps multicast scouting off).
+Everything on loopback with explicit endpoints (shoal.bus.net keeps multicast scouting off).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from pathlib import Path
 
 import msgpack
 
-from shoal.net import NetworkOptions, free_port, open_session
+from shoal.bus.net import NetworkOptions, free_port, open_session
 
 REPO = Path(__file__).resolve().parents[2]
 SHOAL = [sys.executable, "-m", "shoal.cli"]

@@ -286,7 +286,7 @@ def _thread_policies(pid: int) -> dict[str, int]:
 
 @pytest.mark.skipif(not hasattr(os, "SCHED_BATCH"), reason="Linux scheduling only")
 def test_world_and_hosts_run_zenohs_io_threads_as_batch(run_factory):
-    from shoal.iothreads import ZENOH_THREAD_PREFIXES
+    from shoal.bus.iothreads import ZENOH_THREAD_PREFIXES
 
     run = run_factory(10**9, [[0], list(range(1, N))])
     w = run.watcher

@@ -90,7 +90,7 @@ def test_the_rust_host_conforms_with_shared_subscriptions_against_hostile_peers(
 def test_shoal_run_without_the_binaries_fails_at_once_naming_cargo(tmp_path, monkeypatch):
     monkeypatch.setattr(rust, "RELEASE", tmp_path / "no-build")
     monkeypatch.setenv("PATH", str(tmp_path))
-    from shoal.launcher import main
+    from shoal.launch.launcher import main
 
     started = time.monotonic()
     code = main(str(mixed(tmp_path, "rmissing")))
@@ -102,7 +102,7 @@ def test_shoal_run_without_the_binaries_fails_at_once_naming_cargo(tmp_path, mon
 def test_run_without_binaries_message(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(rust, "RELEASE", tmp_path / "no-build")
     monkeypatch.setenv("PATH", str(tmp_path))
-    from shoal.launcher import main
+    from shoal.launch.launcher import main
 
     assert main(str(mixed(tmp_path, "rmsg"))) == 2
     err = capsys.readouterr().err

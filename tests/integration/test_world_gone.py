@@ -17,7 +17,7 @@ import pytest
 from hostile_support import sdk_agents, wait_logs, wait_world
 from runtime_world_support import HERE, Watcher, free_port, start, stop
 
-from shoal.net import LEASE_MS
+from shoal.bus.net import LEASE_MS
 
 pytestmark = pytest.mark.integration
 

@@ -66,7 +66,7 @@ def main(scenario: str | None = None, *, sim: str | None = None, mode: str | Non
     ``wait_go`` holds the clock until ``ctl start``. The first line on stdout says where the
     world listens (the port the kernel gave it when the endpoint asked for port 0).
     """
-    from shoal import net
+    from shoal.bus import net
     from shoal.errors import ShoalError
 
     try:
@@ -115,8 +115,8 @@ def print_stopped(sim: str, st: dict[str, Any]) -> None:
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``shoal world``."""
-    from shoal import net
     from shoal.argtypes import SEED, count, seconds
+    from shoal.bus import flags
 
     p = subparsers.add_parser(
         "world", help="run the world process for a scenario",
@@ -140,15 +140,15 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                         "`shoal ctl start` (how `shoal run` starts the world)")
     p.add_argument("--quiet", action="store_true",
                    help="no start/stop lines on stdout (the listening line stays)")
-    net.add_arguments(p)
+    flags.add_network_arguments(p)
     p.set_defaults(func=_run_cli)
     return p
 
 
 def _run_cli(args: argparse.Namespace) -> int:
-    from shoal import net
+    from shoal.bus import flags
 
     return main(args.scenario, sim=args.sim, mode=args.mode, cycle=args.cycle, seed=args.seed,
                 ticks=args.ticks, lockstep_timeout=args.lockstep_timeout,
-                join_timeout=args.join_timeout, config=net.config_from_args(args),
+                join_timeout=args.join_timeout, config=flags.config_from_args(args),
                 quiet=args.quiet, wait_go=args.wait_go)

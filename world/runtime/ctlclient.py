@@ -113,8 +113,8 @@ def main(cmd: str, args: list[str], *, sim: str, config: zenoh.Config,
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``shoal ctl``."""
-    from shoal import net
     from shoal.argtypes import seconds
+    from shoal.bus import flags
 
     p = subparsers.add_parser(
         "ctl", help="pause, resume, step, stop or inspect a running world",
@@ -127,13 +127,13 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="simulation name (default: the only live `shoal run` on this machine, "
                         "else $SHOAL_SIM or the default scenario's name)")
     p.add_argument("--timeout", type=seconds(0.0, open_low=True), default=5.0, metavar="S")
-    net.add_arguments(p)
+    flags.add_network_arguments(p)
     p.set_defaults(func=_run_cli)
     return p
 
 
 def _run_cli(args: argparse.Namespace) -> int:
-    from shoal import net
+    from shoal.bus import flags, net
     from shoal.runstate import live_runs
 
     sim = args.sim
@@ -148,5 +148,5 @@ def _run_cli(args: argparse.Namespace) -> int:
     if sim is None:
         sim = net.default_sim()
     args.sim = sim  # the session connects to this sim's world (its run-state endpoint)
-    return main(args.cmd, args.args, sim=sim, config=net.config_from_args(args),
+    return main(args.cmd, args.args, sim=sim, config=flags.config_from_args(args),
                 timeout=args.timeout)

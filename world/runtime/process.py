@@ -28,11 +28,11 @@ from typing import Any
 import zenoh
 
 from shoal import protocol
+from shoal.bus.iothreads import batch_zenoh_threads
+from shoal.bus.threadstate import keep_thread_state
 from shoal.heap import freeze_startup_heap
-from shoal.iothreads import batch_zenoh_threads
 from shoal.protocol import keys
 from shoal.signals import on_stop_signals
-from shoal.threadstate import keep_thread_state
 from shoal.world.runtime.clock import LockstepGate, RealtimePacer, SectionTimes
 from shoal.world.runtime.ctl import CLOCK_PARAMS, CtlDesk, clock_param_problem
 from shoal.world.runtime.engine import ClockSettings, Engine
@@ -113,7 +113,7 @@ class WorldProcess:
             s.declare_queryable(keys.ctl(sim), self.queries.on_ctl),
             s.declare_queryable(keys.terrain(sim), self.queries.on_terrain),
             s.declare_queryable(keys.sense_wildcard(sim), self.queries.on_sense_query),
-            # every other role exits when this token goes (shoal.worldwatch): undeclared last,
+            # every other role exits when this token goes (shoal.bus.worldwatch): undeclared last,
             # after the final clock and events, or by Zenoh when this process dies or hangs
             s.liveliness().declare_token(keys.world_alive(sim)),
         ]
@@ -290,7 +290,7 @@ class WorldProcess:
             absent = [i for i in range(self.engine.n_agents) if not self.roster.is_live(i)]
             self.engine.set_alive(absent, False)  # a body lives only while its token does
             batch_zenoh_threads()  # the links are up: Zenoh's I/O threads stop preempting
-            # the cycle (shoal.iothreads)
+            # the cycle (shoal.bus.iothreads)
             self.started = True
             self.started_at = wallclock.perf_counter()
             self.pacer.restart()
@@ -373,7 +373,7 @@ def serve(engine: Engine, settings: ClockSettings, config: zenoh.Config,
 
     ``wait_go``: tick only after a ``ctl start`` (see :meth:`WorldProcess.wait_go`).
     """
-    from shoal import net
+    from shoal.bus import net
 
     zenoh.init_log_from_env_or("error")
     net.report_bound_ports(config)

@@ -21,7 +21,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from shoal.launcher_procs import Component
+from shoal.launch.procs import Component
 
 READY_MARKERS = {"router": b": channel ", "analyzer": b": ready", "agent": b") joined "}
 """What the router, the analyzer and a Python or Rust agent host print once they are up (an agent

@@ -14,7 +14,7 @@ import sys
 import time
 from typing import Any
 
-from shoal.launcher_procs import stop_all
+from shoal.launch.procs import stop_all
 
 STOP_LINE = re.compile(rb"stopped at tick (\d+)")
 

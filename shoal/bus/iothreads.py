@@ -21,7 +21,7 @@ import logging
 import os
 from pathlib import Path
 
-log = logging.getLogger("shoal.iothreads")
+log = logging.getLogger("shoal.bus.iothreads")
 
 ZENOH_THREAD_PREFIXES: tuple[str, ...] = ("app-", "acc-", "tx-", "rx-", "net-")
 """How Zenoh's runtimes name their worker threads (``<runtime>-<n>``)."""

@@ -1,58 +1,19 @@
-"""``shoal run``'s command line: flags, their ranges, the hand-over to :func:`shoal.launcher.main`.
+"""``shoal run``'s command line: flags, their ranges, the hand-over to the launcher's ``main``.
 
-Kept apart from the launcher so that ``shoal run --help`` imports nothing heavy (no Zenoh, no
-numpy): every number is range-checked by :mod:`shoal.argtypes` while the flags are parsed.
+Kept apart from the launcher (:mod:`shoal.launch.launcher`, imported only once the flags are
+parsed) so that ``shoal run --help`` imports nothing heavy (no Zenoh, no numpy): every number is
+range-checked by :mod:`shoal.argtypes` while the flags are parsed. The settings both sides share
+are :mod:`shoal.launch.options`.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-from dataclasses import dataclass, replace
 from typing import Any
 
 from shoal.argtypes import PORT, SEED, count
-
-
-@dataclass(frozen=True)
-class RunOptions:
-    """The launcher's settings (command-line flags).
-
-    ``run_dir``: the run folder (default: a new ``<runs>/<sim>-<UTC time>[-k]``); ``runs``: the
-    folder new run folders go in. ``analyzer_args`` are passed to ``shoal analyzer`` as they are
-    (a ``--run-dir``/``--runs`` among them is read as ``run_dir``/``runs``).
-    """
-
-    ticks: int | None = None
-    mode: str | None = None
-    seed: int | None = None
-    sim: str | None = None
-    per_process: int = 1
-    router: bool = True
-    analyzer: bool = True
-    quiet: bool = False
-    network: Any = None
-    analyzer_args: tuple[str, ...] = ()
-    run_dir: str | None = None
-    runs: str = "runs"
-
-    def folder_options(self) -> RunOptions:
-        """These options with ``--run-dir``/``--runs`` moved out of ``analyzer_args``."""
-        args, rest = list(self.analyzer_args), []
-        run_dir, runs = self.run_dir, self.runs
-        while args:
-            flag = args.pop(0)
-            if flag in ("--run-dir", "--runs") and args:
-                value = args.pop(0)
-                if flag == "--run-dir":
-                    run_dir = run_dir or value
-                else:
-                    runs = value
-            else:
-                rest.append(flag)
-        return replace(self, analyzer_args=tuple(rest), run_dir=run_dir, runs=runs)
-
+from shoal.launch.options import RunOptions
 
 ANALYZER_FLAGS = (("--rerun", False), ("--save", True), ("--web", False), ("--viewer-url", True),
                   ("--grpc-port", True), ("--web-port", True), ("--no-log", False))
@@ -61,7 +22,7 @@ ANALYZER_FLAGS = (("--rerun", False), ("--save", True), ("--web", False), ("--vi
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``shoal run``."""
-    from shoal.net import add_network_arguments
+    from shoal.bus.flags import add_network_arguments
 
     p = subparsers.add_parser(
         "run", help="launch a scenario: world, router, analyzer and every agent",
@@ -107,9 +68,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def _run_cli(args: argparse.Namespace) -> int:
-    from shoal import net
+    from shoal.bus import net
     from shoal.errors import ShoalError
-    from shoal.launcher import main
+    from shoal.launch.launcher import main
 
     try:
         network = net.NetworkOptions.coerce(args)
@@ -128,27 +89,3 @@ def _run_cli(args: argparse.Namespace) -> int:
                       analyzer=not args.no_analyzer, quiet=args.quiet, network=network,
                       analyzer_args=tuple(passed), run_dir=args.run_dir, runs=args.runs)
     return main(args.scenario, opts)
-
-
-def check_options(opts: Any) -> None:
-    """ShoalError for options that cannot work (the command line checks its own ranges).
-
-    The same checks guard :func:`shoal.launcher.main` called from Python (``RunOptions``).
-    """
-    from shoal.errors import ShoalError
-
-    if opts.per_process < 1:
-        raise ShoalError(f"--per-process: expected at least 1, got {opts.per_process}")
-    if opts.ticks is not None and opts.ticks < 1:
-        raise ShoalError(f"--ticks: expected an integer >= 1, got {opts.ticks}")
-    if opts.seed is not None and opts.seed < 0:
-        raise ShoalError(f"--seed: expected an integer >= 0, got {opts.seed}")
-    if "--rerun" in opts.analyzer_args and opts.analyzer and not has_display():
-        raise ShoalError("--rerun opens the native rerun viewer, which needs a display, and "
-                         "neither DISPLAY nor WAYLAND_DISPLAY is set; use --web (the viewer in "
-                         "a browser) or --save FILE.rrd (open it later with `rerun FILE.rrd`)")
-
-
-def has_display() -> bool:
-    """Whether a native window can open here (an X11 or Wayland display is set)."""
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))

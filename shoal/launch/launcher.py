@@ -16,7 +16,7 @@ folder holding a ``shoal/`` directory cannot shadow the package):
    eval_interval``; ``--path`` the scenario's folder), other languages through the group's
    ``command`` with ``--id N --connect ENDPOINT --sim NAME`` appended.
 
-Start-up cannot race (:mod:`shoal.launcher_start`): the world's clock and join timeout start at
+Start-up cannot race (:mod:`shoal.launch.start`): the world's clock and join timeout start at
 the launcher's ``ctl start``, sent once every component reported ready; one that dies first
 fails the run at once, named, with its stderr's last lines.
 
@@ -26,11 +26,11 @@ analyzer's run log. Its world listens on its own port and every child connects t
 only, so two runs of one scenario at once (same sim name) both run, each in its own Zenoh
 network: an agent can only join its own run's world.
 
-Progress: :mod:`shoal.launcher_progress`; ``[[faults]]`` on time: :mod:`shoal.launcher_faults`
+Progress: :mod:`shoal.launch.progress`; ``[[faults]]`` on time: :mod:`shoal.launch.faults`
 (exact ticks in lockstep) or the ``world/clock`` callback (realtime). The run ends when the
 world stops (its duration, ``--ticks``, ``shoal ctl stop``) or on Ctrl-C/SIGTERM: the world is
 stopped first, then the rest (SIGINT, SIGTERM, SIGKILL); the summary follows
-(:mod:`shoal.launcher_report`). Exit status: 0, 1 when a component failed (named, with the last
+(:mod:`shoal.launch.report`). Exit status: 0, 1 when a component failed (named, with the last
 lines of its stderr), 2 for bad input, 130 when interrupted. docs/runtime.md has the details.
 """
 
@@ -48,21 +48,22 @@ from typing import Any
 
 import msgpack
 
-from shoal import net, rust
+from shoal import rust
+from shoal.bus import net
 from shoal.errors import ShoalError
-from shoal.launcher_cli import RunOptions
-from shoal.launcher_faults import lockstep_faults
-from shoal.launcher_procs import Component, stop_all, wait_all
-from shoal.launcher_progress import Progress
-from shoal.launcher_report import report_exits
-from shoal.launcher_start import (
+from shoal.launch.faults import lockstep_faults
+from shoal.launch.options import RunOptions, check_options
+from shoal.launch.procs import Component, stop_all, wait_all
+from shoal.launch.progress import Progress
+from shoal.launch.report import report_exits
+from shoal.launch.start import (
     READY_MARKERS,
     StartupFailed,
     wait_ready,
     wait_world_endpoint,
     world_ctl,
 )
-from shoal.launcher_summary import RunTally
+from shoal.launch.summary import RunTally
 from shoal.runstate import RunState, new_run_folder, remove_run_state, write_run_state
 from shoal.signals import on_stop_signals
 
@@ -336,14 +337,13 @@ class Launcher:
 
     def report(self) -> int:
         """The finish line and the summary; the exit status."""
-        from shoal.launcher_report import report
+        from shoal.launch.report import report
 
         return report(self)
 
 
 def main(scenario_arg: str | None = None, opts: RunOptions | None = None) -> int:
     """Run a scenario (path or packaged name; None: the default) with its agents."""
-    from shoal.launcher_cli import check_options
     from shoal.preflight import check_scenario
     from shoal.scenarios import DEFAULT
 
@@ -383,7 +383,7 @@ def main(scenario_arg: str | None = None, opts: RunOptions | None = None) -> int
         try:
             launcher.start()
         except StartupFailed as exc:
-            from shoal.launcher_report import startup_failed
+            from shoal.launch.report import startup_failed
 
             return startup_failed(launcher, exc)
         launcher.watch()

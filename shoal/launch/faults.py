@@ -92,7 +92,7 @@ def wait_alive_at_most(status: Status, expected: int, timeout: float) -> bool:
 def lockstep_faults(self: Any) -> None:
     """Pause, step to each fault's exact tick, kill, wait for the deaths, resume.
 
-    ``self`` is the :class:`~shoal.launcher.Launcher` (its ctl, faults, progress).
+    ``self`` is the :class:`~shoal.launch.launcher.Launcher` (its ctl, faults, progress).
     """
     if not self.command({"cmd": "pause"}):
         return

@@ -9,7 +9,7 @@ put, so it only makes the watcher skip its grace period once the token is gone t
 
 A token that goes may come back: a process resumed after SIGSTOP finds its link closed by the
 other side and reconnects about 0.2 s later, and the token reappears. So "gone" means: seen
-once, absent for ``grace`` seconds (default 0.75 x :data:`shoal.net.LEASE_MS`), and a fresh
+once, absent for ``grace`` seconds (default 0.75 x :data:`shoal.bus.net.LEASE_MS`), and a fresh
 liveliness query confirms it. With a SIGKILLed world every watcher stops within about
 ``grace`` + 0.3 s, which is inside two leases.
 """
@@ -20,7 +20,7 @@ import threading
 import time
 from typing import Any
 
-from shoal.net import LEASE_MS
+from shoal.bus.net import LEASE_MS
 from shoal.protocol import keys
 
 GRACE = 0.75 * LEASE_MS / 1000.0
