@@ -37,6 +37,7 @@ from shoal.analyzer.context import Setup
 from shoal.analyzer.core import AnalyzerCore
 from shoal.analyzer.runlog import RunLog
 from shoal.bus import net
+from shoal.protocol import keys
 from shoal.scenarios import default_path, load
 
 SIM = "bench_analyzer"
@@ -70,14 +71,14 @@ def messages(n: int, ticks: int, seed: int = 1) -> list[bytes]:
 def echo(endpoint: str) -> int:
     """The baseline peer: answer every world/state with a tiny metrics message."""
     session = net.open_session(net.NetworkOptions(sim=SIM, connect=(endpoint,)))
-    pub = session.declare_publisher(f"shoal/{SIM}/metrics")
+    pub = session.declare_publisher(keys.metrics(SIM))
 
     def on_state(sample: zenoh.Sample) -> None:
         data = sample.payload.to_bytes()
         tick = msgpack.unpackb(data)["tick"]
         pub.put(msgpack.packb({"v": 1, "tick": tick, "time": 0.0, "values": {}}))
 
-    sub = session.declare_subscriber(f"shoal/{SIM}/world/state", on_state)
+    sub = session.declare_subscriber(keys.state(SIM), on_state)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the bench ends us by closing stdin
     print("ready", flush=True)
     sys.stdin.read()
@@ -93,10 +94,10 @@ class World:
         self.session = net.open_session(net.NetworkOptions(sim=SIM, listen=(endpoint,)),
                                         role="hub")
         self.pub = self.session.declare_publisher(
-            f"shoal/{SIM}/world/state", congestion_control=zenoh.CongestionControl.BLOCK)
+            keys.state(SIM), congestion_control=zenoh.CongestionControl.BLOCK)
         self.replied = -1
         self.cond = threading.Condition()
-        self.sub = self.session.declare_subscriber(f"shoal/{SIM}/metrics", self._on)
+        self.sub = self.session.declare_subscriber(keys.metrics(SIM), self._on)
 
     def _on(self, sample: zenoh.Sample) -> None:
         tick = msgpack.unpackb(sample.payload.to_bytes())["tick"]

@@ -125,7 +125,7 @@ def run_world(ticks: int, cycle: float) -> tuple[int, int, float, str]:
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     session = net.open_session({"connect": [endpoint], "sim": sim})
     misses: list[tuple[float, float]] = []
-    session.declare_subscriber(f"{keys.prefix(sim)}/world/events",
+    session.declare_subscriber(keys.events(sim),
                                lambda sample: _note_misses(sample, misses))
     status: dict = {}
     scenario = load(path)

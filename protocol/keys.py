@@ -99,6 +99,14 @@ def act_wake(sim: str) -> str:
     return f"{prefix(sim)}/act/wake"
 
 
+def sense_wake(sim: str) -> str:
+    """``sense/wake``: an agent host's session-local put that ends its own blocked sense wait.
+
+    As :func:`act_wake` for the world: the sense wildcard matches it and the host drops it.
+    """
+    return f"{prefix(sim)}/sense/wake"
+
+
 def alive_wildcard(sim: str) -> str:
     return wildcard(sim, "alive")
 

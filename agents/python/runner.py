@@ -153,7 +153,7 @@ class AgentHost:
             dispatch = "channel" if len(specs) >= CHANNEL_FROM else "inline"
         self.dispatch = dispatch
         self._senses: Any = None
-        self._wake_key = f"{keys.prefix(sim)}/sense/wake"
+        self._wake_key = keys.sense_wake(sim)
         self._slot_by_key: dict[str, _Slot] = {}
         self._slot_by_id: dict[int, _Slot] = {}
         self._held: list[tuple[Any, bytes]] | None = None  # channel: acts not yet put

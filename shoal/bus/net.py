@@ -319,12 +319,6 @@ def open_session(
         raise NetworkError(f"cannot open a Zenoh session: {exc}") from exc
 
 
-def prefix(sim: str) -> str:
-    """The key prefix of ``sim``: ``shoal/<sim>``."""
-    return f"shoal/{check_sim_name(sim)}"
-
-
-
 def wait_until_reachable(session: zenoh.Session, key: str, timeout: float,
                          stop: Any = None, payload: bytes | None = None) -> bool:
     """Query ``key`` until some queryable answers (True), ``timeout`` passes or ``stop`` is set.
