@@ -20,7 +20,8 @@ Phases, always in this order (as in ARGoS: act, then physics, then the rest of t
    the slick mesh (``features.slick``) fed with the oil that surfaced.
 7. **tick** — ``tick += 1``, ``time += dt``.
 
-A switched-off feature, or a sub-model with nothing to do, costs nothing. The step never
+Each phase is one function below, called by :func:`step` in this order (the tick is its
+return). A switched-off feature, or a sub-model with nothing to do, costs nothing. The step never
 mutates ``state``; the physics draws no random numbers (``rng`` goes to the contaminants and
 the slick), so the same seed gives the same run.
 """
@@ -28,30 +29,82 @@ the slick), so the same seed gives the same run.
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from shoal.world.bodies import BodyState
 from shoal.world.physics import bounds, energy
-from shoal.world.physics.dynamics import advance
+from shoal.world.physics.dynamics import Motion, advance
 
 if TYPE_CHECKING:
     from shoal.world.actions import Actions
+    from shoal.world.bodies import BodyModel
+    from shoal.world.contaminants import ParticleState
     from shoal.world.model import Model
+    from shoal.world.slick import SlickState
     from shoal.world.state import State
+
+
+class Intent(NamedTuple):
+    """What the act phase leaves for the others: who acts, and with which commands."""
+
+    powered: np.ndarray  # (N,) alive with battery left
+    emitting: np.ndarray  # (N,) the emitter switch after this tick's actions
+    battery: np.ndarray  # (N,) after docking transfers, before this tick's drain
+    docked: np.ndarray  # (N,) the node each vehicle is docked with, -1: none
+    thrust_cmd: np.ndarray | None  # (N, 3) or None: nobody thrusts
+    fin_cmd: np.ndarray | None  # (N, k) or None: no fin moves
+
+
+class Swept(NamedTuple):
+    """Where the collision phase put the bodies (the arrays the later phases adjust in place)."""
+
+    pos: np.ndarray
+    vel: np.ndarray
+    impact: np.ndarray
+    impact_normal: np.ndarray
+    moved: list[np.ndarray]  # indices of bodies a constraint moved after the sweep
 
 
 def step(model: Model, state: State, actions: Actions, rng: np.random.Generator) -> State:
     """Advance the world by ``model.dt`` seconds; see the module docstring for the phases."""
-    b = model.bodies
-    s = state.bodies
-    f = model.features
     dt = float(model.dt)
-    pos0 = s.agent_pos
-    vel0 = s.agent_vel
+    s = state.bodies
+    intent = act(model, s, actions, dt)
+    motion = dynamics(model, state, intent, dt)
+    swept = collide(model, s, motion.vel, dt)
+    surface_and_edges(model, s, swept)
+    battery, power = drain_battery(model.bodies, s, intent, motion, dt)
+    bodies = BodyState(
+        agent_pos=swept.pos,
+        agent_vel=swept.vel,
+        agent_heading=motion.heading,
+        agent_pitch=motion.pitch,
+        agent_battery=battery,
+        agent_alive=s.agent_alive,
+        agent_acc=(swept.vel - s.agent_vel) * (1.0 / dt),
+        agent_impact=swept.impact,
+        agent_impact_normal=swept.impact_normal,
+        agent_emitting=intent.emitting,
+        agent_docked=intent.docked,
+        agent_anchor=s.agent_anchor,
+        agent_power=power,
+    )
+    particles, slick = contaminants(model, state, rng)
+    return replace(
+        state,
+        tick=state.tick + 1,
+        time=state.time + dt,
+        bodies=bodies,
+        particles=particles,
+        slick=slick,
+    )
 
-    # 1. act
+
+def act(model: Model, s: BodyState, actions: Actions, dt: float) -> Intent:
+    """Phase 1: who can act, the emitter switch, docking, and the commands that drive."""
+    b, f = model.bodies, model.features
     powered = s.agent_alive & (s.agent_battery > 0.0)
     acting = powered & actions.present
     emitting = np.where(actions.emit_set & acting, actions.emit, s.agent_emitting)
@@ -59,7 +112,7 @@ def step(model: Model, state: State, actions: Actions, rng: np.random.Generator)
     battery = s.agent_battery
     docked = s.agent_docked
     if f.docking and actions.dock.max(initial=-1) >= 0:
-        battery, docked = energy.dock(b, pos0, battery, actions.dock, acting, dt)
+        battery, docked = energy.dock(b, s.agent_pos, battery, actions.dock, acting, dt)
     elif docked.max(initial=-1) >= 0:
         docked = np.full_like(docked, -1)
     driving = acting & b.agent_mobile
@@ -70,22 +123,27 @@ def step(model: Model, state: State, actions: Actions, rng: np.random.Generator)
             thrust_cmd = np.where(mask, actions.thrust, 0.0)
         if actions.fins.any():
             fin_cmd = np.where(mask, actions.fins, 0.0)
+    return Intent(powered, emitting, battery, docked, thrust_cmd, fin_cmd)
 
-    # 2. dynamics
+
+def dynamics(model: Model, state: State, intent: Intent, dt: float) -> Motion:
+    """Phase 2: the new velocity and attitude; held nodes stay still, taut lines hold."""
+    b, s = model.bodies, state.bodies
+    pos0 = s.agent_pos
     water = model.water
     density = water.density_at(pos0[:, 2])
     current = None
-    if f.currents and not water.current.is_still:
+    if model.features.currents and not water.current.is_still:
         current = water.current_at(pos0, state.time)
     motion = advance(
         b,
-        vel0,
+        s.agent_vel,
         s.agent_heading,
         s.agent_pitch,
         density,
         current,
-        thrust_cmd,
-        fin_cmd,
+        intent.thrust_cmd,
+        intent.fin_cmd,
         float(model.gravity),
         dt,
     )
@@ -96,10 +154,15 @@ def step(model: Model, state: State, actions: Actions, rng: np.random.Generator)
         bounds.tether_velocity(
             pos0, vel, s.agent_anchor, b.agent_tether_length, dt, b.agent_tethered
         )
+    return motion
 
-    # 3. collision
+
+def collide(model: Model, s: BodyState, vel: np.ndarray, dt: float) -> Swept:
+    """Phase 3: the sweep against the seabed (or a free move), then the mooring lines."""
+    b = model.bodies
+    pos0 = s.agent_pos
     radius = b.agent_radius
-    if f.collision and model.collision is not None:
+    if model.features.collision and model.collision is not None:
         pos, vel, impact, impact_normal = model.collision.resolve(
             pos0, vel, dt, radius, active=b.free_body if b.any_held else None
         )
@@ -114,43 +177,41 @@ def step(model: Model, state: State, actions: Actions, rng: np.random.Generator)
         )
         if pulled is not None:
             moved.append(pulled)
+    return Swept(pos, vel, impact, impact_normal, moved)
 
-    # 4. surface and world edges
-    if f.surface:
+
+def surface_and_edges(model: Model, s: BodyState, swept: Swept) -> None:
+    """Phase 4: the sea surface and the world's edges, in place; no body ends in the seabed."""
+    b = model.bodies
+    pos, vel, moved = swept.pos, swept.vel, swept.moved
+    radius = b.agent_radius
+    if model.features.surface:
         bounds.sea_surface(pos, vel, radius)
     walled = bounds.world_edges(pos, vel, radius, model.terrain.bounds, b.radius_max)
     if walled is not None:
         moved.append(walled)
-    if moved and f.collision and model.collision is not None:
+    if moved and model.features.collision and model.collision is not None:
         # constraints moved these bodies after the sweep: make sure none ends inside the seabed
-        model.collision.settle(pos, vel, radius, np.concatenate(moved), impact, impact_normal)
+        model.collision.settle(pos, vel, radius, np.concatenate(moved), swept.impact,
+                               swept.impact_normal)
     if b.any_held:
-        pos[b.agent_held] = pos0[b.agent_held]
+        pos[b.agent_held] = s.agent_pos[b.agent_held]
 
-    # 5. battery
-    power = b.agent_hotel_power * s.agent_alive + b.agent_emit_power * emitting
+
+def drain_battery(b: BodyModel, s: BodyState, intent: Intent, motion: Motion,
+                  dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Phase 5: the battery after thrust power, hotel load and the emitter; and that power."""
+    power = b.agent_hotel_power * s.agent_alive + b.agent_emit_power * intent.emitting
     if motion.thrust_power is not None:
         power = power + b.agent_drain_coefficient * motion.thrust_power
-    power = np.where(powered, power, 0.0)
-    battery = energy.drain(battery, power, dt)
+    power = np.where(intent.powered, power, 0.0)
+    return energy.drain(intent.battery, power, dt), power
 
-    bodies = BodyState(
-        agent_pos=pos,
-        agent_vel=vel,
-        agent_heading=motion.heading,
-        agent_pitch=motion.pitch,
-        agent_battery=battery,
-        agent_alive=s.agent_alive,
-        agent_acc=(vel - vel0) * (1.0 / dt),
-        agent_impact=impact,
-        agent_impact_normal=impact_normal,
-        agent_emitting=emitting,
-        agent_docked=docked,
-        agent_anchor=s.agent_anchor,
-        agent_power=power,
-    )
 
-    # 6. contaminants and slick
+def contaminants(model: Model, state: State,
+                 rng: np.random.Generator) -> tuple[ParticleState, SlickState]:
+    """Phase 6: droplets released, moved and surfaced, then the slick fed with that oil."""
+    f = model.features
     particles, slick = state.particles, state.slick
     surfaced = None
     if f.contaminants and getattr(model.contaminants, "active", False):
@@ -161,13 +222,4 @@ def step(model: Model, state: State, actions: Actions, rng: np.random.Generator)
         from shoal.world.slick import step_slick
 
         slick = step_slick(model, slick, surfaced, rng)
-
-    # 7. tick
-    return replace(
-        state,
-        tick=state.tick + 1,
-        time=state.time + dt,
-        bodies=bodies,
-        particles=particles,
-        slick=slick,
-    )
+    return particles, slick
