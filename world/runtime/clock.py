@@ -147,9 +147,10 @@ class LockstepGate:
 
 
 class SectionTimes:
-    """Wall time spent per named section of the cycle (for ``status.cycle_ms``; ~0.1 µs each).
+    """Wall time spent per named section of the cycle (for ``status.cycle_ms``).
 
-    ``mark(name)`` charges the time since the previous mark to ``name``.
+    ``mark(name)`` charges the time since the previous mark to ``name``; a mark is one clock
+    read and one dict update, cheap enough to leave on in every run.
     """
 
     def __init__(self) -> None:

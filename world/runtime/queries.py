@@ -29,8 +29,8 @@ log = logging.getLogger("shoal.world")
 TERRAIN_BURST = 8
 TERRAIN_PER_S = 2.0
 """``world/terrain`` replies: at most ``TERRAIN_BURST`` at once, then ``TERRAIN_PER_S`` a second
-(a token bucket). A query of 64 bytes got a reply of 133 kB for the default scenario (512 MiB
-allowed): 240 of them queued 32 MB in the world. Each role asks once (retrying every 0.2 s until
+(a token bucket): a reply is thousands of times the size of its query, so a flood of queries
+would queue replies in the world without bound. Each role asks once (retrying every 0.2 s until
 the world answers), so the bucket never refuses one of them; a refusal is a ``reply_err``
 saying when to retry."""
 
