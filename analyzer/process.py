@@ -46,7 +46,6 @@ def main(scenario_name: str | None, *, config: zenoh.Config, sim: str | None = N
     from shoal.analyzer.context import Setup
     from shoal.analyzer.core import AnalyzerCore
     from shoal.analyzer.peer import AnalyzerProcess
-    from shoal.analyzer.runlog import RunLog, new_run_dir
     from shoal.analyzer.viewer import Recorder
     from shoal.scenarios import load
 
@@ -64,11 +63,7 @@ def main(scenario_name: str | None, *, config: zenoh.Config, sim: str | None = N
     runlog = recorder = None
     try:
         if log_run:
-            folder = Path(run_dir) if run_dir else new_run_dir(sim, runs_root)
-            runlog = RunLog(folder, scenario_path=scenario.path, meta={
-                "sim": sim, "scenario": str(scenario.path) if scenario.path else scenario.label,
-                "agents": setup.n_agents, "agent_kinds": list(setup.agent_kinds),
-                "cycle": setup.cycle, "mode": setup.mode})
+            runlog = _run_log(scenario, setup, sim, run_dir, runs_root)
         if viewer is not None and viewer.enabled:
             families = list(dict.fromkeys(m.prefix or m.name for m in core.metrics))
             recorder = Recorder(setup, viewer, families=families)
@@ -99,6 +94,17 @@ def main(scenario_name: str | None, *, config: zenoh.Config, sim: str | None = N
             print(f"{name} {sim}: stopped after {core.ticks} ticks, {core.rejected} rejected "
                   f"messages, {process.dropped} dropped states", flush=True)
     return 0
+
+
+def _run_log(scenario: Any, setup: Any, sim: str, run_dir: str | None, runs_root: str) -> Any:
+    """The run's log: in ``run_dir``, else a new folder under ``runs_root`` (OSError if not)."""
+    from shoal.analyzer.runlog import RunLog, new_run_dir
+
+    folder = Path(run_dir) if run_dir else new_run_dir(sim, runs_root)
+    return RunLog(folder, scenario_path=scenario.path, meta={
+        "sim": sim, "scenario": str(scenario.path) if scenario.path else scenario.label,
+        "agents": setup.n_agents, "agent_kinds": list(setup.agent_kinds),
+        "cycle": setup.cycle, "mode": setup.mode})
 
 
 def _add_viewer_flags(p: argparse.ArgumentParser) -> None:

@@ -25,7 +25,15 @@ _SWEEP_KEYS = ("scenario", "repeats", "seed", "jobs", "engine", "out", "grid", "
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Register ``shoal sweep`` and ``shoal plot``."""
+    """Register ``shoal sweep``, ``shoal plot``, ``shoal table`` and ``shoal evolve``."""
+    sweep = _add_sweep(subparsers)
+    _add_plot(subparsers)
+    _add_table(subparsers)
+    _add_evolve(subparsers)
+    return sweep
+
+
+def _add_sweep(subparsers: Any) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "sweep", help="run a study: a scenario over a grid of values, with repeats",
         description="Run every combination of --grid values x --repeats of a scenario in "
@@ -55,7 +63,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true", help="draw no default plots")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_run_sweep)
+    return p
 
+
+def _add_plot(subparsers: Any) -> None:
     q = subparsers.add_parser(
         "plot", help="plot a study's summary against one of its axes",
         description="Draw METRIC (a runs-table column such as range_ratio.closest:mean; a bare "
@@ -72,6 +83,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="default: STUDY/<METRIC>-vs-<X>.png")
     q.set_defaults(func=_run_plot)
 
+
+def _add_table(subparsers: Any) -> None:
     t = subparsers.add_parser(
         "table", help="print a study's summaries as a Markdown table",
         description="Print one row per combination of the --by columns (e.g. an axis and a "
@@ -86,6 +99,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     t.add_argument("--digits", type=count(0, 15), default=2, help="decimals (default 2)")
     t.set_defaults(func=_run_table)
 
+
+def _add_evolve(subparsers: Any) -> None:
     e = subparsers.add_parser(
         "evolve", help="evolve scenario parameters between runs (Optuna NSGA-II)",
         description="Evolve --params within bounds to maximise (or --minimize) a --fitness "
@@ -112,7 +127,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="default: studies/evolve-<scenario>")
     e.add_argument("--quiet", action="store_true")
     e.set_defaults(func=_run_evolve)
-    return p
 
 
 def _study_table(path: str) -> dict[str, Any] | None:

@@ -1,11 +1,12 @@
 """The dynamics phase as one compiled (numba) pass over the bodies.
 
-The same physics as :mod:`.fins`, :mod:`.thrust`, :mod:`.drag` and :mod:`.bounds` (see
-:func:`shoal.world.physics.dynamics.advance`), body by body: fins turn the heading, the pitch
-and the velocity through the water; buoyancy, thrust and linearly implicit drag give the new
-velocity; the speed cap scales it down. One call instead of some fifty small numpy operations
-per step, which is most of a small swarm's step. Results agree with the vectorised functions
-to rounding (the tests of the dynamics check the closed forms through this kernel).
+The same physics as the vectorised references (``tests/reference/fins.py``, ``thrust.py``,
+``dynamics.py``; see :func:`shoal.world.physics.dynamics.advance`), body by body: fins turn the
+heading, the pitch and the velocity through the water (:func:`steer`); buoyancy, thrust
+(:func:`thrust`) and linearly implicit drag give the new velocity; the speed cap scales it
+down. One call instead of some fifty small numpy operations per step, which is most of a small
+swarm's step. Results agree with the vectorised functions to rounding (the tests of the
+dynamics check the closed forms through this kernel).
 """
 
 from __future__ import annotations
@@ -37,42 +38,19 @@ def advance_bodies(vel, heading, pitch, density, current, thrust_cmd, fin_cmd, f
         speed = math.sqrt(rx * rx + ry * ry + rz * rz)
         h, p = heading[i], pitch[i]
         if steering:
-            rate = fin_gain[i] * speed * dt
-            d_yaw = rate * fin_cmd[i, 0]
-            h = h + d_yaw
-            if abs(h) > math.pi:
-                h = (h + math.pi) % (2.0 * math.pi) - math.pi
-            c, s = math.cos(d_yaw), math.sin(d_yaw)
-            rx, ry = rx * c - ry * s, rx * s + ry * c
-            if fin_cmd[i, 1] != 0.0:
-                p_new = min(max(p + rate * fin_cmd[i, 1], -pitch_max[i]), pitch_max[i])
-                ch, sh = math.cos(h), math.sin(h)
-                bx, by = rx * ch + ry * sh, ry * ch - rx * sh  # along the heading, to the left
-                c, s = math.cos(p_new - p), math.sin(p_new - p)
-                bx, rz = bx * c - rz * s, bx * s + rz * c
-                rx, ry = bx * ch - by * sh, bx * sh + by * ch
-                p = p_new
+            rx, ry, rz, h, p = steer(rx, ry, rz, h, p, fin_gain[i] * speed * dt, fin_cmd[i, 0],
+                                     fin_cmd[i, 1], pitch_max[i])
         if steering:
             vx, vy, vz = rx + cx, ry + cy, rz + cz
         else:
             vx, vy, vz = vel[i, 0], vel[i, 1], vel[i, 2]
         vz += (density[i] * volume_per_mass[i] - 1.0) * (gravity * dt)
         if thrusting:
-            fx = thrust_cmd[i, 0] * thrust_max[i, 0]
-            fy = thrust_cmd[i, 1] * thrust_max[i, 1]
-            fz = thrust_cmd[i, 2] * thrust_max[i, 2]
-            ch, sh = math.cos(h), math.sin(h)
-            cp, sp = math.cos(p), math.sin(p)
-            plane_x, plane_z = fx * cp - fz * sp, fx * sp + fz * cp
-            scale = inv_mass[i] * dt
-            vx += (plane_x * ch - fy * sh) * scale
-            vy += (plane_x * sh + fy * ch) * scale
-            vz += plane_z * scale
-            bx, by = rx * ch + ry * sh, ry * ch - rx * sh
-            ax, az = bx * cp + rz * sp, rz * cp - bx * sp
-            u0 = static_speed[i]
-            power[i] = (abs(fx) * (abs(ax) + u0) + abs(fy) * (abs(by) + u0)
-                        + abs(fz) * (abs(az) + u0))
+            dvx, dvy, dvz, power[i] = thrust(thrust_cmd, thrust_max, i, h, p, rx, ry, rz,
+                                             inv_mass[i] * dt, static_speed[i])
+            vx += dvx
+            vy += dvy
+            vz += dvz
         drag = density[i] * drag_per_mass[i] * speed * dt
         vx, vy, vz = vx + drag * cx, vy + drag * cy, vz + drag * cz
         vx, vy, vz = vx / (1.0 + drag), vy / (1.0 + drag), vz / (1.0 + drag)
@@ -83,6 +61,49 @@ def advance_bodies(vel, heading, pitch, density, current, thrust_cmd, fin_cmd, f
             vx, vy, vz = vx * shrink, vy * shrink, vz * shrink
         new_vel[i, 0], new_vel[i, 1], new_vel[i, 2] = vx, vy, vz
         new_heading[i], new_pitch[i] = h, p
+
+
+@numba.njit(cache=True, nogil=True)
+def steer(rx, ry, rz, h, p, rate, yaw_cmd, pitch_cmd, pitch_max):
+    """Fins of one body: heading and pitch turned by ``rate`` x the commands.
+
+    The velocity through the water ``(rx, ry, rz)`` turns with them; returns the new
+    ``rx, ry, rz, h, p``.
+    """
+    d_yaw = rate * yaw_cmd
+    h = h + d_yaw
+    if abs(h) > math.pi:
+        h = (h + math.pi) % (2.0 * math.pi) - math.pi
+    c, s = math.cos(d_yaw), math.sin(d_yaw)
+    rx, ry = rx * c - ry * s, rx * s + ry * c
+    if pitch_cmd != 0.0:
+        p_new = min(max(p + rate * pitch_cmd, -pitch_max), pitch_max)
+        ch, sh = math.cos(h), math.sin(h)
+        bx, by = rx * ch + ry * sh, ry * ch - rx * sh  # along the heading, to the left
+        c, s = math.cos(p_new - p), math.sin(p_new - p)
+        bx, rz = bx * c - rz * s, bx * s + rz * c
+        rx, ry = bx * ch - by * sh, bx * sh + by * ch
+        p = p_new
+    return rx, ry, rz, h, p
+
+
+@numba.njit(cache=True, nogil=True)
+def thrust(thrust_cmd, thrust_max, i, h, p, rx, ry, rz, scale, u0):
+    """Thrust of body ``i`` at heading ``h`` and pitch ``p``: velocity change and power.
+
+    ``scale`` is dt / mass; the power is against the flow through the water ``(rx, ry, rz)``.
+    """
+    fx = thrust_cmd[i, 0] * thrust_max[i, 0]
+    fy = thrust_cmd[i, 1] * thrust_max[i, 1]
+    fz = thrust_cmd[i, 2] * thrust_max[i, 2]
+    ch, sh = math.cos(h), math.sin(h)
+    cp, sp = math.cos(p), math.sin(p)
+    plane_x, plane_z = fx * cp - fz * sp, fx * sp + fz * cp
+    bx, by = rx * ch + ry * sh, ry * ch - rx * sh
+    ax, az = bx * cp + rz * sp, rz * cp - bx * sp
+    power = abs(fx) * (abs(ax) + u0) + abs(fy) * (abs(by) + u0) + abs(fz) * (abs(az) + u0)
+    dvx, dvy = (plane_x * ch - fy * sh) * scale, (plane_x * sh + fy * ch) * scale
+    return dvx, dvy, plane_z * scale, power
 
 
 @numba.njit(cache=True, nogil=True)
