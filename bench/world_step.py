@@ -19,8 +19,8 @@ import numpy as np
 from shoal.world import contaminants as contaminants_module
 from shoal.world import slick as slick_module
 from shoal.world.actions import Actions
-from shoal.world.bodies import KindSpec
 from shoal.world.contaminants import ContaminantModel
+from shoal.world.kinds import KindSpec
 from shoal.world.physics.collision import CollisionModel
 from shoal.world.physics.testing import make_model, make_state
 from shoal.world.sensors import SENSOR_FUNCTIONS, SENSOR_NAMES, SensorModel, compute_sensors

@@ -7,8 +7,8 @@ import math
 import numpy as np
 
 from shoal.world.actions import Actions
-from shoal.world.bodies import KindSpec
 from shoal.world.currents import CurrentField
+from shoal.world.kinds import KindSpec
 from shoal.world.model import Features
 from shoal.world.physics.testing import make_model, make_state, uniform_water
 from shoal.world.step import step

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from reference.dynamics import advance_numpy
 
-from shoal.world.bodies import BodyModel, KindSpec
+from shoal.world.bodies import BodyModel
+from shoal.world.kinds import KindSpec
 from shoal.world.physics.dynamics import advance
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from shoal.errors import ScenarioError
-from shoal.world.bodies import KindSpec
+from shoal.world.kinds import KindSpec
 from shoal.world.sensors import DEFAULT_NOISE, SENSOR_NAMES, NoiseSpec, SensorModel
 
 WHERE = "scenarios/x.toml: sensors"

@@ -11,9 +11,10 @@ from typing import Any
 
 import numpy as np
 
-from shoal.world.bodies import BodyModel, KindSpec, initial_bodies
+from shoal.world.bodies import BodyModel, initial_bodies
 from shoal.world.contaminants import ContaminantModel, initial_particles
 from shoal.world.currents import CurrentField
+from shoal.world.kinds import KindSpec
 from shoal.world.model import Features, Model
 from shoal.world.sensors import SENSOR_NAMES, SensorModel
 from shoal.world.state import State

@@ -19,8 +19,9 @@ import numpy as np
 from shoal.rng import stream
 from shoal.scenarios import Scenario
 from shoal.scenarios.placement import place
-from shoal.world.bodies import BodyModel, KindSpec, initial_bodies
+from shoal.world.bodies import BodyModel, initial_bodies
 from shoal.world.contaminants import ContaminantModel, initial_particles
+from shoal.world.kinds import KindSpec
 from shoal.world.model import Model
 from shoal.world.physics.collision import CollisionModel
 from shoal.world.sensors import SensorModel, warm_up

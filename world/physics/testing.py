@@ -17,8 +17,9 @@ from typing import Any
 
 import numpy as np
 
-from shoal.world.bodies import BodyModel, KindSpec, initial_bodies
+from shoal.world.bodies import BodyModel, initial_bodies
 from shoal.world.contaminants import ContaminantModel, initial_particles
+from shoal.world.kinds import KindSpec
 from shoal.world.model import Features, Model
 from shoal.world.physics.collision import CollisionModel
 from shoal.world.sensors import SensorModel
