@@ -129,11 +129,16 @@ def test_no_tunnelling_through_a_thin_ridge_at_the_speed_cap(speed, dt):
     actions.thrust[:, 0] = 1.0
     rng = np.random.default_rng(1)
     hits = 0
+    radius = model.bodies.agent_radius
     for _ in range(int(round(6.0 / dt))):
+        before = state.bodies.agent_pos.copy()
         state = step(model, state, actions, rng)
         pos = state.bodies.agent_pos
         hits += int(state.bodies.agent_impact.sum())
-        assert np.all(pos[:, 0] < 20.0), "a sphere crossed the ridge"
+        # a sphere may change sides only over the crest (a bounce off the slope can lift it)
+        crossed = (before[:, 0] < 20.0) != (pos[:, 0] < 20.0)
+        over = np.minimum(before[:, 2], pos[:, 2]) - radius > -10.0
+        assert np.all(~crossed | over), "a sphere went through the ridge"
         assert not model.collision.overlaps(pos, model.bodies.agent_radius).any()
         assert np.all(np.linalg.norm(state.bodies.agent_vel, axis=1) <= speed * (1 + 1e-12))
     assert hits >= 3

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from shoal.world.actions import Actions
 from shoal.world.currents import CurrentField
@@ -78,13 +79,15 @@ def test_neutral_body_in_a_constant_current_reaches_the_current_velocity():
     model = make_model(DEEP, (kind,), water=water, features=NO_COLLISION)
     steps = 6000
     state = run(model, make_state(model, [[20.0, 100.0, z0]]), steps=steps)
-    # quadratic drag: the slip u = w - v decays as u0 / (1 + c u0 t), c = rho C_d A / (2 m)
-    c = rho * 0.5 * kind.drag_coefficient * kind.drag_area / kind.mass
+    # quadratic drag: the slip u = w - v decays as u0 / (1 + c u0 t), c = rho C_d A / (2 M),
+    # M = m + C_a rho V the mass with the water it carries (the slip's inertia)
+    c = rho * 0.5 * kind.drag_coefficient * kind.drag_area / (
+        kind.mass + kind.added_mass * rho * kind.volume)
     u0, t = np.linalg.norm(current), steps * model.dt
     slip = current - state.bodies.agent_vel[0]
     assert abs(np.linalg.norm(slip) - u0 / (1 + c * u0 * t)) < 0.02 * u0 / (1 + c * u0 * t)
     np.testing.assert_allclose(slip / np.linalg.norm(slip), current / u0, atol=1e-9)
-    assert np.linalg.norm(slip) < 0.011 * u0
+    assert np.linalg.norm(slip) < 0.016 * u0
     assert abs(state.bodies.agent_pos[0, 2] - z0) < 0.05
 
 
@@ -133,7 +136,42 @@ def test_thrust_follows_heading_and_pitch():
     left = np.array([-math.sin(heading), math.cos(heading), 0.0])
     up = np.cross(f, left)
     force = 10.0 * f - 2.0 * left + 0.5 * up
-    np.testing.assert_allclose(state.bodies.agent_vel[0], force / kind.mass * model.dt, atol=1e-15)
+    rho = float(model.water.density_at(np.array([-100.0]))[0])
+    inertia = kind.mass + kind.added_mass * rho * kind.volume
+    np.testing.assert_allclose(state.bodies.agent_vel[0], force / inertia * model.dt, atol=1e-15)
+
+
+@pytest.mark.parametrize("added_mass", [0.5, 0.0])
+def test_thrust_step_response_includes_the_added_mass(added_mass):
+    """From rest under full thrust with quadratic drag, neutrally buoyant, no gravity:
+
+    (m + C_a ρ V) dv/dt = F − b v², b = ρ C_d A / 2, so v = v_t tanh(t / τ) with
+    v_t = sqrt(F / b) and τ = (m + C_a ρ V) / sqrt(F b). A sphere's added mass (C_a = 0.5,
+    half the displaced water) makes it 1.5 times slower to respond, not faster to top out.
+    """
+    kind = KindSpec("auv", mass=20.0, volume=20.0 / 1027.0, added_mass=added_mass,
+                    thrust_max=(8.0, 0.0, 0.0), drag_coefficient=0.5, speed_max=50.0)
+    model = make_model(DEEP, (kind,), gravity=0.0, features=NO_COLLISION)
+    z = -100.0
+    rho = float(model.water.density_at(np.array([z]))[0])
+    b = rho * 0.5 * kind.drag_coefficient * kind.drag_area
+    inertia = kind.mass + added_mass * rho * kind.volume
+    v_t, tau = math.sqrt(8.0 / b), inertia / math.sqrt(8.0 * b)
+    state = make_state(model, [[20.0, 100.0, z]])
+    actions = forward(1)
+    rng = np.random.default_rng(0)
+    for k in range(1, 601):
+        state = step(model, state, actions, rng)
+        if k % 100 == 0:
+            want = v_t * math.tanh(k * model.dt / tau)
+            assert state.bodies.agent_vel[0, 0] == pytest.approx(want, rel=0.01)
+
+
+def test_added_mass_is_checked():
+    from shoal.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match=r"kinds\.auv\.added_mass"):
+        KindSpec.from_config("auv", {"added_mass": -0.1}, where="x.toml: kinds.auv")
 
 
 def test_speed_cap_holds_at_full_thrust():

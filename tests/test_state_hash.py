@@ -22,7 +22,7 @@ from shoal.scenarios import load, parse_document, resolve
 PINNED = {
     # scenario, simulated seconds: sha256 over every encoded world/state (+ router stats)
     ("explorer_supporters", 2.0):
-        "379d6595f89812c800cc0a08c5654834f7e06c63ef9420e3b4f2a0bdbdf719d1",
+        "ff977900ce3240bd2b4097d2164f1404496c0f25596e21750407c7652a557188",
     ("relay", 8.0): "a444d99afe49e25ee4772875363e171194789c03b74b6eada150b109a39b9ebf",
 }
 

@@ -36,6 +36,7 @@ class BodyModel:
     agent_volume: np.ndarray
     agent_drag_area: np.ndarray
     agent_drag_coefficient: np.ndarray
+    agent_added_mass: np.ndarray  # (N,) added-mass coefficient C_a (0.5 for a sphere)
     agent_drag_factor: np.ndarray
     agent_thrust_max: np.ndarray  # (N, 3) N along body x (forward), y (left), z (up)
     agent_speed_max: np.ndarray
@@ -132,6 +133,7 @@ class BodyModel:
             agent_drag_area=per_agent("drag_area"),
             agent_drag_coefficient=per_agent("drag_coefficient"),
             agent_drag_factor=0.5 * per_agent("drag_coefficient") * per_agent("drag_area"),
+            agent_added_mass=per_agent("added_mass"),
             agent_thrust_max=per_agent("thrust_max"),
             agent_speed_max=per_agent("speed_max"),
             agent_fin_gain=per_agent("fin_gain"),

@@ -26,6 +26,7 @@ _FLOAT_KEYS = (
     "buoyancy",
     "drag_coefficient",
     "drag_area",
+    "added_mass",
     "speed_max",
     "fin_gain",
     "pitch_max",
@@ -66,6 +67,7 @@ class KindSpec:
     volume: float | None = None
     drag_coefficient: float = 0.5
     drag_area: float | None = None
+    added_mass: float = 0.5
     thrust_max: tuple[float, float, float] | None = None
     speed_max: float = 2.0
     fin_gain: float = 0.5
@@ -173,6 +175,7 @@ def _names(value: object, where: str) -> tuple[str, ...]:
 _POSITIVE = ("mass", "radius", "volume", "speed_max", "dock_efficiency")
 _NON_NEGATIVE = (
     "drag_coefficient",
+    "added_mass",
     "drag_area",
     "fin_gain",
     "battery_capacity",

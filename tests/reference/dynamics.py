@@ -46,9 +46,11 @@ def advance_numpy(
             dt,
         )
         vel = rel if current is None else rel + current
-    # buoyancy: dv_z = dt (rho V - m) g / m = dt g (rho V/m - 1)
+    # every force moves the body and its added mass m_a = C_a rho V: divide by m + m_a
+    inertia = 1.0 / (1.0 + bodies.agent_added_mass * density * bodies.agent_volume_per_mass)
+    # buoyancy: dv_z = dt (rho V - m) g / (m + m_a) = dt g (rho V/m - 1) m / (m + m_a)
     rhs = vel.copy()  # vel may be the input state's array, or rel (read by thrust below)
-    rhs[:, 2] += (density * bodies.agent_volume_per_mass - 1.0) * (gravity * dt)
+    rhs[:, 2] += (density * bodies.agent_volume_per_mass - 1.0) * (gravity * dt) * inertia
     power = None
     if thrust_cmd is not None:
         force, power = thrust.thrust_and_power(
@@ -59,10 +61,10 @@ def advance_numpy(
             rel,
             bodies.agent_thrust_power_speed,
         )
-        force *= bodies.agent_inv_mass[:, None] * dt
+        force *= (bodies.agent_inv_mass * inertia)[:, None] * dt
         rhs += force
     # drag rate c dt = dt rho (C_d A / 2) |u| / m
-    rate = density * bodies.agent_drag_per_mass * rel_speed * dt
+    rate = density * bodies.agent_drag_per_mass * rel_speed * dt * inertia
     if current is not None:
         rhs += rate[:, None] * current
     rhs /= (1.0 + rate)[:, None]

@@ -19,13 +19,14 @@ import numpy as np
 
 @numba.njit(cache=True, nogil=True)
 def advance_bodies(vel, heading, pitch, density, current, thrust_cmd, fin_cmd, fin_gain,
-                   pitch_max, volume_per_mass, inv_mass, drag_per_mass, thrust_max,
+                   pitch_max, volume_per_mass, added_mass, inv_mass, drag_per_mass, thrust_max,
                    static_speed, speed_max, gravity, dt, new_vel, new_heading, new_pitch,
                    power):
     """Fill ``new_vel (N, 3)``, ``new_heading``, ``new_pitch`` and ``power (N,)``.
 
     ``current``, ``thrust_cmd`` and ``fin_cmd`` have zero rows when absent (still water, no
-    thrust, no fins).
+    thrust, no fins). The forces accelerate the body and the water it carries along: each
+    is divided by m (1 + C_a ρ V / m), ``added_mass`` being C_a.
     """
     still = current.shape[0] == 0
     thrusting = thrust_cmd.shape[0] > 0
@@ -44,14 +45,15 @@ def advance_bodies(vel, heading, pitch, density, current, thrust_cmd, fin_cmd, f
             vx, vy, vz = rx + cx, ry + cy, rz + cz
         else:
             vx, vy, vz = vel[i, 0], vel[i, 1], vel[i, 2]
-        vz += (density[i] * volume_per_mass[i] - 1.0) * (gravity * dt)
+        inertia = 1.0 / (1.0 + added_mass[i] * density[i] * volume_per_mass[i])  # m / (m + m_a)
+        vz += (density[i] * volume_per_mass[i] - 1.0) * (gravity * dt) * inertia
         if thrusting:
             dvx, dvy, dvz, power[i] = thrust(thrust_cmd, thrust_max, i, h, p, rx, ry, rz,
-                                             inv_mass[i] * dt, static_speed[i])
+                                             inv_mass[i] * dt * inertia, static_speed[i])
             vx += dvx
             vy += dvy
             vz += dvz
-        drag = density[i] * drag_per_mass[i] * speed * dt
+        drag = density[i] * drag_per_mass[i] * speed * dt * inertia
         vx, vy, vz = vx + drag * cx, vy + drag * cy, vz + drag * cz
         vx, vy, vz = vx / (1.0 + drag), vy / (1.0 + drag), vz / (1.0 + drag)
         speed2 = vx * vx + vy * vy + vz * vz
@@ -154,7 +156,8 @@ def warm_up() -> None:
     for current, thrust, fins, power in ((NO_VECTORS, NO_VECTORS, NO_FINS, NO_POWER),
                                          (vec, np.ones((1, 3)), np.ones((1, 2)), np.zeros(1))):
         advance_bodies(vec.copy(), np.zeros(1), np.zeros(1), one * 1025.0, current, thrust, fins,
-                       one, one, one * 1e-3, one, one * 1e-3, np.ones((1, 3)), one, one * 2.0,
+                       one, one, one * 1e-3, one * 0.5, one, one * 1e-3, np.ones((1, 3)), one,
+                       one * 2.0,
                        9.81, 0.01, np.empty((1, 3)), np.empty(1), np.empty(1), power)
     wall_bodies(np.zeros((1, 3)), np.zeros((1, 3)), one, 0.0, 0.0, 1.0, 1.0,
                 np.zeros(1, dtype=np.bool_))
