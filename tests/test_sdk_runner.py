@@ -8,7 +8,8 @@ import pytest
 
 from shoal.agents.behaviour import Action, AgentInfo, Behaviour, Tx
 from shoal.agents.cli import behaviour_for, load_behaviour, parse_params
-from shoal.agents.runner import AgentError, AgentHost, AgentSpec, _Slot
+from shoal.agents.runner import AgentError, AgentHost, AgentSpec
+from shoal.agents.slot import Slot
 from shoal.protocol import decode, encode_sense
 from shoal.protocol.ticks import TickFollower
 
@@ -32,7 +33,7 @@ def host_with(behaviour, *, eval_every=0.0, messages=False):
     host = AgentHost(session=None, sim="t",
                      specs=[AgentSpec(kind="supporter", behaviour=lambda: behaviour)])
     behaviour.bind(info())
-    slot = _Slot(info(), behaviour)
+    slot = Slot(info(), behaviour)
     slot.act_pub = FakePublisher()
     if eval_every:
         slot.eval_pub, slot.eval_every = FakePublisher(), eval_every

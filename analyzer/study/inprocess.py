@@ -231,9 +231,9 @@ class InProcessRun:
             agent.next_eval = reading.time + self.eval_every
             values = b.evaluate()
             if values:
-                from shoal.agents.runner import _plain
+                from shoal.agents.inbound import plain
 
-                params = {str(k): _plain(v) for k, v in values.items()}
+                params = {str(k): plain(v) for k, v in values.items()}
                 self.analyzer.eval(protocol.encode("eval", {"v": 1, "id": agent.id,
                                                             "tick": tick, "params": params}))
 

@@ -1,0 +1,107 @@
+"""The join handshake of an agent host, and the ``world/ctl`` status it may ask for.
+
+:func:`join_all` sends every agent's ``join_request`` at once and retries every
+:data:`JOIN_RETRY` seconds (a get with no queryable returns at once) until each has a reply or
+the timeout passes. Any peer may answer a query, so a reply is believed only if it decodes and
+names the slot, kind and simulation asked for (:func:`check_join_reply`); any other is dropped
+and counted, and the world's own answer waited for. A refusal by the world is an
+:class:`~shoal.agents.slot.AgentError` naming the agent and the world's reason.
+"""
+
+from __future__ import annotations
+
+import threading
+import time as wallclock
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import zenoh
+
+from shoal.agents.slot import AgentError, AgentSpec
+from shoal.errors import ShoalError
+from shoal.protocol import decode, encode, keys
+
+JOIN_RETRY = 0.2
+
+
+def join_all(session: zenoh.Session, sim: str, specs: Sequence[AgentSpec], *, timeout: float,
+             stop_event: threading.Event, orphaned: Callable[[], bool],
+             drop: Callable[[str, str], None]) -> list[dict[str, Any]] | None:
+    """The join reply of each of ``specs``, in order (None: asked to stop before all joined)."""
+    key = keys.join(sim)
+    pending = dict(enumerate(specs))
+    replies: dict[int, dict[str, Any]] = {}
+    deadline = wallclock.monotonic() + timeout
+    while pending:
+        handlers = {}
+        for index, spec in pending.items():
+            request: dict[str, Any] = {"v": 1, "kind": spec.kind, "lang": "python"}
+            if spec.id is not None:
+                request["id"] = spec.id
+            handlers[index] = session.get(key, payload=encode("join_request", request),
+                                          timeout=2.0)
+        for index, handler in handlers.items():
+            reply = _first_reply(handler, specs[index], sim, drop)
+            if reply is not None:
+                replies[index] = reply
+        pending = {i: s for i, s in pending.items() if i not in replies}
+        if not pending:
+            break
+        if stop_event.is_set() or orphaned():
+            return None
+        if wallclock.monotonic() >= deadline:
+            raise AgentError(f"no world answered on {key} within {timeout:g} s "
+                             f"({len(pending)} of {len(specs)} agents not joined); "
+                             "is `shoal world` running with the same --sim and endpoints?")
+        stop_event.wait(JOIN_RETRY)
+    return [replies[index] for index in range(len(specs))]
+
+
+def _first_reply(handler: Any, spec: AgentSpec, sim: str,
+                 drop: Callable[[str, str], None]) -> dict[str, Any] | None:
+    """The first believable reply to one join query (None: none came); a refusal raises."""
+    for reply in handler:
+        if reply.ok is None:
+            continue
+        try:
+            data = check_join_reply(spec, sim, reply.ok.payload.to_bytes())
+        except ShoalError as exc:
+            drop("join_reply", str(exc))
+            continue
+        if not data["ok"]:
+            who = f"agent {spec.id}" if spec.id is not None else "an agent"
+            raise AgentError(f"{who} of kind {spec.kind!r}: the world refused the "
+                             f"join: {data.get('error', 'no reason given')}")
+        return data
+    return None
+
+
+def check_join_reply(spec: AgentSpec, sim: str, data: bytes) -> dict[str, Any]:
+    """The decoded join reply for ``spec``; ShoalError if it is not an answer to its request."""
+    reply = decode("join_reply", data)
+    if reply["ok"]:
+        if spec.id is not None and reply["id"] != spec.id:
+            raise AgentError(f"join_reply.id: {reply['id']} is not the slot asked for, "
+                             f"{spec.id}")
+        if reply["kind"] != spec.kind:
+            raise AgentError(f"join_reply.kind: {reply['kind']!r:.70} is not the kind "
+                             f"asked for, {spec.kind!r}")
+        if reply["sim"] != sim:
+            raise AgentError(f"join_reply.sim: {reply['sim']!r:.70} is not {sim!r}")
+    return reply
+
+
+def world_status(session: zenoh.Session, sim: str) -> dict[str, Any] | None:
+    """The world's ``world/ctl`` status (None: no world answered).
+
+    A reply that does not decode gives an empty status (someone answered, saying nothing).
+    """
+    payload = encode("ctl_request", {"v": 1, "cmd": "status"})
+    for reply in session.get(keys.ctl(sim), payload=payload, timeout=1.0):
+        if reply.ok is None:
+            continue
+        try:
+            return decode("ctl_reply", reply.ok.payload.to_bytes()).get("status") or {}
+        except ShoalError:
+            return {}
+    return None
