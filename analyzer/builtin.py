@@ -1,9 +1,9 @@
 """The built-in metrics (docs/analyzer.md has the formulas and the ``[metrics.*]`` keys).
 
 ``alive``, ``state_entropy``, ``spatial_entropy``, ``range_ratio``, ``connectivity`` and
-``cycle`` (``powered``, ``delivery``, ``coverage`` and ``reported`` are in
-:mod:`.builtin_service`, registered from here). Each is a thin class over :mod:`.functions`;
-per tick they do a few numpy calls over all agents at once.
+``cycle`` (``powered``, ``delivery``, ``coverage``, ``reported`` and ``bearing_spread`` are in
+:mod:`.builtin_service`; :data:`shoal.analyzer.metrics.BUILTIN` names them all). Each is a thin
+class over :mod:`.functions`; per tick they do a few numpy calls over all agents at once.
 """
 
 from __future__ import annotations
@@ -14,21 +14,14 @@ from typing import Any
 
 import numpy as np
 
-from shoal.analyzer import (
-    builtin_service,  # noqa: F401  (registers its metrics)
-    kernels,
-)
 from shoal.analyzer import functions as fn
+from shoal.analyzer import kernels
 from shoal.analyzer.context import Context, ParamColumn, Setup
 from shoal.analyzer.frame import Frame
-from shoal.analyzer.metrics import Metric, Values, register
+from shoal.analyzer.metrics import Metric, Values
 from shoal.errors import ScenarioError
 
-DEFAULT_USE = ("alive", "state_entropy", "spatial_entropy", "range_ratio", "bearing_spread",
-               "connectivity", "powered", "delivery", "cycle")
 
-
-@register
 class AliveCount(Metric):
     """How many agents are alive.
 
@@ -54,7 +47,6 @@ class AliveCount(Metric):
         return values
 
 
-@register
 class StateEntropy(Metric):
     """Diversity of the agents' reported states (evaluation mode).
 
@@ -156,7 +148,6 @@ def _bin_spec(spec: Any, where: str) -> dict[str, Any]:
     raise ScenarioError(where, f"expected a bin width or a table, got {spec!r}")
 
 
-@register
 class SpatialEntropy(Metric):
     """How evenly the alive agents spread over the world.
 
@@ -194,7 +185,6 @@ class SpatialEntropy(Metric):
                 "spatial_entropy.normalised": h / np.log2(k) if k > 1 else None}
 
 
-@register
 class RangeRatio(Metric):
     """The paper's Figure 3 measure: actual / specified range of the Supporters.
 
@@ -259,7 +249,6 @@ class RangeRatio(Metric):
         return values
 
 
-@register
 class Connectivity(Metric):
     """Who heard whom recently, as graph components.
 
@@ -292,7 +281,6 @@ class Connectivity(Metric):
                 "connectivity.edges": float(pairs)}
 
 
-@register
 class CycleHealth(Metric):
     """Is the world keeping its cycle.
 

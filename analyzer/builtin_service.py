@@ -19,7 +19,7 @@ from shoal.analyzer import functions as fn
 from shoal.analyzer import kernels
 from shoal.analyzer.context import Context, Setup
 from shoal.analyzer.frame import Frame
-from shoal.analyzer.metrics import Metric, Values, register
+from shoal.analyzer.metrics import Metric, Values
 from shoal.errors import ScenarioError
 
 
@@ -39,7 +39,6 @@ def _kinds(metric: Metric, setup: Setup) -> tuple[str, ...]:
     return tuple(kinds)
 
 
-@register
 class Powered(Metric):
     """Agents that can still act: alive with charge left (the world's own test, world/step.py).
 
@@ -75,7 +74,6 @@ class Powered(Metric):
         return values
 
 
-@register
 class Delivery(Metric):
     """What the channel delivered, from the router's decided links (``router/links``).
 
@@ -116,7 +114,6 @@ class Delivery(Metric):
                 "delivery.decided": float(self.decided)}
 
 
-@register
 class Coverage(Metric):
     """How much of the seabed the alive agents watch.
 
@@ -157,7 +154,6 @@ class Coverage(Metric):
         return {"coverage": float(np.count_nonzero(covered)) / covered.size}
 
 
-@register
 class Reported(Metric):
     """Numbers the agents report in ``eval``, added up per kind.
 
@@ -195,7 +191,6 @@ class Reported(Metric):
         return values
 
 
-@register
 class BearingSpread(Metric):
     """How evenly the followers surround their leader: the paper's "equidistant spatial spread".
 

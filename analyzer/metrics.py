@@ -70,27 +70,36 @@ def _kind_name(kind: type | tuple[type, ...]) -> str:
     return names.get(kind, kind.__name__)
 
 
-BUILTIN: dict[str, type[Metric]] = {}
-"""Built-in metrics by name (filled by :mod:`shoal.analyzer.builtin`)."""
-
-
-def register(cls: type[Metric]) -> type[Metric]:
-    """Class decorator: add a metric class to :data:`BUILTIN` under its ``name``."""
-    BUILTIN[cls.name] = cls
-    return cls
+_BUILTIN_MODULE = "shoal.analyzer.builtin"
+_SERVICE_MODULE = "shoal.analyzer.builtin_service"
+BUILTIN: dict[str, str] = {
+    "alive": f"{_BUILTIN_MODULE}:AliveCount",
+    "state_entropy": f"{_BUILTIN_MODULE}:StateEntropy",
+    "spatial_entropy": f"{_BUILTIN_MODULE}:SpatialEntropy",
+    "range_ratio": f"{_BUILTIN_MODULE}:RangeRatio",
+    "connectivity": f"{_BUILTIN_MODULE}:Connectivity",
+    "cycle": f"{_BUILTIN_MODULE}:CycleHealth",
+    "powered": f"{_SERVICE_MODULE}:Powered",
+    "delivery": f"{_SERVICE_MODULE}:Delivery",
+    "coverage": f"{_SERVICE_MODULE}:Coverage",
+    "reported": f"{_SERVICE_MODULE}:Reported",
+    "bearing_spread": f"{_SERVICE_MODULE}:BearingSpread",
+}
+"""The built-in metrics: each name, as ``[metrics] use`` writes it, and its ``"module:Class"``
+(resolved as a scenario's own ``"module:Class"`` is, on first use)."""
+DEFAULT_USE = ("alive", "state_entropy", "spatial_entropy", "range_ratio", "bearing_spread",
+               "connectivity", "powered", "delivery", "cycle")
+"""The built-in metrics a scenario gets when ``[metrics] use`` is absent, in order."""
 
 
 def resolve(spec: str, *, where: str = "metrics.use") -> type[Metric]:
     """The metric class named ``spec``: a built-in name or ``"module:Class"``."""
-    import shoal.analyzer.builtin  # noqa: F401  (registers the built-ins)
-
     if ":" not in spec:
-        try:
-            return BUILTIN[spec]
-        except KeyError:
+        if spec not in BUILTIN:
             raise ScenarioError(where, f"unknown metric {spec!r}; built-ins are "
                                 f"{', '.join(sorted(BUILTIN))}, or name one as "
-                                "'module:Class'") from None
+                                "'module:Class'")
+        spec = BUILTIN[spec]
     module_name, _, class_name = spec.partition(":")
     try:
         module = importlib.import_module(module_name)
@@ -104,9 +113,7 @@ def resolve(spec: str, *, where: str = "metrics.use") -> type[Metric]:
 
 def default_names() -> list[str]:
     """The built-in metrics a scenario gets when ``[metrics] use`` is absent, in order."""
-    import shoal.analyzer.builtin as builtin
-
-    return list(builtin.DEFAULT_USE)
+    return list(DEFAULT_USE)
 
 
 def load_metrics(setup: Setup, *, where: str = "metrics") -> list[Metric]:

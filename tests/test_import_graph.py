@@ -25,7 +25,6 @@ KNOWN = [
     ("shoal.world.sensors.config", "shoal.world.sensors.frames", "shoal.world.sensors.motion",
      "shoal.world.sensors.nearby", "shoal.world.sensors.plan", "shoal.world.sensors.signal",
      "shoal.world.sensors.sonar", "shoal.world.sensors.warmup"),
-    ("shoal.analyzer.builtin", "shoal.analyzer.builtin_service", "shoal.analyzer.metrics"),
 ]
 
 

@@ -328,3 +328,12 @@ def test_bearing_spread_counts_sectors_round_the_leader():
     assert v["bearing_spread"] == 0.0
     v = core.state(state(2, ring, alive=[0, 1, 1, 1, 1])).values  # no leader alive
     assert v["bearing_spread"] is None
+
+
+def test_every_builtin_name_resolves_to_the_metric_of_that_name():
+    from shoal.analyzer.metrics import BUILTIN, DEFAULT_USE
+
+    assert set(DEFAULT_USE) <= set(BUILTIN)
+    for name in BUILTIN:
+        cls = resolve(name)
+        assert issubclass(cls, Metric) and cls.name == name
