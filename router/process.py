@@ -53,8 +53,8 @@ from shoal.protocol.ticks import TickFollower
 from shoal.router.config import ChannelConfig
 from shoal.router.core import Output, RouterCore
 from shoal.router.los import LineOfSight
+from shoal.router.precompile import warm_up
 from shoal.router.sound import SoundSpeed
-from shoal.router.warmup import warm_up
 from shoal.signals import on_stop_signals
 
 log = logging.getLogger("shoal.router")

@@ -6,7 +6,7 @@ from numba.core.registry import CPUDispatcher
 from shoal.router import intervals, keyed
 from shoal.router.config import ChannelConfig
 from shoal.router.los import LineOfSight
-from shoal.router.warmup import warm_up
+from shoal.router.precompile import warm_up
 from shoal.world.terrain import Terrain, geometry
 
 

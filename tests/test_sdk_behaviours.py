@@ -7,7 +7,7 @@ import pytest
 
 from shoal.agents.behaviour import AgentInfo, Reading
 from shoal.agents.explorer import Explorer
-from shoal.agents.frames import (
+from shoal.agents.navigation import (
     DBAR_PER_METRE,
     body_to_world,
     dot,

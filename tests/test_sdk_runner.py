@@ -146,7 +146,7 @@ def test_load_behaviour_names_what_is_wrong(tmp_path, monkeypatch):
     with pytest.raises(AgentError, match="cannot import no_such_mod"):
         load_behaviour("no_such_mod:X")
     with pytest.raises(AgentError, match="not a class"):
-        load_behaviour("shoal.agents.frames:norm")
+        load_behaviour("shoal.agents.navigation:norm")
     with pytest.raises(AgentError, match="no packaged behaviour"):
         behaviour_for("glider", None)
     assert behaviour_for("supporter", None).__name__ == "Supporter"
@@ -158,7 +158,7 @@ def test_the_documented_example_behaviour_runs(tmp_path, monkeypatch):
     """docs/runtime.md's Diver, loaded the way `shoal agent --behaviour` loads it."""
     (tmp_path / "mydiver.py").write_text(textwrap.dedent('''
         from shoal.agents import Action, Behaviour
-        from shoal.agents.frames import depth_from_pressure
+        from shoal.agents.navigation import depth_from_pressure
 
 
         class Diver(Behaviour):

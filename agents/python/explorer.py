@@ -34,7 +34,7 @@ import math
 from typing import Any
 
 from shoal.agents.behaviour import Action, AgentInfo, Behaviour, Reading, param
-from shoal.agents.frames import depth_from_pressure
+from shoal.agents.navigation import depth_from_pressure
 
 DEFAULT_ELEVATIONS = (0.0, -45.0, -90.0, 0.0, 0.0)
 

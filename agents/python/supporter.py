@@ -34,7 +34,7 @@ import math
 from typing import Any
 
 from shoal.agents.behaviour import Action, AgentInfo, Behaviour, Reading, param
-from shoal.agents.frames import (
+from shoal.agents.navigation import (
     Vec,
     body_to_world,
     cross,

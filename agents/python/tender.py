@@ -2,7 +2,7 @@
 
 The tender homes on the beacons' signals (``signal_id``, ``signal_dir``, ``signal_strength``)
 and estimates each one's distance from its strength, like the Supporter
-(:func:`shoal.agents.frames.range_from_level`). It keeps a tour of the beacon ids it has sensed
+(:func:`shoal.agents.navigation.range_from_level`). It keeps a tour of the beacon ids it has sensed
 (ascending), starts at the one its own id picks (``id mod len(tour)``, so several tenders spread
 out) and works on one at a time:
 
@@ -28,7 +28,7 @@ import math
 from typing import Any
 
 from shoal.agents.behaviour import Action, AgentInfo, Behaviour, Reading, param
-from shoal.agents.frames import (
+from shoal.agents.navigation import (
     Vec,
     body_to_world,
     heading_from_compass,

@@ -1,5 +1,5 @@
 //! Small geometry for behaviours, the same formulas in the same order as the Python SDK's
-//! `shoal.agents.frames` (so both give the same doubles): body/world frames, depth from
+//! `shoal.agents.navigation` (so both give the same doubles): body/world frames, depth from
 //! pressure, range from a received level.
 //!
 //! The body frame is x forward, y left, z up; `world = Rz(heading) · Ry(-pitch) · body` with
