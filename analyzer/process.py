@@ -169,7 +169,7 @@ def _config(args: argparse.Namespace, name: str) -> zenoh.Config | None:
     try:
         if args.sim is None:
             args.sim = load(args.scenario).name
-        return flags.config_from_args(args)
+        return net.config_from_args(args)
     except ShoalError as exc:
         print(f"shoal {name}: {exc}", file=sys.stderr)
         return None

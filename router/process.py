@@ -334,7 +334,7 @@ def _run_cli(args: argparse.Namespace) -> int:
     try:
         if args.sim is None:  # like the world: the scenario's name, so the hub is found
             args.sim = load(args.scenario).name
-        config = flags.config_from_args(args)
+        config = net.config_from_args(args)
     except ShoalError as exc:
         print(f"shoal router: {exc}", file=sys.stderr)
         return 2

@@ -119,7 +119,7 @@ def test_commands_with_their_own_mode_and_sim_keep_them():
 
 
 def test_config_from_args_uses_the_registered_role():
-    from shoal.bus.flags import config_from_args
+    from shoal.bus.net import config_from_args
 
     hub = argparse.ArgumentParser(prog="shoal world")
     add_network_arguments(hub)

@@ -2,16 +2,18 @@
 
 :func:`add_network_arguments` adds them to a command's parser (the flags and their defaults are
 described in :mod:`shoal.bus.net`, which turns them into a ``zenoh.Config``);
-:func:`config_from_args` is that configuration for the parsed arguments.
+:func:`shoal.bus.net.config_from_args` is that configuration for the parsed arguments. Adding
+the flags imports no Zenoh, so a command's ``--help`` stays quick.
 """
 
 from __future__ import annotations
 
 import argparse
+from typing import Literal
 
-import zenoh
-
-from shoal.bus.net import MODES, Role, session_config
+MODES = ("peer", "client", "router")
+"""Zenoh session modes (``--mode`` / ``--zenoh-mode``)."""
+Role = Literal["hub", "member"]
 
 
 def add_network_arguments(
@@ -55,8 +57,3 @@ def add_network_arguments(
         role = "hub" if parser.prog.split()[-1] == "world" else "member"
     parser.set_defaults(net_role=role)
     return parser
-
-
-def config_from_args(args: argparse.Namespace, *, role: Role | None = None) -> zenoh.Config:
-    """The session configuration for parsed arguments (role as registered, unless given)."""
-    return session_config(args, role=role or getattr(args, "net_role", "member"))

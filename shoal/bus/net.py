@@ -39,10 +39,11 @@ import re
 import socket
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import zenoh
 
+from shoal.bus.flags import MODES, Role
 from shoal.errors import ShoalError
 
 DEFAULT_PORT = 7447
@@ -51,9 +52,6 @@ LOOPBACK = "127.0.0.1"
 LEASE_MS = 1000
 KEEP_ALIVE = 4
 RETRY = {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}
-MODES = ("peer", "client", "router")
-
-Role = Literal["hub", "member"]
 
 _SIM_NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
 
@@ -130,6 +128,11 @@ def check_sim_name(sim: str) -> str:
             f"--sim: expected a name of letters, digits, '_', '.' or '-', got {sim!r}"
         )
     return sim
+
+
+def config_from_args(args: argparse.Namespace, *, role: Role | None = None) -> zenoh.Config:
+    """The session configuration for parsed arguments (role as registered, unless given)."""
+    return session_config(args, role=role or getattr(args, "net_role", "member"))
 
 
 def default_config(*, role: Role = "hub") -> zenoh.Config:

@@ -146,9 +146,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def _run_cli(args: argparse.Namespace) -> int:
-    from shoal.bus import flags
+    from shoal.bus import net
 
     return main(args.scenario, sim=args.sim, mode=args.mode, cycle=args.cycle, seed=args.seed,
                 ticks=args.ticks, lockstep_timeout=args.lockstep_timeout,
-                join_timeout=args.join_timeout, config=flags.config_from_args(args),
+                join_timeout=args.join_timeout, config=net.config_from_args(args),
                 quiet=args.quiet, wait_go=args.wait_go)

@@ -133,7 +133,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def _run_cli(args: argparse.Namespace) -> int:
-    from shoal.bus import flags, net
+    from shoal.bus import net
     from shoal.runstate import live_runs
 
     sim = args.sim
@@ -148,5 +148,5 @@ def _run_cli(args: argparse.Namespace) -> int:
     if sim is None:
         sim = net.default_sim()
     args.sim = sim  # the session connects to this sim's world (its run-state endpoint)
-    return main(args.cmd, args.args, sim=sim, config=flags.config_from_args(args),
+    return main(args.cmd, args.args, sim=sim, config=net.config_from_args(args),
                 timeout=args.timeout)
