@@ -39,6 +39,7 @@ import msgpack
 import numpy as np
 
 from shoal.bus.net import free_port
+from shoal.protocol import keys
 
 PYTHON = sys.executable
 SIM = "soak"
@@ -133,7 +134,8 @@ class Flooder:
 
     def __init__(self, session, sim: str, only: str | None = None) -> None:
         self.session = session
-        self.p = f"shoal/{sim}"
+        self.sim = sim
+        self.p = keys.prefix(sim)  # the flood's keys are raw on purpose: keys.* refuses "act/abc"
         self.sent = 0
         self.mix = [m for m in MIX if only is None or only in m[0]]
         if not self.mix:
@@ -143,9 +145,9 @@ class Flooder:
         key, make = self.mix[k % len(self.mix)]
         payload = make(1000 + k)
         if key.startswith("?"):
-            target = {"?join": "world/join", "?ctl": "world/ctl", "?terrain": "world/terrain"}
+            target = {"?join": keys.join, "?ctl": keys.ctl, "?terrain": keys.terrain}[key]
             # replies are read in the background: the world answers, nobody waits here
-            self.session.get(f"{self.p}/{target[key]}", payload=payload or None, timeout=1.0)
+            self.session.get(target(self.sim), payload=payload or None, timeout=1.0)
         else:
             self.session.put(f"{self.p}/{key.format(k=1000 + k)}", payload)
         self.sent += 1

@@ -16,6 +16,7 @@ import msgpack
 import numpy as np
 
 from shoal import protocol
+from shoal.protocol import keys
 
 WARM_TICKS = 8
 
@@ -40,7 +41,7 @@ def warm_up(channel: Any, *, seed: int, los: Any, sound: Any, dt: float = 0.01) 
         for sender in (0, 1):  # overlapping frames at agent 2
             payload = msgpack.packb({"v": 1, "id": sender, "frame": frame, "medium": medium,
                                      "dst": -1, "data": b"warm", "tick": 0})
-            core.on_tx(f"warm/tx/{sender}", sender, payload)
+            core.on_tx(keys.tx("warm", sender), sender, payload)
     for tick in range(1, WARM_TICKS):
         core.on_state(_state(tick, dt, pos))
     # interference sums run only when receptions overlap in time: compile them directly
