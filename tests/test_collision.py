@@ -7,9 +7,9 @@ import pytest
 from reference.narrowing import candidates_numpy
 
 from shoal.world.actions import Actions
+from shoal.world.assemble import make_model, make_state
 from shoal.world.kinds import KindSpec
 from shoal.world.physics.collision import CollisionModel
-from shoal.world.physics.testing import make_model, make_state
 from shoal.world.step import step
 from shoal.world.terrain import Terrain, random_terrain
 

@@ -7,9 +7,9 @@ import pytest
 
 from shoal.rng import stream
 from shoal.world.actions import Actions
+from shoal.world.assemble import make_model, make_state
 from shoal.world.contaminants import ContaminantModel, droplet_concentration_at
 from shoal.world.model import Features
-from shoal.world.physics.testing import make_model, make_state
 from shoal.world.slick import SlickModel, slick_thickness_at, slick_volume
 from shoal.world.step import step
 from shoal.world.terrain import flat

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from shoal.world.actions import Actions
+from shoal.world.assemble import make_model, make_state, uniform_water
 from shoal.world.currents import CurrentField
 from shoal.world.kinds import KindSpec
 from shoal.world.model import Features
-from shoal.world.physics.testing import make_model, make_state, uniform_water
 from shoal.world.step import step
 from shoal.world.terrain import flat
 

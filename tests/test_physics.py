@@ -9,10 +9,10 @@ import pytest
 
 from shoal.errors import ScenarioError
 from shoal.world.actions import Actions
+from shoal.world.assemble import make_model, make_state
 from shoal.world.bodies import BodyModel
 from shoal.world.kinds import REFERENCE_DENSITY, KindSpec
 from shoal.world.model import Features
-from shoal.world.physics.testing import make_model, make_state
 from shoal.world.step import step
 from shoal.world.terrain import flat
 

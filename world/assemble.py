@@ -1,4 +1,4 @@
-"""Small models and states for tests and benchmarks, built directly (no scenario file).
+"""Models and states built directly from parts (no scenario file): for scripts, benches and tests.
 
 >>> from shoal.world.terrain import flat
 >>> model = make_model(flat(50.0, 20.0, 20.0), n=2)
