@@ -1,4 +1,4 @@
-"""Benchmark: ``python -m shoal.world.sensors.bench [--agents 1000] [--repeat 50]``.
+"""Sensors benchmark: ``.venv/bin/python bench/sensors.py [--agents 1000] [--repeat 50]``.
 
 Builds a 257 x 257 random terrain, ``--agents`` agents spread over it 2–20 m above the seabed,
 every agent carrying every sensor, one emitting Explorer plus ``--beacons`` emitting anchored
@@ -23,7 +23,7 @@ import numpy as np
 from shoal.world.bodies import BodyModel, KindSpec, initial_bodies
 from shoal.world.contaminants import ContaminantModel, initial_particles
 from shoal.world.model import Features, Model
-from shoal.world.sensors import SENSOR_FUNCTIONS, SENSOR_NAMES, SensorModel, compute_sensors
+from shoal.world.sensors import SENSOR_NAMES, SensorModel, compute_sensors
 from shoal.world.state import State
 from shoal.world.terrain import random_terrain
 from shoal.world.water import WaterModel
@@ -138,9 +138,10 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(0)
     print(f"{args.agents} agents, {args.beacons} beacons + 1 emitter, 257x257 terrain "
           f"{args.size:g} m, {args.droplets} droplets; best of {args.repeat}")
-    for name in SENSOR_NAMES:
-        fn = SENSOR_FUNCTIONS[name]
-        print(f"  {name:14s} {best_ms(lambda fn=fn: fn(model, state, rng), args.repeat):7.3f} ms")
+    for sensor in model.sensors.catalog:
+        fn = sensor.compute
+        print(f"  {sensor.name:14s} "
+              f"{best_ms(lambda fn=fn: fn(model, state, rng), args.repeat):7.3f} ms")
     total = best_ms(lambda: compute_sensors(model, state, rng), args.repeat)
     print(f"  compute_sensors {total:6.3f} ms")
     readings = compute_sensors(model, state, rng)
