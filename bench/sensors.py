@@ -20,8 +20,9 @@ from dataclasses import replace
 import msgpack
 import numpy as np
 
-from shoal.world.bodies import BodyModel, KindSpec, initial_bodies
+from shoal.world.bodies import BodyModel, initial_bodies
 from shoal.world.contaminants import ContaminantModel, initial_particles
+from shoal.world.kinds import KindSpec
 from shoal.world.model import Features, Model
 from shoal.world.sensors import SENSOR_NAMES, SensorModel, compute_sensors
 from shoal.world.state import State

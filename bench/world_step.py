@@ -13,17 +13,18 @@ import argparse
 import sys
 import time
 from collections import defaultdict
+from dataclasses import replace
 
 import numpy as np
 
 from shoal.world import contaminants as contaminants_module
 from shoal.world import slick as slick_module
 from shoal.world.actions import Actions
+from shoal.world.assemble import make_model, make_state
 from shoal.world.contaminants import ContaminantModel
 from shoal.world.kinds import KindSpec
 from shoal.world.physics.collision import CollisionModel
-from shoal.world.physics.testing import make_model, make_state
-from shoal.world.sensors import SENSOR_FUNCTIONS, SENSOR_NAMES, SensorModel, compute_sensors
+from shoal.world.sensors import SENSOR_NAMES, SensorModel, compute_sensors
 from shoal.world.slick import SlickModel
 from shoal.world.step import step
 from shoal.world.terrain import random_terrain
@@ -44,8 +45,6 @@ def timed(name: str, fn):
 
 
 def instrument() -> None:
-    for name, fn in list(SENSOR_FUNCTIONS.items()):
-        SENSOR_FUNCTIONS[name] = timed(f"sensor:{name}", fn)
     CollisionModel.resolve = timed("collision", CollisionModel.resolve)
     contaminants_module.step_particles = timed("contaminants", contaminants_module.step_particles)
     slick_module.step_slick = timed("contaminants", slick_module.step_slick)
@@ -65,6 +64,8 @@ def build(n: int, terrain, collision):
     )
     slick = SlickModel.from_config({"capacity": 500}, where="bench: slick")
     sensor_model = SensorModel.from_config({}, {k.name: k for k in kinds}, where="bench: sensors")
+    sensor_model = replace(sensor_model, catalog=tuple(
+        replace(s, compute=timed(f"sensor:{s.name}", s.compute)) for s in sensor_model.catalog))
     model = make_model(
         terrain,
         kinds,

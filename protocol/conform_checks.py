@@ -5,21 +5,18 @@ Pure logic with no networking, so the rules that decide pass or fail are unit-te
 
 from __future__ import annotations
 
-import math
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from shoal.errors import ProtocolError
 from shoal.protocol import keys
 from shoal.protocol.schema import VERSION
+from shoal.protocol.sense_keys import SENSORS as BUILTIN_SENSORS
 
-SENSOR_SUITE: tuple[str, ...] = (
-    "chemical", "slick", "temperature", "pressure", "conductance", "flow", "battery",
-    "accelerometer", "compass", "collision", "sonar", "signal",
-)
-"""Every sensor name; the checker sends all of them unless told a suite."""
+SENSOR_SUITE: tuple[str, ...] = tuple(name for name, _ in BUILTIN_SENSORS)
+"""Every built-in sensor name; the checker sends all of them unless told a suite."""
 
 PASS, FAIL, WARN, SKIP = "PASS", "FAIL", "WARN", "SKIP"
 
@@ -66,34 +63,31 @@ class Report:
                 "checks": [{"status": s, "name": n, "detail": d} for s, n, d in self.checks]}
 
 
-def synthetic_sensors(suite: tuple[str, ...], tick: int) -> dict[str, Any]:
+def synthetic_sensors(suite: tuple[str, ...], tick: int,
+                      sensors: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Plausible readings for every sensor in ``suite`` (layout of docs/sensors.md).
 
-    Includes an unknown sensor key, which agents must ignore. Deterministic in ``tick``.
+    Each sensor's example reading (``Sensor.example_reading``) from ``sensors``, its
+    descriptions by name (default: the built-ins; a scenario's own sensors come from its
+    catalog). Includes an unknown sensor key, which agents must ignore. Deterministic in
+    ``tick``.
     """
-    angle = 0.1 * tick
-    values: dict[str, dict[str, Any]] = {
-        "chemical": {"chemical": 0.25},
-        "slick": {"slick": 0.0},
-        "temperature": {"temperature": 12.5},
-        "pressure": {"pressure": 15.1 + 0.01 * tick},
-        "conductance": {"conductance": 41.2},
-        "flow": {"flow": [-0.1, 0.05, 0.0]},
-        "battery": {"battery": 0.99, "battery_j": 356400.0},
-        "accelerometer": {"accelerometer": [0.0, 0.0, 9.81]},
-        "compass": {"compass": (90.0 - math.degrees(angle)) % 360.0, "compass_pitch": 0.0},
-        "collision": {"collision": tick == 3, "collision_normal":
-                      [0.0, 0.0, 1.0] if tick == 3 else [0.0, 0.0, 0.0]},
-        "sonar": {"sonar": [50.0, 21.5, 12.25, 50.0, 50.0]},
-        "signal": {"signal_id": [0], "signal_dir": [[math.cos(angle), math.sin(angle), 0.0]],
-                   "signal_strength": [-40.0 - tick % 5]} if tick % 4 else
-                  {"signal_id": [], "signal_dir": [], "signal_strength": []},
-    }
+    if sensors is None:
+        sensors = builtin_sensors()
     out: dict[str, Any] = {}
     for name in suite:
-        out.update(values.get(name, {}))
+        sensor = sensors.get(name)
+        if sensor is not None:
+            out.update(sensor.example_reading(tick))
     out["conformance_unknown_sensor"] = [1, "ignore me"]
     return out
+
+
+def builtin_sensors() -> dict[str, Any]:
+    """The built-in sensors' descriptions by name (``shoal.world.sensors.registry``)."""
+    from shoal.world.sensors.registry import builtin
+
+    return {s.name: s for s in builtin()}
 
 
 @dataclass

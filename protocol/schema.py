@@ -13,6 +13,7 @@ from typing import Any
 
 from shoal.errors import ProtocolError
 from shoal.protocol import checks as c
+from shoal.protocol.sense_keys import SENSORS as BUILTIN_SENSORS
 
 VERSION = 1
 """The protocol major version every message carries as ``v``."""
@@ -74,25 +75,19 @@ _kind_name = c.string(64)
 # --- sense: the per-agent reading (docs/sensors.md) ------------------------------------------
 _opt_num = c.optional_number()
 _vec3_or_nil = c.vector(3, allow_nil=True)
-SENSOR_FIELDS: dict[str, c.Check] = {
-    "chemical": _opt_num,
-    "slick": _opt_num,
-    "temperature": _opt_num,
-    "pressure": _opt_num,
-    "conductance": _opt_num,
-    "flow": _vec3_or_nil,
-    "battery": _opt_num,
-    "battery_j": _opt_num,
-    "accelerometer": _vec3_or_nil,
-    "compass": _opt_num,
-    "compass_pitch": _opt_num,
-    "collision": c.optional_boolean(),
-    "collision_normal": _vec3_or_nil,
-    "sonar": c.numbers(MAX_BEAMS),
-    "signal_id": c.integers(0, MAX_ID, MAX_EMITTERS),
-    "signal_dir": c.array_of(c.vector(3), MAX_EMITTERS),
-    "signal_strength": c.numbers(MAX_EMITTERS),
+SENSE_WIRE_TYPES: dict[str, c.Check] = {
+    "float|nil": _opt_num,
+    "[float; 3]|nil": _vec3_or_nil,
+    "bool|nil": c.optional_boolean(),
+    "[float] (≤ 1024)": c.numbers(MAX_BEAMS),
+    "[int] (≤ 4096)": c.integers(0, MAX_ID, MAX_EMITTERS),
+    "[[float; 3]]": c.array_of(c.vector(3), MAX_EMITTERS),
+    "[float]": c.numbers(MAX_EMITTERS),
 }
+"""The value types of ``sense.sensors`` (SPEC §4.3); every sensor's keys use these."""
+SENSOR_FIELDS: dict[str, c.Check] = {
+    key: SENSE_WIRE_TYPES[wire] for _, keys in BUILTIN_SENSORS for key, wire in keys}
+"""The built-in sensors' keys in writing order, each with its check (from ``sense_keys``)."""
 _SENSOR_CHECKS = {name: (check, f"sense.sensors.{name}") for name, check in SENSOR_FIELDS.items()}
 _unknown_sensor = c.any_value(MAX_BEAMS)
 

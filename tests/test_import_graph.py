@@ -22,9 +22,6 @@ ROOT = Path(__file__).resolve().parents[1] / "src" / "shoal"
 SKIP_DIRS = {"__pycache__", "target", "vectors", "studies"}
 
 KNOWN = [
-    ("shoal.world.sensors.config", "shoal.world.sensors.frames", "shoal.world.sensors.motion",
-     "shoal.world.sensors.nearby", "shoal.world.sensors.plan", "shoal.world.sensors.signal",
-     "shoal.world.sensors.sonar", "shoal.world.sensors.warmup"),
 ]
 
 

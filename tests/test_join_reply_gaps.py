@@ -47,7 +47,7 @@ def test_spec_maps_every_suite_entry_to_the_sense_keys_the_world_writes():
     import re
     from pathlib import Path
 
-    from shoal.world.sensors.readings import READING_KEYS
+    from shoal.world.sensors import READING_KEYS
 
     spec = (Path(__file__).resolve().parents[1] / "protocol" / "SPEC.md").read_text()
     table = spec.split("| suite entry | `sense.sensors` keys |")[1].split("\n\n")[0]

@@ -16,7 +16,7 @@ from shoal.agents.navigation import (
     world_to_body,
 )
 from shoal.agents.supporter import Supporter
-from shoal.world.sensors.config import SignalSpec
+from shoal.world.sensors.signal import SignalSpec
 
 
 def info(agent_id=1, kind="supporter", dt=0.01, **params):

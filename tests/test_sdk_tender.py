@@ -6,7 +6,7 @@ import pytest
 from shoal.agents.beacon import Beacon
 from shoal.agents.behaviour import AgentInfo, Reading
 from shoal.agents.tender import Tender
-from shoal.world.sensors.config import SignalSpec
+from shoal.world.sensors.signal import SignalSpec
 
 
 def info(agent_id, kind, **params):

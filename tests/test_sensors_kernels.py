@@ -16,7 +16,7 @@ from reference import terrain_los
 from scipy.spatial import cKDTree
 from test_sensors_world import make_world
 
-from shoal.world.sensors import compute_sensors, warm_up
+from shoal.world.sensors import compute_sensors
 from shoal.world.sensors.frames import body_to_world, world_to_body
 from shoal.world.sensors.nearby import nearest_bodies
 from shoal.world.sensors.noise import NoiseSpec, quantise
@@ -139,18 +139,19 @@ def test_sonar_echoes_are_lost_per_beam() -> None:
 def test_warmed_up_kernels_are_not_recompiled_mid_run() -> None:
     from shoal.world import water
     from shoal.world.physics import kernel, narrowing
-    from shoal.world.sensors import frames, motion, nearby, noise, signal, sonar, wire
+    from shoal.world.precompile import warm_up
+    from shoal.world.sensors import compass, frames, nearby, noise, signal, sonar, wire
     from shoal.world.terrain import mesh_kernel
 
-    warm_up()
     kernels = (geometry.sonar_ranges, sonar._silence, geometry.detect_pairs, signal._perceive,
                noise._finish, frames._into_body, frames._same, nearby._nearest,
-               motion._wrap_compass, kernel.advance_bodies, kernel.wall_bodies,
+               compass._wrap_compass, kernel.advance_bodies, kernel.wall_bodies,
                water._interpolate, wire._write, mesh_kernel.triangle_heights,
                mesh_kernel.triangle_normals, narrowing._near_cells)
-    before = [len(k.signatures) for k in kernels]
     pos = [[100.0, 100.0, -20.0], [110.0, 100.0, -20.0], [100.0, 120.0, -25.0]]
     model, state = make_world(pos, agent_emitting=[True, False, True], noise=True)
+    warm_up(model)
+    before = [len(k.signatures) for k in kernels]
     compute_sensors(model, state, np.random.default_rng(0))
     alive = np.array([True, False, True])  # a dead agent: masks and ids built per tick
     bodies = replace(state.bodies, agent_alive=alive,

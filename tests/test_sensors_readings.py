@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import msgpack
 import numpy as np
 import pytest
 from test_sensors_world import ALL, make_world
 
-from shoal.world.sensors import READING_KEYS, SENSOR_FUNCTIONS, compute_sensors
+from shoal.world.sensors import READING_KEYS, compute_sensors
 
 KINDS = {
     "explorer": {"sensors": ["pressure", "compass", "sonar"]},
@@ -44,18 +45,21 @@ def test_each_agent_gets_only_its_kinds_keys_as_plain_python_values() -> None:
     assert readings.encode_all([2, 0, 1]) == [node, explorer, supporter]
 
 
-def test_only_sensors_some_alive_agent_carries_are_computed(monkeypatch) -> None:
+def test_only_sensors_some_alive_agent_carries_are_computed() -> None:
     calls: dict[str, int] = {}
-    for name, fn in list(SENSOR_FUNCTIONS.items()):
-        def counted(model, state, rng, fn=fn, name=name):
-            calls[name] = calls.get(name, 0) + 1
-            return fn(model, state, rng)
-        monkeypatch.setitem(SENSOR_FUNCTIONS, name, counted)
+
+    def counted(sensor):
+        def compute(model, state, rng):
+            calls[sensor.name] = calls.get(sensor.name, 0) + 1
+            return sensor.compute(model, state, rng)
+        return replace(sensor, compute=compute)
+
     pos = [[10.0, 10.0, -10.0], [20.0, 10.0, -10.0], [30.0, 10.0, -49.0]]
     # the only explorer (the one kind with sonar and compass) is dead
     model, state = make_world(pos, kinds=KINDS, agent_kinds=["explorer", "supporter", "node"],
                               alive=[False, True, True])
-    readings = compute_sensors(model, state, np.random.default_rng(0))
+    sensors = replace(model.sensors, catalog=tuple(map(counted, model.sensors.catalog)))
+    readings = compute_sensors(replace(model, sensors=sensors), state, np.random.default_rng(0))
     assert readings.computed == {"pressure", "signal", "battery", "collision"}
     assert set(calls) == {"pressure", "signal", "battery", "collision"}
     assert all(count == 1 for count in calls.values())

@@ -24,7 +24,8 @@ from shoal.world.contaminants import ContaminantModel, initial_particles
 from shoal.world.kinds import KindSpec
 from shoal.world.model import Model
 from shoal.world.physics.collision import CollisionModel
-from shoal.world.sensors import SensorModel, warm_up
+from shoal.world.precompile import warm_up
+from shoal.world.sensors import SensorModel
 from shoal.world.slick import SlickModel, initial_slick
 from shoal.world.state import State
 from shoal.world.terrain import Terrain, terrain_from_config
@@ -72,11 +73,12 @@ def build_model(scenario: Scenario, *, terrain: Terrain | None = None,
             slick = parsed_slick
     sensors = SensorModel.from_config(dict(scenario.sensors), kinds,
                                       where=scenario.where("sensors"))
+    model = Model(dt=scenario.clock.cycle, gravity=scenario.world.gravity, terrain=terrain,
+                  water=water, bodies=bodies, collision=collision, contaminants=contaminants,
+                  slick=slick, sensors=sensors, features=features)
     if warm:
-        warm_up()  # compile or load the sensor kernels now, not in the first tick
-    return Model(dt=scenario.clock.cycle, gravity=scenario.world.gravity, terrain=terrain,
-                 water=water, bodies=bodies, collision=collision, contaminants=contaminants,
-                 slick=slick, sensors=sensors, features=features)
+        warm_up(model)  # compile or load every kernel of the tick now, not in the first tick
+    return model
 
 
 def initial_poses(model: Model, scenario: Scenario,

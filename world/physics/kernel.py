@@ -15,6 +15,7 @@ import math
 
 import numba
 import numpy as np
+from numpy.typing import DTypeLike
 
 
 @numba.njit(cache=True, nogil=True)
@@ -141,12 +142,16 @@ NO_FINS = np.zeros((0, 2))
 NO_POWER = np.zeros(0)
 
 
-def kernel_array(values: np.ndarray) -> np.ndarray:
-    """``values`` as the array type the kernel is compiled for: float64, C order, writable."""
-    if (type(values) is np.ndarray and values.dtype == np.float64 and values.flags.c_contiguous
+def kernel_array(values: object, dtype: DTypeLike = np.float64) -> np.ndarray:
+    """``values`` as the one array type the world's kernels are compiled for (copied if not).
+
+    float64 (or ``dtype``: int64, bool), C-contiguous and writable: a read-only, strided or
+    differently typed array would make numba compile a new version of a kernel, mid-run.
+    """
+    if (type(values) is np.ndarray and values.dtype == dtype and values.flags.c_contiguous
             and values.flags.writeable):
         return values
-    return np.array(values, dtype=np.float64, order="C")
+    return np.array(values, dtype=dtype, order="C")
 
 
 def warm_up() -> None:

@@ -1,42 +1,21 @@
 """Compute every carried sensor for all agents at once: ``compute_sensors(model, state, rng)``.
 
 Only the sensors that some alive agent's kind carries are computed (a sensor nobody carries
-costs nothing and draws no noise). Sensors run in the fixed order of
-:data:`~shoal.world.sensors.config.SENSOR_NAMES`, each drawing its noise from the one passed
-generator, so a seed fixes every reading.
+costs nothing and draws no noise). Sensors run in the order of the model's catalog (the
+built-ins in :data:`~shoal.world.sensors.registry.SENSOR_NAMES` order, then the scenario's
+own), each drawing its noise from the one passed generator, so a seed fixes every reading.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
 
-from shoal.world.sensors import environment, motion
-from shoal.world.sensors.config import SENSOR_NAMES
+from shoal.world.sensors import frames, noise
 from shoal.world.sensors.plan import plan_for
 from shoal.world.sensors.readings import SensorReadings
-from shoal.world.sensors.signal import signal
-from shoal.world.sensors.sonar import sonar
-
-SensorFunction = Callable[[Any, Any, np.random.Generator], dict[str, np.ndarray]]
-
-SENSOR_FUNCTIONS: dict[str, SensorFunction] = {
-    "chemical": environment.chemical,
-    "slick": environment.slick,
-    "temperature": environment.temperature,
-    "pressure": environment.pressure,
-    "conductance": environment.conductance,
-    "flow": motion.flow,
-    "battery": motion.battery,
-    "accelerometer": motion.accelerometer,
-    "compass": motion.compass,
-    "collision": motion.collision,
-    "sonar": sonar,
-    "signal": signal,
-}
-"""Each sensor's pure function ``f(model, state, rng) -> {reading key: array}``."""
 
 
 def kind_suites(model: Any) -> tuple[frozenset[str], ...]:
@@ -55,13 +34,16 @@ def compute_sensors(model: Any, state: Any, rng: np.random.Generator) -> SensorR
     needed = plan.carried_now(state.bodies.agent_alive)
     fields: dict[str, np.ndarray] = {}
     signal_fields: dict[str, np.ndarray] = {}
-    for name in plan.order if needed is plan.carried else SENSOR_NAMES:
-        if name not in needed:
+    for sensor in plan.sensors:
+        if sensor.name not in needed:
             continue
-        values = SENSOR_FUNCTIONS[name](model, state, rng)
-        if name == "signal":
+        values = sensor.compute(model, state, rng)
+        if sensor.detections:
             signal_fields = values
         else:
+            if values.keys() != plan.keys[sensor.name]:
+                raise ValueError(f"sensor {sensor.name!r} returned the keys {sorted(values)}, "
+                                 f"its description declares {sorted(plan.keys[sensor.name])}")
             fields.update(values)
     return SensorReadings(
         tick=int(state.tick),
@@ -71,4 +53,28 @@ def compute_sensors(model: Any, state: Any, rng: np.random.Generator) -> SensorR
         computed=needed,
         fields=fields,
         signal=signal_fields,
+        layout=plan.layout,
     )
+
+
+_WARM: set[str] = set()
+
+
+def warm_up(sensors: Iterable[Any] | None = None) -> None:
+    """Compile (or load from numba's cache) the kernels of ``sensors`` (default: the built-ins).
+
+    The shared kernels (rotations, the noise finish), then each sensor's own ``warm_up``; once
+    per sensor per process. Numba compiles a kernel the first time it is called with new
+    argument types, which takes seconds; with ``cache=True`` later processes load the machine
+    code from disk in milliseconds.
+    """
+    from shoal.world.sensors.registry import builtin
+
+    if not _WARM:
+        frames.warm_up()
+        noise.warm_up()
+        _WARM.add("")
+    for sensor in builtin() if sensors is None else sensors:
+        if sensor.name not in _WARM:
+            sensor.warm_up()
+            _WARM.add(sensor.name)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from shoal.world.sensors.warmup import kernel_array
+from shoal.world.physics.kernel import kernel_array
 
 
 def _trig(heading: np.ndarray, pitch: np.ndarray, ndim: int) -> tuple[np.ndarray, ...]:
@@ -110,3 +110,11 @@ def beam_vectors(azimuth_deg: np.ndarray, elevation_deg: np.ndarray) -> np.ndarr
 def compass_bearing_deg(heading: np.ndarray) -> np.ndarray:
     """Bearing in degrees clockwise from north, in ``[0, 360)``, of a CCW-from-east yaw (rad)."""
     return np.mod(90.0 - np.degrees(heading), 360.0)
+
+
+def warm_up() -> None:
+    """Compile the rotation kernels (the trigonometry, its comparison, the rotation)."""
+    angles = np.zeros(2)
+    body_trig(angles, angles)
+    body_trig(angles, angles)  # the second call compiles the comparison
+    world_to_body(np.zeros((2, 3)), angles, angles)

@@ -16,7 +16,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from shoal.world.sensors.warmup import kernel_array
+from shoal.world.physics.kernel import kernel_array
 
 
 @numba.njit(cache=True, nogil=True)

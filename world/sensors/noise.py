@@ -203,3 +203,9 @@ class NoiseSpec:
         if self.dropout > 0.0:
             return rng.random(n) < self.dropout
         return np.zeros(n, dtype=bool)
+
+
+def warm_up() -> None:
+    """Compile the noise finish, with and without gaussian noise and dropout."""
+    for noisy, lost in ((_NO_NOISE, _NO_LOSS), (np.zeros((2, 2)), np.ones(2, bool))):
+        _finish(np.zeros((2, 2)), noisy, lost, 0.0, 0.1, 1, 0.0, 1.0)

@@ -9,7 +9,7 @@ body model it was made for, so ``compute_sensors`` pays for none of it per tick.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -36,6 +36,12 @@ class SensorPlan:
     radius_max: float
     beams: NDArray[np.float64]
     """The sonar's ``(B, 3)`` body-frame beams (for the kernels)."""
+    sensors: tuple[Any, ...] = ()
+    """Every sensor of the model (``Sensor`` descriptions), in computing order."""
+    keys: Mapping[str, frozenset[str]] = field(default_factory=dict)
+    """Per sensor (not the signal): the keys its computation returns."""
+    layout: tuple[tuple[str, tuple[str, ...]], ...] = ()
+    """Per sensor, in computing order: its keys in an agent's reading."""
 
     def carriers(self, name: str, alive: NDArray[np.bool_]) -> NDArray[np.bool_]:
         """``(N,)`` the alive agents whose kind carries ``name`` (do not modify the result)."""
@@ -58,25 +64,27 @@ class SensorPlan:
 
 def build_plan(sensors: Any, bodies: Any) -> SensorPlan:
     """Work out the plan of sensor model ``sensors`` for body model ``bodies``."""
-    from shoal.world.sensors.config import SENSOR_NAMES
-
     suites = tuple(sensors.suite(name) for name in bodies.kind_names)
     agent_kind = np.asarray(bodies.agent_kind, dtype=np.int64)
     present = np.unique(agent_kind).tolist()
     carried = frozenset().union(*(suites[k] for k in present))
     masks: dict[str, NDArray[np.bool_]] = {}
     rows: dict[str, NDArray[np.int64]] = {}
-    for name in SENSOR_NAMES:
+    for name in sensors.names:
         by_kind = np.array([name in suite for suite in suites], dtype=bool)
         mask = by_kind[agent_kind] if by_kind.size else np.zeros(agent_kind.shape[0], bool)
         index = np.flatnonzero(mask).astype(np.int64)
         mask.setflags(write=False)
         masks[name], rows[name] = mask, index
-    order = tuple(name for name in SENSOR_NAMES if name in carried)
+    order = tuple(name for name in sensors.names if name in carried)
     radius = np.array(bodies.agent_radius, dtype=np.float64)
     radius_max = float(radius.max()) if radius.size else 0.0
     beams = np.array(sensors.sonar.beams, dtype=np.float64)
-    return SensorPlan(bodies, suites, carried, masks, rows, order, radius, radius_max, beams)
+    catalog = tuple(sensors.catalog)
+    keys = {s.name: frozenset(s.key_names) for s in catalog if not s.detections}
+    layout = tuple((s.name, s.key_names) for s in catalog)
+    return SensorPlan(bodies, suites, carried, masks, rows, order, radius, radius_max, beams,
+                      catalog, keys, layout)
 
 
 def plan_for(sensors: Any, bodies: Any) -> SensorPlan:

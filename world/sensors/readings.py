@@ -14,25 +14,18 @@ import gc
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache, lru_cache
 
 import numpy as np
 
-READING_KEYS: dict[str, tuple[str, ...]] = {
-    "chemical": ("chemical",),
-    "slick": ("slick",),
-    "temperature": ("temperature",),
-    "pressure": ("pressure",),
-    "conductance": ("conductance",),
-    "flow": ("flow",),
-    "battery": ("battery", "battery_j"),
-    "accelerometer": ("accelerometer",),
-    "compass": ("compass", "compass_pitch"),
-    "collision": ("collision", "collision_normal"),
-    "sonar": ("sonar",),
-    "signal": ("signal_id", "signal_dir", "signal_strength"),
-}
-"""The keys each sensor contributes to an agent's dict (docs/sensors.md has units)."""
+
+@cache
+def builtin_layout() -> tuple[tuple[str, tuple[str, ...]], ...]:
+    """Each built-in sensor's keys in an agent's reading, in computing order."""
+    from shoal.world.sensors.registry import builtin
+
+    return tuple((s.name, s.key_names) for s in builtin())
+
 
 _SIGNAL_FLAT = ("signal_receiver", "signal_emitter", "signal_dir", "signal_strength",
                 "signal_emitters")
@@ -53,6 +46,8 @@ class SensorReadings:
     computed: frozenset[str]
     fields: Mapping[str, np.ndarray]
     signal: Mapping[str, np.ndarray] = field(default_factory=dict)
+    layout: tuple[tuple[str, tuple[str, ...]], ...] = field(default_factory=builtin_layout)
+    """Per sensor of the model, in computing order: its keys in an agent's reading."""
 
     @property
     def num_agents(self) -> int:
@@ -66,7 +61,7 @@ class SensorReadings:
 
     def keys_for_kind(self, kind: int) -> tuple[str, ...]:
         """The dict keys an agent of kind index ``kind`` receives, in the documented order."""
-        return _kind_keys(self.kind_suites[kind], self.computed)
+        return _kind_keys(self.layout, self.kind_suites[kind], self.computed)
 
     def signal_padded(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The signal as padded arrays over all emitters of the tick.
@@ -108,7 +103,7 @@ class SensorReadings:
 
     def _encode(self, ids: list[int]) -> list[dict[str, object]]:
         kinds = self.agent_kind.tolist()
-        layout = _layout(self.kind_suites, self.computed, tuple(self.fields))
+        layout = kind_layout(self.layout, self.kind_suites, self.computed, tuple(self.fields))
         wanted = set(kinds) if len(ids) >= len(kinds) else {kinds[i] for i in ids}
         names: dict[int, tuple[str, ...]] = {}
         columns: dict[str, list] = {}
@@ -142,18 +137,24 @@ class SensorReadings:
 
 
 @lru_cache(maxsize=256)
-def _kind_keys(suite: frozenset[str], computed: frozenset[str]) -> tuple[str, ...]:
+def _kind_keys(layout: tuple[tuple[str, tuple[str, ...]], ...], suite: frozenset[str],
+               computed: frozenset[str]) -> tuple[str, ...]:
     carried = suite & computed
-    return tuple(k for name, keys in READING_KEYS.items() if name in carried for k in keys)
+    return tuple(k for name, keys in layout if name in carried for k in keys)
 
 
 @lru_cache(maxsize=64)
-def _layout(suites: tuple[frozenset[str], ...], computed: frozenset[str],
-            fields: tuple[str, ...]) -> tuple[tuple[tuple[str, ...], bool], ...]:
-    """Per kind: the array-backed keys of its dict, and whether it gets the signal lists."""
+def kind_layout(layout: tuple[tuple[str, tuple[str, ...]], ...],
+                suites: tuple[frozenset[str], ...], computed: frozenset[str],
+                fields: tuple[str, ...]) -> tuple[tuple[tuple[str, ...], bool], ...]:
+    """Per kind: the array-backed keys of its dict, and whether it gets the signal lists.
+
+    The one definition of an agent's reading layout: the dicts and the packed sense writer
+    both follow it.
+    """
     out = []
     for suite in suites:
-        keys = _kind_keys(suite, computed)
+        keys = _kind_keys(layout, suite, computed)
         out.append((tuple(key for key in keys if key in fields), "signal_id" in keys))
     return tuple(out)
 

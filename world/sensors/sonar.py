@@ -18,16 +18,55 @@ a uniform grid), so the cost stays linear in the number of agents even in a crow
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numba
 import numpy as np
 
-from shoal.world.sensors.frames import body_trig
+from shoal.errors import ScenarioError
+from shoal.world.physics.kernel import kernel_array
+from shoal.world.sensors.frames import beam_vectors, body_trig
 from shoal.world.sensors.nearby import nearest_bodies
+from shoal.world.sensors.noise import NoiseSpec, check_finite, read_bool, read_float
 from shoal.world.sensors.plan import plan_for
-from shoal.world.sensors.warmup import kernel_array
+from shoal.world.sensors.sensor import SenseKey, Sensor
 from shoal.world.terrain.geometry import sonar_ranges, tables
+
+DEFAULT_BEAMS: tuple[tuple[float, float], ...] = ((0.0, 0.0), (0.0, -45.0), (0.0, -90.0))
+"""Default sonar beams, (azimuth, elevation) degrees: ahead, ahead-down and down (altimeter)."""
+
+
+@dataclass(frozen=True)
+class SonarSpec:
+    """Sonar beams ``(B, 3)`` unit vectors in the body frame; ranges in metres from the hull."""
+
+    beams_deg: tuple[tuple[float, float], ...] = DEFAULT_BEAMS
+    max_range: float = 50.0
+    bodies: bool = True
+    neighbours: int = 6
+    """Other bodies tested per agent: its nearest ``neighbours`` within reach."""
+    step: float = 0.0
+    """Sampling step (m) near the seabed; 0 picks half the terrain's grid spacing."""
+
+    def __post_init__(self) -> None:
+        check_finite(self, ("max_range", "step"))
+        if self.max_range <= 0 or self.step < 0 or not (
+                isinstance(self.neighbours, int) and 0 <= self.neighbours <= 1024):
+            raise ValueError(f"sonar needs max_range > 0, step >= 0, neighbours in 0..1024; "
+                             f"got {self}")
+
+    @cached_property
+    def beams(self) -> np.ndarray:
+        """``(B, 3)`` unit beam vectors in the body frame (computed once, read-only)."""
+        az, el = np.array(self.beams_deg, dtype=np.float64).reshape(-1, 2).T
+        beams = np.ascontiguousarray(beam_vectors(az, el))
+        beams.setflags(write=False)
+        return beams
+
+
 
 
 @numba.njit(cache=True, nogil=True)
@@ -64,3 +103,69 @@ def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndar
                                                   high=max_range).reshape(n, nb)
     _silence(measured, echo, max_range)
     return {"sonar": measured}
+
+
+def parse(table: Mapping[str, Any], where: str) -> dict[str, Any]:
+    return {"sonar": _sonar(table, where)}
+
+
+def _sonar(sub: Mapping[str, Any], where: str) -> SonarSpec:
+    beams = sub.get("beams", DEFAULT_BEAMS)
+    if not isinstance(beams, (list, tuple)) or not beams:
+        raise ScenarioError(f"{where}.beams", "expected a non-empty list of [azimuth, elevation]"
+                            f" pairs in degrees, got {beams!r}")
+    parsed = []
+    for i, beam in enumerate(beams):
+        ok = isinstance(beam, (list, tuple)) and len(beam) == 2 and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+            and abs(v) <= 360.0 for v in beam)
+        if not ok:
+            raise ScenarioError(f"{where}.beams[{i}]", "expected [azimuth, elevation] in "
+                                f"degrees (finite, |value| <= 360), got {beam!r}")
+        parsed.append((float(beam[0]), float(beam[1])))
+    return SonarSpec(
+        beams_deg=tuple(parsed),
+        max_range=read_float(sub, "max_range", 50.0, where=where, low=0.0, strict_low=True),
+        bodies=read_bool(sub, "bodies", True, where=where),
+        neighbours=_count(sub, "neighbours", 6, where),
+        step=read_float(sub, "step", 0.0, where=where, low=0.0),
+    )
+
+
+def _count(sub: Mapping[str, Any], key: str, default: int, where: str) -> int:
+    value = sub.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 1024:
+        raise ScenarioError(f"{where}.{key}", f"expected an integer in 0..1024, got {value!r}")
+    return value
+
+
+def warm_up() -> None:
+    """Compile the sonar's kernels: the beams against a tiny seabed, then the silencing."""
+    from shoal.world.terrain import Terrain
+
+    t = tables(Terrain(np.full((3, 3), -10.0), spacing=(1.0, 1.0)))
+    pos = np.array([[0.5, 0.5, -5.0], [1.5, 1.5, -5.0]])
+    rows = np.arange(2, dtype=np.int64)
+    near = nearest_bodies(pos, rows, 1, 5.0)
+    true = np.full((2, 2), 5.0)
+    echo = np.zeros((2, 2), dtype=np.bool_)
+    trig = body_trig(np.zeros(2), np.zeros(2))
+    sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, trig, np.full(2, 0.1), rows,
+                 np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), 5.0, 1.0, near, true, echo)
+    _silence(true, echo, 5.0)
+
+
+SENSOR = Sensor(
+    name="sonar",
+    keys=(SenseKey("sonar", "[float] (≤ 1024)", "m, from the hull",
+                   "range along each beam to the first echo (terrain or another body's "
+                   "sphere); `max_range` when nothing echoes"),),
+    compute=sonar,
+    noise=NoiseSpec(sigma=0.05, resolution=0.01, dropout=0.01),  # centimetres, a lost echo
+    option_keys=("beams", "max_range", "bodies", "neighbours", "step"),
+    parse=parse,
+    model_fields=True,
+    warm_up=warm_up,
+    example=lambda tick: {"sonar": [50.0, 21.5, 12.25, 50.0, 50.0]},
+    summary="m per beam",
+)

@@ -23,7 +23,7 @@ import numba
 import numpy as np
 
 from shoal.protocol.schema import VERSION
-from shoal.world.sensors.readings import SensorReadings, _layout
+from shoal.world.sensors.readings import SensorReadings, kind_layout
 
 _FLOAT, _FLOATS, _BOOL = 0, 1, 2
 _SIGNAL_KEYS = tuple(msgpack.packb(k) for k in ("signal_id", "signal_dir", "signal_strength"))
@@ -101,15 +101,16 @@ def _plan(readings: SensorReadings) -> tuple[Any, ...] | None:
     """Key bytes, per-kind programs and column order for ``readings`` (None: use the dicts)."""
     shapes = tuple((key, values.dtype.str, values.shape[1:])
                    for key, values in readings.fields.items())
-    return _plan_for(readings.kind_suites, readings.computed, shapes)
+    return _plan_for(readings.layout, readings.kind_suites, readings.computed, shapes)
 
 
 @lru_cache(maxsize=64)
-def _plan_for(suites: tuple[frozenset[str], ...], computed: frozenset[str],
+def _plan_for(sensors: tuple[tuple[str, tuple[str, ...]], ...],
+              suites: tuple[frozenset[str], ...], computed: frozenset[str],
               shapes: tuple[tuple[str, str, tuple[int, ...]], ...]) -> tuple[Any, ...] | None:
     """:func:`_plan` for one layout (the same every tick of a run, so it is made once)."""
     field_shapes = {key: (np.dtype(dtype), shape) for key, dtype, shape in shapes}
-    layout = _layout(suites, computed, tuple(field_shapes))
+    layout = kind_layout(sensors, suites, computed, tuple(field_shapes))
     columns: list[str] = []
     for names, _ in layout:
         for key in names:

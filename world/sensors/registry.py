@@ -1,0 +1,105 @@
+"""The sensors a scenario may name: the built-ins as ``"module:attr"`` entries, and ``use``.
+
+:data:`REGISTRY` names each built-in sensor's :class:`~shoal.world.sensors.sensor.Sensor`
+(as metrics, behaviours and channel media are named), in the fixed order in which sensors are
+computed and draw their noise; modules are imported when the suite is first built. A scenario
+adds its own sensor with ``[sensors.<name>] use = "module:attr"`` (the module must be
+importable: installed, or on ``PYTHONPATH``); the scenario's sensors are the built-ins, then
+those it names with ``use``, in the scenario's order. Nothing here is written per sensor: the
+names, reading keys and default noise below are read from the descriptions.
+
+``python -m shoal.world.sensors.keys_gen`` writes the built-ins' keys and wire types into
+``protocol/sense_keys.py``, the protocol's copy.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Mapping
+from functools import cache
+from typing import Any
+
+from shoal.errors import ScenarioError
+from shoal.world.sensors.sensor import Sensor
+
+REGISTRY: dict[str, str] = {
+    "chemical": "shoal.world.sensors.chemical:SENSOR",
+    "slick": "shoal.world.sensors.slick:SENSOR",
+    "temperature": "shoal.world.sensors.temperature:SENSOR",
+    "pressure": "shoal.world.sensors.pressure:SENSOR",
+    "conductance": "shoal.world.sensors.conductance:SENSOR",
+    "flow": "shoal.world.sensors.flow:SENSOR",
+    "battery": "shoal.world.sensors.battery:SENSOR",
+    "accelerometer": "shoal.world.sensors.accelerometer:SENSOR",
+    "compass": "shoal.world.sensors.compass:SENSOR",
+    "collision": "shoal.world.sensors.collision:SENSOR",
+    "sonar": "shoal.world.sensors.sonar:SENSOR",
+    "signal": "shoal.world.sensors.signal:SENSOR",
+}
+"""The built-in sensors by name, in the order they are computed."""
+
+SENSOR_NAMES: tuple[str, ...] = tuple(REGISTRY)
+"""Every built-in sensor, in the fixed order in which they are computed (and draw their noise)."""
+
+
+def resolve(name: str, spec: str, *, where: str) -> Sensor:
+    """The :class:`Sensor` that ``spec`` (``"module:attr"``) names; it must be called ``name``."""
+    if not isinstance(spec, str):
+        raise ScenarioError(where, f"expected \"module:attr\" naming a Sensor, got {spec!r}")
+    module_name, sep, attr = spec.partition(":")
+    if not sep or not module_name or not attr:
+        raise ScenarioError(where, f"expected \"module:attr\" naming a Sensor, got {spec!r}")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ScenarioError(where, f"cannot import {module_name!r} for {spec!r}: {exc} (the "
+                            "module must be installed or on PYTHONPATH)") from exc
+    sensor = getattr(module, attr, None)
+    if not isinstance(sensor, Sensor):
+        raise ScenarioError(where, f"{spec!r} is not a shoal.world.sensors.Sensor "
+                            f"(got {type(sensor).__name__})")
+    if sensor.name != name:
+        raise ScenarioError(where, f"{spec!r} describes the sensor {sensor.name!r}, not "
+                            f"{name!r}: name its table [sensors.{sensor.name}]")
+    return sensor
+
+
+@cache
+def builtin() -> tuple[Sensor, ...]:
+    """The built-in sensors' descriptions, in :data:`SENSOR_NAMES` order."""
+    return tuple(resolve(name, spec, where=f"shoal.world.sensors.registry: {name}")
+                 for name, spec in REGISTRY.items())
+
+
+def catalog(table: Mapping[str, Any], *, where: str) -> tuple[Sensor, ...]:
+    """The built-ins, then the sensors ``table`` (``[sensors]``) names with ``use``.
+
+    ``where`` names the table, e.g. ``"scenarios/x.toml: sensors"``; a bad ``use`` is an
+    error naming ``where.<name>.use``. A built-in cannot be replaced.
+    """
+    found = list(builtin())
+    for name, sub in table.items():
+        if isinstance(sub, Mapping) and "use" in sub:
+            here = f"{where}.{name}.use"
+            if name in REGISTRY:
+                raise ScenarioError(here, f"{name!r} is a built-in sensor; give your sensor "
+                                    "its own name")
+            found.append(resolve(name, sub["use"], where=here))
+    return tuple(found)
+
+
+def uses(table: Mapping[str, Any]) -> dict[str, str]:
+    """Every sensor a ``[sensors]`` table may name, as ``name -> "module:attr"`` (no import).
+
+    The built-ins' entries, then each ``use`` of the table: what a run log records.
+    """
+    out = dict(REGISTRY)
+    for name, sub in table.items():
+        if isinstance(sub, Mapping) and isinstance(sub.get("use"), str):
+            out[name] = sub["use"]
+    return out
+
+
+def reading_keys(sensors: tuple[Sensor, ...]) -> dict[str, tuple[str, ...]]:
+    """Each sensor's keys in an agent's reading, in computing order."""
+    return {s.name: s.key_names for s in sensors}

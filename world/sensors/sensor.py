@@ -1,0 +1,117 @@
+"""What a sensor is to the world: one :class:`Sensor` description per sensor module.
+
+A sensor module (built in, under ``shoal.world.sensors``, or a researcher's own, named by a
+scenario's ``[sensors.<name>] use = "module:attr"``) exports one :class:`Sensor`. Everything
+else about sensors is derived from these descriptions: which names a kind may carry, the order
+in which sensors are computed and draw their noise, the keys of each agent's reading and their
+wire types, the default noise, the conformance checker's example readings, the warm-up of the
+compiled kernels. So a new sensor is one module plus one scenario line (docs/sensors.md,
+"Adding a sensor").
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from shoal.protocol.schema import SENSE_WIRE_TYPES
+from shoal.world.sensors.noise import NOISE_KEYS, NoiseSpec
+
+Compute = Callable[[Any, Any, np.random.Generator], dict[str, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class SenseKey:
+    """One key a sensor writes into ``sense.sensors``: its wire type, unit and meaning.
+
+    ``wire`` is one of :data:`shoal.protocol.schema.SENSE_WIRE_TYPES` (the types of SPEC
+    §4.3). The array :attr:`Sensor.compute` returns for the key fixes how it is written:
+    float64 ``(N,)`` for ``float|nil``, ``(N, 3)`` for ``[float; 3]|nil``, ``(N, B)`` for a
+    list, bool ``(N,)`` for ``bool|nil``; a NaN in a row is a reading lost to dropout (nil).
+    """
+
+    name: str
+    wire: str
+    unit: str = ""
+    meaning: str = ""
+
+    def __post_init__(self) -> None:
+        if self.wire not in SENSE_WIRE_TYPES:
+            raise ValueError(f"sense key {self.name!r}: wire type {self.wire!r} is not one of "
+                             f"{', '.join(SENSE_WIRE_TYPES)}")
+
+
+def _no_options(table: Mapping[str, Any], where: str) -> None:
+    return None
+
+
+def _nothing() -> None:
+    return None
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """One sensor: its name, the keys it writes, its noise, its options and its computation.
+
+    - ``compute(model, state, rng) -> {key: array over all N agents}``: pure and vectorised,
+      drawing only from ``rng``; its options are ``model.sensors.options[name]`` and its noise
+      ``model.sensors.noise[name]``;
+    - ``noise``: the default :class:`NoiseSpec` (``None``: the sensor has no noise table, as
+      the signal, whose noise is part of its options); ``noise_keys`` the noise keys its
+      ``[sensors.<name>]`` table accepts;
+    - ``parse(table, where) -> options``: reads the table's other keys (``option_keys``),
+      raising ``ScenarioError`` naming ``where.key``;
+    - ``warm_up()``: compiles (or loads from numba's cache) the sensor's kernels;
+    - ``example(tick) -> {key: value}``: a plausible reading, what ``shoal conform`` sends.
+    """
+
+    name: str
+    keys: tuple[SenseKey, ...]
+    compute: Compute
+    noise: NoiseSpec | None = NoiseSpec()
+    noise_keys: tuple[str, ...] = NOISE_KEYS
+    option_keys: tuple[str, ...] = ()
+    parse: Callable[[Mapping[str, Any], str], Any] = _no_options
+    warm_up: Callable[[], None] = _nothing
+    example: Callable[[int], dict[str, Any]] | None = None
+    model_fields: bool = False
+    """True for the built-ins whose options are fields of ``SensorModel`` (the names ``ctl set``
+    takes, e.g. ``sensors.sonar.max_range``): ``parse`` returns those fields by name. Every other
+    sensor's options are ``SensorModel.options[name]``."""
+    detections: bool = False
+    """True for the signal: its keys are lists per detection, not one row per agent."""
+    summary: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.name.isidentifier() or not self.keys:
+            raise ValueError(f"a sensor needs an identifier name and at least one key, got "
+                             f"{self.name!r} with {len(self.keys)} keys")
+        unknown = set(self.noise_keys) - set(NOISE_KEYS)
+        if unknown or (self.noise is None and self.noise_keys):
+            raise ValueError(f"sensor {self.name!r}: noise keys {sorted(unknown)} unknown, or "
+                             "noise keys without a default noise")
+
+    @property
+    def key_names(self) -> tuple[str, ...]:
+        return tuple(k.name for k in self.keys)
+
+    @property
+    def table_keys(self) -> tuple[str, ...]:
+        """Every key its ``[sensors.<name>]`` table accepts (besides ``use``)."""
+        return self.noise_keys + self.option_keys
+
+    def example_reading(self, tick: int) -> dict[str, Any]:
+        """:attr:`example` of ``tick``, or a neutral value of each key's wire type."""
+        if self.example is not None:
+            return self.example(tick)
+        return {k.name: NEUTRAL[k.wire] for k in self.keys}
+
+
+NEUTRAL: dict[str, Any] = {
+    "float|nil": 1.0, "[float; 3]|nil": [0.0, 0.0, 0.0], "bool|nil": False,
+    "[float] (≤ 1024)": [1.0], "[int] (≤ 4096)": [], "[[float; 3]]": [], "[float]": [],
+}
+"""A valid value of each wire type (for a sensor that gives no example)."""
