@@ -16,7 +16,7 @@ from collections.abc import Callable
 
 import msgpack
 
-from shoal.protocol.codec import decode, decode_act, encode, encode_sense
+from shoal.protocol.codec import decode, decode_act, encode
 from shoal.protocol.conform_checks import SENSOR_SUITE, synthetic_sensors
 
 
@@ -44,7 +44,6 @@ def main(argv: list[str] | None = None) -> int:
     act = encode("act", act_msg)
     rows = [
         ("raw packb sense", per_call(lambda: msgpack.packb(sense_msg), n)),
-        ("encode_sense (world fast path)", per_call(lambda: encode_sense(3, 10, 0.1, sensors), n)),
         ("encode('sense') validated", per_call(lambda: encode("sense", sense_msg), n)),
         ("raw unpackb sense", per_call(lambda: msgpack.unpackb(sense), n)),
         ("decode('sense') validated", per_call(lambda: decode("sense", sense), n)),
@@ -56,9 +55,10 @@ def main(argv: list[str] | None = None) -> int:
     for name, us in rows:
         print(f"  {name:34s} {us:7.2f} µs")
     table = dict(rows)
-    world = table["encode_sense (world fast path)"] + table["decode_act (world fast path)"]
+    world = table["encode('sense') validated"] + table["decode_act (world fast path)"]
     raw = table["raw packb sense"] + table["raw unpackb act"]
-    print(f"1000-agent cycle, world side (1000 senses out + 1000 acts in): {world:.2f} ms "
+    print(f"1000-agent cycle, world side with dicts (1000 senses out + 1000 acts in; the world "
+          f"packs its senses from arrays instead, bench/world_step.py): {world:.2f} ms "
           f"(raw msgpack {raw:.2f} ms, codec/raw {world / raw:.2f}x)")
     agent = table["decode('sense') validated"] + table["encode('act') validated"]
     print(f"1000 agents in one process (decode sense + encode act each): {agent:.2f} ms")

@@ -6,9 +6,10 @@ Rust's ``rmp_serde::to_vec_named`` writes for the same struct), fills ``v`` when
 drops unknown keys and returns a new dict in canonical key order. Both raise
 :class:`~shoal.errors.ProtocolError` whose message names the field.
 
-Hot paths have unvalidated fast variants for the world's own output (``encode_sense``) and a
-direct decoder for actions (``decode_act``), since the world handles one of each per agent per
-cycle.
+Hot paths have unvalidated fast variants for the world's own clock and state, and a direct
+decoder for actions (``decode_act``), since the world handles one act per agent per cycle. The
+world packs its sense messages from its reading arrays (``shoal.world.runtime.sense_writer``),
+byte for byte what ``encode("sense", ...)`` writes.
 """
 
 from __future__ import annotations
@@ -108,16 +109,6 @@ def decode(kind: str, data: Any) -> dict[str, Any]:
 
 
 # --- fast paths ---------------------------------------------------------------------------------
-def encode_sense(agent_id: int, tick: int, time: float, sensors: dict[str, Any]) -> bytes:
-    """Pack a ``sense/<id>`` message with no validation (the world's own readings).
-
-    ``sensors`` must already be plain Python values (``SensorReadings.for_agent``).
-    """
-    # (a reused msgpack.Packer measured slower than packb here: 1.9 against 1.35 µs)
-    return _packb({"v": VERSION, "id": agent_id, "tick": tick, "time": float(time),
-                   "sensors": sensors}, use_bin_type=True)
-
-
 def encode_clock(tick: int, time: float, dt: float, mode: str, running: bool) -> bytes:
     """Pack a ``world/clock`` message with no validation.
 

@@ -13,7 +13,6 @@ from shoal.protocol import (
     decode_act,
     decode_sense,
     encode,
-    encode_sense,
     pack_array,
     unpack_array,
     validate,
@@ -88,13 +87,6 @@ def test_decode_act_fast_path_agrees_with_the_general_validator():
     ]
     for msg in cases:
         assert decode_act(msgpack.packb(msg)) == validate("act", msg)
-
-
-def test_encode_sense_fast_path_equals_validated_encode():
-    sensors = {"pressure": 3.5, "sonar": [1.0, 2.0], "signal_id": [], "signal_dir": [],
-               "signal_strength": []}
-    fast = encode_sense(2, 7, 0.07, sensors)
-    assert fast == encode("sense", {"id": 2, "tick": 7, "time": 0.07, "sensors": sensors})
 
 
 def test_sense_passes_unknown_sensor_keys_through():

@@ -5,7 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from shoal.protocol import decode, encode_sense
+from shoal.protocol import decode, encode
 from shoal.protocol.schema import SENSOR_FIELDS
 from shoal.rng import stream
 from shoal.scenarios import load, packaged
@@ -39,7 +39,8 @@ def test_every_agents_reading_decodes_as_a_sense_message(name):
         state = step(model, state, actions, rng)
     readings = compute_sensors(model, state, rng)
     for i, sensors in enumerate(readings.encode_all(range(n))):
-        msg = decode("sense", encode_sense(i, state.tick, state.time, sensors))
+        msg = decode("sense", encode("sense", {"id": i, "tick": state.tick,
+                                         "time": state.time, "sensors": sensors}))
         assert msg["id"] == i and msg["tick"] == 5
         suite = model.bodies.kinds[int(model.bodies.agent_kind[i])].sensors
         expected = set().union(*(KEYS.get(s, {s}) for s in suite))

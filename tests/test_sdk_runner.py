@@ -10,7 +10,7 @@ from shoal.agents.behaviour import Action, AgentInfo, Behaviour, Tx
 from shoal.agents.cli import behaviour_for, load_behaviour, parse_params
 from shoal.agents.runner import AgentError, AgentHost, AgentSpec
 from shoal.agents.slot import Slot
-from shoal.protocol import decode, encode_sense
+from shoal.protocol import decode, encode
 from shoal.protocol.ticks import TickFollower
 
 
@@ -43,7 +43,8 @@ def host_with(behaviour, *, eval_every=0.0, messages=False):
 
 
 def sense(tick, **sensors):
-    return encode_sense(4, tick, tick * 0.01, sensors or {"pressure": 5.0})
+    return encode("sense", {"id": 4, "tick": tick, "time": tick * 0.01,
+                            "sensors": sensors or {"pressure": 5.0}})
 
 
 class Echo(Behaviour):

@@ -140,24 +140,26 @@ def test_warmed_up_kernels_are_not_recompiled_mid_run() -> None:
     from shoal.world import water
     from shoal.world.physics import kernel, narrowing
     from shoal.world.precompile import warm_up
-    from shoal.world.sensors import compass, frames, nearby, noise, signal, sonar, wire
+    from shoal.world.runtime import sense_writer
+    from shoal.world.sensors import compass, frames, nearby, noise, signal, sonar
     from shoal.world.terrain import mesh_kernel
 
     kernels = (geometry.sonar_ranges, sonar._silence, geometry.detect_pairs, signal._perceive,
                noise._finish, frames._into_body, frames._same, nearby._nearest,
                compass._wrap_compass, kernel.advance_bodies, kernel.wall_bodies,
-               water._interpolate, wire._write, mesh_kernel.triangle_heights,
+               water._interpolate, sense_writer._write, mesh_kernel.triangle_heights,
                mesh_kernel.triangle_normals, narrowing._near_cells)
     pos = [[100.0, 100.0, -20.0], [110.0, 100.0, -20.0], [100.0, 120.0, -25.0]]
     model, state = make_world(pos, agent_emitting=[True, False, True], noise=True)
     warm_up(model)
+    sense_writer.warm_up()
     before = [len(k.signatures) for k in kernels]
     compute_sensors(model, state, np.random.default_rng(0))
     alive = np.array([True, False, True])  # a dead agent: masks and ids built per tick
     bodies = replace(state.bodies, agent_alive=alive,
                      agent_heading=np.asfortranarray(state.bodies.agent_heading[::-1]))
     readings = compute_sensors(model, replace(state, bodies=bodies), np.random.default_rng(0))
-    wire.sense_messages(readings, [2, 0], 7, 0.07)
+    sense_writer.sense_messages(readings, [2, 0], 7, 0.07)
     xy = np.asarray(pos)[:, :2]
     model.terrain.mesh_height_at(xy)
     model.terrain.normal_at(xy)

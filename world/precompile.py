@@ -5,7 +5,7 @@ which takes seconds; with ``cache=True`` later processes load the machine code f
 milliseconds. :func:`warm_up` calls every kernel once through the model's own public API (so
 with the argument types of a real tick: float64, int64 or bool, C-contiguous, the tables
 read-only where the model's are), so the world's first cycle never stalls on a compilation.
-:func:`shoal.world.build.build_model` calls it.
+:func:`shoal.world.build.build_model` calls it; the runtime warms its sense writer itself.
 """
 
 from __future__ import annotations
@@ -20,8 +20,6 @@ def warm_up(model: Any) -> None:
     from shoal.world.physics import kernel
     from shoal.world.physics.narrowing import SeabedNarrowing
     from shoal.world.sensors import warm_up as warm_sensors
-    from shoal.world.sensors.readings import SensorReadings
-    from shoal.world.sensors.wire import sense_messages
     from shoal.world.terrain import Terrain, line_of_sight, segment_terrain_hit
 
     warm_sensors(model.sensors.catalog)
@@ -33,13 +31,4 @@ def warm_up(model: Any) -> None:
     line_of_sight(terrain, pos, pos[::-1], 1.0)
     segment_terrain_hit(terrain, pos, pos[::-1], 1.0)
     model.water.temperature_at(np.array([-0.05, -1.0]))  # the depth tables' interpolation
-    suite = frozenset({"pressure", "flow", "collision", "signal"})
-    sense_messages(SensorReadings(
-        tick=0, time=0.0, agent_kind=np.zeros(2, np.int64), kind_suites=(suite,),
-        computed=suite, fields={"pressure": np.ones(2), "flow": np.ones((2, 3)),
-                                "collision": np.zeros(2, bool),
-                                "collision_normal": np.zeros((2, 3))},
-        signal={"signal_receiver": np.array([0]), "signal_emitter": np.array([1]),
-                "signal_dir": np.ones((1, 3)), "signal_strength": np.ones(1),
-                "signal_emitters": np.array([1])}), [0, 1], 1, 0.01)
     kernel.warm_up()  # the step's dynamics kernel

@@ -31,7 +31,8 @@ def state_payload(tick: int, n: int, pos: np.ndarray | None = None) -> bytes:
 
 
 def sense_payload(agent_id: int, tick: int) -> bytes:
-    return protocol.encode_sense(agent_id, tick, 0.5, {"pressure": 5.0})
+    return protocol.encode("sense", {"id": agent_id, "tick": tick, "time": 0.5,
+                                     "sensors": {"pressure": 5.0}})
 
 
 class HostilePeer:

@@ -19,7 +19,7 @@ import numpy as np
 
 from shoal.world.actions import Actions
 from shoal.world.kindinfo import kind_params
-from shoal.world.sensors.wire import sense_messages
+from shoal.world.runtime import sense_writer
 
 
 @dataclass(frozen=True)
@@ -51,8 +51,8 @@ class Engine(Protocol):
     def sense_messages(self, ids: Sequence[int]) -> list[bytes]:
         """The packed ``sense`` message of each of ``ids`` for the current state.
 
-        Each holds only that agent's kind's sensors: the bytes of ``protocol.encode_sense`` of
-        ``SensorReadings.for_agent``.
+        Each holds only that agent's kind's sensors: the bytes of ``protocol.encode("sense")``
+        of ``SensorReadings.for_agent``.
         """
 
     def step(self, actions: Actions) -> None:
@@ -99,6 +99,7 @@ class ModelEngine:
         self.scenario = scenario
         self.seed = int(scenario.simulation.seed)
         self.model = build_model(scenario)
+        sense_writer.warm_up()
         self.state = build_initial_state(self.model, scenario)  # placements: stream "placement"
         self._step = step
         self._compute_sensors = compute_sensors
@@ -136,7 +137,7 @@ class ModelEngine:
         if not len(ids):
             return []
         readings = self._compute_sensors(self.model, self.state, self._rng_sense)
-        return sense_messages(readings, ids, self.tick, self.time)
+        return sense_writer.sense_messages(readings, ids, self.tick, self.time)
 
     def step(self, actions: Actions) -> None:
         self.state = self._step(self.model, self.state, actions, self._rng_step)

@@ -1,15 +1,19 @@
-"""``sense/<id>`` messages packed straight from one tick's reading arrays.
+"""``sense/<id>`` messages packed straight from one tick's reading arrays (the world's writer).
 
-:func:`sense_messages` returns, for each agent id, exactly the bytes of
-``protocol.encode_sense(id, tick, time, readings.for_agent(id))`` (msgpack as
-``msgpack.packb`` writes it: floats as float64, the smallest encoding of each int and of each
-map, array and string header, a dropped reading as nil), without building the per-agent dicts:
-one compiled pass writes every message into one buffer, since building the dicts and calling
-``packb`` cost a noticeable share of a tick (figures in bench/README.md).
+Two encoders of the sense message remain, on purpose: this packed one, which the world uses
+every tick, and the protocol's generic codec, ``protocol.encode("sense", msg)``, which validates
+any message. The packed one exists because building one dict per agent and packing it took a
+noticeable share of a tick (bench/README.md); it writes no layout of its own: which keys each
+kind's message holds, and in which order, is :func:`shoal.world.sensors.readings.kind_layout`,
+read from the sensor registry (the same layout as ``SensorReadings.for_agent``), and the bytes
+are what the generic codec writes (msgpack as ``msgpack.packb`` writes it: floats as float64,
+the smallest encoding of each int and of each map, array and string header, a dropped reading
+as nil). tests/test_sensors_wire.py checks them byte for byte against
+``protocol.encode("sense", {..., "sensors": readings.for_agent(id)})`` on random worlds of every
+sensor, with dropouts, several emitters, several kinds and a sensor from outside the package.
 
-Readings of a type the pass does not write (anything but float64 and bool arrays) fall back to
-the dict path, so the result is always the reference's bytes; tests compare them on random
-worlds of every sensor, with dropouts, several emitters and several kinds.
+Readings of a type the pass does not write (anything but float64 and bool arrays) go through
+the generic codec, so the result is always its bytes.
 """
 
 from __future__ import annotations
@@ -89,12 +93,13 @@ def sense_messages(readings: SensorReadings, ids: Sequence[int], tick: int, time
 
 def _fallback(readings: SensorReadings, ids: list[int], tick: int, time: float,
               version: int) -> list[bytes]:
-    from shoal.protocol import encode_sense
+    from shoal.protocol import encode
 
     if version != VERSION:
         raise ValueError(f"sense messages: protocol version {version} is not spoken here")
-    return [encode_sense(i, tick, time, r) for i, r in zip(ids, readings.encode_all(ids),
-                                                            strict=True)]
+    return [encode("sense", {"v": version, "id": i, "tick": tick, "time": float(time),
+                             "sensors": r})
+            for i, r in zip(ids, readings.encode_all(ids), strict=True)]
 
 
 def _plan(readings: SensorReadings) -> tuple[Any, ...] | None:
@@ -290,3 +295,16 @@ def _write(ids, kinds, head, middle, keys, signal_at, programs, starts, signal_o
             for m in range(lo, hi):
                 at = _float(buffer, at, bits, sstr[m])
     bounds[ids.shape[0]] = at
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the writer's kernel on a two-agent reading."""
+    suite = frozenset({"pressure", "flow", "collision", "signal"})
+    sense_messages(SensorReadings(
+        tick=0, time=0.0, agent_kind=np.zeros(2, np.int64), kind_suites=(suite,),
+        computed=suite, fields={"pressure": np.ones(2), "flow": np.ones((2, 3)),
+                                "collision": np.zeros(2, bool),
+                                "collision_normal": np.zeros((2, 3))},
+        signal={"signal_receiver": np.array([0]), "signal_emitter": np.array([1]),
+                "signal_dir": np.ones((1, 3)), "signal_strength": np.ones(1),
+                "signal_emitters": np.array([1])}), [0, 1], 1, 0.01)
