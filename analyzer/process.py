@@ -104,7 +104,20 @@ def _run_log(scenario: Any, setup: Any, sim: str, run_dir: str | None, runs_root
     return RunLog(folder, scenario_path=scenario.path, meta={
         "sim": sim, "scenario": str(scenario.path) if scenario.path else scenario.label,
         "agents": setup.n_agents, "agent_kinds": list(setup.agent_kinds),
-        "cycle": setup.cycle, "mode": setup.mode})
+        "cycle": setup.cycle, "mode": setup.mode, **sensor_meta(scenario)})
+
+
+def sensor_meta(scenario: Any) -> dict[str, Any]:
+    """What the run log's ``run.json`` records of the sensors.
+
+    Each kind's suite, and every carried sensor's ``"module:attr"`` (a scenario's own, named
+    by ``use``, included), read from the scenario's tables without importing its own modules.
+    """
+    from shoal.world.sensors.registry import uses
+
+    suites = {name: list(table.get("sensors", ())) for name, table in scenario.kinds.items()}
+    carried = {s for suite in suites.values() for s in suite}
+    return {"kind_sensors": suites, "sensors": uses(scenario.sensors, carried)}
 
 
 def _add_viewer_flags(p: argparse.ArgumentParser) -> None:

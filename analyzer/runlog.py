@@ -3,7 +3,8 @@
 Layout of a run folder (default ``runs/<sim>-<YYYYmmdd-HHMMSS>/``)::
 
     scenario.toml     the scenario file, copied at start
-    run.json          sim name, start time, agent kinds, schema version
+    run.json          sim name, start time, agent kinds, each kind's sensors and every
+                      carried sensor's "module:attr", schema version
     state.arrows      Arrow IPC stream, one row per (tick, agent):
                       tick i64, time f64, id i32, kind i16, x y z f64, vx vy vz f64,
                       heading f64, battery f64, alive bool, emitting bool

@@ -31,7 +31,7 @@ from typing import Any
 
 import msgpack
 
-from shoal.errors import ProtocolError
+from shoal.errors import ProtocolError, ShoalError
 from shoal.protocol import keys
 from shoal.protocol.codec import decode, decode_act, encode
 from shoal.protocol.conform_checks import (
@@ -39,6 +39,7 @@ from shoal.protocol.conform_checks import (
     ActLog,
     Report,
     SideLog,
+    builtin_sensors,
     hostile_messages,
     synthetic_sensors,
 )
@@ -51,7 +52,14 @@ class MinimalWorld:
 
     def __init__(self, session: Any, sim: str, *, ticks: int = 10, timeout: float = 10.0,
                  tick_timeout: float = 2.0, agent_id: int | None = None, dt: float = 0.01,
-                 sensors: tuple[str, ...] = SENSOR_SUITE, hostile: bool = False) -> None:
+                 sensors: tuple[str, ...] = SENSOR_SUITE, hostile: bool = False,
+                 descriptions: dict[str, Any] | None = None,
+                 suites: dict[str, tuple[str, ...]] | None = None) -> None:
+        """A world for one agent; a scenario's sensors and suites when given.
+
+        ``descriptions``: the sensors by name (default the built-ins); ``suites``: each kind's
+        suite (a scenario's), which then decides the join reply's ``sensors``.
+        """
         import zenoh
 
         self.zenoh = zenoh
@@ -63,6 +71,8 @@ class MinimalWorld:
         self.default_id = agent_id
         self.dt = dt
         self.sensors = tuple(sensors)
+        self.descriptions = builtin_sensors() if descriptions is None else descriptions
+        self.suites = suites
         self.hostile = hostile
         self.report = Report()
         self.joins: queue.Queue[tuple[bytes | None, dict[str, Any] | None, str | None]] = (
@@ -82,12 +92,18 @@ class MinimalWorld:
             problem = None
         except ProtocolError as exc:
             request, problem = None, str(exc)
+        if request is not None and self.suites is not None and request["kind"] not in self.suites:
+            problem = (f"unknown kind {request['kind']!r}; the scenario has "
+                       f"{', '.join(self.suites)}")
+            request = None
         if request is None or self.assigned is not None:
             reason = problem or "the conformance checker serves one agent"
             reply = {"v": VERSION, "ok": False, "error": reason}
         else:
             agent_id = request.get("id", self.default_id if self.default_id is not None else 0)
             self.assigned = agent_id
+            if self.suites is not None:
+                self.sensors = self.suites[request["kind"]]
             reply = {"v": VERSION, "ok": True, "id": agent_id, "kind": request["kind"],
                      "sim": self.sim, "pos": [10.0, 20.0, -15.0], "heading": 0.5, "dt": self.dt,
                      "tick": 0, "mode": "lockstep", "sensors": list(self.sensors),
@@ -153,7 +169,8 @@ class MinimalWorld:
             r.skip_rest("join refused")
             return
         r.ok("join: the request decodes per SPEC (join_request)",
-             f"kind {request['kind']!r}" + (f", id {request['id']}" if "id" in request else ""))
+             f"kind {request['kind']!r}" + (f", id {request['id']}" if "id" in request else "")
+             + f"; the reply lists the sensors {', '.join(self.sensors) or '(none)'}")
         agent_id = self.assigned
         assert agent_id is not None
         if not self._wait_alive(agent_id, True):
@@ -187,7 +204,7 @@ class MinimalWorld:
         try:
             for tick in range(self.ticks):
                 msg = {"v": VERSION, "id": agent_id, "tick": tick, "time": tick * self.dt,
-                       "sensors": synthetic_sensors(self.sensors, tick),
+                       "sensors": synthetic_sensors(self.sensors, tick, self.descriptions),
                        "conformance_extra": "readers ignore unknown keys"}
                 self.latest_sense = msgpack.packb(msg, use_bin_type=True)
                 decode("sense", self.latest_sense)  # the checker's own output must conform
@@ -261,10 +278,18 @@ def run(args: argparse.Namespace) -> int:
         return 2
     sim = options.sim
     sensors = tuple(args.sensors.split(",")) if args.sensors else SENSOR_SUITE
+    descriptions = suites = None
+    if args.scenario:
+        try:
+            descriptions, suites = scenario_sensors(args.scenario)
+        except ShoalError as exc:
+            session.close()
+            print(f"shoal conform: {exc}", file=sys.stderr)
+            return 2
     with session:
         world = MinimalWorld(session, sim, ticks=args.ticks, timeout=args.timeout,
                              tick_timeout=args.tick_timeout, agent_id=args.id, sensors=sensors,
-                             hostile=args.hostile)
+                             hostile=args.hostile, descriptions=descriptions, suites=suites)
         print(f"shoal conform: waiting for an agent to join {keys.join(sim)} "
               f"(timeout {args.timeout} s)", flush=True)
         report = world.run()
@@ -273,6 +298,21 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(report.render())
     return 0 if report.passed else 1
+
+
+def scenario_sensors(name: str) -> tuple[dict[str, Any], dict[str, tuple[str, ...]]]:
+    """A scenario's sensors by name (its own, named by ``use``, too) and each kind's suite."""
+    from shoal.scenarios import load
+    from shoal.world.build import build_kinds
+    from shoal.world.sensors import SensorModel
+
+    scenario = load(name)
+    kinds = build_kinds(scenario)
+    model = SensorModel.from_config(dict(scenario.sensors), kinds,
+                                    where=scenario.where("sensors"))
+    order = model.names
+    suites = {k.name: tuple(n for n in order if n in model.suite(k.name)) for k in kinds}
+    return {s.name: s for s in model.catalog}, suites
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -297,8 +337,13 @@ def _arguments(parser: argparse.ArgumentParser) -> None:
                         help="seconds to wait for each act (default 2)")
     parser.add_argument("--id", type=AGENT_ID, default=None,
                         help="id to assign when the join asks for none (default 0)")
-    parser.add_argument("--sensors", default="",
-                        help=f"comma-separated suite to send (default {','.join(SENSOR_SUITE)})")
+    which = parser.add_mutually_exclusive_group()
+    which.add_argument("--sensors", default="",
+                       help=f"comma-separated suite to send (default {','.join(SENSOR_SUITE)})")
+    which.add_argument("--scenario", default=None, metavar="SCENARIO",
+                       help="answer the join with the asked kind's suite in this scenario (a "
+                            "file or a packaged name) and send its sensors, those it names "
+                            "with use = \"module:attr\" too")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
     parser.add_argument("--hostile", action="store_true",
                         help="also put forged and malformed messages the agent must drop "

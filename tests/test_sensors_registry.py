@@ -10,11 +10,20 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from shoal.errors import ScenarioError
 from shoal.protocol.schema import SENSOR_FIELDS
-from shoal.world.sensors import DEFAULT_NOISE, REGISTRY, SENSOR_NAMES, SensorModel, builtin
+from shoal.world.sensors import (
+    DEFAULT_NOISE,
+    REGISTRY,
+    SENSOR_NAMES,
+    SenseKey,
+    Sensor,
+    SensorModel,
+    builtin,
+)
 from shoal.world.sensors.keys_gen import main as keys_gen
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -78,3 +87,51 @@ def test_a_table_for_no_sensor_says_how_to_add_one():
         SensorModel.from_config({"turbidity": {"sigma": 1.0}}, [], where=WHERE)
     assert err.value.where == f"{WHERE}.turbidity"
     assert "use = \"module:attr\"" in err.value.problem
+
+
+def _zeros(model, state, rng):
+    return {"pressure": np.zeros(model.num_agents)}
+
+
+CLASH = Sensor("depth", (SenseKey("pressure", "float|nil"),), _zeros)
+LISTS = Sensor("sightings", (SenseKey("seen", "[int] (≤ 4096)"),), _zeros)
+
+
+def _returns(value):
+    def compute(model, state, rng):
+        return {"murk": value(model.num_agents)}
+    return compute
+
+
+FLAT = Sensor("murk", (SenseKey("murk", "float|nil"),), _returns(lambda n: np.zeros((n, 2))))
+INF = Sensor("murk", (SenseKey("murk", "float|nil"),), _returns(lambda n: np.full(n, np.inf)))
+WRONG = Sensor("murk", (SenseKey("murk", "float|nil"),), _zeros)
+
+
+@pytest.mark.parametrize(("attr", "problem"), [
+    ("CLASH", "writes the key 'pressure', which the sensor 'pressure' writes"),
+    ("LISTS", "one reading per agent"),
+])
+def test_a_scenarios_sensor_writes_new_keys_of_one_reading_per_agent(attr, problem):
+    name = {"CLASH": "depth", "LISTS": "sightings"}[attr]
+    with pytest.raises(ScenarioError) as err:
+        SensorModel.from_config({name: {"use": f"test_sensors_registry:{attr}"}}, [],
+                                where=WHERE)
+    assert err.value.where == f"{WHERE}.{name}.use"
+    assert problem in err.value.problem
+
+
+@pytest.mark.parametrize(("attr", "problem"), [
+    ("FLAT", "must be a float array of shape (2,)"),
+    ("INF", "infinite value"),
+    ("WRONG", "returned ['pressure']; its description declares ['murk']"),
+])
+def test_what_a_scenarios_sensor_computes_is_checked(attr, problem):
+    from test_sensors_world import make_world
+
+    from shoal.world.sensors import compute_sensors
+
+    model, state = make_world([[10.0, 10.0, -10.0]] * 2, kinds={"auv": {"sensors": ["murk"]}},
+                              sensors={"murk": {"use": f"test_sensors_registry:{attr}"}})
+    with pytest.raises(ValueError, match=re.escape(problem)):
+        compute_sensors(model, state, np.random.default_rng(0))

@@ -1,8 +1,9 @@
 """Sense messages packed from the arrays are the reference encoder's bytes, exactly.
 
-The reference is ``protocol.encode_sense(id, tick, time, readings.for_agent(id))`` (the per-agent
-dict through ``msgpack.packb``); worlds of every sensor, noise and dropouts on, several emitters
-and kinds (one with no sensors at all), dead agents and odd id orders.
+The reference is the protocol's generic codec, ``protocol.encode("sense", ...)`` of
+``readings.for_agent(id)`` (the per-agent dict, validated and packed); worlds of every sensor,
+noise and dropouts on, several emitters and kinds (one with no sensors at all), dead agents, odd
+id orders and a sensor from outside the package.
 """
 
 from __future__ import annotations
@@ -12,9 +13,9 @@ import numpy as np
 import pytest
 from test_sensors_world import ALL, make_world
 
-from shoal.protocol import encode_sense
+from shoal.protocol import encode
+from shoal.world.runtime.sense_writer import sense_messages
 from shoal.world.sensors import compute_sensors
-from shoal.world.sensors.wire import sense_messages
 
 KINDS = {
     "explorer": {"sensors": list(ALL)},
@@ -27,8 +28,8 @@ DROPOUTS = {name: {"dropout": 0.3} for name in ("pressure", "temperature", "comp
 
 
 def reference(readings, ids, tick, time):
-    return [encode_sense(i, tick, time, r) for i, r in zip(ids, readings.encode_all(ids),
-                                                            strict=True)]
+    return [encode("sense", {"id": i, "tick": tick, "time": time, "sensors": r})
+            for i, r in zip(ids, readings.encode_all(ids), strict=True)]
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -75,3 +76,22 @@ def test_no_agents_and_unsupported_values_fall_back():
     odd = type(readings)(readings.tick, readings.time, readings.agent_kind,
                          readings.kind_suites, readings.computed, fields, readings.signal)
     assert sense_messages(odd, [1, 0], 1, 0.01) == reference(odd, [1, 0], 1, 0.01)
+
+
+def test_a_sensor_from_outside_the_package_is_packed_like_the_reference():
+    rng = np.random.default_rng(7)
+    n = 12
+    pos = np.column_stack([rng.uniform(100, 140, n), rng.uniform(100, 140, n),
+                           rng.uniform(-48, -0.5, n)])
+    kinds = {"auv": {"sensors": ["pressure", "turbidity", "signal"]},
+             "node": {"sensors": ["turbidity"]}}
+    sensors = {"turbidity": {"use": "turbidity_sensor:SENSOR", "dropout": 0.2}}
+    model, state = make_world(pos, kinds=kinds, agent_kinds=["auv"] * 8 + ["node"] * 4,
+                              noise=True, sensors=sensors, agent_emitting=rng.random(n) < 0.3)
+    readings = compute_sensors(model, state, rng)
+    ids = rng.permutation(n).tolist()
+    packed = sense_messages(readings, ids, 9, 0.09)
+    assert packed == reference(readings, ids, 9, 0.09)
+    first = msgpack.unpackb(packed[ids.index(0)])["sensors"]
+    assert list(first) == ["pressure", "turbidity", "signal_id", "signal_dir",
+                           "signal_strength"]

@@ -14,7 +14,7 @@ message is written by the world's runtime. Reading keys, units and frames: docs/
 from shoal.world.sensors.compute import carried_sensors, compute_sensors, kind_suites, warm_up
 from shoal.world.sensors.config import SensorModel, default_noise
 from shoal.world.sensors.frames import body_to_world, compass_bearing_deg, world_to_body
-from shoal.world.sensors.noise import NoiseSpec
+from shoal.world.sensors.noise import NoiseSpec, read_bool, read_float
 from shoal.world.sensors.readings import SensorReadings
 from shoal.world.sensors.registry import REGISTRY, SENSOR_NAMES, builtin, reading_keys
 from shoal.world.sensors.sensor import SenseKey, Sensor
@@ -43,6 +43,8 @@ __all__ = [
     "compass_bearing_deg",
     "compute_sensors",
     "kind_suites",
+    "read_bool",
+    "read_float",
     "warm_up",
     "world_to_body",
 ]

@@ -41,9 +41,8 @@ def compute_sensors(model: Any, state: Any, rng: np.random.Generator) -> SensorR
         if sensor.detections:
             signal_fields = values
         else:
-            if values.keys() != plan.keys[sensor.name]:
-                raise ValueError(f"sensor {sensor.name!r} returned the keys {sorted(values)}, "
-                                 f"its description declares {sorted(plan.keys[sensor.name])}")
+            if sensor.name in plan.foreign:
+                _check(sensor, values, model.num_agents)
             fields.update(values)
     return SensorReadings(
         tick=int(state.tick),
@@ -55,6 +54,33 @@ def compute_sensors(model: Any, state: Any, rng: np.random.Generator) -> SensorR
         signal=signal_fields,
         layout=plan.layout,
     )
+
+
+def _check(sensor: Any, values: Any, n: int) -> None:
+    """A scenario's own sensor returned its declared keys as arrays of their wire types.
+
+    Over the N agents, finite or NaN (a lost reading): what the sense writer can put on the
+    wire without a check of its own.
+    """
+    from shoal.world.sensors.sensor import ROW_TYPES
+
+    where = f"sensor {sensor.name!r}"
+    keys = {k.name: k.wire for k in sensor.keys}
+    if not isinstance(values, dict) or values.keys() != keys.keys():
+        got = sorted(values) if isinstance(values, dict) else type(values).__name__
+        raise ValueError(f"{where} returned {got}; its description declares {sorted(keys)}")
+    for key, array in values.items():
+        kind, tail = ROW_TYPES[keys[key]]
+        ok = (isinstance(array, np.ndarray) and array.dtype.kind == kind
+              and array.shape[:1] == (n,) and len(array.shape) == 1 + len(tail)
+              and all(t is None or t == d for t, d in zip(tail, array.shape[1:], strict=True)))
+        if not ok:
+            raise ValueError(f"{where}: {key!r} ({keys[key]}) must be a "
+                             f"{'bool' if kind == 'b' else 'float'} array of shape "
+                             f"{(n, *tail)}, got {getattr(array, 'dtype', type(array).__name__)}"
+                             f" {getattr(array, 'shape', '')}")
+        if kind == "f" and np.isinf(array).any():
+            raise ValueError(f"{where}: {key!r} holds an infinite value (NaN is a lost reading)")
 
 
 _WARM: set[str] = set()

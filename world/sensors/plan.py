@@ -42,6 +42,8 @@ class SensorPlan:
     """Per sensor (not the signal): the keys its computation returns."""
     layout: tuple[tuple[str, tuple[str, ...]], ...] = ()
     """Per sensor, in computing order: its keys in an agent's reading."""
+    foreign: frozenset[str] = frozenset()
+    """The sensors a scenario named with ``use``: their arrays are checked every tick."""
 
     def carriers(self, name: str, alive: NDArray[np.bool_]) -> NDArray[np.bool_]:
         """``(N,)`` the alive agents whose kind carries ``name`` (do not modify the result)."""
@@ -83,8 +85,11 @@ def build_plan(sensors: Any, bodies: Any) -> SensorPlan:
     catalog = tuple(sensors.catalog)
     keys = {s.name: frozenset(s.key_names) for s in catalog if not s.detections}
     layout = tuple((s.name, s.key_names) for s in catalog)
+    from shoal.world.sensors.registry import builtin
+
+    foreign = frozenset(s.name for s in catalog if s not in builtin())
     return SensorPlan(bodies, suites, carried, masks, rows, order, radius, radius_max, beams,
-                      catalog, keys, layout)
+                      catalog, keys, layout, foreign)
 
 
 def plan_for(sensors: Any, bodies: Any) -> SensorPlan:

@@ -20,7 +20,7 @@ from functools import cache
 from typing import Any
 
 from shoal.errors import ScenarioError
-from shoal.world.sensors.sensor import Sensor
+from shoal.world.sensors.sensor import ROW_TYPES, Sensor
 
 REGISTRY: dict[str, str] = {
     "chemical": "shoal.world.sensors.chemical:SENSOR",
@@ -84,19 +84,37 @@ def catalog(table: Mapping[str, Any], *, where: str) -> tuple[Sensor, ...]:
             if name in REGISTRY:
                 raise ScenarioError(here, f"{name!r} is a built-in sensor; give your sensor "
                                     "its own name")
-            found.append(resolve(name, sub["use"], where=here))
+            found.append(_checked(resolve(name, sub["use"], where=here), found, here))
     return tuple(found)
 
 
-def uses(table: Mapping[str, Any]) -> dict[str, str]:
-    """Every sensor a ``[sensors]`` table may name, as ``name -> "module:attr"`` (no import).
+def _checked(sensor: Sensor, before: list[Sensor], where: str) -> Sensor:
+    """``sensor``, if its keys are new and each one reading per agent (SPEC §4.3)."""
+    taken = {key: s.name for s in before for key in s.key_names}
+    for key in sensor.keys:
+        if key.name in taken:
+            raise ScenarioError(where, f"sensor {sensor.name!r} writes the key {key.name!r}, "
+                                f"which the sensor {taken[key.name]!r} writes")
+        if key.wire not in ROW_TYPES or sensor.detections:
+            raise ScenarioError(where, f"sensor {sensor.name!r}: key {key.name!r} has the "
+                                f"type {key.wire!r}; a scenario's sensor writes one reading "
+                                f"per agent: {', '.join(ROW_TYPES)}")
+    return sensor
 
-    The built-ins' entries, then each ``use`` of the table: what a run log records.
+
+def uses(table: Mapping[str, Any], carried: Any = None) -> dict[str, str]:
+    """The sensors of a ``[sensors]`` table as ``name -> "module:attr"``, importing nothing.
+
+    The built-ins' entries, then each ``use`` of the table; with ``carried`` (names), only
+    those: what a run log records of a run's sensors.
     """
     out = dict(REGISTRY)
     for name, sub in table.items():
         if isinstance(sub, Mapping) and isinstance(sub.get("use"), str):
             out[name] = sub["use"]
+    if carried is not None:
+        wanted = set(carried)
+        out = {name: spec for name, spec in out.items() if name in wanted}
     return out
 
 

@@ -110,6 +110,13 @@ class Sensor:
         return {k.name: NEUTRAL[k.wire] for k in self.keys}
 
 
+ROW_TYPES: dict[str, tuple[str, tuple[int | None, ...]]] = {
+    "float|nil": ("f", ()), "[float; 3]|nil": ("f", (3,)), "bool|nil": ("b", ()),
+    "[float] (≤ 1024)": ("f", (None,)),
+}
+"""The wire types of one reading per agent, with the array kind and trailing shape they come
+from (``None``: any length up to 1024). A scenario's own sensor uses these."""
+
 NEUTRAL: dict[str, Any] = {
     "float|nil": 1.0, "[float; 3]|nil": [0.0, 0.0, 0.0], "bool|nil": False,
     "[float] (≤ 1024)": [1.0], "[int] (≤ 4096)": [], "[[float; 3]]": [], "[float]": [],
