@@ -23,7 +23,6 @@ KNOWN: list[tuple[str, str | None]] = [
     # (module, function; None: the module itself)
     ("shoal.world.contaminants", "step_particles"),
     ("shoal.world.sensors.nearby", "_nearest"),
-    ("shoal.world.sensors.warmup", "warm_up"),
 ]
 
 
