@@ -68,6 +68,11 @@ class BodyModel:
         return 1.0 / self.agent_mass
 
     @cached_property
+    def agent_contact_inv_mass(self) -> np.ndarray:
+        """``1 / m`` ``(N,)`` for contacts: 0 for nodes held in place (they do not give way)."""
+        return np.where(self.agent_held, 0.0, 1.0 / self.agent_mass)
+
+    @cached_property
     def agent_volume_per_mass(self) -> np.ndarray:
         """``V / m`` ``(N,)`` m³/kg (buoyancy per unit weight is ``rho V / m``)."""
         return self.agent_volume / self.agent_mass
@@ -165,7 +170,9 @@ class BodyState:
     (collisions included). ``agent_impact`` / ``agent_impact_normal`` record a terrain impact in
     the last step and the struck triangle's upward unit normal (zeros otherwise).
     ``agent_anchor`` is the mooring point of tethered nodes (unused for other kinds).
-    ``agent_power`` is the electrical power drawn in the last step (W).
+    ``agent_power`` is the electrical power drawn in the last step (W). ``agent_contact`` is
+    the agent each body struck in the last step (-1: none); such a contact also sets
+    ``agent_impact`` and the contact's normal.
     """
 
     agent_pos: np.ndarray  # (N, 3) m
@@ -181,6 +188,7 @@ class BodyState:
     agent_docked: np.ndarray  # (N,) int: node a vehicle transferred energy to, or -1
     agent_anchor: np.ndarray  # (N, 3) m
     agent_power: np.ndarray  # (N,) W
+    agent_contact: np.ndarray  # (N,) int: the agent struck in the last step, or -1
 
 
 def initial_bodies(
@@ -228,4 +236,5 @@ def initial_bodies(
         agent_docked=np.full(n, -1, dtype=np.int64),
         agent_anchor=np.array(anchor, dtype=np.float64).reshape(n, 3),
         agent_power=np.zeros(n),
+        agent_contact=np.full(n, -1, dtype=np.int64),
     )

@@ -37,6 +37,7 @@ class Features:
     """Switches for whole features; turning one off skips its cost in every step."""
 
     collision: bool = True
+    contacts: bool = True
     currents: bool = True
     contaminants: bool = True
     slick: bool = True

@@ -14,6 +14,8 @@ Phases, always in this order (as in ARGoS: act, then physics, then the rest of t
 3. **collision** — the sweep from ``x_n`` with ``v_{n+1}`` against the seabed: time of impact,
    reflection, rest of the step, safety projection (``features.collision``); without it,
    ``x_{n+1} = x_n + dt v_{n+1}``. Moored nodes are pulled back within their line.
+   Then agent–agent **contacts** (``features.contacts``): bodies that meet during the step
+   bounce off each other with the same restitution (:mod:`shoal.world.physics.contacts`).
 4. **surface** — ``z <= -radius`` (``features.surface``), and the world's horizontal edges.
 5. **battery** — drain from thrust power, hotel load and the emitter.
 6. **contaminants** — droplets released, moved and surfaced (``features.contaminants``), then
@@ -35,6 +37,7 @@ import numpy as np
 
 from shoal.world.bodies import BodyState
 from shoal.world.physics import bounds, energy
+from shoal.world.physics.contacts import collide_agents
 from shoal.world.physics.dynamics import Motion, advance
 
 if TYPE_CHECKING:
@@ -74,6 +77,7 @@ def step(model: Model, state: State, actions: Actions, rng: np.random.Generator)
     intent = act(model, s, actions, dt)
     motion = dynamics(model, state, intent, dt)
     swept = collide(model, s, motion.vel, dt)
+    contact = touch(model, s, swept, dt)
     surface_and_edges(model, s, swept)
     battery, power = drain_battery(model.bodies, s, intent, motion, dt)
     bodies = BodyState(
@@ -90,6 +94,7 @@ def step(model: Model, state: State, actions: Actions, rng: np.random.Generator)
         agent_docked=intent.docked,
         agent_anchor=s.agent_anchor,
         agent_power=power,
+        agent_contact=contact,
     )
     particles, slick = contaminants(model, state, rng)
     return replace(
@@ -178,6 +183,23 @@ def collide(model: Model, s: BodyState, vel: np.ndarray, dt: float) -> Swept:
         if pulled is not None:
             moved.append(pulled)
     return Swept(pos, vel, impact, impact_normal, moved)
+
+
+def touch(model: Model, s: BodyState, swept: Swept, dt: float) -> np.ndarray:
+    """Phase 3, second part: agent–agent contacts, in place; the agent each one struck."""
+    b = model.bodies
+    if not model.features.contacts or b.num_agents < 2:
+        none = s.agent_contact.max(initial=-1) < 0
+        return s.agent_contact if none else np.full(b.num_agents, -1, dtype=np.int64)
+    restitution = model.collision.restitution if model.collision is not None else 1.0
+    contact, normal, count = collide_agents(s.agent_pos, swept.pos, swept.vel, b.agent_radius,
+                                            b.agent_contact_inv_mass, restitution, dt)
+    if count:
+        hit = np.flatnonzero(contact >= 0)
+        swept.impact[hit] = True
+        swept.impact_normal[hit] = normal[hit]
+        swept.moved.append(hit)
+    return contact
 
 
 def surface_and_edges(model: Model, s: BodyState, swept: Swept) -> None:

@@ -166,3 +166,6 @@ def warm_up() -> None:
                        9.81, 0.01, np.empty((1, 3)), np.empty(1), np.empty(1), power)
     wall_bodies(np.zeros((1, 3)), np.zeros((1, 3)), one, 0.0, 0.0, 1.0, 1.0,
                 np.zeros(1, dtype=np.bool_))
+    from shoal.world.physics import contacts  # the step's next kernel, warmed with this one
+
+    contacts.warm_up()

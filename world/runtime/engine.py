@@ -162,7 +162,8 @@ class ModelEngine:
         hit = np.flatnonzero(np.asarray(b.agent_impact) & np.asarray(b.agent_alive))
         events = [
             {"type": "collision", "id": int(i),
-             "normal": [float(x) for x in b.agent_impact_normal[i]]}
+             "normal": [float(x) for x in b.agent_impact_normal[i]],
+             "with": int(b.agent_contact[i])}
             for i in hit
         ]
         docked = np.asarray(b.agent_docked)
