@@ -2,7 +2,9 @@
 
 :func:`join_all` sends every agent's ``join_request`` at once and retries every
 :data:`JOIN_RETRY` seconds (a get with no queryable returns at once) until each has a reply or
-the timeout passes. Any peer may answer a query, so a reply is believed only if it decodes and
+the timeout passes. Each get waits for its reply until then (:data:`JOIN_QUERY_TIMEOUT` at
+least): a world answering 1000 joins on a loaded machine takes seconds, and a retry of a join
+the world did take would find its own slot taken. Any peer may answer a query, so a reply is believed only if it decodes and
 names the slot, kind and simulation asked for (:func:`check_join_reply`); any other is dropped
 and counted, and the world's own answer waited for. A refusal by the world is an
 :class:`~shoal.agents.slot.AgentError` naming the agent and the world's reason.
@@ -22,6 +24,7 @@ from shoal.errors import ShoalError
 from shoal.protocol import decode, encode, keys
 
 JOIN_RETRY = 0.2
+JOIN_QUERY_TIMEOUT = 2.0
 
 
 def join_all(session: zenoh.Session, sim: str, specs: Sequence[AgentSpec], *, timeout: float,
@@ -34,12 +37,13 @@ def join_all(session: zenoh.Session, sim: str, specs: Sequence[AgentSpec], *, ti
     deadline = wallclock.monotonic() + timeout
     while pending:
         handlers = {}
+        wait = max(JOIN_QUERY_TIMEOUT, deadline - wallclock.monotonic())
         for index, spec in pending.items():
             request: dict[str, Any] = {"v": 1, "kind": spec.kind, "lang": "python"}
             if spec.id is not None:
                 request["id"] = spec.id
             handlers[index] = session.get(key, payload=encode("join_request", request),
-                                          timeout=2.0)
+                                          timeout=wait)
         for index, handler in handlers.items():
             reply = _first_reply(handler, specs[index], sim, drop)
             if reply is not None:

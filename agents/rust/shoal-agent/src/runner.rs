@@ -5,7 +5,10 @@
 //! its own `alive/<id>` token. The steps, as the Python SDK (`agents/python/runner.py`):
 //!
 //! 1. join: `get world/join {v, kind, id?, lang: "rust"}` for every agent at once, retried every
-//!    0.2 s until a reply arrives or `join_timeout` passes; a refusal stops with its reason;
+//!    0.2 s until a reply arrives or `join_timeout` passes; a refusal stops with its reason.
+//!    Each get waits for its reply until then ([`JOIN_QUERY_TIMEOUT`] at least): a world
+//!    answering 1000 joins on a loaded machine takes seconds, and a retry of a join the world
+//!    did take would find its own slot taken;
 //! 2. declare the `act/<id>` publishers (BLOCK; DROP in realtime), subscribe to the agents'
 //!    senses, errors and delivered frames — per agent for one agent, else one `sense/*`,
 //!    `error/*` and `rx/*` subscription for the whole host (every declared subscription costs
@@ -53,6 +56,8 @@ use crate::watch::WorldWatch;
 
 pub const ENCODING: &str = "application/msgpack";
 pub const JOIN_RETRY: Duration = Duration::from_millis(200);
+/// The shortest wait of one join query for its reply (a get with no world returns at once).
+pub const JOIN_QUERY_TIMEOUT: Duration = Duration::from_secs(2);
 /// Wall time without any sense after which a host that never saw the world's token asks
 /// `world/ctl` whether the world is gone.
 pub const IDLE_CHECK: Duration = Duration::from_secs(2);
@@ -247,6 +252,7 @@ impl Host {
         let mut replies: Vec<Option<JoinReply>> = vec![None; specs.len()];
         loop {
             let mut handlers = Vec::new();
+            let wait = deadline.saturating_duration_since(Instant::now()).max(JOIN_QUERY_TIMEOUT);
             for (i, spec) in specs.iter().enumerate().filter(|(i, _)| replies[*i].is_none()) {
                 let request = JoinRequest { v: 1, kind: spec.kind.clone(), id: spec.id, lang: Some("rust".into()) };
                 let handler = self
@@ -254,7 +260,7 @@ impl Host {
                     .get(&key)
                     .payload(encode(&request))
                     .encoding(Encoding::from(ENCODING))
-                    .timeout(Duration::from_secs(2))
+                    .timeout(wait)
                     .wait()
                     .map_err(zerr("join query"))?;
                 handlers.push((i, handler));
