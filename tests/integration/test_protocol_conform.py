@@ -97,7 +97,11 @@ def free_port():
         return s.getsockname()[1]
 
 
-def run_pair(tmp_path, defect, ticks=8, agent_argv=None, hostile=False):
+def run_pair(tmp_path, defect, ticks=8, agent_argv=None, hostile=False, agent_log=None):
+    """Run ``shoal conform`` against an agent; the checker's exit code and output.
+
+    ``agent_log``, a list, gets the agent's own stdout and stderr appended.
+    """
     script = tmp_path / "agent.py"
     script.write_text(AGENT)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
@@ -116,7 +120,9 @@ def run_pair(tmp_path, defect, ticks=8, agent_argv=None, hostile=False):
         out, err = checker.communicate(timeout=90)
     finally:
         agent.kill()
-        agent.wait()
+        agent_out, agent_err = agent.communicate()
+        if agent_log is not None:
+            agent_log.append(agent_out + agent_err)
         if checker.poll() is None:
             checker.kill()
     return checker.returncode, out + err

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import re
 import subprocess
+import sys
 import time
 
 import pytest
@@ -75,6 +76,23 @@ def test_the_rust_agents_conform_against_hostile_peers(tmp_path, binary):
     assert "PASS  error/<id>: the agent keeps acting after an error message" in out
     assert "PASS  hostile: forged and malformed messages are dropped" in out
     assert "FAIL" not in out
+
+
+@pytest.mark.parametrize("language", ["rust", "python"])
+def test_an_error_message_is_reported_once_by_the_agent(tmp_path, language):
+    """The checker puts one ``error/<id>``; the agent prints its reason once (the Rust SDK's
+    default ``on_error`` printed it a second time)."""
+    argv = ([str(rust_binary("shoal-supporter"))] if language == "rust"
+            else [sys.executable, "-m", "shoal.cli", "agent", "supporter"])
+    log: list[str] = []
+    code, out = run_pair(tmp_path, "none", ticks=6, agent_argv=[
+        *argv, "--sim", "conformtest", "--connect", "ENDPOINT"], agent_log=log)
+    assert code == 0, out
+    assert "PASS  error/<id>: the agent keeps acting after an error message" in out
+    reported = [line for line in log[0].splitlines()
+                if "the world rejected a message: conformance check" in line]
+    assert reported == ["agent 0: the world rejected a message: conformance check: agents must "
+                        "survive error messages"], log[0]
 
 
 def test_the_rust_host_conforms_with_shared_subscriptions_against_hostile_peers(tmp_path):

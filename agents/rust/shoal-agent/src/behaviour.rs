@@ -193,9 +193,10 @@ pub trait Behaviour: Send {
     fn on_rx(&mut self, _rx: &Rx) {}
 
     /// The world or the router rejected one of this agent's messages (SPEC §4.10).
-    fn on_error(&mut self, error: &ErrorMsg) {
-        eprintln!("agent {}: the world rejected a message: {}", error.id, error.reason);
-    }
+    ///
+    /// The runner has already printed the first few reasons (and counts them all), so the
+    /// default does nothing: printing here too showed every error twice.
+    fn on_error(&mut self, _error: &ErrorMsg) {}
 }
 
 /// Typed access to behaviour parameters, with errors naming the parameter (`params.range`).
