@@ -19,9 +19,10 @@ whole run moves by 20 % or more from pauses of the machine itself.
 
 Rust-hosted rows (``bench/cycle_rust.py``) run the same scenarios with the agents in
 ``shoal-host`` processes (the Rust SDK, ``make rust``; ``--no-rust`` to skip them); both rows are
-then compared by the world's own mean cycle rate, with the world's split of the cycle and the
-Rust hosts' own CPU time per cycle. Above a load average of 1.5 the target verdicts are marked
-``?``: a loaded run shows ratios, not targets.
+then compared by the world's own mean cycle rate, with the world's split of the cycle, the Rust
+hosts' own CPU time per cycle and the world's (its main thread, which runs every section of the
+cycle, apart: what bounds the rate once the hosts are fast). Above a load average of 1.5 the
+target verdicts are marked ``?``: a loaded run shows ratios, not targets.
 
 Targets (2-core machine): default >= 1000 cycles/s; N = 1000 >= 20 cycles/s (Python host),
 >= 60 cycles/s and >= 1.8x the Python host (Rust host).
@@ -321,7 +322,9 @@ def rust_row(path: Path, n: int, ticks: int, repeat: int, label: str) -> dict:
     for k in range(repeat):
         r = run_rust_cycle(path, [("explorer", 0, 1), ("supporter", 1, n - 1)], ticks)
         print(f"  N={label:>7} Rust host run {k + 1}/{repeat}: {r['world_cycles']:8.1f} "
-              f"cycles/s (world: {split_text(r['split'])})", flush=True)
+              f"cycles/s (host CPU {r['host_cpu_ms']:.2f} ms, world main thread "
+              f"{r['world_main_ms']:.2f} ms per cycle; world: {split_text(r['split'])})",
+              flush=True)
         runs.append(r)
     runs.sort(key=lambda r: r["world_cycles"])
     row = dict(runs[len(runs) // 2], label=label)
@@ -332,8 +335,8 @@ def rust_row(path: Path, n: int, ticks: int, repeat: int, label: str) -> dict:
 def print_rust(rows: list[dict], rust_rows: list[dict], loaded: bool) -> None:
     """Python- and Rust-hosted rows side by side, by the world's own mean cycle rate."""
     print(f"\n{'N':>8} {'Python host':>12} {'Rust host':>10} {'runs':>13} {'Rust/Python':>12} "
-          f"{'target':>17} {'host CPU':>9}  where a Rust-hosted cycle goes (world sections, ms "
-          "per cycle)")
+          f"{'target':>17} {'host CPU':>9} {'world CPU':>14}  where a Rust-hosted cycle goes "
+          "(world sections, ms per cycle)")
     for py, rs in zip(rows, rust_rows, strict=True):
         ratio = rs["world_cycles"] / max(py["world_cycles"], 1e-9)
         tgt = ""
@@ -342,13 +345,17 @@ def print_rust(rows: list[dict], rust_rows: list[dict], loaded: bool) -> None:
             tgt = f">=60, >=1.8x {_verdict(ok, loaded)}"
         spread = f"{rs['low']:.0f}-{rs['high']:.0f}"
         print(f"{py['label']:>8} {py['world_cycles']:12.1f} {rs['world_cycles']:10.1f} "
-              f"{spread:>13} {ratio:11.2f}x {tgt:>17} {rs['host_cpu_ms']:6.2f} ms  "
+              f"{spread:>13} {ratio:11.2f}x {tgt:>17} {rs['host_cpu_ms']:6.2f} ms "
+              f"{rs['world_main_ms']:6.2f}+{rs['world_other_ms']:.2f} ms  "
               f"{split_text(rs['split'])}")
     print("Python host / Rust host: the world's mean lockstep cycles/s with the agents in one "
           "Python AgentHost / in shoal-host processes (median run); host CPU: the shoal-host "
-          "processes' own CPU time per cycle after their joins, the part of wait_acts that was "
-          "the host working; sections as the world reports them in its stop line (wait_acts "
-          "includes the world handling the acts as they arrive).")
+          "processes' own CPU time per cycle from their joins to the world's last cycle, the "
+          "part of wait_acts that was the host working; world CPU: the world's main thread "
+          "(the cycle's serial path: 1000 / this is the most cycles/s any host can get) + its "
+          "other threads (Zenoh's I/O), on the same two cores as the hosts; sections as the "
+          "world reports them in its stop line (wait_acts includes the world handling the acts "
+          "as they arrive).")
 
 
 if __name__ == "__main__":

@@ -4,9 +4,11 @@ One ``shoal-host`` process per agent group (the Explorer, then the N-1 Supporter
 Rust SDK's behaviours; the figures come from the world process itself, the same measure for
 the Python-hosted row beside it: its mean lockstep cycle rate and its per-section wall time per
 cycle (world sensors and physics, sense puts, waiting for the acts, ...), so a row says where
-the cycle goes, and the hosts' own CPU time per cycle (``os.wait4`` less what the joins took),
-so it says how much of the wait for acts was the host working. Needs the release build
-(``make rust``).
+the cycle goes. Beside them, CPU time per cycle from ``/proc`` between the last join and the
+world's last cycle: the hosts' (how much of the wait for acts was the hosts working), the
+world's main thread (every section of the cycle runs on it, so its CPU per cycle bounds the rate
+however fast the hosts are) and the world's other threads (Zenoh's I/O, which shares the two
+cores with both). Needs the release build (``make rust``).
 """
 
 from __future__ import annotations
@@ -53,7 +55,10 @@ def split_text(split: dict[str, float]) -> str:
 def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int) -> dict:
     """One lockstep run of ``path`` with every group in its own ``shoal-host`` process.
 
-    ``groups`` holds ``(kind, first id, count)``. Returns the world's rate and split.
+    ``groups`` holds ``(kind, first id, count)``. Returns the world's rate and split, and the
+    CPU per cycle of the hosts and of the world (its main thread apart: the cycle's serial
+    path), each from the last join to the world's last cycle, so neither the joins nor the
+    hosts' shutdown count.
     """
     host = rust.binary(rust.HOST)
     endpoint = f"tcp/127.0.0.1:{net.free_port()}"
@@ -63,30 +68,90 @@ def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int) -
         [PY, "-m", "shoal.cli", "world", str(path), "--sim", sim, "--listen", endpoint,
          "--ticks", str(ticks), "--join-timeout", "120"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out, err = _Collect(world.stdout), _Collect(world.stderr)
     hosts = [subprocess.Popen(
         [str(host), kind, "--id", str(first), "--count", str(count), "--eval-interval", "0",
          "--join-timeout", "120", "--connect", endpoint, "--sim", sim],
         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
         for kind, first, count in groups]
     joined = [_JoinWatch(proc) for proc in hosts]
-    cpu = 0.0
     try:
-        out, err = world.communicate(timeout=600)
+        start, end = _cpu_while_running(world, hosts, joined, timeout=600.0)
     finally:
-        for proc, watch in zip(hosts, joined, strict=True):
-            cpu += _reap(proc, 20.0) - watch.cpu_at_join
-    rate, split = world_figures(out)
-    if not rate:
-        raise SystemExit(f"bench/cycle.py: Rust N={n}: no complete run\n{out}\n{err}")
-    return {"n": n, "world_cycles": rate, "split": split, "host_cpu_ms": 1e3 * cpu / ticks}
+        for proc in hosts:
+            _reap(proc, 20.0)
+    world.wait()
+    rate, split = world_figures(out.text())
+    if not rate or start is None or end is None:
+        raise SystemExit(f"bench/cycle.py: Rust N={n}: no complete run\n{out.text()}\n{err.text()}")
+    per_cycle = {k: 1e3 * (end[k] - start[k]) / ticks for k in end}
+    return {"n": n, "world_cycles": rate, "split": split, "host_cpu_ms": per_cycle["hosts"],
+            "world_main_ms": per_cycle["world main"], "world_other_ms": per_cycle["world other"]}
+
+
+def _cpu_while_running(world: subprocess.Popen, hosts: list[subprocess.Popen],
+                       joined: list[_JoinWatch], timeout: float):
+    """CPU seconds (hosts, world main thread, world's other threads) at the last join and at
+    the world's last poll before it exits (None where it never got there).
+
+    A thread is counted at the last value it was seen with, so a Zenoh thread that ends as the
+    world closes keeps what it spent.
+    """
+    deadline = time.monotonic() + timeout
+    start = None
+    seen: dict[int, float] = {}
+    hosts_cpu = 0.0
+    while world.poll() is None and time.monotonic() < deadline:
+        try:
+            threads = _thread_cpu(world.pid)
+            hosts_now = sum(_cpu_seconds(proc.pid) for proc in hosts)
+        except OSError:
+            break  # the world is exiting
+        if start is None and all(watch.cpu_at_join for watch in joined):
+            start = _split(world.pid, threads, hosts_now)
+            seen = dict(threads)
+        elif start is not None:
+            seen.update(threads)
+            hosts_cpu = hosts_now
+        time.sleep(0.02)
+    if world.poll() is None:
+        world.kill()
+    end = _split(world.pid, seen, hosts_cpu) if start is not None and hosts_cpu else None
+    return start, end
+
+
+def _split(world_pid: int, threads: dict[int, float], hosts: float) -> dict[str, float]:
+    others = sum(cpu for tid, cpu in threads.items() if tid != world_pid)
+    return {"hosts": hosts, "world main": threads.get(world_pid, 0.0), "world other": others}
+
+
+def _thread_cpu(pid: int) -> dict[int, float]:
+    """User + system CPU seconds of each thread of a running process (Linux /proc)."""
+    result = {}
+    for task in os.listdir(f"/proc/{pid}/task"):
+        try:
+            fields = Path(f"/proc/{pid}/task/{task}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue  # a thread that just ended
+        result[int(task)] = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return result
+
+
+class _Collect:
+    """Reads a pipe to its end on a thread (the world's output, kept for its stop lines)."""
+
+    def __init__(self, pipe) -> None:
+        self._lines: list[str] = []
+        self._thread = threading.Thread(target=lambda: self._lines.extend(pipe), daemon=True)
+        self._thread.start()
+
+    def text(self) -> str:
+        self._thread.join(10.0)
+        return "".join(self._lines)
 
 
 class _JoinWatch:
-    """Reads a host's stdout; notes its CPU seconds when it prints that its agents joined.
-
-    The joins (one query per agent) are start-up, not the cycle: subtracted from the host's
-    total, what is left is the CPU its agents' cycles cost.
-    """
+    """Reads a host's stdout; notes its CPU seconds when it prints that its agents joined."""
 
     def __init__(self, proc: subprocess.Popen) -> None:
         self.cpu_at_join = 0.0
@@ -97,7 +162,7 @@ class _JoinWatch:
         assert self._proc.stdout is not None
         for line in self._proc.stdout:
             if ") joined " in line and not self.cpu_at_join:
-                self.cpu_at_join = _cpu_seconds(self._proc.pid)
+                self.cpu_at_join = _cpu_seconds(self._proc.pid) or 1e-9
 
 
 def _cpu_seconds(pid: int) -> float:
@@ -109,18 +174,10 @@ def _cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _reap(proc: subprocess.Popen, timeout: float) -> float:
-    """Wait for ``proc`` (kill it after ``timeout`` s); its user + system CPU seconds.
-
-    ``os.wait4`` gives the child's own resource usage, so a row can say how much of the
-    world's wait for acts was the host's work (joins included) and how much was not.
-    """
-    deadline = time.monotonic() + timeout
-    while True:
-        pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
-        if pid:
-            proc.returncode = os.waitstatus_to_exitcode(status)
-            return usage.ru_utime + usage.ru_stime
-        if time.monotonic() >= deadline:
-            proc.kill()
-        time.sleep(0.02)
+def _reap(proc: subprocess.Popen, timeout: float) -> None:
+    """Wait for ``proc``; kill it after ``timeout`` s."""
+    try:
+        proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
