@@ -4,9 +4,10 @@
 :data:`JOIN_RETRY` seconds (a get with no queryable returns at once) until each has a reply or
 the timeout passes. Each get waits for its reply until then (:data:`JOIN_QUERY_TIMEOUT` at
 least): a world answering 1000 joins on a loaded machine takes seconds, and a retry of a join
-the world did take would find its own slot taken. Any peer may answer a query, so a reply is believed only if it decodes and
-names the slot, kind and simulation asked for (:func:`check_join_reply`); any other is dropped
-and counted, and the world's own answer waited for. A refusal by the world is an
+the world did take would find its own slot taken. Any peer may answer a query, so a reply is
+believed only if it decodes and names the slot, kind and simulation asked for
+(:func:`check_join_reply`); any other is dropped and counted, and the world's own answer waited
+for; a join that only had such answers says so when it gives up. A refusal by the world is an
 :class:`~shoal.agents.slot.AgentError` naming the agent and the world's reason.
 """
 
@@ -35,6 +36,7 @@ def join_all(session: zenoh.Session, sim: str, specs: Sequence[AgentSpec], *, ti
     pending = dict(enumerate(specs))
     replies: dict[int, dict[str, Any]] = {}
     deadline = wallclock.monotonic() + timeout
+    refused = _Refusals(drop)
     while pending:
         handlers = {}
         wait = max(JOIN_QUERY_TIMEOUT, deadline - wallclock.monotonic())
@@ -45,7 +47,7 @@ def join_all(session: zenoh.Session, sim: str, specs: Sequence[AgentSpec], *, ti
             handlers[index] = session.get(key, payload=encode("join_request", request),
                                           timeout=wait)
         for index, handler in handlers.items():
-            reply = _first_reply(handler, specs[index], sim, drop)
+            reply = _first_reply(handler, specs[index], sim, refused.drop)
             if reply is not None:
                 replies[index] = reply
         pending = {i: s for i, s in pending.items() if i not in replies}
@@ -54,11 +56,30 @@ def join_all(session: zenoh.Session, sim: str, specs: Sequence[AgentSpec], *, ti
         if stop_event.is_set() or orphaned():
             return None
         if wallclock.monotonic() >= deadline:
-            raise AgentError(f"no world answered on {key} within {timeout:g} s "
-                             f"({len(pending)} of {len(specs)} agents not joined); "
-                             "is `shoal world` running with the same --sim and endpoints?")
+            within = (f"on {key} within {timeout:g} s ({len(pending)} of {len(specs)} agents "
+                      "not joined)")
+            if refused.count:
+                raise AgentError(f"no valid join reply {within}: {refused.count} replies were "
+                                 "refused as not the answer to these joins, the last: "
+                                 f"{refused.last}")
+            raise AgentError(f"no world answered {within}; is `shoal world` running with the "
+                             "same --sim and endpoints?")
         stop_event.wait(JOIN_RETRY)
     return [replies[index] for index in range(len(specs))]
+
+
+class _Refusals:
+    """Join replies dropped by the checks: counted (and passed on) for the join's own error."""
+
+    def __init__(self, drop: Callable[[str, str], None]) -> None:
+        self._drop = drop
+        self.count = 0
+        self.last = ""
+
+    def drop(self, stream: str, reason: str) -> None:
+        self.count += 1
+        self.last = reason[:300]
+        self._drop(stream, reason)
 
 
 def _first_reply(handler: Any, spec: AgentSpec, sim: str,

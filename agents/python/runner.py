@@ -379,7 +379,7 @@ class AgentHost:
         return False
 
     def id_text(self) -> str:
-        ids = [slot.id for slot in self.slots]
+        ids = [slot.id for slot in self.slots] or [s.id for s in self.specs if s.id is not None]
         if len(ids) > 3 and ids == list(range(ids[0], ids[-1] + 1)):
             return f"{ids[0]}..{ids[-1]}"
         return ",".join(str(i) for i in ids)

@@ -147,6 +147,8 @@ pub struct Host {
     subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     /// The hosted agents' own inbound keys, declared ([`Host::declare_agent_keys`]).
     keys: Vec<KeyExpr<'static>>,
+    /// The ids the joins asked for (named in messages before the slots exist).
+    asked: Vec<i64>,
     inbound: Option<Receiver<Inbound>>,
     stop: Arc<AtomicBool>,
     launcher: Option<u32>,
@@ -175,6 +177,7 @@ impl Host {
             tokens: Vec::new(),
             subscribers: Vec::new(),
             keys: Vec::new(),
+            asked: Vec::new(),
             inbound: None,
             stop: Arc::new(AtomicBool::new(false)),
             launcher,
@@ -201,6 +204,7 @@ impl Host {
         if specs.is_empty() {
             return Err("no agents to host".into());
         }
+        self.asked = specs.iter().filter_map(|s| s.id).collect();
         let replies = self.join_replies(&specs)?;
         if replies.is_empty() {
             return Ok(Vec::new());
@@ -250,6 +254,7 @@ impl Host {
         let key = format!("{}/world/join", self.prefix);
         let deadline = Instant::now() + self.options.join_timeout;
         let mut replies: Vec<Option<JoinReply>> = vec![None; specs.len()];
+        let mut refusal = String::new();
         loop {
             let mut handlers = Vec::new();
             let wait = deadline.saturating_duration_since(Instant::now()).max(JOIN_QUERY_TIMEOUT);
@@ -278,6 +283,7 @@ impl Host {
                             // A forged or stray answer (any peer may answer a query): dropped and
                             // counted as the Python SDK does; the world's own answer may follow.
                             self.drop("join_reply", &reason);
+                            refusal = reason.chars().take(300).collect();
                             continue;
                         }
                     };
@@ -302,12 +308,17 @@ impl Host {
                 return Ok(Vec::new());
             }
             if Instant::now() >= deadline {
-                return Err(format!(
-                    "no world answered on {key} within {:?} ({missing} of {} agents not joined); \
-                     is `shoal world` running with the same --sim and endpoints?",
+                let within = format!(
+                    "on {key} within {:?} ({missing} of {} agents not joined)",
                     self.options.join_timeout,
                     specs.len()
-                ));
+                );
+                let refused = self.dropped.iter().find(|(k, _)| *k == "join_reply").map_or(0, |e| e.1);
+                return Err(if refused > 0 {
+                    format!("no valid join reply {within}: {refused} replies were refused as not the answer to these joins, the last: {refusal}")
+                } else {
+                    format!("no world answered {within}; is `shoal world` running with the same --sim and endpoints?")
+                });
             }
             std::thread::sleep(JOIN_RETRY);
         }
@@ -694,7 +705,10 @@ impl Host {
 
     /// The hosted ids, `1..10` for a contiguous range.
     pub fn id_text(&self) -> String {
-        let ids: Vec<i64> = self.slots.iter().map(|s| s.info.id).collect();
+        let mut ids: Vec<i64> = self.slots.iter().map(|s| s.info.id).collect();
+        if ids.is_empty() {
+            ids = self.asked.clone(); // still joining: the ids asked for
+        }
         let contiguous = ids.windows(2).all(|w| w[1] == w[0] + 1);
         if ids.len() > 3 && contiguous {
             format!("{}..{}", ids[0], ids[ids.len() - 1])
@@ -762,7 +776,8 @@ fn join_reply_problem(reply: &JoinReply, id: Option<i64>, kind: &str, sim: &str)
     }
     if let (Some(asked), got) = (id, reply.id) {
         if got != Some(asked) {
-            return Some(format!("join_reply.id: {got:?} is not the slot asked for, {asked}"));
+            let got = got.map_or("missing".to_string(), |g| g.to_string());
+            return Some(format!("join_reply.id: {got} is not the slot asked for, {asked}"));
         }
     }
     if reply.kind.as_deref() != Some(kind) {
