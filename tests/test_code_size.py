@@ -22,7 +22,6 @@ MAX_FUNCTION_LINES = 60
 KNOWN: list[tuple[str, str | None]] = [
     # (module, function; None: the module itself)
     ("shoal.world.contaminants", "step_particles"),
-    ("shoal.world.sensors.nearby", "_nearest"),
 ]
 
 
