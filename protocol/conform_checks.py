@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from shoal.errors import ProtocolError
-from shoal.protocol import keys
+from shoal.protocol import actuation, keys
 from shoal.protocol.schema import VERSION
 from shoal.protocol.sense_keys import SENSORS as BUILTIN_SENSORS
 
@@ -130,7 +130,7 @@ class ActLog:
             return
         self.answered[tick] += 1
         for name in ("thrust", "fins"):
-            if any(abs(x) > 1.0 for x in msg.get(name, ())):
+            if not actuation.within(*msg.get(name, ())):
                 self.out_of_range.append(f"{name} {msg[name]} at tick {tick}")
 
     def answered_tick(self, tick: int) -> bool:

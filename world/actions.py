@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shoal.protocol import actuation
+
 ENVELOPE_KEYS = frozenset({"v", "tick", "t", "id"})
 ACTION_KEYS = frozenset({"thrust", "fins", "emit", "dock"})
 
@@ -115,9 +117,10 @@ def _unit_vector(key: str, value: object, length: int, problems: list[str]) -> t
         x = float(v)
         if not math.isfinite(x):
             raise _Rejected(f"{key}[{k}]: expected a finite number, got {x}")
-        if not -1.0 <= x <= 1.0:
-            clipped = min(1.0, max(-1.0, x))
-            problems.append(f"{key}[{k}]: {x} is outside [-1, 1], clipped to {clipped}")
+        if not actuation.within(x):
+            clipped = actuation.clip(x)
+            problems.append(f"{key}[{k}]: {x} is outside [{actuation.LOW:g}, "
+                            f"{actuation.HIGH:g}], clipped to {clipped}")
             x = clipped
         out.append(x)
     return tuple(out)

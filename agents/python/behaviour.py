@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 from shoal.errors import ScenarioError
+from shoal.protocol import actuation
 
 
 @dataclass(frozen=True)
@@ -146,11 +147,11 @@ class Action:
 
 
 def _unit(x: float) -> float:
-    """``x`` as a float in [-1, 1]; a non-finite value becomes 0 (never sent as NaN)."""
+    """``x`` as a float in [-1, 1] (SPEC §4.4); a NaN becomes 0 (never sent as NaN)."""
     x = float(x)
     if x != x:
         return 0.0
-    return 1.0 if x > 1.0 else -1.0 if x < -1.0 else x
+    return actuation.clip(x)
 
 
 @dataclass(frozen=True)

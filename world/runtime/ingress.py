@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from time import perf_counter
 from typing import Any
 
-from shoal.protocol import keys
+from shoal.protocol import actuation, keys
 from shoal.world.actions import ActionFields, Actions, validate_action
 
 
@@ -266,7 +266,7 @@ def _in_range(msg: dict[str, Any], n_agents: int) -> ActionFields | None:
     else:
         a, b, c = thrust
         if not (type(a) is float and type(b) is float and type(c) is float
-                and -1.0 <= a <= 1.0 and -1.0 <= b <= 1.0 and -1.0 <= c <= 1.0):
+                and actuation.within(a, b, c)):
             return None
         t = (a, b, c)
     fins = msg.get("fins")
@@ -274,8 +274,7 @@ def _in_range(msg: dict[str, Any], n_agents: int) -> ActionFields | None:
         f = _NO_FINS
     else:
         a, b = fins
-        if not (type(a) is float and type(b) is float and -1.0 <= a <= 1.0
-                and -1.0 <= b <= 1.0):
+        if not (type(a) is float and type(b) is float and actuation.within(a, b)):
             return None
         f = (a, b)
     dock = msg.get("dock", -1)
