@@ -115,6 +115,14 @@ def summary(checked: Checked, *, ticks: int | None = None) -> list[str]:
         params = ", ".join(f"{k}={v}" for k, v in group.params.items())
         lines.append(f"    {span:>7}  {group.count} x {group.kind}: {behaviour}"
                      + (f" ({params})" if params else ""))
+    sensors = model.sensors
+    for kind in model.bodies.kinds:
+        suite = [n for n in sensors.names if n in sensors.suite(kind.name)]
+        lines.append(f"  sensors of {kind.name}: {', '.join(suite) or 'none'}")
+    own = [f"{x.name} ({s.sensors[x.name]['use']})" for x in sensors.catalog
+           if x.name in s.sensors and "use" in s.sensors[x.name]]
+    if own:
+        lines.append(f"  the scenario's own sensors: {', '.join(own)}")
     channel = s.channel.get("model", "ideal") if s.channel else None
     lines.append(f"  channel: {channel} (the router runs)" if channel else
                  "  channel: none (no router; agents cannot message each other)")
