@@ -36,23 +36,51 @@ def _nearest(pos, rows, k, reach, out):
     ncx = int((xmax - xmin) / size) + 1
     ncy = int((ymax - ymin) / size) + 1
     cell, start, items, sorted_pos = _bin(pos, xmin, ymin, size, ncx, ncy)
+    reach2 = reach * reach
     best = np.empty(k)
     found = np.empty(k, dtype=np.int64)
+    box = min(2, int(math.ceil(reach / size)))  # rings scanned at once, one run per row
     for q in range(rows.shape[0]):
         i = rows[q]
         for m in range(k):
             found[m] = -1
             best[m] = math.inf
         if cell[i] >= 0:
-            _rings(i, cell[i] % ncx, cell[i] // ncx, ncx, ncy, size, reach, start, sorted_pos,
-                   items, pos, best, found)
+            px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
+            cx, cy = cell[i] % ncx, cell[i] // ncx
+            lo, hi = max(cx - box, 0), min(cx + box, ncx - 1)
+            for gy in range(max(cy - box, 0), min(cy + box, ncy - 1) + 1):
+                row = gy * ncx
+                _scan(start[row + lo], start[row + hi + 1], sorted_pos, items, i, px, py, pz,
+                      reach2, best, found)
+            r = box
+            while best[k - 1] > (r * size) ** 2 and r * size < reach:
+                # every unscanned body is at least r * size away horizontally: one more ring
+                r += 1
+                lo, hi = max(cx - r, 0), min(cx + r, ncx - 1)
+                for gy in range(max(cy - r, 0), min(cy + r, ncy - 1) + 1):
+                    row = gy * ncx
+                    if gy == cy - r or gy == cy + r:
+                        _scan(start[row + lo], start[row + hi + 1], sorted_pos, items, i, px,
+                              py, pz, reach2, best, found)
+                    else:
+                        if cx - r >= 0:
+                            _scan(start[row + cx - r], start[row + cx - r + 1], sorted_pos,
+                                  items, i, px, py, pz, reach2, best, found)
+                        if cx + r < ncx:
+                            _scan(start[row + cx + r], start[row + cx + r + 1], sorted_pos,
+                                  items, i, px, py, pz, reach2, best, found)
         for m in range(k):
             out[q, m] = found[m]
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _bin(pos, xmin, ymin, size, ncx, ncy):
-    """Bodies sorted by column: each body's column (-1: not finite), column starts, the order."""
+    """Bodies sorted by column: each body's column (-1: not finite), column starts, the order.
+
+    Inlined into :func:`_nearest`: called as a function, the arrays it returns made the query
+    loop that reads them slower (bench/sensors.py).
+    """
     n = pos.shape[0]
     cell = np.full(n, -1, dtype=np.int64)
     start = np.zeros(ncx * ncy + 1, dtype=np.int64)
@@ -76,37 +104,6 @@ def _bin(pos, xmin, ymin, size, ncx, ncy):
         sorted_pos[s, 1] = pos[items[s], 1]
         sorted_pos[s, 2] = pos[items[s], 2]
     return cell, start, items, sorted_pos
-
-
-@numba.njit(cache=True, nogil=True)
-def _rings(i, cx, cy, ncx, ncy, size, reach, start, sorted_pos, items, pos, best, found):
-    """Body ``i``'s nearest into ``best``/``found``: a box of columns, then rings outwards."""
-    k = best.shape[0]
-    px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
-    reach2 = reach * reach
-    box = min(2, int(math.ceil(reach / size)))  # rings scanned at once, one run per row
-    lo, hi = max(cx - box, 0), min(cx + box, ncx - 1)
-    for gy in range(max(cy - box, 0), min(cy + box, ncy - 1) + 1):
-        row = gy * ncx
-        _scan(start[row + lo], start[row + hi + 1], sorted_pos, items, i, px, py, pz,
-              reach2, best, found)
-    r = box
-    while best[k - 1] > (r * size) ** 2 and r * size < reach:
-        # every unscanned body is at least r * size away horizontally: one more ring
-        r += 1
-        lo, hi = max(cx - r, 0), min(cx + r, ncx - 1)
-        for gy in range(max(cy - r, 0), min(cy + r, ncy - 1) + 1):
-            row = gy * ncx
-            if gy == cy - r or gy == cy + r:
-                _scan(start[row + lo], start[row + hi + 1], sorted_pos, items, i, px, py, pz,
-                      reach2, best, found)
-            else:
-                if cx - r >= 0:
-                    _scan(start[row + cx - r], start[row + cx - r + 1], sorted_pos, items, i,
-                          px, py, pz, reach2, best, found)
-                if cx + r < ncx:
-                    _scan(start[row + cx + r], start[row + cx + r + 1], sorted_pos, items, i,
-                          px, py, pz, reach2, best, found)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
