@@ -19,6 +19,7 @@ SENSORS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
     ("compass", (("compass", "float|nil"), ("compass_pitch", "float|nil"),)),
     ("collision", (("collision", "bool|nil"), ("collision_normal", "[float; 3]|nil"),)),
     ("sonar", (("sonar", "[float] (≤ 1024)"),)),
+    ("dissolved", (("dissolved", "float|nil"),)),
     ("signal", (
         ("signal_id", "[int] (≤ 4096)"),
         ("signal_dir", "[[float; 3]]"),

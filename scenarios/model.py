@@ -129,6 +129,7 @@ class Scenario:
     water: Mapping[str, Any] = field(default_factory=_empty)
     contaminants: Mapping[str, Any] = field(default_factory=_empty)
     slick: Mapping[str, Any] = field(default_factory=_empty)
+    dissolved: Mapping[str, Any] = field(default_factory=_empty)
     sensors: Mapping[str, Any] = field(default_factory=_empty)
     channel: Mapping[str, Any] = field(default_factory=_empty)
     faults: tuple[Fault, ...] = ()

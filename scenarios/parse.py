@@ -33,7 +33,7 @@ from shoal.scenarios.placement import parse_placement
 from shoal.world.model import Features
 
 TOP_LEVEL = ("simulation", "clock", "world", "features", "terrain", "water", "contaminants",
-             "slick", "sensors", "kinds", "agents", "channel", "faults", "metrics")
+             "dissolved", "slick", "sensors", "kinds", "agents", "channel", "faults", "metrics")
 """The valid top-level tables of a scenario file."""
 
 MODES = ("lockstep", "realtime")
@@ -91,6 +91,7 @@ def parse_document(data: Mapping[str, Any], label: str, *, path: Path | None = N
         path=path, label=label, simulation=simulation, clock=clock, world=world,
         features=features, agents=agents, kinds=kinds, terrain=owned("terrain"),
         water=owned("water"), contaminants=owned("contaminants"), slick=owned("slick"),
+        dissolved=owned("dissolved"),
         sensors=sensors, channel=channel, faults=faults, metrics=owned("metrics"),
         raw=MappingProxyType(copy.deepcopy(dict(data))),
     )

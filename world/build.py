@@ -21,6 +21,7 @@ from shoal.scenarios import Scenario
 from shoal.scenarios.placement import place
 from shoal.world.bodies import BodyModel, initial_bodies
 from shoal.world.contaminants import ContaminantModel, initial_particles
+from shoal.world.dissolved import DissolvedModel, initial_dissolved
 from shoal.world.kinds import KindSpec
 from shoal.world.model import Model
 from shoal.world.physics.collision import CollisionModel
@@ -71,11 +72,18 @@ def build_model(scenario: Scenario, *, terrain: Terrain | None = None,
         parsed_slick = SlickModel.from_config(dict(scenario.slick), where=scenario.where("slick"))
         if features.slick:
             slick = parsed_slick
+    dissolved = None
+    if scenario.dissolved:
+        parsed_field = DissolvedModel.from_config(
+            dict(scenario.dissolved), terrain=terrain, where=scenario.where("dissolved"),
+            leaks=contaminants.sources if contaminants.active else ())
+        if features.dissolved:
+            dissolved = parsed_field
     sensors = SensorModel.from_config(dict(scenario.sensors), kinds,
                                       where=scenario.where("sensors"))
     model = Model(dt=scenario.clock.cycle, gravity=scenario.world.gravity, terrain=terrain,
                   water=water, bodies=bodies, collision=collision, contaminants=contaminants,
-                  slick=slick, sensors=sensors, features=features)
+                  slick=slick, sensors=sensors, features=features, dissolved=dissolved)
     if warm:
         warm_up(model)  # compile or load every kernel of the tick now, not in the first tick
     return model
@@ -102,5 +110,6 @@ def build_initial_state(model: Model, scenario: Scenario,
     """
     pos, heading = initial_poses(model, scenario, rng)
     bodies = initial_bodies(model.bodies, pos, heading, terrain=model.terrain)
+    dissolved = initial_dissolved(model.dissolved) if model.dissolved is not None else None
     return State(tick=0, time=0.0, bodies=bodies, particles=initial_particles(model.contaminants),
-                 slick=initial_slick(model.slick))
+                 slick=initial_slick(model.slick), dissolved=dissolved)

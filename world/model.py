@@ -11,6 +11,7 @@ The model is composed of one sub-model per physical concern, each owned by its o
   BVH and the restitution coefficient.
 - ``contaminants`` :class:`shoal.world.contaminants.ContaminantModel` — droplet sources.
 - ``slick``        :class:`shoal.world.slick.SlickModel` — the surface weight–spring mesh.
+- ``dissolved``    :class:`shoal.world.dissolved.DissolvedModel` or None — the dissolved field.
 - ``sensors``      :class:`shoal.world.sensors.SensorModel` — per-kind suites and noise.
 - ``features``     :class:`Features` — switches that turn whole features off to speed a run up.
 
@@ -25,6 +26,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from shoal.world.bodies import BodyModel
     from shoal.world.contaminants import ContaminantModel
+    from shoal.world.dissolved import DissolvedModel
     from shoal.world.physics.collision import CollisionModel
     from shoal.world.sensors import SensorModel
     from shoal.world.slick import SlickModel
@@ -41,6 +43,7 @@ class Features:
     currents: bool = True
     contaminants: bool = True
     slick: bool = True
+    dissolved: bool = True
     surface: bool = True
     docking: bool = True
 
@@ -59,6 +62,7 @@ class Model:
     slick: SlickModel
     sensors: SensorModel
     features: Features = Features()
+    dissolved: DissolvedModel | None = None  # None: no [dissolved] table, no field
 
     @property
     def num_agents(self) -> int:

@@ -7,6 +7,7 @@ arrays (structure of arrays; a dead agent is masked, never removed):
   heading, battery, alive mask, last acceleration and impacts.
 - ``particles`` :class:`shoal.world.contaminants.ParticleState` — contaminant droplets.
 - ``slick``     :class:`shoal.world.slick.SlickState` — the surface slick mesh.
+- ``dissolved`` :class:`shoal.world.dissolved.DissolvedState` or None — the dissolved field.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from shoal.world.bodies import BodyState
     from shoal.world.contaminants import ParticleState
+    from shoal.world.dissolved import DissolvedState
     from shoal.world.slick import SlickState
 
 
@@ -29,3 +31,4 @@ class State:
     bodies: BodyState
     particles: ParticleState
     slick: SlickState
+    dissolved: DissolvedState | None = None

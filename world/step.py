@@ -19,7 +19,9 @@ Phases, always in this order (as in ARGoS: act, then physics, then the rest of t
 4. **surface** — ``z <= -radius`` (``features.surface``), and the world's horizontal edges.
 5. **battery** — drain from thrust power, hotel load and the emitter.
 6. **contaminants** — droplets released, moved and surfaced (``features.contaminants``), then
-   the slick mesh (``features.slick``) fed with the oil that surfaced.
+   the slick mesh (``features.slick``) fed with the oil that surfaced, then the dissolved
+   field (``[dissolved]``, ``features.dissolved``): sources, advection by the current,
+   diffusion.
 7. **tick** — ``tick += 1``, ``time += dt``.
 
 Each phase is one function below, called by :func:`step` in this order (the tick is its
@@ -44,6 +46,7 @@ if TYPE_CHECKING:
     from shoal.world.actions import Actions
     from shoal.world.bodies import BodyModel
     from shoal.world.contaminants import ParticleState
+    from shoal.world.dissolved import DissolvedState
     from shoal.world.model import Model
     from shoal.world.slick import SlickState
     from shoal.world.state import State
@@ -104,6 +107,7 @@ def step(model: Model, state: State, actions: Actions, rng: np.random.Generator)
         bodies=bodies,
         particles=particles,
         slick=slick,
+        dissolved=dissolve(model, state, dt),
     )
 
 
@@ -245,3 +249,16 @@ def contaminants(model: Model, state: State,
 
         slick = step_slick(model, slick, surfaced, rng)
     return particles, slick
+
+
+def dissolve(model: Model, state: State, dt: float) -> DissolvedState | None:
+    """Phase 6, last part: the dissolved field's sources, advection and diffusion."""
+    if model.dissolved is None or state.dissolved is None or not model.features.dissolved:
+        return state.dissolved
+    from shoal.world.dissolved import step_dissolved
+
+    water = model.water
+    current = None
+    if model.features.currents and not water.current.is_still:
+        current = water.current_at
+    return step_dissolved(model.dissolved, state.dissolved, dt, current)

@@ -34,6 +34,7 @@ REGISTRY: dict[str, str] = {
     "compass": "shoal.world.sensors.compass:SENSOR",
     "collision": "shoal.world.sensors.collision:SENSOR",
     "sonar": "shoal.world.sensors.sonar:SENSOR",
+    "dissolved": "shoal.world.sensors.dissolved:SENSOR",
     "signal": "shoal.world.sensors.signal:SENSOR",
 }
 """The built-in sensors by name, in the order they are computed."""
