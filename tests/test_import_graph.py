@@ -21,8 +21,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1] / "src" / "shoal"
 SKIP_DIRS = {"__pycache__", "target", "vectors", "studies"}
 
-KNOWN = [
-]
+KNOWN: list[tuple[str, ...]] = []
 
 
 def modules() -> dict[str, Path]:
