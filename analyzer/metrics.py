@@ -84,6 +84,7 @@ BUILTIN: dict[str, str] = {
     "coverage": f"{_SERVICE_MODULE}:Coverage",
     "reported": f"{_SERVICE_MODULE}:Reported",
     "bearing_spread": f"{_SERVICE_MODULE}:BearingSpread",
+    "source_distance": "shoal.analyzer.spill:SourceDistance",
 }
 """The built-in metrics: each name, as ``[metrics] use`` writes it, and its ``"module:Class"``
 (resolved as a scenario's own ``"module:Class"`` is, on first use)."""

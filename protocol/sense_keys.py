@@ -14,6 +14,7 @@ SENSORS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
     ("pressure", (("pressure", "float|nil"),)),
     ("conductance", (("conductance", "float|nil"),)),
     ("flow", (("flow", "[float; 3]|nil"),)),
+    ("dvl", (("dvl", "[float; 3]|nil"),)),
     ("battery", (("battery", "float|nil"), ("battery_j", "float|nil"),)),
     ("accelerometer", (("accelerometer", "[float; 3]|nil"),)),
     ("compass", (("compass", "float|nil"), ("compass_pitch", "float|nil"),)),

@@ -119,3 +119,33 @@ def test_sigkill_mid_way_then_resume_gives_the_unbroken_table(study, tmp_path):
     assert stable(resumed) == stable(unbroken)
     meta = json.loads((out / "study.json").read_text())
     assert meta["seed"] == 5
+
+
+def test_a_list_valued_axis_is_json_in_the_csv_and_a_list_in_parquet(tmp_path):
+    """A grid over a kind's sensors: the CSV writer takes scalars only (it raised at the end of
+    the study, after every run had finished)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from shoal.analyzer.study.results import write_tables
+
+    runs = pa.table({"run": ["a", "b"], "kinds.k.sensors": [["pressure", "dvl"], ["pressure"]],
+                     "x.final": [1.0, 2.0]})
+    write_tables(tmp_path, runs, pa.table({"tick": [0]}))
+    assert pq.read_table(tmp_path / "results.parquet").column("kinds.k.sensors").to_pylist() \
+        == [["pressure", "dvl"], ["pressure"]]
+    text = (tmp_path / "results.csv").read_text()
+    assert '"[""pressure"", ""dvl""]"' in text
+
+
+def test_tables_and_plots_group_by_a_list_valued_axis(tmp_path):
+    import pyarrow as pa
+
+    from shoal.analyzer.study.plots import _series
+    from shoal.analyzer.study.report import markdown_table
+
+    runs = pa.table({"status": ["ok"] * 3, "run": ["a", "b", "c"],
+                     "k.sensors": [["dvl"], ["dvl"], []], "x:min": [1.0, 3.0, 5.0]})
+    table = markdown_table(runs, ["k.sensors"], [("closest", "x:min")])
+    assert '| ["dvl"] | 2 | 2.00 ± 1.00 |' in table and "| [] | 1 | 5.00 |" in table
+    assert _series(runs, "k.sensors", "x:min", None)[None][0][0] in ('["dvl"]', "[]")

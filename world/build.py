@@ -110,6 +110,10 @@ def build_initial_state(model: Model, scenario: Scenario,
     """
     pos, heading = initial_poses(model, scenario, rng)
     bodies = initial_bodies(model.bodies, pos, heading, terrain=model.terrain)
-    dissolved = initial_dissolved(model.dissolved) if model.dissolved is not None else None
+    dissolved = None
+    if model.dissolved is not None:
+        water = model.water
+        moving = model.features.currents and not water.current.is_still
+        dissolved = initial_dissolved(model.dissolved, water.current_at if moving else None)
     return State(tick=0, time=0.0, bodies=bodies, particles=initial_particles(model.contaminants),
                  slick=initial_slick(model.slick), dissolved=dissolved)

@@ -43,8 +43,8 @@ def _series(runs: Any, x: str, y: str, hue: str | None) -> dict[Any, list[tuple]
         value = data[y][k]
         if status != "ok" or value is None or not math.isfinite(value):
             continue
-        level = data[hue][k] if hue else None
-        groups.setdefault(level, {}).setdefault(data[x][k], []).append(value)
+        level = axis_key(data[hue][k]) if hue else None
+        groups.setdefault(level, {}).setdefault(axis_key(data[x][k]), []).append(value)
     out = {}
     for level, by_x in groups.items():
         points = []
@@ -53,6 +53,15 @@ def _series(runs: Any, x: str, y: str, hue: str | None) -> dict[Any, list[tuple]
             points.append((xv, float(v.mean()), float(v.std()), int(v.size)))
         out[level] = points
     return out
+
+
+def axis_key(value: Any) -> Any:
+    """An axis value as a group key: a list (say, a kind's sensors) becomes its JSON text."""
+    if isinstance(value, (list, dict)):
+        import json
+
+        return json.dumps(value)
+    return value
 
 
 def value_order(value: Any) -> tuple:
@@ -144,7 +153,7 @@ def plot_time(ticks: Any, metric: str, hue: str | None, out: str | Path, *,
         value = data["value"][k]
         if name != metric or value is None or not math.isfinite(value):
             continue
-        level = data[hue][k] if hue else None
+        level = axis_key(data[hue][k]) if hue else None
         groups.setdefault(level, {}).setdefault(round(data["time"][k], 6), []).append(value)
         runs.setdefault(level, set()).add(data["run"][k])
     fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from shoal.analyzer.study.plots import column_for, value_order
+from shoal.analyzer.study.plots import axis_key, column_for, value_order
 
 
 def groups(runs: Any, by: Sequence[str]) -> dict[tuple, list[dict[str, Any]]]:
@@ -30,7 +30,7 @@ def groups(runs: Any, by: Sequence[str]) -> dict[tuple, list[dict[str, Any]]]:
     out: dict[tuple, list[dict[str, Any]]] = {}
     for row in runs.to_pylist():
         if row["status"] == "ok":
-            out.setdefault(tuple(row[p] for p in by), []).append(row)
+            out.setdefault(tuple(axis_key(row[p]) for p in by), []).append(row)
     return {k: out[k] for k in sorted(out, key=lambda key: tuple(value_order(v) for v in key))}
 
 

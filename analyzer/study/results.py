@@ -186,5 +186,22 @@ def write_tables(root: Path, runs: pa.Table, ticks: pa.Table) -> None:
         pq.write_table(table, sink)
         write_atomic(root / name, sink.getvalue())
     sink = io.BytesIO()
-    pcsv.write_csv(runs, sink)
+    pcsv.write_csv(_flat(runs), sink)
     write_atomic(root / "results.csv", sink.getvalue())
+
+
+def _flat(table: pa.Table) -> pa.Table:
+    """``table`` with nested columns (a list-valued axis, e.g. a kind's sensors) as JSON text.
+
+    CSV holds only scalars; Parquet keeps the lists.
+    """
+    import json
+
+    columns = {}
+    for name in table.column_names:
+        column = table.column(name)
+        if pa.types.is_nested(column.type):
+            column = pa.array([None if v is None else json.dumps(v) for v in column.to_pylist()],
+                              pa.string())
+        columns[name] = column
+    return pa.table(columns)

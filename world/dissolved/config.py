@@ -23,7 +23,7 @@ from shoal.world import water_config as cfg
 
 DISSOLVED_KEYS = (
     "enabled", "species", "cell_size", "region", "depth", "diffusivity",
-    "vertical_diffusivity", "motion_dt", "leak_fraction", "max_cells", "sources",
+    "vertical_diffusivity", "motion_dt", "leak_fraction", "max_cells", "spin_up", "sources",
 )
 SOURCE_KEYS = ("position", "rate", "start", "stop")
 SPECIES = ("oil", "salt")
@@ -64,6 +64,7 @@ class DissolvedModel:
     diffusivity: np.ndarray
     motion_dt: float
     sources: tuple[DissolvedSource, ...]
+    spin_up: float = 0.0  # s the sources starting at 0 leaked before the run's tick 0
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -106,6 +107,7 @@ class DissolvedModel:
             origin=origin, cell=cell, water=water, diffusivity=np.array([k, k, kz]),
             motion_dt=cfg.number(table, "motion_dt", 1.0, where=where, minimum=0.0),
             sources=sources,
+            spin_up=cfg.number(table, "spin_up", 0.0, where=where, minimum=0.0, maximum=86400.0),
         )
         for i, source in enumerate(model.sources):
             if not water_near(model, source.position):

@@ -32,8 +32,25 @@ class DissolvedState:
     outflow: float = 0.0
 
 
-def initial_dissolved(model: DissolvedModel) -> DissolvedState:
-    return DissolvedState(np.zeros(model.shape))
+def initial_dissolved(model: DissolvedModel, current: Current | None = None) -> DissolvedState:
+    """The field at tick 0: empty, or after ``model.spin_up`` seconds of the sources.
+
+    A spin-up lets a run start in a developed plume: the sources that start at 0 leak for
+    ``spin_up`` seconds before tick 0, with ``current`` (sampled at t = 0 for the whole
+    spin-up), in steps of ``motion_dt`` (1 s if that is 0). Their mass counts as released.
+    """
+    state = DissolvedState(np.zeros(model.shape))
+    if model.spin_up <= 0.0:
+        return state
+    leaking = tuple(replace(s, start=-np.inf) if s.start == 0.0 else s for s in model.sources)
+    early = replace(model, sources=leaking)
+    step = model.motion_dt if model.motion_dt > 0.0 else 1.0
+    steps = max(1, round(model.spin_up / step))
+    frozen = None if current is None else (lambda pos, _t: current(pos, 0.0))
+    state = replace(state, time=-steps * step)
+    for _ in range(steps):
+        state = step_dissolved(early, state, step, frozen)
+    return replace(state, time=0.0, lag=0.0)
 
 
 def total_mass(model: DissolvedModel, state: DissolvedState) -> float:

@@ -29,6 +29,7 @@ REGISTRY: dict[str, str] = {
     "pressure": "shoal.world.sensors.pressure:SENSOR",
     "conductance": "shoal.world.sensors.conductance:SENSOR",
     "flow": "shoal.world.sensors.flow:SENSOR",
+    "dvl": "shoal.world.sensors.dvl:SENSOR",
     "battery": "shoal.world.sensors.battery:SENSOR",
     "accelerometer": "shoal.world.sensors.accelerometer:SENSOR",
     "compass": "shoal.world.sensors.compass:SENSOR",
