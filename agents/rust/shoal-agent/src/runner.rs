@@ -11,10 +11,9 @@
 //!    did take would find its own slot taken;
 //! 2. declare the `act/<id>` publishers (BLOCK; DROP in realtime), subscribe to the agents'
 //!    senses, errors and delivered frames — per agent for one agent, else one `sense/*`,
-//!    `error/*` and `rx/*` subscription for the whole host (every declared subscription costs
-//!    each incoming sample a match: 1000 per-agent subscriptions in one session were measured
-//!    to cut a 1000-agent cycle rate fourfold) — *then* declare the tokens, so that no sense
-//!    after a token is missed;
+//!    `error/*` and `rx/*` subscription for the whole host with each agent's own keys declared
+//!    beside them ([`Host::declare_agent_keys`]: without them every sample's route was
+//!    recomputed) — *then* declare the tokens, so that no sense after a token is missed;
 //! 3. every sense runs its agent's behaviour on the host's thread (Zenoh's callbacks only hand
 //!    the payload over); a burst of senses is handled in one go and its acts put together
 //!    after it (a put into an idle Zenoh pipeline wakes its sending thread each time);
