@@ -1,8 +1,9 @@
 """Across machines with no broker: world, router + analyzer, and agents on four hosts.
 
 Each host is a network namespace on a private bridge (tests/integration/netns_lab.py); the
-processes are the real ``shoal`` roles, found either through explicit endpoints with multicast
-scouting off, or by multicast scouting alone (which stays inside the namespaces). The lockstep
+processes are the real ``shoal`` roles, found through explicit endpoints with multicast
+scouting off, by multicast scouting alone (which stays inside the namespaces), or through a
+``shoal hub`` (a Zenoh router) whose clients they all are. The lockstep
 run must complete and give the same states, every body at every tick bit for bit, as the same
 seed on one host (the in-process engine, whose states equal a loopback bus run's:
 tests/test_study_engines.py).
@@ -54,6 +55,9 @@ def run_on_four_hosts(tmp_path, scenario, sim: str, how: str) -> None:
         if how == "endpoints":
             net_world = ["--listen", world_ep]
             net = ["--connect", world_ep]
+        elif how == "hub":  # a Zenoh router on host 0; every role its client
+            hub = lab.start(0, shoal("hub", "--listen", world_ep), tmp_path / "hub.log")
+            net_world = net = ["--zenoh-mode", "client", "--connect", world_ep]
         else:
             net_world = net = ["--discover"]
         logs = {name: tmp_path / f"{name}.log" for name in
@@ -80,12 +84,17 @@ def run_on_four_hosts(tmp_path, scenario, sim: str, how: str) -> None:
         assert wait(world, 240, "the world", logs["world"]) == 0, logs["world"].read_text()
         assert wait(analyzer, 60, "the analyzer", logs["analyzer"]) == 0, \
             logs["analyzer"].read_text()
+        if how == "hub":
+            assert hub.poll() is None  # it serves until stopped
+            hub.terminate()
+            assert wait(hub, 10, "the hub", tmp_path / "hub.log") == 0
+            assert "hub listening on" in (tmp_path / "hub.log").read_text()
         assert lab.namespaces_left()
     assert not lab.namespaces_left()
 
 
 @pytest.mark.skipif(WHY_NOT is not None, reason=f"network namespaces: {WHY_NOT}")
-@pytest.mark.parametrize("how", ["endpoints", "multicast"])
+@pytest.mark.parametrize("how", ["endpoints", "multicast", "hub"])
 def test_a_lockstep_run_across_four_hosts_equals_one_host(tmp_path, how):
     sim = f"hosts-{how}"
     scenario = small_scenario(tmp_path / "hosts.toml", sim, duration=SECONDS, extra=CHANNEL)
@@ -95,3 +104,11 @@ def test_a_lockstep_run_across_four_hosts_equals_one_host(tmp_path, how):
     state_local, _ = load_run(tmp_path / "local")
     assert state_hosts.num_rows == state_local.num_rows == (int(SECONDS / 0.01) + 1) * 4
     assert digest(state_hosts) == digest(state_local)
+
+
+def test_the_hub_refuses_another_mode_and_says_why():
+    import subprocess as sp
+
+    done = sp.run(shoal("hub", "--zenoh-mode", "peer"), capture_output=True, text=True,
+                  timeout=60)
+    assert done.returncode == 2 and "the hub is a Zenoh router" in done.stderr
