@@ -116,11 +116,14 @@ class Explorer(Behaviour):
     # -- decision ----------------------------------------------------------------------------
     def act(self, reading: Reading) -> Action:
         rate, slope = self.observe(reading)
-        bearing = reading.get("compass")
+        return self.climb(reading, rate, slope)
+
+    def climb(self, reading: Reading, rate: float | None, slope: float | None) -> Action:
+        """The action of the climb / turn / summit machine for this reading's ``slope``."""
         sonar = reading.get("sonar") or []
         blocked = (self.beam_ahead < len(sonar) and sonar[self.beam_ahead] is not None
                    and sonar[self.beam_ahead] < self.obstacle)
-        forward, yaw = self.horizontal(reading.time, bearing, slope, blocked)
+        forward, yaw = self.horizontal(reading.time, reading.get("compass"), slope, blocked)
         return Action(thrust=(forward, 0.0, self.vertical(rate)), fins=(yaw, 0.0),
                       emit=self.emit)
 

@@ -120,12 +120,7 @@ class PlumeTracker(Explorer):
         compass = reading.get("compass")
         upstream = self.upstream()
         if upstream is None or compass is None:  # no current to go against: the Explorer's climb
-            sonar = reading.get("sonar") or []
-            blocked = (self.beam_ahead < len(sonar) and sonar[self.beam_ahead] is not None
-                       and sonar[self.beam_ahead] < self.obstacle)
-            forward, yaw = self.horizontal(reading.time, compass, slope, blocked)
-            return Action(thrust=(forward, 0.0, self.vertical(rate)), fins=(yaw, 0.0),
-                          emit=self.emit)
+            return self.climb(reading, rate, slope)
         forward, target = self.plan(reading.time, slope, upstream)
         heading = math.radians(90.0 - compass)
         error = (target - heading + math.pi) % (2.0 * math.pi) - math.pi
