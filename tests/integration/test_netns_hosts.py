@@ -112,3 +112,48 @@ def test_the_hub_refuses_another_mode_and_says_why():
     done = sp.run(shoal("hub", "--zenoh-mode", "peer"), capture_output=True, text=True,
                   timeout=60)
     assert done.returncode == 2 and "the hub is a Zenoh router" in done.stderr
+
+
+@pytest.mark.skipif(WHY_NOT is not None, reason=f"network namespaces: {WHY_NOT}")
+def test_cutting_an_agent_hosts_link_marks_its_agents_dead_and_the_run_goes_on(tmp_path):
+    """``ip link set eth0 down`` on the host of agents 2 and 3, a second into the run.
+
+    The world sees their tokens' lease expire and marks them dead (``death``, reason
+    ``token``); the lockstep run goes on with agents 0 and 1 to its end. The cut agents, no
+    longer hearing the world, stop as SPEC §5.1 says and exit cleanly (before, the process
+    aborted in the interpreter's teardown while Zenoh still retried the dead link).
+    """
+    from shoal.analyzer.runlog import load_events
+
+    sim = "hosts-cut"
+    scenario = small_scenario(tmp_path / "cut.toml", sim, duration=20.0)
+    with Lab(3) as lab:
+        ep = f"tcp/{lab.address(0)}:7447"
+        net = ["--connect", ep]
+        log = {n: tmp_path / f"{n}.log" for n in ("world", "analyzer", "near", "cut", "ctl")}
+        world = lab.start(0, shoal("world", str(scenario), "--sim", sim, "--wait-go",
+                                   "--listen", ep), log["world"])
+        analyzer = lab.start(0, shoal("analyzer", str(scenario), "--sim", sim, "--run-dir",
+                                      str(tmp_path / "run"), *net), log["analyzer"])
+        lab.start(1, shoal("agent", "explorer", "--id", "0", "--sim", sim, *net), log["near"])
+        lab.start(1, shoal("agent", "supporter", "--id", "1", "--sim", sim, *net),
+                  tmp_path / "near1.log")
+        cut = lab.start(2, shoal("agent", "supporter", "--id", "2", "--count", "2", "--sim",
+                                 sim, *net), log["cut"])
+        for _ in range(60):
+            ctl = lab.start(1, shoal("ctl", "--sim", sim, "--timeout", "5", *net, "start"),
+                            log["ctl"])
+            if wait(ctl, 60, "shoal ctl start", log["ctl"]) == 0:
+                break
+            time.sleep(2)
+        time.sleep(1.0)
+        subprocess.run(["ip", "-n", lab.hosts[2], "link", "set", "eth0", "down"], check=True)
+        assert wait(cut, 30, "the cut agents", log["cut"]) == 0, log["cut"].read_text()
+        assert "the world is gone; stopping" in log["cut"].read_text()
+        assert wait(world, 240, "the world", log["world"]) == 0, log["world"].read_text()
+        assert wait(analyzer, 60, "the analyzer", log["analyzer"]) == 0
+    events = load_events(tmp_path / "run").to_pylist()
+    deaths = {e["id"]: e for e in events if e["type"] == "death"}
+    assert sorted(deaths) == [2, 3]
+    assert all('"reason": "token"' in e["json"] for e in deaths.values())
+    assert any(e["type"] == "stop" for e in events)
