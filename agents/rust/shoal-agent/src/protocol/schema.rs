@@ -164,9 +164,11 @@ pub fn sensor_fields() -> &'static [(&'static str, Check)] {
         vec![
             ("chemical", OptNum), ("slick", OptNum), ("temperature", OptNum),
             ("pressure", OptNum), ("conductance", OptNum), ("flow", Vector(3, true)),
+            ("dvl", Vector(3, true)),
             ("battery", OptNum), ("battery_j", OptNum), ("accelerometer", Vector(3, true)),
             ("compass", OptNum), ("compass_pitch", OptNum), ("collision", OptBool),
             ("collision_normal", Vector(3, true)), ("sonar", Numbers(MAX_BEAMS)),
+            ("dissolved", OptNum),
             ("signal_id", Integers(0, MAX_ID, MAX_EMITTERS)),
             ("signal_dir", ArrayOf(Box::new(Vector(3, false)), MAX_EMITTERS)),
             ("signal_strength", Numbers(MAX_EMITTERS)),
