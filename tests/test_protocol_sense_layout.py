@@ -49,4 +49,6 @@ def test_every_agents_reading_decodes_as_a_sense_message(name):
         order = list(SENSOR_FIELDS)  # SPEC §4.3's table order, which the world writes
         assert list(msg["sensors"]) == sorted(msg["sensors"], key=order.index)
         detected += len(msg["sensors"].get("signal_id", ()))
-    assert detected > 0  # the emitters' signal reaches some receiver in every shipped scenario
+    kinds = model.bodies.kinds
+    if any(k.emits_signal for k in kinds) and any("signal" in k.sensors for k in kinds):
+        assert detected > 0  # the emitters' signal reaches some receiver where there are both
