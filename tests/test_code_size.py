@@ -20,8 +20,7 @@ MAX_MODULE_LINES = 400
 MAX_FUNCTION_LINES = 60
 
 KNOWN: list[tuple[str, str | None]] = [
-    # (module, function; None: the module itself)
-    ("shoal.world.contaminants", "step_particles"),
+    # (module, function; None: the module itself) still too long: none
 ]
 
 

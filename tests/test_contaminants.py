@@ -11,12 +11,12 @@ import pytest
 
 from shoal.errors import ScenarioError
 from shoal.rng import stream
-from shoal.world import droplets
 from shoal.world.contaminants import (
     ContaminantModel,
     DropletSource,
     ParticleState,
     droplet_concentration_at,
+    droplets,
     initial_particles,
     oil_volume_fraction_at,
     step_particles,

@@ -9,11 +9,11 @@ import pytest
 
 from shoal.world.actions import Actions
 from shoal.world.assemble import make_model, make_state, uniform_water
-from shoal.world.currents import CurrentField
 from shoal.world.kinds import KindSpec
 from shoal.world.model import Features
 from shoal.world.step import step
 from shoal.world.terrain import flat
+from shoal.world.water.currents import CurrentField
 
 G = 9.81
 DEEP = flat(490.0, 200.0, 200.0)

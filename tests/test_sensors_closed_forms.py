@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from test_sensors_world import make_world
 
-from shoal.world.currents import CurrentField
 from shoal.world.sensors import compute_sensors
 from shoal.world.water import Profile, WaterModel
+from shoal.world.water.currents import CurrentField
 
 RNG = np.random.default_rng(0)
 
@@ -143,7 +143,7 @@ def test_slick_at_the_surface_reads_the_slick_thickness_model() -> None:
 
     from shoal.world.model import Features
     from shoal.world.slick import slick_thickness_at
-    from shoal.world.slick_mesh import SlickState
+    from shoal.world.slick.mesh import SlickState
 
     model, state = make_world([[100.0, 100.0, -0.2], [103.0, 100.0, -0.1], [100.0, 100.0, -8.0]],
                               features=Features(contaminants=False))

@@ -137,12 +137,12 @@ def test_sonar_echoes_are_lost_per_beam() -> None:
 
 
 def test_warmed_up_kernels_are_not_recompiled_mid_run() -> None:
-    from shoal.world import water
     from shoal.world.physics import kernel, narrowing
     from shoal.world.precompile import warm_up
     from shoal.world.runtime import sense_writer
     from shoal.world.sensors import compass, frames, nearby, noise, signal, sonar
     from shoal.world.terrain import mesh_kernel
+    from shoal.world.water import model as water
 
     kernels = (geometry.sonar_ranges, sonar._silence, geometry.detect_pairs, signal._perceive,
                noise._finish, frames._into_body, frames._same, nearby._nearest,

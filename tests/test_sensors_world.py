@@ -13,13 +13,13 @@ import numpy as np
 
 from shoal.world.bodies import BodyModel, initial_bodies
 from shoal.world.contaminants import ContaminantModel, initial_particles
-from shoal.world.currents import CurrentField
 from shoal.world.kinds import KindSpec
 from shoal.world.model import Features, Model
 from shoal.world.sensors import SENSOR_NAMES, SensorModel
 from shoal.world.state import State
 from shoal.world.terrain import Terrain, flat
 from shoal.world.water import WaterModel
+from shoal.world.water.currents import CurrentField
 
 ALL = tuple(SENSOR_NAMES)
 

@@ -9,8 +9,8 @@ import pytest
 
 from shoal.errors import ScenarioError
 from shoal.rng import stream
-from shoal.world.currents import CurrentField
 from shoal.world.water import WaterModel
+from shoal.world.water.currents import CurrentField
 
 WHERE = "scenarios/t.toml: water"
 

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from shoal.errors import ScenarioError
-from shoal.world import water_config as cfg
+from shoal.world import tables as cfg
 
 DISSOLVED_KEYS = (
     "enabled", "species", "cell_size", "region", "depth", "diffusivity",

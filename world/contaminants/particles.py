@@ -12,9 +12,9 @@ arrays over P particle slots; inactive slots are reused by new releases.
    (``release = "poisson"``) or a deterministic accumulator that carries the fraction over
    (``"steady"``); new droplets start at the source (uniform in a sphere of ``radius``) moving
    with the water. When every slot is taken a new droplet is counted in ``dropped``.
-2. **motion**: buoyancy, gravity and drag relative to the current (see
-   :mod:`shoal.world.droplets`; water density from the water column at each droplet's depth),
-   then a turbulent random walk ``sqrt(2 K dt) · N(0, 1)`` per axis.
+2. **motion**: buoyancy, gravity and drag relative to the current (see :mod:`.droplets`;
+   water density from the water column at each droplet's depth), then a turbulent random walk
+   ``sqrt(2 K dt) · N(0, 1)`` per axis.
 3. **seabed**: a droplet stays at least its radius above ``model.terrain.height_at``.
 4. **surface**: droplets reaching z >= 0 are deactivated and returned as
    :class:`SurfacedOil` (positions and volumes) for the slick; droplets leaving the terrain's
@@ -40,8 +40,8 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from shoal.world import droplets
-from shoal.world.contaminant_model import ContaminantModel, DropletSource
+from shoal.world.contaminants import droplets
+from shoal.world.contaminants.model import ContaminantModel, DropletSource
 
 
 @dataclass(frozen=True)
@@ -214,9 +214,30 @@ def step_particles(
         waiting = replace(state, time=state.time + float(model.dt), lag=lag)
         object.__setattr__(waiting, "_index", state._index)  # same droplets, same tree
         return waiting, SurfacedOil.empty()
-    dt, water = lag, model.water
+    dt = lag
     t0 = state.time + float(model.dt) - lag  # when the droplets last moved
     arrays, acc, placed, dropped, placed_volume = _release(model, state, t0, dt, rng)
+    surfaced, lost = _move(model, arrays, t0, dt, rng)
+    return replace(
+        state,
+        **arrays,
+        release_accumulator=acc,
+        time=state.time + float(model.dt),
+        lag=0.0,
+        released=state.released + placed,
+        released_volume=state.released_volume + placed_volume,
+        dropped=state.dropped + dropped,
+        surfaced=state.surfaced + len(surfaced),
+        surfaced_volume=state.surfaced_volume + float(surfaced.volume.sum()),
+        lost=state.lost + lost,
+    ), surfaced
+
+
+def _move(model: Any, arrays: dict[str, np.ndarray], t0: float, dt: float,
+          rng: np.random.Generator) -> tuple[SurfacedOil, int]:
+    """Steps 2-4 over ``dt`` from ``t0``, in place on ``arrays``: what surfaced, how many left."""
+    cm: ContaminantModel = model.contaminants
+    water = model.water
     active = arrays["particle_active"]
     slots = np.flatnonzero(active)
     surfaced = SurfacedOil.empty()
@@ -249,19 +270,7 @@ def step_particles(
         arrays["particle_vel"][slots] = vel
         arrays["particle_age"][slots] += dt
         active[slots[gone]] = False
-    return replace(
-        state,
-        **arrays,
-        release_accumulator=acc,
-        time=state.time + float(model.dt),
-        lag=0.0,
-        released=state.released + placed,
-        released_volume=state.released_volume + placed_volume,
-        dropped=state.dropped + dropped,
-        surfaced=state.surfaced + len(surfaced),
-        surfaced_volume=state.surfaced_volume + float(surfaced.volume.sum()),
-        lost=state.lost + lost,
-    ), surfaced
+    return surfaced, lost
 
 
 def _bound_by_terrain(

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from shoal.errors import ScenarioError
-from shoal.world import water_config as cfg
+from shoal.world import tables as cfg
 
 CONTAMINANT_KEYS = (
     "enabled", "capacity", "diffusivity", "vertical_diffusivity", "drag_coefficient", "release",

@@ -22,7 +22,7 @@ column is tabulated once at construction every ``table_step`` metres down to ``m
 looked up by linear interpolation; deeper points are computed with ``gsw`` directly, points above
 the sea surface get the surface values. ``sound_speed`` may be fixed instead (e.g. 1500 m/s).
 
-The current is a :class:`~shoal.world.currents.CurrentField`; ``wind`` (m/s, 10 m above the
+The current is a :class:`~shoal.world.water.currents.CurrentField`; ``wind`` (m/s, 10 m above the
 surface) drives the slick's drift. ``viscosity`` (dynamic, Pa·s) is a constant: TEOS-10 has no
 viscosity function.
 """
@@ -38,8 +38,8 @@ import numba
 import numpy as np
 
 from shoal.errors import ScenarioError
-from shoal.world import water_config as cfg
-from shoal.world.currents import CurrentField
+from shoal.world import tables as cfg
+from shoal.world.water.currents import CurrentField
 
 WATER_KEYS = (
     "temperature_surface", "temperature_deep", "mixed_layer_depth", "thermocline_thickness",

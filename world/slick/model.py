@@ -44,8 +44,8 @@ from typing import Any
 
 import numpy as np
 
-from shoal.world import water_config as cfg
-from shoal.world.slick_mesh import SlickState, initial_slick, join_oil, node_thickness
+from shoal.world import tables as cfg
+from shoal.world.slick.mesh import SlickState, initial_slick, join_oil, node_thickness
 
 __all__ = [
     "SlickModel", "SlickState", "initial_slick", "step_slick", "slick_thickness_at",

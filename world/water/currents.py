@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from shoal.errors import ScenarioError
-from shoal.world import water_config as cfg
+from shoal.world import tables as cfg
 
 CURRENT_KEYS = (
     "kind", "velocity", "origin", "spacing", "levels", "velocities", "generate", "shape",
