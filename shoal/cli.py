@@ -47,7 +47,7 @@ HELP: dict[str, str] = {
     "view": "show a running simulation in rerun",
     "ctl": "pause, resume, step, stop or inspect a running world",
     "kill": "kill a running agent's process (fault injection)",
-    "hub": "run a Zenoh router: WAN links and one access point",
+    "hub": "run a Zenoh router (WAN links, one access point for access control)",
     "conform": "check a running agent of any language against protocol/SPEC.md",
     "sweep": "run a study: a scenario over a grid of values, with repeats",
     "plot": "plot a study's summary against one of its axes",
