@@ -21,7 +21,8 @@ Rust-hosted rows (``bench/cycle_rust.py``) run the same scenarios with the agent
 ``shoal-host`` processes (the Rust SDK, ``make rust``; ``--no-rust`` to skip them); both rows are
 then compared by the world's own mean cycle rate, with the world's split of the cycle, the Rust
 hosts' own CPU time per cycle and the world's (its main thread, which runs every section of the
-cycle, apart: what bounds the rate once the hosts are fast). Above a load average of 1.5 the
+cycle, apart: what bounds the rate once the hosts are fast). Above a load average of 1.5 before
+the run (its own processes keep both cores busy, so the load after it is no measure) the
 target verdicts are marked ``?``: a loaded run shows ratios, not targets.
 
 Targets (2-core machine): default >= 1000 cycles/s; N = 1000 >= 20 cycles/s (Python host),
@@ -271,7 +272,9 @@ def main() -> int:
             if with_rust:
                 rust_rows.append(rust_row(path, row["n"], ticks, args.repeat, row["label"]))
     load_after = os.getloadavg()[0]
-    loaded = max(load_before, load_after) > CALM_LOAD
+    # judged by the load before the run: the run's own world and hosts keep both cores busy, so
+    # the load after it is ~2 on a quiet machine too (it is printed, not judged)
+    loaded = load_before > CALM_LOAD
     print(f"\nload average after: {load_after:.2f}; {machine_pauses()}; "
           f"dispatch {args.dispatch}; "
           f"median of {args.repeat} run(s) per row")
@@ -291,7 +294,8 @@ def main() -> int:
     if rust_rows:
         print_rust(rows, rust_rows, loaded)
     if loaded:
-        print(f"LOADED: the load average exceeded {CALM_LOAD:g} on 2 cores, so a target verdict "
+        print(f"LOADED: the load average before the run exceeded {CALM_LOAD:g} on 2 cores, so a "
+              "target verdict "
               "(marked ?) is not a claim either way; read the ratios, and take the targets from "
               "a calm run.")
     return 0
