@@ -85,9 +85,11 @@ def build_plan(sensors: Any, bodies: Any) -> SensorPlan:
     catalog = tuple(sensors.catalog)
     keys = {s.name: frozenset(s.key_names) for s in catalog if not s.detections}
     layout = tuple((s.name, s.key_names) for s in catalog)
-    from shoal.world.sensors.registry import builtin
+    from shoal.world.sensors.registry import SENSOR_NAMES
 
-    foreign = frozenset(s.name for s in catalog if s not in builtin())
+    # a scenario cannot replace a built-in (registry.catalog), so a built-in name is a built-in
+    # sensor, even one whose compute is wrapped (bench/world_step.py times each that way)
+    foreign = frozenset(s.name for s in catalog if s.name not in SENSOR_NAMES)
     return SensorPlan(bodies, suites, carried, masks, rows, order, radius, radius_max, beams,
                       catalog, keys, layout, foreign)
 
