@@ -126,7 +126,9 @@ def start_router(tmp: Path, scenario: Path, sim: str, endpoint: str) -> tuple:
     deadline = time.monotonic() + 30
     while "router " not in path.read_text():
         assert proc.poll() is None, f"router exited: {path.read_text()}"
-        assert time.monotonic() < deadline, "router never came up"
+        if time.monotonic() > deadline:  # do not leave it behind, waiting for its world
+            stop_process(proc)
+            raise AssertionError(f"router never came up: {path.read_text()}")
         time.sleep(0.05)
     return proc, path
 
