@@ -187,13 +187,7 @@ def _run_cli(args: argparse.Namespace) -> int:
     except AgentError as exc:
         print(f"shoal agent: {exc}", file=sys.stderr)
         return 2
-    code = main(args.kind, agent_id=args.id, count=args.count, behaviour=args.behaviour,
+    return main(args.kind, agent_id=args.id, count=args.count, behaviour=args.behaviour,
                 params=params, network=args, join_timeout=args.join_timeout,
                 eval_interval=args.eval_interval, dispatch=args.dispatch, quiet=args.quiet,
                 path=args.path)
-    from shoal.bus.worldwatch import exit_at_once
-
-    # the host and its session are closed: an interpreter teardown racing Zenoh's own threads
-    # (still retrying a link that went down) aborted the process ("exception not rethrown")
-    exit_at_once(code)
-    return code
