@@ -5,9 +5,7 @@ at the top, inside a function (a lazy import hides a circle from the interpreter
 reader) or under ``if TYPE_CHECKING``. An import of a module's own package (``from shoal.world
 import water`` inside ``shoal.world.step``) counts as an edge to the module named, never to the
 package's ``__init__``, which Python has already started importing.
-
-:data:`KNOWN` lists the circles that are still there, each a strict expected failure: breaking
-one makes its test pass, and the strict mark then asks for its line to go.
+There are none: the circles issue 13 found are all broken.
 """
 
 from __future__ import annotations
@@ -16,12 +14,8 @@ import ast
 import os
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1] / "src" / "shoal"
 SKIP_DIRS = {"__pycache__", "target", "vectors", "studies"}
-
-KNOWN: list[tuple[str, ...]] = []
 
 
 def modules() -> dict[str, Path]:
@@ -123,13 +117,6 @@ def test_the_graph_sees_the_packages():
     assert "shoal.router.media" in edges["shoal.router.config"]
 
 
-def test_no_import_circle_beyond_the_known_ones():
-    new = [c for c in circles(graph()) if c not in KNOWN]
-    assert new == [], f"import circles: {new}"
-
-
-@pytest.mark.parametrize("circle", [pytest.param(c, marks=pytest.mark.xfail(
-    strict=True, reason="a known circle of issue 13, not broken yet")) for c in KNOWN],
-    ids=[c[0].removeprefix("shoal.") for c in KNOWN])
-def test_known_circle_is_broken(circle):
-    assert circle not in circles(graph())
+def test_no_import_circle():
+    found = circles(graph())
+    assert found == [], f"import circles: {found}"
