@@ -23,7 +23,7 @@ from shoal.analyzer.metrics import Metric, Values
 from shoal.errors import ScenarioError
 
 
-def _kinds(metric: Metric, setup: Setup) -> tuple[str, ...]:
+def chosen_kinds(metric: Metric, setup: Setup) -> tuple[str, ...]:
     """``kinds`` of the metric's table (default: every kind of the scenario), checked."""
     present = tuple(dict.fromkeys(setup.agent_kinds))
     kinds = metric.config.get("kinds")
@@ -52,7 +52,7 @@ class Powered(Metric):
 
     def __init__(self, config: Mapping[str, Any], setup: Setup, *, where: str = "metrics") -> None:
         super().__init__(config, setup, where=where)
-        self.kinds = _kinds(self, setup)
+        self.kinds = chosen_kinds(self, setup)
         kind_of = np.array(setup.agent_kinds, dtype=object)
         self.members = {k: np.flatnonzero(kind_of == k) for k in self.kinds}
         self.total = sum(m.size for m in self.members.values())
@@ -141,7 +141,7 @@ class Coverage(Metric):
         ys = y0 + (np.arange(ny) + 0.5) * sy / ny
         gx, gy = np.meshgrid(xs, ys)
         self.points = np.column_stack([gx.ravel(), gy.ravel()])
-        kinds = set(_kinds(self, setup))
+        kinds = set(chosen_kinds(self, setup))
         self.members = np.array([k in kinds for k in setup.agent_kinds], dtype=bool)
 
     def update(self, frame: Frame, ctx: Context) -> Values:
@@ -174,7 +174,7 @@ class Reported(Metric):
                                 f"names, e.g. [\"received\"], got {params!r}")
         self.params = tuple(params)
         kind_of = np.array(setup.agent_kinds, dtype=object)
-        self.members = {k: np.flatnonzero(kind_of == k) for k in _kinds(self, setup)}
+        self.members = {k: np.flatnonzero(kind_of == k) for k in chosen_kinds(self, setup)}
 
     def update(self, frame: Frame, ctx: Context) -> Values:
         values: Values = {}

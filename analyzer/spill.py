@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from shoal.analyzer.builtin_service import _kinds
+from shoal.analyzer.builtin_service import chosen_kinds
 from shoal.analyzer.context import Context, Setup
 from shoal.analyzer.frame import Frame
 from shoal.analyzer.metrics import Metric, Values
@@ -38,7 +38,7 @@ class SourceDistance(Metric):
             raise ScenarioError(f"{where}.source", f"expected the true source [x, y, z] m, got "
                                 f"{source!r}")
         self.source = np.array(source, dtype=np.float64)
-        kinds = set(_kinds(self, setup))
+        kinds = set(chosen_kinds(self, setup))
         self.members = np.array([k in kinds for k in setup.agent_kinds], dtype=bool)
         self.closest = np.inf
 
