@@ -19,6 +19,7 @@ reads as 0 and 7: a token ``alive/07`` declared and removed by anyone then "kill
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 
 from shoal.errors import ProtocolError
 
@@ -46,130 +47,58 @@ def _agent(sim: str, stream: str, agent_id: int) -> str:
     return f"{prefix(sim)}/{stream}/{agent_id}"
 
 
-def sense(sim: str, agent_id: int) -> str:
-    return _agent(sim, "sense", agent_id)
+def _documented(build: Callable[..., str], doc: str) -> Callable[..., str]:
+    build.__doc__ = doc
+    return build
 
 
-def act(sim: str, agent_id: int) -> str:
-    return _agent(sim, "act", agent_id)
+def _one_agent(stream: str) -> Callable[[str, int], str]:
+    """The builder of one per-agent stream's key, ``<stream>/<id>``.
 
-
-def alive(sim: str, agent_id: int) -> str:
-    return _agent(sim, "alive", agent_id)
-
-
-def error(sim: str, agent_id: int) -> str:
-    return _agent(sim, "error", agent_id)
-
-
-def tx(sim: str, agent_id: int) -> str:
-    return _agent(sim, "tx", agent_id)
-
-
-def rx(sim: str, agent_id: int) -> str:
-    return _agent(sim, "rx", agent_id)
-
-
-def eval_(sim: str, agent_id: int) -> str:
-    """``eval/<id>`` (named ``eval_`` to leave the builtin alone)."""
-    return _agent(sim, "eval", agent_id)
-
-
-def wildcard(sim: str, stream: str) -> str:
-    """``shoal/<sim>/<stream>/*``: every agent's key of one per-agent stream."""
-    if stream not in PER_AGENT:
-        raise ProtocolError(f"{stream!r} is not a per-agent stream; known: {', '.join(PER_AGENT)}")
-    return f"{prefix(sim)}/{stream}/*"
-
-
-def sense_wildcard(sim: str) -> str:
-    return wildcard(sim, "sense")
-
-
-def act_wildcard(sim: str) -> str:
-    return wildcard(sim, "act")
-
-
-def act_wake(sim: str) -> str:
-    """``act/wake``: the world's session-local put that ends its own blocked act wait.
-
-    Not an agent's key (``wake`` is no id): the act wildcard matches it, so the world's act
-    channel receives it and the world drops it (``shoal.world.runtime.lockstep``).
+    The keys are data (a stream name, a path): one builder each, made here, so that their
+    checks are written once and a new key is one line.
     """
-    return f"{prefix(sim)}/act/wake"
+    return _documented(lambda sim, agent_id: _agent(sim, stream, agent_id),
+                       f"``shoal/<sim>/{stream}/<id>``.")
 
 
-def sense_wake(sim: str) -> str:
-    """``sense/wake``: an agent host's session-local put that ends its own blocked sense wait.
-
-    As :func:`act_wake` for the world: the sense wildcard matches it and the host drops it.
-    """
-    return f"{prefix(sim)}/sense/wake"
+def _fixed(path: str, doc: str = "") -> Callable[[str], str]:
+    """The builder of a key with no agent id, ``shoal/<sim>/<path>``."""
+    return _documented(lambda sim: f"{prefix(sim)}/{path}",
+                       f"``shoal/<sim>/{path}``" + (f": {doc}" if doc else "."))
 
 
-def alive_wildcard(sim: str) -> str:
-    return wildcard(sim, "alive")
+def _every_agent(stream: str) -> Callable[[str], str]:
+    """The builder of one per-agent stream's wildcard, ``<stream>/*``: every agent's key."""
+    assert stream in PER_AGENT, stream
+    return _fixed(f"{stream}/*", f"every agent's ``{stream}/<id>``.")
 
 
-def error_wildcard(sim: str) -> str:
-    return wildcard(sim, "error")
+# one builder per stream of PER_AGENT, in its order (``eval_`` leaves the builtin alone)
+sense, act, alive, error, tx, rx, eval_ = (_one_agent(s) for s in PER_AGENT)
+(sense_wildcard, act_wildcard, alive_wildcard, error_wildcard, tx_wildcard, rx_wildcard,
+ eval_wildcard) = (_every_agent(s) for s in PER_AGENT)
 
+act_wake = _fixed("act/wake", (
+    "the world's session-local put that ends its own blocked act wait. Not an agent's key "
+    "(``wake`` is no id): the act wildcard matches it, so the world's act channel receives it "
+    "and the world drops it (``shoal.world.runtime.lockstep``)."))
+sense_wake = _fixed("sense/wake", (
+    "an agent host's session-local put that ends its own blocked sense wait; as "
+    ":func:`act_wake` for the world, the sense wildcard matches it and the host drops it."))
 
-def tx_wildcard(sim: str) -> str:
-    return wildcard(sim, "tx")
-
-
-def rx_wildcard(sim: str) -> str:
-    return wildcard(sim, "rx")
-
-
-def eval_wildcard(sim: str) -> str:
-    return wildcard(sim, "eval")
-
-
-def join(sim: str) -> str:
-    return f"{prefix(sim)}/world/join"
-
-
-def clock(sim: str) -> str:
-    return f"{prefix(sim)}/world/clock"
-
-
-def state(sim: str) -> str:
-    return f"{prefix(sim)}/world/state"
-
-
-def events(sim: str) -> str:
-    return f"{prefix(sim)}/world/events"
-
-
-def world_alive(sim: str) -> str:
-    """``world/alive``: the world's liveliness token; every other role exits when it is gone."""
-    return f"{prefix(sim)}/world/alive"
-
-
-def terrain(sim: str) -> str:
-    return f"{prefix(sim)}/world/terrain"
-
-
-def ctl(sim: str) -> str:
-    return f"{prefix(sim)}/world/ctl"
-
-
-def metrics(sim: str) -> str:
-    return f"{prefix(sim)}/metrics"
-
-
-def links(sim: str) -> str:
-    return f"{prefix(sim)}/router/links"
-
-
-def router_events(sim: str) -> str:
-    return f"{prefix(sim)}/router/events"
-
-
-def router_stats(sim: str) -> str:
-    return f"{prefix(sim)}/router/stats"
+join = _fixed("world/join")
+clock = _fixed("world/clock")
+state = _fixed("world/state")
+events = _fixed("world/events")
+world_alive = _fixed("world/alive", (
+    "the world's liveliness token; every other role exits when it is gone."))
+terrain = _fixed("world/terrain")
+ctl = _fixed("world/ctl")
+metrics = _fixed("metrics")
+links = _fixed("router/links")
+router_events = _fixed("router/events")
+router_stats = _fixed("router/stats")
 
 
 def parse_id(key: object, stream: str | None = None) -> int:
