@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from shoal import protocol
-from shoal.argtypes import PORT, SEED
+from shoal.argtypes import PORT, add_scenario_arguments
 from shoal.bus import flags, net
 from shoal.errors import ShoalError
 from shoal.protocol import keys
@@ -140,15 +140,13 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         description="Subscribe to a running simulation, compute the scenario's [metrics] every "
                     "tick, publish them on shoal/<sim>/metrics and append state and metrics to "
                     "a run log (runs/<sim>-<time>/). See docs/analyzer.md.")
-    p.add_argument("scenario", nargs="?", default=None,
-                   help="scenario file or packaged name (default: explorer_supporters)")
+    add_scenario_arguments(
+        p, seed="accepted for symmetry with the world (the analyzer draws no numbers)")
     p.add_argument("--run-dir", metavar="DIR", default=None,
                    help="write the run log into DIR (default: runs/<sim>-<UTC time>/)")
     p.add_argument("--runs", metavar="ROOT", default="runs",
                    help="folder for new run folders (default: runs)")
     p.add_argument("--no-log", action="store_true", help="keep no run log")
-    p.add_argument("--seed", type=SEED, default=None,
-                   help="accepted for symmetry with the world (the analyzer draws no numbers)")
     p.add_argument("--quiet", action="store_true", help="no start/stop lines on stdout")
     _add_viewer_flags(p)
     flags.add_network_arguments(p)
@@ -159,8 +157,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         description="Subscribe to a running simulation and stream it to rerun (the native "
                     "viewer by default; --save, --web or --viewer-url instead). Publishes "
                     "nothing and keeps no run log.")
-    v.add_argument("scenario", nargs="?", default=None,
-                   help="scenario file or packaged name (default: explorer_supporters)")
+    add_scenario_arguments(v)
     v.add_argument("--quiet", action="store_true", help="no start/stop lines on stdout")
     _add_viewer_flags(v)
     flags.add_network_arguments(v)

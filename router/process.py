@@ -311,15 +311,13 @@ def main(
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``shoal router``."""
-    from shoal.argtypes import SEED, count
+    from shoal.argtypes import OVERRIDE_SEED, add_scenario_arguments, count
 
     p = subparsers.add_parser(
         "router", help="run the channel-model router for a scenario",
         description="Carry tx/<id> frames to rx/<id> through the scenario's [channel] model "
                     "(ideal, acoustic, optical), with terrain line of sight from world/terrain.")
-    p.add_argument("scenario", nargs="?", default=None,
-                   help="scenario file or packaged name (default: explorer_supporters)")
-    p.add_argument("--seed", type=SEED, default=None, help="override [simulation] seed")
+    add_scenario_arguments(p, seed=OVERRIDE_SEED)
     p.add_argument("--settle-ticks", type=count(0), default=1, metavar="N",
                    help="decide receptions N ticks after their last bit (default 1)")
     p.add_argument("--quiet", action="store_true", help="no start/stop lines on stdout")

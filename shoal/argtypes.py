@@ -56,3 +56,24 @@ SEED = count(0, 2**63 - 1)
 """A scenario seed (seeds are non-negative: they derive numpy Generators)."""
 AGENT_ID = count(0, 10**9)
 """An agent id."""
+
+
+DEFAULT_SCENARIO = "explorer_supporters"
+"""The packaged scenario a command runs when none is named (``shoal.scenarios.DEFAULT``)."""
+OVERRIDE_SEED = "override [simulation] seed"
+"""The help of ``--seed`` for the commands whose seed replaces the scenario's."""
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser, *, seed: str | None = None,
+                           lists: bool = False) -> None:
+    """The optional ``scenario`` positional every command that runs a scenario takes.
+
+    With ``seed`` (its help text), also ``--seed``. :data:`DEFAULT_SCENARIO` is
+    :data:`shoal.scenarios.DEFAULT` spelt again (a test keeps them equal): importing the
+    scenarios imports numpy, and a command's ``--help`` stays quick without it.
+    """
+    tail = "; `shoal scenarios` lists them" if lists else ""
+    parser.add_argument("scenario", nargs="?", default=None,
+                        help=f"scenario file or packaged name (default: {DEFAULT_SCENARIO}{tail})")
+    if seed is not None:
+        parser.add_argument("--seed", type=SEED, default=None, help=seed)

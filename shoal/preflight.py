@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from shoal.argtypes import SEED, count
+from shoal.argtypes import OVERRIDE_SEED, add_scenario_arguments, count
 from shoal.errors import ScenarioError, ShoalError
 
 
@@ -169,9 +169,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         description="Do every check `shoal run` does before it starts a process: parse the "
                     "file, build the world model, the channel and the metrics, import the "
                     "behaviours and check their params. Exit status 2 on the first error.")
-    p.add_argument("scenario", nargs="?", default=None,
-                   help="scenario file or packaged name (default: explorer_supporters)")
-    p.add_argument("--seed", type=SEED, default=None, help="override [simulation] seed")
+    add_scenario_arguments(p, seed=OVERRIDE_SEED)
     p.add_argument("--mode", choices=("lockstep", "realtime"), default=None)
     p.add_argument("--ticks", type=count(1), default=None, metavar="N")
     p.set_defaults(func=_check_cli)

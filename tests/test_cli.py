@@ -45,3 +45,10 @@ def test_run_help_imports_neither_zenoh_nor_numpy() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_the_help_names_the_scenario_load_picks() -> None:
+    from shoal.argtypes import DEFAULT_SCENARIO
+    from shoal.scenarios import DEFAULT
+
+    assert DEFAULT_SCENARIO == DEFAULT

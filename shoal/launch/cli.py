@@ -12,7 +12,7 @@ import argparse
 import sys
 from typing import Any
 
-from shoal.argtypes import PORT, SEED, count
+from shoal.argtypes import OVERRIDE_SEED, PORT, add_scenario_arguments, count
 from shoal.launch.options import RunOptions
 
 ANALYZER_FLAGS = (("--rerun", False), ("--save", True), ("--web", False), ("--viewer-url", True),
@@ -30,14 +30,11 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                     "present) and every agent as separate processes, show progress, stop "
                     "cleanly and summarise the run. Each run gets its own folder under "
                     "runs/ (logs, run-state, run log) and its own port: runs never collide.")
-    p.add_argument("scenario", nargs="?", default=None,
-                   help="scenario file or packaged name (default: explorer_supporters; "
-                        "`shoal scenarios` lists them)")
+    add_scenario_arguments(p, seed=OVERRIDE_SEED, lists=True)
     p.add_argument("--ticks", type=count(1), default=None, metavar="N",
                    help="stop after N ticks (default: the scenario's duration)")
     p.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
                    help="clock mode (default: the scenario's)")
-    p.add_argument("--seed", type=SEED, default=None, help="override [simulation] seed")
     p.add_argument("--sim", default=None, help="simulation name (default: the scenario's)")
     p.add_argument("--per-process", type=count(1), default=1, metavar="K",
                    help="host up to K consecutive agents of a Python or Rust group per process "

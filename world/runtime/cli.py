@@ -115,21 +115,19 @@ def print_stopped(sim: str, st: dict[str, Any]) -> None:
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``shoal world``."""
-    from shoal.argtypes import SEED, count, seconds
+    from shoal.argtypes import OVERRIDE_SEED, add_scenario_arguments, count, seconds
     from shoal.bus import flags
 
     p = subparsers.add_parser(
         "world", help="run the world process for a scenario",
         description="Run the world: owns the model, publishes sense/state/clock/events, "
                     "collects acts, serves world/join, world/ctl, world/terrain.")
-    p.add_argument("scenario", nargs="?", default=None,
-                   help="scenario file or packaged name (default: explorer_supporters)")
+    add_scenario_arguments(p, seed=OVERRIDE_SEED)
     p.add_argument("--sim", default=None, help="simulation name (default: the scenario's)")
     p.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
                    help="clock mode (default: the scenario's [clock] mode)")
     p.add_argument("--cycle", type=seconds(0.0, 3600.0, open_low=True), default=None, metavar="S",
                    help="cycle length in seconds (simulated dt and realtime period)")
-    p.add_argument("--seed", type=SEED, default=None, help="override [simulation] seed")
     p.add_argument("--ticks", type=count(1), default=None, metavar="N",
                    help="stop after N ticks (default: the scenario's duration)")
     p.add_argument("--lockstep-timeout", type=seconds(0.0, 3600.0, open_low=True), default=None,
