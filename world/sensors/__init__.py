@@ -17,7 +17,14 @@ from shoal.world.sensors.frames import body_to_world, compass_bearing_deg, world
 from shoal.world.sensors.noise import NoiseSpec, read_bool, read_float
 from shoal.world.sensors.readings import SensorReadings
 from shoal.world.sensors.registry import REGISTRY, SENSOR_NAMES, builtin, reading_keys
-from shoal.world.sensors.sensor import SenseKey, Sensor
+from shoal.world.sensors.sensor import (
+    SenseKey,
+    Sensor,
+    at_bodies,
+    depth_profile,
+    float_option,
+    one_key,
+)
 from shoal.world.sensors.signal import SignalSpec
 from shoal.world.sensors.sonar import SonarSpec
 
@@ -38,11 +45,15 @@ __all__ = [
     "SensorReadings",
     "SignalSpec",
     "SonarSpec",
+    "at_bodies",
     "body_to_world",
     "carried_sensors",
     "compass_bearing_deg",
     "compute_sensors",
+    "depth_profile",
+    "float_option",
     "kind_suites",
+    "one_key",
     "read_bool",
     "read_float",
     "warm_up",

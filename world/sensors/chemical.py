@@ -7,44 +7,32 @@ volume (``shoal.world.contaminants.droplet_concentration_at``, a k-d tree query)
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from shoal.world.sensors.noise import NoiseSpec, read_float
-from shoal.world.sensors.sensor import SenseKey, Sensor
+from shoal.world.sensors.noise import NoiseSpec
+from shoal.world.sensors.sensor import at_bodies, float_option, one_key
 
 
-def chemical(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
-    pos = state.bodies.agent_pos
-    if model.features.contaminants:
-        from shoal.world.contaminants import droplet_concentration_at
+def droplets(model: Any, state: Any, pos: np.ndarray) -> np.ndarray | None:
+    """Droplets per m³ in each body's sampling sphere (None without contaminants)."""
+    if not model.features.contaminants:
+        return None
+    from shoal.world.contaminants import droplet_concentration_at
 
-        true = np.asarray(droplet_concentration_at(
-            model.contaminants, state.particles, pos, model.sensors.chemical_radius),
-            dtype=np.float64)
-    else:
-        true = np.zeros(pos.shape[0])
-    return {"chemical": model.sensors.noise["chemical"].apply(true, rng, low=0.0)}
+    return droplet_concentration_at(model.contaminants, state.particles, pos,
+                                    model.sensors.chemical_radius)
 
 
-def parse(table: Mapping[str, Any], where: str) -> dict[str, Any]:
-    return {"chemical_radius": read_float(table, "radius", 1.0, where=where, low=0.0,
-                                          strict_low=True)}
-
-
-SENSOR = Sensor(
-    name="chemical",
-    keys=(SenseKey("chemical", "float|nil", "droplets per m³",
-                   "oil droplets within `radius` of the body's centre, over the sphere's "
-                   "volume"),),
-    compute=chemical,
+SENSOR = one_key(
+    "chemical", "float|nil", "droplets per m³",
+    "oil droplets within `radius` of the body's centre, over the sphere's volume",
+    compute=at_bodies("chemical", droplets, low=0.0),
     # optical/fluorometric oil sensor; one droplet in the default 1 m sphere is 0.24 per m³
     noise=NoiseSpec(sigma=0.05, resolution=0.001),
-    option_keys=("radius",),
-    parse=parse,
+    **float_option("radius", 1.0, field="chemical_radius", strict_low=True),
     model_fields=True,
-    example=lambda tick: {"chemical": 0.25},
+    example=0.25,
     summary="droplets/m³ (one droplet in the 1 m sphere is 0.24)",
 )

@@ -14,27 +14,26 @@ from typing import Any
 import numpy as np
 
 from shoal.world.sensors.noise import NoiseSpec
-from shoal.world.sensors.sensor import SenseKey, Sensor
+from shoal.world.sensors.sensor import at_bodies, one_key
 
 PRACTICAL_PER_ABSOLUTE = 35.0 / 35.16504  # S_P / S_A of the reference composition
 
 
-def conductance(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
-    z = state.bodies.agent_pos[:, 2]
-    true = np.asarray(model.water.conductivity_at(z), dtype=np.float64)
+def conductivity(model: Any, state: Any, pos: np.ndarray) -> np.ndarray:
+    """The profile's conductivity at the bodies' depths, raised where dissolved salt is."""
+    true = np.asarray(model.water.conductivity_at(pos[:, 2]), dtype=np.float64)
     field = model.dissolved
     if field is not None and field.species == "salt" and state.dissolved is not None:
-        true = _with_dissolved_salt(model, state, true)
-    return {"conductance": model.sensors.noise["conductance"].apply(true, rng, low=0.0)}
+        true = _with_dissolved_salt(model, state, pos, true)
+    return true
 
 
-def _with_dissolved_salt(model: Any, state: Any, true: np.ndarray) -> np.ndarray:
+def _with_dissolved_salt(model: Any, state: Any, pos: np.ndarray, true: np.ndarray) -> np.ndarray:
     """``true`` with TEOS-10's conductivity where the dissolved field adds salt."""
     import gsw
 
     from shoal.world.dissolved import concentration_at
 
-    pos = state.bodies.agent_pos
     salt = concentration_at(model.dissolved, state.dissolved, pos)
     hit = np.flatnonzero(salt > 0.0)
     if hit.size == 0:
@@ -47,13 +46,12 @@ def _with_dissolved_salt(model: Any, state: Any, true: np.ndarray) -> np.ndarray
     return out
 
 
-SENSOR = Sensor(
-    name="conductance",
-    keys=(SenseKey("conductance", "float|nil", "mS/cm",
-                   "seawater conductivity (TEOS-10 `C_from_SP`) at the body's depth, with any "
-                   "dissolved salt (`[dissolved] species = \"salt\"`)"),),
-    compute=conductance,
+SENSOR = one_key(
+    "conductance", "float|nil", "mS/cm",
+    "seawater conductivity (TEOS-10 `C_from_SP`) at the body's depth, with any dissolved salt "
+    "(`[dissolved] species = \"salt\"`)",
+    compute=at_bodies("conductance", conductivity, low=0.0),
     noise=NoiseSpec(sigma=0.005, resolution=0.001),
-    example=lambda tick: {"conductance": 41.2},
+    example=41.2,
     summary="mS/cm",
 )

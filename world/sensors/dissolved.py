@@ -12,28 +12,26 @@ from typing import Any
 import numpy as np
 
 from shoal.world.sensors.noise import NoiseSpec
-from shoal.world.sensors.sensor import SenseKey, Sensor
+from shoal.world.sensors.sensor import at_bodies, one_key
 
 MG_PER_L = 1000.0  # mg/L per kg/m³
 
 
-def dissolved(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
-    pos = state.bodies.agent_pos
-    true = np.zeros(pos.shape[0])
-    if model.dissolved is not None and state.dissolved is not None:
-        from shoal.world.dissolved import concentration_at
+def concentration(model: Any, state: Any, pos: np.ndarray) -> np.ndarray | None:
+    """mg/L of the dissolved field at each body's centre (None without one)."""
+    if model.dissolved is None or state.dissolved is None:
+        return None
+    from shoal.world.dissolved import concentration_at
 
-        true = MG_PER_L * concentration_at(model.dissolved, state.dissolved, pos)
-    return {"dissolved": model.sensors.noise["dissolved"].apply(true, rng, low=0.0)}
+    return MG_PER_L * concentration_at(model.dissolved, state.dissolved, pos)
 
 
-SENSOR = Sensor(
-    name="dissolved",
-    keys=(SenseKey("dissolved", "float|nil", "mg/L",
-                   "the dissolved contaminant's concentration at the body (`[dissolved]`)"),),
-    compute=dissolved,
+SENSOR = one_key(
+    "dissolved", "float|nil", "mg/L",
+    "the dissolved contaminant's concentration at the body (`[dissolved]`)",
+    compute=at_bodies("dissolved", concentration, low=0.0),
     # a fluorometer for dissolved hydrocarbons resolves ~1 µg/L
     noise=NoiseSpec(sigma=0.002, resolution=0.001),
-    example=lambda tick: {"dissolved": 0.05},
+    example=0.05,
     summary="mg/L",
 )

@@ -9,14 +9,13 @@ above the seabed.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from shoal.world.sensors.frames import world_to_body
-from shoal.world.sensors.noise import NoiseSpec, read_float
-from shoal.world.sensors.sensor import SenseKey, Sensor
+from shoal.world.sensors.noise import NoiseSpec
+from shoal.world.sensors.sensor import float_option, one_key
 
 
 def dvl(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -28,20 +27,12 @@ def dvl(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarra
     return {"dvl": measured}
 
 
-def parse(table: Mapping[str, Any], where: str) -> dict[str, float]:
-    return {"max_altitude": read_float(table, "max_altitude", 100.0, where=where, low=0.0,
-                                       strict_low=True)}
-
-
-SENSOR = Sensor(
-    name="dvl",
-    keys=(SenseKey("dvl", "[float; 3]|nil", "m/s, body frame",
-                   "the body's velocity over the seabed (bottom lock; nil beyond "
-                   "`max_altitude`)"),),
+SENSOR = one_key(
+    "dvl", "[float; 3]|nil", "m/s, body frame",
+    "the body's velocity over the seabed (bottom lock; nil beyond `max_altitude`)",
     compute=dvl,
     noise=NoiseSpec(sigma=0.005, resolution=0.001),
-    option_keys=("max_altitude",),
-    parse=parse,
-    example=lambda tick: {"dvl": [0.8, 0.0, 0.0]},
+    **float_option("max_altitude", 100.0, strict_low=True),
+    example=[0.8, 0.0, 0.0],
     summary="m/s per axis over ground",
 )

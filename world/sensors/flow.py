@@ -11,7 +11,7 @@ import numpy as np
 
 from shoal.world.sensors.frames import world_to_body
 from shoal.world.sensors.noise import NoiseSpec
-from shoal.world.sensors.sensor import SenseKey, Sensor
+from shoal.world.sensors.sensor import one_key
 
 
 def flow(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -24,12 +24,11 @@ def flow(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarr
     return {"flow": model.sensors.noise["flow"].apply(relative, rng)}
 
 
-SENSOR = Sensor(
-    name="flow",
-    keys=(SenseKey("flow", "[float; 3]|nil", "m/s, body frame",
-                   "water velocity relative to the body: `current(pos, t) − body velocity`"),),
+SENSOR = one_key(
+    "flow", "[float; 3]|nil", "m/s, body frame",
+    "water velocity relative to the body: `current(pos, t) − body velocity`",
     compute=flow,
     noise=NoiseSpec(sigma=0.01, resolution=0.001),  # DVL/ADCP-like
-    example=lambda tick: {"flow": [-0.1, 0.05, 0.0]},
+    example=[-0.1, 0.05, 0.0],
     summary="m/s per axis (DVL/ADCP-like)",
 )

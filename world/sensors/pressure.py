@@ -2,26 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Any
-
-import numpy as np
-
 from shoal.world.sensors.noise import NoiseSpec
-from shoal.world.sensors.sensor import SenseKey, Sensor
+from shoal.world.sensors.sensor import at_bodies, depth_profile, one_key
 
-
-def pressure(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
-    z = state.bodies.agent_pos[:, 2]
-    true = np.asarray(model.water.pressure_dbar_at(z), dtype=np.float64)
-    return {"pressure": model.sensors.noise["pressure"].apply(true, rng, low=0.0)}
-
-
-SENSOR = Sensor(
-    name="pressure",
-    keys=(SenseKey("pressure", "float|nil", "dbar (sea pressure, 0 at the surface)",
-                   "TEOS-10 `p_from_z` at the body's depth and the water's latitude"),),
-    compute=pressure,
+SENSOR = one_key(
+    "pressure", "float|nil", "dbar (sea pressure, 0 at the surface)",
+    "TEOS-10 `p_from_z` at the body's depth and the water's latitude",
+    compute=at_bodies("pressure", depth_profile("pressure_dbar_at"), low=0.0),
     noise=NoiseSpec(sigma=0.02, resolution=0.01),
-    example=lambda tick: {"pressure": 15.1 + 0.01 * tick},
+    example=lambda tick: 15.1 + 0.01 * tick,
     summary="dbar",
 )

@@ -11,6 +11,7 @@ compiled kernels. So a new sensor is one module plus one scenario line (docs/sen
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -18,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from shoal.protocol.schema import SENSE_WIRE_TYPES
-from shoal.world.sensors.noise import NOISE_KEYS, NoiseSpec
+from shoal.world.sensors.noise import NOISE_KEYS, NoiseSpec, read_float
 
 Compute = Callable[[Any, Any, np.random.Generator], dict[str, np.ndarray]]
 
@@ -108,6 +109,58 @@ class Sensor:
         if self.example is not None:
             return self.example(tick)
         return {k.name: NEUTRAL[k.wire] for k in self.keys}
+
+
+
+def one_key(name: str, wire: str, unit: str, meaning: str, *,
+            example: Callable[[int], Any] | Any, **more: Any) -> Sensor:
+    """A :class:`Sensor` that writes one key, named as the sensor itself (most sensors do).
+
+    ``example`` is that key's value in the example reading: a constant, or a function of the
+    tick. ``more`` are the other fields of :class:`Sensor`.
+    """
+    value = example if callable(example) else (lambda tick: copy.deepcopy(example))
+    return Sensor(name=name, keys=(SenseKey(name, wire, unit, meaning),),
+                  example=lambda tick: {name: value(tick)}, **more)
+
+
+def float_option(key: str, default: float, *, field: str | None = None, low: float = 0.0,
+                 strict_low: bool = False) -> dict[str, Any]:
+    """``option_keys`` and ``parse`` of a sensor whose one option is the number ``key``.
+
+    ``parse`` gives ``{field: value}`` (``field`` defaults to ``key``; a built-in with
+    ``model_fields`` names the ``SensorModel`` field). Spread it into :class:`Sensor`:
+    ``Sensor(..., **float_option("radius", 1.0, field="chemical_radius"))``.
+    """
+    def parse(table: Mapping[str, Any], where: str) -> dict[str, float]:
+        return {field or key: read_float(table, key, default, where=where, low=low,
+                                         strict_low=strict_low)}
+
+    return {"option_keys": (key,), "parse": parse}
+
+
+Field = Callable[[Any, Any, np.ndarray], "np.ndarray | None"]
+
+
+def at_bodies(name: str, field: Field, *, low: float | None = None) -> Compute:
+    """The compute of a sensor that samples a field at each body's centre, with its noise.
+
+    ``field(model, state, pos (N, 3))`` is the true value per body, or None where the scenario
+    has no such field (the truth is then 0); the noise is clipped at ``low``.
+    """
+    def compute(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        pos = state.bodies.agent_pos
+        true = field(model, state, pos)
+        true = np.zeros(pos.shape[0]) if true is None else np.asarray(true, dtype=np.float64)
+        return {name: model.sensors.noise[name].apply(true, rng, low=low)}
+
+    compute.__name__ = compute.__qualname__ = name
+    return compute
+
+
+def depth_profile(profile: str) -> Field:
+    """The field of one of the water's depth profiles, ``model.water.<profile>(z)``."""
+    return lambda model, state, pos: getattr(model.water, profile)(pos[:, 2])
 
 
 ROW_TYPES: dict[str, tuple[str, tuple[int | None, ...]]] = {

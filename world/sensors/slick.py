@@ -7,13 +7,12 @@ false``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from shoal.world.sensors.noise import NoiseSpec, read_float
-from shoal.world.sensors.sensor import SenseKey, Sensor
+from shoal.world.sensors.noise import NoiseSpec
+from shoal.world.sensors.sensor import float_option, one_key
 
 
 def slick(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -29,20 +28,14 @@ def slick(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndar
     return {"slick": measured}
 
 
-def parse(table: Mapping[str, Any], where: str) -> dict[str, Any]:
-    return {"slick_depth": read_float(table, "depth", 0.5, where=where, low=0.0)}
-
-
-SENSOR = Sensor(
-    name="slick",
-    keys=(SenseKey("slick", "float|nil", "m",
-                   "surface slick thickness above the body; exactly `0.0` unless the body's "
-                   "top is within `depth` of the surface"),),
+SENSOR = one_key(
+    "slick", "float|nil", "m",
+    "surface slick thickness above the body; exactly `0.0` unless the body's top is within "
+    "`depth` of the surface",
     compute=slick,
     noise=NoiseSpec(sigma=1e-6, resolution=1e-7),  # ~1 µm repeatability of a film gauge
-    option_keys=("depth",),
-    parse=parse,
+    **float_option("depth", 0.5, field="slick_depth"),
     model_fields=True,
-    example=lambda tick: {"slick": 0.0},
+    example=0.0,
     summary="m",
 )

@@ -2,26 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Any
-
-import numpy as np
-
 from shoal.world.sensors.noise import NoiseSpec
-from shoal.world.sensors.sensor import SenseKey, Sensor
+from shoal.world.sensors.sensor import at_bodies, depth_profile, one_key
 
-
-def temperature(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
-    z = state.bodies.agent_pos[:, 2]
-    true = np.asarray(model.water.temperature_at(z), dtype=np.float64)
-    return {"temperature": model.sensors.noise["temperature"].apply(true, rng)}
-
-
-SENSOR = Sensor(
-    name="temperature",
-    keys=(SenseKey("temperature", "float|nil", "°C (in situ)",
-                   "water temperature at the body's depth (thermocline profile)"),),
-    compute=temperature,
+SENSOR = one_key(
+    "temperature", "float|nil", "°C (in situ)",
+    "water temperature at the body's depth (thermocline profile)",
+    compute=at_bodies("temperature", depth_profile("temperature_at")),
     noise=NoiseSpec(sigma=0.005, resolution=0.001),  # CTD grade (SBE-like)
-    example=lambda tick: {"temperature": 12.5},
+    example=12.5,
     summary="°C (CTD grade)",
 )
