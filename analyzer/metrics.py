@@ -15,13 +15,13 @@ or as ``"module:Class"``. Its own table ``[metrics.<name>]`` is passed to the co
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
 from shoal.analyzer.context import Context, Setup
 from shoal.analyzer.frame import Frame
 from shoal.errors import ScenarioError
+from shoal.plugins import load_attr
 
 Values = dict[str, float | None]
 
@@ -101,12 +101,7 @@ def resolve(spec: str, *, where: str = "metrics.use") -> type[Metric]:
                                 f"{', '.join(sorted(BUILTIN))}, or name one as "
                                 "'module:Class'")
         spec = BUILTIN[spec]
-    module_name, _, class_name = spec.partition(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ScenarioError(where, f"cannot import {module_name!r} for {spec!r}: {exc}") from exc
-    cls = getattr(module, class_name, None)
+    cls = load_attr(spec, where=where, what="a Metric subclass")
     if not (isinstance(cls, type) and issubclass(cls, Metric)):
         raise ScenarioError(where, f"{spec!r} is not a shoal.analyzer.metrics.Metric subclass")
     return cls

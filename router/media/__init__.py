@@ -16,7 +16,6 @@ A medium's name is what agents put in ``tx.medium`` (SPEC §4.11); the wire carr
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -24,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from shoal.errors import ScenarioError
+from shoal.plugins import load_attr
 from shoal.protocol.schema import MEDIA as WIRE_MEDIA
 
 REGISTRY: dict[str, str] = {
@@ -82,14 +82,7 @@ def resolve(name: str, spec: str | None, *, where: str) -> Medium:
     if spec is None:
         raise ScenarioError(where, f"no model registered for medium {name!r}; name one with "
                             f"[channel.{name}] use = \"module:attr\"")
-    module_name, sep, attr = spec.partition(":")
-    if not sep or not module_name or not attr:
-        raise ScenarioError(where, f"expected \"module:attr\", got {spec!r}")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ScenarioError(where, f"cannot import {module_name!r} for {spec!r}: {exc}") from exc
-    medium = getattr(module, attr, None)
+    medium = load_attr(spec, where=where, what="a Medium")
     if not isinstance(medium, Medium):
         raise ScenarioError(where, f"{spec!r} is not a shoal.router.media.Medium")
     return medium

@@ -14,12 +14,12 @@ names, reading keys and default noise below are read from the descriptions.
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Mapping
 from functools import cache
 from typing import Any
 
 from shoal.errors import ScenarioError
+from shoal.plugins import load_attr
 from shoal.world.sensors.sensor import ROW_TYPES, Sensor
 
 REGISTRY: dict[str, str] = {
@@ -46,17 +46,7 @@ SENSOR_NAMES: tuple[str, ...] = tuple(REGISTRY)
 
 def resolve(name: str, spec: str, *, where: str) -> Sensor:
     """The :class:`Sensor` that ``spec`` (``"module:attr"``) names; it must be called ``name``."""
-    if not isinstance(spec, str):
-        raise ScenarioError(where, f"expected \"module:attr\" naming a Sensor, got {spec!r}")
-    module_name, sep, attr = spec.partition(":")
-    if not sep or not module_name or not attr:
-        raise ScenarioError(where, f"expected \"module:attr\" naming a Sensor, got {spec!r}")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ScenarioError(where, f"cannot import {module_name!r} for {spec!r}: {exc} (the "
-                            "module must be installed or on PYTHONPATH)") from exc
-    sensor = getattr(module, attr, None)
+    sensor = load_attr(spec, where=where, what="a Sensor")
     if not isinstance(sensor, Sensor):
         raise ScenarioError(where, f"{spec!r} is not a shoal.world.sensors.Sensor "
                             f"(got {type(sensor).__name__})")
