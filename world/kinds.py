@@ -19,28 +19,29 @@ from shoal.errors import ScenarioError
 #: Reference sea-water density (kg/m³) used to turn a ``buoyancy`` fraction into a volume.
 REFERENCE_DENSITY = 1025.0
 
-_FLOAT_KEYS = (
-    "mass",
-    "radius",
-    "volume",
-    "buoyancy",
-    "drag_coefficient",
-    "drag_area",
-    "added_mass",
-    "speed_max",
-    "fin_gain",
-    "pitch_max",
-    "battery_capacity",
-    "battery_initial",
-    "drain_coefficient",
-    "thrust_power_speed",
-    "hotel_power",
-    "emit_power",
-    "dock_range",
-    "dock_rate",
-    "dock_efficiency",
-    "tether_length",
-)
+_FLOAT_KEYS: dict[str, str] = {
+    "mass": "> 0",
+    "radius": "> 0",
+    "volume": "> 0",
+    "buoyancy": "",
+    "drag_coefficient": ">= 0",
+    "drag_area": ">= 0",
+    "added_mass": ">= 0",
+    "speed_max": "> 0",
+    "fin_gain": ">= 0",
+    "pitch_max": "",
+    "battery_capacity": ">= 0",
+    "battery_initial": ">= 0",
+    "drain_coefficient": ">= 0",
+    "thrust_power_speed": ">= 0",
+    "hotel_power": ">= 0",
+    "emit_power": ">= 0",
+    "dock_range": ">= 0",
+    "dock_rate": ">= 0",
+    "dock_efficiency": "> 0",
+    "tether_length": ">= 0",
+}
+"""The numeric keys of a kind and their bound (``""``: a range of its own, checked by name)."""
 _BOOL_KEYS = ("mobile", "anchored", "emits_signal")
 _KNOWN_KEYS = frozenset((*_FLOAT_KEYS, *_BOOL_KEYS, "thrust_max", "sensors"))
 
@@ -172,30 +173,12 @@ def _names(value: object, where: str) -> tuple[str, ...]:
     return tuple(value)
 
 
-_POSITIVE = ("mass", "radius", "volume", "speed_max", "dock_efficiency")
-_NON_NEGATIVE = (
-    "drag_coefficient",
-    "added_mass",
-    "drag_area",
-    "fin_gain",
-    "battery_capacity",
-    "battery_initial",
-    "drain_coefficient",
-    "thrust_power_speed",
-    "hotel_power",
-    "emit_power",
-    "dock_range",
-    "dock_rate",
-    "tether_length",
-)
-
-
 def _check_ranges(values: Mapping, where: str) -> None:
-    for key in _POSITIVE:
-        if key in values and values[key] <= 0:
+    for key, bound in _FLOAT_KEYS.items():
+        if key in values and bound == "> 0" and values[key] <= 0:
             raise ScenarioError(f"{where}.{key}", f"expected a positive number, got {values[key]}")
-    for key in _NON_NEGATIVE:
-        if key in values and values[key] < 0:
+    for key, bound in _FLOAT_KEYS.items():
+        if key in values and bound == ">= 0" and values[key] < 0:
             raise ScenarioError(f"{where}.{key}", f"expected a number >= 0, got {values[key]}")
     if "buoyancy" in values and values["buoyancy"] <= -1:
         raise ScenarioError(f"{where}.buoyancy", "expected a fraction > -1")
