@@ -15,6 +15,8 @@ from typing import Any
 def kind_params(kind: Any, sensors: Any) -> dict[str, Any]:
     """``kind``'s parameters (a ``KindSpec``) and those of the sensors it carries.
 
+    A sensor's part is its description's ``join_params`` (a plugin may add its own).
+
     Units: kg, m, N, m/s, rad (``pitch_max``), J (``battery_capacity``), degrees
     (``sonar_beams``: ``[azimuth, elevation]`` per beam, in the order of ``sense.sonar``).
     """
@@ -26,9 +28,7 @@ def kind_params(kind: Any, sensors: Any) -> dict[str, Any]:
         "battery_capacity": float(kind.battery_capacity), "dock_range": float(kind.dock_range),
     }
     carried = set(kind.sensors)
-    if "sonar" in carried:
-        out["sonar_beams"] = [[float(az), float(el)] for az, el in sensors.sonar.beams_deg]
-        out["sonar_max_range"] = float(sensors.sonar.max_range)
-    if "signal" in carried:
-        out["signal_max_range"] = float(sensors.signal.max_range)
+    for sensor in sensors.catalog:  # each sensor says what its carriers need to know of it
+        if sensor.name in carried and sensor.join_params is not None:
+            out.update(sensor.join_params(sensors))
     return out

@@ -66,7 +66,9 @@ class Sensor:
     - ``parse(table, where) -> options``: reads the table's other keys (``option_keys``),
       raising ``ScenarioError`` naming ``where.key``;
     - ``warm_up()``: compiles (or loads from numba's cache) the sensor's kernels;
-    - ``example(tick) -> {key: value}``: a plausible reading, what ``shoal conform`` sends.
+    - ``example(tick) -> {key: value}``: a plausible reading, what ``shoal conform`` sends;
+    - ``join_params(sensors) -> {name: value}``: what a carrier's join reply says of the sensor
+      in ``kind_params`` (SPEC §4.2), from the run's ``SensorModel`` (e.g. the sonar's beams).
     """
 
     name: str
@@ -78,6 +80,7 @@ class Sensor:
     parse: Callable[[Mapping[str, Any], str], Any] = _no_options
     warm_up: Callable[[], None] = _nothing
     example: Callable[[int], dict[str, Any]] | None = None
+    join_params: Callable[[Any], dict[str, Any]] | None = None
     model_fields: bool = False
     """True for the built-ins whose options are fields of ``SensorModel`` (the names ``ctl set``
     takes, e.g. ``sensors.sonar.max_range``): ``parse`` returns those fields by name. Every other

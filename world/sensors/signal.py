@@ -249,5 +249,6 @@ SENSOR = Sensor(
     model_fields=True,
     warm_up=warm_up,
     example=example,
+    join_params=lambda sensors: {"signal_max_range": float(sensors.signal.max_range)},
     detections=True,
 )

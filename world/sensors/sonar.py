@@ -167,5 +167,8 @@ SENSOR = Sensor(
     model_fields=True,
     warm_up=warm_up,
     example=lambda tick: {"sonar": [50.0, 21.5, 12.25, 50.0, 50.0]},
+    join_params=lambda sensors: {
+        "sonar_beams": [[float(az), float(el)] for az, el in sensors.sonar.beams_deg],
+        "sonar_max_range": float(sensors.sonar.max_range)},
     summary="m per beam",
 )
