@@ -174,16 +174,21 @@ def vector(length: int, allow_nil: bool = False) -> Check:
     return check
 
 
+def _array(value: Any, path: str, max_len: int, expected: str) -> None:
+    """An array's own checks, before its items': a list (or tuple) of at most ``max_len``."""
+    if not isinstance(value, (list, tuple)):
+        raise fail(path, expected, value)
+    if len(value) > max_len:
+        raise ProtocolError(f"{path}: {len(value)} items exceed the limit of {max_len}")
+
+
 def numbers(max_len: int) -> Check:
     """An array of at most ``max_len`` finite numbers."""
 
     def check(value: Any, path: str) -> list[float]:
         if floats_ok(value) and len(value) <= max_len:
             return value
-        if not isinstance(value, (list, tuple)):
-            raise fail(path, "an array of numbers", value)
-        if len(value) > max_len:
-            raise ProtocolError(f"{path}: {len(value)} items exceed the limit of {max_len}")
+        _array(value, path, max_len, "an array of numbers")
         return [_as_float(item, f"{path}[{i}]") for i, item in enumerate(value)]
 
     return check
@@ -198,10 +203,7 @@ def integers(lo: int, hi: int, max_len: int) -> Check:
                 not value or (set(map(type, value)) == _INT and min(value) >= lo
                               and max(value) <= hi)):
             return value
-        if not isinstance(value, (list, tuple)):
-            raise fail(path, "an array of integers", value)
-        if len(value) > max_len:
-            raise ProtocolError(f"{path}: {len(value)} items exceed the limit of {max_len}")
+        _array(value, path, max_len, "an array of integers")
         return [item(x, f"{path}[{i}]") for i, x in enumerate(value)]
 
     return check
@@ -211,10 +213,7 @@ def array_of(item: Check, max_len: int) -> Check:
     """An array of at most ``max_len`` items, each checked by ``item``."""
 
     def check(value: Any, path: str) -> list[Any]:
-        if not isinstance(value, (list, tuple)):
-            raise fail(path, "an array", value)
-        if len(value) > max_len:
-            raise ProtocolError(f"{path}: {len(value)} items exceed the limit of {max_len}")
+        _array(value, path, max_len, "an array")
         out = list(value)
         for i, x in enumerate(out):
             try:
