@@ -34,7 +34,7 @@ active droplets that is built once per state and reused by every query on it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -42,6 +42,7 @@ from scipy.spatial import cKDTree
 
 from shoal.world.contaminants import droplets
 from shoal.world.contaminants.model import ContaminantModel, DropletSource
+from shoal.world.slots import ActiveSlots
 
 
 @dataclass(frozen=True)
@@ -60,7 +61,7 @@ class SurfacedOil:
 
 
 @dataclass(frozen=True)
-class ParticleState:
+class ParticleState(ActiveSlots):
     """Droplets in fixed-capacity slots (P = capacity); inactive slots hold stale values.
 
     ``particle_pos (P, 3)`` m, ``particle_vel (P, 3)`` m/s, ``particle_active (P,)`` bool,
@@ -86,28 +87,14 @@ class ParticleState:
     surfaced: int = 0
     surfaced_volume: float = 0.0
     lost: int = 0
-    _index: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
-
-    @property
-    def count(self) -> int:
-        """Number of active droplets."""
-        return int(np.count_nonzero(self.particle_active))
+    POSITIONS = "particle_pos"
+    ACTIVE = "particle_active"
+    BALANCED = False
 
     @property
     def particle_volume(self) -> np.ndarray:
         """``(P,)`` droplet volumes (m³), 4/3 π r³."""
         return (4.0 / 3.0) * math.pi * self.particle_radius**3
-
-    def tree(self) -> tuple[cKDTree | None, np.ndarray]:
-        """The k-d tree over active droplets and their slot indices (built once per state)."""
-        if "tree" not in self._index:
-            slots = np.flatnonzero(self.particle_active)
-            tree = None
-            if slots.size:  # unbalanced, uncompacted: half the build time, same answers
-                tree = cKDTree(self.particle_pos[slots], balanced_tree=False,
-                               compact_nodes=False)
-            self._index["tree"] = (tree, slots)
-        return self._index["tree"]
 
 
 __all__ = [

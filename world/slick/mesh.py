@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Any, Protocol
+from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from scipy.spatial import cKDTree
+
+from shoal.world.slots import ActiveSlots
 
 
 class MeshParameters(Protocol):
@@ -38,7 +40,7 @@ ARRAY_FIELDS = (
 
 
 @dataclass(frozen=True)
-class SlickState:
+class SlickState(ActiveSlots):
     """The surface slick as fixed-capacity node and spring arrays.
 
     ``node_pos (M, 2)`` m, ``node_vel (M, 2)`` m/s, ``node_volume (M,)`` m³, ``node_radius
@@ -60,12 +62,8 @@ class SlickState:
     lag: float = 0.0
     joined_volume: float = 0.0
     evaporated_volume: float = 0.0
-    _index: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
-
-    @property
-    def count(self) -> int:
-        """Number of active nodes."""
-        return int(np.count_nonzero(self.node_active))
+    POSITIONS = "node_pos"
+    ACTIVE = "node_active"
 
     @property
     def spring_count(self) -> int:
@@ -74,14 +72,6 @@ class SlickState:
     def arrays_copy(self) -> dict[str, np.ndarray]:
         """Copies of every array field, for building the next state without mutating this one."""
         return {name: getattr(self, name).copy() for name in ARRAY_FIELDS}
-
-    def tree(self) -> tuple[cKDTree | None, np.ndarray]:
-        """A k-d tree over the active nodes and their slot indices (built once per state)."""
-        if "tree" not in self._index:
-            slots = np.flatnonzero(self.node_active)
-            tree = cKDTree(self.node_pos[slots]) if slots.size else None
-            self._index["tree"] = (tree, slots)
-        return self._index["tree"]
 
 
 def initial_slick(sm: MeshParameters) -> SlickState:
