@@ -151,7 +151,7 @@ def decode_sense(data: Any, agent_id: int | None = None, *, check: bool = True) 
 
 
 _ACT_MAX = SPECS["act"].max_size
-_ACT_ORDER = ("thrust", "fins", "emit", "dock")
+_ACT_ORDER = ("thrust", "fins", "emit", "dock", "sonar_ping", "sonar_steer")
 
 
 _vector3 = vector(3)
@@ -206,7 +206,22 @@ def decode_act(data: Any, agent_id: int | None = None) -> dict[str, Any]:
         if type(dock) is not int or dock < -1 or dock > 2**31 - 1:
             raise ProtocolError(f"act.dock: expected an agent id or -1, got {dock!r}"[:120])
         out["dock"] = dock
+    if "sonar_ping" in obj or "sonar_steer" in obj:
+        _decode_sonar(obj, out)
     return out
+
+
+def _decode_sonar(obj: dict[str, Any], out: dict[str, Any]) -> None:
+    """The sonar's act fields (rare next to thrust: kept off the common path)."""
+    ping = obj.get("sonar_ping")
+    if ping is not None:
+        if ping is not True and ping is not False:
+            raise ProtocolError(f"act.sonar_ping: expected a boolean, got {type(ping).__name__} "
+                                f"{ping!r}"[:120])
+        out["sonar_ping"] = ping
+    steer = obj.get("sonar_steer")
+    if steer is not None:
+        out["sonar_steer"] = _vector2(steer, "act.sonar_steer")
 
 
 def _finite3(x: list[float]) -> bool:

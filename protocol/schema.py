@@ -232,6 +232,10 @@ SPECS: dict[str, MessageSpec] = {
             _o("fins", c.vector(2), "yaw, pitch deflection, [-1, 1]"),
             _o("emit", c.boolean(), "signal emitter on"),
             _o("dock", c.integer(-1, MAX_ID), "agent id to dock with, -1 none"),
+            _o("sonar_ping", c.boolean(), "ping the sonar this tick; the echo is in the next "
+               "sense (present at all: the agent commands its sonar)"),
+            _o("sonar_steer", c.vector(2), "yaw, pitch offset of the sonar fan, [-1, 1] of "
+               "the kind's sonar_steer_max"),
         )),
         MessageSpec("clock", "world/clock", 1 * KiB, (
             _v, _f("tick", _tick), _f("time", _num), _f("dt", _num), _f("mode", _mode),

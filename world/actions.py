@@ -6,10 +6,15 @@ An action is a MessagePack map with these keys (all optional):
   body axes (x forward, y left, z up);
 - ``fins``: ``[yaw, pitch]`` numbers in [-1, 1];
 - ``emit``: bool, switches the signal emitter on or off (it stays as last set);
-- ``dock``: int, the id of an anchored node to transfer battery energy to, or -1 (none).
+- ``dock``: int, the id of an anchored node to transfer battery energy to, or -1 (none);
+- ``sonar_ping``: bool, ping the sonar this tick (its echo is in the next sense); an agent that
+  sends it at all commands its sonar from then on (docs/sensors.md, "The sonar as an actuator");
+- ``sonar_steer``: ``[yaw, pitch]`` numbers in [-1, 1], the sonar fan's offset as fractions of
+  the sonar's ``steer_max``.
 
-Within a tick, thrust, fins and dock act only for the tick they are sent in: a key left out
-means zero thrust, centred fins, no docking. ``emit`` is a switch that keeps its last value.
+Within a tick, thrust, fins, dock, the ping and the fan's offset act only for the tick they are
+sent in: a key left out means zero thrust, centred fins, no docking, no ping, a centred fan.
+``emit`` is a switch that keeps its last value.
 
 :func:`validate_action` is the only function that turns such a map into values the physics
 uses. A finite value outside its range is clipped and noted; a non-finite number, a wrong type,
@@ -31,17 +36,23 @@ import numpy as np
 from shoal.protocol import actuation
 
 ENVELOPE_KEYS = frozenset({"v", "tick", "t", "id"})
-ACTION_KEYS = frozenset({"thrust", "fins", "emit", "dock"})
+ACTION_KEYS = frozenset({"thrust", "fins", "emit", "dock", "sonar_ping", "sonar_steer"})
 
 
 @dataclass(frozen=True)
 class ActionFields:
-    """One agent's validated action for one tick (``emit`` None: leave the emitter as it is)."""
+    """One agent's validated action for one tick.
+
+    ``emit`` None leaves the emitter as it is; ``sonar_ping`` None: the act did not command the
+    sonar.
+    """
 
     thrust: tuple[float, float, float] = (0.0, 0.0, 0.0)
     fins: tuple[float, float] = (0.0, 0.0)
     emit: bool | None = None
     dock: int = -1
+    sonar_ping: bool | None = None
+    sonar_steer: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,7 +60,9 @@ class Actions:
     """All agents' actions for one tick, as arrays over the N agents.
 
     ``present (N,)`` marks agents that sent an action this tick (the others have no effect);
-    ``emit_set (N,)`` marks agents whose action set the emitter to ``emit (N,)``.
+    ``emit_set (N,)`` marks agents whose action set the emitter to ``emit (N,)``;
+    ``sonar_set (N,)`` those whose action carried ``sonar_ping`` (``sonar_ping (N,)``), which
+    puts their sonar under their command; ``sonar_steer (N, 2)`` the fan's offset, in [-1, 1].
     """
 
     thrust: np.ndarray  # (N, 3) in [-1, 1]
@@ -58,6 +71,9 @@ class Actions:
     emit_set: np.ndarray  # (N,) bool
     dock: np.ndarray  # (N,) int, -1 for none
     present: np.ndarray  # (N,) bool
+    sonar_ping: np.ndarray  # (N,) bool
+    sonar_set: np.ndarray  # (N,) bool
+    sonar_steer: np.ndarray  # (N, 2) in [-1, 1]
 
     @classmethod
     def none(cls, n: int) -> Actions:
@@ -69,6 +85,9 @@ class Actions:
             emit_set=np.zeros(n, bool),
             dock=np.full(n, -1, dtype=np.int64),
             present=np.zeros(n, bool),
+            sonar_ping=np.zeros(n, bool),
+            sonar_set=np.zeros(n, bool),
+            sonar_steer=np.zeros((n, 2)),
         )
 
     @classmethod
@@ -88,6 +107,12 @@ class Actions:
             emit_ids = [i for i, _ in emit]
             actions.emit_set[emit_ids] = True
             actions.emit[emit_ids] = [e for _, e in emit]
+        sonar = [(i, f) for i, f in fields.items()
+                 if f.sonar_ping is not None or f.sonar_steer != (0.0, 0.0)]
+        for i, f in sonar:
+            actions.sonar_set[i] = f.sonar_ping is not None
+            actions.sonar_ping[i] = bool(f.sonar_ping)
+            actions.sonar_steer[i] = f.sonar_steer
         return actions
 
 
@@ -145,6 +170,8 @@ def validate_action(fields: object, n_agents: int) -> tuple[ActionFields | None,
         fins = (0.0, 0.0)
         emit = None
         dock = -1
+        sonar_ping = None
+        sonar_steer = (0.0, 0.0)
         if "thrust" in fields:
             thrust = _unit_vector("act.thrust", fields["thrust"], 3, problems)
         if "fins" in fields:
@@ -154,6 +181,14 @@ def validate_action(fields: object, n_agents: int) -> tuple[ActionFields | None,
             if not isinstance(value, (bool, np.bool_)):
                 raise _Rejected(f"act.emit: expected true or false, got {type(value).__name__}")
             emit = bool(value)
+        if fields.get("sonar_ping") is not None:
+            value = fields["sonar_ping"]
+            if not isinstance(value, (bool, np.bool_)):
+                raise _Rejected(f"act.sonar_ping: expected true or false, "
+                                f"got {type(value).__name__}")
+            sonar_ping = bool(value)
+        if fields.get("sonar_steer") is not None:
+            sonar_steer = _unit_vector("act.sonar_steer", fields["sonar_steer"], 2, problems)
         if "dock" in fields and fields["dock"] is not None:
             value = fields["dock"]
             if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
@@ -164,4 +199,5 @@ def validate_action(fields: object, n_agents: int) -> tuple[ActionFields | None,
                 raise _Rejected(f"act.dock: no agent {dock} (ids are 0..{n_agents - 1}, or -1)")
     except _Rejected as rejected:
         return None, [str(rejected)]
-    return ActionFields(thrust=thrust, fins=fins, emit=emit, dock=dock), problems
+    return ActionFields(thrust=thrust, fins=fins, emit=emit, dock=dock, sonar_ping=sonar_ping,
+                        sonar_steer=sonar_steer), problems

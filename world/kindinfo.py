@@ -17,8 +17,9 @@ def kind_params(kind: Any, sensors: Any) -> dict[str, Any]:
 
     A sensor's part is its description's ``join_params`` (a plugin may add its own).
 
-    Units: kg, m, N, m/s, rad (``pitch_max``), J (``battery_capacity``), degrees
-    (``sonar_beams``: ``[azimuth, elevation]`` per beam, in the order of ``sense.sonar``).
+    Units: kg, m, N, m/s, rad (``pitch_max``), J (``battery_capacity``, ``sonar_ping_energy``
+    per ping), degrees (``sonar_beams``: ``[azimuth, elevation]`` per beam, in the order of
+    ``sense.sonar``; ``sonar_steer_max``: the fan's ``[yaw, pitch]`` at ``sonar_steer`` ±1).
     """
     out: dict[str, Any] = {
         "mass": float(kind.mass), "radius": float(kind.radius), "mobile": bool(kind.mobile),

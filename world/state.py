@@ -8,6 +8,8 @@ arrays (structure of arrays; a dead agent is masked, never removed):
 - ``particles`` :class:`shoal.world.contaminants.ParticleState` — contaminant droplets.
 - ``slick``     :class:`shoal.world.slick.SlickState` — the surface slick mesh.
 - ``dissolved`` :class:`shoal.world.dissolved.DissolvedState` or None — the dissolved field.
+- ``sonar``     :class:`shoal.world.sensors.sonar_command.SonarCommand` or None — the agents'
+  pings and fan offsets (None while every sonar is always on and centred).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ if TYPE_CHECKING:
     from shoal.world.bodies import BodyState
     from shoal.world.contaminants import ParticleState
     from shoal.world.dissolved import DissolvedState
+    from shoal.world.sensors.sonar_command import SonarCommand
     from shoal.world.slick import SlickState
 
 
@@ -32,3 +35,4 @@ class State:
     particles: ParticleState
     slick: SlickState
     dissolved: DissolvedState | None = None
+    sonar: SonarCommand | None = None

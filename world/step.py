@@ -5,7 +5,8 @@ Phases, always in this order (as in ARGoS: act, then physics, then the rest of t
 1. **act** — only validated :class:`~shoal.world.actions.Actions` reach here. An agent can act
    when its process is alive, its battery is not empty and it sent an action this tick. The
    emitter switch is updated (emitters only); docking transfers battery energy from vehicles to
-   the anchored nodes they dock with (``features.docking``).
+   the anchored nodes they dock with (``features.docking``); the sonar's pings and fan offsets
+   are taken (:mod:`shoal.world.sensors.sonar_command`).
 2. **dynamics** — water density and current at each body, fins, gravity and buoyancy, thrust,
    drag relative to the current (``features.currents``), the speed cap
    (:mod:`shoal.world.physics.dynamics`). Bodies that cannot act get no thrust and no fins:
@@ -17,7 +18,7 @@ Phases, always in this order (as in ARGoS: act, then physics, then the rest of t
    Then agent–agent **contacts** (``features.contacts``): bodies that meet during the step
    bounce off each other with the same restitution (:mod:`shoal.world.physics.contacts`).
 4. **surface** — ``z <= -radius`` (``features.surface``), and the world's horizontal edges.
-5. **battery** — drain from thrust power, hotel load and the emitter.
+5. **battery** — drain from thrust power, hotel load, the emitter and the sonar's pings.
 6. **contaminants** — droplets released, moved and surfaced (``features.contaminants``), then
    the slick mesh (``features.slick``) fed with the oil that surfaced, then the dissolved
    field (``[dissolved]``, ``features.dissolved``): sources, advection by the current,
@@ -41,13 +42,14 @@ from shoal.world.bodies import BodyState
 from shoal.world.physics import bounds, energy
 from shoal.world.physics.contacts import collide_agents
 from shoal.world.physics.dynamics import Motion, advance
+from shoal.world.sensors import sonar_command
 
 if TYPE_CHECKING:
     from shoal.world.actions import Actions
-    from shoal.world.bodies import BodyModel
     from shoal.world.contaminants import ParticleState
     from shoal.world.dissolved import DissolvedState
     from shoal.world.model import Model
+    from shoal.world.sensors.sonar_command import SonarCommand
     from shoal.world.slick import SlickState
     from shoal.world.state import State
 
@@ -61,6 +63,7 @@ class Intent(NamedTuple):
     docked: np.ndarray  # (N,) the node each vehicle is docked with, -1: none
     thrust_cmd: np.ndarray | None  # (N, 3) or None: nobody thrusts
     fin_cmd: np.ndarray | None  # (N, k) or None: no fin moves
+    sonar: SonarCommand | None  # the sonar's pings and fan offsets, None: always on, centred
 
 
 class Swept(NamedTuple):
@@ -77,12 +80,12 @@ def step(model: Model, state: State, actions: Actions, rng: np.random.Generator)
     """Advance the world by ``model.dt`` seconds; see the module docstring for the phases."""
     dt = float(model.dt)
     s = state.bodies
-    intent = act(model, s, actions, dt)
+    intent = act(model, s, actions, dt, state.sonar)
     motion = dynamics(model, state, intent, dt)
     swept = collide(model, s, motion.vel, dt)
     contact = touch(model, s, swept, dt)
     surface_and_edges(model, s, swept)
-    battery, power = drain_battery(model.bodies, s, intent, motion, dt)
+    battery, power = drain_battery(model, s, intent, motion, dt)
     bodies = BodyState(
         agent_pos=swept.pos,
         agent_vel=swept.vel,
@@ -108,11 +111,13 @@ def step(model: Model, state: State, actions: Actions, rng: np.random.Generator)
         particles=particles,
         slick=slick,
         dissolved=dissolve(model, state, dt),
+        sonar=intent.sonar,
     )
 
 
-def act(model: Model, s: BodyState, actions: Actions, dt: float) -> Intent:
-    """Phase 1: who can act, the emitter switch, docking, and the commands that drive."""
+def act(model: Model, s: BodyState, actions: Actions, dt: float,
+        sonar: SonarCommand | None = None) -> Intent:
+    """Phase 1: who can act, the emitter switch, docking, the commands that drive, the sonar."""
     b, f = model.bodies, model.features
     powered = s.agent_alive & (s.agent_battery > 0.0)
     acting = powered & actions.present
@@ -132,7 +137,8 @@ def act(model: Model, s: BodyState, actions: Actions, dt: float) -> Intent:
             thrust_cmd = np.where(mask, actions.thrust, 0.0)
         if actions.fins.any():
             fin_cmd = np.where(mask, actions.fins, 0.0)
-    return Intent(powered, emitting, battery, docked, thrust_cmd, fin_cmd)
+    sonar = sonar_command.command(model, sonar, actions, acting)
+    return Intent(powered, emitting, battery, docked, thrust_cmd, fin_cmd, sonar)
 
 
 def dynamics(model: Model, state: State, intent: Intent, dt: float) -> Motion:
@@ -224,10 +230,13 @@ def surface_and_edges(model: Model, s: BodyState, swept: Swept) -> None:
         pos[b.agent_held] = s.agent_pos[b.agent_held]
 
 
-def drain_battery(b: BodyModel, s: BodyState, intent: Intent, motion: Motion,
+def drain_battery(model: Model, s: BodyState, intent: Intent, motion: Motion,
                   dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Phase 5: the battery after thrust power, hotel load and the emitter; and that power."""
+    """Phase 5: the battery after thrust, hotel load, the emitter and pings; and that power."""
+    b = model.bodies
     power = b.agent_hotel_power * s.agent_alive + b.agent_emit_power * intent.emitting
+    if intent.sonar is not None:
+        power = power + sonar_command.ping_power(model, intent.sonar, dt)
     if motion.thrust_power is not None:
         power = power + b.agent_drain_coefficient * motion.thrust_power
     power = np.where(intent.powered, power, 0.0)

@@ -12,7 +12,7 @@ then ``act(reading)`` once per sense (one per tick), and sends the returned ``Ac
 
 Readings follow docs/sensors.md (body frame: x forward, y left, z up); actions follow
 protocol/SPEC.md §4.4 (thrust and fins in [-1, 1], ``emit`` a switch that keeps its value,
-``dock`` an agent id or -1).
+``dock`` an agent id or -1, ``sonar_ping`` and ``sonar_steer`` the sonar as an actuator).
 """
 
 from __future__ import annotations
@@ -31,7 +31,9 @@ from shoal.protocol import actuation
 class AgentInfo:
     """The world's join reply: who this agent is and how the world runs.
 
-    ``params`` merges the scenario group's ``params`` with ``--params`` (the latter win).
+    ``params`` merges the scenario group's ``params`` with ``--params`` (the latter win);
+    ``kind_params`` is the kind's physical parameters (SPEC §4.2: ``thrust_max``, ``fin_gain``,
+    the sonar's ``sonar_beams``, ``sonar_ping_energy``, ``sonar_steer_max``, ...).
     """
 
     id: int
@@ -44,6 +46,7 @@ class AgentInfo:
     mode: str
     sensors: tuple[str, ...]
     params: Mapping[str, Any] = field(default_factory=dict)
+    kind_params: Mapping[str, Any] = field(default_factory=dict)
 
     @classmethod
     def from_reply(
@@ -62,6 +65,7 @@ class AgentInfo:
             mode=str(reply["mode"]),
             sensors=tuple(reply.get("sensors") or ()),
             params=params,
+            kind_params=dict(reply.get("kind_params") or {}),
         )
 
 
@@ -98,9 +102,15 @@ class Action:
     """One tick's actuation. ``thrust`` (x, y, z) and ``fins`` (yaw, pitch) in [-1, 1].
 
     ``emit`` None leaves the emitter as it is; ``dock`` None (or -1) docks with nobody.
+    ``sonar_ping`` True pings the sonar (the echo is in the next reading; each ping costs the
+    kind's ``sonar_ping_energy``); sending it at all, True or False, puts the sonar under the
+    behaviour's command, so that it reads only after pings (None, the default, never does:
+    the always-on sonar). ``sonar_steer`` (yaw, pitch) in [-1, 1] turns the fan by that
+    fraction of the kind's ``sonar_steer_max`` for the next reading (docs/sensors.md, "The
+    sonar as an actuator").
     """
 
-    __slots__ = ("thrust", "fins", "emit", "dock")
+    __slots__ = ("thrust", "fins", "emit", "dock", "sonar_ping", "sonar_steer")
 
     def __init__(
         self,
@@ -108,11 +118,15 @@ class Action:
         fins: tuple[float, float] | list[float] = (0.0, 0.0),
         emit: bool | None = None,
         dock: int | None = None,
+        sonar_ping: bool | None = None,
+        sonar_steer: tuple[float, float] | list[float] | None = None,
     ) -> None:
         self.thrust = thrust
         self.fins = fins
         self.emit = emit
         self.dock = dock
+        self.sonar_ping = sonar_ping
+        self.sonar_steer = sonar_steer
 
     def message(self, agent_id: int, tick: int) -> dict[str, Any]:
         """The ``act`` payload map (canonical key order, plain floats, values clipped)."""
@@ -130,6 +144,11 @@ class Action:
             msg["emit"] = bool(self.emit)
         if self.dock is not None:
             msg["dock"] = int(self.dock)
+        if self.sonar_ping is not None:
+            msg["sonar_ping"] = bool(self.sonar_ping)
+        if self.sonar_steer is not None:
+            sy, sp = self.sonar_steer
+            msg["sonar_steer"] = [_unit(sy), _unit(sp)]
         return msg
 
     def __eq__(self, other: object) -> bool:
@@ -140,10 +159,20 @@ class Action:
             and tuple(self.fins) == tuple(other.fins)
             and self.emit == other.emit
             and self.dock == other.dock
+            and self.sonar_ping == other.sonar_ping
+            and _steer(self.sonar_steer) == _steer(other.sonar_steer)
         )
 
     def __repr__(self) -> str:
-        return f"Action(thrust={self.thrust}, fins={self.fins}, emit={self.emit}, dock={self.dock})"
+        sonar = ""
+        if self.sonar_ping is not None or self.sonar_steer is not None:
+            sonar = f", sonar_ping={self.sonar_ping}, sonar_steer={self.sonar_steer}"
+        return (f"Action(thrust={self.thrust}, fins={self.fins}, emit={self.emit}, "
+                f"dock={self.dock}{sonar})")
+
+
+def _steer(steer: Any) -> tuple[float, ...] | None:
+    return None if steer is None else tuple(steer)
 
 
 def _unit(x: float) -> float:

@@ -20,6 +20,7 @@ import numpy as np
 from shoal.world.actions import Actions
 from shoal.world.kindinfo import kind_params
 from shoal.world.runtime import sense_writer
+from shoal.world.sensors import sonar_command
 
 
 @dataclass(frozen=True)
@@ -184,7 +185,9 @@ class ModelEngine:
         mask = np.array(b.agent_alive, dtype=bool, copy=True)
         mask[list(ids)] = alive
         bodies = dataclasses.replace(b, agent_alive=mask)
-        self.state = dataclasses.replace(self.state, bodies=bodies)
+        # whoever holds the slot next starts with the always-on sonar, as before any ping
+        sonar = sonar_command.rejoined(self.state.sonar, ids)
+        self.state = dataclasses.replace(self.state, bodies=bodies, sonar=sonar)
 
     def terrain_message(self) -> dict[str, Any]:
         t = self.model.terrain

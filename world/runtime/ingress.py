@@ -258,8 +258,11 @@ def _in_range(msg: dict[str, Any], n_agents: int) -> ActionFields | None:
     ``msg`` comes from ``decode_act``: known keys only, ``thrust``/``fins`` lists of the right
     length with finite numbers, ``emit`` a bool, ``dock`` an int. When every value is a float in
     [-1, 1] and ``dock`` names an agent (or -1) the result equals ``validate_action``'s with no
-    problems; anything else returns None and the caller asks ``validate_action``.
+    problems; anything else (the sonar's fields too: rare, so not worth a fast path) returns
+    None and the caller asks ``validate_action``.
     """
+    if "sonar_ping" in msg or "sonar_steer" in msg:
+        return None
     thrust = msg.get("thrust")
     if thrust is None:
         t = _NO_THRUST

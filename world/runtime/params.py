@@ -172,6 +172,7 @@ SETTABLE: tuple[Settable, ...] = (
     Settable("sensors.sonar.max_range", float, 0.1, 1e4),
     Settable("sensors.sonar.bodies", bool),
     Settable("sensors.sonar.neighbours", int, 0, 64),
+    Settable("sensors.sonar.ping_energy", float, 0.0, 1e6),
     Settable("sensors.signal.source_level", float, 0.0, 300.0),
     Settable("sensors.signal.spreading", float, 0.0, 40.0),
     Settable("sensors.signal.absorption", float, 0.0, 1e3),

@@ -8,6 +8,12 @@ flat seabed reads 0 straight down and a body at depth ``d`` over a flat seabed a
 ``h - d - radius``. Ranges in metres; a beam with no echo within ``max_range`` (or a lost
 echo, with probability ``dropout``) reads ``max_range``.
 
+The sonar is also an actuator (:mod:`shoal.world.sensors.sonar_command`): an agent that pings
+(act ``sonar_ping``) reads only on the sense after each ping, ``max_range`` on every beam in
+between, and pays ``ping_energy`` J per ping; ``sonar_steer`` turns the fan by up to
+``steer_max = [yaw, pitch]`` degrees. Only those agents' rows change: the noise is drawn for
+every row as before, so a run without pings draws and reads exactly what it did.
+
 One compiled kernel does every beam of every carrier: the terrain echo is the first seabed hit
 of the beam's segment (``shoal.world.terrain.geometry``, the definition of
 ``shoal.world.terrain.ray_terrain_distance``: samples every ``step`` metres, skipped where
@@ -33,10 +39,15 @@ from shoal.world.sensors.nearby import nearest_bodies
 from shoal.world.sensors.noise import NoiseSpec, check_finite, read_bool, read_float
 from shoal.world.sensors.plan import plan_for
 from shoal.world.sensors.sensor import SenseKey, Sensor
+from shoal.world.sensors.sonar_command import SonarCommand
 from shoal.world.terrain.geometry import sonar_ranges, tables
 
 DEFAULT_BEAMS: tuple[tuple[float, float], ...] = ((0.0, 0.0), (0.0, -45.0), (0.0, -90.0))
 """Default sonar beams, (azimuth, elevation) degrees: ahead, ahead-down and down (altimeter)."""
+DEFAULT_PING_ENERGY = 1.0
+"""J per ping: a small multibeam's ~10 W at 10 pings/s, twice the default kind's 5 W hotel load."""
+DEFAULT_STEER_MAX: tuple[float, float] = (90.0, 45.0)
+"""Degrees the fan may turn: yaw either way (to abeam), pitch up or down (a pan-tilt head)."""
 
 
 @dataclass(frozen=True)
@@ -50,13 +61,19 @@ class SonarSpec:
     """Other bodies tested per agent: its nearest ``neighbours`` within reach."""
     step: float = 0.0
     """Sampling step (m) near the seabed; 0 picks half the terrain's grid spacing."""
+    ping_energy: float = DEFAULT_PING_ENERGY
+    """J drawn from the battery per commanded ping (act ``sonar_ping``)."""
+    steer_max: tuple[float, float] = DEFAULT_STEER_MAX
+    """Degrees of yaw and pitch the fan turns at ``sonar_steer`` = ±1."""
 
     def __post_init__(self) -> None:
-        check_finite(self, ("max_range", "step"))
+        check_finite(self, ("max_range", "step", "ping_energy"))
+        yaw, pitch = self.steer_max
         if self.max_range <= 0 or self.step < 0 or not (
-                isinstance(self.neighbours, int) and 0 <= self.neighbours <= 1024):
-            raise ValueError(f"sonar needs max_range > 0, step >= 0, neighbours in 0..1024; "
-                             f"got {self}")
+                isinstance(self.neighbours, int) and 0 <= self.neighbours <= 1024) or not (
+                self.ping_energy >= 0 and 0 <= yaw <= 180 and 0 <= pitch <= 90):
+            raise ValueError(f"sonar needs max_range > 0, step >= 0, neighbours in 0..1024, "
+                             f"ping_energy >= 0, steer_max in [0, 180] x [0, 90]; got {self}")
 
     @cached_property
     def beams(self) -> np.ndarray:
@@ -88,6 +105,9 @@ def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndar
     echo = np.zeros((n, nb), dtype=np.bool_)
     plan = plan_for(model.sensors, model.bodies)
     rows = plan.rows("sonar", b.agent_alive)
+    command: SonarCommand | None = getattr(state, "sonar", None)
+    if command is not None:
+        rows = rows[command.listening()[rows]]
     if rows.size:
         terrain = model.terrain
         step = spec.step if spec.step > 0 else 0.5 * min(terrain.spacing)
@@ -96,13 +116,28 @@ def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndar
         near = nearest_bodies(pos, rows, k, max_range + 2.0 * plan.radius_max)
         t = tables(terrain)
         sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos,
-                     body_trig(b.agent_heading, b.agent_pitch), plan.radius, rows, plan.beams,
+                     _fan_trig(b, command, rows), plan.radius, rows, plan.beams,
                      max_range, float(step), near, true, echo)
     # one reading per beam: a lost echo is one beam's
     measured = model.sensors.noise["sonar"].apply(true.reshape(-1), rng, low=0.0,
                                                   high=max_range).reshape(n, nb)
     _silence(measured, echo, max_range)
     return {"sonar": measured}
+
+
+def _fan_trig(b: Any, command: SonarCommand | None, rows: np.ndarray) -> np.ndarray:
+    """``(N, 4)`` trigonometry of each fan: the body's, turned by the agents' ``sonar_steer``.
+
+    Unsteered, the bodies' own (cached) trigonometry; steered, the fan's yaw is ``heading +
+    yaw`` and its pitch ``pitch + pitch`` (computed apart, so the cache the other sensors share
+    keeps the bodies' angles).
+    """
+    if command is None or not command.steer[rows].any():
+        return body_trig(b.agent_heading, b.agent_pitch)
+    heading = np.asarray(b.agent_heading, dtype=np.float64) + command.steer[:, 0]
+    pitch = np.asarray(b.agent_pitch, dtype=np.float64) + command.steer[:, 1]
+    return np.ascontiguousarray(np.column_stack(
+        [np.cos(heading), np.sin(heading), np.cos(pitch), np.sin(pitch)]))
 
 
 def parse(table: Mapping[str, Any], where: str) -> dict[str, Any]:
@@ -129,7 +164,20 @@ def _sonar(sub: Mapping[str, Any], where: str) -> SonarSpec:
         bodies=read_bool(sub, "bodies", True, where=where),
         neighbours=_count(sub, "neighbours", 6, where),
         step=read_float(sub, "step", 0.0, where=where, low=0.0),
+        ping_energy=read_float(sub, "ping_energy", DEFAULT_PING_ENERGY, where=where, low=0.0),
+        steer_max=_steer_max(sub, where),
     )
+
+
+def _steer_max(sub: Mapping[str, Any], where: str) -> tuple[float, float]:
+    value = sub.get("steer_max", DEFAULT_STEER_MAX)
+    ok = isinstance(value, (list, tuple)) and len(value) == 2 and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+        for v in value)
+    if not ok or not (0 <= value[0] <= 180 and 0 <= value[1] <= 90):
+        raise ScenarioError(f"{where}.steer_max", "expected [yaw, pitch] degrees with yaw in "
+                            f"[0, 180] and pitch in [0, 90], got {value!r}")
+    return float(value[0]), float(value[1])
 
 
 def _count(sub: Mapping[str, Any], key: str, default: int, where: str) -> int:
@@ -159,16 +207,19 @@ SENSOR = Sensor(
     name="sonar",
     keys=(SenseKey("sonar", "[float] (≤ 1024)", "m, from the hull",
                    "range along each beam to the first echo (terrain or another body's "
-                   "sphere); `max_range` when nothing echoes"),),
+                   "sphere); `max_range` when nothing echoes, or when an agent commanding its "
+                   "sonar did not ping"),),
     compute=sonar,
     noise=NoiseSpec(sigma=0.05, resolution=0.01, dropout=0.01),  # centimetres, a lost echo
-    option_keys=("beams", "max_range", "bodies", "neighbours", "step"),
+    option_keys=("beams", "max_range", "bodies", "neighbours", "step", "ping_energy", "steer_max"),
     parse=parse,
     model_fields=True,
     warm_up=warm_up,
     example=lambda tick: {"sonar": [50.0, 21.5, 12.25, 50.0, 50.0]},
     join_params=lambda sensors: {
         "sonar_beams": [[float(az), float(el)] for az, el in sensors.sonar.beams_deg],
-        "sonar_max_range": float(sensors.sonar.max_range)},
+        "sonar_max_range": float(sensors.sonar.max_range),
+        "sonar_ping_energy": float(sensors.sonar.ping_energy),
+        "sonar_steer_max": [float(x) for x in sensors.sonar.steer_max]},
     summary="m per beam",
 )
