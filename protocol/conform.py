@@ -6,7 +6,9 @@ unknown top-level key and an unknown sensor key that the agent must ignore), and
 ``act/<id>`` it receives: it decodes per SPEC, arrives on the assigned id's key, carries that id
 and the tick of the sense it answers, once per tick. Midway it sends an ``error/<id>`` message,
 which the agent must survive. Like the world it declares the ``world/alive`` token and puts
-``world/clock`` after each tick's senses. With ``--hostile``, at a third of the run it puts the
+``world/clock`` after each tick's senses, and it answers an agent that commands its sonar
+(act ``sonar_ping``) as the world does: a sonar reading only on the sense after a ping.
+With ``--hostile``, at a third of the run it puts the
 hostile messages of :func:`~shoal.protocol.conform_checks.hostile_messages` (forged ticks, a
 forged clock and ``stop`` event, malformed payloads) just before that tick's real sense: the
 agent must drop them all and go on answering every real tick (protocol/SPEC.md §6.1). It
@@ -45,6 +47,11 @@ from shoal.protocol.conform_checks import (
 )
 from shoal.protocol.qos import ENCODING
 from shoal.protocol.schema import VERSION
+
+SONAR_PARAMS: dict[str, Any] = {"sonar_max_range": 50.0, "sonar_ping_energy": 1.0,
+                                "sonar_steer_max": [90.0, 45.0]}
+"""The sonar's kind parameters in the checker's join reply (the defaults, docs/sensors.md):
+``sonar_max_range`` is the "no reading" value of the example sonar readings."""
 
 
 class MinimalWorld:
@@ -107,7 +114,8 @@ class MinimalWorld:
             reply = {"v": VERSION, "ok": True, "id": agent_id, "kind": request["kind"],
                      "sim": self.sim, "pos": [10.0, 20.0, -15.0], "heading": 0.5, "dt": self.dt,
                      "tick": 0, "mode": "lockstep", "sensors": list(self.sensors),
-                     "params": {"range": 10.0, "tolerance": 1.0}}
+                     "params": {"range": 10.0, "tolerance": 1.0}, "kind_params": SONAR_PARAMS
+                     if "sonar" in self.sensors else {}}
         query.reply(query.key_expr, encode("join_reply", reply), encoding=ENCODING)
         self.joins.put((payload, request, problem))
 
@@ -203,9 +211,7 @@ class MinimalWorld:
         hostile_at = self.ticks // 3 if self.hostile and self.ticks >= 3 else None
         try:
             for tick in range(self.ticks):
-                msg = {"v": VERSION, "id": agent_id, "tick": tick, "time": tick * self.dt,
-                       "sensors": synthetic_sensors(self.sensors, tick, self.descriptions),
-                       "conformance_extra": "readers ignore unknown keys"}
+                msg = self._sense(agent_id, tick, log)
                 self.latest_sense = msgpack.packb(msg, use_bin_type=True)
                 decode("sense", self.latest_sense)  # the checker's own output must conform
                 if tick == hostile_at:
@@ -231,7 +237,7 @@ class MinimalWorld:
         finally:
             sense_q.undeclare()
             pub.undeclare()
-        log.report(self.report, self.ticks)
+        log.report(self.report, self.ticks, sonar="sonar" in self.sensors)
         if hostile_at is not None:
             later = range(hostile_at, self.ticks)
             missed = [t for t in later if not log.answered_tick(t)]
@@ -249,6 +255,19 @@ class MinimalWorld:
             side[stream].add(key, payload, decode)
         for entry in side.values():
             entry.report(self.report)
+
+    def _sense(self, agent_id: int, tick: int, log: ActLog) -> dict[str, Any]:
+        """The sense of ``tick``, its sonar as the world's would be (SPEC §4.4).
+
+        Once the agent commands its sonar, it reads only after a ping: ``max_range`` on every
+        beam otherwise.
+        """
+        sensors = synthetic_sensors(self.sensors, tick, self.descriptions)
+        if "sonar" in sensors and not log.sonar_reads(tick):
+            sensors["sonar"] = [SONAR_PARAMS["sonar_max_range"]] * len(sensors["sonar"])
+            log.quiet += 1
+        return {"v": VERSION, "id": agent_id, "tick": tick, "time": tick * self.dt,
+                "sensors": sensors, "conformance_extra": "readers ignore unknown keys"}
 
     def _take(self, log: ActLog, tick: int | None, timeout: float) -> bool:
         try:

@@ -103,6 +103,12 @@ class ActLog:
     out_of_range: list[str] = field(default_factory=list)
     early: int = 0
     total: int = 0
+    pings: list[int] = field(default_factory=list)
+    """Ticks whose act pinged the sonar (``sonar_ping: true``)."""
+    commanded_at: int | None = None
+    """The tick of the first act carrying ``sonar_ping``: the sonar is the agent's from then."""
+    quiet: int = 0
+    """Senses sent with the sonar's "no reading" form (no ping in the act before)."""
 
     def add(self, key: str, payload: bytes, tick: int | None,
             decode_act: Callable[..., dict[str, Any]]) -> None:
@@ -129,15 +135,32 @@ class ActLog:
             self.bad_tick.append(f"tick {msg['tick']} while the current sense was tick {tick}")
             return
         self.answered[tick] += 1
-        for name in ("thrust", "fins"):
+        for name in ("thrust", "fins", "sonar_steer"):
             if not actuation.within(*msg.get(name, ())):
                 self.out_of_range.append(f"{name} {msg[name]} at tick {tick}")
+        if "sonar_ping" in msg:
+            if self.commanded_at is None:
+                self.commanded_at = tick
+            if msg["sonar_ping"]:
+                self.pings.append(tick)
+
+    def sonar_reads(self, tick: int) -> bool:
+        """Whether the sense of ``tick`` carries a sonar reading (SPEC §4.4, as the world does).
+
+        Always before the agent commands its sonar, then only after an act that pinged.
+        """
+        if self.commanded_at is None or self.commanded_at >= tick:
+            return True
+        return tick - 1 in self.pings
 
     def answered_tick(self, tick: int) -> bool:
         return self.answered[tick] > 0
 
-    def report(self, report: Report, ticks: int) -> None:
-        """Append the act checks to ``report`` for a run of ``ticks`` sense messages."""
+    def report(self, report: Report, ticks: int, sonar: bool = True) -> None:
+        """Append the act checks to ``report`` for a run of ``ticks`` sense messages.
+
+        ``sonar``: the agent's kind carries a sonar (else its pings only warn).
+        """
         got = [t for t in range(ticks) if self.answered[t]]
         missing = [t for t in range(ticks) if not self.answered[t]]
         report.check(not missing, "act: one arrives for every sense tick",
@@ -154,17 +177,32 @@ class ActLog:
         dups = sorted(t for t, n in self.answered.items() if n > 1)
         report.check(not dups, "act: at most one per tick (duplicates: the latest wins)",
                      f"duplicates at ticks {_first(dups)}" if dups else "", soft=True)
-        report.check(not self.out_of_range, "act: thrust and fins within [-1, 1]",
+        report.check(not self.out_of_range, "act: thrust, fins and sonar_steer within [-1, 1]",
                      _summary(self.out_of_range, self.total) + (" (the world clips them)"
                                                                if self.out_of_range else ""),
                      soft=True)
         report.check(not self.early, "act: none before the first sense",
                      f"{self.early} early" if self.early else "", soft=True)
+        self.report_sonar(report, sonar)
         if ticks >= 2:
             after = [t for t in range(ticks // 2 + 1, ticks) if self.answered[t]]
             report.check(bool(after) or ticks // 2 + 1 >= ticks,
                          "error/<id>: the agent keeps acting after an error message",
                          f"{len(after)} ticks answered after it")
+
+
+    def report_sonar(self, report: Report, carried: bool = True) -> None:
+        """The sonar-as-actuator check: SKIP when the agent never commanded its sonar."""
+        name = ("sonar: acts with sonar_ping decode; each echo came on the sense after a ping, "
+                "'no reading' (max_range) on the others")
+        if self.commanded_at is None:
+            report.checks.append((SKIP, name, "the agent never sent sonar_ping (optional: its "
+                                  "sonar stays always on)"))
+            return
+        detail = (f"commanded from tick {self.commanded_at}; {len(self.pings)} pings at ticks "
+                  f"{_first(self.pings) or '(none)'}; {self.quiet} senses without a reading")
+        report.check(carried, name, detail if carried else detail + "; the kind carries no "
+                     "sonar: the world ignores its pings", soft=True)
 
 
 @dataclass

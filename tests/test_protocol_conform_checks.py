@@ -41,7 +41,7 @@ def test_each_defect_fails_its_own_check():
     assert status["act: the id field equals the key's id"] == "FAIL"
     assert status["act: tick is the tick of the sense it answers"] == "FAIL"
     assert status["act: one arrives for every sense tick"] == "FAIL"  # tick 1 missing
-    assert status["act: thrust and fins within [-1, 1]"] == "WARN"
+    assert status["act: thrust, fins and sonar_steer within [-1, 1]"] == "WARN"
     assert not report.passed
     assert "DOES NOT CONFORM" in report.render()
 

@@ -192,3 +192,31 @@ def test_the_checker_answers_pings_as_the_world_does() -> None:
     status = {name.partition(" —")[0]: (s, d) for s, name, d in report.checks}
     sonar = next(v for k, v in status.items() if k.startswith("sonar:"))
     assert sonar[0] == "PASS" and "2 pings at ticks 1, 4" in sonar[1]
+
+
+def test_a_pinging_agent_in_a_whole_run_reads_only_after_its_pings(tmp_path) -> None:
+    """The default scenario with Supporter 1 pinging (tests/sonar_pinger.py), in process: the
+    world's act intake, step and sense writer between the behaviour and its readings."""
+    import copy
+
+    from shoal.analyzer.study.inprocess import InProcessRun
+    from shoal.scenarios import load, parse_document, resolve
+
+    doc = copy.deepcopy(dict(load("explorer_supporters").raw))
+    doc["simulation"] = {**doc["simulation"], "duration": 0.2}
+    supporters = doc["agents"][1]
+    doc["agents"] = [doc["agents"][0], {**supporters, "count": 1,
+                                        "behaviour": "sonar_pinger:Pinger"},
+                     {**supporters, "count": supporters["count"] - 1}]
+    run = InProcessRun(parse_document(doc, "pinging", path=resolve("explorer_supporters")[0]),
+                       tmp_path)
+    run.run()
+    pinger = run.agents[1].behaviour
+    max_range = pinger.max_range
+    assert len(pinger.seen) >= 15
+    for tick, ranges in pinger.seen:
+        reads = tick == 0 or tick % 3 == 1  # always on at first; then the sense after a ping
+        assert (ranges != [max_range] * len(ranges)) == reads, (tick, ranges)
+    other = run.agents[2].behaviour  # an ordinary Supporter beside it keeps the always-on sonar
+    assert other.__class__.__name__ == "Supporter"
+    assert run.engine.state.sonar.commanded.tolist() == [False, True] + [False] * 9

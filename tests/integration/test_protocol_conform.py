@@ -1,9 +1,11 @@
 """The conformance checker against real agent processes: a conforming one and broken ones."""
 
+import os
 import socket
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -97,10 +99,12 @@ def free_port():
         return s.getsockname()[1]
 
 
-def run_pair(tmp_path, defect, ticks=8, agent_argv=None, hostile=False, agent_log=None):
+def run_pair(tmp_path, defect, ticks=8, agent_argv=None, hostile=False, agent_log=None,
+             agent_env=None):
     """Run ``shoal conform`` against an agent; the checker's exit code and output.
 
-    ``agent_log``, a list, gets the agent's own stdout and stderr appended.
+    ``agent_log``, a list, gets the agent's own stdout and stderr appended; ``agent_env`` is
+    the agent's environment (default: this one's).
     """
     script = tmp_path / "agent.py"
     script.write_text(AGENT)
@@ -115,7 +119,7 @@ def run_pair(tmp_path, defect, ticks=8, agent_argv=None, hostile=False, agent_lo
          *(["--hostile"] if hostile else [])],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     agent = subprocess.Popen(agent_argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             text=True)
+                             text=True, env=agent_env)
     try:
         out, err = checker.communicate(timeout=90)
     finally:
@@ -146,6 +150,31 @@ def test_the_python_sdk_agents_conform(tmp_path, kind):
     assert "PASS  act: one arrives for every sense tick — 10/10 ticks answered" in out
     assert "PASS  hostile: forged and malformed messages are dropped" in out
     assert "FAIL" not in out
+
+
+PINGS = ("PASS  sonar: acts with sonar_ping decode; each echo came on the sense after a ping, "
+         "'no reading' (max_range) on the others — commanded from tick 0; 4 pings at ticks "
+         "0, 3, 6, 9; 6 senses without a reading")
+"""What the checker says of tests/sonar_pinger.py (and the Rust example pinger) over 10 ticks."""
+
+
+def test_a_pinging_python_agent_gets_its_echoes_after_its_pings(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    code, out = run_pair(tmp_path, "none", ticks=10, agent_argv=[
+        sys.executable, "-m", "shoal.cli", "agent", "supporter", "--behaviour",
+        "sonar_pinger:Pinger", "--sim", "conformtest", "--connect", "ENDPOINT", "--quiet"],
+        agent_env=env)
+    assert code == 0, out
+    assert PINGS in out, out
+    assert "PASS  act: thrust, fins and sonar_steer within [-1, 1]" in out
+    assert "FAIL" not in out and "WARN" not in out
+
+
+def test_an_agent_that_never_pings_skips_the_sonar_check(tmp_path):
+    code, out = run_pair(tmp_path, "none", ticks=4)
+    assert code == 0, out
+    assert "SKIP  sonar: acts with sonar_ping decode" in out
+    assert "the agent never sent sonar_ping (optional: its sonar stays always on)" in out
 
 
 @pytest.mark.parametrize(("defect", "failing"), [

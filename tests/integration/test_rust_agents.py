@@ -6,6 +6,7 @@ build command (under CI, where ``make test`` builds them first, it fails instead
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 import sys
@@ -21,7 +22,7 @@ from launcher_support import (
     small_scenario,
 )
 from rust_support import rust_binary
-from test_protocol_conform import run_pair
+from test_protocol_conform import PINGS, run_pair
 
 from shoal import rust
 
@@ -76,6 +77,22 @@ def test_the_rust_agents_conform_against_hostile_peers(tmp_path, binary):
     assert "PASS  error/<id>: the agent keeps acting after an error message" in out
     assert "PASS  hostile: forged and malformed messages are dropped" in out
     assert "FAIL" not in out
+
+
+def test_a_pinging_rust_agent_gets_its_echoes_after_its_pings(tmp_path):
+    """The SDK's example pinger (built by ``cargo test``) commands its sonar through conform."""
+    pinger = rust.RELEASE / "examples" / "pinger"
+    if not pinger.exists():
+        missing = (f"the Rust SDK's example pinger is not built ({pinger}); `cargo test "
+                   "--release --manifest-path agents/rust/Cargo.toml` builds it")
+        if os.environ.get("CI"):
+            pytest.fail(missing)
+        pytest.skip(missing)
+    code, out = run_pair(tmp_path, "none", ticks=10, agent_argv=[
+        str(pinger), "--sim", "conformtest", "--connect", "ENDPOINT", "--quiet"])
+    assert code == 0, out
+    assert PINGS in out, out
+    assert "FAIL" not in out and "WARN" not in out
 
 
 @pytest.mark.parametrize("language", ["rust", "python"])

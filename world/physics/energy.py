@@ -1,8 +1,9 @@
 """Batteries: drain from thrust, hotel load and the emitter; docking transfers between bodies.
 
 Drain per step, for an agent whose process is alive (J):
-``dE = (drain_coefficient * P_thrust + hotel_power + emit_power * emitting) * dt``, with
-``P_thrust`` the thrusters' power (docs/physics.md). The battery never goes below
+``dE = (drain_coefficient * P_thrust + hotel_power + emit_power * emitting) * dt``, plus
+``ping_energy`` per sonar ping (``shoal.world.sensors.sonar_command``), with ``P_thrust`` the
+thrusters' power (docs/physics.md). The battery never goes below
 zero; an empty battery disables thrust, fins, the emitter and docking (the body drifts).
 
 Docking: a mobile vehicle ``i`` that commands ``dock = j`` transfers energy to the anchored node
