@@ -110,12 +110,19 @@ impl Reading {
 /// One tick's actuation. `thrust` (x, y, z) and `fins` (yaw, pitch) in [-1, 1].
 ///
 /// `emit` None leaves the emitter as it is; `dock` None (or -1) docks with nobody.
+/// `sonar_ping` Some(true) pings the sonar (the echo is in the next reading, at the kind's
+/// `sonar_ping_energy` J); sending it at all puts the sonar under the behaviour's command, so
+/// it reads only after pings (None, the default: the always-on sonar). `sonar_steer` (yaw,
+/// pitch) in [-1, 1] turns the fan by that fraction of `sonar_steer_max` for the next reading
+/// (SPEC §4.4, docs/sensors.md "The sonar as an actuator").
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Action {
     pub thrust: [f64; 3],
     pub fins: [f64; 2],
     pub emit: Option<bool>,
     pub dock: Option<i64>,
+    pub sonar_ping: Option<bool>,
+    pub sonar_steer: Option<[f64; 2]>,
 }
 
 impl Action {
@@ -135,6 +142,8 @@ impl Action {
             fins: (fy != 0.0 || fp != 0.0).then(|| [unit(fy), unit(fp)]),
             emit: self.emit,
             dock: self.dock,
+            sonar_ping: self.sonar_ping,
+            sonar_steer: self.sonar_steer.map(|s| s.map(unit)),
         }
     }
 }

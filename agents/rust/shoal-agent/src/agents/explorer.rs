@@ -108,7 +108,7 @@ impl Behaviour for Explorer {
             thrust: [forward, 0.0, self.vertical(rate)],
             fins: [yaw, 0.0],
             emit: Some(self.emit),
-            dock: None,
+            ..Action::default()
         }
     }
 

@@ -142,6 +142,8 @@ message!(
         #[serde(default, skip_serializing_if = "Option::is_none")] fins: Option<[f64; 2]>,
         #[serde(default, skip_serializing_if = "Option::is_none")] emit: Option<bool>,
         #[serde(default, skip_serializing_if = "Option::is_none")] dock: Option<i64>,
+        #[serde(default, skip_serializing_if = "Option::is_none")] sonar_ping: Option<bool>,
+        #[serde(default, skip_serializing_if = "Option::is_none")] sonar_steer: Option<[f64; 2]>,
     }
 );
 

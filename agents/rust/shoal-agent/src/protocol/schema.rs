@@ -88,6 +88,7 @@ fn build() -> Vec<MessageSpec> {
         spec("act", KIB, vec![
             req("id", id()), req("tick", tick()), opt("thrust", Vector(3, false)),
             opt("fins", Vector(2, false)), opt("emit", Bool), opt("dock", Int(-1, MAX_ID)),
+            opt("sonar_ping", Bool), opt("sonar_steer", Vector(2, false)),
         ], None),
         spec("clock", KIB, vec![
             req("tick", tick()), req("time", Num), req("dt", Num), req("mode", Str(16, MODES)),
