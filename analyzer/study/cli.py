@@ -175,10 +175,7 @@ def design_from(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
     for text in args.grid:
         path, values = paths.parse_assignment(text, "--grid")
         axes.append(grid_axis(path, [paths.parse_value(v) for v in paths.split_values(values)]))
-    fixed = dict(table.get("set") or {})
-    for text in args.set:
-        path, value = paths.parse_assignment(text, "--set")
-        fixed[path] = paths.parse_value(value)
+    fixed = paths.parse_settings(args.set, table.get("set"))
     repeats = args.repeats if args.repeats is not None else table.get("repeats", 1)
     seed = args.seed if args.seed is not None else table.get("seed", 0)
     for name, value in (("repeats", repeats), ("seed", seed)):
@@ -235,10 +232,7 @@ def _run_evolve(args: argparse.Namespace) -> int:
 
     try:
         params = [Param.parse(text) for text in args.params]
-        fixed = {}
-        for text in args.set:
-            path, value = paths.parse_assignment(text, "--set")
-            fixed[path] = paths.parse_value(value)
+        fixed = paths.parse_settings(args.set)
         for flag in ("generations", "population", "repeats", "jobs"):
             if getattr(args, flag) < 1:
                 raise ScenarioError(f"--{flag}", f"expected at least 1, got {getattr(args, flag)}")

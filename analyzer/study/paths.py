@@ -21,7 +21,7 @@ from __future__ import annotations
 import copy
 import re
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -67,6 +67,16 @@ def parse_assignment(text: str, flag: str) -> tuple[str, str]:
     if not sep or not path.strip() or not value.strip():
         raise ScenarioError(flag, f"expected PATH=VALUE, got {text!r}")
     return path.strip(), value.strip()
+
+
+def parse_settings(texts: Iterable[str], base: Mapping[str, Any] | None = None,
+                   flag: str = "--set") -> dict[str, Any]:
+    """``base`` (a study file's ``[sweep.set]``) with each ``PATH=VALUE`` of ``texts`` over it."""
+    fixed = dict(base or {})
+    for text in texts:
+        path, value = parse_assignment(text, flag)
+        fixed[path] = parse_value(value)
+    return fixed
 
 
 def _parts(path: str) -> list[str]:
