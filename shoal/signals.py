@@ -10,12 +10,28 @@ thread of its own and returns; the first signal acts, later ones find the stop u
 
 from __future__ import annotations
 
+import ctypes
 import signal
 import threading
 from collections.abc import Callable
 from typing import Any
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_PR_SET_PDEATHSIG = 1
+try:
+    _prctl = ctypes.CDLL(None, use_errno=True).prctl
+except (OSError, AttributeError):  # not Linux: no parent-death signal
+    _prctl = None
+
+
+def die_with_parent() -> None:
+    """Have the kernel send this process SIGTERM when its parent dies (Linux; else nothing).
+
+    For a child between fork and exec (``preexec_fn``) or a pool worker (``initializer``): a
+    launcher or study that dies hard then leaves no orphans running.
+    """
+    if _prctl is not None:
+        _prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
 
 
 def on_stop_signals(stop: Callable[[], None]) -> dict[int, Any]:

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from shoal.analyzer.study import results
+from shoal.signals import die_with_parent
 
 TAIL_LINES = 20
 STARTUP_MARGIN = 120.0  # wall seconds a bus run may take beyond its simulated duration
@@ -120,13 +121,6 @@ def _inprocess(task: Task, folder: Path) -> float:
     return setup
 
 
-def _die_with_parent() -> None:
-    """Between fork and exec: SIGTERM this run when the worker that started it dies."""
-    from shoal.launch.procs import _child_setup
-
-    _child_setup()
-
-
 def _bus(task: Task, folder: Path) -> None:
     scenario = _scenario(task, folder)
     # no --listen: the run's world binds a port of the kernel's choosing (port 0), so parallel
@@ -139,7 +133,7 @@ def _bus(task: Task, folder: Path) -> None:
         timeout = STARTUP_MARGIN + 10.0 * simulated
     with open(folder / "run.out", "wb") as out, open(folder / "run.err", "wb") as err:
         proc = subprocess.Popen(argv, stdout=out, stderr=err, stdin=subprocess.DEVNULL,
-                                preexec_fn=_die_with_parent)
+                                preexec_fn=die_with_parent)
         try:
             code = proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:

@@ -25,13 +25,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
 
 from shoal.analyzer.study.engines import Task, execute
-
-
-def _worker_init() -> None:
-    """A pool worker dies when the study's process does (SIGTERM from the kernel)."""
-    from shoal.launch.procs import _child_setup
-
-    _child_setup()
+from shoal.signals import die_with_parent
 
 
 class LocalPool:
@@ -49,7 +43,7 @@ class LocalPool:
         if self._pool is None:
             self._pool = ProcessPoolExecutor(self.jobs,
                                              mp_context=multiprocessing.get_context("spawn"),
-                                             initializer=_worker_init)
+                                             initializer=die_with_parent)
         pending = list(tasks)
         pending.reverse()
         running: dict[Any, Task] = {}

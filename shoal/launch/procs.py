@@ -11,7 +11,6 @@ that process. Standard output and error go to ``<log dir>/<name>.out`` and
 
 from __future__ import annotations
 
-import ctypes
 import os
 import signal
 import subprocess
@@ -21,21 +20,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from shoal.signals import die_with_parent
+
 LAUNCHER_PID_ENV = "SHOAL_LAUNCHER_PID"
 """Every child gets the launcher's pid here; Python and Rust agents stop when their parent
 changes."""
-_PR_SET_PDEATHSIG = 1
-try:
-    _libc = ctypes.CDLL(None, use_errno=True)
-    _prctl = _libc.prctl
-except (OSError, AttributeError):  # not Linux: no parent-death signal
-    _prctl = None
-
-
-def _child_setup() -> None:
-    """Runs in the child between fork and exec: die with SIGTERM when the launcher dies."""
-    if _prctl is not None:
-        _prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
 
 
 @dataclass
@@ -79,7 +68,7 @@ class Component:
         with open(self.out_path, "wb") as out, open(self.err_path, "wb") as err:
             self.process = subprocess.Popen(
                 self.argv, stdin=subprocess.DEVNULL, stdout=out, stderr=err,
-                start_new_session=True, preexec_fn=_child_setup if pdeathsig else None, env=env,
+                start_new_session=True, preexec_fn=die_with_parent if pdeathsig else None, env=env,
             )
         self.started_at = time.monotonic()
 
