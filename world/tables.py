@@ -36,18 +36,27 @@ def number(
     minimum: float | None = None,
     maximum: float | None = None,
     positive: bool = False,
+    strict: bool = False,
+    allow_inf: bool = False,
 ) -> float:
-    """A finite real number, optionally bounded (``positive`` means strictly greater than 0)."""
+    """A finite real number, optionally bounded.
+
+    ``positive`` means strictly greater than 0, ``strict`` that ``minimum`` itself is out;
+    ``allow_inf`` lets ±inf through (a bound still applies). The one reader of a number in a
+    scenario table: the sensors' (``read_float``) and the channel media's readers are this one.
+    """
     value = table.get(key, default)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ScenarioError(f"{where}.{key}", f"expected a number, got {value!r}")
     value = float(value)
-    if not math.isfinite(value):
+    if math.isnan(value) or (math.isinf(value) and not allow_inf):
         raise ScenarioError(f"{where}.{key}", f"expected a finite number, got {value!r}")
     if positive and value <= 0.0:
         raise ScenarioError(f"{where}.{key}", f"expected a number > 0, got {value!r}")
-    if minimum is not None and value < minimum:
-        raise ScenarioError(f"{where}.{key}", f"expected a number >= {minimum}, got {value!r}")
+    if minimum is not None and (value < minimum or (strict and value == minimum)):
+        relation = ">" if strict else ">="
+        raise ScenarioError(f"{where}.{key}",
+                            f"expected a number {relation} {minimum}, got {value!r}")
     if maximum is not None and value > maximum:
         raise ScenarioError(f"{where}.{key}", f"expected a number <= {maximum}, got {value!r}")
     return value

@@ -6,11 +6,11 @@ bad value reads the same whichever table holds it.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any
 
 from shoal.errors import ScenarioError
+from shoal.world import tables
 
 
 def table(value: Any, where: str) -> dict[str, Any]:
@@ -23,18 +23,12 @@ def number(
     t: Mapping[str, Any], key: str, default: float, where: str, *, low: float | None = None,
     high: float | None = None, allow_inf: bool = False,
 ) -> float:
-    """``t[key]`` (or ``default``) as a float within ``[low, high]``."""
-    value = t.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{where}.{key}", f"expected a number, got {value!r}")
-    value = float(value)
-    if math.isnan(value) or (math.isinf(value) and not allow_inf):
-        raise ScenarioError(f"{where}.{key}", f"expected a finite number, got {value!r}")
-    if low is not None and value < low:
-        raise ScenarioError(f"{where}.{key}", f"expected >= {low}, got {value!r}")
-    if high is not None and value > high:
-        raise ScenarioError(f"{where}.{key}", f"expected <= {high}, got {value!r}")
-    return value
+    """``t[key]`` (or ``default``) as a float within ``[low, high]``.
+
+    :func:`shoal.world.tables.number` in the media's spelling of the bounds.
+    """
+    return tables.number(t, key, default, where=where, minimum=low, maximum=high,
+                         allow_inf=allow_inf)
 
 
 def integer(t: Mapping[str, Any], key: str, default: int, where: str, *, low: int) -> int:

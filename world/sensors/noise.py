@@ -22,6 +22,7 @@ import numba
 import numpy as np
 
 from shoal.errors import ScenarioError
+from shoal.world import tables
 
 NOISE_KEYS: tuple[str, ...] = ("sigma", "bias", "resolution", "dropout")
 #: ``decimals`` of a resolution that is not a power of ten.
@@ -34,21 +35,12 @@ def read_float(
     table: Mapping[str, Any], key: str, default: float, *, where: str,
     low: float | None = None, high: float | None = None, strict_low: bool = False,
 ) -> float:
-    """``table[key]`` as a finite float within bounds, else a ScenarioError naming the key."""
-    if key not in table:
-        return float(default)
-    value = table[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{where}.{key}", f"expected a number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ScenarioError(f"{where}.{key}", f"expected a finite number, got {value!r}")
-    if low is not None and (value < low or (strict_low and value == low)):
-        relation = ">" if strict_low else ">="
-        raise ScenarioError(f"{where}.{key}", f"expected a number {relation} {low}, got {value!r}")
-    if high is not None and value > high:
-        raise ScenarioError(f"{where}.{key}", f"expected a number <= {high}, got {value!r}")
-    return value
+    """``table[key]`` as a finite float within bounds, else a ScenarioError naming the key.
+
+    :func:`shoal.world.tables.number` in the sensors' spelling of the bounds.
+    """
+    return tables.number(table, key, default, where=where, minimum=low, maximum=high,
+                         strict=strict_low)
 
 
 def read_bool(table: Mapping[str, Any], key: str, default: bool, *, where: str) -> bool:
