@@ -126,3 +126,17 @@ def subtable(table: Mapping[str, Any], key: str, *, where: str) -> Mapping[str, 
     if not isinstance(value, Mapping):
         raise ScenarioError(f"{where}.{key}", f"expected a table, got {value!r}")
     return value
+
+
+def point_source(table: Mapping[str, Any], allowed: Sequence[str], *,
+                 where: str) -> tuple[np.ndarray, float, float]:
+    """A release point's ``position`` (required) and release window ``[start, stop)`` (s).
+
+    What the droplet and the dissolved sources have in common; each reads its own rate after.
+    """
+    check_keys(table, allowed, where=where)
+    if "position" not in table:
+        raise ScenarioError(f"{where}.position", "a source needs a position [x, y, z]")
+    start = number(table, "start", 0.0, where=where, minimum=0.0)
+    stop = number(table, "stop", 0.0, where=where, minimum=start) if "stop" in table else math.inf
+    return vector(table, "position", (0.0, 0.0, 0.0), 3, where=where), start, stop

@@ -41,15 +41,9 @@ class DropletSource:
 
     @classmethod
     def from_config(cls, table: Mapping[str, Any], *, where: str) -> DropletSource:
-        cfg.check_keys(table, SOURCE_KEYS, where=where)
-        if "position" not in table:
-            raise ScenarioError(f"{where}.position", "a source needs a position [x, y, z]")
-        start = cfg.number(table, "start", 0.0, where=where, minimum=0.0)
-        stop = math.inf
-        if "stop" in table:
-            stop = cfg.number(table, "stop", 0.0, where=where, minimum=start)
+        position, start, stop = cfg.point_source(table, SOURCE_KEYS, where=where)
         return cls(
-            position=cfg.vector(table, "position", (0.0, 0.0, 0.0), 3, where=where),
+            position=position,
             rate=cfg.number(table, "rate", 10.0, where=where, minimum=0.0),
             diameter=cfg.number(table, "diameter", 5e-4, where=where, positive=True),
             diameter_spread=cfg.number(table, "diameter_spread", 0.0, where=where, minimum=0.0),

@@ -40,14 +40,9 @@ class DissolvedSource:
 
     @classmethod
     def from_config(cls, table: Mapping[str, Any], *, where: str) -> DissolvedSource:
-        cfg.check_keys(table, SOURCE_KEYS, where=where)
-        if "position" not in table:
-            raise ScenarioError(f"{where}.position", "a source needs a position [x, y, z]")
-        start = cfg.number(table, "start", 0.0, where=where, minimum=0.0)
-        stop = cfg.number(table, "stop", 0.0, where=where, minimum=start) \
-            if "stop" in table else math.inf
-        return cls(cfg.vector(table, "position", (0.0, 0.0, 0.0), 3, where=where),
-                   cfg.number(table, "rate", 1e-3, where=where, minimum=0.0), start, stop)
+        position, start, stop = cfg.point_source(table, SOURCE_KEYS, where=where)
+        return cls(position, cfg.number(table, "rate", 1e-3, where=where, minimum=0.0), start,
+                   stop)
 
 
 @dataclass(frozen=True)
