@@ -28,6 +28,7 @@ from shoal.analyzer.context import LinkReport
 from shoal.analyzer.core import AnalyzerCore, TickResult
 from shoal.analyzer.runlog import RunLog
 from shoal.analyzer.viewer import Recorder
+from shoal.bus.net import undeclare_all
 from shoal.bus.worldwatch import WorldWatch
 from shoal.errors import ShoalError
 from shoal.protocol import keys
@@ -220,11 +221,7 @@ class AnalyzerProcess:
         self.stop.set()
         if self.watch is not None:
             self.watch.close()
-        for entity in self.declared:
-            try:
-                entity.undeclare()
-            except Exception:  # noqa: BLE001, S110 - shutting down anyway
-                pass
+        undeclare_all(self.declared)
         self.declared = []
         if self.runlog is not None:
             self.runlog.close()

@@ -252,11 +252,7 @@ class RouterProcess:
     def close(self) -> None:
         if self.watch is not None:
             self.watch.close()
-        for d in [*self.declared, *self.rx_publishers.values()]:
-            try:
-                d.undeclare()
-            except Exception:  # already gone with the session
-                pass
+        net.undeclare_all([*self.declared, *self.rx_publishers.values()])
 
 
 def main(

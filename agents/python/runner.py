@@ -51,8 +51,9 @@ from shoal.agents.inbound import (
     rx_callback,
     tick_problem,
 )
-from shoal.agents.slot import AgentError, AgentSpec, Slot, undeclare
+from shoal.agents.slot import AgentError, AgentSpec, Slot
 from shoal.bus.iothreads import batch_zenoh_threads
+from shoal.bus.net import undeclare_all
 from shoal.bus.worldwatch import WorldWatch
 from shoal.errors import ShoalError
 from shoal.heap import freeze_startup_heap
@@ -387,11 +388,9 @@ class AgentHost:
     def close(self) -> None:
         """Undeclare the tokens (the world marks the agents dead), then everything else."""
         self.stop_event.set()
-        for token in self._tokens:
-            undeclare(token)
+        undeclare_all(self._tokens)
         self._tokens = []
-        for entity in self._host_entities:
-            undeclare(entity)
+        undeclare_all(self._host_entities)
         if self.watch is not None:
             self.watch.close()
         for slot in self.slots:

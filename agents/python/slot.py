@@ -16,6 +16,7 @@ from typing import Any
 import zenoh
 
 from shoal.agents.behaviour import AgentInfo, Behaviour, Rx, overrides
+from shoal.bus.net import undeclare_all
 from shoal.errors import ShoalError
 from shoal.protocol import keys
 from shoal.protocol.qos import ENCODING, per_tick_publisher_options
@@ -84,14 +85,5 @@ class Slot:
 
     def close(self) -> None:
         """Undeclare this agent's entities."""
-        for entity in self.entities:
-            undeclare(entity)
+        undeclare_all(self.entities)
         self.entities = []
-
-
-def undeclare(entity: Any) -> None:
-    """Undeclare a Zenoh entity that may already be gone with its session."""
-    try:
-        entity.undeclare()
-    except Exception:  # noqa: BLE001, S110 - already gone with the session
-        pass

@@ -37,7 +37,7 @@ import json
 import os
 import re
 import socket
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -320,6 +320,19 @@ def open_session(
         return zenoh.open(config)
     except zenoh.ZError as exc:
         raise NetworkError(f"cannot open a Zenoh session: {exc}") from exc
+
+
+def undeclare_all(entities: Iterable[Any]) -> None:
+    """Undeclare Zenoh entities (publishers, subscribers, queryables, tokens) on the way out.
+
+    Each may already be gone with its session, or its session closing: that is no error when
+    shutting down, and one failure must not leave the others declared.
+    """
+    for entity in entities:
+        try:
+            entity.undeclare()
+        except Exception:  # noqa: BLE001, S110 - already gone with the session
+            pass
 
 
 def wait_until_reachable(session: zenoh.Session, key: str, timeout: float,

@@ -20,7 +20,7 @@ import threading
 import time
 from typing import Any
 
-from shoal.bus.net import LEASE_MS
+from shoal.bus.net import LEASE_MS, undeclare_all
 from shoal.protocol import keys
 
 GRACE = 0.75 * LEASE_MS / 1000.0
@@ -81,10 +81,7 @@ class WorldWatch:
             return False
 
     def close(self) -> None:
-        try:
-            self._subscriber.undeclare()
-        except Exception:  # noqa: BLE001, S110 - already gone with the session
-            pass
+        undeclare_all([self._subscriber])
 
 
 def exit_at_once(code: int) -> None:

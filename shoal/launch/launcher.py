@@ -321,11 +321,7 @@ class Launcher:
             self.progress.say(self.fault_log.pop(0))
 
     def close(self) -> None:
-        for sub in self._subs:
-            try:
-                sub.undeclare()
-            except Exception:  # noqa: BLE001, S110
-                pass
+        net.undeclare_all(self._subs)
         if self._session is not None:
             try:
                 self._session.close()

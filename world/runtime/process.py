@@ -29,6 +29,7 @@ import zenoh
 
 from shoal import protocol
 from shoal.bus.iothreads import batch_zenoh_threads
+from shoal.bus.net import undeclare_all
 from shoal.bus.threadstate import keep_thread_state
 from shoal.heap import freeze_startup_heap
 from shoal.protocol import keys
@@ -350,11 +351,7 @@ class WorldProcess:
 
     def close(self) -> None:
         """Undeclare everything this process declared."""
-        for entity in self._declared:
-            try:
-                entity.undeclare()
-            except Exception:  # noqa: BLE001, S110
-                pass
+        undeclare_all(self._declared)
         self._declared = []
         if self.acts is not None:
             self.acts.close()

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
+from shoal.bus.net import undeclare_all
 from shoal.protocol import keys
 from shoal.protocol.codec import encode_clock, encode_state
 
@@ -137,11 +138,7 @@ class Outbox:
         with self._errors_lock:
             pubs.extend(self._errors.values())
             self._errors.clear()
-        for pub in pubs:
-            try:
-                pub.undeclare()
-            except Exception:  # noqa: BLE001, S110 - already gone with the session
-                pass
+        undeclare_all(pubs)
         for key in self._act_keys:
             try:
                 self._session.undeclare(key)
