@@ -1,52 +1,14 @@
-"""The world's fast paths give exactly what the general paths give (no timing asserted)."""
+"""The world's fast paths give exactly what the general paths give (no timing asserted).
+
+The act reader's are in tests/test_act_wire.py."""
 
 from __future__ import annotations
 
-import itertools
-
-import msgpack
 import numpy as np
 import pytest
 
-from shoal.protocol import decode_act, encode, encode_clock, encode_state
-from shoal.world.actions import validate_action
-from shoal.world.runtime.ingress import _in_range
+from shoal.protocol import encode, encode_clock, encode_state
 from shoal.world.runtime.publish import state_message
-
-VALUES = [0.0, -0.0, 1.0, -1.0, 0.5, 1.5, -2.0, 1e300]
-ACTS = [
-    {},
-    {"thrust": [0.1, -0.2, 0.3]},
-    {"thrust": [1, 0, 0]},
-    {"thrust": [0.1, 0.2, 0.3], "fins": [0.5, -1.0], "emit": True, "dock": 2},
-    {"fins": [2.0, 0.0]},
-    {"emit": False, "dock": -1},
-    {"dock": 5},
-    {"dock": 4},
-    {"thrust": [1.0000001, 0.0, 0.0]},
-]
-
-
-def _cases():
-    yield from ACTS
-    for a, b, c in itertools.product(VALUES, repeat=3):
-        yield {"thrust": [a, b, c], "fins": [c, a]}
-
-
-@pytest.mark.parametrize("n", [1, 5])
-def test_in_range_agrees_with_validate_action(n):
-    for body in _cases():
-        msg = decode_act(msgpack.packb({"v": 1, "id": 0, "tick": 3, **body}))
-        fast = _in_range(msg, n)
-        fields, problems = validate_action(msg, n)
-        if fast is not None:
-            assert (fast, []) == (fields, problems), body
-
-
-def test_in_range_takes_the_common_case():
-    msg = decode_act(msgpack.packb({"v": 1, "id": 0, "tick": 3, "thrust": [0.1, 0.2, 0.3],
-                                    "fins": [0.0, 0.5], "emit": True}))
-    assert _in_range(msg, 2) == validate_action(msg, 2)[0]
 
 
 @pytest.mark.parametrize(("tick", "time", "dt", "mode", "running"), [

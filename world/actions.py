@@ -22,7 +22,10 @@ a list of the wrong length or an unknown agent id rejects the whole action with 
 Envelope keys added by the protocol (``v``, ``tick``, ``t``, ``id``) are ignored; other unknown
 keys are ignored with a note. The world's act intake
 (:class:`shoal.world.runtime.ingress.ActInbox`) keeps the latest valid action per agent during a
-cycle and hands them to ``step`` as :class:`Actions` arrays (:meth:`Actions.from_fields`).
+cycle in an action table (one row per agent) and hands them to ``step`` as :class:`Actions`
+arrays (:meth:`Actions.from_table`); its reader straight from the bytes
+(:mod:`shoal.world.runtime.act_wire`) takes only acts this function takes unchanged, and writes
+the same values.
 """
 
 from __future__ import annotations
@@ -93,27 +96,50 @@ class Actions:
     @classmethod
     def from_fields(cls, n: int, fields: Mapping[int, ActionFields]) -> Actions:
         """Arrays from validated per-agent fields keyed by agent id."""
-        actions = cls.none(n)
-        if not fields:
-            return actions
-        ids = np.fromiter(fields.keys(), dtype=np.int64, count=len(fields))
-        values = list(fields.values())
-        actions.thrust[ids] = [f.thrust for f in values]
-        actions.fins[ids] = [f.fins for f in values]
-        actions.dock[ids] = [f.dock for f in values]
-        actions.present[ids] = True
-        emit = [(i, f.emit) for i, f in fields.items() if f.emit is not None]
-        if emit:
-            emit_ids = [i for i, _ in emit]
-            actions.emit_set[emit_ids] = True
-            actions.emit[emit_ids] = [e for _, e in emit]
-        sonar = [(i, f) for i, f in fields.items()
-                 if f.sonar_ping is not None or f.sonar_steer != (0.0, 0.0)]
-        for i, f in sonar:
-            actions.sonar_set[i] = f.sonar_ping is not None
-            actions.sonar_ping[i] = bool(f.sonar_ping)
-            actions.sonar_steer[i] = f.sonar_steer
-        return actions
+        table = action_table(n)
+        for agent_id, f in fields.items():
+            put_fields(table, agent_id, f)
+        return cls.from_table(table)
+
+    @classmethod
+    def from_table(cls, table: np.ndarray) -> Actions:
+        """Arrays from an :func:`action_table` (one row per agent, as the act intake fills it)."""
+        return cls(
+            thrust=np.ascontiguousarray(table[:, THRUST:THRUST + 3]),
+            fins=np.ascontiguousarray(table[:, FINS:FINS + 2]),
+            emit=table[:, EMIT] == 1.0,
+            emit_set=table[:, EMIT] >= 0.0,
+            dock=table[:, DOCK].astype(np.int64),
+            present=table[:, PRESENT] != 0.0,
+            sonar_ping=table[:, SONAR_PING] == 1.0,
+            sonar_set=table[:, SONAR_PING] >= 0.0,
+            sonar_steer=np.ascontiguousarray(table[:, SONAR_STEER:SONAR_STEER + 2]),
+        )
+
+
+THRUST, FINS, EMIT, DOCK, PRESENT, SONAR_PING, SONAR_STEER = 0, 3, 5, 6, 7, 8, 9
+TABLE_WIDTH = 11
+"""Columns of an action table row: thrust x, y, z, fins yaw, pitch, emit (-1: left as it is,
+0: off, 1: on), dock (-1: none), present (1: the agent acted), sonar_ping (-1: not commanded,
+0: no ping, 1: ping), sonar_steer yaw, pitch. One float64 row per agent is what
+the act intake writes per accepted act, in Python or straight from the bytes
+(:mod:`shoal.world.runtime.act_wire`), and :meth:`Actions.from_table` reads."""
+
+
+def action_table(n: int) -> np.ndarray:
+    """An action table of ``n`` agents that acted not at all (:data:`TABLE_WIDTH` columns)."""
+    table = np.zeros((n, TABLE_WIDTH))
+    table[:, EMIT] = -1.0
+    table[:, DOCK] = -1.0
+    table[:, SONAR_PING] = -1.0
+    return table
+
+
+def put_fields(table: np.ndarray, agent_id: int, f: ActionFields) -> None:
+    """Write one agent's validated action into its row of an action table."""
+    emit = -1.0 if f.emit is None else float(f.emit)
+    ping = -1.0 if f.sonar_ping is None else float(f.sonar_ping)
+    table[agent_id] = (*f.thrust, *f.fins, emit, float(f.dock), 1.0, ping, *f.sonar_steer)
 
 
 class _Rejected(Exception):

@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 import msgpack
+import numpy as np
 
 from shoal import protocol
 from shoal.errors import ScenarioError
@@ -184,8 +185,9 @@ class InProcessRun:
 
         n = self.engine.n_agents
         self.rejections = Rejections(n, lambda agent_id, message: None)
-        return ActInbox(n, protocol.decode_act, self.rejections,
-                        lambda agent_id: agent_id not in self.dead, lambda agent_id, tick: None)
+        self.live = np.ones(n, dtype=np.uint8)  # the inbox's live mask: every slot but the dead
+        return ActInbox(n, protocol.decode_act, self.rejections, self.live,
+                        lambda agent_ids, tick: None)
 
     def _apply_faults(self, tick: int) -> None:
         ids = [i for i in self.faults.pop(tick, []) if i not in self.dead]
@@ -193,6 +195,7 @@ class InProcessRun:
             return
         self.engine.set_alive(ids, False)
         self.dead.update(ids)
+        self.live[ids] = 0
         for i in ids:
             self.events += [{"type": "leave", "id": i},
                             {"type": "death", "id": i, "reason": "token",

@@ -6,6 +6,7 @@ import dataclasses
 import threading
 
 import msgpack
+import numpy as np
 import pytest
 
 from shoal import protocol
@@ -28,8 +29,9 @@ class Inbox:
         self.replies: list[tuple[int, dict]] = []
         self.arrivals: list[tuple[int, int]] = []
         self.rej = Rejections(n, lambda i, m: self.replies.append((i, m)))
-        self.inbox = ActInbox(n, protocol.decode_act, self.rej, live,
-                              lambda i, t: self.arrivals.append((i, t)))
+        mask = np.array([1 if live(i) else 0 for i in range(n)], dtype=np.uint8)
+        self.inbox = ActInbox(n, protocol.decode_act, self.rej, mask,
+                              lambda ids, t: self.arrivals.extend((i, t) for i in ids))
         self.inbox.open_tick(7)
 
 
@@ -95,12 +97,12 @@ def test_nonfinite_and_wrong_types_never_reach_the_buffer():
 def test_gate_waits_for_the_live_and_stops_waiting_for_the_dead():
     gate = LockstepGate()
     gate.arm(3, [0, 1, 2])
-    gate.arrived(0, 3)
-    gate.arrived(1, 2)  # another tick: does not count
+    gate.arrived([0], 3)
+    gate.arrived([1], 2)  # another tick: does not count
     gate.gone(2)
     assert gate.wait(0.01) == [1] and gate.timeouts == 1
     gate.arm(4, [0, 1])
-    threading.Timer(0.05, lambda: (gate.arrived(0, 4), gate.arrived(1, 4))).start()
+    threading.Timer(0.05, lambda: gate.arrived([0, 1], 4)).start()
     assert gate.wait(5.0) == []
     gate.arm(5, [])
     assert gate.wait(5.0) == []

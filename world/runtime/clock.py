@@ -6,8 +6,8 @@ is counted, and the schedule restarts from now (the world never tries to "catch 
 burst of short cycles, which would break the one-action-per-cycle model).
 
 Lockstep: :class:`LockstepGate` is armed at the start of tick ``t`` with the set of live agents
-the world waits for; the act ingress calls :meth:`LockstepGate.arrived` for each agent's first
-act with tick ``t`` and the liveliness tracker calls :meth:`LockstepGate.gone` when a token
+the world waits for; the act ingress calls :meth:`LockstepGate.arrived` with the agents whose acts
+with tick ``t`` it accepted and the liveliness tracker calls :meth:`LockstepGate.gone` when a token
 disappears. The world drains the act channel on its own thread until the gate is done; when
 the channel is empty it blocks in ``recv()``, and :class:`Waker` ends that block on a death, a
 stop or the lockstep deadline.
@@ -109,12 +109,12 @@ class LockstepGate:
             else:
                 self._done.set()
 
-    def arrived(self, agent_id: int, tick: int) -> None:
-        """An act with ``tick`` from ``agent_id`` arrived (callback thread)."""
+    def arrived(self, agent_ids: Iterable[int], tick: int) -> None:
+        """Acts with ``tick`` from ``agent_ids`` arrived (the act intake, once per batch)."""
         with self._lock:
-            if tick != self._tick or agent_id not in self._pending:
+            if tick != self._tick or not self._pending:
                 return
-            self._pending.discard(agent_id)
+            self._pending.difference_update(agent_ids)
             if not self._pending:
                 self._done.set()
 

@@ -1,18 +1,23 @@
 """Inbound actions: ``act/<id>`` samples -> validated per-agent actions for the next step.
 
-The subscriber callback (a Zenoh thread) does all the per-message work, so the world's cycle
-only swaps a dict at its end: it reads the id from the key, decodes with the protocol codec
-(which refuses oversized payloads before unpacking and checks that the message's id is the
-key's id), checks the tick against the one the world is collecting, validates the fields with
-the physics' one gate (:func:`shoal.world.actions.validate_action`) and stores the latest valid
-action per agent. The rules are protocol/SPEC.md §6: a malformed, non-finite, oversized,
+Acts arrive in batches: in lockstep the world's own thread drains the act channel and hands
+over everything queued at once (:mod:`.lockstep`), in realtime Zenoh's callback hands over one
+sample at a time. For each message the inbox reads the id from the key, decodes (refusing
+oversized payloads before unpacking and checking that the message's id is the key's id), checks
+the tick against the one the world is collecting, validates the fields and stores the latest
+valid action per agent in an action table, which the cycle swaps at its end. The common act
+takes a path straight from its bytes (:mod:`.act_wire`); the general path is the protocol codec
+and the physics' one gate (:func:`shoal.world.actions.validate_action`), and it alone speaks for
+a message it does not accept.
+
+The rules are protocol/SPEC.md §6: a malformed, non-finite, oversized,
 mismatched or future act is answered on ``error/<id>`` (at most ``per_agent_per_cycle`` replies
 per agent per cycle, the rest counted) and listed as a ``rejected`` event; a key with no valid id
 and an act from an agent that is not alive only become ``rejected`` events; a late act becomes
 a ``late`` event; a clipped value is applied and reported on ``error/<id>`` and as ``clip``.
 
-Why decode in the callback: the lockstep gate must know, per message, which agent answered
-which tick; decoding later would only move the same work onto the world's own thread.
+Why not defer the decoding to the step: the lockstep gate must know, per message, which agent
+answered which tick, to end the wait as soon as the last live agent has answered.
 """
 
 from __future__ import annotations
@@ -23,8 +28,14 @@ from dataclasses import dataclass, field
 from time import perf_counter
 from typing import Any
 
-from shoal.protocol import actuation, keys
-from shoal.world.actions import ActionFields, Actions, validate_action
+import numpy as np
+
+from shoal.protocol import keys
+from shoal.protocol.schema import SPECS
+from shoal.world.actions import Actions, action_table, put_fields, validate_action
+from shoal.world.runtime import act_wire
+
+_ACT_MAX = SPECS["act"].max_size
 
 
 @dataclass
@@ -142,8 +153,14 @@ class ActInbox:
     Only acts answering the tick being collected (the sense just published) are taken, in
     both clock modes (protocol/SPEC.md §5.2-5.3): an older tick is late (a ``late`` event), a
     newer one an error; among several for the tick, the latest arrival wins.
-    ``on_arrival(agent_id, tick)`` is told about every accepted act (the lockstep gate);
-    ``accepts(agent_id)`` says whether an id currently belongs to a live agent.
+    ``on_arrival(agent_ids, tick)`` is told about every accepted act (the lockstep gate);
+    ``live`` is a mask over the agent ids (non-zero: the id belongs to a live agent now), read
+    at every act (the roster's :attr:`~.roster.Roster.live`).
+
+    Acts come in batches (:meth:`receive_many`): :func:`.act_wire.accept_run` takes the common
+    well-formed act straight from its bytes into the action table; any other message goes
+    through the general path (:meth:`_receive_one`: the protocol's decoder and the physics' one
+    gate, :func:`~shoal.world.actions.validate_action`), in arrival order.
     """
 
     def __init__(
@@ -151,22 +168,24 @@ class ActInbox:
         n_agents: int,
         decode: Callable[[bytes, int], dict[str, Any]],
         rejections: Rejections,
-        accepts: Callable[[int], bool],
-        on_arrival: Callable[[int, int], None],
+        live: np.ndarray,
+        on_arrival: Callable[[list[int], int], None],
     ) -> None:
         self.n_agents = n_agents
         self._decode = decode
         self._rejections = rejections
-        self._accepts = accepts
+        self._live = live
         self._on_arrival = on_arrival
         self._lock = threading.Lock()
-        self._fields: dict[int, ActionFields] = {}
+        self._table = action_table(n_agents)
+        self._blank = action_table(n_agents)
         self._tick = 0
         self.received = 0
         self.accepted = 0
         self.late = 0
-        self.busy = 0.0  # seconds spent in on_sample
+        self.busy = 0.0  # seconds spent in receive_many
         self._ids: dict[str, int] = {}  # key -> valid agent id (at most n_agents entries)
+        act_wire.warm_up()
 
     def open_tick(self, tick: int) -> None:
         """Collect acts answering the sense of ``tick`` from now on."""
@@ -174,55 +193,88 @@ class ActInbox:
             self._tick = tick
         self._rejections.tick = tick
 
-    def on_sample(self, sample: Any, key: str | None = None) -> None:
-        """Handle one ``act/*`` sample (callback or drained queue); never raises; timed.
-
-        ``key`` is ``str(sample.key_expr)`` when the caller has it already.
-        """
-        t0 = perf_counter()
+    def on_sample(self, sample: Any) -> None:
+        """Handle one ``act/*`` sample (the realtime callback); never raises."""
         try:
-            if key is None:
-                key = str(sample.key_expr)
+            key = str(sample.key_expr)
             payload = sample.payload.to_bytes()
         except Exception as exc:  # noqa: BLE001 - a broken sample must not kill the thread
-            self._rejections.reject("act/?", f"unreadable sample: {exc}", None)
+            self.unreadable(exc)
             return
-        self.receive(key, payload)
-        self.busy += perf_counter() - t0
+        self.receive_many([key], [payload])
+
+    def unreadable(self, exc: Exception) -> None:
+        """A sample whose key or payload could not be read at all."""
+        self._rejections.reject("act/?", f"unreadable sample: {exc}", None)
 
     def receive(self, key: str, payload: bytes) -> None:
-        """Handle one act message (also used directly by tests)."""
-        self.received += 1
+        """Handle one act message."""
+        self.receive_many([key], [payload])
+
+    def receive_many(self, keys_: list[str], payloads: list[bytes]) -> None:
+        """Handle a batch of act messages, in order (``keys_[k]`` is the key of ``payloads[k]``)."""
+        t0 = perf_counter()
+        count = len(keys_)
+        self.received += count
+        known = self._ids.get
+        agent_ids = np.array([known(key, -1) for key in keys_], dtype=np.int64)
+        if len(self._ids) < self.n_agents:  # keys not seen yet: learn the valid ones
+            for k in np.flatnonzero(agent_ids < 0).tolist():
+                agent_ids[k] = self._learn(keys_[k])
+        buffer = np.frombuffer(b"".join(payloads), dtype=np.uint8)
+        bounds = np.zeros(count + 1, dtype=np.int64)
+        np.cumsum(np.fromiter(map(len, payloads), dtype=np.int64, count=count), out=bounds[1:])
+        arrived = np.empty(count, dtype=np.int64)
+        k = 0
+        while k < count:
+            with self._lock:
+                tick = self._tick
+                k, taken = act_wire.accept_run(buffer, bounds, agent_ids, k, self._live, tick,
+                                               self.n_agents, _ACT_MAX, self._blank[0],
+                                               self._table, arrived)
+                self.accepted += taken
+            if taken:
+                self._on_arrival(arrived[:taken].tolist(), tick)
+            if k < count:  # one the fast path cannot take as it is: the general path says why
+                self._receive_one(keys_[k], payloads[k])
+                k += 1
+        self.busy += perf_counter() - t0
+
+    def _learn(self, key: str) -> int:
+        """The agent id of an act key, remembered if it names an agent (-1: it does not)."""
+        agent_id = parse_id(key)
+        if agent_id is None or agent_id >= self.n_agents:
+            return -1
+        self._ids[key] = agent_id
+        return agent_id
+
+    def _receive_one(self, key: str, payload: bytes) -> None:
+        """The general path for one act message: decode, check, validate, store or reject."""
         reject = self._rejections.reject
         agent_id = self._ids.get(key)
         if agent_id is None:
-            agent_id = parse_id(key)
-            if agent_id is None or agent_id >= self.n_agents:
+            agent_id = self._learn(key)
+            if agent_id < 0:
                 reject(key, f"act: no agent with id {key.rpartition('/')[2][:20]!r} "
                        f"(ids are 0..{self.n_agents - 1})", None)
                 return
-            self._ids[key] = agent_id
         try:
             msg = self._decode(payload, agent_id)
         except Exception as exc:  # noqa: BLE001 - ProtocolError, or anything a bad payload causes
             reject(key, str(exc) or type(exc).__name__, agent_id)
             return
         tick = msg["tick"]
-        if not self._accepts(agent_id):
+        if not self._live[agent_id]:
             reject(key, f"act: agent {agent_id} is not alive", agent_id, tick, reply=False)
             return
-        fields = _in_range(msg, self.n_agents)
-        if fields is not None:
-            problems: list[str] = []
-        else:  # something to clip or refuse: the physics' one gate says what
-            fields, problems = validate_action(msg, self.n_agents)
+        fields, problems = validate_action(msg, self.n_agents)
         if fields is None:
             reject(key, "; ".join(problems), agent_id, tick)
             return
         with self._lock:
             current = self._tick
             if tick == current:
-                self._fields[agent_id] = fields
+                put_fields(self._table, agent_id, fields)
                 self.accepted += 1
                 ok = True
             else:
@@ -235,55 +287,14 @@ class ActInbox:
                 reject(key, f"act.tick: {tick} is ahead of the world's tick {current}",
                        agent_id, tick)
             return
-        self._on_arrival(agent_id, tick)
+        self._on_arrival([agent_id], tick)
         if problems:
             reject(key, "; ".join(problems), agent_id, tick, event="clip")
 
     def take(self, next_tick: int) -> Actions:
         """The cycle's actions as arrays; later acts are collected for ``next_tick``."""
         with self._lock:
-            fields, self._fields = self._fields, {}
+            table, self._table = self._table, self._blank.copy()
             self._tick = next_tick
         self._rejections.tick = next_tick
-        return Actions.from_fields(self.n_agents, fields)
-
-
-_NO_THRUST = (0.0, 0.0, 0.0)
-_NO_FINS = (0.0, 0.0)
-
-
-def _in_range(msg: dict[str, Any], n_agents: int) -> ActionFields | None:
-    """The common case of :func:`validate_action` for a decoded act, without its general checks.
-
-    ``msg`` comes from ``decode_act``: known keys only, ``thrust``/``fins`` lists of the right
-    length with finite numbers, ``emit`` a bool, ``dock`` an int. When every value is a float in
-    [-1, 1] and ``dock`` names an agent (or -1) the result equals ``validate_action``'s with no
-    problems; anything else (the sonar's fields too: rare, so not worth a fast path) returns
-    None and the caller asks ``validate_action``.
-    """
-    if "sonar_ping" in msg or "sonar_steer" in msg:
-        return None
-    thrust = msg.get("thrust")
-    if thrust is None:
-        t = _NO_THRUST
-    else:
-        a, b, c = thrust
-        if not (type(a) is float and type(b) is float and type(c) is float
-                and actuation.within(a, b, c)):
-            return None
-        t = (a, b, c)
-    fins = msg.get("fins")
-    if fins is None:
-        f = _NO_FINS
-    else:
-        a, b = fins
-        if not (type(a) is float and type(b) is float and actuation.within(a, b)):
-            return None
-        f = (a, b)
-    dock = msg.get("dock", -1)
-    if type(dock) is not int or not -1 <= dock < n_agents:
-        return None
-    emit = msg.get("emit")
-    if emit is not None and type(emit) is not bool:
-        return None
-    return ActionFields(thrust=t, fins=f, emit=emit, dock=dock)
+        return Actions.from_table(table)

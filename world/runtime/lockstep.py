@@ -22,6 +22,7 @@ from shoal.world.runtime.ingress import ActInbox
 
 WAKE_PERIOD = 0.2  # s: the longest a blocked lockstep wait goes without looking up
 ACT_QUEUE = 1 << 16  # acts queued in zenoh (Rust) until the world's thread drains them
+BATCH = 4096  # acts handed to the inbox at most at once
 SPIN_WAIT = 1e-3
 """Wall seconds the world polls the act channel (yielding the core between polls) before it
 blocks in ``recv()``: a small swarm's acts arrive within this budget, and the thread wake-up of
@@ -48,15 +49,27 @@ class ActQueue:
         self.waker.wake()
 
     def drain(self, deadline: float | None) -> None:
-        """Handle queued acts; with ``deadline``, block until the gate is done or it passes."""
+        """Handle queued acts; with ``deadline``, block until the gate is done or it passes.
+
+        Everything queued is taken out first and handed to the inbox as one batch (its reader
+        takes a batch in one pass); then the gate is asked, and the wait goes on if need be.
+        """
         channel, inbox, gate, wake_key = self.subscriber, self.inbox, self.gate, self.wake_key
         waker, stop_event = self.waker, self.stop_event
         armed_until = -1.0
         spin_until = wallclock.perf_counter() + SPIN_WAIT if deadline is not None else 0.0
+        keys_: list[str] = []
+        payloads: list[bytes] = []
         try:
             while True:
                 sample = channel.try_recv()
                 if sample is None:
+                    if keys_:
+                        inbox.receive_many(keys_, payloads)
+                        keys_, payloads = [], []
+                        if deadline is not None and gate.done():
+                            return
+                        continue
                     now = wallclock.perf_counter()
                     if deadline is None or gate.done() or stop_event.is_set() or now >= deadline:
                         return
@@ -72,12 +85,21 @@ class ActQueue:
                         armed_until = min(deadline, now + WAKE_PERIOD)
                         waker.arm(armed_until)
                     sample = channel.recv()
-                key = str(sample.key_expr)
+                try:
+                    key = str(sample.key_expr)
+                    payload = sample.payload.to_bytes()
+                except Exception as exc:  # noqa: BLE001 - a broken sample must not stop the wait
+                    inbox.unreadable(exc)
+                    continue
                 if key != wake_key:
-                    inbox.on_sample(sample, key)
-                if deadline is not None and gate.done():
-                    return
+                    keys_.append(key)
+                    payloads.append(payload)
+                    if len(keys_) >= BATCH:
+                        inbox.receive_many(keys_, payloads)
+                        keys_, payloads = [], []
         finally:
+            if keys_:
+                inbox.receive_many(keys_, payloads)
             if armed_until > 0.0:
                 waker.disarm()
 

@@ -25,6 +25,8 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from shoal.protocol import keys
 
 
@@ -47,6 +49,9 @@ class Roster:
         self.joined = [False] * self.n
         self.token = [False] * self.n
         self.dead = [False] * self.n
+        self.live = np.zeros(self.n, dtype=np.uint8)
+        """1 where the slot is live (joined, holding its token, not dead): the act intake reads
+        it for every act, so it is kept as a mask beside the three lists it follows from."""
         self._new_joins: list[int] = []
         self._new_deaths: list[tuple[int, int]] = []  # (id, tick at which the token went)
         self._all_ready = threading.Event()
@@ -86,8 +91,13 @@ class Roster:
                 self._come_alive(slot)  # the token was there before the join reply arrived
             else:
                 self._reserved[slot] = time.monotonic()
+            self._update_live(slot)
             self._check_ready()
             return JoinResult(slot)
+
+    def _update_live(self, slot: int) -> None:
+        """Bring ``live[slot]`` in line with the slot's lists (lock held)."""
+        self.live[slot] = self.joined[slot] and self.token[slot] and not self.dead[slot]
 
     def _come_alive(self, slot: int) -> None:
         """A joined slot's token is present: the agent (and its body) is live (lock held)."""
@@ -102,6 +112,7 @@ class Roster:
                 self.token[agent_id] = True
                 if self.joined[agent_id]:
                     self._come_alive(agent_id)
+                self._update_live(agent_id)
                 self._check_ready()
 
     def token_gone(self, agent_id: int) -> None:
@@ -109,6 +120,7 @@ class Roster:
             if not 0 <= agent_id < self.n or not self.token[agent_id]:
                 return
             self.token[agent_id] = False
+            self._update_live(agent_id)
             if not self.joined[agent_id] or self.dead[agent_id]:
                 return
             self.dead[agent_id] = True
@@ -154,6 +166,7 @@ class Roster:
                 del self._reserved[i]
                 if not self.token[i]:
                     self.joined[i] = False
+                self._update_live(i)
         return stale
 
     def take_changes(self) -> tuple[list[int], list[tuple[int, int]]]:
@@ -164,20 +177,18 @@ class Roster:
         return joins, deaths
 
     def is_live(self, agent_id: int) -> bool:
-        return self.joined[agent_id] and self.token[agent_id] and not self.dead[agent_id]
+        return bool(self.live[agent_id])
 
     def live_ids(self) -> list[int]:
         """Joined agents that hold a token and have not died (the lockstep gate waits for them)."""
         with self._lock:
-            j, t, d = self.joined, self.token, self.dead
-            return [i for i in range(self.n) if j[i] and t[i] and not d[i]]
+            return np.flatnonzero(self.live).tolist()
 
     def counts(self) -> dict[str, int]:
         with self._lock:
             return {
                 "agents": self.n,
                 "joined": sum(self.joined),
-                "alive": sum(1 for i in range(self.n)
-                             if self.joined[i] and self.token[i] and not self.dead[i]),
+                "alive": int(np.count_nonzero(self.live)),
                 "dead": sum(self.dead),
             }
