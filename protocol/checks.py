@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import numbers as _numbers
+import reprlib
 from collections.abc import Callable, Collection
 from typing import Any
 
@@ -25,8 +26,15 @@ Check = Callable[[Any, str], Any]
 _isfinite = math.isfinite
 
 
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxstring, _REPR.maxother = 3, 40, 40
+
+
 def _show(value: Any) -> str:
-    text = repr(value)
+    """A short repr: ``reprlib`` stops at three levels and a few items, so a value nested a
+    thousand lists deep (which msgpack unpacks) or a list of 10^5 items costs no recursion
+    error and no megabyte string."""
+    text = _REPR.repr(value)
     return text if len(text) <= 40 else text[:37] + "..."
 
 

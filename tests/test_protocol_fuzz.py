@@ -81,6 +81,21 @@ def test_wrong_typed_values_in_every_field_are_rejected_or_canonicalised():
                 outcome(kind, packed)
 
 
+def test_a_value_nested_a_thousand_lists_deep_is_a_protocol_error():
+    """msgpack unpacks up to 1024 levels; the error text once ran repr() into RecursionError."""
+    deep = b"\x91" * 1000 + b"\xc0"
+    for kind, field in (("join_request", "kind"), ("act", "thrust"), ("eval", "params"),
+                        ("tx", "medium"), ("ctl_request", "cmd")):
+        data = b"\x82\xa1v\x01" + msgpack.packb(field) + deep
+        try:
+            decode(kind, data)
+        except ProtocolError as exc:
+            assert str(exc).startswith(f"{kind}."), exc  # a field path (SPEC §6)
+            assert len(str(exc)) < 200
+        else:
+            raise AssertionError(f"{kind}: a nested value was accepted")
+
+
 def test_numpy_random_floats_round_trip_exactly():
     rng = np.random.default_rng(3)
     for x, y, z in rng.normal(scale=1e3, size=(200, 3)).tolist():
