@@ -231,11 +231,10 @@ class RouterCore:
         self.rejected += 1
         event: dict[str, Any] = {"type": "rejected", "key": key, "reason": reason[:1024]}
         out = Output()
-        if key_id is not None:
-            event["id"] = key_id
+        if key_id is not None and key_id < self.n:  # an unknown id: no id, no one to tell
+            event["id"] = key_id  # (SPEC §6; readers drop events naming no agent)
             tick = self.tick if self.tick is not None else 0
-            known = key_id < self.n  # an unknown id has no one to tell (SPEC §6)
-            if known and self._error_tick.get(key_id) != tick:  # one error per agent per tick
+            if self._error_tick.get(key_id) != tick:  # one error per agent per tick
                 self._error_tick[key_id] = tick
                 out.errors.append((key_id, {"id": key_id, "tick": tick, "key": key[:512],
                                             "reason": reason[:1024]}))
