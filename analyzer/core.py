@@ -78,6 +78,10 @@ class AnalyzerCore:
             log.warning("analyzer: skipped a %s message (%d so far): %s", kind, self.rejected, exc)
         return str(exc)
 
+    def refuse(self, kind: str, reason: str) -> str:
+        """Count a message refused before its payload is read (its key names no agent)."""
+        return self._reject(kind, reason)
+
     def _check_tick(self, kind: str, tick: int) -> None:
         """A message's tick must be near the states' (the world's clock as the analyzer sees it)."""
         known = self.follower.tick

@@ -148,11 +148,12 @@ class AnalyzerProcess:
         answer per agent per tick, none when the key names no agent.
         """
         try:
-            agent_id: int | None = keys.parse_id(key, "eval")
-        except protocol.ProtocolError:  # a key with no valid id: logged, nobody to answer
-            agent_id = None
+            agent_id = keys.parse_id(key, "eval")
+        except protocol.ProtocolError as exc:  # a key with no valid id: counted, nobody to answer
+            self.core.refuse("eval", f"eval: {exc}")
+            return
         reason = self.core.eval(data, agent_id)
-        if reason is None or agent_id is None or agent_id >= self.core.setup.n_agents:
+        if reason is None or agent_id >= self.core.setup.n_agents:
             return  # accepted, or nobody to answer (SPEC §6: no error for an unknown id)
         tick = self.core.last_tick or 0
         if self._answered.get(agent_id) == tick:

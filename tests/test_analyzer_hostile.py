@@ -68,3 +68,24 @@ def test_events_and_links_must_name_agents_of_the_scenario():
                            "snr_db": np.zeros(2).tobytes(), "delivered": b"\1\1"})
     assert c.links(links) is None
     assert c.bad == {"events": 2, "links": 1}
+
+
+def test_an_eval_on_a_key_with_no_valid_id_is_refused_and_counted():
+    """``eval/abc`` (or ``eval/-1``, ``eval/007``) carrying agent 3's valid eval was taken as
+    agent 3's: the key's id was None, which the core reads as "no key to check" (found by
+    bench/fuzz.py)."""
+    from types import SimpleNamespace
+
+    from shoal.analyzer.peer import AnalyzerProcess
+
+    c = core()
+    c.state(state_payload(5, N))
+    puts = []
+    peer = SimpleNamespace(core=c, sim="t", _answered={},
+                           session=SimpleNamespace(put=lambda *a, **k: puts.append(a)))
+    good = msgpack.packb({"v": 1, "id": 3, "tick": 5, "params": {"x": 1.0}})
+    for tail in ("abc", "-1", "007", "\u0663"):
+        AnalyzerProcess._eval(peer, f"shoal/t/eval/{tail}", good)
+    assert c.ctx.evals == {} and c.bad == {"eval": 4} and puts == []  # nobody to answer
+    AnalyzerProcess._eval(peer, "shoal/t/eval/3", good)
+    assert 3 in c.ctx.evals and c.bad == {"eval": 4}
