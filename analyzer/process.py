@@ -91,8 +91,10 @@ def main(scenario_name: str | None, *, config: zenoh.Config, sim: str | None = N
         process.close()
         session.close()
         if not quiet:
+            kinds = ", ".join(f"{kind} {count}" for kind, count in sorted(core.bad.items()))
             print(f"{name} {sim}: stopped after {core.ticks} ticks, {core.rejected} rejected "
-                  f"messages, {process.dropped} dropped states", flush=True)
+                  f"messages{f' ({kinds})' if kinds else ''}, {process.dropped} dropped states",
+                  flush=True)
     return 0
 
 
