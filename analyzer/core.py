@@ -83,9 +83,15 @@ class AnalyzerCore:
         return self._reject(kind, reason)
 
     def _check_tick(self, kind: str, tick: int) -> None:
-        """A message's tick must be near the states' (the world's clock as the analyzer sees it)."""
+        """A message's tick must be near the states' (the world's clock as the analyzer sees it).
+
+        Near, both ways: an agent's eval and the world's events of tick t often come before
+        the analyzer has taken the state of t (they arrive on other Zenoh threads, and a busy
+        analyzer's queue lags the world by tens of ticks), so only a tick beyond any backlog
+        (a forged 2^62) is refused.
+        """
         known = self.follower.tick
-        if known is not None and not known - TICK_STEP <= tick <= known + 1:
+        if known is not None and not known - TICK_STEP <= tick <= known + TICK_STEP:
             raise ProtocolError(f"{kind}.tick: {tick} is not near the world's tick {known}")
 
     def _check_id(self, path: str, agent_id: Any) -> None:

@@ -89,3 +89,21 @@ def test_an_eval_on_a_key_with_no_valid_id_is_refused_and_counted():
     assert c.ctx.evals == {} and c.bad == {"eval": 4} and puts == []  # nobody to answer
     AnalyzerProcess._eval(peer, "shoal/t/eval/3", good)
     assert 3 in c.ctx.evals and c.bad == {"eval": 4}
+
+
+def test_evals_and_events_ahead_of_the_latest_state_are_taken():
+    """The world's events of tick t and an agent's eval of t often arrive before the state of
+    t has been taken: they were refused (``events.tick: 1460 is not near the world's tick
+    1458``), which dropped real deaths from the run log and most evals of a busy run (found by
+    bench/fuzz.py)."""
+    c = core()
+    c.state(state_payload(1458, N))
+    events = msgpack.packb({"v": 1, "tick": 1460, "time": 14.6,
+                            "events": [{"type": "death", "id": 2, "reason": "token"}]})
+    assert c.events(events) is not None
+    assert c.eval(msgpack.packb({"v": 1, "id": 1, "tick": 1530, "params": {"x": 1.0}}), 1) is None
+    assert c.rejected == 0 and 1 in c.ctx.evals
+    assert c.eval(msgpack.packb({"v": 1, "id": 1, "tick": FORGED_TICK, "params": {}}), 1)
+    assert c.events(msgpack.packb({"v": 1, "tick": FORGED_TICK, "time": 1.0, "events": []})) \
+        is None
+    assert c.rejected == 2
