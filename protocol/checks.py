@@ -30,17 +30,20 @@ _REPR = reprlib.Repr()
 _REPR.maxlevel, _REPR.maxstring, _REPR.maxother = 3, 40, 40
 
 
-def _show(value: Any) -> str:
-    """A short repr: ``reprlib`` stops at three levels and a few items, so a value nested a
-    thousand lists deep (which msgpack unpacks) or a list of 10^5 items costs no recursion
-    error and no megabyte string."""
+def show(value: Any) -> str:
+    """A short repr of an untrusted value, for error texts.
+
+    ``reprlib`` stops at three levels and a few items, so a value nested a thousand lists deep
+    (which msgpack unpacks) or a list of 10^5 items costs no recursion error and no megabyte
+    string.
+    """
     text = _REPR.repr(value)
     return text if len(text) <= 40 else text[:37] + "..."
 
 
 def fail(path: str, expected: str, value: Any) -> ProtocolError:
     """The error for a field ``path`` that holds ``value`` instead of ``expected``."""
-    return ProtocolError(f"{path}: expected {expected}, got {type(value).__name__} {_show(value)}")
+    return ProtocolError(f"{path}: expected {expected}, got {type(value).__name__} {show(value)}")
 
 
 def _as_float(value: Any, path: str) -> float:
@@ -120,7 +123,7 @@ def string(max_len: int = 256, choices: Collection[str] | None = None) -> Check:
         if len(value) > max_len:
             raise ProtocolError(f"{path}: string of {len(value)} characters exceeds {max_len}")
         if allowed is not None and value not in allowed:
-            raise ProtocolError(f"{path}: {_show(value)} is not one of {sorted(allowed)}")
+            raise ProtocolError(f"{path}: {show(value)} is not one of {sorted(allowed)}")
         return value
 
     return check

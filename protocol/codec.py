@@ -19,7 +19,7 @@ from typing import Any
 import msgpack
 
 from shoal.errors import ProtocolError
-from shoal.protocol.checks import vector
+from shoal.protocol.checks import show, vector
 from shoal.protocol.schema import SPECS, VERSION, MessageSpec
 
 _packb = msgpack.packb
@@ -64,7 +64,7 @@ def _check_version(kind: str, v: Any) -> None:
     if v != VERSION or type(v) is not int:
         if v is None:
             raise ProtocolError(f"{kind}.v: required (protocol major version {VERSION})")
-        raise ProtocolError(f"{kind}.v: unsupported protocol version {v!r} (this side speaks "
+        raise ProtocolError(f"{kind}.v: unsupported protocol version {show(v)} (this side speaks "
                             f"{VERSION})")
 
 
@@ -171,14 +171,14 @@ def decode_act(data: Any, agent_id: int | None = None) -> dict[str, Any]:
     if type(ident) is not int or ident < 0 or ident > 2**31 - 1:
         if ident is None:
             raise ProtocolError("act.id: required")
-        raise ProtocolError(f"act.id: expected an agent id (integer >= 0), got {ident!r}")
+        raise ProtocolError(f"act.id: expected an agent id (integer >= 0), got {show(ident)}")
     if agent_id is not None and ident != agent_id:
         raise ProtocolError(f"act.id: {ident} does not match the key's id {agent_id}")
     tick = obj.get("tick")
     if type(tick) is not int or tick < 0:
         if tick is None:
             raise ProtocolError("act.tick: required")
-        raise ProtocolError(f"act.tick: expected a tick (integer >= 0), got {tick!r}")
+        raise ProtocolError(f"act.tick: expected a tick (integer >= 0), got {show(tick)}")
     out: dict[str, Any] = {"v": VERSION, "id": ident, "tick": tick}
     thrust = obj.get("thrust")
     if thrust is not None:
@@ -199,12 +199,12 @@ def decode_act(data: Any, agent_id: int | None = None) -> dict[str, Any]:
     if emit is not None:
         if emit is not True and emit is not False:
             raise ProtocolError(f"act.emit: expected a boolean, got {type(emit).__name__} "
-                                f"{emit!r}"[:120])
+                                f"{show(emit)}")
         out["emit"] = emit
     dock = obj.get("dock")
     if dock is not None:
         if type(dock) is not int or dock < -1 or dock > 2**31 - 1:
-            raise ProtocolError(f"act.dock: expected an agent id or -1, got {dock!r}"[:120])
+            raise ProtocolError(f"act.dock: expected an agent id or -1, got {show(dock)}")
         out["dock"] = dock
     if "sonar_ping" in obj or "sonar_steer" in obj:
         _decode_sonar(obj, out)

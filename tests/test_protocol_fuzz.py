@@ -84,9 +84,14 @@ def test_wrong_typed_values_in_every_field_are_rejected_or_canonicalised():
 def test_a_value_nested_a_thousand_lists_deep_is_a_protocol_error():
     """msgpack unpacks up to 1024 levels; the error text once ran repr() into RecursionError."""
     deep = b"\x91" * 1000 + b"\xc0"
-    for kind, field in (("join_request", "kind"), ("act", "thrust"), ("eval", "params"),
-                        ("tx", "medium"), ("ctl_request", "cmd")):
-        data = b"\x82\xa1v\x01" + msgpack.packb(field) + deep
+    cases = [(kind, field, b"\x82\xa1v\x01" + msgpack.packb(field) + deep)
+             for kind, field in (("join_request", "kind"), ("act", "thrust"), ("eval", "params"),
+                                 ("tx", "medium"), ("ctl_request", "cmd"))]
+    cases += [(kind, "v", b"\x81\xa1v" + deep) for kind in ("state", "events", "clock", "eval")]
+    act = b"\x84\xa1v\x01\xa2id\x01\xa4tick\x01"
+    cases += [("act", field, act + msgpack.packb(field) + b"\x91" * 980 + b"\xc0")
+              for field in ("emit", "dock")]
+    for kind, _field, data in cases:
         try:
             decode(kind, data)
         except ProtocolError as exc:
