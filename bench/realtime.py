@@ -32,6 +32,8 @@ import sys
 import threading
 import time
 
+import numpy as np
+
 from shoal import protocol
 from shoal.agents.cli import behaviour_for
 from shoal.agents.runner import AgentHost, AgentSpec
@@ -85,11 +87,6 @@ class PauseProbe:
         return [(a + 0.001, b) for a, b in gaps], gaps
 
 
-def paused_within(pauses: list[tuple[float, float]], start: float, end: float) -> float:
-    """Seconds of ``pauses`` inside ``[start, end]``."""
-    return sum(max(0.0, min(b, end) - max(a, start)) for a, b in pauses)
-
-
 def unexplained(misses: list[tuple[float, float]], pauses: list[tuple[float, float]],
                 cycle: float) -> list[tuple[float, float]]:
     """``(overrun, paused)`` s of each miss ``(seen at, overrun)`` that the pauses in its cycle
@@ -97,13 +94,24 @@ def unexplained(misses: list[tuple[float, float]], pauses: list[tuple[float, flo
 
     The missed cycle ran from ``end - cycle - overrun`` to its ``end``, which is up to
     :data:`DELIVERY_MAX` before the event was seen; ``paused`` is the most the pauses cover
-    over the possible ends.
+    over the possible ends. (Only the pauses near each miss are summed: a loaded run has
+    thousands of both.)
     """
     out = []
     steps = int(DELIVERY_MAX / DELIVERY_STEP) + 1
+    spans = np.array(sorted(pauses), dtype=float).reshape(-1, 2)
     for seen, overrun in misses:
-        paused = max(paused_within(pauses, end - cycle - overrun, end)
-                     for end in (seen - k * DELIVERY_STEP for k in range(steps)))
+        ends = seen - DELIVERY_STEP * np.arange(steps)
+        starts = ends - cycle - overrun
+        lo = np.searchsorted(spans[:, 1], starts.min())  # pauses ending after the earliest start
+        hi = np.searchsorted(spans[:, 0], seen)  # and starting before the latest end
+        near = spans[lo:hi]
+        if len(near):
+            cover = (np.minimum(near[:, 1][None, :], ends[:, None])
+                     - np.maximum(near[:, 0][None, :], starts[:, None]))
+            paused = float(np.clip(cover, 0.0, None).sum(axis=1).max())
+        else:
+            paused = 0.0
         if paused < overrun:
             out.append((overrun, paused))
     return out
