@@ -22,8 +22,8 @@ from shoal.world.sensors.sensor import (
     Sensor,
     at_bodies,
     depth_profile,
-    float_option,
     one_key,
+    one_option,
 )
 from shoal.world.sensors.signal import SignalSpec
 from shoal.world.sensors.sonar import SonarSpec
@@ -51,9 +51,9 @@ __all__ = [
     "compass_bearing_deg",
     "compute_sensors",
     "depth_profile",
-    "float_option",
     "kind_suites",
     "one_key",
+    "one_option",
     "read_bool",
     "read_float",
     "warm_up",

@@ -6,14 +6,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from shoal.world.sensors.frames import world_to_body
 from shoal.world.sensors.noise import NoiseSpec, read_bool
-from shoal.world.sensors.sensor import SenseKey, Sensor
+from shoal.world.sensors.sensor import one_key, one_option
 
 
 def accelerometer(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -25,21 +24,15 @@ def accelerometer(model: Any, state: Any, rng: np.random.Generator) -> dict[str,
     return {"accelerometer": model.sensors.noise["accelerometer"].apply(body, rng)}
 
 
-def parse(table: Mapping[str, Any], where: str) -> dict[str, Any]:
-    return {"include_gravity": read_bool(table, "include_gravity", True, where=where)}
-
-
-SENSOR = Sensor(
-    name="accelerometer",
-    keys=(SenseKey("accelerometer", "[float; 3]|nil", "m/s², body frame",
-                   "specific force: last step's acceleration minus gravity, so `[0, 0, +g]` at "
-                   "rest and level, `[g sin p, 0, g cos p]` at rest pitched by p; with "
-                   "`include_gravity = false`, the kinematic acceleration"),),
+SENSOR = one_key(
+    "accelerometer", "[float; 3]|nil", "m/s², body frame",
+    "specific force: last step's acceleration minus gravity, so `[0, 0, +g]` at rest and level, "
+    "`[g sin p, 0, g cos p]` at rest pitched by p; with `include_gravity = false`, the "
+    "kinematic acceleration",
     compute=accelerometer,
     noise=NoiseSpec(sigma=0.02, resolution=0.001),  # MEMS, ~2 mg
-    option_keys=("include_gravity",),
-    parse=parse,
+    **one_option("include_gravity", True, read=read_bool),
     model_fields=True,
-    example=lambda tick: {"accelerometer": [0.0, 0.0, 9.81]},
+    example=[0.0, 0.0, 9.81],
     summary="m/s² per axis (MEMS, ~2 mg)",
 )

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from shoal.world.sensors.noise import NoiseSpec
-from shoal.world.sensors.sensor import at_bodies, float_option, one_key
+from shoal.world.sensors.sensor import at_bodies, one_key, one_option
 
 
 def droplets(model: Any, state: Any, pos: np.ndarray) -> np.ndarray | None:
@@ -31,7 +31,7 @@ SENSOR = one_key(
     compute=at_bodies("chemical", droplets, low=0.0),
     # optical/fluorometric oil sensor; one droplet in the default 1 m sphere is 0.24 per m³
     noise=NoiseSpec(sigma=0.05, resolution=0.001),
-    **float_option("radius", 1.0, field="chemical_radius", strict_low=True),
+    **one_option("radius", 1.0, field="chemical_radius", low=0.0, strict_low=True),
     model_fields=True,
     example=0.25,
     summary="droplets/m³ (one droplet in the 1 m sphere is 0.24)",

@@ -15,7 +15,7 @@ import numpy as np
 
 from shoal.world.sensors.frames import world_to_body
 from shoal.world.sensors.noise import NoiseSpec
-from shoal.world.sensors.sensor import float_option, one_key
+from shoal.world.sensors.sensor import one_key, one_option
 
 
 def dvl(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -32,7 +32,7 @@ SENSOR = one_key(
     "the body's velocity over the seabed (bottom lock; nil beyond `max_altitude`)",
     compute=dvl,
     noise=NoiseSpec(sigma=0.005, resolution=0.001),
-    **float_option("max_altitude", 100.0, strict_low=True),
+    **one_option("max_altitude", 100.0, low=0.0, strict_low=True),
     example=[0.8, 0.0, 0.0],
     summary="m/s per axis over ground",
 )

@@ -127,17 +127,18 @@ def one_key(name: str, wire: str, unit: str, meaning: str, *,
                   example=lambda tick: {name: value(tick)}, **more)
 
 
-def float_option(key: str, default: float, *, field: str | None = None, low: float = 0.0,
-                 strict_low: bool = False) -> dict[str, Any]:
-    """``option_keys`` and ``parse`` of a sensor whose one option is the number ``key``.
+def one_option(key: str, default: Any, *, field: str | None = None,
+               read: Callable[..., Any] = read_float, **bounds: Any) -> dict[str, Any]:
+    """``option_keys`` and ``parse`` of a sensor whose one option is ``key``.
 
-    ``parse`` gives ``{field: value}`` (``field`` defaults to ``key``; a built-in with
-    ``model_fields`` names the ``SensorModel`` field). Spread it into :class:`Sensor`:
-    ``Sensor(..., **float_option("radius", 1.0, field="chemical_radius"))``.
+    ``read(table, key, default, where=..., **bounds)`` reads it (:func:`read_float` by default,
+    e.g. ``low=0.0, strict_low=True``; :func:`read_bool` for a switch); ``parse`` gives
+    ``{field: value}`` (``field`` defaults to ``key``; a built-in with ``model_fields`` names
+    the ``SensorModel`` field). Spread it into :class:`Sensor`:
+    ``Sensor(..., **one_option("radius", 1.0, field="chemical_radius", low=0.0))``.
     """
-    def parse(table: Mapping[str, Any], where: str) -> dict[str, float]:
-        return {field or key: read_float(table, key, default, where=where, low=low,
-                                         strict_low=strict_low)}
+    def parse(table: Mapping[str, Any], where: str) -> dict[str, Any]:
+        return {field or key: read(table, key, default, where=where, **bounds)}
 
     return {"option_keys": (key,), "parse": parse}
 

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from shoal.world.sensors.noise import NoiseSpec
-from shoal.world.sensors.sensor import float_option, one_key
+from shoal.world.sensors.sensor import one_key, one_option
 
 
 def slick(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -34,7 +34,7 @@ SENSOR = one_key(
     "`depth` of the surface",
     compute=slick,
     noise=NoiseSpec(sigma=1e-6, resolution=1e-7),  # ~1 µm repeatability of a film gauge
-    **float_option("depth", 0.5, field="slick_depth"),
+    **one_option("depth", 0.5, field="slick_depth", low=0.0),
     model_fields=True,
     example=0.0,
     summary="m",
