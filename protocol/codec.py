@@ -14,7 +14,7 @@ byte for byte what ``encode("sense", ...)`` writes.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NoReturn
 
 import msgpack
 
@@ -197,10 +197,7 @@ def decode_act(data: Any, agent_id: int | None = None) -> dict[str, Any]:
             out["fins"] = _vector2(fins, "act.fins")
     emit = obj.get("emit")
     if emit is not None:
-        if emit is not True and emit is not False:
-            raise ProtocolError(f"act.emit: expected a boolean, got {type(emit).__name__} "
-                                f"{show(emit)}")
-        out["emit"] = emit
+        out["emit"] = emit if emit is True or emit is False else _not_boolean(emit, "act.emit")
     dock = obj.get("dock")
     if dock is not None:
         if type(dock) is not int or dock < -1 or dock > 2**31 - 1:
@@ -211,14 +208,17 @@ def decode_act(data: Any, agent_id: int | None = None) -> dict[str, Any]:
     return out
 
 
+def _not_boolean(value: Any, path: str) -> NoReturn:
+    """The error of an act flag that is not a boolean (the check stays inline: the hot path)."""
+    raise ProtocolError(f"{path}: expected a boolean, got {type(value).__name__} {show(value)}")
+
+
 def _decode_sonar(obj: dict[str, Any], out: dict[str, Any]) -> None:
     """The sonar's act fields (rare next to thrust: kept off the common path)."""
     ping = obj.get("sonar_ping")
     if ping is not None:
-        if ping is not True and ping is not False:
-            raise ProtocolError(f"act.sonar_ping: expected a boolean, got {type(ping).__name__} "
-                                f"{ping!r}"[:120])
-        out["sonar_ping"] = ping
+        out["sonar_ping"] = (ping if ping is True or ping is False
+                             else _not_boolean(ping, "act.sonar_ping"))
     steer = obj.get("sonar_steer")
     if steer is not None:
         out["sonar_steer"] = _vector2(steer, "act.sonar_steer")
