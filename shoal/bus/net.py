@@ -279,22 +279,37 @@ def session_config(
     default("transport/link/tx/keep_alive", KEEP_ALIVE)
     default("connect/retry", RETRY)
 
-    any_host = "0.0.0.0" if options.discover else LOOPBACK
+    scheme = link_scheme(config)
+    base = f"{scheme}/{'0.0.0.0' if options.discover else LOOPBACK}"
     if options.listen:
         _set(config, "listen/endpoints", list(options.listen))
     elif mode == "client":
         default("listen/endpoints", [])
     elif role == "hub" and not options.connect:
         port = DEFAULT_PORT if options.discover else _hub_port(options.sim)
-        default("listen/endpoints", [f"tcp/{any_host}:{port}"])
+        default("listen/endpoints", [f"{base}:{port}"])
     else:
-        default("listen/endpoints", [f"tcp/{any_host}:0"])
+        default("listen/endpoints", [f"{base}:0"])
 
     if options.connect:
         _set(config, "connect/endpoints", list(options.connect))
     elif role == "member" and not options.discover:
-        default("connect/endpoints", [hub_endpoint(options.sim)])
+        hub = hub_endpoint(options.sim)
+        default("connect/endpoints", [f"{scheme}/{hub.partition('/')[2]}"])
     return config
+
+
+def link_scheme(config: zenoh.Config) -> str:
+    """``tls`` when ``config`` has a TLS root certificate (``shoal secure --mtls``), else ``tcp``.
+
+    Shoal's default endpoints follow it, so a process given a certificate listens and connects
+    with TLS only: a plain TCP listener beside it would let a peer without one in.
+    """
+    try:
+        ca = json.loads(config.get_json("transport/link/tls/root_ca_certificate"))
+    except (zenoh.ZError, ValueError):
+        return "tcp"
+    return "tls" if ca else "tcp"
 
 
 def _hub_port(sim: str) -> int:

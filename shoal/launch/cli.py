@@ -50,6 +50,16 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                         "runs/<sim>-<UTC time>/)")
     p.add_argument("--runs", metavar="ROOT", default="runs",
                    help="folder for new run folders (default: runs)")
+    s = p.add_argument_group("security (docs/security.md)")
+    s.add_argument("--secure", action="store_true",
+                   help="give every process its own identity and enforce access control: agent N "
+                        "may act only for itself, only the operator may control the world, a "
+                        "peer without credentials cannot connect (credentials made by `shoal "
+                        "secure` when the folder has none)")
+    s.add_argument("--credentials", metavar="DIR", default=None,
+                   help="with --secure: the credentials folder (default: credentials/<sim>)")
+    s.add_argument("--mtls", action="store_true",
+                   help="with --secure: make certificates (TLS links) if the folder has none")
     g = p.add_argument_group("analyzer (passed to shoal analyzer; see docs/analyzer.md)")
     g.add_argument("--rerun", action="store_true",
                    help="stream to a native rerun viewer (needs a display)")
@@ -84,5 +94,6 @@ def _run_cli(args: argparse.Namespace) -> int:
     opts = RunOptions(ticks=args.ticks, mode=args.mode, seed=args.seed, sim=args.sim,
                       per_process=args.per_process, router=not args.no_router,
                       analyzer=not args.no_analyzer, quiet=args.quiet, network=network,
-                      analyzer_args=tuple(passed), run_dir=args.run_dir, runs=args.runs)
+                      analyzer_args=tuple(passed), run_dir=args.run_dir, runs=args.runs,
+                      secure=args.secure, mtls=args.mtls, credentials=args.credentials)
     return main(args.scenario, opts)

@@ -75,17 +75,27 @@ OPTIONAL = {"router": "channel", "analyzer": None}
 asks for each (None: always)."""
 
 
-def world_listen(options: net.NetworkOptions) -> list[str]:
+def world_listen(options: net.NetworkOptions, scheme: str = "tcp") -> list[str]:
     """The world's listen endpoints: ``--listen``, else port 0 (the kernel picks, at bind)."""
     if options.listen:
         return list(options.listen)
-    return [f"tcp/{'0.0.0.0' if options.discover else net.LOOPBACK}:0"]
+    return [f"{scheme}/{'0.0.0.0' if options.discover else net.LOOPBACK}:0"]
+
+
+def identity_net(network: net.NetworkOptions, opts: RunOptions,
+                 name: str) -> net.NetworkOptions:
+    """``network`` with the Zenoh config of identity ``name`` in a secured run (else as is)."""
+    if opts.security is None:
+        return network
+    return replace(network, config=str(opts.security.config(name)))
 
 
 def plan_world(scenario_arg: str, sim: str, opts: RunOptions, log_dir: Path) -> Component:
     """The world component (not started): it waits for the launcher's go."""
     network = opts.network or net.NetworkOptions(sim=sim)
-    world_net = replace(network, sim=sim, listen=tuple(world_listen(network)))
+    scheme = opts.security.scheme if opts.security is not None else "tcp"
+    world_net = identity_net(replace(network, sim=sim, listen=tuple(
+        world_listen(network, scheme))), opts, "world")
     argv = [*PYTHON_SHOAL, "world", scenario_arg, "--wait-go", *world_net.to_argv()]
     for flag, value in (("--ticks", opts.ticks), ("--mode", opts.mode), ("--seed", opts.seed)):
         if value is not None:
@@ -102,7 +112,8 @@ def plan(scenario: Any, scenario_arg: str, sim: str, opts: RunOptions, endpoint:
     raw: Mapping[str, Any] = scenario.raw
     for name, table in OPTIONAL.items():
         if getattr(opts, name) and (table is None or table in raw):
-            argv = [*PYTHON_SHOAL, name, scenario_arg, *child_net.to_argv()]
+            argv = [*PYTHON_SHOAL, name, scenario_arg,
+                    *identity_net(child_net, opts, name).to_argv()]
             if opts.seed is not None:
                 argv += ["--seed", str(opts.seed)]
             if name == "analyzer":
@@ -120,15 +131,18 @@ def plan(scenario: Any, scenario_arg: str, sim: str, opts: RunOptions, endpoint:
         if group.language == "rust":
             for start in range(0, len(ids), per):
                 chunk = ids[start:start + per]
+                agent_net = identity_net(child_net, opts, f"agent-{chunk[0]}")
                 argv = rust.host_argv(group.kind, str(group.behaviour), chunk,
                                       join_timeout=join_timeout, eval_interval=eval_interval,
-                                      network_argv=child_net.to_argv())
+                                      network_argv=agent_net.to_argv())
                 name = f"agent-{chunk[0]}" if len(chunk) == 1 else f"agents-{chunk[0]}-{chunk[-1]}"
                 components.append(Component(name, "agent", argv, log_dir, ids=tuple(chunk)))
             continue
         if group.command:
             for i in ids:
                 argv = [*group.command, "--id", str(i), "--connect", endpoint, "--sim", sim]
+                if opts.security is not None:
+                    argv += ["--config", str(opts.security.agent_config(i))]
                 components.append(Component(f"agent-{i}", "agent", argv, log_dir, ids=(i,)))
             continue
         for start in range(0, len(ids), per):
@@ -136,7 +150,8 @@ def plan(scenario: Any, scenario_arg: str, sim: str, opts: RunOptions, endpoint:
             argv = [*PYTHON_SHOAL, "agent", group.kind, "--id", str(chunk[0]),
                     "--count", str(len(chunk)), "--behaviour", str(group.behaviour),
                     "--path", base, "--join-timeout", f"{join_timeout:g}", "--eval-interval",
-                    f"{eval_interval:g}", *child_net.to_argv()]
+                    f"{eval_interval:g}",
+                    *identity_net(child_net, opts, f"agent-{chunk[0]}").to_argv()]
             name = f"agent-{chunk[0]}" if len(chunk) == 1 else f"agents-{chunk[0]}-{chunk[-1]}"
             components.append(Component(name, "agent", argv, log_dir, ids=tuple(chunk),
                                         ready=READY_MARKERS["agent"]))
@@ -232,8 +247,9 @@ class Launcher:
         for c in self.components[1:]:
             c.start()
         network = self.opts.network or net.NetworkOptions(sim=self.sim)
-        self._session = net.open_session(replace(
-            network, sim=self.sim, listen=(), connect=(self.endpoint, *network.connect)))
+        self._session = net.open_session(identity_net(replace(
+            network, sim=self.sim, listen=(), connect=(self.endpoint, *network.connect)),
+            self.opts, "operator"))
         self._write_state()
         wait_ready(self.components, len(self._by_id), self.status, stopped,
                    self.progress.starting)
@@ -352,6 +368,11 @@ def main(scenario_arg: str | None = None, opts: RunOptions | None = None) -> int
         network = replace(opts.network or net.NetworkOptions(), sim=sim)
         network.check()
         rust.require(scenario)  # never compile at run time: fail now, naming the cargo command
+        if opts.secure:
+            from shoal.security import store
+
+            opts = replace(opts, security=store.for_run(
+                opts.credentials, sim, scenario.num_agents, mtls=opts.mtls))
         folder = Path(opts.run_dir).resolve() if opts.run_dir else new_run_folder(sim, opts.runs)
         folder.mkdir(parents=True, exist_ok=True)
     except (ShoalError, OSError) as exc:
@@ -368,7 +389,8 @@ def main(scenario_arg: str | None = None, opts: RunOptions | None = None) -> int
         f"shoal run {scenario.label}: sim {sim}, {agents} agents in "
         f"{sum(1 for c in groups if c.role == 'agent')} processes"
         + "".join(f", {c.role}" for c in groups if c.role in OPTIONAL)
-        + f"; run folder {folder}")
+        + f"; run folder {folder}"
+        + (f"; secured ({opts.security.auth}, {opts.security.folder})" if opts.security else ""))
 
     def on_signal() -> None:
         launcher.interrupted = True

@@ -16,8 +16,11 @@ class RunOptions:
     """The launcher's settings (command-line flags).
 
     ``run_dir``: the run folder (default: a new ``<runs>/<sim>-<UTC time>[-k]``); ``runs``: the
-    folder new run folders go in. ``analyzer_args`` are passed to ``shoal analyzer`` as they are
-    (a ``--run-dir``/``--runs`` among them is read as ``run_dir``/``runs``).
+    folder new run folders go in. ``secure``: every process gets its own identity and config
+    from the credentials folder ``credentials`` (default ``credentials/<sim>``, made when
+    missing; ``mtls`` makes certificates), docs/security.md. ``analyzer_args`` are passed to
+    ``shoal analyzer`` as they are (a ``--run-dir``/``--runs`` among them is read as
+    ``run_dir``/``runs``).
     """
 
     ticks: int | None = None
@@ -32,6 +35,10 @@ class RunOptions:
     analyzer_args: tuple[str, ...] = ()
     run_dir: str | None = None
     runs: str = "runs"
+    secure: bool = False
+    mtls: bool = False
+    credentials: str | None = None
+    security: Any = None  # the loaded shoal.security.store.Credentials (set by the launcher)
 
     def folder_options(self) -> RunOptions:
         """These options with ``--run-dir``/``--runs`` moved out of ``analyzer_args``."""
@@ -63,10 +70,28 @@ def check_options(opts: Any) -> None:
         raise ShoalError(f"--ticks: expected an integer >= 1, got {opts.ticks}")
     if opts.seed is not None and opts.seed < 0:
         raise ShoalError(f"--seed: expected an integer >= 0, got {opts.seed}")
+    if opts.mtls and not opts.secure:
+        raise ShoalError("--mtls: only with --secure (it says how --secure makes credentials)")
+    if opts.credentials and not opts.secure:
+        raise ShoalError("--credentials: only with --secure")
+    if opts.secure:
+        check_secure(opts)
     if "--rerun" in opts.analyzer_args and opts.analyzer and not has_display():
         raise ShoalError("--rerun opens the native rerun viewer, which needs a display, and "
                          "neither DISPLAY nor WAYLAND_DISPLAY is set; use --web (the viewer in "
                          "a browser) or --save FILE.rrd (open it later with `rerun FILE.rrd`)")
+
+
+def check_secure(opts: Any) -> None:
+    """ShoalError for flags a secured run cannot honour."""
+    from shoal.errors import ShoalError
+
+    if opts.per_process > 1:
+        raise ShoalError("--per-process: a secured run has one identity per agent, so one agent "
+                         "per process (leave out --per-process, or run without --secure)")
+    if opts.network is not None and opts.network.config:
+        raise ShoalError("--config: --secure gives each process its own config from the "
+                         "credentials folder; leave out --config (or --secure)")
 
 
 def has_display() -> bool:
