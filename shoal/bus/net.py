@@ -27,7 +27,9 @@ peer is seen gone after about 0.8 s (a killed process's socket closes at once). 
 start at 100 ms, so a process started before the world reaches it soon after the world is up.
 
 With ``--config FILE``, shoal's defaults apply only where the file left Zenoh's own default in
-place; explicit flags always win.
+place; explicit flags always win. The files ``shoal secure`` writes (docs/security.md) set the
+credentials, the access control and, for an agent, no listen endpoint; one that carries a TLS
+certificate turns shoal's default endpoints into ``tls/`` ones (:func:`link_scheme`).
 """
 
 from __future__ import annotations

@@ -6,7 +6,8 @@ process (``python -P -m shoal.cli ...``: ``-P`` keeps the working directory off 
 folder holding a ``shoal/`` directory cannot shadow the package):
 
 1. the world (``shoal world --wait-go``), on ``tcp/127.0.0.1:0`` (the kernel picks the port as
-   Zenoh binds it; ``--listen`` overrides; with ``--discover`` on all interfaces);
+   Zenoh binds it; ``--listen`` overrides; with ``--discover`` on all interfaces; ``tls/`` when
+   secured with certificates);
 2. the router (``shoal router``) when the scenario has a ``[channel]`` table, and the analyzer
    (``shoal analyzer``, writing the run log into the run folder; ``--rerun``, ``--save``,
    ``--web``, ``--viewer-url``, ``--grpc-port``, ``--web-port``, ``--no-log`` passed through)
@@ -15,6 +16,8 @@ folder holding a ``shoal/`` directory cannot shadow the package):
    agent, or ``--per-process K`` agents per process; ``--eval-interval`` from ``[metrics]
    eval_interval``; ``--path`` the scenario's folder), other languages through the group's
    ``command`` with ``--id N --connect ENDPOINT --sim NAME`` appended.
+
+``--secure``: each process gets its identity's ``--config`` (:mod:`shoal.launch.secured`).
 
 Start-up cannot race (:mod:`shoal.launch.start`): the world's clock and join timeout start at
 the launcher's ``ctl start``, sent once every component reported ready; one that dies first
@@ -56,6 +59,7 @@ from shoal.launch.options import RunOptions, check_options
 from shoal.launch.procs import Component, stop_all, wait_all
 from shoal.launch.progress import Progress
 from shoal.launch.report import report_exits
+from shoal.launch.secured import identity_net, with_credentials, world_network
 from shoal.launch.start import (
     READY_MARKERS,
     StartupFailed,
@@ -75,27 +79,9 @@ OPTIONAL = {"router": "channel", "analyzer": None}
 asks for each (None: always)."""
 
 
-def world_listen(options: net.NetworkOptions, scheme: str = "tcp") -> list[str]:
-    """The world's listen endpoints: ``--listen``, else port 0 (the kernel picks, at bind)."""
-    if options.listen:
-        return list(options.listen)
-    return [f"{scheme}/{'0.0.0.0' if options.discover else net.LOOPBACK}:0"]
-
-
-def identity_net(network: net.NetworkOptions, opts: RunOptions,
-                 name: str) -> net.NetworkOptions:
-    """``network`` with the Zenoh config of identity ``name`` in a secured run (else as is)."""
-    if opts.security is None:
-        return network
-    return replace(network, config=str(opts.security.config(name)))
-
-
 def plan_world(scenario_arg: str, sim: str, opts: RunOptions, log_dir: Path) -> Component:
     """The world component (not started): it waits for the launcher's go."""
-    network = opts.network or net.NetworkOptions(sim=sim)
-    scheme = opts.security.scheme if opts.security is not None else "tcp"
-    world_net = identity_net(replace(network, sim=sim, listen=tuple(
-        world_listen(network, scheme))), opts, "world")
+    world_net = world_network(opts.network or net.NetworkOptions(sim=sim), opts, sim)
     argv = [*PYTHON_SHOAL, "world", scenario_arg, "--wait-go", *world_net.to_argv()]
     for flag, value in (("--ticks", opts.ticks), ("--mode", opts.mode), ("--seed", opts.seed)):
         if value is not None:
@@ -131,18 +117,17 @@ def plan(scenario: Any, scenario_arg: str, sim: str, opts: RunOptions, endpoint:
         if group.language == "rust":
             for start in range(0, len(ids), per):
                 chunk = ids[start:start + per]
-                agent_net = identity_net(child_net, opts, f"agent-{chunk[0]}")
+                net_argv = identity_net(child_net, opts, chunk[0]).to_argv()
                 argv = rust.host_argv(group.kind, str(group.behaviour), chunk,
                                       join_timeout=join_timeout, eval_interval=eval_interval,
-                                      network_argv=agent_net.to_argv())
+                                      network_argv=net_argv)
                 name = f"agent-{chunk[0]}" if len(chunk) == 1 else f"agents-{chunk[0]}-{chunk[-1]}"
                 components.append(Component(name, "agent", argv, log_dir, ids=tuple(chunk)))
             continue
         if group.command:
-            for i in ids:
-                argv = [*group.command, "--id", str(i), "--connect", endpoint, "--sim", sim]
-                if opts.security is not None:
-                    argv += ["--config", str(opts.security.agent_config(i))]
+            for i in ids:  # secured: its identity's --config too
+                argv = [*group.command, "--id", str(i), "--connect", endpoint, "--sim", sim,
+                        *identity_net(net.NetworkOptions(sim=sim), opts, i).to_argv()[2:]]
                 components.append(Component(f"agent-{i}", "agent", argv, log_dir, ids=(i,)))
             continue
         for start in range(0, len(ids), per):
@@ -150,8 +135,7 @@ def plan(scenario: Any, scenario_arg: str, sim: str, opts: RunOptions, endpoint:
             argv = [*PYTHON_SHOAL, "agent", group.kind, "--id", str(chunk[0]),
                     "--count", str(len(chunk)), "--behaviour", str(group.behaviour),
                     "--path", base, "--join-timeout", f"{join_timeout:g}", "--eval-interval",
-                    f"{eval_interval:g}",
-                    *identity_net(child_net, opts, f"agent-{chunk[0]}").to_argv()]
+                    f"{eval_interval:g}", *identity_net(child_net, opts, chunk[0]).to_argv()]
             name = f"agent-{chunk[0]}" if len(chunk) == 1 else f"agents-{chunk[0]}-{chunk[-1]}"
             components.append(Component(name, "agent", argv, log_dir, ids=tuple(chunk),
                                         ready=READY_MARKERS["agent"]))
@@ -369,10 +353,7 @@ def main(scenario_arg: str | None = None, opts: RunOptions | None = None) -> int
         network.check()
         rust.require(scenario)  # never compile at run time: fail now, naming the cargo command
         if opts.secure:
-            from shoal.security import store
-
-            opts = replace(opts, security=store.for_run(
-                opts.credentials, sim, scenario.num_agents, mtls=opts.mtls))
+            opts = with_credentials(opts, network, sim, scenario.num_agents)
         folder = Path(opts.run_dir).resolve() if opts.run_dir else new_run_folder(sim, opts.runs)
         folder.mkdir(parents=True, exist_ok=True)
     except (ShoalError, OSError) as exc:

@@ -7,10 +7,10 @@ output of. It is imported only here, so the password mode (the default) does not
 
 Keys are ECDSA P-256 (quick to make, accepted by rustls). Each certificate's common name is its
 identity (:mod:`.identities`), which Zenoh's access control matches (``cert_common_names``);
-every certificate serves both as a TLS server (services listen) and a client, and names the
-hosts it may be reached at (``localhost``, ``127.0.0.1`` and any ``--host``): a client checks
-the name of the host it dialled against it, so a stolen agent certificate cannot pose as the
-world.
+a service's certificate serves both as a TLS server and a client and names the hosts it may be
+reached at (``localhost``, ``127.0.0.1`` and any ``--host``), which a client checks against the
+host it dialled; an agent's or the operator's names no host (they never listen), so it cannot
+pass as a server at all.
 """
 
 from __future__ import annotations
@@ -104,24 +104,28 @@ def _alt_names(hosts: Sequence[str]) -> list[object]:
 
 
 def issue(ca: Pem, common_name: str, hosts: Sequence[str], days: int) -> Pem:
-    """A certificate for ``common_name``, signed by ``ca``, valid as TLS server and client."""
+    """A certificate for ``common_name``, signed by ``ca``, valid as TLS server and client.
+
+    ``hosts`` (its subject alternative names) only for a process that listens.
+    """
     x509, hashes, serialization, ec, eku, oid = _crypto()
     ca_cert = x509.load_pem_x509_certificate(ca.cert)
     ca_key = serialization.load_pem_private_key(ca.key, password=None)
     key = ec.generate_private_key(ec.SECP256R1())
     start, end = _window(days)
-    cert = (x509.CertificateBuilder()
-            .subject_name(x509.Name([x509.NameAttribute(oid.COMMON_NAME, common_name)]))
-            .issuer_name(ca_cert.subject).public_key(key.public_key())
-            .serial_number(x509.random_serial_number())
-            .not_valid_before(start).not_valid_after(min(end, ca_cert.not_valid_after_utc))
-            .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
-            .add_extension(x509.SubjectAlternativeName(_alt_names(hosts)), critical=False)
-            .add_extension(x509.ExtendedKeyUsage([eku.SERVER_AUTH, eku.CLIENT_AUTH]),
-                           critical=False)
-            .add_extension(x509.AuthorityKeyIdentifier.from_issuer_public_key(
-                ca_key.public_key()), critical=False)  # type: ignore[arg-type]
-            .sign(ca_key, hashes.SHA256()))  # type: ignore[arg-type]
+    name = x509.Name([x509.NameAttribute(oid.COMMON_NAME, common_name)])
+    usage = x509.ExtendedKeyUsage([eku.SERVER_AUTH, eku.CLIENT_AUTH])
+    authority = x509.AuthorityKeyIdentifier.from_issuer_public_key(ca_key.public_key())
+    builder = (x509.CertificateBuilder().subject_name(name).issuer_name(ca_cert.subject)
+               .public_key(key.public_key()).serial_number(x509.random_serial_number())
+               .not_valid_before(start).not_valid_after(min(end, ca_cert.not_valid_after_utc))
+               .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
+               .add_extension(usage, critical=False)
+               .add_extension(authority, critical=False))
+    if hosts:
+        builder = builder.add_extension(x509.SubjectAlternativeName(_alt_names(hosts)),
+                                        critical=False)
+    cert = builder.sign(ca_key, hashes.SHA256())  # type: ignore[arg-type]
     return Pem(cert.public_bytes(_encoding()), _key_pem(key))
 
 

@@ -165,8 +165,10 @@ def _write_users(folder: Path, passwords: dict[str, str]) -> None:
 
 
 def _issue(creds: Credentials, ca: pki.Pem, names: Iterable[str], days: int) -> None:
+    """Certificates for ``names``: only the services' name hosts (only they are dialled)."""
     for name in names:
-        pem = pki.issue(ca, name, creds.hosts, days)
+        who = parse_or_fail(name, creds.agents, creds.folder)
+        pem = pki.issue(ca, name, creds.hosts if who.listens else (), days)
         _write_secret(creds.folder / "certs" / f"{name}.pem", pem.cert)
         _write_secret(creds.folder / "certs" / f"{name}.key", pem.key)
 
