@@ -75,6 +75,8 @@ def test_rotation_changes_only_the_named_password(tmp_path):
 
 
 def test_mtls_certificates_name_their_identity_and_the_hosts(tmp_path):
+    pytest.importorskip("cryptography", reason="a venv made before shoal depended on it: "
+                        "make venv (or pip install cryptography)")
     creds = store.create(tmp_path / "c", "s", 1, mtls=True, hosts=["10.0.0.5", "sea.lab"])
     from cryptography import x509
 

@@ -146,6 +146,8 @@ def test_secured_agent_3_cannot_act_for_4_read_4_or_stop_the_world(tmp_path, aut
     sim = f"sec{auth}"
     creds = tmp_path / "creds"
     if auth == "mtls":  # made by `shoal secure` first, then reused by the launcher
+        pytest.importorskip("cryptography", reason="a venv made before shoal depended on it: "
+                            "make venv (or pip install cryptography)")
         made = subprocess.run([*SHOAL, "secure", str(scenario(tmp_path, sim)), "--mtls",
                                "--out", str(creds)], capture_output=True, text=True,
                               env=env_for(tmp_path), timeout=120)
