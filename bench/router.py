@@ -16,7 +16,10 @@ default, or the router's own).
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -71,6 +74,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--agents", type=int, nargs="+", default=[10, 100, 1000])
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--seconds", type=float, default=2.0,
+                        help="simulated seconds of the whole-core rows (default 2)")
+    parser.add_argument("--no-pairwise", dest="pairwise", action="store_false",
+                        help="skip the pairwise baseline rows of the whole core")
+    parser.add_argument("--core-only", action="store_true",
+                        help="only the whole-core rows (skip the link-evaluation table)")
     args = parser.parse_args()
     rng = np.random.default_rng(7)
     terrain = random_terrain(257, SIZE_M, SIZE_M, 0.6, stream(7, "terrain"), depth=30, relief=20)
@@ -82,7 +91,7 @@ def main() -> None:
     print(f"terrain 257 x 257 over {SIZE_M:.0f} m x {SIZE_M:.0f} m, agents 1-10 m above the seabed")
     print(f"{'agents':>7} {'medium':>8} {'los':>8} {'links':>9} {'visible':>8} {'seconds':>8} "
           f"{'links/s':>11} {'naive/s':>9} {'ratio':>6}")  # fmt: skip
-    for n in args.agents:
+    for n in [] if args.core_only else args.agents:
         pos = scene(n, rng, terrain)
         alive = np.ones(n, dtype=bool)
         naive = naive_per_link_s(terrain, pos, min(2000, n * (n - 1)), rng)
@@ -109,45 +118,112 @@ def main() -> None:
                 print(f"{n:>7} {medium:>8} {engine:>8} {rec.size:>9} {rec.clear.mean():>8.3f} "
                       f"{seconds:>8.4f} {rate:>11.0f} {1 / naive:>9.0f} {rate * naive:>6.0f}",
                       flush=True)  # fmt: skip
-    print("\nwhole router core, every agent broadcasting 1 frame/s (16 bytes), dt = 10 ms:")
-    print(f"{'agents':>7} {'sim s/wall s':>12} {'links':>9} {'rx':>9} {'links/s':>11}")
+    print(f"\nwhole router core, every agent broadcasting 1 frame/s (16 bytes), dt = 10 ms, "
+          f"{args.seconds:g} simulated s; load average {os.getloadavg()[0]:.1f}")
+    print(f"{'agents':>7} {'path':>9} {'sim s/wall s':>12} {'links':>9} {'rx':>6} "
+          f"{'links/s':>9} {'ratio':>6}  ms per tick: " + " ".join(f"{s[:6]:>6}" for s in STAGES))
+    warm = broadcast_trace(10, terrain, rng, 0.5)  # compile (or load) the kernels untimed
+    pipeline(warm, terrain, pairwise=False)
+    pipeline(warm, terrain, pairwise=True)
     for n in args.agents:
-        pipeline(n, terrain, rng)
+        trace = broadcast_trace(n, terrain, rng, args.seconds)
+        fast = pipeline(trace, terrain, pairwise=False)
+        slow = pipeline(trace, terrain, pairwise=True) if args.pairwise else None
+        for row in (fast, slow):
+            if row is None:
+                continue
+            ratio = f"{row['rate'] / slow['rate']:>6.2f}" if slow else f"{'-':>6}"
+            print(f"{n:>7} {row['path']:>9} {row['rate']:>12.2f} {row['links']:>9} "
+                  f"{row['rx']:>6} {row['links'] / row['wall']:>9.0f} {ratio}  {'':13}"
+                  + " ".join(f"{row['stages'][s]:>6.2f}" for s in STAGES), flush=True)
+    print(f"load average at the end {os.getloadavg()[0]:.1f} (2 cores): figures under load are "
+          "no speed claim; the ratio is to the pairwise path on the same trace, same run")
 
 
-def pipeline(n: int, terrain, rng: np.random.Generator, seconds: float = 2.0) -> None:
-    """The whole router core (decode, batch, evaluate, interference, decide, rx messages)."""
+STAGES = ("tx", "evaluate", "interference", "decide", "deliver", "other")
+
+
+def broadcast_trace(n: int, terrain, rng: np.random.Generator, seconds: float):
+    """Positions and the tx payloads per tick: every agent once a simulated second, spread."""
     import msgpack
 
-    from shoal import protocol
-    from shoal.router.config import ChannelConfig
-    from shoal.router.core import RouterCore
-
     pos = scene(n, rng, terrain)
-    core = RouterCore(ChannelConfig.from_config({"model": "acoustic"}, where="bench"), seed=1,
-                      los=LineOfSight.from_terrain(terrain))
-    core.on_clock({"dt": 0.01})
-    packed_pos = protocol.pack_array(pos, "<f8")
-    alive = protocol.pack_array(np.ones(n), "u1")
     ticks = int(seconds / 0.01)
     payloads = [[] for _ in range(ticks)]
-    for src in range(n):  # every agent broadcasts once per simulated second, spread in time
+    for src in range(n):
         for t in range(src * 100 // n, ticks, 100):
             payloads[t].append((src, msgpack.packb({
                 "v": 1, "id": src, "frame": t // 100, "medium": "acoustic", "dst": -1,
                 "data": bytes(16), "tick": t})))  # fmt: skip
+    return pos, payloads
+
+
+class _Clock:
+    """Wall time per stage, added up by wrapping the stage's callables."""
+
+    def __init__(self) -> None:
+        self.spent = dict.fromkeys(STAGES, 0.0)
+
+    def wrap(self, stage: str, fn):
+        def timed(*args, **kwargs):
+            t = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.spent[stage] += time.perf_counter() - t
+        return timed
+
+
+def pipeline(trace, terrain, *, pairwise: bool) -> dict:
+    """The whole router core (decode, batch, evaluate, interference, decide, rx messages).
+
+    ``pairwise``: with the schedule that sums interference pairwise
+    (``tests/reference/pairwise_schedule.py``, the router before the timeline) as the baseline.
+    """
+    from shoal import protocol
+    from shoal.router.config import ChannelConfig
+    from shoal.router.core import RouterCore
+
+    pos, payloads = trace
+    n = pos.shape[0]
+    core = RouterCore(ChannelConfig.from_config({"model": "acoustic"}, where="bench"), seed=1,
+                      los=LineOfSight.from_terrain(terrain))
+    core.on_clock({"dt": 0.01})
+    clock = _Clock()
+    for medium, sched in list(core.schedules.items()):
+        if pairwise:
+            sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+            from reference.pairwise_schedule import PairwiseSchedule
+
+            sched = core.schedules[medium] = PairwiseSchedule(
+                sched.bit_rate, sched.evaluate, sched.decide, interference=sched.interference,
+                half_duplex=sched.half_duplex, longest_s=sched.longest_s)  # fmt: skip
+        else:
+            for name in ("add", "advance", "overlap", "forget"):
+                setattr(sched.heard, name, clock.wrap("interference", getattr(sched.heard, name)))
+        sched.evaluate = clock.wrap("evaluate", sched.evaluate)
+        sched.decide = clock.wrap("decide", sched.decide)
+    core._deliver = clock.wrap("deliver", core._deliver)
+    on_tx = clock.wrap("tx", core.on_tx)
+    packed_pos = protocol.pack_array(pos, "<f8")
+    alive = protocol.pack_array(np.ones(n), "u1")
     rx = 0
     start = time.perf_counter()
-    for t in range(ticks):
+    for t, sends in enumerate(payloads):
         out = core.on_state({"tick": t, "time": t * 0.01, "n": n, "pos": packed_pos,
                              "alive": alive})
         rx += len(out.rx)
-        for src, payload in payloads[t]:
-            core.on_tx(f"b/tx/{src}", src, payload)
+        for src, payload in sends:
+            on_tx(f"b/tx/{src}", src, payload)
     wall = time.perf_counter() - start
-    links_decided = int(core.tally.table()[2].sum())
-    print(f"{n:>7} {seconds / wall:>12.2f} {links_decided:>9} {rx:>9} "
-          f"{links_decided / wall:>11.0f}", flush=True)
+    ticks = len(payloads)
+    stages = {k: 1e3 * v / ticks for k, v in clock.spent.items()}
+    stages["other"] = 1e3 * wall / ticks - sum(stages.values())
+    if pairwise:
+        stages = dict.fromkeys(STAGES, float("nan")) | {"other": 1e3 * wall / ticks}
+    return {"path": "pairwise" if pairwise else "timeline", "rate": ticks * 0.01 / wall,
+            "wall": wall, "links": int(core.tally.table()[2].sum()), "rx": rx,
+            "stages": stages}
 
 
 if __name__ == "__main__":

@@ -9,7 +9,8 @@ noise, SNR) and :mod:`~shoal.router.media.optical` (Beer–Lambert, beam spreadi
 :mod:`shoal.world.terrain.geometry`), :mod:`~shoal.router.keyed` (counter-based draws keyed
 by seed, sender, receiver, frame), :mod:`~shoal.router.sound` (travel times, fixed or gsw profile),
 :mod:`~shoal.router.links` (what every medium's receptions share), :mod:`~shoal.router.intervals`
-and :mod:`~shoal.router.schedule` (frames in flight: modem queues, interference, half-duplex),
+(pairwise interval sums), :mod:`~shoal.router.timeline` (interference by prefix sums) and
+:mod:`~shoal.router.schedule` (frames in flight: modem queues, interference, half-duplex),
 :mod:`~shoal.router.corrupt` (bit flips), :mod:`~shoal.router.tally` (counts per link),
 :mod:`~shoal.router.config` (the scenario's ``[channel]`` table). :mod:`~shoal.router.core`
 is the message logic and :mod:`~shoal.router.process` the ``shoal router`` Zenoh process.

@@ -92,10 +92,15 @@ def candidates(tx: Transmissions, alive: BoolArray) -> tuple[IntArray, IntArray]
 
 
 def line_of_sight_pairs(los: LineOfSight, pos: FloatArray, i: IntArray, j: IntArray) -> BoolArray:
-    """LOS for pairs ``(i[k], j[k])`` of agents, each unordered pair computed once."""
+    """LOS for pairs ``(i[k], j[k])`` of agents, each unordered pair computed once.
+
+    The pairs are found through an ``N × N`` mask when they fill a good part of it, else by
+    sorting their keys (a few senders of a tick among many agents); both list the same pairs
+    in the same order.
+    """
     n = pos.shape[0]
     lo, hi = np.minimum(i, j), np.maximum(i, j)
-    if n <= _DENSE_PAIRS_MAX_AGENTS:
+    if n <= _DENSE_PAIRS_MAX_AGENTS and 8 * lo.size >= n * n:
         needed = np.zeros((n, n), dtype=bool)
         needed[lo, hi] = True
         ui, uj = np.nonzero(needed)

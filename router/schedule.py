@@ -1,16 +1,20 @@
 """Frames in flight on one medium: modem queues, half-duplex, interference, timely decisions.
 
-:class:`MediumSchedule` keeps every reception the channel has produced until it can no longer
-matter. ``transmit`` takes a batch of frames sent at a simulated time: each sender's modem sends
-its frames one after another (a frame occupies the modem for ``bits / bit_rate`` seconds, so a
-sender that sends faster than its bit rate queues), and every reception is evaluated at once
+:class:`MediumSchedule` keeps what the channel has produced until it can no longer matter:
+the addressed receptions still to decide, every reception's time on the air at its receiver
+(:class:`~shoal.router.timeline.Timeline`, weighted by its power) and every transmission on its
+sender's modem. ``transmit`` takes a batch of frames sent at a simulated time: each sender's
+modem sends its frames one after another (a frame occupies the modem for ``bits / bit_rate``
+seconds, so a sender that sends faster than its bit rate queues), and every reception is
+evaluated at once
 (:mod:`shoal.router.links`). ``settle(now)`` decides the addressed receptions whose last bit
 has arrived by simulated time ``now``:
 
 - **half-duplex**: a receiver whose own modem was transmitting at any time during the
   reception hears nothing (``half_duplex``);
 - **interference** (acoustic): every other reception at the same receiver overlapping in time
-  adds its received power to the noise, ``SINR = S·g / (N + ΣIᵢ)``;
+  adds its received power to the noise, ``SINR = S·g / (N + ΣIᵢ)``; the sum is a difference of
+  two prefix sums of the timeline, not a sum over the overlapping receptions;
 - then the medium's own decision (its :class:`~shoal.router.media.Medium`'s ``decide``).
 
 A reception can only overlap frames transmitted before it ends, and frames are transmitted in
@@ -28,6 +32,7 @@ from numpy.typing import NDArray
 
 from shoal.router import links
 from shoal.router.intervals import overlap_sums
+from shoal.router.timeline import Columns, Timeline
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -65,35 +70,54 @@ Decide = Callable[[links.Receptions, FloatArray], tuple[NDArray[np.int8], FloatA
 _REC_FIELDS = tuple(links.Receptions.__dataclass_fields__)
 
 
-class _Columns:
-    """Growable columns of equal length (amortised appends, compaction on demand)."""
+class _OpenReceptions:
+    """Addressed receptions not decided yet, one block per transmission, sorted by end.
+
+    A block holds the float fields as rows of one array and the others as rows of one int64
+    array, so taking the due ones is a binary search and a slice per block: nothing scans the
+    receptions in flight, and nothing is done per field and block.
+    """
 
     def __init__(self) -> None:
-        self.size = 0
-        self.cols: dict[str, np.ndarray] = {}
+        self.blocks: list[list] = []  # [floats (F, n), ints (I, n), end_s (n,), first not taken]
+        self.dtypes: dict[str, np.dtype] = {}
+        self.count = 0
 
-    def append(self, **arrays: np.ndarray) -> None:
-        n = len(next(iter(arrays.values())))
-        need = self.size + n
-        for name, values in arrays.items():
-            col = self.cols.get(name)
-            if col is None or col.shape[0] < need:
-                grown = np.empty(max(need, 2 * (0 if col is None else col.shape[0]), 1024),
-                                 dtype=values.dtype)
-                if col is not None:
-                    grown[: self.size] = col[: self.size]
-                self.cols[name] = col = grown
-            col[self.size : need] = values
-        self.size = need
+    def push(self, **fields: np.ndarray) -> None:
+        n = len(fields["end_s"])
+        if n == 0:
+            return
+        self.dtypes = {k: v.dtype for k, v in fields.items()}
+        order = np.argsort(fields["end_s"])  # ties: any order (settle sorts its decisions)
+        floats = np.stack([v[order] for v in fields.values() if v.dtype.kind == "f"])
+        ints = np.stack([v[order].astype(np.int64) if v.dtype.kind != "u" else
+                         v[order].view(np.int64) for v in fields.values() if v.dtype.kind != "f"])
+        end_row = [k for k, v in fields.items() if v.dtype.kind == "f"].index("end_s")
+        self.blocks.append([floats, ints, floats[end_row], 0])
+        self.count += n
 
-    def __getitem__(self, name: str) -> np.ndarray:
-        return self.cols[name][: self.size]
-
-    def keep(self, mask: NDArray[np.bool_]) -> None:
-        k = int(mask.sum())
-        for col in self.cols.values():
-            col[:k] = col[: self.size][mask]
-        self.size = k
+    def pop_due(self, now_s: float) -> dict[str, np.ndarray] | None:
+        """The receptions whose last bit arrived by ``now_s``, removed from the queue."""
+        floats, ints = [], []
+        for block in self.blocks:
+            k = int(block[2].searchsorted(now_s, side="right"))
+            if k > block[3]:
+                floats.append(block[0][:, block[3] : k])
+                ints.append(block[1][:, block[3] : k])
+                block[3] = k
+        self.blocks = [b for b in self.blocks if b[3] < b[2].size]
+        if not floats:
+            return None
+        rows = {"f": iter(np.concatenate(floats, axis=1)), "i": iter(np.concatenate(ints, axis=1))}
+        due = {}
+        for k, dtype in self.dtypes.items():
+            if dtype.kind == "f":
+                due[k] = next(rows["f"])
+            else:
+                row = next(rows["i"])
+                due[k] = row.view(dtype) if dtype.kind == "u" else row.astype(dtype)
+        self.count -= due["end_s"].size
+        return due
 
 
 class MediumSchedule:
@@ -117,8 +141,11 @@ class MediumSchedule:
         self.longest_s = longest_s  # longest possible frame on the air
         self.modem_free_s: dict[int, float] = {}
         self.serial = 0
-        self.rec = _Columns()  # Receptions fields + serial, sent, open, power
-        self.tx = _Columns()  # src, start, end, serial of every transmission on the air
+        self.open = _OpenReceptions()
+        self.heard = Timeline()  # every reception at its receiver, weighted by its power
+        # every transmission on its sender's modem: a node's own frames never overlap (its
+        # modem queues them), so half-duplex is a pairwise look at one or two of them
+        self.sending = Columns(src=np.int64, start=np.float64, end=np.float64, serial=np.int64)
 
     # -- sending -----------------------------------------------------------------------------
 
@@ -140,82 +167,76 @@ class MediumSchedule:
         serial = self.serial + np.arange(tx.size, dtype=np.int64)
         self.serial += tx.size
         rec = self.evaluate(queued, pos, alive)
-        self.rec.append(
-            **{f: getattr(rec, f) for f in _REC_FIELDS}, serial=serial[rec.tx],
-            sent=start[rec.tx], open=rec.addressed.copy(), power=10.0 ** (rec.snr_db / 10.0),
-        )  # fmt: skip
-        self.tx.append(src=tx.src.astype(np.int64), start=start, end=start + duration,
-                       serial=serial)
-        addressed = np.bincount(rec.tx[rec.addressed], minlength=tx.size).astype(np.int64)
+        power = 10.0 ** (rec.snr_db / 10.0)
+        late = np.zeros(rec.size, dtype=bool)
+        if self.interference:
+            late = self.heard.add(rec.dst, rec.start_s, rec.end_s, power, serial[rec.tx])
+        if self.half_duplex:
+            self.sending.append(src=tx.src, start=start, end=start + duration, serial=serial)
+        a = rec.addressed
+        self.open.push(**{f: getattr(rec, f)[a] for f in _REC_FIELDS}, serial=serial[rec.tx][a],
+                       sent=start[rec.tx][a], power=power[a], late=late[a])
+        addressed = np.bincount(rec.tx[a], minlength=tx.size).astype(np.int64)
         return serial, addressed
 
     # -- deciding ----------------------------------------------------------------------------
 
     def settle(self, now_s: float) -> Decisions:
         """Decide the addressed receptions complete by ``now_s``; forget what cannot matter."""
-        r = self.rec
-        if r.size == 0:
-            return _empty()
-        due = np.flatnonzero(r["open"] & (r["end_s"] <= now_s))
-        if due.size == 0:
-            self._prune(now_s)
-            return _empty()
-        d = links.Receptions(**{f: r[f][due] for f in _REC_FIELDS})
-        serial_due = r["serial"][due]
+        self.heard.advance(now_s)
+        due = self.open.pop_due(now_s)
+        if due is None:
+            self._forget(now_s)
+            return empty_decisions()
+        d = links.Receptions(**{f: due[f] for f in _REC_FIELDS})
+        serial_due = due["serial"]
         if self.interference:
-            interference = self._interference(d, serial_due)
+            own = np.where(due["late"], 0.0, due["power"])
+            interference = self.heard.overlap(d.dst, d.start_s, d.end_s, serial_due, own)
         else:
-            interference = np.zeros(due.size)
+            interference = np.zeros(d.size)
         outcome, snr = self.decide(d, interference)
-        if self.half_duplex:
-            t = self.tx
+        if self.half_duplex and self.sending.size:
+            t = self.sending
             busy = overlap_sums(
                 t["src"], t["start"], t["end"], np.ones(t.size), t["serial"],
-                d.dst, d.start_s, d.end_s, np.full(due.size, -1),
+                d.dst, d.start_s, d.end_s, np.full(d.size, -1),
             )  # fmt: skip
             outcome = np.where(busy > 0, links.HALF_DUPLEX, outcome).astype(np.int8)
-        r["open"][due] = False
-        order = np.lexsort((d.frame, d.src, d.dst, d.end_s))
+        order = _decision_order(d)
         out = Decisions(
             serial=serial_due[order], src=d.src[order], dst=d.dst[order],
-            frame=d.frame[order], time_sent=r["sent"][due][order], time=d.end_s[order],
+            frame=d.frame[order], time_sent=due["sent"][order], time=d.end_s[order],
             outcome=outcome[order], snr_db=snr[order], level_db=d.level_db[order],
             bits=d.bits[order], key=d.key[order],
         )  # fmt: skip
-        self._prune(now_s)
+        self._forget(now_s)
         return out
 
-    def _interference(self, d: links.Receptions, serial_due: IntArray) -> FloatArray:
-        """Summed power (relative to noise) of receptions overlapping each due one."""
-        r = self.rec
-        dst, start, end = r["dst"], r["start_s"], r["end_s"]
-        window = (start < d.end_s.max()) & (end > d.start_s.min())
-        receivers = np.zeros(int(max(dst.max(), d.dst.max())) + 1, dtype=bool)
-        receivers[d.dst] = True
-        cand = np.flatnonzero(window & receivers[dst])
-        return overlap_sums(
-            dst[cand], start[cand], end[cand], r["power"][cand], r["serial"][cand],
-            d.dst, d.start_s, d.end_s, serial_due,
-        )  # fmt: skip
-
-    def _prune(self, now_s: float) -> None:
-        """Drop decided receptions and finished transmissions that cannot overlap any more."""
+    def _forget(self, now_s: float) -> None:
+        """Forget the frames on the air that ended too long ago to overlap any still to come."""
         horizon = now_s - 2.0 * self.longest_s - 1.0
-        r = self.rec
-        stale = ~r["open"] & (r["end_s"] < horizon)
-        if stale.sum() * 2 > r.size:  # compact only when half is stale (amortised)
-            r.keep(~stale)
-        t = self.tx
+        self.heard.forget(horizon)
+        t = self.sending
         if t.size and (t["end"] < horizon).sum() * 2 > t.size:
             t.keep(t["end"] >= horizon)
 
     @property
     def pending(self) -> int:
         """Addressed receptions not yet decided."""
-        return int(self.rec["open"].sum()) if self.rec.size else 0
+        return self.open.count
 
 
-def _empty() -> Decisions:
+def _decision_order(d: links.Receptions) -> IntArray:
+    """The order by (end, dst, src, frame): by end alone unless two ends are equal."""
+    order = np.argsort(d.end_s)
+    ends = d.end_s[order]
+    if np.any(ends[1:] == ends[:-1]):
+        return np.lexsort((d.frame, d.src, d.dst, d.end_s))
+    return order
+
+
+def empty_decisions() -> Decisions:
     z = np.zeros(0)
     i = np.zeros(0, np.int64)
     return Decisions(i, i, i, i, z, z, np.zeros(0, np.int8), z, z, i, np.zeros(0, np.uint64))

@@ -1,15 +1,23 @@
 """Counts of every delivery and every loss per link (sender, receiver) and outcome.
 
 Dense ``(N·N, outcomes)`` counters while the swarm is small enough (N ≤ 1024: at most 29 MB),
-so a tick's decisions are added with one ``np.add.at``; a sparse map of links otherwise.
+so a tick's decisions are added in one compiled pass (``np.add.at`` is many times slower per
+element); a sparse map of links otherwise.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
 DENSE_MAX_AGENTS = 1024
+
+
+@numba.njit(cache=True, nogil=True)
+def _count(dense, link, outcome):
+    for k in range(link.size):
+        dense[link[k], outcome[k]] += 1
 
 
 class LinkTally:
@@ -32,7 +40,7 @@ class LinkTally:
             self.n = n_agents
             self.dense = np.zeros((n_agents * n_agents, self.outcomes), np.int32)
         if self.dense is not None and max(src.max(), dst.max()) < self.n:
-            np.add.at(self.dense, (src * self.n + dst, outcome), 1)
+            _count(self.dense, src * self.n + dst, outcome)
             return
         keys = (src << 32 | dst) * 8 + outcome
         uniq, count = np.unique(keys, return_counts=True)

@@ -1,0 +1,206 @@
+"""The compiled passes of :mod:`shoal.router.timeline`: commit, group, row sums and queries.
+
+Cumulative weights are double-doubles: a value is the unevaluated sum ``hi + lo`` kept by
+error-free additions (Knuth's two-sum), so a prefix of millions of terms loses nothing a
+pairwise sum of the few overlapping terms would keep.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+_JIT = dict(cache=True, nogil=True)
+
+
+@numba.njit(inline="always")
+def _two_sum(a, b):
+    s = a + b
+    bb = s - a
+    return s, (a - (s - bb)) + (b - bb)
+
+
+@numba.njit(inline="always")
+def _dd_add(hi, lo, x):
+    """``(hi, lo) + x`` as a normalised double-double."""
+    s, e = _two_sum(hi, x)
+    e += lo
+    t = s + e
+    return t, e - (t - s)
+
+
+@numba.njit(inline="always")
+def _dd_sub(ah, al, bh, bl):
+    """``(ah, al) − (bh, bl)``."""
+    s, e = _two_sum(ah, -bh)
+    e += al - bl
+    t = s + e
+    return t, e - (t - s)
+
+
+@numba.njit(**_JIT)
+def take_before(key, lo, hi, cursor, now, strict):
+    """Indices of the batch entries newly before ``now`` (``key < now``, or ``≤`` if not strict).
+
+    Batch b's entries ``[lo[b], hi[b])`` are sorted by ``key``; ``cursor[b]`` is the first not
+    yet taken and moves past the ones returned.
+    """
+    count = 0
+    new = np.empty(lo.size, np.int64)
+    for b in range(lo.size):
+        a, z = cursor[b], hi[b]
+        while a < z:  # first key >= now (strict) or > now
+            mid = (a + z) // 2
+            if key[mid] < now or (not strict and key[mid] == now):
+                a = mid + 1
+            else:
+                z = mid
+        new[b] = a
+        count += a - cursor[b]
+    out = np.empty(count, np.int64)
+    k = 0
+    for b in range(lo.size):
+        for i in range(cursor[b], new[b]):
+            out[k] = i
+            k += 1
+        cursor[b] = new[b]
+    return out
+
+
+@numba.njit(**_JIT)
+def group_by_node(node, width):
+    """A stable order grouping ``node`` values (counting sort, nodes ``0 .. width − 1``)."""
+    first = np.zeros(width + 1, np.int64)
+    for k in range(node.size):
+        first[node[k] + 1] += 1
+    for g in range(width):
+        first[g + 1] += first[g]
+    order = np.empty(node.size, np.int64)
+    for k in range(node.size):
+        order[first[node[k]]] = k
+        first[node[k]] += 1
+    return order
+
+
+@numba.njit(**_JIT)
+def node_offsets(node, width, base):
+    """``base +`` the offsets of each node's entries in ``node`` (grouped): ``width + 1`` values."""
+    off = np.zeros(width + 1, np.int64)
+    for k in range(node.size):
+        off[node[k] + 1] += 1
+    off[0] = base
+    for g in range(width):
+        off[g + 1] += off[g]
+    return off
+
+
+@numba.njit(**_JIT)
+def add_by_node(hi, lo, node, weight):
+    """``(hi, lo)[node[k]] += weight[k]`` for every k, compensated."""
+    for k in range(node.size):
+        g = node[k]
+        hi[g], lo[g] = _dd_add(hi[g], lo[g], weight[k])
+
+
+@numba.njit(**_JIT)
+def first_live(hi, cs, ce, head):
+    """The first batch from ``head`` whose entries are not all committed both ways."""
+    b = head
+    while b < hi.size and cs[b] == hi[b] and ce[b] == hi[b]:
+        b += 1
+    return b
+
+
+@numba.njit(inline="always")
+def _node_range(node, a, b, g):
+    """``[lo, hi)`` of the entries equal to ``g`` in ``node[a:b]`` (sorted)."""
+    lo, hi = a, b
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if node[mid] < g:
+            lo = mid + 1
+        else:
+            hi = mid
+    first = lo
+    hi = b
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if node[mid] <= g:
+            lo = mid + 1
+        else:
+            hi = mid
+    return first, lo
+
+
+@numba.njit(**_JIT)
+def _prefix(f, off, run_row, row_run, rows, offs, plane, node, time, w, g, t, strict):
+    """``W_g[time < t]`` (strict) or ``W_g[time ≤ t]`` over the committed runs, as (hi, lo).
+
+    Run i holds times in ``[f[i−1], f[i])`` (strict: starts) or ``(f[i−1], f[i]]`` (ends).
+    """
+    last = f.size - 1
+    a, z = 0, f.size  # the run holding t: first f > t (strict) or f >= t
+    while a < z:
+        mid = (a + z) // 2
+        if f[mid] < t or (strict and f[mid] == t):
+            a = mid + 1
+        else:
+            z = mid
+    if a == 0:  # older than the oldest run kept: seen from there on
+        return rows[0, plane, g], rows[0, plane + 1, g]
+    full = last if a > last else a - 1
+    k = run_row[full]
+    hi, lo = rows[k, plane, g], rows[k, plane + 1, g]
+    for i in range(row_run[k] + 1, full + 1):
+        s, e = _node_range(node, off[i - 1], off[i], g)
+        for j in range(s, e):
+            hi, lo = _dd_add(hi, lo, w[j])
+    if a <= last:
+        k = run_row[a]
+        if row_run[k] == a:  # the run has a row: its node groups are indexed
+            s, e = offs[k, plane // 2, g], offs[k, plane // 2, g + 1]
+        else:
+            s, e = _node_range(node, off[a - 1], off[a], g)
+        for j in range(s, e):
+            if time[j] < t or (not strict and time[j] == t):
+                hi, lo = _dd_add(hi, lo, w[j])
+    return hi, lo
+
+
+@numba.njit(**_JIT)
+def _pairwise(f, off, node, start, end, w, ident, longest, g, q0, q1, qid, eps):
+    """The pairwise sum over node g's committed entries (for queries of at most 2ε)."""
+    total = 0.0
+    for i in range(1, f.size):
+        if f[i] <= q0 - longest - 1e-6 or f[i - 1] >= q1 - eps:
+            continue
+        s, e = _node_range(node, off[i - 1], off[i], g)
+        for j in range(s, e):
+            if start[j] < q1 - eps and end[j] > q0 + eps and ident[j] != qid:
+                total += w[j]
+    return total
+
+
+@numba.njit(**_JIT)
+def overlap_queries(f, s_off, run_row, row_run, rows, offs, s_node, s_start, s_end, s_w, s_ident,
+                    e_off, e_node, e_end, e_w, longest, q_node, q_start, q_end, q_ident, q_own,
+                    eps, out):
+    """``out[q]``: committed weight at ``q_node`` overlapping the query, own left out."""
+    width = rows.shape[2]
+    for q in range(q_node.size):
+        g = q_node[q]
+        if g < 0 or g >= width:
+            out[q] = 0.0
+            continue
+        q0, q1 = q_start[q], q_end[q]
+        if q1 - q0 <= 2.0 * eps:
+            out[q] = _pairwise(f, s_off, s_node, s_start, s_end, s_w, s_ident, longest, g, q0,
+                               q1, q_ident[q], eps)
+            continue
+        ah, al = _prefix(f, s_off, run_row, row_run, rows, offs, 0, s_node, s_start, s_w, g,
+                         q1 - eps, True)
+        bh, bl = _prefix(f, e_off, run_row, row_run, rows, offs, 2, e_node, e_end, e_w, g,
+                         q0 + eps, False)
+        hi, lo = _dd_sub(ah, al, bh, bl)
+        hi, lo = _dd_add(hi, lo, -q_own[q])
+        out[q] = max(hi + lo, 0.0)

@@ -1,0 +1,143 @@
+"""Interference by prefix sums decides exactly as the pairwise sums did, on a recorded trace.
+
+:mod:`shoal.router.timeline` replaces the pairwise interval sums of the router's schedule;
+``tests/reference/pairwise_schedule.py`` keeps the pairwise schedule. A trace of a swarm
+broadcasting and unicasting (frames on time and frames later than the settle delay, moving
+agents, deaths) drives two router cores, one with each, and every decision must agree:
+outcome, receiver, time, and the SINR to rounding.
+"""
+
+import msgpack
+import numpy as np
+import pytest
+from reference.intervals import overlap_sums_numpy
+from reference.pairwise_schedule import PairwiseSchedule
+
+from shoal import protocol
+from shoal.rng import stream
+from shoal.router import links
+from shoal.router.config import ChannelConfig
+from shoal.router.core import RouterCore
+from shoal.router.los import LineOfSight
+from shoal.router.timeline import Timeline
+from shoal.world.terrain import random_terrain
+
+
+def test_timeline_sums_equal_the_pairwise_definition_as_intervals_arrive():
+    rng = np.random.default_rng(11)
+    tl = Timeline()
+    seen = {k: [] for k in ("node", "start", "end", "w", "id", "late")}
+    now, ident, checked = 0.0, 0, 0
+    for _ in range(700):
+        k = int(rng.integers(0, 30))
+        sent = now + 0.01 if rng.random() > 0.05 else now - rng.uniform(0, 1)  # some late
+        start = np.round(sent + rng.uniform(0, 0.7, k), 3)  # ties and touching intervals
+        end = start + rng.choice([0.0, 1e-10, 0.1, 0.16, 0.5], k)  # zero-length ones too
+        node, w = rng.integers(0, 12, k), 10 ** rng.uniform(-5, 6, k)
+        ids = np.arange(ident, ident + k)
+        ident += k
+        late = tl.add(node, start, end, w, ids)
+        for key, v in zip(seen, (node, start, end, w, ids, late), strict=True):
+            seen[key].append(v)
+        now += 0.01
+        tl.advance(now)
+        a = {key: np.concatenate(v) for key, v in seen.items()}
+        q = np.flatnonzero((a["end"] <= now) & (a["end"] > now - 0.01))
+        got = tl.overlap(a["node"][q], a["start"][q], a["end"][q], a["id"][q],
+                         np.where(a["late"][q], 0.0, a["w"][q]))
+        want = overlap_sums_numpy(a["node"], a["start"], a["end"], a["w"], a["id"],
+                                  a["node"][q], a["start"][q], a["end"][q], a["id"][q])
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+        checked += q.size
+        tl.forget(now - 3.0)  # older than any query still to come
+    assert checked > 3000
+    assert tl.runs.size < 600  # runs before the horizon were dropped
+
+
+N, DT, TICKS = 150, 0.01, 400
+
+
+def _trace(seed: int):
+    """Per tick: positions, alive flags and the tx payloads that reach the router."""
+    rng = np.random.default_rng(seed)
+    pos = np.column_stack([rng.uniform(0, 1000, (N, 2)), rng.uniform(-28, -12, N)])
+    vel = rng.normal(0, 1.0, (N, 3)) * [1, 1, 0]
+    alive = np.ones(N, bool)
+    ticks = []
+    for t in range(TICKS):
+        pos = pos + vel * DT
+        if t == 200:
+            alive[rng.choice(N, 10, replace=False)] = False
+        sends = []
+        for src in np.flatnonzero(rng.random(N) < 0.004):  # ~0.4 frames per agent per second
+            dst = -1 if rng.random() < 0.7 else int(rng.integers(0, N))
+            if dst == src:
+                dst = -1
+            tick = t if rng.random() > 0.05 else max(t - int(rng.integers(2, 40)), 0)  # late
+            data = bytes(rng.integers(0, 256, int(rng.integers(1, 16)), dtype=np.uint8))
+            sends.append((int(src), msgpack.packb({
+                "v": 1, "id": int(src), "frame": t, "medium": "acoustic", "dst": dst,
+                "data": data, "tick": tick})))  # fmt: skip
+        ticks.append((pos.copy(), alive.copy(), sends))
+    return ticks
+
+
+def _run(trace, los, pairwise: bool):
+    core = RouterCore(ChannelConfig.from_config({"model": "acoustic", "acoustic": {
+        "rician_k": 4.0, "threshold_db": 0.0}}, where="test"), seed=5, los=los)  # fmt: skip
+    core.on_clock({"dt": DT})
+    if pairwise:
+        for medium, s in core.schedules.items():
+            core.schedules[medium] = PairwiseSchedule(
+                s.bit_rate, s.evaluate, s.decide, interference=s.interference,
+                half_duplex=s.half_duplex, longest_s=s.longest_s)  # fmt: skip
+    decided, rx, late = [], [], 0
+    for t, (pos, alive, sends) in enumerate(trace):
+        out = core.on_state({"tick": t, "time": t * DT, "n": N,
+                             "pos": protocol.pack_array(pos, "<f8"),
+                             "alive": protocol.pack_array(alive.astype(np.uint8), "u1")})
+        if out.links is not None:
+            decided.append({k: protocol.unpack_array(out.links[k], d, (-1,), k) for k, d in
+                            (("src", "<i4"), ("dst", "<i4"), ("snr_db", "<f8"),
+                             ("delivered", "u1"))})  # fmt: skip
+        rx += [(r, m["src"], m["frame"], m["data"], m["time"], m["corrupted"]) for r, m in out.rx]
+        for src, payload in sends:
+            core.on_tx(f"t/tx/{src}", src, payload)
+        if not pairwise:
+            late = max(late, core.schedules["acoustic"].heard.late.size)
+    assert pairwise or late > 0  # some frames came too late for the runs: summed pairwise
+    return decided, rx, core.tally.table()
+
+
+@pytest.fixture(scope="module")
+def runs():
+    terrain = random_terrain(65, 1000.0, 1000.0, 0.6, stream(3, "terrain"), depth=30, relief=20)
+    los = LineOfSight.from_terrain(terrain)
+    trace = _trace(8)
+    return _run(trace, los, pairwise=False), _run(trace, los, pairwise=True)
+
+
+def test_prefix_sums_decide_every_reception_as_the_pairwise_sums(runs):
+    (fast, fast_rx, fast_tally), (slow, slow_rx, slow_tally) = runs
+    assert len(fast) == len(slow)
+    for a, b in zip(fast, slow, strict=True):
+        for k in ("src", "dst", "delivered"):
+            assert np.array_equal(a[k], b[k])
+        np.testing.assert_allclose(a["snr_db"], b["snr_db"], rtol=1e-9, atol=1e-9)
+    assert fast_rx == slow_rx  # same frames, same payload bits, same arrival times
+    for x, y in zip(fast_tally, slow_tally, strict=True):
+        assert np.array_equal(x, y)
+    # the trace exercises what the sums decide: every loss to interference or half-duplex
+    counts = dict(zip(links.OUTCOMES, fast_tally[2].sum(axis=0).tolist(), strict=True))
+    assert counts["delivered"] > 300 and counts["below_threshold"] > 1000
+    assert counts["half_duplex"] > 100 and counts["bit_errors"] > 50
+    assert counts["receiver_dead"] > 0
+
+
+def test_prefix_sum_decisions_repeat_exactly(runs):
+    terrain = random_terrain(65, 1000.0, 1000.0, 0.6, stream(3, "terrain"), depth=30, relief=20)
+    again, again_rx, _ = _run(_trace(8), LineOfSight.from_terrain(terrain), pairwise=False)
+    first, first_rx, _ = runs[0]
+    assert first_rx == again_rx
+    for a, b in zip(first, again, strict=True):
+        assert all(np.array_equal(a[k], b[k]) for k in a)
