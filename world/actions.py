@@ -10,10 +10,13 @@ An action is a MessagePack map with these keys (all optional):
 - ``sonar_ping``: bool, ping the sonar this tick (its echo is in the next sense); an agent that
   sends it at all commands its sonar from then on (docs/sensors.md, "The sonar as an actuator");
 - ``sonar_steer``: ``[yaw, pitch]`` numbers in [-1, 1], the sonar fan's offset as fractions of
-  the sonar's ``steer_max``.
+  the sonar's ``steer_max``;
+- ``skim``: bool, runs the kind's skimmer this tick (:mod:`shoal.world.slick.response`);
+- ``disperse``: bool, sprays the kind's dispersant this tick.
 
 Within a tick, thrust, fins, dock, the ping and the fan's offset act only for the tick they are
-sent in: a key left out means zero thrust, centred fins, no docking, no ping, a centred fan.
+sent in, and so do skim and disperse: a key left out means zero thrust, centred fins, no
+docking, no ping, a centred fan, tools off.
 ``emit`` is a switch that keeps its last value.
 
 :func:`validate_action` is the only function that turns such a map into values the physics
@@ -39,7 +42,9 @@ import numpy as np
 from shoal.protocol import actuation
 
 ENVELOPE_KEYS = frozenset({"v", "tick", "t", "id"})
-ACTION_KEYS = frozenset({"thrust", "fins", "emit", "dock", "sonar_ping", "sonar_steer"})
+TOOL_KEYS = ("skim", "disperse")  # the oil-response switches: bools, off when absent
+ACTION_KEYS = frozenset({"thrust", "fins", "emit", "dock", "sonar_ping", "sonar_steer",
+                         *TOOL_KEYS})
 
 
 @dataclass(frozen=True)
@@ -56,6 +61,8 @@ class ActionFields:
     dock: int = -1
     sonar_ping: bool | None = None
     sonar_steer: tuple[float, float] = (0.0, 0.0)
+    skim: bool = False
+    disperse: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,6 +84,8 @@ class Actions:
     sonar_ping: np.ndarray  # (N,) bool
     sonar_set: np.ndarray  # (N,) bool
     sonar_steer: np.ndarray  # (N, 2) in [-1, 1]
+    skim: np.ndarray | None = None  # (N,) bool, None: nobody skims
+    disperse: np.ndarray | None = None  # (N,) bool, None: nobody disperses
 
     @classmethod
     def none(cls, n: int) -> Actions:
@@ -114,14 +123,17 @@ class Actions:
             sonar_ping=table[:, SONAR_PING] == 1.0,
             sonar_set=table[:, SONAR_PING] >= 0.0,
             sonar_steer=np.ascontiguousarray(table[:, SONAR_STEER:SONAR_STEER + 2]),
+            skim=table[:, SKIM] != 0.0,
+            disperse=table[:, DISPERSE] != 0.0,
         )
 
 
-THRUST, FINS, EMIT, DOCK, PRESENT, SONAR_PING, SONAR_STEER = 0, 3, 5, 6, 7, 8, 9
-TABLE_WIDTH = 11
+THRUST, FINS, EMIT, DOCK, PRESENT, SONAR_PING, SONAR_STEER, SKIM, DISPERSE = (
+    0, 3, 5, 6, 7, 8, 9, 11, 12)
+TABLE_WIDTH = 13
 """Columns of an action table row: thrust x, y, z, fins yaw, pitch, emit (-1: left as it is,
 0: off, 1: on), dock (-1: none), present (1: the agent acted), sonar_ping (-1: not commanded,
-0: no ping, 1: ping), sonar_steer yaw, pitch. One float64 row per agent is what
+0: no ping, 1: ping), sonar_steer yaw, pitch, skim and disperse (1: on). One float64 row per agent is what
 the act intake writes per accepted act, in Python or straight from the bytes
 (:mod:`shoal.world.runtime.act_wire`), and :meth:`Actions.from_table` reads."""
 
@@ -139,7 +151,8 @@ def put_fields(table: np.ndarray, agent_id: int, f: ActionFields) -> None:
     """Write one agent's validated action into its row of an action table."""
     emit = -1.0 if f.emit is None else float(f.emit)
     ping = -1.0 if f.sonar_ping is None else float(f.sonar_ping)
-    table[agent_id] = (*f.thrust, *f.fins, emit, float(f.dock), 1.0, ping, *f.sonar_steer)
+    table[agent_id] = (*f.thrust, *f.fins, emit, float(f.dock), 1.0, ping, *f.sonar_steer,
+                       float(f.skim), float(f.disperse))
 
 
 class _Rejected(Exception):
@@ -177,6 +190,12 @@ def _unit_vector(key: str, value: object, length: int, problems: list[str]) -> t
     return tuple(out)
 
 
+def _switch(key: str, value: object) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise _Rejected(f"{key}: expected true or false, got {type(value).__name__}")
+    return bool(value)
+
+
 def validate_action(fields: object, n_agents: int) -> tuple[ActionFields | None, list[str]]:
     """Check one action map; return the validated fields (None if rejected) and the problems.
 
@@ -198,6 +217,8 @@ def validate_action(fields: object, n_agents: int) -> tuple[ActionFields | None,
         dock = -1
         sonar_ping = None
         sonar_steer = (0.0, 0.0)
+        tools = {name: _switch(f"act.{name}", fields[name])
+                 for name in TOOL_KEYS if fields.get(name) is not None}
         if "thrust" in fields:
             thrust = _unit_vector("act.thrust", fields["thrust"], 3, problems)
         if "fins" in fields:
@@ -226,4 +247,4 @@ def validate_action(fields: object, n_agents: int) -> tuple[ActionFields | None,
     except _Rejected as rejected:
         return None, [str(rejected)]
     return ActionFields(thrust=thrust, fins=fins, emit=emit, dock=dock, sonar_ping=sonar_ping,
-                        sonar_steer=sonar_steer), problems
+                        sonar_steer=sonar_steer, **tools), problems

@@ -28,6 +28,7 @@ from shoal.world.physics.collision import CollisionModel
 from shoal.world.precompile import warm_up
 from shoal.world.sensors import SensorModel
 from shoal.world.slick import SlickModel, initial_slick
+from shoal.world.slick.response import OilTools
 from shoal.world.state import State
 from shoal.world.terrain import Terrain, terrain_from_config
 from shoal.world.water import WaterModel
@@ -83,7 +84,8 @@ def build_model(scenario: Scenario, *, terrain: Terrain | None = None,
                                       where=scenario.where("sensors"))
     model = Model(dt=scenario.clock.cycle, gravity=scenario.world.gravity, terrain=terrain,
                   water=water, bodies=bodies, collision=collision, contaminants=contaminants,
-                  slick=slick, sensors=sensors, features=features, dissolved=dissolved)
+                  slick=slick, sensors=sensors, features=features, dissolved=dissolved,
+                  oil_tools=OilTools.from_bodies(bodies))
     if warm:
         warm_up(model)  # compile or load every kernel of the tick now, not in the first tick
     return model

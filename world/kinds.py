@@ -40,6 +40,8 @@ _FLOAT_KEYS: dict[str, str] = {
     "dock_rate": ">= 0",
     "dock_efficiency": "> 0",
     "tether_length": ">= 0",
+    **{f"{tool}_{what}": ">= 0" for tool in ("skim", "disperse")  # the oil-response tools:
+       for what in ("rate", "radius", "depth", "power")},     # m³/s, m, m, W
 }
 """The numeric keys of a kind and their bound (``""``: a range of its own, checked by name)."""
 _BOOL_KEYS = ("mobile", "anchored", "emits_signal")
@@ -57,7 +59,9 @@ class KindSpec:
     ``drag_area`` defaults to the sphere's frontal area ``pi * radius**2``, ``battery_initial``
     to ``battery_capacity`` (a full charge). ``tether_length`` only matters for anchored kinds:
     0 holds the node at its position, > 0 moors it with a slack line of that length to an
-    anchor point. See docs/physics.md for every key.
+    anchor point. ``skim_*`` and ``disperse_*`` describe the oil-response tools
+    (:mod:`shoal.world.slick.response`): a kind carries a skimmer when ``skim_rate`` > 0
+    (m³/s), a dispersant sprayer when ``disperse_rate`` > 0. See docs/physics.md for every key.
     """
 
     name: str
@@ -84,6 +88,14 @@ class KindSpec:
     dock_rate: float = 100.0
     dock_efficiency: float = 1.0
     tether_length: float = 0.0
+    skim_rate: float = 0.0
+    skim_radius: float = 1.0
+    skim_depth: float = 1.0
+    skim_power: float = 20.0
+    disperse_rate: float = 0.0
+    disperse_radius: float = 2.0
+    disperse_depth: float = 1.0
+    disperse_power: float = 10.0
     sensors: tuple[str, ...] = field(default_factory=tuple)
 
     def __post_init__(self) -> None:

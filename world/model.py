@@ -13,6 +13,8 @@ The model is composed of one sub-model per physical concern, each owned by its o
 - ``slick``        :class:`shoal.world.slick.SlickModel` — the surface weight–spring mesh.
 - ``dissolved``    :class:`shoal.world.dissolved.DissolvedModel` or None — the dissolved field.
 - ``sensors``      :class:`shoal.world.sensors.SensorModel` — per-kind suites and noise.
+- ``oil_tools``    :class:`shoal.world.slick.response.OilTools` or None — skimmers and
+  dispersant sprayers per agent (None: no kind carries one).
 - ``features``     :class:`Features` — switches that turn whole features off to speed a run up.
 
 Coordinates: metres and seconds, x east, y north, z up, sea level at z = 0.
@@ -30,6 +32,7 @@ if TYPE_CHECKING:
     from shoal.world.physics.collision import CollisionModel
     from shoal.world.sensors import SensorModel
     from shoal.world.slick import SlickModel
+    from shoal.world.slick.response import OilTools
     from shoal.world.terrain import Terrain
     from shoal.world.water import WaterModel
 
@@ -63,6 +66,7 @@ class Model:
     sensors: SensorModel
     features: Features = Features()
     dissolved: DissolvedModel | None = None  # None: no [dissolved] table, no field
+    oil_tools: OilTools | None = None  # None: no kind carries a skimmer or a dispersant
 
     @property
     def num_agents(self) -> int:

@@ -18,12 +18,16 @@ Phases, always in this order (as in ARGoS: act, then physics, then the rest of t
    Then agent–agent **contacts** (``features.contacts``): bodies that meet during the step
    bounce off each other with the same restitution (:mod:`shoal.world.physics.contacts`).
 4. **surface** — ``z <= -radius`` (``features.surface``), and the world's horizontal edges.
-5. **battery** — drain from thrust power, hotel load, the emitter and the sonar's pings.
+5. **battery** — drain from thrust power, hotel load, the emitter, the sonar's pings and the
+   oil tools.
 6. **contaminants** — droplets released, moved and surfaced (``features.contaminants``), then
    the slick mesh (``features.slick``) fed with the oil that surfaced, then the dissolved
    field (``[dissolved]``, ``features.dissolved``): sources, advection by the current,
    diffusion.
-7. **tick** — ``tick += 1``, ``time += dt``.
+7. **oil response** — skimmers and dispersant sprayers switched on this tick act on the slick
+   at the bodies' new positions (:mod:`shoal.world.slick.response`; their power is drawn in
+   phase 5).
+8. **tick** — ``tick += 1``, ``time += dt``.
 
 Each phase is one function below, called by :func:`step` in this order (the tick is its
 return). A switched-off feature, or a sub-model with nothing to do, costs nothing. The step never
@@ -43,6 +47,7 @@ from shoal.world.physics import bounds, energy
 from shoal.world.physics.contacts import collide_agents
 from shoal.world.physics.dynamics import Motion, advance
 from shoal.world.sensors import sonar_command
+from shoal.world.slick.response import respond, switched_on
 
 if TYPE_CHECKING:
     from shoal.world.actions import Actions
@@ -64,6 +69,7 @@ class Intent(NamedTuple):
     thrust_cmd: np.ndarray | None  # (N, 3) or None: nobody thrusts
     fin_cmd: np.ndarray | None  # (N, k) or None: no fin moves
     sonar: SonarCommand | None  # the sonar's pings and fan offsets, None: always on, centred
+    tools: dict[str, np.ndarray]  # oil-response tool -> (N,) bool switched on (empty: none)
 
 
 class Swept(NamedTuple):
@@ -103,6 +109,9 @@ def step(model: Model, state: State, actions: Actions, rng: np.random.Generator)
         agent_contact=contact,
     )
     particles, slick = contaminants(model, state, rng)
+    dissolved = dissolve(model, state, dt)
+    if intent.tools:
+        slick, dissolved = respond(model, slick, dissolved, swept.pos, intent.tools, dt)
     return replace(
         state,
         tick=state.tick + 1,
@@ -110,7 +119,7 @@ def step(model: Model, state: State, actions: Actions, rng: np.random.Generator)
         bodies=bodies,
         particles=particles,
         slick=slick,
-        dissolved=dissolve(model, state, dt),
+        dissolved=dissolved,
         sonar=intent.sonar,
     )
 
@@ -138,7 +147,8 @@ def act(model: Model, s: BodyState, actions: Actions, dt: float,
         if actions.fins.any():
             fin_cmd = np.where(mask, actions.fins, 0.0)
     sonar = sonar_command.command(model, sonar, actions, acting)
-    return Intent(powered, emitting, battery, docked, thrust_cmd, fin_cmd, sonar)
+    tools = switched_on(model.oil_tools, actions, acting)
+    return Intent(powered, emitting, battery, docked, thrust_cmd, fin_cmd, sonar, tools)
 
 
 def dynamics(model: Model, state: State, intent: Intent, dt: float) -> Motion:
@@ -232,13 +242,15 @@ def surface_and_edges(model: Model, s: BodyState, swept: Swept) -> None:
 
 def drain_battery(model: Model, s: BodyState, intent: Intent, motion: Motion,
                   dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Phase 5: the battery after thrust, hotel load, the emitter and pings; and that power."""
+    """Phase 5: the battery after thrust, hotel load, the emitter, pings and the oil tools."""
     b = model.bodies
     power = b.agent_hotel_power * s.agent_alive + b.agent_emit_power * intent.emitting
     if intent.sonar is not None:
         power = power + sonar_command.ping_power(model, intent.sonar, dt)
     if motion.thrust_power is not None:
         power = power + b.agent_drain_coefficient * motion.thrust_power
+    if intent.tools:
+        power = power + model.oil_tools.power(intent.tools)
     power = np.where(intent.powered, power, 0.0)
     return energy.drain(intent.battery, power, dt), power
 

@@ -46,8 +46,9 @@ class SlickState(ActiveSlots):
     ``node_pos (M, 2)`` m, ``node_vel (M, 2)`` m/s, ``node_volume (M,)`` m³, ``node_radius
     (M,)`` m, ``node_active (M,)`` bool; springs ``spring_nodes (L, 2)`` node indices,
     ``spring_length0 (L,)`` m (length when made), ``spring_active (L,)`` bool; ``time`` s;
-    ``lag`` s since the mesh last moved; running totals ``joined_volume`` and
-    ``evaporated_volume`` (m³).
+    ``lag`` s since the mesh last moved; running totals ``joined_volume``,
+    ``evaporated_volume``, ``recovered_volume`` (skimmed) and ``dispersed_volume`` (m³; the
+    last two by :mod:`shoal.world.slick.response`).
     """
 
     node_pos: np.ndarray
@@ -62,6 +63,8 @@ class SlickState(ActiveSlots):
     lag: float = 0.0
     joined_volume: float = 0.0
     evaporated_volume: float = 0.0
+    recovered_volume: float = 0.0
+    dispersed_volume: float = 0.0
     POSITIONS = "node_pos"
     ACTIVE = "node_active"
 
