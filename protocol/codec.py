@@ -205,6 +205,13 @@ def decode_act(data: Any, agent_id: int | None = None) -> dict[str, Any]:
         out["dock"] = dock
     if "sonar_ping" in obj or "sonar_steer" in obj:
         _decode_sonar(obj, out)
+    for name in ("skim", "disperse"):  # the oil-response switches (SPEC §4.4)
+        switch = obj.get(name)
+        if switch is not None:
+            if switch is not True and switch is not False:
+                raise ProtocolError(f"act.{name}: expected a boolean, got "
+                                    f"{type(switch).__name__} {switch!r}"[:120])
+            out[name] = switch
     return out
 
 

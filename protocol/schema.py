@@ -236,6 +236,8 @@ SPECS: dict[str, MessageSpec] = {
                "sense (present at all: the agent commands its sonar)"),
             _o("sonar_steer", c.vector(2), "yaw, pitch offset of the sonar fan, [-1, 1] of "
                "the kind's sonar_steer_max"),
+            _o("skim", c.boolean(), "run the kind's skimmer this tick"),
+            _o("disperse", c.boolean(), "spray the kind's dispersant this tick"),
         )),
         MessageSpec("clock", "world/clock", 1 * KiB, (
             _v, _f("tick", _tick), _f("time", _num), _f("dt", _num), _f("mode", _mode),
