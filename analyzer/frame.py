@@ -23,7 +23,9 @@ class Frame:
 
     ``kind (N,) int16`` indexes ``kinds``; ``pos (N,3)`` m, ``vel (N,3)`` m/s, ``heading (N,)``
     rad, ``battery (N,)`` J, ``alive (N,) bool``, ``emitting (N,) bool``, ``droplets (P,3)`` m,
-    ``slick (M,3)`` (x, y, thickness m). ``wall`` is the wall-clock second it arrived.
+    ``slick (M,3)`` (x, y, thickness m), ``slick_radius (M,)`` m and ``oil`` (surfaced,
+    recovered, dispersed m³) — None when the world sent none. ``wall`` is the wall-clock second
+    it arrived.
     """
 
     tick: int
@@ -39,6 +41,8 @@ class Frame:
     droplets: NDArray[np.float64]
     slick: NDArray[np.float64]
     wall: float = 0.0
+    slick_radius: NDArray[np.float64] | None = None
+    oil: tuple[float, float, float] | None = None
 
     @property
     def n(self) -> int:
@@ -74,4 +78,20 @@ def frame_from_message(msg: dict[str, Any], wall: float = 0.0) -> Frame:
         droplets=np.frombuffer(droplets, "<f8").reshape(-1, 3) if droplets else _EMPTY3,
         slick=np.frombuffer(slick, "<f8").reshape(-1, 3) if slick else _EMPTY3,
         wall=wall,
+        slick_radius=_optional(msg, "slick_radius"),
+        oil=_oil(msg),
     )
+
+
+def _optional(msg: dict[str, Any], name: str) -> NDArray[np.float64] | None:
+    value = msg.get(name)
+    return None if value is None else np.frombuffer(value, "<f8")
+
+
+_OIL = ("oil_surfaced", "oil_recovered", "oil_dispersed")
+
+
+def _oil(msg: dict[str, Any]) -> tuple[float, float, float] | None:
+    if not all(name in msg for name in _OIL):
+        return None
+    return tuple(float(msg[name]) for name in _OIL)  # type: ignore[return-value]

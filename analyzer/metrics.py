@@ -85,6 +85,8 @@ BUILTIN: dict[str, str] = {
     "reported": f"{_SERVICE_MODULE}:Reported",
     "bearing_spread": f"{_SERVICE_MODULE}:BearingSpread",
     "source_distance": "shoal.analyzer.spill:SourceDistance",
+    "slick": "shoal.analyzer.slick:SlickCover",
+    "oil_recovered": "shoal.analyzer.slick:OilRecovered",
 }
 """The built-in metrics: each name, as ``[metrics] use`` writes it, and its ``"module:Class"``
 (resolved as a scenario's own ``"module:Class"`` is, on first use)."""

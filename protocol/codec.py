@@ -260,7 +260,7 @@ def check_state(msg: dict[str, Any], n_agents: int) -> None:
         if not np.isfinite(values).all():
             raise ProtocolError(f"state.{name}: expected finite numbers, got "
                                 f"{int(np.count_nonzero(~np.isfinite(values)))} that are not")
-    for name in ("droplets", "slick"):
+    for name in ("droplets", "slick", "slick_radius"):
         if name in msg and not np.isfinite(np.frombuffer(msg[name], "<f8")).all():
             raise ProtocolError(f"state.{name}: expected finite numbers")
     kind = np.frombuffer(msg["kind"], "<i2")

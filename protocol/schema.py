@@ -163,6 +163,9 @@ def _post_state(msg: dict[str, Any], kind: str) -> None:
         _need_bin(msg, kind, name, n, "uint8 per agent")
     _multiple(msg, kind, "droplets", 24, "x, y, z float64 per droplet")
     _multiple(msg, kind, "slick", 24, "x, y, thickness float64 per slick node")
+    if "slick_radius" in msg and len(msg["slick_radius"]) * 3 != len(msg.get("slick", b"")):
+        raise ProtocolError(f"{kind}.slick_radius: {len(msg['slick_radius'])} bytes for "
+                            f"{len(msg.get('slick', b'')) // 24} slick nodes (float64 per node)")
 
 
 def _post_terrain(msg: dict[str, Any], kind: str) -> None:
@@ -251,6 +254,8 @@ SPECS: dict[str, MessageSpec] = {
             _f("battery", c.binary(256 * MiB)), _f("alive", c.binary(256 * MiB)),
             _f("emitting", c.binary(256 * MiB)),
             _o("droplets", c.binary(256 * MiB)), _o("slick", c.binary(256 * MiB)),
+            _o("slick_radius", c.binary(256 * MiB)), _o("oil_surfaced", _num),
+            _o("oil_recovered", _num), _o("oil_dispersed", _num),
         ), _post_state),
         MessageSpec("events", "world/events", 4 * MiB, (
             _v, _f("tick", _tick), _f("time", _num),

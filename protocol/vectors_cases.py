@@ -115,6 +115,12 @@ VALID: tuple[Valid, ...] = (
         "pos": _f64(0.0, 0.0, -1.0), "vel": _f64(0.0, 0.0, 0.0), "heading": _f64(0.0),
         "battery": _f64(1.0), "alive": bytes([1]), "emitting": bytes([0]),
         "droplets": _f64(1.0, 1.0, -20.0), "slick": _f64(5.0, 5.0, 1e-6)}),
+    Valid("state_with_slick_patches", "state", {
+        "v": 1, "tick": 2, "time": 0.02, "n": 1, "kinds": ["skimmer"], "kind": _i16(0),
+        "pos": _f64(5.0, 5.0, -0.3), "vel": _f64(0.0, 0.0, 0.0), "heading": _f64(0.0),
+        "battery": _f64(1.0), "alive": bytes([1]), "emitting": bytes([0]),
+        "slick": _f64(5.0, 5.0, 1e-6, 9.0, 4.0, 2.5e-7), "slick_radius": _f64(1.5, 0.25),
+        "oil_surfaced": 0.0125, "oil_recovered": 0.0025, "oil_dispersed": 0.0}),
     Valid("events", "events", {"v": 1, "tick": 42, "time": 0.42, "events": [
         {"type": "join", "id": 3, "kind": "supporter"},
         {"type": "collision", "id": 1, "normal": [0.0, 0.0, 1.0]},
@@ -230,6 +236,11 @@ MUST_FAIL: tuple[MustFail, ...] = (
         "v": 1, "tick": 0, "time": 0.0, "n": 2, "kinds": ["a"], "kind": _i16(0, 0),
         "pos": _f64(0.0, 0.0, 0.0), "vel": _f64(*[0.0] * 6), "heading": _f64(0.0, 0.0),
         "battery": _f64(1.0, 1.0), "alive": bytes(2), "emitting": bytes(2)}), "state.pos"),
+    MustFail("state_slick_radius_bytes", "state", _pack({
+        "v": 1, "tick": 0, "time": 0.0, "n": 1, "kinds": ["a"], "kind": _i16(0),
+        "pos": _f64(0.0, 0.0, 0.0), "vel": _f64(0.0, 0.0, 0.0), "heading": _f64(0.0),
+        "battery": _f64(1.0), "alive": bytes(1), "emitting": bytes(1),
+        "slick": _f64(1.0, 1.0, 1e-6), "slick_radius": _f64(1.0, 2.0)}), "state.slick_radius"),
     MustFail("terrain_heights_bytes", "terrain", _pack({
         "v": 1, "nx": 3, "ny": 2, "origin": [0.0, 0.0], "spacing": [1.0, 1.0],
         "heights": _f64(0.0, 0.0)}), "terrain.heights"),

@@ -156,6 +156,8 @@ class ModelEngine:
             "emitting": b.agent_emitting,
             "droplets": _droplets(self.state.particles) if f.contaminants else None,
             "slick": _slick_nodes(self.state.slick) if f.slick else None,
+            "slick_radius": _slick_radii(self.state.slick) if f.slick else None,
+            "oil": _oil_totals(self.state.slick) if f.slick else None,
         }
 
     def step_events(self) -> list[dict[str, Any]]:
@@ -273,6 +275,17 @@ def _slick_nodes(slick: Any) -> np.ndarray:
     volume = np.asarray(slick.node_volume)[active]
     thickness = np.divide(volume, np.pi * radius**2, out=np.zeros_like(volume), where=radius > 0)
     return np.column_stack([xy.reshape(-1, 2), thickness])
+
+
+def _slick_radii(slick: Any) -> np.ndarray:
+    """The active slick nodes' patch radii ``(M,)`` m, in the order of :func:`_slick_nodes`."""
+    return np.asarray(slick.node_radius)[np.asarray(slick.node_active, dtype=bool)]
+
+
+def _oil_totals(slick: Any) -> tuple[float, float, float]:
+    """Oil that surfaced, was skimmed and was dispersed since the start (m³)."""
+    return (float(slick.joined_volume), float(slick.recovered_volume),
+            float(slick.dispersed_volume))
 
 
 def _slot_params(scenario: Any, n: int) -> list[dict[str, Any]]:

@@ -25,6 +25,7 @@ from shoal.protocol import keys
 from shoal.protocol.codec import encode_clock, encode_state
 
 ENCODING = "application/msgpack"
+OIL_TOTALS = ("oil_surfaced", "oil_recovered", "oil_dispersed")  # SPEC §4.6, m³ since the start
 Encode = Callable[[str, dict[str, Any]], bytes]
 
 
@@ -37,8 +38,9 @@ def state_message(tick: int, time: float, kinds: Sequence[str],
     """The ``world/state`` payload: every body as packed little-endian arrays.
 
     ``arrays`` holds ``kind (N,)``, ``pos (N,3)``, ``vel (N,3)``, ``heading (N,)``,
-    ``battery (N,)``, ``alive (N,)``, ``emitting (N,)``, ``droplets (P,3)``, ``slick (M,3)``
-    (the last two None when their feature is off).
+    ``battery (N,)``, ``alive (N,)``, ``emitting (N,)``, ``droplets (P,3)``, ``slick (M,3)``,
+    ``slick_radius (M,)`` (None when their feature is off) and ``oil (3,)``: the slick's
+    running totals surfaced, recovered, dispersed (m³; None with the slick off).
     """
     message = {
         "v": 1,
@@ -54,9 +56,13 @@ def state_message(tick: int, time: float, kinds: Sequence[str],
         "alive": _le(arrays["alive"], "u1"),
         "emitting": _le(arrays["emitting"], "u1"),
     }
-    for name in ("droplets", "slick"):  # absent when that feature is off
+    for name in ("droplets", "slick", "slick_radius"):  # absent when that feature is off
         if arrays.get(name) is not None:
             message[name] = _le(arrays[name], "<f8")
+    oil = arrays.get("oil")
+    if oil is not None:
+        for name, value in zip(OIL_TOTALS, oil, strict=True):
+            message[name] = float(value)
     return message
 
 
