@@ -70,6 +70,14 @@ def test_action_message_is_a_valid_act_with_values_clipped():
     assert decode("act", msgpack.packb(msg)) == msg
 
 
+def test_tool_switches_are_sent_only_when_on_and_decode():
+    msg = Action(thrust=(0.0, 0.0, 0.5), skim=True, disperse=True).message(2, 5)
+    assert list(msg) == ["v", "id", "tick", "thrust", "skim", "disperse"]
+    assert decode("act", msgpack.packb(msg)) == msg
+    assert "skim" not in Action(skim=False).message(2, 5)
+    assert Action(skim=True) != Action() and Action(disperse=True) == Action(disperse=True)
+
+
 def test_default_action_sends_zero_thrust_only():
     assert Action().message(0, 1) == {"v": 1, "id": 0, "tick": 1, "thrust": [0.0, 0.0, 0.0]}
 

@@ -19,7 +19,8 @@ def kind_params(kind: Any, sensors: Any) -> dict[str, Any]:
 
     Units: kg, m, N, m/s, rad (``pitch_max``), J (``battery_capacity``, ``sonar_ping_energy``
     per ping), degrees (``sonar_beams``: ``[azimuth, elevation]`` per beam, in the order of
-    ``sense.sonar``; ``sonar_steer_max``: the fan's ``[yaw, pitch]`` at ``sonar_steer`` ±1).
+    ``sense.sonar``; ``sonar_steer_max``: the fan's ``[yaw, pitch]`` at ``sonar_steer`` ±1);
+    ``skim_*`` / ``disperse_*`` (m³/s, m, m, W) only for a kind that carries that tool.
     """
     out: dict[str, Any] = {
         "mass": float(kind.mass), "radius": float(kind.radius), "mobile": bool(kind.mobile),
@@ -28,6 +29,10 @@ def kind_params(kind: Any, sensors: Any) -> dict[str, Any]:
         "pitch_max": float(kind.pitch_max), "emits_signal": bool(kind.emits_signal),
         "battery_capacity": float(kind.battery_capacity), "dock_range": float(kind.dock_range),
     }
+    for tool in ("skim", "disperse"):  # the oil-response tools the kind carries
+        if getattr(kind, f"{tool}_rate") > 0.0:
+            out.update({f"{tool}_{what}": float(getattr(kind, f"{tool}_{what}"))
+                        for what in ("rate", "radius", "depth", "power")})
     carried = set(kind.sensors)
     for sensor in sensors.catalog:  # each sensor says what its carriers need to know of it
         if sensor.name in carried and sensor.join_params is not None:

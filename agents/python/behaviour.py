@@ -107,10 +107,13 @@ class Action:
     behaviour's command, so that it reads only after pings (None, the default, never does:
     the always-on sonar). ``sonar_steer`` (yaw, pitch) in [-1, 1] turns the fan by that
     fraction of the kind's ``sonar_steer_max`` for the next reading (docs/sensors.md, "The
-    sonar as an actuator").
+    sonar as an actuator"). ``skim`` / ``disperse`` True run the kind's skimmer / dispersant
+    this tick (sent only when True: absent means off, SPEC §4.4; the tools' parameters are in
+    ``kind_params``).
     """
 
-    __slots__ = ("thrust", "fins", "emit", "dock", "sonar_ping", "sonar_steer")
+    __slots__ = ("thrust", "fins", "emit", "dock", "sonar_ping", "sonar_steer", "skim",
+                 "disperse")
 
     def __init__(
         self,
@@ -120,6 +123,8 @@ class Action:
         dock: int | None = None,
         sonar_ping: bool | None = None,
         sonar_steer: tuple[float, float] | list[float] | None = None,
+        skim: bool = False,
+        disperse: bool = False,
     ) -> None:
         self.thrust = thrust
         self.fins = fins
@@ -127,6 +132,8 @@ class Action:
         self.dock = dock
         self.sonar_ping = sonar_ping
         self.sonar_steer = sonar_steer
+        self.skim = skim
+        self.disperse = disperse
 
     def message(self, agent_id: int, tick: int) -> dict[str, Any]:
         """The ``act`` payload map (canonical key order, plain floats, values clipped)."""
@@ -149,6 +156,9 @@ class Action:
         if self.sonar_steer is not None:
             sy, sp = self.sonar_steer
             msg["sonar_steer"] = [_unit(sy), _unit(sp)]
+        for tool in ("skim", "disperse"):
+            if getattr(self, tool):
+                msg[tool] = True
         return msg
 
     def __eq__(self, other: object) -> bool:
@@ -161,12 +171,14 @@ class Action:
             and self.dock == other.dock
             and self.sonar_ping == other.sonar_ping
             and _steer(self.sonar_steer) == _steer(other.sonar_steer)
+            and (self.skim, self.disperse) == (other.skim, other.disperse)
         )
 
     def __repr__(self) -> str:
         sonar = ""
         if self.sonar_ping is not None or self.sonar_steer is not None:
             sonar = f", sonar_ping={self.sonar_ping}, sonar_steer={self.sonar_steer}"
+        sonar += "".join(f", {t}=True" for t in ("skim", "disperse") if getattr(self, t))
         return (f"Action(thrust={self.thrust}, fins={self.fins}, emit={self.emit}, "
                 f"dock={self.dock}{sonar})")
 

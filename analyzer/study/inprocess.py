@@ -78,6 +78,7 @@ def _agents(scenario: Any, engine: Any) -> list[_Agent]:
                      "tick": engine.tick, "mode": "lockstep", "sensors": info["sensors"]}
             if info.get("params"):
                 reply["params"] = info["params"]
+            reply["kind_params"] = info["kind_params"]  # as the world's join reply has them
             reply = protocol.decode("join_reply", protocol.encode("join_reply", reply))
             behaviour = cls()
             behaviour.bind(AgentInfo.from_reply(reply))

@@ -115,6 +115,8 @@ impl Reading {
 /// it reads only after pings (None, the default: the always-on sonar). `sonar_steer` (yaw,
 /// pitch) in [-1, 1] turns the fan by that fraction of `sonar_steer_max` for the next reading
 /// (SPEC §4.4, docs/sensors.md "The sonar as an actuator").
+/// `skim` / `disperse` true run the kind's skimmer / dispersant this tick (sent only when
+/// true: absent means off, SPEC §4.4).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Action {
     pub thrust: [f64; 3],
@@ -123,6 +125,8 @@ pub struct Action {
     pub dock: Option<i64>,
     pub sonar_ping: Option<bool>,
     pub sonar_steer: Option<[f64; 2]>,
+    pub skim: bool,
+    pub disperse: bool,
 }
 
 impl Action {
@@ -144,6 +148,8 @@ impl Action {
             dock: self.dock,
             sonar_ping: self.sonar_ping,
             sonar_steer: self.sonar_steer.map(|s| s.map(unit)),
+            skim: self.skim.then_some(true),
+            disperse: self.disperse.then_some(true),
         }
     }
 }

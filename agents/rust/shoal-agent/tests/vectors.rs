@@ -139,3 +139,18 @@ fn the_fast_sense_path_agrees_with_the_general_decoder_on_every_sense_vector() {
     }
     assert!(count >= 9, "only {count} sense vectors");
 }
+
+/// The SDK's `Action` with the skimmer on writes the `act_skim` vector's bytes: the tool
+/// switches are sent only when on, after `dock` (SPEC §4.4).
+#[test]
+fn an_action_with_the_skimmer_on_is_the_act_skim_vector() {
+    let record = records().into_iter().find(|r| r["name"] == "act_skim").expect("act_skim");
+    let action = shoal_agent::behaviour::Action {
+        thrust: [0.0, 0.0, 0.25],
+        skim: true,
+        ..Default::default()
+    };
+    assert_eq!(hex(&encode(&action.message(5, 900))), record["hex"].as_str().unwrap());
+    let off = shoal_agent::behaviour::Action::default().message(5, 900);
+    assert_eq!((off.skim, off.disperse), (None, None));
+}

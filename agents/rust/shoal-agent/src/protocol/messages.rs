@@ -144,6 +144,8 @@ message!(
         #[serde(default, skip_serializing_if = "Option::is_none")] dock: Option<i64>,
         #[serde(default, skip_serializing_if = "Option::is_none")] sonar_ping: Option<bool>,
         #[serde(default, skip_serializing_if = "Option::is_none")] sonar_steer: Option<[f64; 2]>,
+        #[serde(default, skip_serializing_if = "Option::is_none")] skim: Option<bool>,
+        #[serde(default, skip_serializing_if = "Option::is_none")] disperse: Option<bool>,
     }
 );
 
@@ -169,6 +171,10 @@ message!(
         emitting: ByteBuf,
         #[serde(default, skip_serializing_if = "Option::is_none")] droplets: Option<ByteBuf>,
         #[serde(default, skip_serializing_if = "Option::is_none")] slick: Option<ByteBuf>,
+        #[serde(default, skip_serializing_if = "Option::is_none")] slick_radius: Option<ByteBuf>,
+        #[serde(default, skip_serializing_if = "Option::is_none")] oil_surfaced: Option<f64>,
+        #[serde(default, skip_serializing_if = "Option::is_none")] oil_recovered: Option<f64>,
+        #[serde(default, skip_serializing_if = "Option::is_none")] oil_dispersed: Option<f64>,
     }
 );
 

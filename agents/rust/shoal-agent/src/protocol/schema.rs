@@ -89,6 +89,7 @@ fn build() -> Vec<MessageSpec> {
             req("id", id()), req("tick", tick()), opt("thrust", Vector(3, false)),
             opt("fins", Vector(2, false)), opt("emit", Bool), opt("dock", Int(-1, MAX_ID)),
             opt("sonar_ping", Bool), opt("sonar_steer", Vector(2, false)),
+            opt("skim", Bool), opt("disperse", Bool),
         ], None),
         spec("clock", KIB, vec![
             req("tick", tick()), req("time", Num), req("dt", Num), req("mode", Str(16, MODES)),
@@ -100,7 +101,8 @@ fn build() -> Vec<MessageSpec> {
             req("pos", bin(256 * MIB)), req("vel", bin(256 * MIB)), req("heading", bin(256 * MIB)),
             req("battery", bin(256 * MIB)), req("alive", bin(256 * MIB)),
             req("emitting", bin(256 * MIB)), opt("droplets", bin(256 * MIB)),
-            opt("slick", bin(256 * MIB)),
+            opt("slick", bin(256 * MIB)), opt("slick_radius", bin(256 * MIB)),
+            opt("oil_surfaced", Num), opt("oil_recovered", Num), opt("oil_dispersed", Num),
         ], Some(post_state)),
         spec("events", 4 * MIB, vec![
             req("tick", tick()), req("time", Num),
@@ -324,7 +326,20 @@ fn post_state(msg: &[(Value, Value)], kind: &str) -> Result<()> {
         need_bin(msg, kind, name, n, "uint8 per agent")?;
     }
     multiple(msg, kind, "droplets", 24, "x, y, z float64 per droplet")?;
-    multiple(msg, kind, "slick", 24, "x, y, thickness float64 per slick node")
+    multiple(msg, kind, "slick", 24, "x, y, thickness float64 per slick node")?;
+    if let Some(Value::Binary(r)) = field(msg, "slick_radius") {
+        let nodes = match field(msg, "slick") {
+            Some(Value::Binary(s)) => s.len() / 24,
+            _ => 0,
+        };
+        if r.len() != 8 * nodes {
+            return Err(ProtocolError(format!(
+                "{kind}.slick_radius: {} bytes for {nodes} slick nodes (float64 per node)",
+                r.len()
+            )));
+        }
+    }
+    Ok(())
 }
 
 fn post_terrain(msg: &[(Value, Value)], kind: &str) -> Result<()> {
