@@ -16,11 +16,11 @@ the kind's skimmer (``skim_rate`` > 0; ``skim_depth`` comes in ``kind_params``) 
 - **lost**: no oil for ``lost_after`` s since it last read some: it turns back once (the oil
   drifted past) and, still nothing after another ``lost_after`` s, searches again from there.
 
-Parameters (``[[agents]] params``; defaults in brackets): ``detect`` [1e-7 m: set it well above the slick sensor's noise], ``climb`` [1.0],
-``search_thrust`` [0.8], ``search_leg`` [4.0 s], ``skim_thrust`` [0.3], ``window`` [2.0 s],
-``fall`` [0.05 1/s], ``turn`` [120°], ``lost_after`` [3.0 s], ``hold`` [0.3, the upward thrust
-that keeps it at the surface]. ``evaluate`` reports its ``state`` and the ``skimming`` share of
-its ticks.
+Parameters (``[[agents]] params``; defaults in brackets): ``detect`` [1e-7 m; keep it well
+above the slick sensor's noise], ``climb`` [1.0], ``search_thrust`` [0.8], ``search_leg``
+[4.0 s], ``skim_thrust`` [0.3], ``window`` [2.0 s], ``fall`` [0.05 1/s], ``turn`` [120°],
+``lost_after`` [3.0 s], ``hold`` [0.3, the upward thrust that keeps it at the surface].
+``evaluate`` reports its ``state`` and the ``skimming`` share of its ticks.
 """
 
 from __future__ import annotations
