@@ -36,6 +36,8 @@ BODIES = [
     {"thrust": [0.1, 0.2, 0.3], "sonar": True},
     {"sonar_ping": True}, {"sonar_ping": False, "sonar_steer": [0.5, -0.25]},
     {"thrust": [0.1, 0.2, 0.3], "sonar_steer": [2.0, 0.0]}, {"sonar_ping": 1},
+    {"thrust": [0.1, 0.2, 0.3], "skim": True}, {"skim": False, "disperse": True},
+    {"disperse": 1},
 ]
 
 
@@ -97,7 +99,8 @@ class Box:
         a = self.inbox.take(TICK + 1)
         arrays = tuple(np.asarray(getattr(a, name)).tolist() for name in
                        ("thrust", "fins", "emit", "emit_set", "dock", "present",
-                                    "sonar_ping", "sonar_set", "sonar_steer"))
+                                    "sonar_ping", "sonar_set", "sonar_steer", "skim",
+                                    "disperse"))
         return (arrays, self.replies, self.rej.take_events(), self.arrivals, self.rej.total,
                 self.inbox.accepted, self.inbox.late)
 

@@ -133,8 +133,8 @@ THRUST, FINS, EMIT, DOCK, PRESENT, SONAR_PING, SONAR_STEER, SKIM, DISPERSE = (
 TABLE_WIDTH = 13
 """Columns of an action table row: thrust x, y, z, fins yaw, pitch, emit (-1: left as it is,
 0: off, 1: on), dock (-1: none), present (1: the agent acted), sonar_ping (-1: not commanded,
-0: no ping, 1: ping), sonar_steer yaw, pitch, skim and disperse (1: on). One float64 row per agent is what
-the act intake writes per accepted act, in Python or straight from the bytes
+0: no ping, 1: ping), sonar_steer yaw, pitch, skim and disperse (1: on). One float64 row per
+agent is what the act intake writes per accepted act, in Python or straight from the bytes
 (:mod:`shoal.world.runtime.act_wire`), and :meth:`Actions.from_table` reads."""
 
 
