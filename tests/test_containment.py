@@ -1,4 +1,4 @@
-"""The containment task: the Skimmer behaviour, and oil_containment run in-process with its metrics."""
+"""The containment task: the Skimmer behaviour, and oil_containment run in-process."""
 
 from __future__ import annotations
 
