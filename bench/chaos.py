@@ -180,9 +180,13 @@ class Outcome:
 
 
 def run(n: int = 50, fraction: float = 0.5, seconds: float = 20.0, seed: int = 1,
-        folder: Path | None = None, per_process: int = 5,
-        language: str = "python") -> tuple[list[tuple[float, int]], Outcome]:
-    """Run the chaos scenario once; the kill plan and what was seen."""
+        folder: Path | None = None, per_process: int = 5, language: str = "python",
+        lease_ms: int | None = None) -> tuple[list[tuple[float, int]], Outcome]:
+    """Run the chaos scenario once; the kill plan and what was seen.
+
+    ``lease_ms``: every process's Zenoh lease (a ``--config`` file for ``shoal run``), instead
+    of shoal's 1000 ms default.
+    """
     folder = Path(folder or tempfile.mkdtemp(prefix="shoal-chaos-"))
     folder.mkdir(parents=True, exist_ok=True)
     kills = kill_plan(np.random.default_rng(seed), n, fraction, seconds)
@@ -193,6 +197,11 @@ def run(n: int = 50, fraction: float = 0.5, seconds: float = 20.0, seed: int = 1
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     argv = [PY, "-m", "shoal.cli", "run", str(path), "--run-dir", str(run_dir), "--quiet",
             "--per-process", str(per_process)]
+    if lease_ms is not None:
+        config = folder / "lease.json5"
+        config.write_text(f"{{transport: {{link: {{tx: {{lease: {int(lease_ms)}, "
+                          "keep_alive: 4}}}}\n")
+        argv += ["--config", str(config)]
     launcher = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env)
     watch = Watch()
     session = None
@@ -347,11 +356,14 @@ def main(argv: list[str] | None = None) -> int:
                         help="where the scenario, launcher log and run folder go (default: temp)")
     parser.add_argument("--language", choices=("python", "rust"), default="python",
                         help="the agents' SDK (rust: shoal-host, built by `make rust`)")
+    parser.add_argument("--lease", type=int, default=None, metavar="MS",
+                        help="every process's Zenoh lease in ms (default shoal's 1000): a "
+                             "machine that stalls processes for longer drops their links")
     args = parser.parse_args(argv)
     load0 = os.getloadavg()[0]
     probe = PauseProbe()
     kills, outcome = run(args.agents, args.fraction, args.seconds, args.seed, args.folder,
-                         args.per_process, args.language)
+                         args.per_process, args.language, args.lease)
     pauses, longest = probe.stop()
     ok = report(kills, outcome, args.agents, (load0, os.getloadavg()[0]), pauses, longest)
     print(f"  run folder {outcome.folder}")
