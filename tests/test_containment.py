@@ -81,3 +81,11 @@ def test_the_containment_scenario_skims_oil_and_logs_its_metrics(tmp_path):
     assert np.all(np.diff(recovered) >= 0.0)
     assert 0.0 < share <= 1.0
     assert np.nanmax(area) > 0.0 and np.nanmax(entropy) > 0.0
+
+
+def test_the_behaviour_check_before_a_run_sees_the_kinds_tools():
+    """``shoal sweep``/``run`` check each group's setup first; the Skimmer needs kind_params."""
+    from shoal.analyzer.study.paths import check_behaviours
+    from shoal.scenarios import load
+
+    check_behaviours(load("oil_containment"))

@@ -192,7 +192,13 @@ def check_behaviours(scenario: Any) -> None:
     """Run each Python group's ``setup`` on its params: a bad parameter fails here, not mid-run."""
     from shoal.agents.behaviour import AgentInfo
     from shoal.agents.cli import load_behaviour
+    from shoal.world.build import build_kinds
+    from shoal.world.kindinfo import kind_params
+    from shoal.world.sensors import SensorModel
 
+    kinds = {k.name: k for k in build_kinds(scenario)}
+    sensors = SensorModel.from_config(dict(scenario.sensors), tuple(kinds.values()),
+                                      where=scenario.where("sensors"))
     for k, group in enumerate(scenario.agents):
         if group.behaviour is None or getattr(group, "language", "python") != "python":
             continue  # a command, or a packaged Rust behaviour: its own process checks it
@@ -203,7 +209,9 @@ def check_behaviours(scenario: Any) -> None:
             raise ScenarioError(f"{where}.behaviour", str(exc)) from None
         info = AgentInfo(id=group.first_id, kind=group.kind, sim=scenario.name,
                          pos=(0.0, 0.0, 0.0), heading=0.0, dt=scenario.clock.cycle, tick=0,
-                         mode=scenario.clock.mode, sensors=(), params=dict(group.params))
+                         mode=scenario.clock.mode, sensors=(), params=dict(group.params),
+                         kind_params=kind_params(kinds[group.kind], sensors)
+                         if group.kind in kinds else {})
         try:
             cls().bind(info)
         except (ValueError, TypeError, KeyError) as exc:
