@@ -69,18 +69,21 @@ class AnalyzerProcess:
                 keys.metrics(sim), encoding=ENCODING,
                 congestion_control=zenoh.CongestionControl.DROP)
             self.declared.append(self.metrics_pub)
+        self.watch = WorldWatch(s, sim)  # before the state subscriber, which reports to it
         for kind, key in (("state", keys.state(sim)), ("events", keys.events(sim)),
                           ("eval", keys.eval_wildcard(sim)), ("links", keys.links(sim))):
             self.declared.append(s.declare_subscriber(key, self._on(kind)))
         self.declared.append(s.liveliness().declare_subscriber(
             keys.alive_wildcard(sim), self._on_token, history=True))
-        self.watch = WorldWatch(s, sim)
 
     def _on(self, kind: str):
         put = self.inbox.put
         monotonic = wallclock.monotonic
+        watch = self.watch if kind == "state" else None
 
         def callback(sample: zenoh.Sample) -> None:
+            if watch is not None:
+                watch.heard()  # on arrival: how long the world was silent before an outage
             backlog = self.inbox.qsize()
             if backlog > MAX_BACKLOG and (kind == "state" or backlog > 2 * MAX_BACKLOG):
                 self.dropped += 1  # states first; anything once the queue is twice as long

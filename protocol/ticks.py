@@ -10,7 +10,8 @@ A real jump beyond ``step`` (a reader that was stopped for a while, or that bega
 first message) is taken only when nothing was taken for ``settle`` wall seconds and ``confirm``
 messages in a row agree on it, each within ``step`` after the one before. While the world's own
 stream flows (every cycle), nothing else can move the tick; when it is the one left out, it
-takes over within ``settle`` seconds.
+takes over within ``settle`` seconds. A role that knows the world was away (its liveliness
+token went and came back) calls :meth:`TickFollower.forget` and takes the next tick at once.
 """
 
 from __future__ import annotations
@@ -54,6 +55,15 @@ class TickFollower:
         if tick <= current:
             return f"tick {tick} is not after {current}"
         return f"tick {tick} is more than {self.step} ahead of {current}"
+
+    def forget(self) -> None:
+        """Take the next tick as it is: the stream's source came back after an outage.
+
+        Called when the world's liveliness token reappears (the role knows a jump is due);
+        the bounded step still guards every tick after that one.
+        """
+        self.tick = None
+        self._chain, self._chain_len = None, 0
 
     def _take(self, tick: int) -> None:
         self.tick = tick

@@ -27,7 +27,9 @@ callback threads, so a clock may come a few ticks before its state). Bad ones ar
 counted (``bad_states``, ``bad_clocks``) and the first few logged.
 
 It stops on SIGINT/SIGTERM, and when the world's liveliness token is gone
-(:class:`shoal.bus.worldwatch.WorldWatch`), however it was started.
+(:class:`shoal.bus.worldwatch.WorldWatch`), however it was started. A world that hangs or is
+cut off from the router is waited for; when its token returns the router takes its next state
+as it is (the ticks jumped over the outage) and goes on from there.
 """
 
 from __future__ import annotations
@@ -139,7 +141,7 @@ class RouterProcess:
             congestion_control=zenoh.CongestionControl.BLOCK)
         self.world_events_pub = s.declare_publisher(
             keys.events(sim), encoding=ENCODING, congestion_control=zenoh.CongestionControl.BLOCK)
-        self.watch = WorldWatch(s, sim)
+        self.watch = WorldWatch(s, sim, on_return=self._world_back)
         self.declared = [
             s.declare_subscriber(keys.tx_wildcard(sim), self._on("tx")),
             s.declare_subscriber(keys.state(sim), self._on("state")),
@@ -150,11 +152,22 @@ class RouterProcess:
 
     def _on(self, kind: str):
         put = self.inbox.put
+        watch = self.watch if kind in ("state", "clock") else None
 
         def callback(sample: zenoh.Sample) -> None:
+            if watch is not None:
+                watch.heard()  # on arrival: how long the world was silent before an outage
             put((kind, str(sample.key_expr), sample.payload.to_bytes()))
 
         return callback
+
+    def _world_back(self) -> None:
+        """The world's token reappeared after an outage (a cut link, a hang): the states jumped.
+
+        Queued in arrival order, so the loop forgets the last tick just before the first state
+        that follows the outage and resynchronises on it.
+        """
+        self.inbox.put(("return", "", b""))
 
     def _on_stats(self, query: zenoh.Query) -> None:
         try:
@@ -167,6 +180,10 @@ class RouterProcess:
 
     def handle(self, kind: str, key: str, payload: bytes) -> None:
         """Feed one inbound payload to the core and publish what it returns."""
+        if kind == "return":
+            self.ticks.forget()
+            log.info("router %s: the world is back; resynchronising on its next state", self.sim)
+            return
         with self.lock:
             if kind == "tx":
                 try:
@@ -235,11 +252,18 @@ class RouterProcess:
             self.world_events_pub.put(protocol.encode("events", {**out.events, "events": tagged}))
 
     def run(self, stop: threading.Event) -> None:
+        noted = False
         while not stop.is_set():
             if self.watch is not None and self.watch.gone():
                 log.info("router %s: the world is gone; stopping", self.sim)
                 self.world_gone = True
                 return
+            if self.watch is not None and self.watch.lost() != noted:
+                noted = not noted
+                if noted:
+                    log.info("router %s: the world fell silent and its token went (it hangs or "
+                             "the link is cut); waiting up to %g s for it", self.sim,
+                             self.watch.window)
             try:
                 item = self.inbox.get(timeout=0.1)
             except queue.Empty:

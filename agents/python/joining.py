@@ -130,3 +130,11 @@ def world_status(session: zenoh.Session, sim: str) -> dict[str, Any] | None:
         except ShoalError:
             return {}
     return None
+
+
+def world_stopped(session: zenoh.Session, sim: str) -> bool:
+    """True when ``world/ctl`` gives no status, or one saying the world has stopped."""
+    status = world_status(session, sim)
+    if status is None:
+        return True
+    return bool(status.get("started") and not status.get("running") and not status.get("paused"))

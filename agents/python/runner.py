@@ -16,9 +16,10 @@ declared ``act/<id>`` publisher), as protocol/SPEC.md §5 asks:
    (``dispatch="thread"`` or ``"channel"``): decode and validate (protocol/SPEC.md §4.3 and §6),
    check the tick, ``behaviour.act``, pack, put (with the sense's tick);
 4. stop on SIGINT/SIGTERM, when the world's liveliness token ``world/alive`` is gone
-   (:class:`shoal.bus.worldwatch.WorldWatch`: the world stopped, was killed or hung past its
-   lease), or when the launcher that started the process (``SHOAL_LAUNCHER_PID``) is gone.
-   Tokens are undeclared first, so the world marks the agents dead at once.
+   (:class:`shoal.bus.worldwatch.WorldWatch`: the world stopped or was killed; a world that
+   hangs or is cut off is waited for, and its slots taken back when it returns:
+   :mod:`.rejoin`), or when the launcher that started the process (``SHOAL_LAUNCHER_PID``) is
+   gone. Tokens are undeclared first, so the world marks the agents dead at once.
 
 Every role checks what it reads (:mod:`.inbound`): a bad message is dropped and counted
 (:attr:`AgentHost.dropped`), the first few reasons printed, the counts printed at exit; it never
@@ -51,6 +52,7 @@ from shoal.agents.inbound import (
     rx_callback,
     tick_problem,
 )
+from shoal.agents.rejoin import Rejoin
 from shoal.agents.slot import AgentError, AgentSpec, Slot
 from shoal.bus.iothreads import batch_zenoh_threads
 from shoal.bus.net import undeclare_all
@@ -120,6 +122,7 @@ class AgentHost:
         self._tokens: list[zenoh.LivelinessToken] = []
         self.clock: TickFollower | None = None  # the world's tick, from world/clock
         self.watch: WorldWatch | None = None
+        self.rejoin = Rejoin(self)
         self.dropped: dict[str, int] = {}  # stream -> bad messages dropped
         self._drop_lock = threading.Lock()
 
@@ -180,7 +183,7 @@ class AgentHost:
         self._host_entities.append(s.declare_subscriber(
             keys.clock(self.sim), zenoh.handlers.Callback(self._on_clock, indirect=False)))
         self._host_entities.append(s.declare_subscriber(keys.events(self.sim), self._on_events))
-        self.watch = WorldWatch(s, self.sim)
+        self.watch = WorldWatch(s, self.sim, on_return=self.rejoin.world_back)
         self._last_sense = wallclock.monotonic()
         liveliness = s.liveliness()
         self._tokens = [liveliness.declare_token(keys.alive(self.sim, slot.id))
@@ -282,6 +285,9 @@ class AgentHost:
             "v": 1, "id": slot.id, "tick": tick, "params": params}))
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
+        watch = self.watch
+        if watch is not None:
+            watch.heard()
         try:
             tick = decode("clock", sample.payload.to_bytes())["tick"]
         except ShoalError as exc:
@@ -314,14 +320,6 @@ class AgentHost:
 
     def request_stop(self) -> None:
         self.stop_event.set()
-
-    def world_gone(self) -> bool:
-        """True when ``world/ctl`` gives no status, or one saying the world has stopped."""
-        status = joining.world_status(self.session, self.sim)
-        if status is None:
-            return True
-        return bool(status.get("started") and not status.get("running")
-                    and not status.get("paused"))
 
     def _serve_channel(self, wait: float) -> None:
         """Handle senses from the ``sense/*`` channel for about ``wait`` seconds, acts held."""
@@ -360,6 +358,7 @@ class AgentHost:
                 print(f"agents {self.id_text()}: the world is gone; stopping",
                       file=self.out, flush=True)
                 break
+            self.rejoin.check()
         if self.dropped:
             counts = ", ".join(f"{k} {v}" for k, v in sorted(self.dropped.items()))
             print(f"agents {self.id_text()}: dropped {sum(self.dropped.values())} bad messages "
@@ -376,8 +375,11 @@ class AgentHost:
             return watch.gone()
         if wallclock.monotonic() - self._last_sense > IDLE_CHECK:
             self._last_sense = wallclock.monotonic()
-            return self.world_gone()
+            return joining.world_stopped(self.session, self.sim)
         return False
+
+    def note(self, text: str) -> None:
+        print(f"agents {self.id_text()}: {text}", file=self.out, flush=True)
 
     def id_text(self) -> str:
         ids = [slot.id for slot in self.slots] or [s.id for s in self.specs if s.id is not None]
