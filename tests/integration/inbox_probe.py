@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from probe_log import log_at_exit
 
-from shoal.agents.behaviour import Action, Behaviour, Reading, Rx
+from shoal.agents.behaviour import Action, Behaviour, Reading, Rx, Tx
 
 _HOSTED: list[InboxProbe] = []
 
@@ -28,6 +28,20 @@ class InboxProbe(Behaviour):
 
     def on_message(self, rx: Rx) -> None:
         self.received.append([rx.src, rx.data.decode()])
+
+
+class Pinger(InboxProbe):
+    """An InboxProbe that broadcasts the tick it acts on every :data:`PING_EVERY` ticks."""
+
+    PING_EVERY = 20
+
+    def act(self, reading: Reading) -> Action:
+        self.tick = reading.tick
+        return Action()
+
+    def messages(self) -> list[Tx]:
+        tick = getattr(self, "tick", 0)
+        return [Tx(data=str(tick).encode())] if tick % self.PING_EVERY == 0 else []
 
 
 log_at_exit("rx", _HOSTED, lambda agent: agent.received)

@@ -1,10 +1,10 @@
 """A hung agent host is marked dead through the lease, and takes its slots back when resumed.
 
-A hand-started lockstep world and two SDK agent hosts on loopback; the host of agents 2 and 3
-is SIGSTOPped for a few seconds, then SIGCONTed. The world must see their tokens' lease expire
-and mark them dead (``death``, reason ``token``) while the run goes on with agents 0 and 1; on
-SIGCONT the host finds its link closed, reconnects, the world sees the tokens again and brings
-the slots back (``join``), and the agents act on every tick from then on (protocol/SPEC.md
+A hand-started lockstep world and SDK agent hosts on loopback; the host of agents 2 and 3
+(Python or Rust) is SIGSTOPped for a few seconds, then SIGCONTed. The world must see their
+tokens' lease expire and mark them dead (``death``, reason ``token``) while the run goes on
+with agents 0 and 1; on SIGCONT the host finds its link closed, reconnects, the world sees the
+tokens again and brings the slots back (``join``), and the agents act on every tick from then on (protocol/SPEC.md
 §5.1). The figures printed (seconds from SIGSTOP to the death, from SIGCONT to the join) are
 what docs/deploy.md reports; the assertions only bound them by leases.
 """
@@ -14,17 +14,51 @@ from __future__ import annotations
 import json
 import os
 import signal
+import subprocess
 import time
 
 import pytest
 from hostile_support import sdk_agents, wait_world
 from launcher_support import small_scenario
 from runtime_world_support import HERE, Watcher, free_port, start, stop
+from rust_support import rust_binary
 
 from shoal.bus.net import LEASE_MS
 
 pytestmark = pytest.mark.integration
 LEASE = LEASE_MS / 1000
+
+
+class ActWatcher(Watcher):
+    """A Watcher that also records each agent's acts (``act/*``): (tick, id)."""
+
+    def __init__(self, sim: str, endpoint: str) -> None:
+        super().__init__(sim, endpoint)
+        import msgpack
+
+        self.acts: list[tuple[int, int]] = []
+
+        def on_act(sample) -> None:
+            msg = msgpack.unpackb(sample.payload.to_bytes())
+            with self.lock:
+                self.acts.append((msg["tick"], msg["id"]))
+
+        self._subs.append(self.session.declare_subscriber(f"{self.prefix}/act/*", on_act))
+
+    def acted(self, agent: int) -> list[int]:
+        with self.lock:
+            return sorted({tick for tick, ident in self.acts if ident == agent})
+
+
+def hung_host(language: str, endpoint: str, sim: str, log, env) -> subprocess.Popen:
+    """The host of agents 2 and 3 in ``language``."""
+    if language == "python":
+        return start(sdk_agents(endpoint, sim, "supporter", 2, 2), log, env)
+    argv = [str(rust_binary()), "supporter", "--id", "2", "--count", "2", "--sim", sim,
+            "--connect", endpoint]
+    out = open(log, "wb")  # noqa: SIM115 - closed with the process by the OS
+    return subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT,
+                            env=dict(os.environ, RUST_LOG="error"))
 
 
 def events_of(watcher: Watcher, kind: str, ids: set[int]) -> list[dict]:
@@ -43,8 +77,9 @@ def consecutive_after(ticks: list[int], after: int) -> list[int]:
     return later
 
 
-def test_a_sigstopped_agent_host_is_marked_dead_and_rejoins_on_sigcont(tmp_path):
-    sim = "hang"
+@pytest.mark.parametrize("language", ["python", "rust"])
+def test_a_sigstopped_agent_host_is_marked_dead_and_rejoins_on_sigcont(tmp_path, language):
+    sim = f"hang-{language}"
     scenario = small_scenario(tmp_path / "hang.toml", sim, duration=3600.0)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     env = {"PYTHONPATH": str(HERE), "SHOAL_TEST_SENSE_LOG": str(tmp_path)}
@@ -55,14 +90,13 @@ def test_a_sigstopped_agent_host_is_marked_dead_and_rejoins_on_sigcont(tmp_path)
     watcher = None
     try:
         time.sleep(0.3)
-        watcher = Watcher(sim, endpoint)
+        watcher = ActWatcher(sim, endpoint)
         wait_world(watcher, world, timeout=180)
         hosts["near"] = start(sdk_agents(endpoint, sim, "explorer", 0, 1), tmp_path / "a0.log",
                               env)
         hosts["near1"] = start(sdk_agents(endpoint, sim, "supporter", 1, 1),
                                tmp_path / "a1.log", env)
-        hung = hosts["hung"] = start(sdk_agents(endpoint, sim, "supporter", 2, 2),
-                                     tmp_path / "hung.log", env)
+        hung = hosts["hung"] = hung_host(language, endpoint, sim, tmp_path / "hung.log", env)
         assert watcher.ctl({"cmd": "start"}, timeout=10)["ok"]
         assert watcher.wait_for(lambda w: len(events_of(w, "join", {0, 1, 2, 3})) >= 4, 180), \
             (tmp_path / "world.log").read_text()
@@ -95,15 +129,15 @@ def test_a_sigstopped_agent_host_is_marked_dead_and_rejoins_on_sigcont(tmp_path)
             stop(proc)
         if watcher is not None:
             watcher.close()
-    print(f"SIGSTOP -> marked dead: {to_death:.2f} s; SIGCONT -> joined again: {to_join:.2f} s")
+    print(f"{language}: SIGSTOP -> marked dead: {to_death:.2f} s; SIGCONT -> joined again: "
+          f"{to_join:.2f} s")
     deaths = events_of(watcher, "death", {2, 3})
     assert all(e["reason"] == "token" for e in deaths)
     assert to_death <= 10 * LEASE  # the lease (0.75-1 s) plus a loaded machine's delays
     assert list(final["alive"]) == [1, 1, 1, 1]
     assert "the world is back" in (tmp_path / "hung.log").read_text()
-    for agent in (2, 3):
-        ticks = json.loads((tmp_path / f"agent-{agent}.json").read_text())
-        assert len(consecutive_after(ticks, rejoined)) >= 150  # it acts on every tick again
+    for agent in (2, 3):  # they act on every tick again
+        assert len(consecutive_after(watcher.acted(agent), rejoined)) >= 150
     for agent in (0, 1):  # the others never missed a tick
         ticks = json.loads((tmp_path / f"agent-{agent}.json").read_text())
         assert ticks == list(range(ticks[0], ticks[0] + len(ticks)))

@@ -18,7 +18,9 @@
 //!    the payload over); a burst of senses is handled in one go and its acts put together
 //!    after it (a put into an idle Zenoh pipeline wakes its sending thread each time);
 //! 4. stop on SIGINT/SIGTERM, when the world's liveliness token `world/alive` is gone
-//!    ([`WorldWatch`]: the world stopped, was killed or hung past its lease), or when the
+//!    ([`WorldWatch`]: the world stopped or was killed; a world that hangs or is cut off is
+//!    waited for, its next tick taken as it is when it returns, and a slot it does not bring
+//!    back joined again by id: [`Host::follow_outage`], SPEC §5.1), or when the
 //!    launcher that started the process is gone; a host that never saw the token asks
 //!    `world/ctl` after [`IDLE_CHECK`] without senses. A `stop` event on `world/events` does
 //!    not stop it (anyone can put one): it only skips the grace period once the token is gone.
@@ -68,7 +70,22 @@ pub const SENSE_AHEAD: i64 = 1;
 pub const CLOCK_STEP: i64 = 8;
 /// Received frames an agent holds for its next sense; more are dropped (counted).
 pub const INBOX_LIMIT: usize = 4096;
+/// Seconds without a sense after the world's return before a slot is joined again by id (the
+/// world revives a slot it kept within a cycle of seeing the token again).
+pub const REJOIN_AFTER: Duration = Duration::from_secs(2);
+const REJOIN_TIMEOUT: Duration = Duration::from_secs(5);
 const POLL: Duration = Duration::from_millis(250);
+
+/// A host's view of the world's outages (the Rust twin of `agents/python/rejoin.py`).
+#[derive(Default)]
+struct Outage {
+    /// The watch's count of the world's returns, as last acted on.
+    returns: u64,
+    back_at: Option<Instant>,
+    /// Each slot's last tick when the world came back (unchanged since: unserved).
+    ticks_at_back: Vec<i64>,
+    noted_loss: bool,
+}
 const REPORTED: u64 = 3;
 
 static SIGNALLED: AtomicBool = AtomicBool::new(false);
@@ -155,6 +172,8 @@ pub struct Host {
     /// The world's tick, from `world/clock` (started at the join replies' tick).
     clock: Option<TickFollower>,
     watch: Option<WorldWatch>,
+    /// The world's outages as this host follows them (SPEC §5.1).
+    outage: Outage,
     /// Bad inbound messages dropped, per stream.
     pub dropped: Vec<(&'static str, u64)>,
     pub senses: u64,
@@ -183,6 +202,7 @@ impl Host {
             failure: None,
             clock: None,
             watch: None,
+            outage: Outage::default(),
             dropped: Vec::new(),
             senses: 0,
         })
@@ -204,7 +224,8 @@ impl Host {
             return Err("no agents to host".into());
         }
         self.asked = specs.iter().filter_map(|s| s.id).collect();
-        let replies = self.join_replies(&specs)?;
+        let asks: Vec<(String, Option<i64>)> = specs.iter().map(|s| (s.kind.clone(), s.id)).collect();
+        let replies = self.join_replies(&asks)?;
         if replies.is_empty() {
             return Ok(Vec::new());
         }
@@ -249,7 +270,8 @@ impl Host {
         Ok(infos)
     }
 
-    fn join_replies(&mut self, specs: &[AgentSpec]) -> Result<Vec<JoinReply>, String> {
+    /// The join reply of each `(kind, id)` asked for, in order (empty: asked to stop).
+    fn join_replies(&mut self, specs: &[(String, Option<i64>)]) -> Result<Vec<JoinReply>, String> {
         let key = format!("{}/world/join", self.prefix);
         let deadline = Instant::now() + self.options.join_timeout;
         let mut replies: Vec<Option<JoinReply>> = vec![None; specs.len()];
@@ -257,8 +279,8 @@ impl Host {
         loop {
             let mut handlers = Vec::new();
             let wait = deadline.saturating_duration_since(Instant::now()).max(JOIN_QUERY_TIMEOUT);
-            for (i, spec) in specs.iter().enumerate().filter(|(i, _)| replies[*i].is_none()) {
-                let request = JoinRequest { v: 1, kind: spec.kind.clone(), id: spec.id, lang: Some("rust".into()) };
+            for (i, (kind, id)) in specs.iter().enumerate().filter(|(i, _)| replies[*i].is_none()) {
+                let request = JoinRequest { v: 1, kind: kind.clone(), id: *id, lang: Some("rust".into()) };
                 let handler = self
                     .session
                     .get(&key)
@@ -274,7 +296,7 @@ impl Host {
                     let Ok(sample) = reply.result() else { continue };
                     let data = sample.payload().to_bytes();
                     let checked = decode::<JoinReply>(&data).map_err(|e| e.to_string()).and_then(|r| {
-                        join_reply_problem(&r, specs[i].id, &specs[i].kind, &self.options.sim).map_or(Ok(r), Err)
+                        join_reply_problem(&r, specs[i].1, &specs[i].0, &self.options.sim).map_or(Ok(r), Err)
                     });
                     let reply = match checked {
                         Ok(reply) => reply,
@@ -287,11 +309,11 @@ impl Host {
                         }
                     };
                     if !reply.ok {
-                        let spec = &specs[i];
-                        let who = spec.id.map_or("an agent".to_string(), |id| format!("agent {id}"));
+                        let (kind, id) = &specs[i];
+                        let who = id.map_or("an agent".to_string(), |id| format!("agent {id}"));
                         return Err(format!(
                             "{who} of kind {:?}: the world refused the join: {}",
-                            spec.kind,
+                            kind,
                             reply.error.unwrap_or_else(|| "no reason given".into())
                         ));
                     }
@@ -346,10 +368,15 @@ impl Host {
             }
             self.declare_agent_keys()?;
         }
-        self.subscribe(&format!("{p}/world/clock"), sender.clone(), |_, data| Some(Inbound::Clock(data)))?;
+        let watch = WorldWatch::new(&self.session, &p)?;
+        let hearing = watch.hearing();
+        self.watch = Some(watch);
+        self.subscribe(&format!("{p}/world/clock"), sender.clone(), move |_, data| {
+            hearing.heard(); // on arrival: how long the world was silent before an outage
+            Some(Inbound::Clock(data))
+        })?;
         self.subscribe(&format!("{p}/world/events"), sender, |_, data| Some(Inbound::Events(data)))?;
         self.inbound = Some(receiver);
-        self.watch = Some(WorldWatch::new(&self.session, &p)?);
         let liveliness = self.session.liveliness();
         for slot in &self.slots {
             let token = liveliness
@@ -434,6 +461,7 @@ impl Host {
                 self.note("the world is gone; stopping");
                 break;
             }
+            self.follow_outage();
         }
         if !self.dropped.is_empty() {
             let total: u64 = self.dropped.iter().map(|(_, n)| n).sum();
@@ -459,12 +487,75 @@ impl Host {
         false
     }
 
+    /// The world's token came back after an outage (its returns counted on Zenoh's thread
+    /// before the next clock or sense was handed on): take its next tick as it is.
+    fn world_back(&mut self) {
+        let returns = self.watch.as_ref().map_or(0, |w| w.returns());
+        if returns == self.outage.returns {
+            return;
+        }
+        self.outage.returns = returns;
+        if let Some(clock) = self.clock.as_mut() {
+            clock.forget();
+        }
+        self.outage.back_at = Some(Instant::now());
+        self.outage.ticks_at_back = self.slots.iter().map(|s| s.last_tick).collect();
+        self.outage.noted_loss = false;
+        self.note("the world is back; following its clock from the next tick");
+    }
+
+    /// While the world is lost, say so once; after its return, join again by id each slot it
+    /// did not bring back within [`REJOIN_AFTER`] (SPEC §5.1).
+    fn follow_outage(&mut self) {
+        let lost = self.watch.as_ref().is_some_and(|w| w.lost());
+        if lost && !self.outage.noted_loss {
+            self.outage.noted_loss = true;
+            let window = self.watch.as_ref().map_or(Duration::ZERO, |w| w.window());
+            self.note(&format!(
+                "the world fell silent and its token went (it hangs or the link is cut); keeping the slots and waiting up to {} s for it",
+                window.as_secs()
+            ));
+        }
+        self.world_back();
+        let Some(back) = self.outage.back_at else { return };
+        if back.elapsed() < REJOIN_AFTER {
+            return;
+        }
+        self.outage.back_at = None;
+        let unserved: Vec<usize> = (0..self.slots.len())
+            .filter(|&i| self.outage.ticks_at_back.get(i) == Some(&self.slots[i].last_tick))
+            .collect();
+        for i in unserved {
+            let (kind, id) = (self.slots[i].info.kind.clone(), self.slots[i].info.id);
+            let timeout = std::mem::replace(&mut self.options.join_timeout, REJOIN_TIMEOUT);
+            let joined = self.join_replies(&[(kind, Some(id))]);
+            self.options.join_timeout = timeout;
+            match joined {
+                Ok(replies) if !replies.is_empty() => {
+                    self.slots[i].last_tick = -1; // a join: the next sense is the first one
+                    if let Some(clock) = self.clock.as_mut() {
+                        clock.forget();
+                    }
+                    let tick = replies[0].tick.unwrap_or(0);
+                    self.note(&format!(
+                        "agent {id}: no sense since the world came back; joined slot {id} again by id (world tick {tick})"
+                    ));
+                }
+                Ok(_) => {}
+                Err(e) => self.note(&format!(
+                    "agent {id}: no sense since the world came back, and joining the slot again failed: {e}"
+                )),
+            }
+        }
+    }
+
     fn note(&self, text: &str) {
         eprintln!("agents {}: {text}", self.id_text());
     }
 
     /// Handle one burst of inbound messages, then put the acts it made.
     fn handle(&mut self, batch: &mut Vec<Inbound>) -> Result<(), String> {
+        self.world_back();
         let realtime = self.slots.first().is_some_and(|s| s.info.mode == "realtime");
         let mut latest: HashMap<usize, usize> = HashMap::new();
         if realtime {

@@ -36,6 +36,14 @@ impl TickFollower {
         }
     }
 
+    /// Take the next tick as it is: the stream's source came back after an outage (the
+    /// world's liveliness token went and returned). The bounded step guards every later tick.
+    pub fn forget(&mut self) {
+        self.tick = None;
+        self.chain = None;
+        self.chain_len = 0;
+    }
+
     /// Why `tick` is not taken (None: it is taken and is now [`TickFollower::tick`]).
     pub fn check(&mut self, tick: i64) -> Option<String> {
         let ahead = |from: i64| from < tick && tick <= from.saturating_add(self.step);
