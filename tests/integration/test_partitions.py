@@ -4,9 +4,9 @@ A hand-started lockstep world and SDK agent hosts on loopback; the host of agent
 (Python or Rust) is SIGSTOPped for a few seconds, then SIGCONTed. The world must see their
 tokens' lease expire and mark them dead (``death``, reason ``token``) while the run goes on
 with agents 0 and 1; on SIGCONT the host finds its link closed, reconnects, the world sees the
-tokens again and brings the slots back (``join``), and the agents act on every tick from then on (protocol/SPEC.md
-§5.1). The figures printed (seconds from SIGSTOP to the death, from SIGCONT to the join) are
-what docs/deploy.md reports; the assertions only bound them by leases.
+tokens again and brings the slots back (``join``), and the agents act on every tick from then
+on (protocol/SPEC.md §5.1). The figures printed (seconds from SIGSTOP to the death, from
+SIGCONT to the join) are what docs/deploy.md reports; the assertions only bound them by leases.
 """
 
 from __future__ import annotations
