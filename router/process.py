@@ -182,7 +182,8 @@ class RouterProcess:
         """Feed one inbound payload to the core and publish what it returns."""
         if kind == "return":
             self.ticks.forget()
-            log.info("router %s: the world is back; resynchronising on its next state", self.sim)
+            log.warning("router %s: the world is back; resynchronising on its next state",
+                        self.sim)
             return
         with self.lock:
             if kind == "tx":
@@ -261,9 +262,9 @@ class RouterProcess:
             if self.watch is not None and self.watch.lost() != noted:
                 noted = not noted
                 if noted:
-                    log.info("router %s: the world fell silent and its token went (it hangs or "
-                             "the link is cut); waiting up to %g s for it", self.sim,
-                             self.watch.window)
+                    log.warning("router %s: the world fell silent and its token went (it hangs "
+                                "or the link is cut); waiting up to %g s for it", self.sim,
+                                self.watch.window)
             try:
                 item = self.inbox.get(timeout=0.1)
             except queue.Empty:

@@ -51,8 +51,10 @@ def main() -> None:
     parser.add_argument("sim")
     parser.add_argument("out")
     parser.add_argument("--connect", required=True)
+    parser.add_argument("--listen", action="append", default=[])
     args = parser.parse_args()
-    options = net.NetworkOptions(connect=(args.connect,), sim=args.sim)
+    options = net.NetworkOptions(connect=(args.connect,), listen=tuple(args.listen),
+                                 sim=args.sim)
     session = net.open_session(net.session_config(options))
     out = open(args.out, "a")  # noqa: SIM115 - written until the process is killed
     lock = threading.Lock()

@@ -2,7 +2,8 @@
 
 Run by ``shoal agent KIND --behaviour inbox_probe:InboxProbe`` with this folder on PYTHONPATH
 and ``SHOAL_TEST_SENSE_LOG`` naming a folder: at exit every hosted agent writes the ``src`` and
-``data`` of each message it got to ``<folder>/rx-<id>.json``.
+``data`` of each message it got to ``<folder>/rx-<id>.json``. ``inbox_probe:Pinger`` also
+broadcasts the tick it acts on every 20 ticks (traffic for the router to decide).
 """
 
 from __future__ import annotations

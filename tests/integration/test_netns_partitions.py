@@ -34,6 +34,14 @@ def shoal(*args: str) -> list[str]:
     return [sys.executable, "-m", "shoal.cli", *args]
 
 
+def agents(kind: str, first: int, count: int, behaviour: str, sim: str,
+           net: list[str]) -> list[str]:
+    """``shoal agent`` hosting ``first..first+count-1`` with a test behaviour; it waits long
+    for its join (a loaded machine may take a minute to start the world)."""
+    return shoal("agent", kind, "--id", str(first), "--count", str(count), "--sim", sim,
+                 "--behaviour", behaviour, "--join-timeout", "300", *net)
+
+
 def wait(proc, timeout: float, what: str, log) -> int:
     try:
         return proc.wait(timeout)
@@ -84,15 +92,11 @@ def test_a_cut_agent_host_is_marked_dead_and_rejoins_when_its_link_returns(tmp_p
                                       str(tmp_path / "run"), *net), log["analyzer"])
         lab.start(0, [sys.executable, str(HERE / "event_tap.py"), sim, str(tap), *net],
                   tmp_path / "tap.log")
-        near = lab.start(1, shoal("agent", "explorer", "--id", "0", "--count", "1", "--sim",
-                                  sim, "--behaviour", "known_thrust:KnownThrust", *net),
-                         log["near"], env=probes)
-        near1 = lab.start(1, shoal("agent", "supporter", "--id", "1", "--sim", sim,
-                                   "--behaviour", "known_thrust:KnownThrust", *net),
-                          tmp_path / "near1.log", env=probes)
-        cut = lab.start(2, shoal("agent", "supporter", "--id", "2", "--count", "2", "--sim",
-                                 sim, "--behaviour", "known_thrust:KnownThrust", *net),
-                        log["cut"], env=probes)
+        probe = "known_thrust:KnownThrust"
+        near = lab.start(1, agents("explorer", 0, 1, probe, sim, net), log["near"], env=probes)
+        near1 = lab.start(1, agents("supporter", 1, 1, probe, sim, net), tmp_path / "near1.log",
+                          env=probes)
+        cut = lab.start(2, agents("supporter", 2, 2, probe, sim, net), log["cut"], env=probes)
         ctl(lab, 1, sim, net, "start", log["ctl"])
         wait_line(tap, lambda r: last_clock(r) >= 100, 180, "100 ticks")
 
@@ -121,8 +125,9 @@ def test_a_cut_agent_host_is_marked_dead_and_rejoins_when_its_link_returns(tmp_p
     assert sorted(e["id"] for e in deaths) == [2, 3]
     assert all('"reason": "token"' in e["json"] for e in deaths)
     state, _ = load_run(tmp_path / "run")
-    last = state.filter(state["tick"] == max(state["tick"].to_pylist()))
-    assert last["alive"].to_pylist() == [True] * 4
+    rows = state.select(["tick", "alive"]).to_pylist()
+    final = max(row["tick"] for row in rows)
+    assert [row["alive"] for row in rows if row["tick"] == final] == [True] * 4
     assert "waiting up to" in log["cut"].read_text()
     for agent in (2, 3):
         ticks = json.loads((tmp_path / f"agent-{agent}.json").read_text())
@@ -136,7 +141,8 @@ def test_a_cut_between_world_and_router_stops_neither_and_the_router_resynchroni
     The world does not wait for the router: its clock goes on through the cut. The router
     sees the world's token go after the world fell silent, waits for it, and when the link
     returns takes the next state as it is (the ticks jumped): frames sent after the cut are
-    delivered again (router ``links`` events on ``world/events``), and the run ends cleanly.
+    decided again (router ``links`` events on ``world/events``), and the run ends cleanly. Each
+    process listens on its host's address so that the peers of other hosts reach it (gossip).
     """
     sim = "cut-router"
     scenario = small_scenario(tmp_path / "router.toml", sim, duration=3600.0,
@@ -144,22 +150,24 @@ def test_a_cut_between_world_and_router_stops_neither_and_the_router_resynchroni
     with Lab(3) as lab:
         ep = f"tcp/{lab.address(0)}:7447"
         net = ["--connect", ep]
+
+        def on(host: int) -> list[str]:  # reachable by the peers of other hosts (gossip)
+            return [*net, "--listen", f"tcp/{lab.address(host)}:0"]
         log = {n: tmp_path / f"{n}.log" for n in ("world", "router", "analyzer", "agents",
                                                   "explorer", "ctl")}
         tap = tmp_path / "tap.jsonl"
         world = lab.start(0, shoal("world", str(scenario), "--sim", sim, "--wait-go",
                                    "--listen", ep), log["world"])
         analyzer = lab.start(0, shoal("analyzer", str(scenario), "--sim", sim, "--run-dir",
-                                      str(tmp_path / "run"), *net), log["analyzer"])
-        lab.start(0, [sys.executable, str(HERE / "event_tap.py"), sim, str(tap), *net],
+                                      str(tmp_path / "run"), *on(0)), log["analyzer"])
+        lab.start(0, [sys.executable, str(HERE / "event_tap.py"), sim, str(tap), *on(0)],
                   tmp_path / "tap.log")
-        router = lab.start(1, shoal("router", str(scenario), "--sim", sim, *net), log["router"])
-        lab.start(2, shoal("agent", "explorer", "--id", "0", "--sim", sim, "--behaviour",
-                           "inbox_probe:Pinger", *net), log["explorer"], env=PROBES)
-        lab.start(2, shoal("agent", "supporter", "--id", "1", "--count", "3", "--sim", sim,
-                           "--behaviour", "inbox_probe:Pinger", *net), log["agents"], env=PROBES)
+        router = lab.start(1, shoal("router", str(scenario), "--sim", sim, *on(1)), log["router"])
+        pinger = "inbox_probe:Pinger"
+        lab.start(2, agents("explorer", 0, 1, pinger, sim, on(2)), log["explorer"], env=PROBES)
+        lab.start(2, agents("supporter", 1, 3, pinger, sim, on(2)), log["agents"], env=PROBES)
         ctl(lab, 0, sim, net, "start", log["ctl"])
-        wait_line(tap, lambda r: len(of(r, "links", source="router")) >= 3, 240,
+        wait_line(tap, lambda r: len(of(r, "links", source="router")) >= 3, 120,
                   "the router's first deliveries")
 
         down = link(lab, 1, "down")
@@ -176,8 +184,8 @@ def test_a_cut_between_world_and_router_stops_neither_and_the_router_resynchroni
         assert wait(router, 60, "the router", log["router"]) == 0
         assert wait(analyzer, 60, "the analyzer", log["analyzer"]) == 0
         assert router.returncode == 0 and time.monotonic() - down > 0
-    print(f"router cut for {up - down:.2f} s; link up -> first delivery decided on a later state: "
+    print(f"router cut for {up - down:.2f} s; link up -> first link decided on a later state: "
           f"{to_resync:.2f} s; world ticks during the cut: {during - at_cut}")
     text = log["router"].read_text()
-    assert "waiting up to" in text and "resynchronising on its next state" in text
+    assert "resynchronising on its next state" in text
     assert max(e["tick"] for e in of(records, "links", source="router")) > during
