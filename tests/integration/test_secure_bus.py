@@ -129,15 +129,19 @@ def launch(tmp_path: Path, sim: str, *flags: str) -> LauncherProcess:
     return LauncherProcess([str(scenario(tmp_path, sim)), "--quiet", *flags], tmp_path)
 
 
-def finish(run: LauncherProcess, operator_config: Path | None, sim: str) -> None:
-    """Stop the run (as the operator when secured) and check it ended cleanly."""
-    if run.proc.poll() is None:
-        endpoint = run.run_state(sim)["endpoint"]
-        operator = Peer(sim, endpoint, operator_config)
-        try:
-            assert (operator.ctl("stop") or {}).get("ok"), "the operator could not stop it"
-        finally:
-            operator.close()
+def ctl(run: LauncherProcess, sim: str, *args: str) -> subprocess.CompletedProcess:
+    """``shoal ctl`` as a user types it (it finds the run's endpoint in the run-state)."""
+    return subprocess.run([*SHOAL, "ctl", *args, "--sim", sim, "--timeout", "2"],
+                          capture_output=True, text=True, env=env_for(run.run_dir), timeout=60)
+
+
+def finish(run: LauncherProcess, operator_config: Path, sim: str) -> None:
+    """``shoal ctl stop`` without credentials is not answered; with the operator's it stops."""
+    refused = ctl(run, sim, "stop")
+    assert refused.returncode != 0 and "operator.json5" in refused.stderr, refused.stderr
+    assert run.proc.poll() is None
+    stopped = ctl(run, sim, "stop", "--config", str(operator_config))
+    assert stopped.returncode == 0, stopped.stderr
     assert run.wait(60) == 0, run.stderr
 
 
@@ -184,25 +188,30 @@ def test_the_same_run_without_secure_lets_anyone_do_all_of_it(tmp_path):
             run.proc.wait()
 
 
-def test_rust_agents_join_a_secured_run_with_the_same_config_files(tmp_path):
+@pytest.mark.parametrize("auth", ["usrpwd", "mtls"])
+def test_rust_agents_join_a_secured_run_with_the_same_config_files(tmp_path, auth):
     """A Rust Explorer and two Rust Supporters beside two Python ones, every one with its own
     identity: the run completes with all five alive (an agent whose credentials the world
     refused would never join, and the start-up would fail naming it)."""
     from rust_support import rust_binary
 
     rust_binary()
-    sim = "secrust"
+    if auth == "mtls":
+        pytest.importorskip("cryptography", reason="a venv made before shoal depended on it: "
+                            "make venv (or pip install cryptography)")
+    sim = f"secrust{auth}"
     path = small_scenario(tmp_path / f"{sim}.toml", sim, supporters=2, supporter="RUST",
                           extra=CHANNEL + PYTHON_SUPPORTERS)
     text = path.read_text()
     for python in ('"shoal.agents.explorer:Explorer"', '"RUST"'):
         text = text.replace(f"behaviour = {python}", 'language = "rust"', 1)
     path.write_text(text)
-    run = LauncherProcess([str(path), "--secure", "--credentials", str(tmp_path / "creds"),
+    mtls = ["--mtls"] if auth == "mtls" else []
+    run = LauncherProcess([str(path), "--secure", *mtls, "--credentials", str(tmp_path / "c"),
                            "--ticks", "100", "--quiet"], tmp_path)
     assert run.wait(300) == 0, run.stderr
     out = "\n".join(run.lines)
-    assert "secured (usrpwd" in out and "alive 5/5" in out, out
+    assert f"secured ({auth}" in out and "alive 5/5" in out, out
     assert "stopped at tick 100" in out, out
 
 

@@ -99,8 +99,9 @@ def main(cmd: str, args: list[str], *, sim: str, config: zenoh.Config,
     finally:
         session.close()
     if reply is None:
-        print(f"shoal ctl: no world answered on {keys.ctl(sim)} within {timeout:g} s",
-              file=sys.stderr)
+        print(f"shoal ctl: no world answered on {keys.ctl(sim)} within {timeout:g} s (a "
+              "secured run answers only the operator: --config credentials/"
+              f"{sim}/config/operator.json5, docs/security.md)", file=sys.stderr)
         return EXIT_NO_WORLD
     if reply.get("status"):
         print(format_status(reply["status"]))
