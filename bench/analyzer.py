@@ -12,14 +12,19 @@ the previous tick's reply came back (lockstep-like ping-pong, so nothing queues 
 3. **analyzer + rerun**: the same with ``--save`` to an .rrd as well.
 
 It prints ticks/s for each and the ratio to the baseline, plus the in-process cost of the
-analyzer's per-tick work (decode + metrics + run-log append) on the same messages.
+analyzer's per-tick work (decode + metrics + run-log append) on the same messages, wall and CPU
+time, after a warm-up (the metric kernels compile or load on the first ticks). The rerun rows
+run at ``--rerun-agents`` (default 1000, the recorder's target size; with ``--n 10000`` the run
+log is measured at 10,000 and the recorder at 1000, each against its own baseline); targets:
+≥ 100 ticks/s for both.
 
-    .venv/bin/python bench/analyzer.py [--agents 1000] [--ticks 500]
+    .venv/bin/python bench/analyzer.py [--n 1000] [--ticks 500] [--rerun-agents 1000]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import subprocess
 import sys
@@ -41,6 +46,7 @@ from shoal.protocol import keys
 from shoal.scenarios import default_path, load
 
 SIM = "bench_analyzer"
+WARM_TICKS = 20
 
 
 def scenario_file(folder: Path, agents: int) -> Path:
@@ -154,56 +160,83 @@ def run_peer(world_endpoint: str, argv: list[str], tmp: Path, msgs: list[bytes],
         world.close()
 
 
-def in_process(scenario: Path, msgs: list[bytes], tmp: Path) -> float:
-    """Seconds per tick of decode + metrics + run-log append, no network."""
+def in_process(scenario: Path, msgs: list[bytes], tmp: Path) -> tuple[float, float]:
+    """Wall and CPU seconds per tick of decode + metrics + run-log append, no network.
+
+    The first ticks (compiling or loading the metric kernels) are not timed.
+    """
     core = AnalyzerCore(Setup.from_scenario(load(scenario)))
     log = RunLog(tmp / "inproc", flush_every=0.5)
-    t0 = time.perf_counter()
-    for data in msgs:
+    warm = min(WARM_TICKS, len(msgs) // 2)
+    for data in msgs[:warm]:
         result = core.state(data, time.monotonic())
         log.append(result.frame, result.values)
-    dt = (time.perf_counter() - t0) / len(msgs)
+    t0, c0 = time.perf_counter(), time.process_time()
+    for data in msgs[warm:]:
+        result = core.state(data, time.monotonic())
+        log.append(result.frame, result.values)
+    count = len(msgs) - warm
+    wall, cpu = (time.perf_counter() - t0) / count, (time.process_time() - c0) / count
     log.close()
-    return dt
+    return wall, cpu
 
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--agents", type=int, default=1000)
+    p.add_argument("--n", "--agents", dest="agents", type=int, default=1000,
+                   help="agents in world/state for the run-log rows (default 1000)")
+    p.add_argument("--rerun-agents", type=int, default=None,
+                   help="agents for the rerun rows (default: 1000, or --n if smaller)")
     p.add_argument("--ticks", type=int, default=500)
     p.add_argument("--echo", metavar="ENDPOINT", help=argparse.SUPPRESS)
     args = p.parse_args()
     if args.echo:
         return echo(args.echo)
-    msgs = messages(args.agents, args.ticks + 1)
-    print(f"world/state for {args.agents} agents: {len(msgs[0]) / 1024:.0f} KiB per message, "
-          f"{args.ticks} ticks per measurement")
+    rerun_n = args.rerun_agents or min(args.agents, 1000)
+    print(f"load average {os.getloadavg()[0]:.1f} (2 cores; figures under load are no speed "
+          "claim)")
     with tempfile.TemporaryDirectory() as folder:
         tmp = Path(folder)
-        scenario = scenario_file(tmp, args.agents)
-        per_tick = in_process(scenario, msgs, tmp)
-        print(f"in-process analyzer tick (decode + metrics + run log): {per_tick * 1e3:.2f} ms "
-              f"= {1 / per_tick:.0f} ticks/s")
-        results = {}
-        shoal = [sys.executable, "-m", "shoal.cli", "analyze", str(scenario), "--sim", SIM]
-        runs = {
-            "baseline (raw Zenoh echo)": ([sys.executable, __file__, "--echo"], "ready"),
-            "analyzer (run log)": ([*shoal, "--run-dir", str(tmp / "run")], "ready"),
-            "analyzer (run log + rerun .rrd)": (
-                [*shoal, "--run-dir", str(tmp / "run2"), "--save", str(tmp / "b.rrd")],
-                "ready"),
-        }
-        for name, (argv, ready) in runs.items():
-            endpoint = f"tcp/127.0.0.1:{net.free_port()}"
-            full = [*argv, endpoint] if argv[-1] == "--echo" else [*argv, "--connect", endpoint]
-            results[name] = run_peer(endpoint, full, tmp, msgs, ready)
-        base = results["baseline (raw Zenoh echo)"]
-        for name, rate in results.items():
-            print(f"{name:34s} {rate:8.0f} ticks/s   ratio to baseline {rate / base:5.2f}")
-        worst = min(v for k, v in results.items() if k.startswith("analyzer"))
-        verdict = "meets" if worst >= 100 else "MISSES"
-        print(f"slowest analyzer: {worst:.0f} ticks/s ({verdict} the 100 ticks/s target)")
+        rows = [("analyzer (run log)", args.agents, "run")]
+        rows.append(("analyzer (run log + rerun .rrd)", rerun_n, "rrd"))
+        results: dict[str, tuple[int, float, float]] = {}
+        for n in sorted({args.agents, rerun_n}):
+            msgs = messages(n, args.ticks + 1)
+            (tmp / f"n{n}").mkdir()
+            scenario = scenario_file(tmp / f"n{n}", n)
+            wall, cpu = in_process(scenario, msgs, tmp / f"n{n}")
+            print(f"{n} agents, world/state {len(msgs[0]) / 1024:.0f} KiB, {args.ticks} ticks per "
+                  f"measurement; in-process analyzer tick (decode + metrics + run log): "
+                  f"{wall * 1e3:.2f} ms wall, {cpu * 1e3:.2f} ms CPU = {1 / cpu:.0f} ticks/s "
+                  "of CPU")
+            base = measure(tmp / f"n{n}", [sys.executable, __file__, "--echo"], msgs)
+            results[f"baseline (raw Zenoh echo), {n} agents"] = (n, base, base)
+            shoal = [sys.executable, "-m", "shoal.cli", "analyze", str(scenario), "--sim", SIM]
+            for name, rows_n, sink in rows:
+                if rows_n != n:
+                    continue
+                extra = ["--run-dir", str(tmp / f"n{n}" / sink)]
+                if sink == "rrd":
+                    extra += ["--save", str(tmp / f"n{n}" / "b.rrd")]
+                results[f"{name}, {n} agents"] = (n, measure(tmp / f"n{n}", [*shoal, *extra],
+                                                             msgs), base)
+        for name, (_, rate, base) in results.items():
+            print(f"{name:48s} {rate:8.0f} ticks/s   ratio to baseline {rate / base:5.2f}")
+        for name, (_, rate, _) in results.items():
+            if name.startswith("analyzer"):
+                verdict = "meets" if rate >= 100 else "MISSES"
+                print(f"{name}: {rate:.0f} ticks/s ({verdict} the 100 ticks/s target"
+                      f"{' under this load' if verdict == 'meets' else ''})")
+    print(f"load average at the end {os.getloadavg()[0]:.1f}")
     return 0
+
+
+def measure(folder: Path, argv: list[str], msgs: list[bytes]) -> float:
+    """Ticks/s of the lockstep ping-pong with the peer ``argv`` (echo or ``shoal analyze``)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    endpoint = f"tcp/127.0.0.1:{net.free_port()}"
+    full = [*argv, endpoint] if argv[-1] == "--echo" else [*argv, "--connect", endpoint]
+    return run_peer(endpoint, full, folder, msgs, "ready")
 
 
 if __name__ == "__main__":
