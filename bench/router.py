@@ -121,7 +121,8 @@ def main() -> None:
     print(f"\nwhole router core, every agent broadcasting 1 frame/s (16 bytes), dt = 10 ms, "
           f"{args.seconds:g} simulated s; load average {os.getloadavg()[0]:.1f}")
     print(f"{'agents':>7} {'path':>9} {'sim s/wall s':>12} {'links':>9} {'rx':>6} "
-          f"{'links/s':>9} {'ratio':>6}  ms per tick: " + " ".join(f"{s[:6]:>6}" for s in STAGES))
+          f"{'links/s':>9} {'ratio':>6} {'cpu ms':>7}  wall ms per tick: "
+          + " ".join(f"{s[:6]:>6}" for s in STAGES))
     warm = broadcast_trace(10, terrain, rng, 0.5)  # compile (or load) the kernels untimed
     pipeline(warm, terrain, pairwise=False)
     pipeline(warm, terrain, pairwise=True)
@@ -134,10 +135,12 @@ def main() -> None:
                 continue
             ratio = f"{row['rate'] / slow['rate']:>6.2f}" if slow else f"{'-':>6}"
             print(f"{n:>7} {row['path']:>9} {row['rate']:>12.2f} {row['links']:>9} "
-                  f"{row['rx']:>6} {row['links'] / row['wall']:>9.0f} {ratio}  {'':13}"
+                  f"{row['rx']:>6} {row['links'] / row['wall']:>9.0f} {ratio} "
+                  f"{row['cpu_ms']:>7.2f}  {'':18}"
                   + " ".join(f"{row['stages'][s]:>6.2f}" for s in STAGES), flush=True)
     print(f"load average at the end {os.getloadavg()[0]:.1f} (2 cores): figures under load are "
-          "no speed claim; the ratio is to the pairwise path on the same trace, same run")
+          "no speed claim; the ratio is to the pairwise path on the same trace, same run; "
+          "cpu ms is the process's CPU time per tick (less disturbed by load than wall time)")
 
 
 STAGES = ("tx", "evaluate", "interference", "decide", "deliver", "other")
@@ -208,22 +211,22 @@ def pipeline(trace, terrain, *, pairwise: bool) -> dict:
     packed_pos = protocol.pack_array(pos, "<f8")
     alive = protocol.pack_array(np.ones(n), "u1")
     rx = 0
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for t, sends in enumerate(payloads):
         out = core.on_state({"tick": t, "time": t * 0.01, "n": n, "pos": packed_pos,
                              "alive": alive})
         rx += len(out.rx)
         for src, payload in sends:
             on_tx(f"b/tx/{src}", src, payload)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     ticks = len(payloads)
     stages = {k: 1e3 * v / ticks for k, v in clock.spent.items()}
     stages["other"] = 1e3 * wall / ticks - sum(stages.values())
     if pairwise:
         stages = dict.fromkeys(STAGES, float("nan")) | {"other": 1e3 * wall / ticks}
     return {"path": "pairwise" if pairwise else "timeline", "rate": ticks * 0.01 / wall,
-            "wall": wall, "links": int(core.tally.table()[2].sum()), "rx": rx,
-            "stages": stages}
+            "wall": wall, "cpu_ms": 1e3 * cpu / ticks, "rx": rx, "stages": stages,
+            "links": int(core.tally.table()[2].sum())}
 
 
 if __name__ == "__main__":
