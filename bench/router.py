@@ -10,7 +10,15 @@ Generator per link for the draws. The ``los`` column says which
 line-of-sight kernel answered (``[channel] los_engine``: the world's ``terrain`` kernel, the
 default, or the router's own).
 
-    .venv/bin/python bench/router.py [--agents 10 100 1000] [--repeat 3]
+The whole-core rows run ``RouterCore`` on a trace of every agent broadcasting a 16-byte frame
+once per simulated second (dt = 10 ms): once with the timeline's prefix sums and once, as the
+baseline on the same trace, with the pairwise schedule of ``tests/reference/pairwise_schedule.py``
+(the router before the timeline). Each row prints simulated seconds per wall second, the CPU
+time per tick and the wall milliseconds per tick of each stage (tx decode and checks, link
+evaluation, the interference timeline, decide, rx messages and tallies, the rest).
+
+    .venv/bin/python bench/router.py [--agents 10 100 1000] [--repeat 3] [--seconds 2]
+                                     [--core-only] [--no-pairwise]
 """
 
 from __future__ import annotations
