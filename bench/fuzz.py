@@ -45,6 +45,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from hostile import Hostile, Message  # noqa: E402 - this folder's generator
+from soak import rss_mib  # noqa: E402 - the soak's memory probe
 
 from shoal import protocol  # noqa: E402
 from shoal.bus import net  # noqa: E402
@@ -58,17 +59,6 @@ ROUTER_STOP = re.compile(r"(\d+) rejected messages, (\d+) bad states, (\d+) bad 
 ANALYZER_STOP = re.compile(r"stopped after (\d+) ticks, (\d+) rejected messages(?: \(([^)]*)\))?, "
                            r"(\d+) dropped")
 READY = {"router": "channel", "analyzer": "ready", "explorer": "joined", "supporters": "joined"}
-
-
-def rss_mib(pid: int) -> float:
-    """Resident set size of ``pid`` in MiB (0 when it is gone)."""
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    except OSError:
-        pass
-    return 0.0
 
 
 def start_roles(endpoint: str, folder: Path) -> dict[str, subprocess.Popen]:
