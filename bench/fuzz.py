@@ -73,12 +73,17 @@ def start_roles(endpoint: str, folder: Path) -> dict[str, subprocess.Popen]:
 
     procs = {"world": run("world", "world", "--sim", SIM, "--listen", endpoint, "--mode",
                           "lockstep", "--ticks", str(10**9), "--join-timeout", "300")}
-    time.sleep(0.5)
+    deadline = time.monotonic() + 300.0  # a loaded machine builds the model slowly
+    while "waiting for" not in (folder / "world.log").read_text(errors="replace"):
+        if procs["world"].poll() is not None or time.monotonic() > deadline:
+            raise SystemExit(f"fuzz: the world never got ready ({folder})")
+        time.sleep(0.2)
+    agents = [*net_args, "--join-timeout", "300"]
     procs["router"] = run("router", "router", *net_args)
     procs["analyzer"] = run("analyzer", "analyze", *net_args, "--run-dir", str(folder / "run"))
-    procs["explorer"] = run("explorer", "agent", "explorer", "--id", "0", *net_args)
+    procs["explorer"] = run("explorer", "agent", "explorer", "--id", "0", *agents)
     procs["supporters"] = run("supporters", "agent", "supporter", "--id", "1", "--count",
-                              str(N - 1), *net_args)
+                              str(N - 1), *agents)
     return procs
 
 
