@@ -187,7 +187,13 @@ def _run_cli(args: argparse.Namespace) -> int:
     except AgentError as exc:
         print(f"shoal agent: {exc}", file=sys.stderr)
         return 2
-    return main(args.kind, agent_id=args.id, count=args.count, behaviour=args.behaviour,
+    code = main(args.kind, agent_id=args.id, count=args.count, behaviour=args.behaviour,
                 params=params, network=args, join_timeout=args.join_timeout,
                 eval_interval=args.eval_interval, dispatch=args.dispatch, quiet=args.quiet,
                 path=args.path)
+    from shoal.bus.worldwatch import exit_at_once
+
+    # the host and its session are closed; the behaviours' atexit handlers run, then the
+    # interpreter's finalisation, which raced Zenoh's threads after a partition, is skipped
+    exit_at_once(code, run_atexit=True)
+    return code

@@ -143,18 +143,34 @@ class WorldWatch:
         undeclare_all([self._subscriber])
 
 
-def exit_at_once(code: int) -> None:
+def exit_at_once(code: int, *, run_atexit: bool = False) -> None:
     """End a role's process now that it has closed everything (after ``main`` returned).
 
     A router's interpreter shutdown measured ~1 s after its session was closed (the teardown
     of its compiled kernels), half of the two-lease budget a role has to follow a killed world
     out. Everything the role writes is closed by then, so only the standard streams and the
     logging handlers are flushed before ``os._exit``.
+
+    ``run_atexit`` (an agent host, whose behaviours may register exit handlers): first do what
+    the interpreter's own exit does before it finalises, in its order: wait for the
+    non-daemon threads, then run the ``atexit`` handlers. What is skipped is only the
+    finalisation itself, and that is what aborted a host after a partition: with a link still
+    being retried, Zenoh's threads outlive ``session.close()`` and may still call into Python
+    (a callback, or the release of one); a finalising CPython ends such a thread with
+    ``pthread_exit``, whose forced unwind crosses Rust frames that catch it, and the C runtime
+    aborts the process ("FATAL: exception not rethrown", exit -6).
     """
+    import atexit
     import logging
     import os
     import sys
+    import threading
 
+    if run_atexit:
+        shutdown = getattr(threading, "_shutdown", None)
+        if shutdown is not None:
+            shutdown()  # what Py_FinalizeEx does first: join the non-daemon threads
+        atexit._run_exitfuncs()
     logging.shutdown()
     for stream in (sys.stdout, sys.stderr):
         try:
