@@ -146,6 +146,7 @@ class RouterProcess:
             s.declare_subscriber(keys.tx_wildcard(sim), self._on("tx")),
             s.declare_subscriber(keys.state(sim), self._on("state")),
             s.declare_subscriber(keys.clock(sim), self._on("clock")),
+            s.declare_subscriber(keys.events(sim), self._on_events),
             s.declare_queryable(keys.router_stats(sim), self._on_stats),
             self.links_pub, self.events_pub, self.world_events_pub,
         ]  # fmt: skip
@@ -168,6 +169,24 @@ class RouterProcess:
         that follows the outage and resynchronises on it.
         """
         self.inbox.put(("return", "", b""))
+
+    def _on_events(self, sample: zenoh.Sample) -> None:
+        """The world's ``stop`` event: once its token goes, the run is over (no 30 s wait).
+
+        The world's last clock and state come 0.25 s or more before its token goes (it lets
+        its queues drain), which on a loaded machine can look like the silence of a hung
+        world; the stop event says it is not. Only the bytes are looked at unless they
+        mention a stop (the router's own tagged events come back here too).
+        """
+        data = sample.payload.to_bytes()
+        if b"stop" not in data or self.watch is None:
+            return
+        try:
+            events = protocol.decode("events", data)["events"]
+        except ShoalError:
+            return
+        if any(e.get("type") == "stop" and e.get("source") != "router" for e in events):
+            self.watch.announce_stop()
 
     def _on_stats(self, query: zenoh.Query) -> None:
         try:
