@@ -25,6 +25,7 @@ import time as wallclock
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
 import zenoh
 
 from shoal import protocol
@@ -230,7 +231,7 @@ class WorldProcess:
         arrays = e.state_arrays()
         alive = arrays["alive"]
         live = self.roster.live_ids()
-        ids = [i for i in live if alive[i]]
+        ids = np.asarray(live, dtype=np.int64)[np.asarray(alive, dtype=bool)[live]].tolist()
         if self.lockstep:
             self.gate.arm(tick, live)
         mark = self.times.mark

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from shoal.bus.net import undeclare_all
+from shoal.bus.net import declare_keys, undeclare_all, undeclare_keys
 from shoal.protocol import keys
 from shoal.protocol.codec import encode_clock, encode_state
 
@@ -84,11 +84,10 @@ class Outbox:
             )
 
         self._sense = [declare(keys.sense(sim, i), block) for i in range(n_agents)]
-        # The act keys too, though the world only receives on them: Zenoh caches a sample's
-        # route on its exact key's resource, so under the act/* wildcard alone every act had its
-        # route recomputed by a walk over the N sense/<id> and alive/<id> resources (O(N) per
-        # act). A key declaration stays in this session: nothing changes on the wire.
-        self._act_keys = [session.declare_keyexpr(keys.act(sim, i)) for i in range(n_agents)]
+        # The act keys too, though the world only receives on them (under the act/* wildcard):
+        # without them every act had its route recomputed by a walk over the N sense/<id> and
+        # alive/<id> resources (O(N) per act; shoal.bus.net.declare_keys)
+        self._act_keys = declare_keys(session, (keys.act(sim, i) for i in range(n_agents)))
         self._state = declare(keys.state(sim), block)
         self._clock = declare(keys.clock(sim), block)
         self._events = declare(keys.events(sim), block)
@@ -145,11 +144,7 @@ class Outbox:
             pubs.extend(self._errors.values())
             self._errors.clear()
         undeclare_all(pubs)
-        for key in self._act_keys:
-            try:
-                self._session.undeclare(key)
-            except Exception:  # noqa: BLE001, S110 - already gone with the session
-                pass
+        undeclare_keys(self._session, self._act_keys)
         self._act_keys = []
 
 
