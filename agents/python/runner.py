@@ -55,7 +55,8 @@ from shoal.agents.inbound import (
 from shoal.agents.rejoin import Rejoin
 from shoal.agents.slot import AgentError, AgentSpec, Slot
 from shoal.bus.iothreads import batch_zenoh_threads
-from shoal.bus.net import declare_keys, undeclare_all, undeclare_keys
+from shoal.bus.net import undeclare_all
+from shoal.bus.routes import declare_keys
 from shoal.bus.worldwatch import WorldWatch
 from shoal.errors import ShoalError
 from shoal.heap import freeze_startup_heap
@@ -119,7 +120,6 @@ class AgentHost:
         self.senses = 0
         self._last_sense = wallclock.monotonic()
         self._host_entities: list[Any] = []
-        self._keys: list[zenoh.KeyExpr] = []  # channel: the hosted agents' keys, declared
         self._tokens: list[zenoh.LivelinessToken] = []
         self.clock: TickFollower | None = None  # the world's tick, from world/clock
         self.watch: WorldWatch | None = None
@@ -191,11 +191,9 @@ class AgentHost:
                         for slot in self.slots]
 
     def _declare_wildcards(self) -> None:
-        """One ``sense/*`` channel and one ``error/*`` (and ``rx/*``) subscriber for the host.
-
-        Every declared subscription costs each incoming sample a match (figures in
-        bench/README.md); samples of agents this host does not hold are dropped by key.
-        """
+        """One ``sense/*`` channel, one ``error/*`` (``rx/*``) subscriber, the agents' keys."""
+        # each subscription costs every sample a match (samples of agents not held here are
+        # dropped by key); declared keys let Zenoh cache their routes (bus.routes.declare_keys)
         s, sim = self.session, self.sim
         self._senses = s.declare_subscriber(keys.sense_wildcard(sim),
                                             zenoh.handlers.FifoChannel(SENSE_QUEUE))
@@ -207,11 +205,8 @@ class AgentHost:
             self._host_entities.append(s.declare_subscriber(keys.rx_wildcard(sim), by_id(
                 {i: rx_callback(slot, self.drop) for i, slot in slots
                  if slot.inbox is not None})))
-        # each hosted agent's own keys, so that Zenoh caches their routes (without them every
-        # sense had its route recomputed: shoal.bus.net.declare_keys)
-        self._keys = declare_keys(s, [key for slot in self.slots for key in (
-            keys.sense(sim, slot.id), keys.error(sim, slot.id),
-            *((keys.rx(sim, slot.id),) if slot.inbox is not None else ()))])
+        self._host_entities.append(declare_keys(s, [key for slot in self.slots
+                                                    for key in slot.inbound_keys(sim)]))
 
     # -- hot path (Zenoh threads) -----------------------------------------------------------
     def _sense_callback(self, slot: Slot) -> Callable[[zenoh.Sample], None]:
@@ -399,8 +394,6 @@ class AgentHost:
         undeclare_all(self._tokens)
         self._tokens = []
         undeclare_all(self._host_entities)
-        undeclare_keys(self.session, self._keys)
-        self._keys = []
         if self.watch is not None:
             self.watch.close()
         for slot in self.slots:

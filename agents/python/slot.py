@@ -58,6 +58,11 @@ class Slot:
         self.errors = 0
         self.lock = threading.Lock()  # one call of this agent's behaviour at a time
 
+    def inbound_keys(self, sim: str) -> list[str]:
+        """The keys this agent receives on: ``sense/<id>``, ``error/<id>``, ``rx/<id>`` if used."""
+        names = [keys.sense(sim, self.id), keys.error(sim, self.id)]
+        return names + [keys.rx(sim, self.id)] if self.inbox is not None else names
+
     def declare_publishers(self, session: zenoh.Session, sim: str, eval_interval: float) -> None:
         """Declare ``act/<id>`` and, when the behaviour uses them, ``tx/<id>`` and ``eval/<id>``.
 

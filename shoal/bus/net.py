@@ -352,27 +352,6 @@ def undeclare_all(entities: Iterable[Any]) -> None:
             pass
 
 
-def declare_keys(session: zenoh.Session, key_names: Iterable[str]) -> list[zenoh.KeyExpr]:
-    """Declare exact keys this session receives on through a wildcard subscription.
-
-    Zenoh (1.10) caches a sample's route on the routing-table resource of the sample's own key;
-    a key seen only through a wildcard (``sense/*``, ``act/*``) has no such resource, so every
-    sample's route was computed afresh by a walk over the session's table, O(N) per sample with
-    N agents' keys in it (docs/runtime.md, Performance). A declaration creates the resource and
-    stays inside the session: nothing changes on the wire. Undo with :func:`undeclare_keys`.
-    """
-    return [session.declare_keyexpr(name) for name in key_names]
-
-
-def undeclare_keys(session: zenoh.Session, declared: Iterable[zenoh.KeyExpr]) -> None:
-    """Undeclare keys from :func:`declare_keys` on the way out (best effort, as above)."""
-    for key in declared:
-        try:
-            session.undeclare(key)
-        except Exception:  # noqa: BLE001, S110 - already gone with the session
-            pass
-
-
 def wait_until_reachable(session: zenoh.Session, key: str, timeout: float,
                          stop: Any = None, payload: bytes | None = None) -> bool:
     """Query ``key`` until some queryable answers (True), ``timeout`` passes or ``stop`` is set.

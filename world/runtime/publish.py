@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from shoal.bus.net import declare_keys, undeclare_all, undeclare_keys
+from shoal.bus.net import undeclare_all
+from shoal.bus.routes import declare_keys
 from shoal.protocol import keys
 from shoal.protocol.codec import encode_clock, encode_state
 
@@ -86,7 +87,7 @@ class Outbox:
         self._sense = [declare(keys.sense(sim, i), block) for i in range(n_agents)]
         # The act keys too, though the world only receives on them (under the act/* wildcard):
         # without them every act had its route recomputed by a walk over the N sense/<id> and
-        # alive/<id> resources (O(N) per act; shoal.bus.net.declare_keys)
+        # alive/<id> resources (O(N) per act; shoal.bus.routes.declare_keys)
         self._act_keys = declare_keys(session, (keys.act(sim, i) for i in range(n_agents)))
         self._state = declare(keys.state(sim), block)
         self._clock = declare(keys.clock(sim), block)
@@ -143,9 +144,7 @@ class Outbox:
         with self._errors_lock:
             pubs.extend(self._errors.values())
             self._errors.clear()
-        undeclare_all(pubs)
-        undeclare_keys(self._session, self._act_keys)
-        self._act_keys = []
+        undeclare_all([*pubs, self._act_keys])
 
 
 class EventLog:
