@@ -83,11 +83,13 @@ def test_the_closest_supporter_keeps_its_range(study):
 
 
 def test_rerun_skips_every_finished_run(study):
-    before = {p: p.stat().st_mtime_ns for p in study.glob("runs/*/result.json")}
-    t0 = time.monotonic()
+    def run_files():  # every file a run writes, with its mtime: a run that ran again shows
+        return {p: p.stat().st_mtime_ns for p in study.glob("runs/**/*") if p.is_file()}
+
+    before = run_files()
+    assert any(p.name == "result.json" for p in before)
     sweep(study)
-    assert {p: p.stat().st_mtime_ns for p in study.glob("runs/*/result.json")} == before
-    assert time.monotonic() - t0 < 60  # nothing ran (a run alone takes seconds)
+    assert run_files() == before
 
 
 def test_sigkill_mid_way_then_resume_gives_the_unbroken_table(study, tmp_path):
