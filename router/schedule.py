@@ -71,21 +71,16 @@ _REC_FIELDS = tuple(links.Receptions.__dataclass_fields__)
 
 
 class _OpenReceptions:
-    """Addressed receptions not decided yet, in blocks sorted by end.
+    """Addressed receptions not decided yet, one block per transmission, sorted by end.
 
     A block holds the float fields as rows of one array and the others as rows of one int64
     array, so taking the due ones is a binary search and a slice per block: nothing scans the
-    receptions in flight, and nothing is done per field and block. A small block is merged
-    with the last one while that is no larger (sizes double, as in a binary counter), so a
-    small swarm keeps a handful of blocks, not one per tick of the flight time.
+    receptions in flight, and nothing is done per field and block.
     """
-
-    MERGE_BELOW = 4096
 
     def __init__(self) -> None:
         self.blocks: list[list] = []  # [floats (F, n), ints (I, n), end_s (n,), first not taken]
         self.dtypes: dict[str, np.dtype] = {}
-        self.end_row = 0
         self.count = 0
 
     def push(self, **fields: np.ndarray) -> None:
@@ -93,23 +88,13 @@ class _OpenReceptions:
         if n == 0:
             return
         self.dtypes = {k: v.dtype for k, v in fields.items()}
-        self.end_row = [k for k, v in fields.items() if v.dtype.kind == "f"].index("end_s")
-        floats = np.stack([v for v in fields.values() if v.dtype.kind == "f"])
-        ints = np.stack([v.astype(np.int64) if v.dtype.kind != "u" else v.view(np.int64)
-                         for v in fields.values() if v.dtype.kind != "f"])
-        while n < self.MERGE_BELOW and self.blocks and self._left(self.blocks[-1]) <= n:
-            f, i, _, first = self.blocks.pop()
-            floats = np.concatenate([f[:, first:], floats], axis=1)
-            ints = np.concatenate([i[:, first:], ints], axis=1)
-            n = floats.shape[1]
-        order = np.argsort(floats[self.end_row])  # ties: any order (settle sorts its decisions)
-        floats, ints = floats[:, order], ints[:, order]
-        self.blocks.append([floats, ints, floats[self.end_row], 0])
-        self.count += len(fields["end_s"])
-
-    @staticmethod
-    def _left(block: list) -> int:
-        return block[2].size - block[3]
+        order = np.argsort(fields["end_s"])  # ties: any order (settle sorts its decisions)
+        floats = np.stack([v[order] for v in fields.values() if v.dtype.kind == "f"])
+        ints = np.stack([v[order].astype(np.int64) if v.dtype.kind != "u" else
+                         v[order].view(np.int64) for v in fields.values() if v.dtype.kind != "f"])
+        end_row = [k for k, v in fields.items() if v.dtype.kind == "f"].index("end_s")
+        self.blocks.append([floats, ints, floats[end_row], 0])
+        self.count += n
 
     def pop_due(self, now_s: float) -> dict[str, np.ndarray] | None:
         """The receptions whose last bit arrived by ``now_s``, removed from the queue."""
