@@ -74,6 +74,10 @@ def run_on_four_hosts(tmp_path, scenario, sim: str, how: str) -> None:
         lab.start(3, shoal("agent", "supporter", "--id", "2", "--count", "2", "--sim", sim,
                            *net), logs["supporters"])
         deadline = time.monotonic() + 180
+        # the analyzer logs from tick 0 only if it subscribed before the clock starts
+        while "ready" not in logs["analyzer"].read_text():
+            assert time.monotonic() < deadline, logs["analyzer"].read_text()
+            time.sleep(0.2)
         while True:  # start the clock once every agent has joined (ctl answers with status)
             ctl = lab.start(3, shoal("ctl", "--sim", sim, "--timeout", "5", *net, "start"),
                             logs["ctl"])
