@@ -57,6 +57,11 @@ def run_on_four_hosts(tmp_path, scenario, sim: str, how: str) -> None:
             net = ["--connect", world_ep]
         elif how == "hub":  # a Zenoh router on host 0; every role its client
             hub = lab.start(0, shoal("hub", "--listen", world_ep), tmp_path / "hub.log")
+            up_by = time.monotonic() + 60  # a client that finds no hub ends at once
+            while "hub listening on" not in (tmp_path / "hub.log").read_text():
+                assert hub.poll() is None and time.monotonic() < up_by, \
+                    (tmp_path / "hub.log").read_text()
+                time.sleep(0.1)
             net_world = net = ["--zenoh-mode", "client", "--connect", world_ep]
         else:
             net_world = net = ["--discover"]
