@@ -4,8 +4,8 @@ The channel's kernels (line of sight, the keyed draws, interval sums) are compil
 a cold compile takes seconds, and a router that compiled on its first frame would miss the
 first seconds of a lockstep run, which does not wait for it. :func:`warm_up` runs a throwaway
 :class:`~shoal.router.core.RouterCore` with the run's own channel, terrain and sound speed over
-three agents for a few ticks (two of them sending at once, so that interference is summed),
-so the kernels see the argument types of the real run.
+three agents until their frames are decided (two of them sending at once, so that
+interference is summed), so the kernels see the argument types of the real run.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from shoal import protocol
 from shoal.protocol import keys
 
 WARM_TICKS = 8
+MAX_WARM_TICKS = 100_000  # a bound, not a length: the warm frames end within seconds
 
 
 def _state(tick: int, dt: float, pos: np.ndarray) -> dict[str, Any]:
@@ -42,8 +43,14 @@ def warm_up(channel: Any, *, seed: int, los: Any, sound: Any, dt: float = 0.01) 
             payload = msgpack.packb({"v": 1, "id": sender, "frame": frame, "medium": medium,
                                      "dst": -1, "data": b"warm", "tick": 0})
             core.on_tx(keys.tx("warm", sender), sender, payload)
-    for tick in range(1, WARM_TICKS):
+    tick = 1
+    # tick on until every warm frame is decided: the timeline's sums, the decision and the
+    # tally kernels run only then, and a frame lasts many ticks (a cold compile there took
+    # seconds in the middle of a run, while a lockstep world raced on without the router)
+    while tick < WARM_TICKS or (any(s.pending for s in core.schedules.values())
+                                and tick < MAX_WARM_TICKS):
         core.on_state(_state(tick, dt, pos))
+        tick += 1
     # interference sums run only when receptions overlap in time: compile them directly
     one, two = np.zeros(2, np.int64), np.array([0.0, 0.5])
     overlap_sums(one, two, two + 1.0, np.ones(2), np.arange(2), one[:1], two[:1], two[:1] + 1.0,

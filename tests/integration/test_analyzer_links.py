@@ -22,7 +22,9 @@ def test_connectivity_follows_the_routers_delivered_links(tmp_path):
     run = Run(tmp_path, "an_links")
     run.env["PYTHONPATH"] = os.pathsep.join([str(HERE), run.env.get("PYTHONPATH", "")])
     try:
-        run.world(TICKS)
+        # the agents start after the router and the analyzer are up, which with a cold numba
+        # cache (the router compiles every kernel first) is longer than the default 20 s
+        run.world(TICKS, None, "--join-timeout", "180")
         run.start("router", [*SHOAL, "router", "--sim", run.sim, "--connect", run.endpoint])
         run.wait_line("router", "router")
         run.analyzer("--run-dir", "run", "--save", "run.rrd")

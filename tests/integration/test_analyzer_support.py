@@ -40,9 +40,9 @@ class Run:
         self.procs[name] = proc
         return proc
 
-    def world(self, ticks: int, scenario: str | None = None) -> subprocess.Popen:
+    def world(self, ticks: int, scenario: str | None = None, *flags: str) -> subprocess.Popen:
         argv = [*SHOAL, "world", *([scenario] if scenario else []), "--sim", self.sim,
-                "--listen", self.endpoint, "--ticks", str(ticks)]
+                "--listen", self.endpoint, "--ticks", str(ticks), *flags]
         return self.start("world", argv)
 
     def analyzer(self, *flags: str) -> subprocess.Popen:
