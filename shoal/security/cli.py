@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from shoal.argtypes import count
+from shoal.argtypes import add_scenario_arguments, count
 
 
 def main(args: argparse.Namespace) -> int:
@@ -64,8 +64,6 @@ def main(args: argparse.Namespace) -> int:
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``shoal secure``."""
-    from shoal.scenarios import DEFAULT
-
     p = subparsers.add_parser(
         "secure", help="write per-process credentials and access control for a scenario",
         description="Write a credentials folder for a scenario: one identity per process "
@@ -76,8 +74,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                     "and read only its own sense/N, rx/N, error/N and the public streams; only "
                     "the operator may control the world; a peer without credentials cannot "
                     "connect. `shoal run --secure` uses the folder. docs/security.md.")
-    p.add_argument("scenario", nargs="?", default=DEFAULT,
-                   help=f"scenario file or packaged name (default: {DEFAULT})")
+    add_scenario_arguments(p)
     p.add_argument("--out", metavar="DIR", default=None,
                    help="the credentials folder (default: credentials/<sim>)")
     p.add_argument("--mtls", action="store_true",
