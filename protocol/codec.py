@@ -151,7 +151,6 @@ def decode_sense(data: Any, agent_id: int | None = None, *, check: bool = True) 
 
 
 _ACT_MAX = SPECS["act"].max_size
-_ACT_ORDER = ("thrust", "fins", "emit", "dock", "sonar_ping", "sonar_steer")
 
 
 _vector3 = vector(3)
