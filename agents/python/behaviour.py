@@ -98,6 +98,7 @@ class Reading:
         return f"Reading(id={self.id}, tick={self.tick}, time={self.time:g}, {self.sensors!r})"
 
 
+@dataclass(slots=True)
 class Action:
     """One tick's actuation. ``thrust`` (x, y, z) and ``fins`` (yaw, pitch) in [-1, 1].
 
@@ -112,28 +113,14 @@ class Action:
     ``kind_params``).
     """
 
-    __slots__ = ("thrust", "fins", "emit", "dock", "sonar_ping", "sonar_steer", "skim",
-                 "disperse")
-
-    def __init__(
-        self,
-        thrust: tuple[float, float, float] | list[float] = (0.0, 0.0, 0.0),
-        fins: tuple[float, float] | list[float] = (0.0, 0.0),
-        emit: bool | None = None,
-        dock: int | None = None,
-        sonar_ping: bool | None = None,
-        sonar_steer: tuple[float, float] | list[float] | None = None,
-        skim: bool = False,
-        disperse: bool = False,
-    ) -> None:
-        self.thrust = thrust
-        self.fins = fins
-        self.emit = emit
-        self.dock = dock
-        self.sonar_ping = sonar_ping
-        self.sonar_steer = sonar_steer
-        self.skim = skim
-        self.disperse = disperse
+    thrust: tuple[float, float, float] | list[float] = (0.0, 0.0, 0.0)
+    fins: tuple[float, float] | list[float] = (0.0, 0.0)
+    emit: bool | None = None
+    dock: int | None = None
+    sonar_ping: bool | None = None
+    sonar_steer: tuple[float, float] | list[float] | None = None
+    skim: bool = False
+    disperse: bool = False
 
     def message(self, agent_id: int, tick: int) -> dict[str, Any]:
         """The ``act`` payload map (canonical key order, plain floats, values clipped)."""
