@@ -5,6 +5,9 @@ paper), contaminants and the slick are on with a steady droplet source, every ag
 thrust-and-fins action each tick. For each N the script prints the mean time of
 ``step`` + ``compute_sensors`` per tick, per agent, and the share spent in collision, sensors
 and contaminants (droplets + slick). Run: ``.venv/bin/python bench/world_step.py [N ...]``.
+
+``--sensors`` and ``--no-contacts`` run a smaller world, e.g. the sensor set and physics of an
+older commit, so that a before/after comparison times the same work on both sides.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from shoal.world.actions import Actions
 from shoal.world.assemble import make_model, make_state
 from shoal.world.contaminants import ContaminantModel
 from shoal.world.kinds import KindSpec
+from shoal.world.model import Features
 from shoal.world.physics.collision import CollisionModel
 from shoal.world.sensors import SENSOR_NAMES, SensorModel, compute_sensors
 from shoal.world.slick import SlickModel
@@ -50,8 +54,7 @@ def instrument() -> None:
     slick_module.step_slick = timed("contaminants", slick_module.step_slick)
 
 
-def build(n: int, terrain, collision):
-    sensors = tuple(SENSOR_NAMES)
+def build(n: int, terrain, collision, sensors: tuple[str, ...], features: Features):
     kinds = (
         KindSpec("explorer", emits_signal=True, sensors=sensors),
         KindSpec("supporter", sensors=sensors),
@@ -74,6 +77,7 @@ def build(n: int, terrain, collision):
         contaminants=contaminants,
         slick=slick,
         collision=collision,
+        features=features,
     )
     rng = np.random.default_rng(n)
     xy = rng.uniform(5.0, SIZE - 5.0, (n, 2))
@@ -93,9 +97,10 @@ def actions_for(n: int, rng: np.random.Generator) -> Actions:
     return a
 
 
-def measure(n: int, terrain, collision, repeats: int = 3) -> dict:
+def measure(n: int, terrain, collision, sensors: tuple[str, ...], features: Features,
+            repeats: int = 3) -> dict:
     """Time ``steps`` ticks ``repeats`` times and keep the quietest repeat (shared machine)."""
-    model, state, rng = build(n, terrain, collision)
+    model, state, rng = build(n, terrain, collision, sensors, features)
     actions = actions_for(n, rng)
     steps = int(max(4, min(300, 20_000 // n)))
     for _ in range(max(3, steps // 10)):  # warm up: droplets released, caches filled
@@ -144,15 +149,28 @@ def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("counts", nargs="*", type=int, metavar="N",
                     help="agent counts (default: 10 11 100 1000 10000)")
-    counts = ap.parse_args(argv).counts or [10, 11, 100, 1000, 10_000]
+    ap.add_argument("--sensors", default=",".join(SENSOR_NAMES), metavar="NAME,...",
+                    help="the built-in sensors every kind carries (default: all of them, "
+                         f"{','.join(SENSOR_NAMES)})")
+    ap.add_argument("--no-contacts", action="store_true",
+                    help="switch agent-agent contacts off ([features] contacts = false)")
+    args = ap.parse_args(argv)
+    counts = args.counts or [10, 11, 100, 1000, 10_000]
     if any(n < 1 for n in counts):
         ap.error(f"agent counts must be at least 1, got {counts}")
+    sensors = tuple(name for name in args.sensors.split(",") if name)
+    unknown = [name for name in sensors if name not in SENSOR_NAMES]
+    if unknown or not sensors:
+        ap.error(f"--sensors: unknown sensor(s) {unknown or args.sensors!r}; built-ins: "
+                 f"{', '.join(SENSOR_NAMES)}")
+    features = Features(contacts=not args.no_contacts)
     t0 = time.perf_counter()
     terrain = random_terrain(
         257, SIZE, SIZE, 0.6, np.random.default_rng(7), depth=40.0, relief=30.0
     )
     collision = CollisionModel.build(terrain)
-    print(f"terrain 257 x 257 over {SIZE:g} m, BVH built in {time.perf_counter() - t0:.2f} s")
+    print(f"terrain 257 x 257 over {SIZE:g} m, BVH built in {time.perf_counter() - t0:.2f} s; "
+          f"{len(sensors)} sensors, contacts {'off' if args.no_contacts else 'on'}")
     instrument()
     header = (
         f"{'N':>6} {'steps':>5} {'step+sense ms':>13} {'us/agent':>9} {'bodies ms':>9} "
@@ -163,7 +181,7 @@ def main(argv: list[str]) -> int:
     print("-" * len(header))
     rows = []
     for n in counts:
-        r = measure(n, terrain, collision)
+        r = measure(n, terrain, collision, sensors, features)
         rows.append(r)
         print(
             f"{r['n']:>6} {r['steps']:>5} {r['total_ms']:>13.3f} {r['per_agent_us']:>9.2f} "
@@ -172,8 +190,8 @@ def main(argv: list[str]) -> int:
             f"{r['contaminants']:>8.1%} {r['near_seabed']:>8.1%} {r['droplets']:>8}"
         )
     print(
-        "step+sense: step() plus compute_sensors() with every sensor, per tick (quietest of 3 "
-        "repeats); bodies: the step without collision and contaminants; coll.: collision; "
+        "step+sense: step() plus compute_sensors() with the chosen sensors, per tick (quietest of "
+        "3 repeats); bodies: the step without collision and contaminants; coll.: collision; "
         "shares are of step+sense. Target: 1000 agents under 2 ms (at least under 5 ms)."
     )
     names = sorted(rows[0]["per_sensor_ms"], key=lambda k: -rows[-1]["per_sensor_ms"][k])
