@@ -195,13 +195,28 @@ class ActInbox:
 
     def on_sample(self, sample: Any) -> None:
         """Handle one ``act/*`` sample (the realtime callback); never raises."""
-        try:
-            key = str(sample.key_expr)
-            payload = sample.payload.to_bytes()
-        except Exception as exc:  # noqa: BLE001 - a broken sample must not kill the thread
-            self.unreadable(exc)
-            return
-        self.receive_many([key], [payload])
+        self.receive_samples([sample])
+
+    def receive_samples(self, samples: list[Any], skip: str | None = None) -> None:
+        """Handle a batch of ``act/*`` samples in order, those on the key ``skip`` left out.
+
+        A sample whose key or payload cannot be read is rejected as unreadable: a broken
+        sample must not kill the callback thread nor stop the lockstep wait.
+        """
+        keys_: list[str] = []
+        payloads: list[bytes] = []
+        for sample in samples:
+            try:
+                key = str(sample.key_expr)
+                payload = sample.payload.to_bytes()
+            except Exception as exc:  # noqa: BLE001 - see the docstring
+                self.unreadable(exc)
+                continue
+            if key != skip:
+                keys_.append(key)
+                payloads.append(payload)
+        if keys_:
+            self.receive_many(keys_, payloads)
 
     def unreadable(self, exc: Exception) -> None:
         """A sample whose key or payload could not be read at all."""

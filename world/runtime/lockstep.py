@@ -22,7 +22,7 @@ from shoal.world.runtime.ingress import ActInbox
 
 WAKE_PERIOD = 0.2  # s: the longest a blocked lockstep wait goes without looking up
 ACT_QUEUE = 1 << 16  # acts queued in zenoh (Rust) until the world's thread drains them
-BATCH = 4096  # acts handed to the inbox at most at once
+BATCH = 4096  # samples handed to the inbox at most at once
 SPIN_WAIT = 1e-3
 """Wall seconds the world polls the act channel (yielding the core between polls) before it
 blocks in ``recv()``: a small swarm's acts arrive within this budget, and the thread wake-up of
@@ -58,15 +58,14 @@ class ActQueue:
         waker, stop_event = self.waker, self.stop_event
         armed_until = -1.0
         spin_until = wallclock.perf_counter() + SPIN_WAIT if deadline is not None else 0.0
-        keys_: list[str] = []
-        payloads: list[bytes] = []
+        samples: list[zenoh.Sample] = []
         try:
             while True:
                 sample = channel.try_recv()
                 if sample is None:
-                    if keys_:
-                        inbox.receive_many(keys_, payloads)
-                        keys_, payloads = [], []
+                    if samples:
+                        inbox.receive_samples(samples, wake_key)
+                        samples = []
                         if deadline is not None and gate.done():
                             return
                         continue
@@ -85,21 +84,13 @@ class ActQueue:
                         armed_until = min(deadline, now + WAKE_PERIOD)
                         waker.arm(armed_until)
                     sample = channel.recv()
-                try:
-                    key = str(sample.key_expr)
-                    payload = sample.payload.to_bytes()
-                except Exception as exc:  # noqa: BLE001 - a broken sample must not stop the wait
-                    inbox.unreadable(exc)
-                    continue
-                if key != wake_key:
-                    keys_.append(key)
-                    payloads.append(payload)
-                    if len(keys_) >= BATCH:
-                        inbox.receive_many(keys_, payloads)
-                        keys_, payloads = [], []
+                samples.append(sample)
+                if len(samples) >= BATCH:
+                    inbox.receive_samples(samples, wake_key)
+                    samples = []
         finally:
-            if keys_:
-                inbox.receive_many(keys_, payloads)
+            if samples:
+                inbox.receive_samples(samples, wake_key)
             if armed_until > 0.0:
                 waker.disarm()
 
