@@ -129,7 +129,7 @@ class RouterProcess:
         self.lock = threading.Lock()
         self.rx_publishers: dict[int, zenoh.Publisher] = {}
         self.delivered = 0
-        self.world_gone = False
+        self.world_gone = ""  # what the world watch said as the run ended, if it ended so
         self.declared: list[Any] = []
 
     def declare(self) -> None:
@@ -275,8 +275,8 @@ class RouterProcess:
         noted = False
         while not stop.is_set():
             if self.watch is not None and self.watch.gone():
-                log.info("router %s: the world is gone; stopping", self.sim)
-                self.world_gone = True
+                log.info("router %s: %s; stopping", self.sim, self.watch.farewell())
+                self.world_gone = self.watch.farewell()
                 return
             if self.watch is not None and self.watch.lost() != noted:
                 noted = not noted
@@ -341,7 +341,7 @@ def main(
         if process is not None:
             process.close()
             if not quiet:
-                gone = "the world is gone; " if process.world_gone else ""
+                gone = f"{process.world_gone}; " if process.world_gone else ""
                 print(f"router {sim}: {gone}stopped after {process.delivered} deliveries, "
                       f"{process.core.rejected} rejected messages, {process.bad['state']} bad "
                       f"states, {process.bad['clock']} bad clocks dropped", flush=True)

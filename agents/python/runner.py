@@ -356,8 +356,8 @@ class AgentHost:
             if self.stop_event.is_set():
                 break
             if self._world_left():
-                print(f"agents {self.id_text()}: the world is gone; stopping",
-                      file=self.out, flush=True)
+                said = self.watch.farewell() if self.watch is not None else "the world is gone"
+                print(f"agents {self.id_text()}: {said}; stopping", file=self.out, flush=True)
                 break
             self.rejoin.check()
         if self.dropped:

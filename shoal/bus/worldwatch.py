@@ -102,6 +102,10 @@ class WorldWatch:
         """The world said it stops (``stop`` event): once its token goes, it is gone at once."""
         self.stop_announced = True
 
+    def farewell(self) -> str:
+        """What a role prints as it stops: a stop event first means the run ended as planned."""
+        return "the run is over" if self.stop_announced else "the world is gone"
+
     def hung_or_cut(self) -> bool:
         """The token went after the world had fallen silent (see the module)."""
         return self.silent_before >= SILENCE and not self.stop_announced

@@ -118,7 +118,7 @@ def test_forged_and_buggy_messages_change_nothing(tmp_path):
     # the router was never frozen: its tick followed the world's
     assert at + 200 <= stats_tick <= TICKS
     router_log = (tmp_path / "router.log").read_text()
-    assert "the world is gone; stopped" in router_log
+    assert "the run is over; stopped" in router_log
     assert "3 bad states, 1 bad clocks dropped" in router_log, router_log
     # the analyzer logged every real tick, no forged one; it answered the bad eval
     state, metrics = load_run(tmp_path / "run")
@@ -135,7 +135,7 @@ def test_forged_and_buggy_messages_change_nothing(tmp_path):
     # the agents counted what they dropped
     printed = (tmp_path / "a1.log").read_text() + (tmp_path / "a0.log").read_text()
     assert "dropped a bad sense message" in printed and "bad messages (" in printed
-    assert "the world is gone" in printed
+    assert "the run is over; stopping" in printed
 
 
 def _router_tick(w: Watcher, at_least: int, timeout: float = 30.0) -> int:

@@ -458,7 +458,8 @@ impl Host {
                 Err(RecvTimeoutError::Disconnected) => break,
             }
             if self.world_left(&mut last_sense) {
-                self.note("the world is gone; stopping");
+                let said = self.watch.as_ref().map_or("the world is gone", |w| w.farewell());
+                self.note(&format!("{said}; stopping"));
                 break;
             }
             self.follow_outage();

@@ -142,6 +142,16 @@ impl WorldWatch {
         self.stop_announced = true;
     }
 
+    /// What a role prints as it stops: a run that ended (`stop` event, then the token went) is
+    /// not news, a world that vanished without one is.
+    pub fn farewell(&self) -> &'static str {
+        if self.stop_announced {
+            "the run is over"
+        } else {
+            "the world is gone"
+        }
+    }
+
     /// True once the token has been seen and is gone for good (see the module).
     pub fn gone(&mut self) -> bool {
         if self.confirmed_gone {
