@@ -25,13 +25,14 @@ def act(i: int, tick: int, **fields) -> bytes:
 
 
 class Inbox:
-    def __init__(self, n: int = 4, live=lambda i: True) -> None:
+    def __init__(self, n: int = 4, live=lambda i: True, apply_late: bool = False) -> None:
         self.replies: list[tuple[int, dict]] = []
         self.arrivals: list[tuple[int, int]] = []
         self.rej = Rejections(n, lambda i, m: self.replies.append((i, m)))
         mask = np.array([1 if live(i) else 0 for i in range(n)], dtype=np.uint8)
         self.inbox = ActInbox(n, protocol.decode_act, self.rej, mask,
-                              lambda ids, t: self.arrivals.extend((i, t) for i in ids))
+                              lambda ids, t: self.arrivals.extend((i, t) for i in ids),
+                              apply_late=apply_late)
         self.inbox.open_tick(7)
 
 
@@ -46,6 +47,27 @@ def test_inbox_takes_the_latest_valid_act_of_the_current_tick():
     assert actions.fins[2].tolist() == [0.1, -0.1] and actions.emit_set[2] and actions.emit[2]
     assert b.arrivals == [(1, 7), (1, 7), (2, 7)] and not b.replies
     assert not b.inbox.take(9).present.any()  # taken: the buffer is empty again
+
+
+def test_realtime_applies_an_act_for_an_older_tick_that_arrives_in_the_cycle():
+    """SPEC §5.3: in realtime a slow agent's act for an older sense is its act for this cycle
+    (the latest arrival wins); in lockstep the same act is late and dropped (§6)."""
+    for apply_late in (True, False):
+        b = Inbox(apply_late=apply_late)
+        b.inbox.receive(KEY + "1", act(1, 5, thrust=[0.5, 0.0, 0.0]))
+        b.inbox.receive(KEY + "2", act(2, 7, thrust=[0.1, 0.0, 0.0]))
+        b.inbox.receive(KEY + "2", act(2, 6, thrust=[0.3, 0.0, 0.0]))
+        events = b.rej.take_events()
+        actions = b.inbox.take(8)
+        if apply_late:
+            assert actions.present.tolist() == [False, True, True, False]
+            assert b.inbox.late == 0 and not events
+            assert actions.thrust[1][0] == 0.5 and actions.thrust[2][0] == 0.3
+        else:
+            assert actions.present.tolist() == [False, False, True, False]
+            assert actions.thrust[2][0] == 0.1 and b.inbox.late == 2
+            assert [e["type"] for e in events] == ["late", "late"]
+        assert not b.replies
 
 
 def test_inbox_rules_of_spec_section_6():

@@ -150,9 +150,10 @@ def parse_id(key: str) -> int | None:
 class ActInbox:
     """Thread-safe collection of the latest valid action per agent for the current cycle.
 
-    Only acts answering the tick being collected (the sense just published) are taken, in
-    both clock modes (protocol/SPEC.md §5.2-5.3): an older tick is late (a ``late`` event), a
-    newer one an error; among several for the tick, the latest arrival wins.
+    Acts answering the tick being collected (the sense just published) are taken; a newer tick
+    is an error. An older tick is late: in lockstep it is dropped (a ``late`` event, SPEC §6);
+    with ``apply_late`` (realtime, SPEC §5.3) it is the agent's action for this cycle, since an
+    agent slower than one cycle still acts. Among several, the latest arrival wins.
     ``on_arrival(agent_ids, tick)`` is told about every accepted act (the lockstep gate);
     ``live`` is a mask over the agent ids (non-zero: the id belongs to a live agent now), read
     at every act (the roster's :attr:`~.roster.Roster.live`).
@@ -170,12 +171,14 @@ class ActInbox:
         rejections: Rejections,
         live: np.ndarray,
         on_arrival: Callable[[list[int], int], None],
+        apply_late: bool = False,
     ) -> None:
         self.n_agents = n_agents
         self._decode = decode
         self._rejections = rejections
         self._live = live
         self._on_arrival = on_arrival
+        self._apply_late = apply_late
         self._lock = threading.Lock()
         self._table = action_table(n_agents)
         self._blank = action_table(n_agents)
@@ -288,7 +291,7 @@ class ActInbox:
             return
         with self._lock:
             current = self._tick
-            if tick == current:
+            if tick == current or (tick < current and self._apply_late):
                 put_fields(self._table, agent_id, fields)
                 self.accepted += 1
                 ok = True

@@ -69,7 +69,7 @@ class WorldProcess:
         self.outbox = Outbox(session, settings.sim, n, protocol.encode)
         self.rejections = Rejections(n, self._send_error)
         self.inbox = ActInbox(n, protocol.decode_act, self.rejections, self.roster.live,
-                              self.gate.arrived)
+                              self.gate.arrived, apply_late=not self.lockstep)
         self.events = EventLog()
         self.started = False
         self.started_at = 0.0
