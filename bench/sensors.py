@@ -45,7 +45,7 @@ def build(n: int, beacons: int, size: float, droplets: int, seed: int = 1) -> tu
     floor = terrain.height_at(xy)
     altitude = np.where(np.array(names) == "node", 1.0, rng.uniform(2.0, 20.0, n))
     pos = np.c_[xy, np.minimum(floor + altitude, -1.0)]
-    contaminants = ContaminantModel.disabled()
+    contaminants = ContaminantModel()
     model = Model(
         dt=0.01, gravity=9.81, terrain=terrain, water=WaterModel(), bodies=bodies,
         collision=None, contaminants=contaminants, slick=None,

@@ -283,7 +283,7 @@ def test_disabled_costs_nothing_and_changes_nothing():
     assert state.particle_pos.shape == (0, 3)
     new, surfaced = step_particles(model, state, stream(1, "c"))
     assert new is state and len(surfaced) == 0
-    model = replace_model(model, ContaminantModel.disabled())
+    model = replace_model(model, ContaminantModel())
     assert step_particles(model, state, stream(1, "c"))[0] is state
 
 
@@ -325,7 +325,7 @@ def test_concentration_matches_brute_force():
     dense = placed(np.vstack([rng.normal(0, 0.05, (50, 3)), [[5.0, 5.0, 5.0]]]))
     got = droplet_concentration_at(None, dense, np.array([[0.0, 0, 0], [5, 5, 5.5]]), 1.0)
     assert got == pytest.approx(np.array([50, 1]) / (4 / 3 * math.pi))
-    empty = initial_particles(ContaminantModel.disabled())
+    empty = initial_particles(ContaminantModel())
     assert np.all(droplet_concentration_at(None, empty, q, 1.5) == 0)
 
 

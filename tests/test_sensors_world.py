@@ -52,7 +52,7 @@ def make_world(
     if not noise:
         sensor_model = sensor_model.without_noise()
     terrain = terrain if terrain is not None else flat(depth=50.0, size_x=512.0, size_y=512.0)
-    contaminants = ContaminantModel.disabled()
+    contaminants = ContaminantModel()
     model = Model(
         dt=0.01, gravity=9.81, terrain=terrain, water=water or WaterModel(), bodies=bodies,
         collision=None, contaminants=contaminants, slick=None, sensors=sensor_model,

@@ -281,7 +281,7 @@ def test_determinism_and_disabled():
     oil = SurfacedOil(xy, vol)
     assert step_slick(off, empty, oil, None) is empty
     assert np.all(slick_thickness_at(off, empty, xy) == 0)
-    assert SlickModel.disabled().active is False
+    assert SlickModel().active is False
 
 
 @pytest.mark.parametrize(

@@ -39,7 +39,7 @@ def uniform_water(temperature: float = 10.0, salinity: float = 35.0, **kw: Any) 
 
 
 def _slick_pair(slick: SlickModel | None) -> tuple[SlickModel, SlickState]:
-    model = slick if slick is not None else SlickModel.disabled()
+    model = slick if slick is not None else SlickModel()
     return model, initial_slick(model)
 
 
@@ -75,7 +75,7 @@ def make_model(
         water=water or uniform_water(),
         bodies=bodies,
         collision=collision,  # type: ignore[arg-type]
-        contaminants=contaminants or ContaminantModel.disabled(),
+        contaminants=contaminants or ContaminantModel(),
         slick=slick_model,
         sensors=sensors,
         features=features,

@@ -62,13 +62,13 @@ def build_model(scenario: Scenario, *, terrain: Terrain | None = None,
     kinds = build_kinds(scenario)
     bodies = BodyModel.from_kinds(kinds, scenario.agent_kinds)
     collision = CollisionModel.build(terrain, scenario.world.restitution)
-    contaminants = ContaminantModel.disabled()
+    contaminants = ContaminantModel()
     if scenario.contaminants:
         parsed = ContaminantModel.from_config(dict(scenario.contaminants),
                                               where=scenario.where("contaminants"))
         if features.contaminants:
             contaminants = parsed
-    slick = SlickModel.disabled()
+    slick = SlickModel()
     if scenario.slick or (features.slick and contaminants.active):
         parsed_slick = SlickModel.from_config(dict(scenario.slick), where=scenario.where("slick"))
         if features.slick:

@@ -56,7 +56,7 @@ class DropletSource:
 
 @dataclass(frozen=True)
 class ContaminantModel:
-    """Droplet sources and transport parameters; ``disabled()`` makes every step a no-op."""
+    """Droplet sources and transport; the default ``ContaminantModel()`` is disabled (no-op)."""
 
     enabled: bool = False
     sources: tuple[DropletSource, ...] = ()
@@ -66,10 +66,6 @@ class ContaminantModel:
     drag_coefficient: float = 0.44
     release: str = "poisson"
     motion_dt: float = 0.05
-
-    @classmethod
-    def disabled(cls) -> ContaminantModel:
-        return cls()
 
     @property
     def active(self) -> bool:
@@ -84,7 +80,7 @@ class ContaminantModel:
     def from_config(cls, table: Mapping[str, Any] | None, *, where: str) -> ContaminantModel:
         """Parse ``[contaminants]`` (absent or ``enabled = false``: disabled)."""
         if table is None:
-            return cls.disabled()
+            return cls()
         cfg.check_keys(table, CONTAMINANT_KEYS, where=where)
         raw = table.get("sources", [])
         if not isinstance(raw, Sequence) or isinstance(raw, (str, bytes)):

@@ -61,7 +61,7 @@ SLICK_KEYS = (
 
 @dataclass(frozen=True)
 class SlickModel:
-    """Parameters of the surface slick mesh; ``disabled()`` makes every step a no-op."""
+    """Parameters of the surface slick mesh; the default ``SlickModel()`` is disabled (no-op)."""
 
     enabled: bool = False
     capacity: int = 0
@@ -79,10 +79,6 @@ class SlickModel:
     evaporation_rate: float = 0.0
     mesh_dt: float = 0.1
 
-    @classmethod
-    def disabled(cls) -> SlickModel:
-        return cls()
-
     @property
     def active(self) -> bool:
         return self.enabled and self.capacity > 0
@@ -91,7 +87,7 @@ class SlickModel:
     def from_config(cls, table: Mapping[str, Any] | None, *, where: str) -> SlickModel:
         """Parse ``[slick]`` (absent or ``enabled = false``: disabled)."""
         if table is None:
-            return cls.disabled()
+            return cls()
         cfg.check_keys(table, SLICK_KEYS, where=where)
 
         def num(key: str, default: float, **bounds: Any) -> float:
