@@ -74,9 +74,7 @@ class WorldProcess:
         self.started = False
         self.started_at = 0.0
         self.stopped_at = 0.0
-        self.cycles = 0
         self.lockstep_timeouts = 0
-        self.deadline_misses = 0
         self._rate_t0 = wallclock.perf_counter()
         self._rate_n = 0
         self.cycle_rate = 0.0
@@ -170,12 +168,12 @@ class WorldProcess:
             "joined": counts["joined"],
             "alive": counts["alive"],
             "dead": counts["dead"],
-            "cycles": self.cycles,
+            "cycles": self.times.cycles,
             "cycle_rate": round(self.cycle_rate, 3),
             "mean_cycle_rate": round(self.mean_cycle_rate(), 3),
             "cycle_ms": self.times.mean_ms(),
             "act_handling_ms": round(1e3 * self.inbox.busy / max(self.times.cycles, 1), 4),
-            "deadline_misses": self.deadline_misses,
+            "deadline_misses": self.pacer.deadline_misses,
             "late_start_misses": self.pacer.late_starts,
             "worst_cycle_work_ms": round(1e3 * self.pacer.worst_work, 3),
             "lockstep_timeouts": self.lockstep_timeouts,
@@ -189,10 +187,10 @@ class WorldProcess:
 
     def mean_cycle_rate(self) -> float:
         """Cycles per wall-clock second since ticking started (0 before the first cycle)."""
-        if not self.started or not self.cycles:
+        if not self.started or not self.times.cycles:
             return 0.0
         end = self.stopped_at or wallclock.perf_counter()
-        return self.cycles / max(end - self.started_at, 1e-9)
+        return self.times.cycles / max(end - self.started_at, 1e-9)
 
     def request_stop(self) -> None:
         """Stop at the next cycle boundary (signal handlers and ``ctl stop`` call this)."""
@@ -258,10 +256,9 @@ class WorldProcess:
         else:
             overrun = self.pacer.wait_next(self.stop_event)
             if overrun > 0.0:
-                self.deadline_misses += 1
                 pacer = self.pacer
                 self.events.add({"type": "deadline_miss", "cycle_ms": 1e3 * (self.cycle + overrun),
-                             "overrun": overrun, "misses": self.deadline_misses,
+                             "overrun": overrun, "misses": pacer.deadline_misses,
                              "work": pacer.last_work, "late_start": pacer.last_late_start})
 
     def _wait_paused(self) -> None:
@@ -324,7 +321,6 @@ class WorldProcess:
                 self.engine.step(actions)
                 self.times.mark("step")
                 self.times.cycles += 1
-                self.cycles += 1
                 self._rate_n += 1
                 now = wallclock.perf_counter()
                 if now - self._rate_t0 >= 1.0:
@@ -342,8 +338,8 @@ class WorldProcess:
         try:
             events = self.events.take()
             events.extend(self.rejections.take_events())
-            events.append({"type": "stop", "cycles": self.cycles,
-                           "deadline_misses": self.deadline_misses,
+            events.append({"type": "stop", "cycles": self.times.cycles,
+                           "deadline_misses": self.pacer.deadline_misses,
                            "lockstep_timeouts": self.lockstep_timeouts})
             self.outbox.events(e.tick, e.time, events)
             self.outbox.clock(e.tick, e.time, e.dt, self.mode, False)
