@@ -276,6 +276,16 @@ def param(params: Mapping[str, Any], name: str, default: Any, kind: type = float
         raise ValueError(f"params.{name}: expected a {kind.__name__}, got {value!r}") from None
 
 
+def read_params(target: object, params: Mapping[str, Any], defaults: Mapping[str, Any]) -> None:
+    """Set ``target.<name>`` to ``params[name]`` for each name of ``defaults``, as its type.
+
+    A behaviour declares each param once, with its default (whose type is the param's), and
+    derives ``accepts`` from the same mapping, so reading a param and accepting it cannot part.
+    """
+    for name, default in defaults.items():
+        setattr(target, name, param(params, name, default, type(default)))
+
+
 def check_params(cls: type, params: Mapping[str, Any], where: str) -> None:
     """ScenarioError for the first key of ``params`` that ``cls.accepts`` does not list.
 

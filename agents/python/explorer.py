@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from shoal.agents.behaviour import Action, AgentInfo, Behaviour, Reading, param
+from shoal.agents.behaviour import Action, AgentInfo, Behaviour, Reading, read_params
 from shoal.agents.navigation import depth_from_pressure
 
 DEFAULT_ELEVATIONS = (0.0, -45.0, -90.0, 0.0, 0.0)
@@ -42,33 +42,22 @@ DEFAULT_ELEVATIONS = (0.0, -45.0, -90.0, 0.0, 0.0)
 class Explorer(Behaviour):
     """Hill-climbing seabed seeker with an emitter; see the module docstring."""
 
-    accepts = ("altitude", "thrust", "turn_thrust", "turn", "slope_threshold", "smoothing",
-               "rest", "min_depth", "kp", "kd", "obstacle", "sonar_max_range", "sonar_down",
-               "sonar_ahead_down", "sonar_ahead", "beam_elevations", "emit")
+    PARAMS: dict[str, Any] = {
+        "altitude": 3.0, "thrust": 0.7, "turn_thrust": 0.3, "turn": 0.8, "slope_threshold": 0.02,
+        "smoothing": 0.3, "rest": 5.0, "min_depth": 1.0, "kp": 0.5, "kd": 2.0, "obstacle": 3.0,
+        "sonar_max_range": 50.0, "sonar_down": 2, "sonar_ahead_down": 1, "sonar_ahead": 0,
+        "emit": True}
+    """Each param (beside ``beam_elevations``) with its default, as the module text lists."""
+    accepts = (*PARAMS, "beam_elevations")
 
     def setup(self, info: AgentInfo) -> None:
         p = info.params
-        self.altitude = param(p, "altitude", 3.0)
-        self.thrust = param(p, "thrust", 0.7)
-        self.turn_thrust = param(p, "turn_thrust", 0.3)
-        self.turn = param(p, "turn", 0.8)
-        self.slope_threshold = param(p, "slope_threshold", 0.02)
-        self.smoothing = param(p, "smoothing", 0.3)
-        self.rest = param(p, "rest", 5.0)
-        self.min_depth = param(p, "min_depth", 1.0)
-        self.kp = param(p, "kp", 0.5)
-        self.kd = param(p, "kd", 2.0)
-        self.obstacle = param(p, "obstacle", 3.0)
-        self.max_range = param(p, "sonar_max_range", 50.0)
-        self.beam_down = param(p, "sonar_down", 2, int)
-        self.beam_ahead_down = param(p, "sonar_ahead_down", 1, int)
-        self.beam_ahead = param(p, "sonar_ahead", 0, int)
+        read_params(self, p, self.PARAMS)
         elevations = p.get("beam_elevations", DEFAULT_ELEVATIONS)
         if not isinstance(elevations, (list, tuple)) or not all(
                 isinstance(x, (int, float)) for x in elevations):
             raise ValueError("params.beam_elevations: expected a list of degrees per beam")
         self.elevations = [math.radians(float(x)) for x in elevations]
-        self.emit = param(p, "emit", True, bool)
         self.dt = info.dt
         self.state = "climb"
         self.slope: float | None = None
@@ -85,7 +74,7 @@ class Explorer(Behaviour):
         if beam >= len(sonar) or beam >= len(self.elevations):
             return None
         r = sonar[beam]
-        if r is None or r >= self.max_range * 0.999:
+        if r is None or r >= self.sonar_max_range * 0.999:
             return None
         e = self.elevations[beam] + pitch
         return r * math.cos(e), -depth + r * math.sin(e)
@@ -103,8 +92,8 @@ class Explorer(Behaviour):
             return rate, None
         sonar = reading.get("sonar") or []
         pitch = math.radians(reading.get("compass_pitch", 0.0))
-        below = self.seabed_point(sonar, self.beam_down, pitch, self.depth)
-        ahead = self.seabed_point(sonar, self.beam_ahead_down, pitch, self.depth)
+        below = self.seabed_point(sonar, self.sonar_down, pitch, self.depth)
+        ahead = self.seabed_point(sonar, self.sonar_ahead_down, pitch, self.depth)
         self.seabed_z = None if below is None else below[1]
         if below is None or ahead is None or ahead[0] - below[0] < 0.1:
             return rate, None
@@ -121,8 +110,8 @@ class Explorer(Behaviour):
     def climb(self, reading: Reading, rate: float | None, slope: float | None) -> Action:
         """The action of the climb / turn / summit machine for this reading's ``slope``."""
         sonar = reading.get("sonar") or []
-        blocked = (self.beam_ahead < len(sonar) and sonar[self.beam_ahead] is not None
-                   and sonar[self.beam_ahead] < self.obstacle)
+        blocked = (self.sonar_ahead < len(sonar) and sonar[self.sonar_ahead] is not None
+                   and sonar[self.sonar_ahead] < self.obstacle)
         forward, yaw = self.horizontal(reading.time, reading.get("compass"), slope, blocked)
         return Action(thrust=(forward, 0.0, self.vertical(rate)), fins=(yaw, 0.0),
                       emit=self.emit)

@@ -79,8 +79,13 @@ def reject(v: Vec, d: Vec) -> Vec:
     return (v[0] - k * d[0], v[1] - k * d[1], v[2] - k * d[2])
 
 
-def range_from_level(level_db: float, source_level: float = 170.0, spreading: float = 20.0,
-                     absorption: float = 1.0) -> float:
+RANGING_PARAMS: dict[str, float] = {"source_level": 170.0, "spreading": 20.0, "absorption": 1.0}
+"""The params of a behaviour that ranges an emitter by :func:`range_from_level`, with defaults."""
+
+
+def range_from_level(level_db: float, source_level: float = RANGING_PARAMS["source_level"],
+                     spreading: float = RANGING_PARAMS["spreading"],
+                     absorption: float = RANGING_PARAMS["absorption"]) -> float:
     """Distance in metres at which an emitter of ``source_level`` is received at ``level_db``.
 
     Inverts the received level ``L = SL - spreading·log10(d) - absorption·d/1000`` (dB, d in m,

@@ -38,7 +38,7 @@ from collections import deque
 from dataclasses import replace
 from typing import Any
 
-from shoal.agents.behaviour import Action, AgentInfo, Reading, param
+from shoal.agents.behaviour import Action, AgentInfo, Reading, read_params
 from shoal.agents.explorer import Explorer
 
 FIELDS = ("dissolved", "chemical")
@@ -48,25 +48,21 @@ MIN_CURRENT = 0.02  # m/s: slower than this, the current gives no direction
 class PlumeTracker(Explorer):
     """Up-current, up-gradient plume tracker; see the module docstring."""
 
-    accepts = (*Explorer.accepts, "field", "detect", "window", "rise", "zigzag", "leg",
-               "lost_after", "cast_thrust", "cast_leg", "current_smoothing", "steer")
+    TRACKING_PARAMS: dict[str, Any] = {
+        "field": "dissolved", "detect": 0.01, "window": 3.0, "rise": 0.003, "zigzag": 25.0,
+        "leg": 3.0, "lost_after": 5.0, "cast_thrust": 0.5, "cast_leg": 4.0,
+        "current_smoothing": 0.05, "steer": 2.0}
+    """The params beside the Explorer's, with their defaults (``zigzag`` in degrees)."""
+    accepts = (*Explorer.accepts, *TRACKING_PARAMS)
 
     def setup(self, info: AgentInfo) -> None:
         p = {"emit": False, **info.params}
         super().setup(replace(info, params=p))
-        self.field = p.get("field", "dissolved")
+        read_params(self, p, self.TRACKING_PARAMS)
         if self.field not in FIELDS:
             raise ValueError(f"params.field: expected one of {FIELDS}, got {self.field!r}")
-        self.detect = param(p, "detect", 0.01)
-        self.window = param(p, "window", 3.0)
-        self.slope_threshold = self.rise = param(p, "rise", 0.003)
-        self.zigzag = math.radians(param(p, "zigzag", 25.0))
-        self.leg = param(p, "leg", 3.0)
-        self.lost_after = param(p, "lost_after", 5.0)
-        self.cast_thrust = param(p, "cast_thrust", 0.5)
-        self.cast_leg = param(p, "cast_leg", 4.0)
-        self.current_smoothing = param(p, "current_smoothing", 0.05)
-        self.steer = param(p, "steer", 2.0)
+        self.slope_threshold = self.rise
+        self.zigzag = math.radians(self.zigzag)
         if not self.detect > 0 or not self.window > 0:
             raise ValueError("params.detect and params.window: expected numbers > 0")
         self.history: deque[tuple[float, float]] = deque()

@@ -35,7 +35,7 @@ import struct
 from collections import deque
 from typing import Any
 
-from shoal.agents.behaviour import Action, AgentInfo, Behaviour, Reading, Rx, Tx, param
+from shoal.agents.behaviour import Action, AgentInfo, Behaviour, Reading, Rx, Tx, param, read_params
 
 FRAME = struct.Struct("<BiiBBff")
 REPORT, BEACON = 1, 2
@@ -62,15 +62,13 @@ def unpack_frame(data: bytes) -> tuple[int, int, int, int, int, float, float] | 
 class Relay(Behaviour):
     """Report, and forward downhill what farther neighbours report; see the module docstring."""
 
-    accepts = ("interval", "gap", "max_hops", "min_snr", "repeats")
+    PARAMS: dict[str, Any] = {"interval": 2.0, "gap": 0.25, "max_hops": 8, "min_snr": 10.0,
+                              "repeats": 1}
+    """Each param with its default, as the module text lists."""
+    accepts = tuple(PARAMS)
 
     def setup(self, info: AgentInfo) -> None:
-        p = info.params
-        self.interval = param(p, "interval", 2.0)
-        self.gap = param(p, "gap", 0.25)
-        self.max_hops = param(p, "max_hops", 8, int)
-        self.min_snr = param(p, "min_snr", 10.0)
-        self.repeats = param(p, "repeats", 1, int)
+        read_params(self, info.params, self.PARAMS)
         if not (self.interval > 0 and self.gap >= 0 and self.max_hops >= 1
                 and self.repeats >= 1):
             raise ValueError("params: expected interval > 0, gap >= 0, max_hops >= 1 and "

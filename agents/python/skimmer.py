@@ -29,7 +29,7 @@ import math
 from collections import deque
 from typing import Any
 
-from shoal.agents.behaviour import Action, AgentInfo, Behaviour, Reading, param
+from shoal.agents.behaviour import Action, AgentInfo, Behaviour, Reading, read_params
 from shoal.agents.navigation import depth_from_pressure, heading_from_compass
 from shoal.agents.plume import log_rate
 
@@ -37,8 +37,11 @@ from shoal.agents.plume import log_rate
 class Skimmer(Behaviour):
     """Surface, spiral-search for the slick, skim while klinokinesis keeps it in the oil."""
 
-    accepts = ("detect", "climb", "search_thrust", "search_leg", "skim_thrust", "window",
-               "fall", "turn", "lost_after", "hold")
+    PARAMS: dict[str, Any] = {
+        "detect": 1e-7, "climb": 1.0, "search_thrust": 0.8, "search_leg": 4.0, "skim_thrust": 0.3,
+        "window": 2.0, "fall": 0.05, "turn": 120.0, "lost_after": 3.0, "hold": 0.3}
+    """Each param with its default, as the module text lists (``turn`` in degrees)."""
+    accepts = tuple(PARAMS)
 
     def setup(self, info: AgentInfo) -> None:
         p = info.params
@@ -46,16 +49,8 @@ class Skimmer(Behaviour):
             raise ValueError(f"kind {info.kind!r} carries no skimmer (skim_rate = 0): give it "
                              "skim_rate > 0 in [kinds.<name>]")
         self.surface_depth = float(info.kind_params.get("skim_depth", 1.0))
-        self.detect = param(p, "detect", 1e-7)
-        self.climb = param(p, "climb", 1.0)
-        self.search_thrust = param(p, "search_thrust", 0.8)
-        self.search_leg = param(p, "search_leg", 4.0)
-        self.skim_thrust = param(p, "skim_thrust", 0.3)
-        self.window = param(p, "window", 2.0)
-        self.fall = param(p, "fall", 0.05)
-        self.turn = math.radians(param(p, "turn", 120.0))
-        self.lost_after = param(p, "lost_after", 3.0)
-        self.hold = param(p, "hold", 0.3)
+        read_params(self, p, self.PARAMS)
+        self.turn = math.radians(self.turn)
         if not (self.detect > 0 and self.window > 0 and self.search_leg > 0):
             raise ValueError("params.detect, params.window, params.search_leg: expected > 0")
         self.state = "surface"

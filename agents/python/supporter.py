@@ -33,8 +33,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from shoal.agents.behaviour import Action, AgentInfo, Behaviour, Reading, param
+from shoal.agents.behaviour import Action, AgentInfo, Behaviour, Reading, read_params
 from shoal.agents.navigation import (
+    RANGING_PARAMS,
     Vec,
     body_to_world,
     cross,
@@ -54,34 +55,23 @@ VARIANTS = ("basic", "sphere")
 class Supporter(Behaviour):
     """Rules (i)-(iii) of §3 with the extra-thrust variant; see the module docstring."""
 
-    accepts = ("range", "tolerance", "variant", "extra_thrust", "thrust", "extra_thrust_level",
-               "target", "source_level", "spreading", "absorption", "smoothing", "wander",
-               "min_altitude", "min_depth", "sonar_down", "seed")
+    PARAMS: dict[str, Any] = {
+        "range": 10.0, "tolerance": 1.0, "variant": "basic", "extra_thrust": False,
+        "thrust": 0.6, "extra_thrust_level": 1.0, "target": -1, **RANGING_PARAMS,
+        "smoothing": 0.3, "wander": 0.05, "min_altitude": 1.5, "min_depth": 0.5,
+        "sonar_down": 2, "seed": 0}
+    """Each param with its default, as the module text lists."""
+    accepts = tuple(PARAMS)
 
     def setup(self, info: AgentInfo) -> None:
-        p = info.params
-        self.range = param(p, "range", 10.0)
-        self.tolerance = param(p, "tolerance", 1.0)
-        self.variant = param(p, "variant", "basic", str)
+        read_params(self, info.params, self.PARAMS)
         if self.variant not in VARIANTS:
             raise ValueError(f"params.variant: expected one of {', '.join(VARIANTS)}, "
                              f"got {self.variant!r}")
-        self.extra_thrust = param(p, "extra_thrust", False, bool)
-        self.thrust = param(p, "thrust", 0.6)
-        self.extra_level = param(p, "extra_thrust_level", 1.0)
-        self.target = param(p, "target", -1, int)
-        self.source_level = param(p, "source_level", 170.0)
-        self.spreading = param(p, "spreading", 20.0)
-        self.absorption = param(p, "absorption", 1.0)
-        self.smoothing = param(p, "smoothing", 0.3)
-        self.wander = param(p, "wander", 0.05)
-        self.min_altitude = param(p, "min_altitude", 1.5)
-        self.min_depth = param(p, "min_depth", 0.5)
-        self.sonar_down = param(p, "sonar_down", 2, int)
-        for name in ("range", "thrust", "extra_level", "smoothing"):
+        for name in ("range", "thrust", "extra_thrust_level", "smoothing"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"params.{name}: expected a positive number")
-        self.rng = stream(param(p, "seed", 0, int), "supporter", info.id)
+        self.rng = stream(self.seed, "supporter", info.id)
         self.heading = info.heading
         self.pitch = 0.0
         self.last_dir_world: Vec | None = None
@@ -127,7 +117,7 @@ class Supporter(Behaviour):
         elif self.last_dir_world is not None:
             self.state = "lost"
             direction = world_to_body(self.last_dir_world, self.heading, self.pitch)
-            level = self.extra_level if self.extra_thrust else self.thrust
+            level = self.extra_thrust_level if self.extra_thrust else self.thrust
             thrust = scale(direction, level)
         else:
             self.state = "searching"

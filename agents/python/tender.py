@@ -27,8 +27,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from shoal.agents.behaviour import Action, AgentInfo, Behaviour, Reading, param
+from shoal.agents.behaviour import Action, AgentInfo, Behaviour, Reading, read_params
 from shoal.agents.navigation import (
+    RANGING_PARAMS,
     Vec,
     body_to_world,
     heading_from_compass,
@@ -42,22 +43,14 @@ from shoal.agents.navigation import (
 class Tender(Behaviour):
     """Tour the beacons, docking with each; see the module docstring."""
 
-    accepts = ("thrust", "dock_distance", "hold_distance", "dock_time", "reserve", "source_level",
-               "spreading", "absorption", "smoothing", "min_altitude", "sonar_down")
+    PARAMS: dict[str, Any] = {
+        "thrust": 0.6, "dock_distance": 1.5, "hold_distance": 1.0, "dock_time": 10.0,
+        "reserve": 0.2, **RANGING_PARAMS, "smoothing": 0.3, "min_altitude": 1.0, "sonar_down": 2}
+    """Each param with its default, as the module text lists."""
+    accepts = tuple(PARAMS)
 
     def setup(self, info: AgentInfo) -> None:
-        p = info.params
-        self.thrust = param(p, "thrust", 0.6)
-        self.dock_distance = param(p, "dock_distance", 1.5)
-        self.hold_distance = param(p, "hold_distance", 1.0)
-        self.dock_time = param(p, "dock_time", 10.0)
-        self.reserve = param(p, "reserve", 0.2)
-        self.source_level = param(p, "source_level", 170.0)
-        self.spreading = param(p, "spreading", 20.0)
-        self.absorption = param(p, "absorption", 1.0)
-        self.smoothing = param(p, "smoothing", 0.3)
-        self.min_altitude = param(p, "min_altitude", 1.0)
-        self.sonar_down = param(p, "sonar_down", 2, int)
+        read_params(self, info.params, self.PARAMS)
         self.heading = info.heading
         self.tour: list[int] = []
         self.target: int | None = None
