@@ -41,6 +41,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                         "(`shoal agent --count K` or `shoal-host --count K`; a group's own "
                         "`command` always runs one process per agent). Default 1: faster with "
                         "more, but a kill then takes the whole host down; docs/runtime.md")
+    p.add_argument("--agents", type=count(1), default=None, metavar="N",
+                   help="grow the scenario to N agents at its own density: the largest group "
+                        "takes the difference, the terrain and the placements grow by "
+                        "sqrt(N / its agents), the join and lockstep timeouts with N; the "
+                        "grown file is written to the run folder (docs/runtime.md)")
+    p.add_argument("--language", choices=("python", "rust"), default=None,
+                   help="run every agent group in this language (rust: the kinds' packaged "
+                        "Rust behaviours in shoal-host, `make rust`)")
     p.add_argument("--no-router", action="store_true", help="do not start the router")
     p.add_argument("--no-analyzer", action="store_true", help="do not start the analyzer")
     p.add_argument("--quiet", action="store_true",
@@ -92,7 +100,8 @@ def _run_cli(args: argparse.Namespace) -> int:
         elif not takes_value and value:
             passed.append(flag)
     opts = RunOptions(ticks=args.ticks, mode=args.mode, seed=args.seed, sim=args.sim,
-                      per_process=args.per_process, router=not args.no_router,
+                      per_process=args.per_process, agents=args.agents,
+                      language=args.language, router=not args.no_router,
                       analyzer=not args.no_analyzer, quiet=args.quiet, network=network,
                       analyzer_args=tuple(passed), run_dir=args.run_dir, runs=args.runs,
                       secure=args.secure, mtls=args.mtls, credentials=args.credentials)

@@ -59,6 +59,7 @@ from shoal.launch.options import RunOptions, check_options
 from shoal.launch.procs import Component, stop_all, wait_all
 from shoal.launch.progress import Progress
 from shoal.launch.report import report_exits
+from shoal.launch.scaled import scaled_scenario
 from shoal.launch.secured import identity_net, with_credentials, world_network
 from shoal.launch.start import (
     READY_MARKERS,
@@ -351,11 +352,13 @@ def main(scenario_arg: str | None = None, opts: RunOptions | None = None) -> int
         sim = net.check_sim_name(opts.sim or scenario.simulation.name)
         network = replace(opts.network or net.NetworkOptions(), sim=sim)
         network.check()
+        folder = Path(opts.run_dir).resolve() if opts.run_dir else new_run_folder(sim, opts.runs)
+        folder.mkdir(parents=True, exist_ok=True)
+        if opts.agents is not None or opts.language is not None:
+            scenario = scaled_scenario(scenario, opts, folder)
         rust.require(scenario)  # never compile at run time: fail now, naming the cargo command
         if opts.secure:
             opts = with_credentials(opts, network, sim, scenario.num_agents)
-        folder = Path(opts.run_dir).resolve() if opts.run_dir else new_run_folder(sim, opts.runs)
-        folder.mkdir(parents=True, exist_ok=True)
     except (ShoalError, OSError) as exc:
         print(f"shoal run: {exc}", file=sys.stderr)
         return 2

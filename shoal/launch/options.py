@@ -28,6 +28,8 @@ class RunOptions:
     seed: int | None = None
     sim: str | None = None
     per_process: int = 1
+    agents: int | None = None
+    language: str | None = None
     router: bool = True
     analyzer: bool = True
     quiet: bool = False
@@ -64,6 +66,10 @@ def check_options(opts: Any) -> None:
     """
     from shoal.errors import ShoalError
 
+    if opts.agents is not None:
+        from shoal.scenarios.scale import check_agents
+
+        check_agents(opts.agents)
     if opts.per_process < 1:
         raise ShoalError(f"--per-process: expected at least 1, got {opts.per_process}")
     if opts.ticks is not None and opts.ticks < 1:
