@@ -1,14 +1,14 @@
 """Inbound actions: ``act/<id>`` samples -> validated per-agent actions for the next step.
 
-Acts arrive in batches: in lockstep the world's own thread drains the act channel and hands
-over everything queued at once (:mod:`.lockstep`), in realtime Zenoh's callback hands over one
-sample at a time. For each message the inbox reads the id from the key, decodes (refusing
-oversized payloads before unpacking and checking that the message's id is the key's id), checks
-the tick against the one the world is collecting, validates the fields and stores the latest
-valid action per agent in an action table, which the cycle swaps at its end. The common act
-takes a path straight from its bytes (:mod:`.act_wire`); the general path is the protocol codec
-and the physics' one gate (:func:`shoal.world.actions.validate_action`), and it alone speaks for
-a message it does not accept.
+Acts arrive in batches: the world's own thread drains the act channel and hands over
+everything queued at once (:mod:`.lockstep`; in realtime once the cycle's sleep is over).
+For each message the inbox reads the id from the key, decodes (refusing oversized payloads
+before unpacking and checking that the message's id is the key's id), checks the tick against
+the one the world is collecting, validates the fields and stores the latest valid action per
+agent in an action table, which the cycle swaps at its end. The common act takes a path
+straight from its bytes (:mod:`.act_wire`); the general path is the protocol codec and the
+physics' one gate (:func:`shoal.world.actions.validate_action`), and it alone speaks for a
+message it does not accept.
 
 The rules are protocol/SPEC.md §6: a malformed, non-finite, oversized,
 mismatched or future act is answered on ``error/<id>`` (at most ``per_agent_per_cycle`` replies

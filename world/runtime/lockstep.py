@@ -1,8 +1,9 @@
-"""Lockstep act collection: the world's own thread drains the act channel until the gate is done.
+"""Act collection: the world's own thread drains the act channel (lockstep: until the gate is done).
 
-In lockstep the act subscriber queues samples in Zenoh (a FIFO channel) instead of handing each
-to a callback thread, so no callback thread contends with the loop for the GIL (figures in
-bench/README.md). :class:`ActQueue` drains that channel: it polls for a short while (an act is
+The act subscriber queues samples in Zenoh (a FIFO channel) instead of handing each to a
+callback thread, so no callback thread contends with the loop for the GIL (figures in
+bench/README.md); a realtime world drains it once the cycle's sleep is over.
+:class:`ActQueue` drains that channel: it polls for a short while (an act is
 usually a fraction of a millisecond away), then blocks in ``recv()``; the
 :class:`~shoal.world.runtime.clock.Waker` ends the block on a death, a stop or the deadline by a
 session-local put on :func:`shoal.protocol.keys.act_wake`, which the act wildcard also matches.

@@ -8,13 +8,15 @@ and runs the discrete action model. Every cycle, for tick ``t``:
    ``world/clock`` and (if anything happened) one ``world/events`` message;
 3. collect actions: *lockstep* waits until every live agent has sent its act for tick ``t`` (or
    died, or ``lockstep_timeout`` passed); *realtime* sleeps until the cycle's wall-clock
-   deadline (a cycle whose work overran it is a counted ``deadline_miss``);
+   deadline (a cycle whose work overran it is a counted ``deadline_miss``), then takes every
+   act that came meanwhile;
 4. take the latest valid action per agent (none: no effect) and step to ``t + 1``.
 
-Inbound work (decoding and validating acts, joins, ctl, sense queries) runs on Zenoh's callback
-threads (:mod:`.ingress`, :mod:`.roster`, :mod:`.ctl`); the loop itself
-only swaps buffers, steps and puts. It stops on SIGINT/SIGTERM, ``ctl stop`` or the scenario's
-duration, publishes a final clock with ``running = false``, undeclares and closes the session.
+Acts queue in Zenoh until the loop takes them in batches (:mod:`.lockstep`, :mod:`.ingress`);
+the rest of the inbound work (joins, deaths, ctl, sense queries) runs on Zenoh's callback
+threads (:mod:`.roster`, :mod:`.ctl`, :mod:`.queries`). It stops on SIGINT/SIGTERM,
+``ctl stop`` or the scenario's duration, publishes a final clock with ``running = false``,
+undeclares and closes the session.
 """
 
 from __future__ import annotations
@@ -31,7 +33,6 @@ import zenoh
 from shoal import protocol
 from shoal.bus.iothreads import batch_zenoh_threads
 from shoal.bus.net import undeclare_all
-from shoal.bus.threadstate import keep_thread_state
 from shoal.heap import freeze_startup_heap
 from shoal.protocol import keys
 from shoal.signals import on_stop_signals
@@ -83,28 +84,18 @@ class WorldProcess:
                                  rejections=self.rejections, ctl=self.ctl, outbox=self.outbox,
                                  status=self.status, request_stop=self.request_stop)
         self._declared: list[Any] = []
-        self.acts: ActQueue | None = None  # lockstep: the act channel the loop drains
+        self.acts: ActQueue | None = None  # the act channel the loop drains (declare)
         self.wait_for_go = False  # --wait-go: see wait_go
 
     # -- set-up ------------------------------------------------------------------------------
     def declare(self) -> None:
         """Declare the subscribers and queryables (publishers are declared by the Outbox)."""
         s, sim = self.session, self.settings.sim
-        if self.lockstep:
-            # drained by the world's own thread while it waits (shoal.world.runtime.lockstep)
-            self.acts = ActQueue(s, sim, self.inbox, self.gate, self.stop_event)
-            acts = self.acts.subscriber
-        else:
-            # realtime: the loop sleeps most of the cycle; acts are handled as they come, on
-            # Zenoh's network thread (no thread hop)
-            on_sample = self.inbox.on_sample
-
-            def on_act(sample: zenoh.Sample) -> None:
-                keep_thread_state()
-                on_sample(sample)
-
-            acts = s.declare_subscriber(
-                keys.act_wildcard(sim), zenoh.handlers.Callback(on_act, indirect=False))
+        # acts queue in Zenoh and the world's own thread takes them in one batch: in lockstep
+        # while it waits for them, in realtime once the cycle's sleep is over (a callback per
+        # act on Zenoh's thread contended with the cycle for the GIL, at every act)
+        self.acts = ActQueue(s, sim, self.inbox, self.gate, self.stop_event)
+        acts = self.acts.subscriber
         self._declared = [
             acts,
             s.liveliness().declare_subscriber(keys.alive_wildcard(sim), self.roster.on_liveliness,
@@ -316,6 +307,8 @@ class WorldProcess:
                 if self.stop_event.is_set():
                     break
                 self._apply_roster()  # deaths seen while waiting are applied before the step
+                if not self.lockstep:
+                    self.acts.drain(None)  # every act that came in time, in one batch
                 actions = self.inbox.take(self.engine.tick + 1)
                 self.times.mark("take_actions")
                 self.engine.step(actions)
