@@ -3,12 +3,13 @@
 :func:`join_all` sends every agent's ``join_request`` at once and retries every
 :data:`JOIN_RETRY` seconds (a get with no queryable returns at once) until each has a reply or
 the timeout passes. Each get waits for its reply until then (:data:`JOIN_QUERY_TIMEOUT` at
-least): a world answering 1000 joins on a loaded machine takes seconds, and a retry of a join
-the world did take would find its own slot taken. Any peer may answer a query, so a reply is
-believed only if it decodes and names the slot, kind and simulation asked for
-(:func:`check_join_reply`); any other is dropped and counted, and the world's own answer waited
-for; a join that only had such answers says so when it gives up. A refusal by the world is an
-:class:`~shoal.agents.slot.AgentError` naming the agent and the world's reason.
+least): a world answering 1000 joins on a loaded machine takes seconds (a retry of a join the
+world did take, its reply lost, is answered again: the slot has no token yet). Any peer may
+answer a query, so a reply is believed only if it decodes and names the slot, kind and
+simulation asked for (:func:`check_join_reply`); any other is dropped and counted, and the
+world's own answer waited for; a join that only had such answers says so when it gives up. A
+refusal by the world is an :class:`~shoal.agents.slot.AgentError` naming the agent and the
+world's reason.
 """
 
 from __future__ import annotations

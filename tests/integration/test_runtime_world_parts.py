@@ -165,7 +165,7 @@ def test_roster_join_rules_tokens_deaths_and_rejoin():
     deaths: list[int] = []
     r = Roster(["explorer", "supporter", "supporter"], on_death=deaths.append)
     assert r.join("supporter", None).id == 1
-    assert r.join("supporter", 1).error == "join: slot 1 is taken"
+    assert r.join("supporter", 1).id == 1  # reserved, no token yet: a retried join is answered
     assert "is a 'explorer'" in r.join("supporter", 0).error
     assert "no kind 'kraken'" in r.join("kraken", None).error
     assert "no slot 9" in r.join("supporter", 9).error
@@ -175,6 +175,7 @@ def test_roster_join_rules_tokens_deaths_and_rejoin():
     r.token_put(1)
     r.token_put(2)
     assert r.live_ids() == [1, 2]
+    assert r.join("supporter", 1).error == "join: slot 1 is taken"  # a live token holds it
     r.tick = 40
     r.token_gone(2)
     assert deaths == [2] and r.live_ids() == [1]

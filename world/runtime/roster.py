@@ -62,7 +62,7 @@ class Roster:
 
     # -- joins (world/join queryable thread) ---------------------------------------------
     def join(self, kind: str, wanted: int | None) -> JoinResult:
-        """Give ``kind`` a slot: ``wanted`` if it is free and of that kind, else the first free."""
+        """Give ``kind`` slot ``wanted`` (of that kind, held by no live agent), else a free one."""
         with self._lock:
             if wanted is not None:
                 if not 0 <= wanted < self.n:
@@ -70,8 +70,10 @@ class Roster:
                 if self.slot_kinds[wanted] != kind:
                     have = self.slot_kinds[wanted]
                     return JoinResult(None, f"join: slot {wanted} is a {have!r}, not a {kind!r}")
-                if (self.joined[wanted] and not self.dead[wanted]) or wanted in self._reserved:
+                if self.live[wanted]:
                     return JoinResult(None, f"join: slot {wanted} is taken")
+                # a slot reserved without a token is answered again: a join reply lost with its
+                # link (a loaded machine's start-up) is retried, and the retry is the same join
                 slot = wanted
             else:
                 kinds, joined = self.slot_kinds, self.joined

@@ -7,8 +7,8 @@
 //! 1. join: `get world/join {v, kind, id?, lang: "rust"}` for every agent at once, retried every
 //!    0.2 s until a reply arrives or `join_timeout` passes; a refusal stops with its reason.
 //!    Each get waits for its reply until then ([`JOIN_QUERY_TIMEOUT`] at least): a world
-//!    answering 1000 joins on a loaded machine takes seconds, and a retry of a join the world
-//!    did take would find its own slot taken;
+//!    answering 1000 joins on a loaded machine takes seconds (a retry of a join the world did
+//!    take, its reply lost, is answered again: the slot has no token yet);
 //! 2. declare the `act/<id>` publishers (BLOCK; DROP in realtime), subscribe to the agents'
 //!    senses, errors and delivered frames — per agent for one agent, else one `sense/*`,
 //!    `error/*` and `rx/*` subscription for the whole host with each agent's own keys declared
