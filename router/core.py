@@ -21,6 +21,7 @@ time of the last bit, not the tick at which it was published.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -156,14 +157,16 @@ class RouterCore:
         self.held_bytes -= sum(len(f.data) for f in ready)
         for frame in ready:
             out.extend(self._send(frame))
-        self._flush()
         settle_tick = tick - self.settle_ticks
         if settle_tick in self.states:
             now = self.states[settle_tick][0]
         else:
             now = self.time - self.settle_ticks * (self.dt or 0.0)
+        filing = self._flush(now)
         for medium, schedule in self.schedules.items():
             out.extend(self._deliver(medium, schedule.settle(now)))
+        for medium, batch, done in filing:  # the frames evaluated meanwhile
+            self._filed(medium, batch, *done())
         out.links, out.events = self._tick_summary()
         return out
 
@@ -264,16 +267,21 @@ class RouterCore:
         self.outgoing.append(f)  # transmitted with its tick's batch before the next decisions
         return Output()
 
-    def _flush(self) -> None:
+    def _flush(self, now: float) -> list[tuple[str, list[_Frame], Callable]]:
         """Transmit the frames accepted since the last state, one batch per medium and tick.
 
         Sorted by (tick, sender, frame), so a modem's queue does not depend on arrival order.
+        When every frame was sent at or after the settle time ``now`` and has bits (the usual
+        case: frames of the last tick), no reception of them can be decided at ``now`` or
+        interfere with one that is, so they are evaluated on a worker thread while the
+        receptions due are decided; returns what files them then (else they are filed here).
         """
         frames = sorted(self.outgoing, key=lambda f: (f.tick, f.src, f.frame))
         self.outgoing = []
         groups: dict[tuple[str, int], list[_Frame]] = {}
         for f in frames:
             groups.setdefault((f.medium, f.tick), []).append(f)
+        batches = []
         for (medium, tick), batch in sorted(groups.items(), key=lambda g: (g[0][1], g[0][0])):
             cfg = self.channel.configs[medium]
             time_sent, pos, alive = self._state_at(tick)
@@ -284,12 +292,22 @@ class RouterCore:
                 bits=np.array([cfg.overhead_bits + 8 * len(f.data) for f in batch], np.int64),
                 start_s=np.full(len(batch), time_sent),
             )  # fmt: skip
-            serials, addressed = self.schedules[medium].transmit(tx, pos, alive)
-            for f, serial, count in zip(batch, serials.tolist(), addressed.tolist(),
-                                        strict=True):
-                if count:
-                    self.payloads[(medium, serial)] = f.data
-                    self.remaining[(medium, serial)] = count
+            batches.append((medium, batch, tx, pos, alive))
+        if all(tx.start_s[0] >= now and tx.bits.min() > 0
+               and hasattr(self.schedules[m], "begin_transmit") for m, _, tx, _, _ in batches):
+            return [(m, batch, self.schedules[m].begin_transmit(tx, pos, alive))
+                    for m, batch, tx, pos, alive in batches]
+        for medium, batch, tx, pos, alive in batches:
+            self._filed(medium, batch, *self.schedules[medium].transmit(tx, pos, alive))
+        return []
+
+    def _filed(self, medium: str, batch: list[_Frame], serials: np.ndarray,
+               addressed: np.ndarray) -> None:
+        """Keep the payloads of a transmitted batch until its receptions are decided."""
+        for f, serial, count in zip(batch, serials.tolist(), addressed.tolist(), strict=True):
+            if count:
+                self.payloads[(medium, serial)] = f.data
+                self.remaining[(medium, serial)] = count
 
     def _send_ideal(self, f: _Frame, time_sent: float, alive: np.ndarray) -> Output:
         receivers = [f.dst] if f.dst >= 0 else [int(r) for r in np.flatnonzero(alive)]

@@ -91,12 +91,16 @@ def candidates(tx: Transmissions, alive: BoolArray) -> tuple[IntArray, IntArray]
     return f[keep], r[keep]
 
 
-def line_of_sight_pairs(los: LineOfSight, pos: FloatArray, i: IntArray, j: IntArray) -> BoolArray:
+def line_of_sight_pairs(los: LineOfSight, pos: FloatArray, i: IntArray, j: IntArray,
+                        senders: IntArray | None = None) -> BoolArray:
     """LOS for pairs ``(i[k], j[k])`` of agents, each unordered pair computed once.
 
-    The pairs are found through an ``N × N`` mask when they fill a good part of it, else by
-    sorting their keys (a few senders of a tick among many agents); both list the same pairs
-    in the same order.
+    Each pair is tested as ``pos[min] → pos[max]``, so a pair gets the same answer whichever way
+    it is listed. The pairs are found through an ``N × N`` mask when they fill a good part of
+    it, else by sorting their keys. ``senders``, the batch's senders (one entry per frame), when
+    given and each sends one frame: a pair can then be listed twice only both ways between two
+    senders, so when they are few (a tick's handful among many agents) the pairs are tested as
+    listed, a few twice, which costs less than finding them.
     """
     n = pos.shape[0]
     lo, hi = np.minimum(i, j), np.maximum(i, j)
@@ -107,6 +111,9 @@ def line_of_sight_pairs(los: LineOfSight, pos: FloatArray, i: IntArray, j: IntAr
         vis = np.ones((n, n), dtype=bool)
         vis[ui, uj] = los.clear(pos[ui], pos[uj])
         return vis[lo, hi]
+    if senders is not None and 4 * senders.size * (senders.size - 1) < lo.size:
+        if np.unique(senders).size == senders.size:  # at most 1 pair in 8 is there both ways
+            return los.clear(pos[lo], pos[hi])  # the same answers, some twice: cheaper
     key = lo.astype(np.int64) * n + hi
     uniq, inverse = np.unique(key, return_inverse=True)
     ui, uj = np.divmod(uniq, n)

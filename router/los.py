@@ -44,6 +44,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import maximum_filter, minimum_filter
 
+from shoal.router import parallel
+
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
@@ -151,11 +153,21 @@ class LineOfSight:
         ``"router"`` the levels' kernel :func:`shoal.world.terrain.geometry.clear_hierarchical`;
         both give the same answers.
         """
+        a, b = np.ascontiguousarray(a, np.float64), np.ascontiguousarray(b, np.float64)
+        if a.ndim != 2 or a.shape[1] != 3 or a.shape != b.shape:
+            raise ValueError(f"a and b must both have shape (K, 3), got {a.shape} and {b.shape}")
+        out = np.empty(a.shape[0], dtype=bool)
         if self.engine == "terrain":
             from shoal.world.terrain import line_of_sight
 
-            return line_of_sight(self.terrain, a, b, step=self.step, surface=surface)
-        return self.clear_router(a, b, surface)
+            def run(lo: int, hi: int) -> None:
+                out[lo:hi] = line_of_sight(self.terrain, a[lo:hi], b[lo:hi], step=self.step,
+                                           surface=surface)
+        else:
+            def run(lo: int, hi: int) -> None:
+                out[lo:hi] = self.clear_router(a[lo:hi], b[lo:hi], surface)
+        parallel.chunked(run, a.shape[0])  # segments are independent: threads change nothing
+        return out
 
     def clear_router(self, a: FloatArray, b: FloatArray, surface: bool = True) -> BoolArray:
         """The levels' kernel, :func:`shoal.world.terrain.geometry.clear_hierarchical`."""

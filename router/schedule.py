@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from shoal.router import links
+from shoal.router import links, parallel
 from shoal.router.intervals import overlap_sums
 from shoal.router.timeline import Columns, Timeline
 
@@ -71,12 +71,17 @@ _REC_FIELDS = tuple(links.Receptions.__dataclass_fields__)
 
 
 class _OpenReceptions:
-    """Addressed receptions not decided yet, one block per transmission, sorted by end.
+    """Addressed receptions not decided yet, in blocks sorted by end.
 
     A block holds the float fields as rows of one array and the others as rows of one int64
     array, so taking the due ones is a binary search and a slice per block: nothing scans the
-    receptions in flight, and nothing is done per field and block.
+    receptions in flight, and nothing is done per field and block. A small push is merged with
+    the last block while that holds no more receptions still open (sizes double, as in a
+    binary counter), so a small swarm keeps a handful of blocks, not one per tick of the
+    flight time, and settle visits a handful; a large swarm's pushes stay blocks of their own.
     """
+
+    MERGE_BELOW = 4096
 
     def __init__(self) -> None:
         self.blocks: list[list] = []  # [floats (F, n), ints (I, n), end_s (n,), first not taken]
@@ -88,13 +93,23 @@ class _OpenReceptions:
         if n == 0:
             return
         self.dtypes = {k: v.dtype for k, v in fields.items()}
-        order = np.argsort(fields["end_s"])  # ties: any order (settle sorts its decisions)
-        floats = np.stack([v[order] for v in fields.values() if v.dtype.kind == "f"])
-        ints = np.stack([v[order].astype(np.int64) if v.dtype.kind != "u" else
-                         v[order].view(np.int64) for v in fields.values() if v.dtype.kind != "f"])
+        floats = np.stack([v for v in fields.values() if v.dtype.kind == "f"])
+        ints = np.stack([v.view(np.int64) if v.dtype.kind == "u" else v
+                         for v in fields.values() if v.dtype.kind != "f"], dtype=np.int64)
         end_row = [k for k, v in fields.items() if v.dtype.kind == "f"].index("end_s")
-        self.blocks.append([floats, ints, floats[end_row], 0])
         self.count += n
+        while n < self.MERGE_BELOW and self.blocks and self._left(self.blocks[-1]) <= n:
+            f, i, _, first = self.blocks.pop()
+            floats = np.concatenate([f[:, first:], floats], axis=1)
+            ints = np.concatenate([i[:, first:], ints], axis=1)
+            n = floats.shape[1]
+        order = np.argsort(floats[end_row])  # ties: any order (settle sorts its decisions)
+        floats, ints = floats.take(order, axis=1), ints.take(order, axis=1)
+        self.blocks.append([floats, ints, floats[end_row], 0])
+
+    @staticmethod
+    def _left(block: list) -> int:
+        return block[2].size - block[3]
 
     def pop_due(self, now_s: float) -> dict[str, np.ndarray] | None:
         """The receptions whose last bit arrived by ``now_s``, removed from the queue."""
@@ -115,7 +130,7 @@ class _OpenReceptions:
                 due[k] = next(rows["f"])
             else:
                 row = next(rows["i"])
-                due[k] = row.view(dtype) if dtype.kind == "u" else row.astype(dtype)
+                due[k] = row.view(dtype) if dtype.kind == "u" else row.astype(dtype, copy=False)
         self.count -= due["end_s"].size
         return due
 
@@ -157,23 +172,49 @@ class MediumSchedule:
         Returns each transmission's serial number and how many addressed receptions it has
         (the deliveries still to decide).
         """
+        queued, serial = self._queue(tx)
+        return self._file(queued, serial, self.evaluate(queued, pos, alive))
+
+    def begin_transmit(
+        self, tx: links.Transmissions, pos: FloatArray, alive: NDArray[np.bool_]
+    ) -> Callable[[], tuple[IntArray, IntArray]]:
+        """:meth:`transmit` with the evaluation on a worker thread: call the result to finish.
+
+        The modems queue the frames at once (serials and queues in call order); the returned
+        function waits for the receptions and files them. Meanwhile the caller may
+        :meth:`settle` up to a time ``now`` if every frame starts at or after ``now`` and
+        lasts some time: then no reception of the batch ends by ``now`` or overlaps one that
+        does, and filing it after the decisions changes none of them.
+        """
+        queued, serial = self._queue(tx)
+        future = parallel.background(self.evaluate, queued, pos, alive)
+        return lambda: self._file(queued, serial, future.result())
+
+    def _queue(self, tx: links.Transmissions) -> tuple[links.Transmissions, IntArray]:
+        """``tx`` as its senders' modems send it (one frame after another) and its serials."""
         start = tx.start_s.astype(np.float64).copy()
         duration = tx.bits / self.bit_rate
         for k in range(tx.size):  # a modem sends its frames one after another
             src = int(tx.src[k])
             start[k] = max(start[k], self.modem_free_s.get(src, -np.inf))
             self.modem_free_s[src] = start[k] + duration[k]
-        queued = links.Transmissions(tx.src, tx.frame, tx.dst, tx.bits, start)
         serial = self.serial + np.arange(tx.size, dtype=np.int64)
         self.serial += tx.size
-        rec = self.evaluate(queued, pos, alive)
+        return links.Transmissions(tx.src, tx.frame, tx.dst, tx.bits, start), serial
+
+    def _file(self, tx: links.Transmissions, serial: IntArray,
+              rec: links.Receptions) -> tuple[IntArray, IntArray]:
+        """Put the receptions of the queued ``tx`` on the timeline and in the open queue."""
+        start = tx.start_s
         power = 10.0 ** (rec.snr_db / 10.0)
         late = np.zeros(rec.size, dtype=bool)
         if self.interference:
             late = self.heard.add(rec.dst, rec.start_s, rec.end_s, power, serial[rec.tx])
         if self.half_duplex:
-            self.sending.append(src=tx.src, start=start, end=start + duration, serial=serial)
+            self.sending.append(src=tx.src, start=start, end=start + tx.bits / self.bit_rate,
+                                serial=serial)
         a = rec.addressed
+        a = slice(None) if a.all() else a  # broadcasts: every reception is addressed
         self.open.push(**{f: getattr(rec, f)[a] for f in _REC_FIELDS}, serial=serial[rec.tx][a],
                        sent=start[rec.tx][a], power=power[a], late=late[a])
         addressed = np.bincount(rec.tx[a], minlength=tx.size).astype(np.int64)
@@ -228,11 +269,19 @@ class MediumSchedule:
 
 
 def _decision_order(d: links.Receptions) -> IntArray:
-    """The order by (end, dst, src, frame): by end alone unless two ends are equal."""
+    """The order by (end, dst, src, frame, index), as ``np.lexsort`` gives it.
+
+    By end alone, then only the receptions that share an end are sorted by the other keys
+    (two agents that send to each other in one tick share every end of the pair's receptions).
+    """
     order = np.argsort(d.end_s)
     ends = d.end_s[order]
-    if np.any(ends[1:] == ends[:-1]):
-        return np.lexsort((d.frame, d.src, d.dst, d.end_s))
+    tied = ends[1:] == ends[:-1]
+    if not tied.any():
+        return order
+    at = np.flatnonzero(np.append(tied, False) | np.insert(tied, 0, False))  # in a tie group
+    sub = order[at]
+    order[at] = sub[np.lexsort((sub, d.frame[sub], d.src[sub], d.dst[sub], d.end_s[sub]))]
     return order
 
 

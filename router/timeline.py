@@ -38,6 +38,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from shoal.router import parallel
 from shoal.router import timeline_kernels as tk
 from shoal.router.intervals import EPSILON_S, overlap_sums
 
@@ -55,9 +56,13 @@ class Columns:
         self.cols = {k: np.empty(256, dtype=d) for k, d in dtypes.items()}
         self.size = 0
 
-    def append(self, **arrays: np.ndarray) -> int:
-        """Append equal-length arrays; returns the index of the first appended row."""
-        n = len(next(iter(arrays.values())))
+    def append(self, **arrays: np.ndarray | tuple[np.ndarray, np.ndarray]) -> int:
+        """Append equal-length arrays; returns the index of the first appended row.
+
+        A value ``(source, index)`` appends ``source[index]``, taken straight into place.
+        """
+        first = next(iter(arrays.values()))
+        n = len(first[1] if isinstance(first, tuple) else first)
         cap = next(iter(self.cols.values())).size
         if self.size + n > cap:
             cap = max(2 * cap, self.size + n)
@@ -67,7 +72,10 @@ class Columns:
                 self.cols[k] = grown
         at = self.size
         for k, v in arrays.items():
-            self.cols[k][at : at + n] = v
+            if isinstance(v, tuple):
+                np.take(v[0], v[1], out=self.cols[k][at : at + n])
+            else:
+                self.cols[k][at : at + n] = v
         self.size += n
         return at
 
@@ -113,7 +121,8 @@ class Timeline:
         self.e = Columns(node=np.int64, end=np.float64, w=np.float64)
         self.runs = Columns(f=np.float64, s_off=np.int64, e_off=np.int64, row=np.int64)
         self.runs.append(f=_one(-np.inf), s_off=_one(0), e_off=_one(0), row=_one(0))
-        self.rows = np.zeros((4, 4, 0))  # (row, [start hi, lo, end hi, lo], node)
+        self.rows = np.zeros((4, 0, 4))  # (row, node, [start hi, lo, end hi, lo]): a query
+        # reads its node's four sums from one cache line
         self.offs = np.zeros((4, 2, 1), np.int64)  # (row, [starts, ends], node): its run's groups
         self.row_run = Columns(run=np.int64, f=np.float64)  # the run each row was taken at
         self.row_run.append(run=_one(0), f=_one(-np.inf))  # row 0: the base
@@ -141,8 +150,9 @@ class Timeline:
         by_start = np.argsort(start)  # ties in any order: they change no sum beyond rounding
         by_end = by_start if _ascending(end[by_start]) else np.argsort(end)
         lo = self.pending.append(
-            node=node[by_start], start=start[by_start], end=end[by_start], w=weight[by_start],
-            ident=ident[by_start], e_node=node[by_end], e_end=end[by_end], e_w=weight[by_end],
+            node=(node, by_start), start=(start, by_start), end=(end, by_start),
+            w=(weight, by_start), ident=(ident, by_start), e_node=(node, by_end),
+            e_end=(end, by_end), e_w=(weight, by_end),
         )  # fmt: skip
         self.batches.append(lo=_one(lo), hi=_one(lo + node.size), cs=_one(lo), ce=_one(lo))
         return late
@@ -150,8 +160,8 @@ class Timeline:
     def _widen(self, width: int) -> None:
         if width > self.width:
             width = max(width, 2 * self.width)
-            rows = np.zeros(self.rows.shape[:2] + (width,))
-            rows[:, :, : self.width] = self.rows
+            rows = np.zeros((self.rows.shape[0], width, 4))
+            rows[:, : self.width] = self.rows
             offs = np.empty(self.offs.shape[:2] + (width + 1,), np.int64)
             offs[:, :, : self.width + 1] = self.offs
             offs[:, :, self.width + 1 :] = self.offs[:, :, -1:]  # new nodes: no entries
@@ -176,9 +186,9 @@ class Timeline:
             return
         s_idx = s_idx[tk.group_by_node(p["node"][s_idx], self.width)]
         e_idx = e_idx[tk.group_by_node(p["e_node"][e_idx], self.width)]
-        self.s.append(node=p["node"][s_idx], start=p["start"][s_idx], end=p["end"][s_idx],
-                      w=p["w"][s_idx], ident=p["ident"][s_idx])
-        self.e.append(node=p["e_node"][e_idx], end=p["e_end"][e_idx], w=p["e_w"][e_idx])
+        self.s.append(node=(p["node"], s_idx), start=(p["start"], s_idx),
+                      end=(p["end"], s_idx), w=(p["w"], s_idx), ident=(p["ident"], s_idx))
+        self.e.append(node=(p["e_node"], e_idx), end=(p["e_end"], e_idx), w=(p["e_w"], e_idx))
         self.frontier = now
         self.since_row += s_idx.size + e_idx.size
         run = self.runs.size
@@ -202,8 +212,8 @@ class Timeline:
         first_s = int(self.runs["s_off"][self.row_run["run"][last]])
         first_e = int(self.runs["e_off"][self.row_run["run"][last]])
         row = self.rows[last].copy()
-        tk.add_by_node(row[0], row[1], self.s["node"][first_s:], self.s["w"][first_s:])
-        tk.add_by_node(row[2], row[3], self.e["node"][first_e:], self.e["w"][first_e:])
+        tk.add_by_node(row, 0, self.s["node"][first_s:], self.s["w"][first_s:])
+        tk.add_by_node(row, 2, self.e["node"][first_e:], self.e["w"][first_e:])
         if last + 1 >= self.rows.shape[0]:
             for name in ("rows", "offs"):
                 old = getattr(self, name)
@@ -275,12 +285,16 @@ class Timeline:
         if q_node.size == 0:
             return out
         r, s, e = self.runs, self.s, self.e
-        tk.overlap_queries(
-            r["f"], r["s_off"], r["row"], self.row_run["run"], self.rows, self.offs,
-            s["node"], s["start"], s["end"], s["w"], s["ident"], r["e_off"], e["node"],
-            e["end"], e["w"], self.longest, q_node, q_start, q_end, q_ident,
-            np.asarray(q_own, np.float64), EPSILON_S, out,
-        )  # fmt: skip
+        q_own = np.asarray(q_own, np.float64)
+        state = (r["f"], r["s_off"], r["row"], self.row_run["run"], self.rows, self.offs,
+                 s["node"], s["start"], s["end"], s["w"], s["ident"], r["e_off"], e["node"],
+                 e["end"], e["w"], self.longest)
+
+        def run(lo: int, hi: int) -> None:  # queries are independent: chunks on threads
+            tk.overlap_queries(*state, q_node[lo:hi], q_start[lo:hi], q_end[lo:hi],
+                               q_ident[lo:hi], q_own[lo:hi], EPSILON_S, out[lo:hi])
+
+        parallel.chunked(run, q_node.size)
         if self.late.size:
             lt = self.late
             out += overlap_sums(lt["node"], lt["start"], lt["end"], lt["w"], lt["ident"],

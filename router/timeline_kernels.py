@@ -95,11 +95,11 @@ def node_offsets(node, width, base):
 
 
 @numba.njit(**_JIT)
-def add_by_node(hi, lo, node, weight):
-    """``(hi, lo)[node[k]] += weight[k]`` for every k, compensated."""
+def add_by_node(row, plane, node, weight):
+    """``row[node[k], plane:plane + 2] += weight[k]`` (a double-double) for every k."""
     for k in range(node.size):
         g = node[k]
-        hi[g], lo[g] = _dd_add(hi[g], lo[g], weight[k])
+        row[g, plane], row[g, plane + 1] = _dd_add(row[g, plane], row[g, plane + 1], weight[k])
 
 
 @numba.njit(**_JIT)
@@ -147,10 +147,10 @@ def _prefix(f, off, run_row, row_run, rows, offs, plane, node, time, w, g, t, st
         else:
             z = mid
     if a == 0:  # older than the oldest run kept: seen from there on
-        return rows[0, plane, g], rows[0, plane + 1, g]
+        return rows[0, g, plane], rows[0, g, plane + 1]
     full = last if a > last else a - 1
     k = run_row[full]
-    hi, lo = rows[k, plane, g], rows[k, plane + 1, g]
+    hi, lo = rows[k, g, plane], rows[k, g, plane + 1]
     for i in range(row_run[k] + 1, full + 1):
         s, e = _node_range(node, off[i - 1], off[i], g)
         for j in range(s, e):
@@ -186,7 +186,7 @@ def overlap_queries(f, s_off, run_row, row_run, rows, offs, s_node, s_start, s_e
                     e_off, e_node, e_end, e_w, longest, q_node, q_start, q_end, q_ident, q_own,
                     eps, out):
     """``out[q]``: committed weight at ``q_node`` overlapping the query, own left out."""
-    width = rows.shape[2]
+    width = rows.shape[1]
     for q in range(q_node.size):
         g = q_node[q]
         if g < 0 or g >= width:

@@ -73,3 +73,18 @@ def test_clear_among_matches_pairs(terrain):
     i, j = np.nonzero(~np.eye(40, dtype=bool))
     assert np.array_equal(vis[i, j], line_of_sight(terrain, a[i], a[j]))
     assert np.array_equal(vis, vis.T)
+
+
+@pytest.mark.parametrize("engine", ["terrain", "router"])
+def test_threads_give_the_answers_of_one_pass(terrain, engine, monkeypatch):
+    rng = np.random.default_rng(4)
+    a, b = _segments(terrain, rng, 9000)  # chunks of 2048 and more: several threads
+    los = LineOfSight.from_terrain(terrain, engine=engine)
+    monkeypatch.setenv("SHOAL_ROUTER_THREADS", "1")
+    one = los.clear(a, b)
+    monkeypatch.setenv("SHOAL_ROUTER_THREADS", "3")
+    assert np.array_equal(los.clear(a, b), one)
+    assert np.array_equal(one, line_of_sight(terrain, a, b))
+    monkeypatch.setenv("SHOAL_ROUTER_THREADS", "none")
+    with pytest.raises(ValueError, match="SHOAL_ROUTER_THREADS"):
+        los.clear(a, b)

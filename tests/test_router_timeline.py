@@ -19,6 +19,7 @@ from shoal.router import links
 from shoal.router.config import ChannelConfig
 from shoal.router.core import RouterCore
 from shoal.router.los import LineOfSight
+from shoal.router.schedule import _decision_order
 from shoal.router.timeline import Timeline
 from shoal.world.terrain import random_terrain
 
@@ -141,3 +142,15 @@ def test_prefix_sum_decisions_repeat_exactly(runs):
     assert first_rx == again_rx
     for a, b in zip(first, again, strict=True):
         assert all(np.array_equal(a[k], b[k]) for k in a)
+
+
+def test_decisions_are_ordered_as_lexsort_orders_them():
+    """Ties of end (two agents sending to each other in one tick) are sorted by the other keys."""
+    rng = np.random.default_rng(1)
+    for _ in range(500):
+        n = int(rng.integers(1, 60))
+        d = links.Receptions(*(np.zeros(n, np.int64),) * 13)
+        d.end_s = rng.integers(0, 8, n) * 0.1
+        d.dst, d.src, d.frame = (rng.integers(0, 4, n) for _ in range(3))
+        want = np.lexsort((d.frame, d.src, d.dst, d.end_s))
+        assert np.array_equal(_decision_order(d), want)

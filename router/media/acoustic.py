@@ -225,7 +225,7 @@ def evaluate(
     """Receptions of acoustic transmissions ``tx`` sent from positions ``pos (N, 3)``."""
     f, r, distance, common = links.common_fields(tx, pos, alive, around.seed_word)
     src = common["src"]
-    clear = links.line_of_sight_pairs(around.los, pos, src, r)
+    clear = links.line_of_sight_pairs(around.los, pos, src, r, tx.src)
     loss = transmission_loss_db(distance, cfg.frequency_khz, cfg.spreading_k)
     loss = loss + np.where(clear, 0.0, cfg.shadowing_db)
     level = cfg.source_level_db - loss
