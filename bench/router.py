@@ -18,7 +18,12 @@ time per tick and the wall milliseconds per tick of each stage (tx decode and ch
 evaluation, the interference timeline, decide, rx messages and tallies, the rest).
 
     .venv/bin/python bench/router.py [--agents 10 100 1000] [--repeat 3] [--seconds 2]
-                                     [--core-only] [--no-pairwise]
+                                     [--core-only] [--no-pairwise] [--threads K]
+
+Line of sight and the interference queries run in chunks on up to ``--threads`` threads, and a
+tick's new frames are evaluated on a worker thread while the due receptions are decided
+(:mod:`shoal.router.parallel`); the pairwise baseline shares the line of sight (the same
+evaluation) but evaluates and decides one after the other.
 """
 
 from __future__ import annotations
@@ -26,13 +31,14 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 
 from shoal.rng import stream
-from shoal.router import keyed, links
+from shoal.router import keyed, links, parallel
 from shoal.router.los import ENGINES, LineOfSight
 from shoal.router.media import Surroundings
 from shoal.router.media import acoustic as ac
@@ -88,7 +94,14 @@ def main() -> None:
                         help="skip the pairwise baseline rows of the whole core")
     parser.add_argument("--core-only", action="store_true",
                         help="only the whole-core rows (skip the link-evaluation table)")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="threads the router's passes may use (SHOAL_ROUTER_THREADS; "
+                             "default: the cores this process may run on)")
     args = parser.parse_args()
+    if args.threads is not None:
+        if args.threads < 1:
+            parser.error(f"--threads: expected at least 1, got {args.threads}")
+        os.environ["SHOAL_ROUTER_THREADS"] = str(args.threads)
     rng = np.random.default_rng(7)
     terrain = random_terrain(257, SIZE_M, SIZE_M, 0.6, stream(7, "terrain"), depth=30, relief=20)
     engines = {e: LineOfSight.from_terrain(terrain, step=1.0, engine=e) for e in ENGINES}
@@ -127,7 +140,10 @@ def main() -> None:
                       f"{seconds:>8.4f} {rate:>11.0f} {1 / naive:>9.0f} {rate * naive:>6.0f}",
                       flush=True)  # fmt: skip
     print(f"\nwhole router core, every agent broadcasting 1 frame/s (16 bytes), dt = 10 ms, "
-          f"{args.seconds:g} simulated s; load average {os.getloadavg()[0]:.1f}")
+          f"{args.seconds:g} simulated s, {parallel.threads()} thread(s); load average "
+          f"{os.getloadavg()[0]:.1f}")
+    print("evaluate runs on a worker thread beside the decisions when a tick's frames are many "
+          "(its time overlaps the other stages; 'other' is the rest of the main thread's)")
     print(f"{'agents':>7} {'path':>9} {'sim s/wall s':>12} {'links':>9} {'rx':>6} "
           f"{'links/s':>9} {'ratio':>6} {'cpu ms':>7}  wall ms per tick: "
           + " ".join(f"{s[:6]:>6}" for s in STAGES))
@@ -170,10 +186,15 @@ def broadcast_trace(n: int, terrain, rng: np.random.Generator, seconds: float):
 
 
 class _Clock:
-    """Wall time per stage, added up by wrapping the stage's callables."""
+    """Wall time per stage, added up by wrapping the stage's callables.
+
+    ``aside`` is the part spent on the router's worker thread (a tick's new frames are
+    evaluated there while the due receptions are decided), which overlaps the other stages.
+    """
 
     def __init__(self) -> None:
         self.spent = dict.fromkeys(STAGES, 0.0)
+        self.aside = 0.0
 
     def wrap(self, stage: str, fn):
         def timed(*args, **kwargs):
@@ -182,6 +203,8 @@ class _Clock:
                 return fn(*args, **kwargs)
             finally:
                 self.spent[stage] += time.perf_counter() - t
+                if threading.current_thread() is not threading.main_thread():
+                    self.aside += time.perf_counter() - t
         return timed
 
 
@@ -229,7 +252,7 @@ def pipeline(trace, terrain, *, pairwise: bool) -> dict:
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     ticks = len(payloads)
     stages = {k: 1e3 * v / ticks for k, v in clock.spent.items()}
-    stages["other"] = 1e3 * wall / ticks - sum(stages.values())
+    stages["other"] = 1e3 * (wall - sum(clock.spent.values()) + clock.aside) / ticks
     if pairwise:
         stages = dict.fromkeys(STAGES, float("nan")) | {"other": 1e3 * wall / ticks}
     return {"path": "pairwise" if pairwise else "timeline", "rate": ticks * 0.01 / wall,

@@ -29,7 +29,7 @@ import numpy as np
 
 from shoal import protocol
 from shoal.errors import ProtocolError
-from shoal.router import keyed, links
+from shoal.router import keyed, links, parallel
 from shoal.router.config import ChannelConfig
 from shoal.router.los import LineOfSight
 from shoal.router.media import Surroundings
@@ -273,7 +273,7 @@ class RouterCore:
         Sorted by (tick, sender, frame), so a modem's queue does not depend on arrival order.
         When every frame was sent at or after the settle time ``now`` and has bits (the usual
         case: frames of the last tick), no reception of them can be decided at ``now`` or
-        interfere with one that is, so they are evaluated on a worker thread while the
+        interfere with one that is, so many of them are evaluated on a worker thread while the
         receptions due are decided; returns what files them then (else they are filed here).
         """
         frames = sorted(self.outgoing, key=lambda f: (f.tick, f.src, f.frame))
@@ -293,8 +293,9 @@ class RouterCore:
                 start_s=np.full(len(batch), time_sent),
             )  # fmt: skip
             batches.append((medium, batch, tx, pos, alive))
-        if all(tx.start_s[0] >= now and tx.bits.min() > 0
-               and hasattr(self.schedules[m], "begin_transmit") for m, _, tx, _, _ in batches):
+        if parallel.worth(len(frames) * self.n) and all(
+                tx.start_s[0] >= now and tx.bits.min() > 0
+                and hasattr(self.schedules[m], "begin_transmit") for m, _, tx, _, _ in batches):
             return [(m, batch, self.schedules[m].begin_transmit(tx, pos, alive))
                     for m, batch, tx, pos, alive in batches]
         for medium, batch, tx, pos, alive in batches:

@@ -42,14 +42,19 @@ def threads() -> int:
     return max(1, min(len(os.sched_getaffinity(0)), 8))
 
 
-def chunked(run: Callable[[int, int], None], n: int, min_chunk: int = MIN_CHUNK) -> None:
+def worth(items: int) -> bool:
+    """Whether a pass over ``items`` items is worth handing to another thread."""
+    return items >= MIN_CHUNK and threads() > 1
+
+
+def chunked(run: Callable[[int, int], None], n: int) -> None:
     """Call ``run(lo, hi)`` over ``[0, n)`` in contiguous chunks, in parallel when worth it.
 
     ``run`` writes its chunk's results itself (into slices of an output array); the chunks
     are disjoint, so the result is that of ``run(0, n)``.
     """
     global _pool
-    parts = min(threads(), n // min_chunk)
+    parts = min(threads(), n // MIN_CHUNK)
     if parts <= 1:
         if n:
             run(0, n)

@@ -15,7 +15,7 @@ from reference.pairwise_schedule import PairwiseSchedule
 
 from shoal import protocol
 from shoal.rng import stream
-from shoal.router import links
+from shoal.router import links, parallel
 from shoal.router.config import ChannelConfig
 from shoal.router.core import RouterCore
 from shoal.router.los import LineOfSight
@@ -118,6 +118,13 @@ def runs():
     return _run(trace, los, pairwise=False), _run(trace, los, pairwise=True)
 
 
+@pytest.fixture
+def on_threads(monkeypatch):
+    """Every pass chunked on threads and every tick's frames evaluated beside the decisions."""
+    monkeypatch.setenv("SHOAL_ROUTER_THREADS", "3")
+    monkeypatch.setattr(parallel, "MIN_CHUNK", 8)
+
+
 def test_prefix_sums_decide_every_reception_as_the_pairwise_sums(runs):
     (fast, fast_rx, fast_tally), (slow, slow_rx, slow_tally) = runs
     assert len(fast) == len(slow)
@@ -154,3 +161,13 @@ def test_decisions_are_ordered_as_lexsort_orders_them():
         d.dst, d.src, d.frame = (rng.integers(0, 4, n) for _ in range(3))
         want = np.lexsort((d.frame, d.src, d.dst, d.end_s))
         assert np.array_equal(_decision_order(d), want)
+
+
+def test_threads_and_the_worker_decide_as_one_thread(runs, on_threads):
+    terrain = random_terrain(65, 1000.0, 1000.0, 0.6, stream(3, "terrain"), depth=30, relief=20)
+    threaded, threaded_rx, tally = _run(_trace(8), LineOfSight.from_terrain(terrain), False)
+    first, first_rx, first_tally = runs[0]
+    assert threaded_rx == first_rx
+    for a, b in zip(first, threaded, strict=True):
+        assert all(np.array_equal(a[k], b[k]) for k in a)
+    assert all(np.array_equal(x, y) for x, y in zip(tally, first_tally, strict=True))
