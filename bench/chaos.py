@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import zenoh
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from chaos_watch import TRANSPORT_LOG, Usage, Watch, link_faults, role_of  # noqa: E402
@@ -180,9 +181,9 @@ def run(n: int = 50, fraction: float = 0.5, seconds: float = 20.0, seed: int = 1
             state = _wait_run_state(run_dir, launcher)
             session = net.open_session({"connect": [state["endpoint"]], "sim": SIM})
             session.declare_subscriber(keys.events(SIM), watch.on_events)
-            session.declare_subscriber(keys.clock(SIM), watch.on_clock)
+            clock = session.declare_subscriber(keys.clock(SIM), zenoh.handlers.RingChannel(1))
             pids = _RunState(run_dir)
-            watch.follow(launcher, pids.world, round(seconds / 0.01))
+            watch.follow(launcher, clock, pids.world, round(seconds / 0.01))
             code = launcher.wait(120)
         finally:
             if launcher.poll() is None:
@@ -346,6 +347,10 @@ def usage_lines(o: Outcome, victim_pids: set[int | None]) -> list[str]:
     lines = [f"CPU of the run's processes while ticking ({ticks} ticks in {p1 - p0:.1f} s): "
              f"{1e3 * total / ticks:.1f} ms per tick, {100 * total / (p1 - p0):.0f} % of one "
              f"core ({os.cpu_count()} cores)"]
+    if len(o.watch.own_cpu) == 2:
+        own = o.watch.own_cpu[1] - o.watch.own_cpu[0]
+        lines.append(f"  and this bench's own process (watching, not counted above): "
+                     f"{1e3 * own / ticks:.2f} ms CPU per tick")
     for role, uses in groups.items():
         cpu = sum(u.cpu - u.cpu0 for u in uses)
         grow = max(u.rss_max - u.rss0 for u in uses)

@@ -1,13 +1,13 @@
 """What ``bench/chaos.py`` watches while its run goes: the launcher's children and Zenoh's links.
 
 - :class:`Watch` follows ``world/events`` (deadline misses, deaths) and ``world/clock`` on a
-  session of this process, and, every 50 ms until the world's last tick, each child process of
+  session of this process, and, every 0.1 s until the world's last tick, each child process of
   the launcher in ``/proc``: when it ended (only the killed agents may end early), its CPU time
   and RSS (:class:`Usage`), so the run's own CPU demand can be put beside the machine's cores.
 - :func:`link_faults` reads Zenoh's transport log (``RUST_LOG=...zenoh_transport=debug``, which
   the bench sets for its children) for the two ways a link between live processes closes and
-  takes the messages in flight with it: its lease expired (the other side sent nothing, not
-  even a keep-alive, for its whole lease: it was not run), or a blocking put waited past
+  takes the messages in flight with it: its lease expired (nothing, not even a keep-alive,
+  arrived for a whole lease: one side or the other was not run), or a blocking put waited past
   Zenoh's limit. A killed agent's links close by end of file instead, which is not a fault.
 """
 
@@ -35,24 +35,26 @@ _STAMP = re.compile(r"(\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d+)Z")
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
-def children(pid: int) -> dict[int, str]:
-    """Every descendant of ``pid``: pid -> its command line (from /proc)."""
+def children(pid: int, known: dict[int, str] | None = None) -> dict[int, str]:
+    """The child processes of ``pid`` (the launcher starts every component itself): pid -> its
+    command line, from /proc. One level only, and the command lines of ``known`` pids are not
+    read again: this runs at 10 Hz on the cores the run itself needs."""
+    known = known or {}
     out: dict[int, str] = {}
-    todo = [pid]
-    while todo:
-        parent = todo.pop()
-        for task in Path(f"/proc/{parent}/task").glob("*"):
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            kids = [int(k) for k in (task / "children").read_text().split()]
+        except OSError:
+            continue
+        for kid in kids:
+            if kid in known:
+                out[kid] = known[kid]
+                continue
             try:
-                kids = [int(k) for k in (task / "children").read_text().split()]
+                cmd = Path(f"/proc/{kid}/cmdline").read_bytes().replace(b"\0", b" ")
             except OSError:
                 continue
-            for kid in kids:
-                try:
-                    cmd = Path(f"/proc/{kid}/cmdline").read_bytes().replace(b"\0", b" ")
-                except OSError:
-                    continue
-                out[kid] = cmd.decode(errors="replace").strip()
-                todo.append(kid)
+            out[kid] = cmd.decode(errors="replace").strip()
     return out
 
 
@@ -105,6 +107,7 @@ class Watch:
     ended: dict[int, tuple[str, int]] = field(default_factory=dict)  # pid -> (cmd, tick)
     usage: dict[int, Usage] = field(default_factory=dict)  # pid -> its CPU and RSS
     ticks_at: list[tuple[float, float, int]] = field(default_factory=list)  # perf, epoch, tick
+    own_cpu: list[float] = field(default_factory=list)  # this process's CPU s while ticking
     tick: int = -1
     lock: threading.Lock = field(default_factory=threading.Lock)
 
@@ -118,22 +121,26 @@ class Watch:
                 elif event.get("type") == "death":
                     self.deaths.append((int(msg["tick"]), int(event["id"])))
 
-    def on_clock(self, sample) -> None:
-        self.tick = int(protocol.decode("clock", sample.payload.to_bytes())["tick"])
-
-    def follow(self, launcher, world_pid, last_tick: int) -> None:
+    def follow(self, launcher, clock, world_pid, last_tick: int) -> None:
         """Until the world's last tick (or its end): sample the children, note who ends.
 
-        ``world_pid()`` is the world's pid once the run-state names it (None before).
+        ``clock`` is a ``world/clock`` subscriber with a ring of one (the latest clock is read
+        at each look, so this process runs no callback per tick); ``world_pid()`` is the
+        world's pid once the run-state names it (None before).
         """
         procs: dict[int, str] = {}
         while launcher.poll() is None:
-            for pid, cmd in children(launcher.pid).items():
+            sample = clock.try_recv()
+            if sample is not None:
+                self.tick = int(protocol.decode("clock", sample.payload.to_bytes())["tick"])
+            for pid, cmd in children(launcher.pid, procs).items():
                 procs.setdefault(pid, cmd)
                 self.usage.setdefault(pid, Usage(cmd))
             ticking = self.tick >= 0
             if ticking:
                 self.ticks_at.append((time.perf_counter(), time.time(), self.tick))
+                self.own_cpu[1:] = []
+                self.own_cpu.append(time.process_time())
             for pid, use in self.usage.items():
                 use.sample(pid, ticking)
             world = world_pid()
@@ -142,7 +149,7 @@ class Watch:
             for pid, cmd in procs.items():
                 if pid not in self.ended and not running(pid):
                     self.ended[pid] = (cmd, self.tick)
-            time.sleep(0.05)
+            time.sleep(0.1)
 
 
 def link_faults(folder: Path) -> list[tuple[float, str, str]]:
