@@ -87,39 +87,6 @@ def test_nearest_bodies_are_the_k_d_tree_neighbours(n, k, spread) -> None:
         assert np.all(np.diff(d) >= 0.0)  # nearest first
 
 
-def test_split_kernels_give_the_serial_answers_bit_for_bit(terrain) -> None:
-    """A large swarm's sonar rows run in parts on numba's threads: the readings are unchanged."""
-    from shoal.world.sensors import chunks, nearby
-    from shoal.world.sensors.frames import body_trig
-
-    rng = np.random.default_rng(5)
-    n = 700
-    pos = np.c_[rng.uniform(0.0, 256.0, (n, 2)), rng.uniform(-30.0, -2.0, n)]
-    rows = np.flatnonzero(rng.random(n) < 0.9).astype(np.int64)
-    serial = np.full((rows.size, 6), -1, dtype=np.int64)
-    split = serial.copy()
-    nearby._nearest(pos, rows, 6, 52.0, serial)
-    nearby._nearest_parallel(3, pos, rows, 6, 52.0, split)
-    assert np.array_equal(serial, split)
-    t = geometry.tables(terrain)
-    beams = np.array([[1.0, 0.0, 0.0], [0.7071, 0.0, -0.7071], [0.0, 0.0, -1.0]])
-    trig = body_trig(rng.uniform(-np.pi, np.pi, n), rng.uniform(-0.3, 0.3, n))
-    out = [np.full((n, 3), 50.0), np.full((n, 3), 50.0)]
-    echo = [np.zeros((n, 3), dtype=np.bool_), np.zeros((n, 3), dtype=np.bool_)]
-    args = (t.cells, t.coarse, t.fine, t.geometry, pos, trig, np.full(n, 0.5), rows, beams, 50.0,
-            0.5, serial)
-    geometry.sonar_ranges(*args, out[0], echo[0])
-    geometry.sonar_ranges_parallel(3, *args, out[1], echo[1])
-    assert np.array_equal(out[0], out[1]) and np.array_equal(echo[0], echo[1])
-    assert 0.2 < echo[0][rows].mean() < 1.0  # terrain and body echoes both exercised
-    threads = chunks.numba.get_num_threads()
-    with chunks.row_chunks(n) as parts, chunks.row_chunks(n) as meanwhile:
-        assert parts == (threads if threads > 1 else 1)
-        assert meanwhile == 1  # a launch while another runs (the ctl thread's probe): serial
-    with chunks.row_chunks(chunks.PARALLEL_MIN_ROWS - 1) as small:
-        assert small == 1
-
-
 def test_nearest_bodies_skips_non_finite_positions() -> None:
     pos = np.array([[0.0, 0.0, -5.0], [1.0, 0.0, -5.0], [np.nan, 0.0, -5.0]])
     got = nearest_bodies(pos, np.arange(3), 2, 10.0)
@@ -179,7 +146,6 @@ def test_warmed_up_kernels_are_not_recompiled_mid_run() -> None:
 
     kernels = (geometry.sonar_ranges, sonar._silence, geometry.detect_pairs, signal._perceive,
                noise._finish, frames._into_body, frames._same, nearby._nearest,
-               nearby._nearest_parallel, geometry.sonar_ranges_parallel,
                compass._wrap_compass, kernel.advance_bodies, kernel.wall_bodies,
                water._interpolate, sense_writer._write, mesh_kernel.triangle_heights,
                mesh_kernel.triangle_normals, narrowing._near_cells)

@@ -17,12 +17,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from shoal.world.physics.kernel import kernel_array
-from shoal.world.sensors import chunks
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
-def _grid(pos, reach):
-    """``(xmin, ymin, side, ncx, ncy)``: the columns over the finite bodies (``ncx`` 0: none)."""
+@numba.njit(cache=True, nogil=True)
+def _nearest(pos, rows, k, reach, out):
     n = pos.shape[0]
     xmin = ymin = math.inf
     xmax = ymax = -math.inf
@@ -32,47 +30,17 @@ def _grid(pos, reach):
             xmin, xmax = min(xmin, x), max(xmax, x)
             ymin, ymax = min(ymin, y), max(ymax, y)
     if not xmin <= xmax:
-        return xmin, ymin, 1.0, 0, 0
+        return
     area = max((xmax - xmin) * (ymax - ymin), 1.0)
     size = min(max(math.sqrt(area / n), reach / 32.0), reach)
-    return xmin, ymin, size, int((xmax - xmin) / size) + 1, int((ymax - ymin) / size) + 1
-
-
-@numba.njit(cache=True, nogil=True)
-def _nearest(pos, rows, k, reach, out):
-    xmin, ymin, size, ncx, ncy = _grid(pos, reach)
-    if ncx == 0:
-        return
+    ncx = int((xmax - xmin) / size) + 1
+    ncy = int((ymax - ymin) / size) + 1
     cell, start, items, sorted_pos = _bin(pos, xmin, ymin, size, ncx, ncy)
-    _query(0, rows.shape[0], pos, rows, k, reach, size, ncx, ncy, cell, start, items,
-           sorted_pos, out)
-
-
-@numba.njit(cache=True, nogil=True, parallel=True)
-def _nearest_parallel(chunks, pos, rows, k, reach, out):
-    """:func:`_nearest` with the queries split into ``chunks`` runs on numba's threads.
-
-    Each query writes only its own row of ``out``: the serial answer, bit for bit.
-    """
-    xmin, ymin, size, ncx, ncy = _grid(pos, reach)
-    if ncx == 0:
-        return
-    cell, start, items, sorted_pos = _bin(pos, xmin, ymin, size, ncx, ncy)
-    count = rows.shape[0]
-    for c in numba.prange(chunks):
-        _query(count * c // chunks, count * (c + 1) // chunks, pos, rows, k, reach, size, ncx,
-               ncy, cell, start, items, sorted_pos, out)
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _query(first, end, pos, rows, k, reach, size, ncx, ncy, cell, start, items, sorted_pos,
-           out):
-    """The ``k`` nearest of the rows ``first..end-1`` into ``out[first:end]`` (module doc)."""
     reach2 = reach * reach
     best = np.empty(k)
     found = np.empty(k, dtype=np.int64)
     box = min(2, int(math.ceil(reach / size)))  # rings scanned at once, one run per row
-    for q in range(first, end):
+    for q in range(rows.shape[0]):
         i = rows[q]
         for m in range(k):
             found[m] = -1
@@ -170,18 +138,5 @@ def nearest_bodies(pos: NDArray[np.float64], rows: NDArray[np.int64], k: int,
     rows = kernel_array(rows, np.int64)
     out = np.full((rows.shape[0], max(k, 1)), -1, dtype=np.int64)
     if k > 0 and rows.size and pos.shape[0] > 1:
-        with chunks.row_chunks(rows.size) as parts:
-            if parts > 1:
-                _nearest_parallel(parts, pos, rows, k, float(reach), out)
-            else:
-                _nearest(pos, rows, k, float(reach), out)
+        _nearest(pos, rows, k, float(reach), out)
     return out[:, :k]
-
-
-def warm_up() -> None:
-    """Compile both queries (the serial one and a large swarm's split) on three bodies."""
-    pos = np.array([[0.0, 0.0, -5.0], [1.0, 0.0, -5.0], [0.0, 1.0, -5.0]])
-    rows = np.arange(3, dtype=np.int64)
-    out = np.full((3, 1), -1, dtype=np.int64)
-    _nearest(pos, rows, 1, 5.0, out)
-    _nearest_parallel(2, pos, rows, 1, 5.0, out)

@@ -34,15 +34,13 @@ import numpy as np
 
 from shoal.errors import ScenarioError
 from shoal.world.physics.kernel import kernel_array
-from shoal.world.sensors import nearby
-from shoal.world.sensors.chunks import row_chunks
 from shoal.world.sensors.frames import beam_vectors, body_trig
 from shoal.world.sensors.nearby import nearest_bodies
 from shoal.world.sensors.noise import NoiseSpec, check_finite, read_bool, read_float
 from shoal.world.sensors.plan import plan_for
 from shoal.world.sensors.sensor import SenseKey, Sensor
 from shoal.world.sensors.sonar_command import SonarCommand
-from shoal.world.terrain.geometry import sonar_ranges, sonar_ranges_parallel, tables
+from shoal.world.terrain.geometry import sonar_ranges, tables
 
 DEFAULT_BEAMS: tuple[tuple[float, float], ...] = ((0.0, 0.0), (0.0, -45.0), (0.0, -90.0))
 """Default sonar beams, (azimuth, elevation) degrees: ahead, ahead-down and down (altimeter)."""
@@ -117,13 +115,9 @@ def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndar
         k = min(spec.neighbours, n - 1) if spec.bodies else 0
         near = nearest_bodies(pos, rows, k, max_range + 2.0 * plan.radius_max)
         t = tables(terrain)
-        args = (t.cells, t.coarse, t.fine, t.geometry, pos, _fan_trig(b, command, rows),
-                plan.radius, rows, plan.beams, max_range, float(step), near, true, echo)
-        with row_chunks(rows.size) as parts:
-            if parts > 1:
-                sonar_ranges_parallel(parts, *args)
-            else:
-                sonar_ranges(*args)
+        sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos,
+                     _fan_trig(b, command, rows), plan.radius, rows, plan.beams,
+                     max_range, float(step), near, true, echo)
     # one reading per beam: a lost echo is one beam's
     measured = model.sensors.noise["sonar"].apply(true.reshape(-1), rng, low=0.0,
                                                   high=max_range).reshape(n, nb)
@@ -200,15 +194,12 @@ def warm_up() -> None:
     t = tables(Terrain(np.full((3, 3), -10.0), spacing=(1.0, 1.0)))
     pos = np.array([[0.5, 0.5, -5.0], [1.5, 1.5, -5.0]])
     rows = np.arange(2, dtype=np.int64)
-    nearby.warm_up()
     near = nearest_bodies(pos, rows, 1, 5.0)
     true = np.full((2, 2), 5.0)
     echo = np.zeros((2, 2), dtype=np.bool_)
     trig = body_trig(np.zeros(2), np.zeros(2))
-    args = (t.cells, t.coarse, t.fine, t.geometry, pos, trig, np.full(2, 0.1), rows,
-            np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), 5.0, 1.0, near, true, echo)
-    sonar_ranges(*args)
-    sonar_ranges_parallel(2, *args)  # a large swarm's split (shoal.world.sensors.chunks)
+    sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, trig, np.full(2, 0.1), rows,
+                 np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), 5.0, 1.0, near, true, echo)
     _silence(true, echo, 5.0)
 
 

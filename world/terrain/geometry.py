@@ -329,24 +329,7 @@ def sonar_ranges(cells, coarse, fine, geometry, pos, trig, radius, rows, beams,
 
     ``echo[i, b]`` is set where something is within ``max_range`` (else ``out`` is left as is).
     """
-    _sonar_rows(0, rows.shape[0], cells, coarse, fine, geometry, pos, trig, radius, rows, beams,
-                max_range, step, near, out, echo)
-
-
-@numba.njit(cache=True, nogil=True, parallel=True)
-def sonar_ranges_parallel(chunks, cells, coarse, fine, geometry, pos, trig, radius, rows, beams,
-                          max_range, step, near, out, echo):
-    """:func:`sonar_ranges` in ``chunks`` runs of rows on threads (:mod:`~.sensors.chunks`)."""
-    m = rows.shape[0]
-    for c in numba.prange(chunks):
-        _sonar_rows(m * c // chunks, m * (c + 1) // chunks, cells, coarse, fine, geometry, pos,
-                    trig, radius, rows, beams, max_range, step, near, out, echo)
-
-
-@numba.njit(cache=True, nogil=True)
-def _sonar_rows(lo, hi, cells, coarse, fine, geometry, pos, trig, radius, rows, beams,
-                max_range, step, near, out, echo):
-    for q in range(lo, hi):  # sonar_ranges of the rows lo..hi-1
+    for q in range(rows.shape[0]):
         i = rows[q]
         ch, sh, cp, sp = trig[i, 0], trig[i, 1], trig[i, 2], trig[i, 3]
         px, py, pz, ri = pos[i, 0], pos[i, 1], pos[i, 2], radius[i]
