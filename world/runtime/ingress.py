@@ -196,15 +196,11 @@ class ActInbox:
             self._tick = tick
         self._rejections.tick = tick
 
-    def on_sample(self, sample: Any) -> None:
-        """Handle one ``act/*`` sample (the realtime callback); never raises."""
-        self.receive_samples([sample])
-
     def receive_samples(self, samples: list[Any], skip: str | None = None) -> None:
         """Handle a batch of ``act/*`` samples in order, those on the key ``skip`` left out.
 
         A sample whose key or payload cannot be read is rejected as unreadable: a broken
-        sample must not kill the callback thread nor stop the lockstep wait.
+        sample must not stop the world's drain of the act channel.
         """
         keys_: list[str] = []
         payloads: list[bytes] = []
