@@ -26,13 +26,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from shoal.router import links, parallel
 from shoal.router.intervals import overlap_sums
-from shoal.router.timeline import Columns, Timeline
+from shoal.router.timeline import Columns, Timeline, sort_batch
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -70,6 +71,20 @@ Decide = Callable[[links.Receptions, FloatArray], tuple[NDArray[np.int8], FloatA
 _REC_FIELDS = tuple(links.Receptions.__dataclass_fields__)
 
 
+def _rows(fields: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, int]:
+    """The float fields as rows of one array, the others as int64 rows, and the end's row."""
+    floats = np.stack([v for v in fields.values() if v.dtype.kind == "f"])
+    ints = np.stack([v.view(np.int64) if v.dtype.kind == "u" else v
+                     for v in fields.values() if v.dtype.kind != "f"], dtype=np.int64)
+    return floats, ints, [k for k, v in fields.items() if v.dtype.kind == "f"].index("end_s")
+
+
+def _sorted_block(floats: np.ndarray, ints: np.ndarray, end_row: int) -> list:
+    order = np.argsort(floats[end_row])  # ties: any order (settle sorts its decisions)
+    floats, ints = floats.take(order, axis=1), ints.take(order, axis=1)
+    return [floats, ints, floats[end_row], 0]
+
+
 class _OpenReceptions:
     """Addressed receptions not decided yet, in blocks sorted by end.
 
@@ -93,19 +108,30 @@ class _OpenReceptions:
         if n == 0:
             return
         self.dtypes = {k: v.dtype for k, v in fields.items()}
-        floats = np.stack([v for v in fields.values() if v.dtype.kind == "f"])
-        ints = np.stack([v.view(np.int64) if v.dtype.kind == "u" else v
-                         for v in fields.values() if v.dtype.kind != "f"], dtype=np.int64)
-        end_row = [k for k, v in fields.items() if v.dtype.kind == "f"].index("end_s")
+        floats, ints, end_row = _rows(fields)
         self.count += n
         while n < self.MERGE_BELOW and self.blocks and self._left(self.blocks[-1]) <= n:
             f, i, _, first = self.blocks.pop()
             floats = np.concatenate([f[:, first:], floats], axis=1)
             ints = np.concatenate([i[:, first:], ints], axis=1)
             n = floats.shape[1]
-        order = np.argsort(floats[end_row])  # ties: any order (settle sorts its decisions)
-        floats, ints = floats.take(order, axis=1), ints.take(order, axis=1)
-        self.blocks.append([floats, ints, floats[end_row], 0])
+        self.blocks.append(_sorted_block(floats, ints, end_row))
+
+    @classmethod
+    def block(cls, **fields: np.ndarray) -> tuple | None:
+        """What :meth:`push` of ``fields`` would keep, built beforehand (on another thread).
+
+        ``None`` for a push small enough to merge with the last block.
+        """
+        if len(fields["end_s"]) < cls.MERGE_BELOW:
+            return None
+        return {k: v.dtype for k, v in fields.items()}, _sorted_block(*_rows(fields))
+
+    def push_block(self, ready: tuple) -> None:
+        """:meth:`push` of the fields ``ready`` was built from (by :meth:`block`)."""
+        self.dtypes, block = ready
+        self.blocks.append(block)
+        self.count += block[2].size
 
     @staticmethod
     def _left(block: list) -> int:
@@ -187,8 +213,24 @@ class MediumSchedule:
         does, and filing it after the decisions changes none of them.
         """
         queued, serial = self._queue(tx)
-        future = parallel.background(self.evaluate, queued, pos, alive)
-        return lambda: self._file(queued, serial, future.result())
+        future = parallel.background(self._evaluate_ahead, queued, serial, pos, alive)
+        return lambda: self._file(queued, serial, *future.result())
+
+    def _evaluate_ahead(self, tx: links.Transmissions, serial: IntArray, pos: FloatArray,
+                        alive: NDArray[np.bool_]) -> tuple[links.Receptions, dict]:
+        """The receptions of ``tx``, with their timeline columns and open block sorted.
+
+        Sorted as if none were late, which :meth:`_file` checks.
+        """
+        rec = self.evaluate(tx, pos, alive)
+        power = 10.0 ** (rec.snr_db / 10.0)
+        ready: dict[str, Any] = {"power": power}
+        if self.interference:
+            cols = sort_batch(rec.dst, rec.start_s, rec.end_s, power, serial[rec.tx])
+            ready["heard"] = {k: v[order] for k, (v, order) in cols.items()}
+        fields = _open_fields(rec, tx, serial, power, np.zeros(rec.size, dtype=bool))
+        ready["open"] = _OpenReceptions.block(**fields)
+        return rec, ready
 
     def _queue(self, tx: links.Transmissions) -> tuple[links.Transmissions, IntArray]:
         """``tx`` as its senders' modems send it (one frame after another) and its serials."""
@@ -202,22 +244,27 @@ class MediumSchedule:
         self.serial += tx.size
         return links.Transmissions(tx.src, tx.frame, tx.dst, tx.bits, start), serial
 
-    def _file(self, tx: links.Transmissions, serial: IntArray,
-              rec: links.Receptions) -> tuple[IntArray, IntArray]:
-        """Put the receptions of the queued ``tx`` on the timeline and in the open queue."""
-        start = tx.start_s
-        power = 10.0 ** (rec.snr_db / 10.0)
+    def _file(self, tx: links.Transmissions, serial: IntArray, rec: links.Receptions,
+              ready: dict | None = None) -> tuple[IntArray, IntArray]:
+        """Put the receptions of the queued ``tx`` on the timeline and in the open queue.
+
+        ``ready``: what :meth:`_evaluate_ahead` sorted beforehand.
+        """
+        ready = ready or {}
+        power = ready.get("power", 10.0 ** (rec.snr_db / 10.0))
         late = np.zeros(rec.size, dtype=bool)
         if self.interference:
-            late = self.heard.add(rec.dst, rec.start_s, rec.end_s, power, serial[rec.tx])
+            late = self.heard.add(rec.dst, rec.start_s, rec.end_s, power, serial[rec.tx],
+                                  ready.get("heard"))
         if self.half_duplex:
+            start = tx.start_s
             self.sending.append(src=tx.src, start=start, end=start + tx.bits / self.bit_rate,
                                 serial=serial)
-        a = rec.addressed
-        a = slice(None) if a.all() else a  # broadcasts: every reception is addressed
-        self.open.push(**{f: getattr(rec, f)[a] for f in _REC_FIELDS}, serial=serial[rec.tx][a],
-                       sent=start[rec.tx][a], power=power[a], late=late[a])
-        addressed = np.bincount(rec.tx[a], minlength=tx.size).astype(np.int64)
+        if ready.get("open") is not None and not late.any():
+            self.open.push_block(ready["open"])
+        else:
+            self.open.push(**_open_fields(rec, tx, serial, power, late))
+        addressed = np.bincount(rec.tx[rec.addressed], minlength=tx.size).astype(np.int64)
         return serial, addressed
 
     # -- deciding ----------------------------------------------------------------------------
@@ -266,6 +313,15 @@ class MediumSchedule:
     def pending(self) -> int:
         """Addressed receptions not yet decided."""
         return self.open.count
+
+
+def _open_fields(rec: links.Receptions, tx: links.Transmissions, serial: IntArray,
+                 power: FloatArray, late: NDArray[np.bool_]) -> dict[str, np.ndarray]:
+    """What the open queue keeps of the addressed receptions (all of them for broadcasts)."""
+    a = rec.addressed
+    a = slice(None) if a.all() else a
+    return {**{f: getattr(rec, f)[a] for f in _REC_FIELDS}, "serial": serial[rec.tx][a],
+            "sent": tx.start_s[rec.tx][a], "power": power[a], "late": late[a]}
 
 
 def _decision_order(d: links.Receptions) -> IntArray:

@@ -102,6 +102,16 @@ def _one(x) -> np.ndarray:
     return np.array([x])
 
 
+def sort_batch(node: IntArray, start: FloatArray, end: FloatArray, weight: FloatArray,
+               ident: IntArray) -> dict[str, tuple[np.ndarray, IntArray]]:
+    """A batch's pending columns as ``(values, order)``: by start, and (``e_*``) by end."""
+    by_start = np.argsort(start)  # ties in any order: they change no sum beyond rounding
+    by_end = by_start if _ascending(end[by_start]) else np.argsort(end)
+    return dict(node=(node, by_start), start=(start, by_start), end=(end, by_start),
+                w=(weight, by_start), ident=(ident, by_start), e_node=(node, by_end),
+                e_end=(end, by_end), e_w=(weight, by_end))
+
+
 class Timeline:
     """Intervals per node and the frontier up to which they are committed (see the module)."""
 
@@ -133,8 +143,12 @@ class Timeline:
     # -- adding --------------------------------------------------------------------------------
 
     def add(self, node: IntArray, start: FloatArray, end: FloatArray, weight: FloatArray,
-            ident: IntArray) -> np.ndarray:
-        """Add intervals; returns which were late (before the frontier: summed pairwise)."""
+            ident: IntArray, ready: dict | None = None) -> np.ndarray:
+        """Add intervals; returns which were late (before the frontier: summed pairwise).
+
+        ``ready``: :func:`sort_batch` of the same intervals, taken beforehand (on another
+        thread); used when none is late.
+        """
         node = np.asarray(node, np.int64)
         start, end = np.asarray(start, np.float64), np.asarray(end, np.float64)
         weight, ident = np.asarray(weight, np.float64), np.asarray(ident, np.int64)
@@ -143,17 +157,12 @@ class Timeline:
             self.late.append(node=node[late], start=start[late], end=end[late], w=weight[late],
                              ident=ident[late])
             node, start, end, weight, ident = (a[~late] for a in (node, start, end, weight, ident))
+            ready = None
         if node.size == 0:
             return late
         self.longest = max(self.longest, float((end - start).max()))
         self._widen(int(node.max()) + 1)
-        by_start = np.argsort(start)  # ties in any order: they change no sum beyond rounding
-        by_end = by_start if _ascending(end[by_start]) else np.argsort(end)
-        lo = self.pending.append(
-            node=(node, by_start), start=(start, by_start), end=(end, by_start),
-            w=(weight, by_start), ident=(ident, by_start), e_node=(node, by_end),
-            e_end=(end, by_end), e_w=(weight, by_end),
-        )  # fmt: skip
+        lo = self.pending.append(**(ready or sort_batch(node, start, end, weight, ident)))
         self.batches.append(lo=_one(lo), hi=_one(lo + node.size), cs=_one(lo), ce=_one(lo))
         return late
 

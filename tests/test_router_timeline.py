@@ -15,7 +15,7 @@ from reference.pairwise_schedule import PairwiseSchedule
 
 from shoal import protocol
 from shoal.rng import stream
-from shoal.router import links, parallel
+from shoal.router import links, parallel, schedule
 from shoal.router.config import ChannelConfig
 from shoal.router.core import RouterCore
 from shoal.router.los import LineOfSight
@@ -120,9 +120,11 @@ def runs():
 
 @pytest.fixture
 def on_threads(monkeypatch):
-    """Every pass chunked on threads and every tick's frames evaluated beside the decisions."""
+    """Every pass chunked on threads and every tick's frames evaluated (and their open block
+    sorted) beside the decisions, as at 1000 agents."""
     monkeypatch.setenv("SHOAL_ROUTER_THREADS", "3")
     monkeypatch.setattr(parallel, "MIN_CHUNK", 8)
+    monkeypatch.setattr(schedule._OpenReceptions, "MERGE_BELOW", 1)
 
 
 def test_prefix_sums_decide_every_reception_as_the_pairwise_sums(runs):
