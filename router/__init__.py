@@ -11,6 +11,7 @@ by seed, sender, receiver, frame), :mod:`~shoal.router.sound` (travel times, fix
 :mod:`~shoal.router.links` (what every medium's receptions share), :mod:`~shoal.router.intervals`
 (pairwise interval sums), :mod:`~shoal.router.timeline` (interference by prefix sums) and
 :mod:`~shoal.router.schedule` (frames in flight: modem queues, interference, half-duplex),
+:mod:`~shoal.router.parallel` (the heavy passes on threads),
 :mod:`~shoal.router.corrupt` (bit flips), :mod:`~shoal.router.tally` (counts per link),
 :mod:`~shoal.router.config` (the scenario's ``[channel]`` table). :mod:`~shoal.router.core`
 is the message logic and :mod:`~shoal.router.process` the ``shoal router`` Zenoh process.
