@@ -8,7 +8,8 @@ killed ones ended before the world stopped and the launcher ends with status 0; 
 on world/events, in the analyzer's run log and in its ``alive`` metric exactly once; nothing
 else is lost: no re-join, every tick and every agent in the run log, the victims dead and the
 survivors alive at the end, no Zenoh link of a live process closed while the world ticked.
-(No timed thresholds: the deadline misses are the bench's figures.)
+Every process runs with a 4 s lease, so that none of this depends on the machine's load; no
+timed thresholds (the deadline misses are the bench's figures).
 """
 
 from __future__ import annotations
@@ -29,8 +30,10 @@ N = 16
 
 def test_killing_half_the_swarm_loses_nothing_but_the_killed(tmp_path):
     rust_binary()
+    # a 4 s lease: on a machine loaded past a load average of ~30, shoal's 1 s one lets links
+    # expire and tokens go (docs/hardening.md); what this test asserts must not hang on the load
     kills, outcome = chaos.run(n=N, fraction=0.5, seconds=8.0, seed=15, folder=tmp_path,
-                               per_process=8, survivors="python", victims="rust")
+                               per_process=8, survivors="python", victims="rust", lease_ms=4000)
     assert len({victim for _, victim in kills}) == N // 2
     failed = {what: figures for what, held, figures in chaos.checks(kills, outcome, N)
               if not held}
