@@ -15,7 +15,8 @@ once per simulated second (dt = 10 ms): once with the timeline's prefix sums and
 baseline on the same trace, with the pairwise schedule of ``tests/reference/pairwise_schedule.py``
 (the router before the timeline). Each row prints simulated seconds per wall second, the CPU
 time per tick and the wall milliseconds per tick of each stage (tx decode and checks, link
-evaluation, the interference timeline, decide, rx messages and tallies, the rest).
+evaluation, the interference timeline, decide, rx messages and tallies, the rest), and whether
+the timeline path decided exactly as the pairwise one (``same``: links, outcomes, rx arrivals).
 
     .venv/bin/python bench/router.py [--agents 10 100 1000] [--repeat 3] [--seconds 2]
                                      [--core-only] [--no-pairwise] [--threads K]
@@ -29,6 +30,7 @@ evaluation) but evaluates and decides one after the other.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import os
 import sys
 import threading
@@ -145,7 +147,7 @@ def main() -> None:
     print("evaluate runs on a worker thread beside the decisions when a tick's frames are many "
           "(its time overlaps the other stages; 'other' is the rest of the main thread's)")
     print(f"{'agents':>7} {'path':>9} {'sim s/wall s':>12} {'links':>9} {'rx':>6} "
-          f"{'links/s':>9} {'ratio':>6} {'cpu ms':>7}  wall ms per tick: "
+          f"{'links/s':>9} {'ratio':>6} {'same':>5} {'cpu ms':>7}  wall ms per tick: "
           + " ".join(f"{s[:6]:>6}" for s in STAGES))
     warm = broadcast_trace(10, terrain, rng, 0.5)  # compile (or load) the kernels untimed
     pipeline(warm, terrain, pairwise=False)
@@ -158,12 +160,15 @@ def main() -> None:
             if row is None:
                 continue
             ratio = f"{row['rate'] / slow['rate']:>6.2f}" if slow else f"{'-':>6}"
+            same = ("-" if slow is None or row is slow else
+                    "yes" if row["decided"] == slow["decided"] else "NO")
             print(f"{n:>7} {row['path']:>9} {row['rate']:>12.2f} {row['links']:>9} "
-                  f"{row['rx']:>6} {row['links'] / row['wall']:>9.0f} {ratio} "
+                  f"{row['rx']:>6} {row['links'] / row['wall']:>9.0f} {ratio} {same:>5} "
                   f"{row['cpu_ms']:>7.2f}  {'':18}"
                   + " ".join(f"{row['stages'][s]:>6.2f}" for s in STAGES), flush=True)
     print(f"load average at the end {os.getloadavg()[0]:.1f} (2 cores): figures under load are "
-          "no speed claim; the ratio is to the pairwise path on the same trace, same run; "
+          "no speed claim; the ratio is to the pairwise path on the same trace, same run "
+          "('same': every decision's link and outcome and every rx arrival equal to its); "
           "cpu ms is the process's CPU time per tick (less disturbed by load than wall time)")
 
 
@@ -242,11 +247,16 @@ def pipeline(trace, terrain, *, pairwise: bool) -> dict:
     packed_pos = protocol.pack_array(pos, "<f8")
     alive = protocol.pack_array(np.ones(n), "u1")
     rx = 0
+    decided = hashlib.blake2b()  # every decision's link and outcome, every rx's arrival
     start, cpu = time.perf_counter(), time.process_time()
     for t, sends in enumerate(payloads):
         out = core.on_state({"tick": t, "time": t * 0.01, "n": n, "pos": packed_pos,
                              "alive": alive})
         rx += len(out.rx)
+        if out.links is not None:
+            for k in ("src", "dst", "delivered"):
+                decided.update(out.links[k])
+        decided.update(repr([(r, m["src"], m["frame"], m["time"]) for r, m in out.rx]).encode())
         for src, payload in sends:
             on_tx(f"b/tx/{src}", src, payload)
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu
@@ -257,7 +267,7 @@ def pipeline(trace, terrain, *, pairwise: bool) -> dict:
         stages = dict.fromkeys(STAGES, float("nan")) | {"other": 1e3 * wall / ticks}
     return {"path": "pairwise" if pairwise else "timeline", "rate": ticks * 0.01 / wall,
             "wall": wall, "cpu_ms": 1e3 * cpu / ticks, "rx": rx, "stages": stages,
-            "links": int(core.tally.table()[2].sum())}
+            "links": int(core.tally.table()[2].sum()), "decided": decided.hexdigest()}
 
 
 if __name__ == "__main__":
