@@ -20,6 +20,8 @@ import os
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 
+from shoal.errors import ShoalError
+
 MIN_CHUNK = 2048
 """Fewer items than this per thread are not worth a hand-off (a few tens of microseconds)."""
 
@@ -34,10 +36,10 @@ def threads() -> int:
         try:
             count = int(raw)
         except ValueError:
-            raise ValueError(f"SHOAL_ROUTER_THREADS: expected a whole number of threads, "
+            raise ShoalError(f"SHOAL_ROUTER_THREADS: expected a whole number of threads, "
                              f"got {raw!r}") from None
         if count < 1:
-            raise ValueError(f"SHOAL_ROUTER_THREADS: expected at least 1 thread, got {count}")
+            raise ShoalError(f"SHOAL_ROUTER_THREADS: expected at least 1 thread, got {count}")
         return count
     return max(1, min(len(os.sched_getaffinity(0)), 8))
 

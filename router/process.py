@@ -52,6 +52,7 @@ from shoal.bus.worldwatch import WorldWatch, exit_at_once
 from shoal.errors import ProtocolError, ShoalError
 from shoal.protocol import keys
 from shoal.protocol.ticks import TickFollower
+from shoal.router import parallel
 from shoal.router.config import ChannelConfig
 from shoal.router.core import Output, RouterCore
 from shoal.router.los import LineOfSight
@@ -309,6 +310,7 @@ def main(
     try:
         scenario = load(scenario_name)
         channel = ChannelConfig.from_config(scenario.channel, where=scenario.where("channel"))
+        parallel.threads()  # a bad SHOAL_ROUTER_THREADS is refused before anything starts
     except ShoalError as exc:
         print(f"shoal router: {exc}", file=sys.stderr)
         return 2

@@ -5,6 +5,7 @@ import pytest
 from reference import terrain_los
 from reference.router_los import clear_numpy
 
+from shoal.errors import ShoalError
 from shoal.rng import stream
 from shoal.router.los import LineOfSight
 from shoal.world.terrain import Terrain, line_of_sight, random_terrain
@@ -86,5 +87,5 @@ def test_threads_give_the_answers_of_one_pass(terrain, engine, monkeypatch):
     assert np.array_equal(los.clear(a, b), one)
     assert np.array_equal(one, line_of_sight(terrain, a, b))
     monkeypatch.setenv("SHOAL_ROUTER_THREADS", "none")
-    with pytest.raises(ValueError, match="SHOAL_ROUTER_THREADS"):
+    with pytest.raises(ShoalError, match="SHOAL_ROUTER_THREADS"):
         los.clear(a, b)
