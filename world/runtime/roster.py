@@ -55,6 +55,8 @@ class Roster:
         self._new_joins: list[int] = []
         self._new_deaths: list[tuple[int, int]] = []  # (id, tick at which the token went)
         self._all_ready = threading.Event()
+        self._ready = bytearray(self.n)  # 1: joined and (holding its token or dead)
+        self._pending = self.n  # slots not ready: counted, not scanned, at every join and token
         self._reserved: dict[int, float] = {}  # slot -> monotonic time of a join without token
         self.tick = 0  # the world's current tick, for stamping detections
         if self.n == 0:
@@ -94,7 +96,7 @@ class Roster:
             else:
                 self._reserved[slot] = time.monotonic()
             self._update_live(slot)
-            self._check_ready()
+            self._check_ready(slot)
             return JoinResult(slot)
 
     def _update_live(self, slot: int) -> None:
@@ -115,7 +117,7 @@ class Roster:
                 if self.joined[agent_id]:
                     self._come_alive(agent_id)
                 self._update_live(agent_id)
-                self._check_ready()
+                self._check_ready(agent_id)
 
     def token_gone(self, agent_id: int) -> None:
         with self._lock:
@@ -143,9 +145,17 @@ class Roster:
             return
 
     # -- the world's thread ----------------------------------------------------------------
-    def _check_ready(self) -> None:
-        if all(j and (t or d) for j, t, d in zip(self.joined, self.token, self.dead, strict=True)):
-            self._all_ready.set()
+    def _check_ready(self, slot: int) -> None:
+        """Count ``slot`` ready once it has joined and shown its token (lock held).
+
+        A count, not a scan of every slot: at 10,000 agents a scan at each of the 20,000 joins
+        and tokens was the world's largest work while the swarm joined.
+        """
+        if not self._ready[slot] and self.joined[slot] and (self.token[slot] or self.dead[slot]):
+            self._ready[slot] = 1
+            self._pending -= 1
+            if self._pending == 0:
+                self._all_ready.set()
 
     def wait_all_ready(self, timeout: float, stop: threading.Event) -> bool:
         """Wait until every slot has joined and shown its token (or ``stop``, or the timeout)."""
@@ -168,6 +178,8 @@ class Roster:
                 del self._reserved[i]
                 if not self.token[i]:
                     self.joined[i] = False
+                    self._pending += self._ready[i]
+                    self._ready[i] = 0
                 self._update_live(i)
         return stale
 
