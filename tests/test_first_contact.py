@@ -195,3 +195,12 @@ def test_the_run_summary_counts_deaths_dockings_and_messages():
     assert lines[1].startswith("dockings 1, collisions 0")
     assert lines[2] == "messages: 3 delivered, 3 lost (below_threshold 2, half_duplex 1)"
     assert lines[3] == "metrics at tick 9: alive 9, connectivity.largest_fraction 0.5"
+
+
+def test_the_summary_names_a_host_of_thousands_of_dead_agents_as_one_span():
+    from shoal.launch.summary import RunTally
+
+    tally = RunTally()
+    tally.deaths.extend(range(1, 2501))
+    lines = tally.lines(killed={7: "fault at 1 s"}, router=False)
+    assert lines[0] == "deaths 2500: 7 (fault at 1 s), 1-6 (process ended), 8-2500 (process ended)"

@@ -87,8 +87,8 @@ class RunTally:
             others = [i for i in deaths if i not in killed]
             text = f"deaths {len(deaths)}"
             if deaths:
-                causes = [f"{i} ({killed[i]})" for i in by_us]
-                causes += [f"{i} (process ended)" for i in others]
+                causes = _spans([(i, killed[i]) for i in by_us])
+                causes += _spans([(i, "process ended") for i in others])
                 text += ": " + ", ".join(causes)
             out.append(text)
             docks = self.events.get("dock", 0)
@@ -106,6 +106,18 @@ class RunTally:
             if shown:
                 out.append(f"metrics at tick {self.metrics_tick}: " + ", ".join(shown))
         return out
+
+
+def _spans(deaths: list[tuple[int, str]]) -> list[str]:
+    """``"4 (cause)"``, or ``"1-2500 (cause)"`` for consecutive ids of one cause: a host of
+    thousands of agents that ends is one line, not thousands of ids."""
+    out: list[list] = []
+    for i, cause in deaths:
+        if out and out[-1][1] == i - 1 and out[-1][2] == cause:
+            out[-1][1] = i
+        else:
+            out.append([i, i, cause])
+    return [f"{a} ({cause})" if a == b else f"{a}-{b} ({cause})" for a, b, cause in out]
 
 
 def _num(value: float | None) -> str:
