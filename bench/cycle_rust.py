@@ -52,12 +52,15 @@ def split_text(split: dict[str, float]) -> str:
     return ", ".join(f"{k} {v:.2f} ms ({100 * v / total:.0f}%)" for v, k in parts[:6])
 
 
-def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int) -> dict:
+def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int, *,
+                   join_timeout: float = 120.0) -> dict:
     """One lockstep run of ``path`` with every group in its own ``shoal-host`` process.
 
-    ``groups`` holds ``(kind, first id, count)``. Returns the world's rate and split, and the
-    CPU per cycle of the hosts and of the world (its main thread apart: the cycle's serial
-    path), each from the last join to the world's last cycle, so neither the joins nor the
+    ``groups`` holds ``(kind, first id, count)``; ``join_timeout`` is the world's and the
+    hosts' (10,000 agents join for minutes on a loaded machine: ``bench/scale.py``). Returns
+    the world's rate and split, and the CPU per cycle of the hosts and of the world (its main
+    thread apart: the cycle's serial path), each from the last join to the world's last
+    cycle, so neither the joins nor the
     hosts' shutdown count.
     """
     host = rust.binary(rust.HOST)
@@ -66,17 +69,17 @@ def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int) -
     sim = f"bench-rust-{n}"
     world = subprocess.Popen(
         [PY, "-m", "shoal.cli", "world", str(path), "--sim", sim, "--listen", endpoint,
-         "--ticks", str(ticks), "--join-timeout", "120"],
+         "--ticks", str(ticks), "--join-timeout", f"{join_timeout:g}"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     out, err = _Collect(world.stdout), _Collect(world.stderr)
     hosts = [subprocess.Popen(
         [str(host), kind, "--id", str(first), "--count", str(count), "--eval-interval", "0",
-         "--join-timeout", "120", "--connect", endpoint, "--sim", sim],
+         "--join-timeout", f"{join_timeout:g}", "--connect", endpoint, "--sim", sim],
         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
         for kind, first, count in groups]
     joined = [_JoinWatch(proc) for proc in hosts]
     try:
-        start, end = _cpu_while_running(world, hosts, joined, timeout=600.0)
+        start, end = _cpu_while_running(world, hosts, joined, timeout=600.0 + join_timeout)
     finally:
         for proc in hosts:
             _reap(proc, 20.0)
