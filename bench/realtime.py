@@ -19,6 +19,13 @@ stopped for between ``g - 1 ms`` and ``g``), so the world's own count is printed
 
     .venv/bin/python bench/realtime.py               # 2000 cycles (20 s)
     .venv/bin/python bench/realtime.py --ticks 6000  # the scenario's whole minute
+    .venv/bin/python bench/realtime.py --n 100       # 100 agents, one Python host (this process)
+    .venv/bin/python bench/realtime.py --n 1000      # 1000 agents in Rust hosts (make rust)
+
+``--n N`` grows the default scenario to N agents at its own density (the generator of ``shoal
+run --agents N``, :mod:`shoal.scenarios.scale`); its agents run in this process's Python
+:class:`~shoal.agents.runner.AgentHost` below 1000 agents and in ``shoal-host`` processes of at
+most 500 agents from 1000 on (``--host`` to choose).
 
 Target: fewer than 1 % of cycles missed.
 """
@@ -29,17 +36,21 @@ import argparse
 import re
 import subprocess
 import sys
+import tempfile
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 
-from shoal import protocol
+from shoal import protocol, rust
 from shoal.agents.cli import behaviour_for
 from shoal.agents.runner import AgentHost, AgentSpec
+from shoal.argtypes import count
 from shoal.bus import net
 from shoal.protocol import keys
 from shoal.scenarios import default_path, load
+from shoal.scenarios.scale import scale_document
 
 PY = sys.executable
 
@@ -123,13 +134,30 @@ def baseline(cycle: float, cycles: int) -> tuple[int, int, float]:
     return int(out[0]), int(out[1]), float(out[2])
 
 
-def run_world(ticks: int, cycle: float) -> tuple[int, int, float, str]:
-    path = default_path()
+RUST_PER_HOST = 500
+"""Agents per ``shoal-host`` process of a Rust-hosted run."""
+
+
+def scenario_path(n: int | None, folder: Path) -> Path:
+    """The default scenario, or (``n``) the default scenario grown to ``n`` agents."""
+    if n is None:
+        return default_path()
+    from shoal.analyzer.study.store import scenario_toml
+
+    base = load(default_path())
+    path = folder / f"realtime_{n}.toml"
+    path.write_bytes(scenario_toml(scale_document(base.raw, n), Path(base.base_dir)))
+    return path
+
+
+def run_world(path: Path, ticks: int, cycle: float, host_kind: str):
+    """The realtime world's stop figures, its last status and the misses seen on its events."""
     endpoint = f"tcp/127.0.0.1:{net.free_port()}"
     sim = "bench-realtime"
     world = subprocess.Popen(
         [PY, "-m", "shoal.cli", "world", str(path), "--sim", sim, "--listen", endpoint,
-         "--mode", "realtime", "--cycle", str(cycle), "--ticks", str(ticks)],
+         "--mode", "realtime", "--cycle", str(cycle), "--ticks", str(ticks),
+         "--join-timeout", "300"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     session = net.open_session({"connect": [endpoint], "sim": sim})
     misses: list[tuple[float, float]] = []
@@ -137,24 +165,50 @@ def run_world(ticks: int, cycle: float) -> tuple[int, int, float, str]:
                                lambda sample: _note_misses(sample, misses))
     status: dict = {}
     scenario = load(path)
-    specs = [AgentSpec(kind=g.kind, behaviour=behaviour_for(g.kind, g.behaviour), id=i)
-             for g in scenario.agents for i in g.ids]
-    host = AgentHost(session, sim, specs, join_timeout=60, eval_interval=0)
+    watcher = threading.Thread(target=_last_status, args=(session, sim, status), daemon=True)
     try:
-        host.join()
-        watcher = threading.Thread(target=_last_status, args=(session, sim, status), daemon=True)
-        watcher.start()
-        host.run()
+        if host_kind == "rust":
+            watcher.start()
+            _run_rust_hosts(scenario, endpoint, sim)
+        else:
+            specs = [AgentSpec(kind=g.kind, behaviour=behaviour_for(g.kind, g.behaviour), id=i)
+                     for g in scenario.agents for i in g.ids]
+            host = AgentHost(session, sim, specs, join_timeout=300, eval_interval=0)
+            try:
+                host.join()
+                watcher.start()
+                host.run()
+            finally:
+                host.close()
     finally:
-        host.close()
         session.close()
-        out, err = world.communicate(timeout=60)
+        out, err = world.communicate(timeout=120)
     match = STOP.search(out)
     if match is None:
         raise SystemExit(f"bench/realtime.py: the world did not report its stop\n{out}\n{err}")
     ms = next((line.split("ms per cycle:")[1].strip() for line in out.splitlines()
                if "ms per cycle" in line), "")
     return int(match.group(1)), int(match.group(3)), float(match.group(2)), ms, status, misses
+
+
+def _run_rust_hosts(scenario, endpoint: str, sim: str) -> None:
+    """Every agent of ``scenario`` in ``shoal-host`` processes until the world stops."""
+    hosts = []
+    for group in scenario.agents:
+        ids = list(group.ids)
+        for start in range(0, len(ids), RUST_PER_HOST):
+            chunk = ids[start:start + RUST_PER_HOST]
+            argv = [str(rust.binary(rust.HOST)), group.kind, "--id", str(chunk[0]), "--count",
+                    str(len(chunk)), "--eval-interval", "0", "--join-timeout", "300",
+                    "--connect", endpoint, "--sim", sim]
+            hosts.append(subprocess.Popen(argv, stdout=subprocess.DEVNULL,
+                                          stderr=subprocess.DEVNULL))
+    for proc in hosts:
+        try:
+            proc.wait(900)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
 
 
 def _note_misses(sample, misses: list[tuple[float, float]]) -> None:
@@ -185,18 +239,32 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ticks", type=int, default=2000)
     parser.add_argument("--cycle", type=float, default=0.01)
+    parser.add_argument("--n", type=count(2), default=None, metavar="N",
+                        help="agents: the default scenario grown to N (default: the default "
+                             "scenario's 11)")
+    parser.add_argument("--host", choices=("auto", "python", "rust"), default="auto",
+                        help="where the agents run (auto: Python below 1000 agents, Rust "
+                             "shoal-host processes from 1000)")
     args = parser.parse_args()
+    n = args.n or 11
+    host = args.host if args.host != "auto" else "rust" if n >= 1000 else "python"
+    if host == "rust":
+        rust.binary(rust.HOST)  # RustBinaryMissing names `make rust`
+    folder = tempfile.TemporaryDirectory()
+    path = scenario_path(args.n, Path(folder.name))
     probe = PauseProbe()
     t0 = time.perf_counter()
-    cycles, misses, rate, ms, status, seen = run_world(args.ticks, args.cycle)
+    cycles, misses, rate, ms, status, seen = run_world(path, args.ticks, args.cycle, host)
     t1 = time.perf_counter()
+    folder.cleanup()
     base_misses, base_cycles, worst = baseline(args.cycle, args.ticks)
     t2 = time.perf_counter()
     pauses, pauses_longest = probe.stop()
     frac = misses / max(cycles, 1)
     base_frac = base_misses / max(base_cycles, 1)
-    print(f"realtime, default scenario, cycle {1e3 * args.cycle:g} ms, {cycles} cycles "
-          f"({rate:.1f} cycles/s)")
+    what = "default scenario" if args.n is None else f"default scenario grown to {n} agents"
+    print(f"realtime, {what}, {host} host{'s' if host == 'rust' else ''}, cycle "
+          f"{1e3 * args.cycle:g} ms, {cycles} cycles ({rate:.1f} cycles/s)")
     print(f"  world deadline misses: {misses} ({100 * frac:.2f} %)  target < 1 %: "
           f"{'ok' if frac < 0.01 else 'MISSED'}")
     late = status.get("late_start_misses")
