@@ -64,9 +64,12 @@ tokens = s.liveliness().declare_subscriber("bench/alive/*", on_token)
 marks = []
 mark = s.declare_subscriber("bench/mark", lambda smp: marks.append(n[0]))
 print("ready", declared, flush=True)
-while len(marks) < 3: time.sleep(0.005)
+quiet = time.perf_counter() + 60.0  # a lost mark: stop a minute after the last sample
+while not marks and time.perf_counter() < quiet:
+    time.sleep(0.005)
+    quiet = max(quiet, t[1] + 60.0)
 time.sleep(0.2)
-print(n[0], t[1] - t[0], alive[0], alive[1], *marks, flush=True)
+print(n[0], t[1] - t[0], alive[0], alive[1], flush=True)
 """
 
 
@@ -89,14 +92,14 @@ def measure(keys: int, way: str, puts: int) -> dict[str, float]:
         time.sleep(0.5)  # routes and tokens settle
         payload = b"x" * 64
         first = _pass(pubs, payload)  # each key's first put: its route computed
-        session.put("bench/mark", b"", congestion_control=block)
         again = _pass(pubs, payload)
-        session.put("bench/mark", b"", congestion_control=block)
         t3 = time.perf_counter()
         for i in range(puts):
             pubs[i % keys].put(payload)
         t4 = time.perf_counter()
-        session.put("bench/mark", b"", congestion_control=block)
+        for _ in range(3):  # the end mark (three: one lost under load must not hang the bench)
+            session.put("bench/mark", b"", congestion_control=block)
+            time.sleep(0.05)
         line = proc.stdout.readline().split()
         received, elapsed, alive, alive_at = int(line[0]), float(line[1]), int(line[2]), \
             float(line[3])
