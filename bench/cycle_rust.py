@@ -72,6 +72,7 @@ def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int, *
          "--ticks", str(ticks), "--join-timeout", f"{join_timeout:g}"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     out, err = _Collect(world.stdout), _Collect(world.stderr)
+    out.wait_for("listening on", join_timeout, world)
     hosts = [subprocess.Popen(
         [str(host), kind, "--id", str(first), "--count", str(count), "--eval-interval", "0",
          "--join-timeout", f"{join_timeout:g}", "--connect", endpoint, "--sim", sim],
@@ -151,6 +152,19 @@ class _Collect:
     def text(self) -> str:
         self._thread.join(10.0)
         return "".join(self._lines)
+
+    def wait_for(self, needle: str, timeout: float, proc: subprocess.Popen) -> None:
+        """Until a line holding ``needle`` was read (or ``proc`` ended, or ``timeout`` s).
+
+        The hosts start once the world listens, as ``shoal run`` starts them: started beside
+        a world still building 10,000 agents, each of their agents retried its join query
+        every 0.2 s, and the hosts grew to ~1 GB each and slowed the world's start.
+        """
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and proc.poll() is None:
+            if any(needle in line for line in list(self._lines)):
+                return
+            time.sleep(0.05)
 
 
 class _JoinWatch:
