@@ -204,12 +204,23 @@ def main() -> int:
                 elif host == "rust" and not with_rust:
                     rows.append({"n": n, "host": host, "skipped": "no Rust rows"})
                 else:
-                    rows.append(run_row(n, host, path, args.per_process))
-                    progress(rows[-1])
+                    rows.append(_try_row(n, host, path, args.per_process))
     print_table(rows, raw, load_before > CALM_LOAD)
     print(f"total {time.perf_counter() - start:.0f} s wall; load average after "
           f"{os.getloadavg()[0]:.2f}; {machine_pauses()}")
     return 0
+
+
+def _try_row(n: int, host: str, path: Path, per_process: int) -> dict:
+    """A row, or (the run did not complete) a row saying why: the table is printed anyway."""
+    try:
+        row = run_row(n, host, path, per_process)
+    except SystemExit as exc:  # bench/cycle.py's "no complete run", with the world's output
+        text = str(exc)
+        print(f"  N={n:>6} {host:>6}: FAILED\n{text[-2000:]}", flush=True)
+        return {"n": n, "host": host, "skipped": "FAILED: " + text.splitlines()[0][:120]}
+    progress(row)
+    return row
 
 
 def _rust_built() -> bool:
