@@ -109,8 +109,10 @@ class RunTally:
 
 
 def _spans(deaths: list[tuple[int, str]]) -> list[str]:
-    """``"4 (cause)"``, or ``"1-2500 (cause)"`` for consecutive ids of one cause: a host of
-    thousands of agents that ends is one line, not thousands of ids."""
+    """``"4 (cause)"``, or ``"1-2500 (cause)"`` for consecutive ids of one cause.
+
+    A host of thousands of agents that ends is then one line, not thousands of ids.
+    """
     out: list[list] = []
     for i, cause in deaths:
         if out and out[-1][1] == i - 1 and out[-1][2] == cause:
