@@ -1,0 +1,51 @@
+"""Lockstep determinism at a few hundred agents: ``shoal run --agents 200`` twice, one state stream.
+
+The default scenario grown by the generator (``--agents``, :mod:`shoal.scenarios.scale`) to 200
+agents in two Python host processes (``--per-process 100``) runs twice under one seed; the
+analyzer's run logs of both hold every agent at every tick and hash the same, column by column.
+The grown scenario file the launcher wrote into each run folder is the same file too.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import pytest
+from launcher_support import LauncherProcess, free_port
+
+from shoal.analyzer.runlog import load_run
+
+pytestmark = pytest.mark.integration
+
+AGENTS = 200
+TICKS = 30
+
+
+def digest(table) -> str:
+    h = hashlib.sha256()
+    for name in table.column_names:
+        h.update(name.encode())
+        h.update(table.column(name).combine_chunks().to_numpy(zero_copy_only=False).tobytes())
+    return h.hexdigest()
+
+
+def run_scaled(tmp_path, name: str):
+    run_dir = tmp_path / name
+    run = LauncherProcess(["--agents", str(AGENTS), "--per-process", "100", "--ticks",
+                           str(TICKS), "--seed", "11", "--no-router", "--quiet", "--listen",
+                           f"tcp/127.0.0.1:{free_port()}", "--run-dir", str(run_dir)],
+                          tmp_path / f"state-{name}")
+    code = run.wait(600)  # minutes when the machine is loaded; ~30 s calm
+    assert code == 0, "\n".join(run.lines) + run.stderr
+    assert f"{AGENTS} agents in 3 processes" in run.lines[0]
+    state, _ = load_run(run_dir)
+    return state, (run_dir / f"scenario-{AGENTS}.toml").read_text()
+
+
+def test_a_grown_swarm_runs_the_same_twice(tmp_path):
+    first, first_file = run_scaled(tmp_path, "first")
+    second, second_file = run_scaled(tmp_path, "second")
+    assert first_file == second_file
+    assert first.num_rows == second.num_rows == (TICKS + 1) * AGENTS
+    assert sorted(set(first.column("id").to_pylist())) == list(range(AGENTS))
+    assert digest(first) == digest(second)
