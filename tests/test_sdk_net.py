@@ -71,6 +71,22 @@ def test_discover_turns_multicast_on_and_listens_on_all_interfaces():
     assert get(config, "listen/endpoints") == ["tcp/0.0.0.0:0"]
 
 
+def test_a_member_that_connects_to_another_host_listens_on_every_interface():
+    """Loopback would hide it from the other hosts' peers (docs/deploy.md); loopback stays
+    loopback, whatever its spelling."""
+    for remote in ("tcp/10.0.0.5:7447", "tcp/world.lab:7447", "tcp/[fd00::5]:7447"):
+        config = session_config(parse("--connect", remote))
+        assert get(config, "listen/endpoints") == ["tcp/0.0.0.0:0"], remote
+    for local in ("tcp/127.0.0.1:7447", "tcp/localhost:7447", "tcp/[::1]:7447",
+                  "tcp/127.0.0.2:7447"):
+        assert get(session_config(parse("--connect", local)), "listen/endpoints") == [
+            "tcp/127.0.0.1:0"], local
+    world = session_config(parse("--connect", "tcp/10.0.0.5:7447"), role="hub")
+    assert get(world, "listen/endpoints") == ["tcp/0.0.0.0:0"]
+    given = session_config(parse("--connect", "tcp/10.0.0.5:7447", "--listen", "tcp/10.0.0.6:9"))
+    assert get(given, "listen/endpoints") == ["tcp/10.0.0.6:9"]
+
+
 def test_explicit_flags_win():
     args = parse("--mode", "client", "--connect", "tcp/10.0.0.1:7447", "--connect", "tcp/b:1")
     config = session_config(args)

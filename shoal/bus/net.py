@@ -20,7 +20,10 @@ free and any free port otherwise, and passes ``--listen``/``--connect`` to its c
 
 Across machines: ``--discover`` on every process (multicast scouting finds the peers; everyone
 listens on all interfaces), or explicit ``--connect tcp/<world host>:7447`` with the world
-started with ``--listen tcp/0.0.0.0:7447``.
+started with ``--listen tcp/0.0.0.0:7447``. A process whose ``--connect`` names another host
+and that has no ``--listen`` listens on an ephemeral port of every interface
+(``tcp/0.0.0.0:0``), not of loopback: the peers of other hosts learn that endpoint by gossip
+and open their links to it (an agent's ``tx`` reaches a router on another host that way).
 
 Liveness: the session announces a 1000 ms lease with 4 keep-alives per lease, so a hung or cut-off
 peer is seen gone after about 0.8 s (a killed process's socket closes at once). Connect retries
@@ -51,6 +54,7 @@ from shoal.errors import ShoalError
 DEFAULT_PORT = 7447
 DEFAULT_SIM = "shoal"  # only if the default scenario cannot be read
 LOOPBACK = "127.0.0.1"
+ANY = "0.0.0.0"
 LEASE_MS = 1000
 KEEP_ALIVE = 4
 RETRY = {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}
@@ -282,7 +286,8 @@ def session_config(
     default("connect/retry", RETRY)
 
     scheme = link_scheme(config)
-    base = f"{scheme}/{'0.0.0.0' if options.discover else LOOPBACK}"
+    reached = options.discover or reaches_other_hosts(options.connect)
+    base = f"{scheme}/{ANY if reached else LOOPBACK}"
     if options.listen:
         _set(config, "listen/endpoints", list(options.listen))
     elif mode == "client":
@@ -299,6 +304,21 @@ def session_config(
         hub = hub_endpoint(options.sim)
         default("connect/endpoints", [f"{scheme}/{hub.partition('/')[2]}"])
     return config
+
+
+def reaches_other_hosts(endpoints: Iterable[str]) -> bool:
+    """Whether any of ``endpoints`` names a host other than this one's loopback.
+
+    A process that connects across hosts must also be reachable from them: peers learn each
+    other's listening endpoints by gossip and open the links between themselves (Zenoh peers
+    do not forward for one another), so a loopback-only listener would cut it off from every
+    peer on another host but the one it dialled.
+    """
+    for endpoint in endpoints:
+        address = endpoint.partition("/")[2].split("#")[0].rsplit(":", 1)[0].strip("[]")
+        if address not in ("localhost", "::1") and not address.startswith("127."):
+            return True
+    return False
 
 
 def link_scheme(config: zenoh.Config) -> str:

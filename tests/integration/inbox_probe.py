@@ -3,7 +3,8 @@
 Run by ``shoal agent KIND --behaviour inbox_probe:InboxProbe`` with this folder on PYTHONPATH
 and ``SHOAL_TEST_SENSE_LOG`` naming a folder: at exit every hosted agent writes the ``src`` and
 ``data`` of each message it got to ``<folder>/rx-<id>.json``. ``inbox_probe:Pinger`` also
-broadcasts the tick it acts on every 20 ticks (traffic for the router to decide).
+broadcasts the tick it acts on every 20 ticks (traffic for the router to decide);
+``inbox_probe:Staggered`` does so at a tick offset by its id.
 """
 
 from __future__ import annotations
@@ -42,6 +43,16 @@ class Pinger(InboxProbe):
 
     def messages(self) -> list[Tx]:
         tick = getattr(self, "tick", 0)
+        return [Tx(data=str(tick).encode())] if tick % self.PING_EVERY == 0 else []
+
+
+class Staggered(Pinger):
+    """A Pinger whose broadcasts are spread over the period by its id (5 ticks apart), so
+    that its neighbours are listening when it talks (an acoustic modem is half-duplex: Pingers
+    that all talk on the same ticks hear only the agents that do not ping)."""
+
+    def messages(self) -> list[Tx]:
+        tick = getattr(self, "tick", 0) - 5 * self.info.id
         return [Tx(data=str(tick).encode())] if tick % self.PING_EVERY == 0 else []
 
 

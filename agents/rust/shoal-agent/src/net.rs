@@ -7,7 +7,8 @@
 //! With no `--connect` an agent connects to its simulation's world on this machine: the
 //! endpoint a running `shoal run` recorded in its run-state file
 //! (`$XDG_RUNTIME_DIR/shoal-<sim>/run.json`, else `/tmp/shoal-<uid>-<sim>/run.json`), else
-//! `tcp/127.0.0.1:7447`; it listens on an ephemeral loopback port so gossip can link the peers.
+//! `tcp/127.0.0.1:7447`; it listens on an ephemeral loopback port so gossip can link the peers
+//! (of every interface when a `--connect` endpoint is on another host, or with `--discover`).
 //! Liveness: a 1000 ms lease with 4 keep-alives (a hung peer is seen gone after ~0.8 s);
 //! connect retries from 100 ms. A `--config` file keeps what it sets; shoal's defaults apply only
 //! where it left Zenoh's own default.
@@ -74,6 +75,19 @@ fn set(config: &mut Config, key: &str, json: &str) -> Result<(), String> {
     config.insert_json5(key, json).map_err(|e| format!("zenoh config {key} = {json}: {e}"))
 }
 
+/// Whether any endpoint names a host other than this one's loopback (`shoal.bus.net`'s
+/// `reaches_other_hosts`): an agent that connects across hosts then listens on every interface,
+/// so that a router on another host can open its link to it.
+pub fn reaches_other_hosts(endpoints: &[String]) -> bool {
+    endpoints.iter().any(|endpoint| {
+        let address = endpoint.split_once('/').map_or("", |(_, rest)| rest);
+        let address = address.split('#').next().unwrap_or("");
+        let host = address.rsplit_once(':').map_or(address, |(host, _)| host);
+        let host = host.trim_start_matches('[').trim_end_matches(']');
+        !(host == "localhost" || host == "::1" || host.starts_with("127."))
+    })
+}
+
 impl NetworkOptions {
     pub fn check(&self) -> Result<(), String> {
         if let Some(mode) = &self.mode {
@@ -120,7 +134,9 @@ impl NetworkOptions {
                 set(&mut config, key, &value)?;
             }
         }
-        let any_host = if self.discover { "0.0.0.0" } else { LOOPBACK };
+        // reachable from the other hosts' peers (gossip links them; peers do not forward)
+        let reached = self.discover || reaches_other_hosts(&self.connect);
+        let any_host = if reached { "0.0.0.0" } else { LOOPBACK };
         if !self.listen.is_empty() {
             set(&mut config, "listen/endpoints", &serde_json::to_string(&self.listen).unwrap())?;
         } else if mode.contains("client") {
@@ -136,5 +152,22 @@ impl NetworkOptions {
             set(&mut config, "connect/endpoints", &format!("[{:?}]", hub_endpoint(&self.sim)))?;
         }
         Ok(config)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::reaches_other_hosts;
+
+    #[test]
+    fn loopback_in_any_spelling_is_this_host_and_anything_else_another() {
+        let one = |e: &str| reaches_other_hosts(&[e.to_string()]);
+        for remote in ["tcp/10.0.0.5:7447", "tcp/world.lab:7447", "tcp/[fd00::5]:7447"] {
+            assert!(one(remote), "{remote}");
+        }
+        for local in ["tcp/127.0.0.1:7447", "tcp/localhost:7447", "tcp/[::1]:7447"] {
+            assert!(!one(local), "{local}");
+        }
+        assert!(!reaches_other_hosts(&[]));
     }
 }
