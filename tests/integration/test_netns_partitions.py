@@ -83,7 +83,10 @@ def test_a_cut_agent_host_is_marked_dead_and_rejoins_when_its_link_returns(tmp_p
     probes = {**PROBES, "SHOAL_TEST_SENSE_LOG": str(tmp_path)}
     with Lab(3) as lab:
         ep = f"tcp/{lab.address(0)}:7447"
-        net = ["--connect", ep]
+        # only the world is reached across hosts (no radio here): with every process listening
+        # on its host's address (the default with --connect), the cut host's loss note is not
+        # printed (docs/deploy.md, "What is known not to be covered")
+        net = ["--connect", ep, "--listen", "tcp/127.0.0.1:0"]
         log = {n: tmp_path / f"{n}.log" for n in ("world", "analyzer", "near", "cut", "ctl")}
         tap = tmp_path / "tap.jsonl"
         world = lab.start(0, shoal("world", str(scenario), "--sim", sim, "--wait-go",
