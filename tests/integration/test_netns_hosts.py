@@ -88,13 +88,15 @@ def run_on_four_hosts(tmp_path, scenario, sim: str, how: str) -> str:
                            logs["router"])
         analyzer = lab.start(1, shoal("analyzer", str(scenario), "--sim", sim, "--run-dir",
                                       str(tmp_path / "run"), *net), logs["analyzer"])
-        hosts = [lab.start(2, shoal("agent", "explorer", "--id", "0", "--sim", sim, *net),
-                           logs["explorer"])]
+        # a loaded machine with a cold numba cache may take minutes to build the world
+        slow = ["--join-timeout", "300"]
+        hosts = [lab.start(2, shoal("agent", "explorer", "--id", "0", "--sim", sim, *slow,
+                                    *net), logs["explorer"])]
         hosts.append(lab.start(2, shoal("agent", "supporter", "--id", "1", "--sim", sim,
-                                        "--behaviour", PINGER, *net),
+                                        "--behaviour", PINGER, *slow, *net),
                                logs["supporter1"], env=probes))
         hosts.append(lab.start(3, shoal("agent", "supporter", "--id", "2", "--count", "2",
-                                        "--sim", sim, "--behaviour", PINGER, *net),
+                                        "--sim", sim, "--behaviour", PINGER, *slow, *net),
                                logs["supporters"], env=probes))
         deadline = time.monotonic() + 180
         # the analyzer logs from tick 0 only if it subscribed before the clock starts, and the
