@@ -37,10 +37,10 @@ def test_agent_3_may_put_declare_and_read_only_its_own_keys():
     assert "shoal/s/world/ctl" not in allowed(section, "agent-3", "query", "ingress")
 
 
-def test_only_the_operator_and_the_analyzer_may_query_world_ctl():
+def test_only_the_operator_the_analyzer_and_the_hub_may_query_world_ctl():
     section = acl.access_control("s", all_identities(2), mtls=True)
     denied = {p["id"]: p["subjects"] for p in section["policies"]}["no-ctl"]
-    assert set(denied) == {"world", "router"}
+    assert set(denied) == {"world", "router"}  # the hub carries checked queries of its clients
     subjects = {s["id"]: s for s in section["subjects"]}
     assert subjects["agent-1"] == {"id": "agent-1", "cert_common_names": ["agent-1"]}
 
@@ -93,6 +93,24 @@ def test_mtls_certificates_name_their_identity_and_the_hosts(tmp_path):
         store.create(tmp_path / "d", "s", 1, mtls=True, hosts=["tcp/x:1"])
 
 
+def test_a_reissued_certificate_revokes_the_old_one_with_the_same_ca(tmp_path):
+    """The rules name only the current certificate's common name: the old agent-1 certificate
+    still passes the handshake (same CA) but matches no subject, so it may do nothing."""
+    pytest.importorskip("cryptography", reason="a venv made before shoal depended on it: "
+                        "make venv (or pip install cryptography)")
+    creds = store.create(tmp_path / "c", "s", 2, mtls=True)
+    ca = (creds.folder / "ca.pem").read_bytes()
+    store.rotate(creds, ["agent-1"])
+    store.rotate(store.load(creds.folder), ["agent-1"])
+    creds = store.load(creds.folder)
+    assert (creds.folder / "ca.pem").read_bytes() == ca
+    assert pki.common_name((creds.folder / "certs/agent-1.pem").read_bytes()) == "agent-1.3"
+    world = json.loads(creds.config("world").read_text())["access_control"]
+    names = {s["id"]: s["cert_common_names"] for s in world["subjects"] if "cert_common_names" in s}
+    assert names["agent-1"] == ["agent-1.3"] and names["agent-0"] == ["agent-0"]
+    assert not any("agent-1" in n or "agent-1.2" in n for n in names.values() if n != ["agent-1.3"])
+
+
 def test_a_run_refuses_a_folder_made_for_another_swarm(tmp_path):
     store.create(tmp_path / "c", "s", 2)
     with pytest.raises(store.CredentialsError, match="made for sim 's' with 2 agents"):
@@ -121,3 +139,36 @@ def test_the_command_names_bad_input(tmp_path):
     assert missing.returncode == 2 and "no credentials folder" in missing.stderr
     plain = shoal("run", "relay", "--mtls")
     assert plain.returncode == 2 and "--mtls: only with --secure" in plain.stderr
+
+
+def test_an_agent_host_may_do_what_its_slots_may_and_nothing_of_the_others():
+    people = all_identities(6, [(0,), (1, 2, 3), (4, 5)])
+    assert [p.name for p in people if len(p.ids) > 1] == ["agents-1-3", "agents-4-5"]
+    section = acl.access_control("s", people, mtls=False)
+    puts = allowed(section, "agents-1-3", "put", "ingress")
+    assert puts == {f"shoal/s/{k}/{i}" for k in ("act", "tx", "eval") for i in (1, 2, 3)}
+    reads = allowed(section, "agents-1-3", "declare_subscriber", "ingress")
+    assert "shoal/s/sense/2" in reads and not any(k.endswith(("/4", "/5", "/0")) for k in reads)
+    assert allowed(section, "agent-3", "put", "ingress") == {
+        "shoal/s/act/3", "shoal/s/tx/3", "shoal/s/eval/3"}  # a slot's own identity stays
+    assert len({r["id"] for r in section["rules"]}) == len(section["rules"])
+    assert parse_name("agents-4-5", 6).ids == (4, 5)
+    for bad in ("agents-5-4", "agents-4-6", "agents-3-3"):
+        with pytest.raises(ValueError, match="agents-A-B"):
+            parse_name(bad, 6)
+
+
+def test_a_run_with_agent_hosts_adds_their_identities_to_the_folder(tmp_path):
+    creds = store.create(tmp_path / "c", "s", 5)
+    with pytest.raises(store.CredentialsError, match="--per-process"):
+        creds.config("agents-3-4")
+    creds = store.for_run(tmp_path / "c", "s", 5, groups=[(0,), (1, 2), (3, 4)])
+    assert creds.groups == ((1, 2), (3, 4))
+    assert store.load(tmp_path / "c").groups == creds.groups
+    host = json.loads(creds.config("agents-3-4").read_text())
+    users = store.read_users(creds.folder)
+    assert host["transport"]["auth"]["usrpwd"]["password"] == users["agents-3-4"]
+    world = json.loads(creds.config("world").read_text())["access_control"]
+    assert allowed(world, "agents-3-4", "put", "ingress") >= {"shoal/s/act/4"}
+    with pytest.raises(store.CredentialsError, match="consecutive"):
+        store.for_run(tmp_path / "c", "s", 5, groups=[(1, 3)])

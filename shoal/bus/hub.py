@@ -3,17 +3,20 @@
 Peers on one LAN find each other (``--discover``) or connect to the world (``--connect``); past
 a router, a NAT or a firewall they need a fixed point that both sides reach. The hub is that
 point: a Zenoh session in *router* mode (Zenoh's own router, in-process; no broker of shoal's
-own) that listens on ``--listen`` (default ``tcp/0.0.0.0:7447``) and forwards between everyone
-connected to it. The roles connect to it as usual: ``--connect tcp/HUB:7447``, as peers (they
-also talk directly where they can) or with ``--zenoh-mode client`` (everything through the
-hub). A ``--config`` file gives it Zenoh's ``access_control`` and TLS, in one place. It runs
-until SIGINT or SIGTERM; it holds no simulation state, so it can be started before or after
-any run and serves any number of sims.
+own) that listens on ``--listen`` (default ``tcp/0.0.0.0:7447``, ``tls/`` with a certificate in
+its ``--config``) and forwards between everyone connected to it. The roles connect to it as
+usual: ``--connect tcp/HUB:7447``, as peers (they also talk directly where they can) or with
+``--zenoh-mode client`` (everything through the hub). A ``--config`` file gives it Zenoh's
+``access_control`` and TLS, in one place: with the ``hub.json5`` that ``shoal secure`` writes,
+the hub checks every client's credentials and enforces the rules of docs/security.md for all of
+them. It runs until SIGINT or SIGTERM; it holds no simulation state, so it can be started before
+or after any run and serves any number of sims.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
 import threading
@@ -31,10 +34,10 @@ def main(args: argparse.Namespace) -> int:
         print(f"shoal hub: --zenoh-mode {args.zenoh_mode}: the hub is a Zenoh router (leave the "
               "flag out)", file=sys.stderr)
         return 2
-    if not args.listen and not args.config:
-        args.listen = [DEFAULT_LISTEN]
     args.zenoh_mode = "router"
     try:
+        if not args.listen:
+            args.listen = default_listen(args.config)
         config = session_config(args, role="hub")
         session = open_session(config)
     except NetworkError as exc:
@@ -50,6 +53,29 @@ def main(args: argparse.Namespace) -> int:
     session.close()
     print("hub stopped", flush=True)
     return 0
+
+
+def default_listen(config_file: str | None) -> list[str]:
+    """The hub's endpoints when ``--listen`` gives none.
+
+    Those of its ``--config`` file, else port 7447 of every interface, ``tls/`` when the file
+    holds a certificate (``shoal secure --mtls``: a plain TCP listener beside it would let a
+    peer without one in).
+    """
+    import zenoh
+
+    from shoal.bus.net import NetworkError, link_scheme
+
+    if config_file is None:
+        return [DEFAULT_LISTEN]
+    try:
+        config = zenoh.Config.from_file(config_file)
+    except (zenoh.ZError, OSError, ValueError) as exc:
+        raise NetworkError(f"--config {config_file}: {exc}") from exc
+    given = json.loads(config.get_json("listen/endpoints"))
+    if given != json.loads(zenoh.Config().get_json("listen/endpoints")):
+        return []  # the file's own endpoints stand
+    return [DEFAULT_LISTEN.replace("tcp/", f"{link_scheme(config)}/", 1)]
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:

@@ -70,6 +70,7 @@ from shoal.launch.start import (
 )
 from shoal.launch.summary import RunTally
 from shoal.runstate import RunState, new_run_folder, remove_run_state, write_run_state
+from shoal.security.identities import host_chunks, host_name
 from shoal.signals import on_stop_signals
 
 PYTHON_SHOAL = [sys.executable, "-P", "-m", "shoal.cli"]
@@ -111,34 +112,31 @@ def plan(scenario: Any, scenario_arg: str, sim: str, opts: RunOptions, endpoint:
                                         ready=READY_MARKERS[name]))
     eval_interval = eval_interval_of(scenario)
     join_timeout = max(30.0, float(scenario.clock.join_timeout) + 10.0)
-    per = max(1, int(opts.per_process))
     base = str(scenario.base_dir)
     for group in scenario.agents:
         ids = list(group.ids)
+        chunks = [list(c) for c in host_chunks([(ids, opts.per_process)])]
         if group.language == "rust":
-            for start in range(0, len(ids), per):
-                chunk = ids[start:start + per]
-                net_argv = identity_net(child_net, opts, chunk[0]).to_argv()
+            for chunk in chunks:
+                net_argv = identity_net(child_net, opts, chunk).to_argv()
                 argv = rust.host_argv(group.kind, str(group.behaviour), chunk,
                                       join_timeout=join_timeout, eval_interval=eval_interval,
                                       network_argv=net_argv)
-                name = f"agent-{chunk[0]}" if len(chunk) == 1 else f"agents-{chunk[0]}-{chunk[-1]}"
-                components.append(Component(name, "agent", argv, log_dir, ids=tuple(chunk)))
+                components.append(Component(host_name(chunk), "agent", argv, log_dir,
+                                            ids=tuple(chunk)))
             continue
         if group.command:
             for i in ids:  # secured: its identity's --config too
                 argv = [*group.command, "--id", str(i), "--connect", endpoint, "--sim", sim,
-                        *identity_net(net.NetworkOptions(sim=sim), opts, i).to_argv()[2:]]
+                        *identity_net(net.NetworkOptions(sim=sim), opts, [i]).to_argv()[2:]]
                 components.append(Component(f"agent-{i}", "agent", argv, log_dir, ids=(i,)))
             continue
-        for start in range(0, len(ids), per):
-            chunk = ids[start:start + per]
+        for chunk in chunks:
             argv = [*PYTHON_SHOAL, "agent", group.kind, "--id", str(chunk[0]),
                     "--count", str(len(chunk)), "--behaviour", str(group.behaviour),
                     "--path", base, "--join-timeout", f"{join_timeout:g}", "--eval-interval",
-                    f"{eval_interval:g}", *identity_net(child_net, opts, chunk[0]).to_argv()]
-            name = f"agent-{chunk[0]}" if len(chunk) == 1 else f"agents-{chunk[0]}-{chunk[-1]}"
-            components.append(Component(name, "agent", argv, log_dir, ids=tuple(chunk),
+                    f"{eval_interval:g}", *identity_net(child_net, opts, chunk).to_argv()]
+            components.append(Component(host_name(chunk), "agent", argv, log_dir, ids=tuple(chunk),
                                         ready=READY_MARKERS["agent"]))
     return components
 
@@ -358,7 +356,7 @@ def main(scenario_arg: str | None = None, opts: RunOptions | None = None) -> int
             scenario = scaled_scenario(scenario, opts, folder)
         rust.require(scenario)  # never compile at run time: fail now, naming the cargo command
         if opts.secure:
-            opts = with_credentials(opts, network, sim, scenario.num_agents)
+            opts = with_credentials(opts, network, sim, scenario)
     except (ShoalError, OSError) as exc:
         print(f"shoal run: {exc}", file=sys.stderr)
         return 2

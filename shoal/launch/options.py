@@ -92,9 +92,6 @@ def check_secure(opts: Any) -> None:
     """ShoalError for flags a secured run cannot honour."""
     from shoal.errors import ShoalError
 
-    if opts.per_process > 1:
-        raise ShoalError("--per-process: a secured run has one identity per agent, so one agent "
-                         "per process (leave out --per-process, or run without --secure)")
     if opts.network is not None and opts.network.config:
         raise ShoalError("--config: --secure gives each process its own config from the "
                          "credentials folder; leave out --config (or --secure)")

@@ -8,7 +8,9 @@ the operator's.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import replace
+from typing import Any
 
 from shoal.bus import net
 from shoal.errors import ShoalError
@@ -16,11 +18,17 @@ from shoal.launch.options import RunOptions
 
 
 def with_credentials(opts: RunOptions, network: net.NetworkOptions, sim: str,
-                     agents: int) -> RunOptions:
-    """``opts`` with the credentials of the run (made when the folder has none), checked."""
-    from shoal.security import store
+                     scenario: Any) -> RunOptions:
+    """``opts`` with the credentials of the run (made when the folder has none), checked.
 
-    creds = store.for_run(opts.credentials, sim, agents, mtls=opts.mtls)
+    An agent process that carries several slots (``--per-process``) has an identity of its
+    own, ``agents-A-B``, allowed exactly what its slots are: the folder gets it if it lacks it.
+    """
+    from shoal.security import store
+    from shoal.security.identities import agent_processes
+
+    creds = store.for_run(opts.credentials, sim, scenario.num_agents, mtls=opts.mtls,
+                          groups=agent_processes(scenario, opts.per_process))
     check_endpoints(network, creds.scheme)
     return replace(opts, security=creds)
 
@@ -41,11 +49,17 @@ def world_network(network: net.NetworkOptions, opts: RunOptions,
 
 
 def identity_net(network: net.NetworkOptions, opts: RunOptions,
-                 name: str | int) -> net.NetworkOptions:
-    """``network`` with identity ``name``'s Zenoh config (an int: that agent's) when secured."""
+                 name: str | Sequence[int]) -> net.NetworkOptions:
+    """``network`` with identity ``name``'s Zenoh config when secured.
+
+    Slot ids name the identity of the agent process that carries them: ``agent-N`` or
+    ``agents-A-B``.
+    """
     if opts.security is None:
         return network
-    who = f"agent-{name}" if isinstance(name, int) else name
+    from shoal.security.identities import host_name
+
+    who = name if isinstance(name, str) else host_name(list(name))
     return replace(network, config=str(opts.security.config(who)))
 
 

@@ -1,10 +1,12 @@
 """The access-control rules every service enforces: what each identity may do on the bus.
 
 Zenoh checks access control on the **receiving** side of each link, per remote identity, and
-only where a process carries the rules: so the world, the router and the analyzer (the processes
-agents connect to) all carry the same rules, and agents do not listen at all (no one can reach
-an agent except through a service). Everything not allowed is denied (``default_permission:
-deny``); a deny rule wins over an allow rule (Zenoh's order).
+only where a process carries the rules: so the world, the router, the analyzer and the hub (the
+processes agents connect to) all carry the same rules, and agents do not listen at all (no one
+can reach an agent except through a service). In the hub layout every process is a client of
+the hub, so the hub alone sees each identity on its link and enforces the rules for all.
+Everything not allowed is denied (``default_permission: deny``); a deny rule wins over an
+allow rule (Zenoh's order).
 
 Agent ``N`` (protocol/SPEC.md §3 keys, under ``shoal/<sim>/``) may
 
@@ -17,8 +19,10 @@ and the services send it (egress) only those same streams and replies, so a subs
 slipped through would still carry nothing of another agent. A subscription is checked as a
 whole: ``sense/*`` is not inside ``sense/3``, so it is refused, not narrowed.
 
-``world/ctl`` (pause, stop, set) may be queried by the operator, and by the analyzer (its
-readiness probe asks ``status``); the router may not, nor any agent. The services and the
+``world/ctl`` (pause, stop, set) may be queried by the operator, by the analyzer (its
+readiness probe asks ``status``) and by the hub (it carries its clients' queries, checked at the
+hub); the router may not, nor any agent. A process carrying several agents (``agents-A-B``)
+has the rules of each of its slots, and no other. The services and the
 operator may otherwise do anything under ``shoal/<sim>/``. Rules are matched on the user name
 (usrpwd) or the certificate's common name (mTLS): :mod:`.identities` names them.
 """
@@ -40,7 +44,9 @@ OWN_READS = ("sense", "rx", "error")
 DECLARATIONS = ["declare_subscriber", "declare_queryable", "liveliness_token",
                 "declare_liveliness_subscriber", "liveliness_query"]
 ALL_MESSAGES = ["put", "delete", "query", "reply", *DECLARATIONS]
-CTL_CALLERS = (OPERATOR, "analyzer")
+CTL_CALLERS = (OPERATOR, "analyzer", "hub")
+"""Who may query ``world/ctl``: the operator, the analyzer, and the hub, which only carries
+the queries of its clients after checking them itself (the world sees the hub's link only)."""
 
 
 def _rule(rule_id: str, messages: list[str], flows: list[str], keys: list[str],
@@ -49,9 +55,12 @@ def _rule(rule_id: str, messages: list[str], flows: list[str], keys: list[str],
             "key_exprs": keys}
 
 
-def _subject(identity: Identity, mtls: bool) -> dict[str, Any]:
-    field = "cert_common_names" if mtls else "usernames"
-    return {"id": identity.name, field: [identity.name]}
+def _subject(identity: Identity, mtls: bool,
+             common_names: Mapping[str, str] | None = None) -> dict[str, Any]:
+    if not mtls:
+        return {"id": identity.name, "usernames": [identity.name]}
+    return {"id": identity.name,
+            "cert_common_names": [(common_names or {}).get(identity.name, identity.name)]}
 
 
 def agent_rules(root: str, agent_id: int) -> list[dict[str, Any]]:
@@ -88,12 +97,16 @@ def shared_agent_rules(root: str) -> list[dict[str, Any]]:
 
 
 def access_control(sim: str, identities: list[Identity], *, mtls: bool,
-                   service_zids: Mapping[str, str] | None = None) -> dict[str, Any]:
+                   service_zids: Mapping[str, str] | None = None,
+                   common_names: Mapping[str, str] | None = None) -> dict[str, Any]:
     """The ``access_control`` section of a service's Zenoh configuration for ``sim``.
 
     ``service_zids`` (usrpwd only: the Zenoh ids pinned in the services' configs) names the
     services on the links a service *opened* itself: a password proves the opener to the
     acceptor, never the other way, so on its own outgoing links a service sees no user name.
+    The hub's id is a subject of its own: it may carry the operator's ``world/ctl`` queries.
+    ``common_names`` (mTLS): each identity's current certificate name, when not its own name
+    (a re-issued certificate: the old one then matches no subject, so it is revoked).
     """
     root = f"shoal/{sim}"
     everything = [f"{root}/**"]
@@ -102,11 +115,15 @@ def access_control(sim: str, identities: list[Identity], *, mtls: bool,
         _rule("no-ctl", ["query"], ["ingress"], [f"{root}/world/ctl"], permission="deny"),
         *shared_agent_rules(root),
     ]
-    subjects = [_subject(who, mtls) for who in identities]
+    subjects = [_subject(who, mtls, common_names) for who in identities]
     trusted = [who.name for who in identities if who.role in SERVICES or who.role == OPERATOR]
     policies = [{"id": "trusted", "rules": ["trusted"], "subjects": list(trusted)}]
-    if service_zids:
-        subjects.append({"id": "service-sessions", "zids": sorted(service_zids.values())})
+    zids = dict(service_zids or {})
+    if zids.get("hub"):
+        subjects.append({"id": "hub-session", "zids": [zids.pop("hub")]})
+        policies[0]["subjects"].append("hub-session")
+    if zids:
+        subjects.append({"id": "service-sessions", "zids": sorted(zids.values())})
         policies[0]["subjects"].append("service-sessions")
         trusted.append("service-sessions")
     barred = [name for name in trusted if name not in CTL_CALLERS]
@@ -116,10 +133,12 @@ def access_control(sim: str, identities: list[Identity], *, mtls: bool,
     if agents:
         shared = [r["id"] for r in shared_agent_rules(root)]
         policies.append({"id": "agents", "rules": shared, "subjects": [a.name for a in agents]})
-    for agent in agents:
-        own = agent_rules(root, int(agent.agent_id or 0))
-        rules += own
-        policies.append({"id": agent.name, "rules": [r["id"] for r in own],
-                         "subjects": [agent.name]})
+    own: dict[int, list[dict[str, Any]]] = {}
+    for agent in agents:  # an agent host (agents-A-B) has the rules of each of its slots
+        for n in agent.ids:
+            own.setdefault(n, agent_rules(root, n))
+        policies.append({"id": agent.name, "subjects": [agent.name],
+                         "rules": [r["id"] for n in agent.ids for r in own[n]]})
+    rules += [rule for n in sorted(own) for rule in own[n]]
     return {"enabled": True, "default_permission": "deny", "rules": rules,
             "subjects": subjects, "policies": policies}

@@ -1,6 +1,7 @@
 """``shoal secure SCENARIO``: write the credentials and Zenoh configs of a secured run.
 
-One identity per process (world, router, analyzer, operator, ``agent-0`` ..), each with a
+One identity per process (world, router, analyzer, hub, operator, ``agent-0`` .., and with
+``--per-process K`` an ``agents-A-B`` per agent process of several slots), each with a
 password or (``--mtls``) a certificate of a private CA, and one Zenoh config per process: the
 services' configs carry the access-control rules (:mod:`shoal.security.acl`), the agents' their
 own credential only. ``shoal run --secure`` uses the folder (and makes it when it is missing);
@@ -38,12 +39,16 @@ def main(args: argparse.Namespace) -> int:
             names = store.rotate(creds, args.rotate, days=args.days)
             print(f"shoal secure: new {'certificate' if creds.mtls else 'password'} for "
                   f"{', '.join(names)} in {creds.folder}")
-            print("restart the world, router and analyzer (they read credentials at start)"
-                  + ("; the old certificates stay valid until they expire: --force makes a "
-                     "new CA to revoke them" if creds.mtls else ""))
+            print("restart the world, router, analyzer and hub (they read credentials at "
+                  "start)" + ("; the old certificates, still signed by the CA, are then "
+                              "allowed nothing (the rules name only the new ones)"
+                              if creds.mtls else ""))
             return 0
+        from shoal.security.identities import agent_processes
+
         creds = store.create(folder, sim, scenario.num_agents, mtls=args.mtls,
-                             hosts=args.host, days=args.days, force=args.force)
+                             hosts=args.host, days=args.days, force=args.force,
+                             groups=agent_processes(scenario, args.per_process))
     except ShoalError as exc:
         print(f"shoal secure: {exc}", file=sys.stderr)
         return 2
@@ -51,8 +56,10 @@ def main(args: argparse.Namespace) -> int:
         print(f"shoal secure: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     what = "certificates (mTLS)" if creds.mtls else "passwords (usrpwd)"
-    print(f"shoal secure {scenario.label}: {what} for the world, router, analyzer, operator "
-          f"and {creds.agents} agents of sim {sim} in {creds.folder}")
+    hosts = [f"agents-{g[0]}-{g[-1]}" for g in creds.groups]
+    print(f"shoal secure {scenario.label}: {what} for the world, router, analyzer, hub, "
+          f"operator and {creds.agents} agents of sim {sim} in {creds.folder}"
+          + (f", and {len(hosts)} agent hosts ({', '.join(hosts)})" if hosts else ""))
     print(f"  run it:      shoal run {args.scenario or ''} --secure"
           + (f" --credentials {creds.folder}" if args.out else ""))
     print(f"  by hand:     shoal world ... --config {creds.folder}/config/world.json5 "
@@ -89,6 +96,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--rotate", action="append", default=[], metavar="NAME",
                    help="a new credential for one identity of an existing folder, e.g. "
                         "agent-3 or operator (repeatable)")
+    p.add_argument("--per-process", type=count(1), default=1, metavar="K",
+                   help="also an identity for each agent process of `shoal run --per-process K` "
+                        "(agents-A-B: allowed what its slots A..B are, together)")
     p.add_argument("--sim", default=None, help="simulation name (default: the scenario's)")
     p.set_defaults(func=main)
     return p

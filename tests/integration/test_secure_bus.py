@@ -41,10 +41,12 @@ def scenario(tmp_path: Path, sim: str) -> Path:
 class Peer:
     """A test peer: a Zenoh session on the run's endpoint, with a config file or none."""
 
-    def __init__(self, sim: str, endpoint: str, config: Path | None = None) -> None:
+    def __init__(self, sim: str, endpoint: str, config: Path | None = None,
+                 mode: str | None = None) -> None:
         self.sim = sim
         self.session = net.open_session(net.session_config(
-            {"sim": sim, "connect": [endpoint], "config": str(config) if config else None}))
+            {"sim": sim, "connect": [endpoint], "config": str(config) if config else None,
+             "mode": mode}))
         self.entities: list = []
 
     def collect(self, key: str) -> list[dict]:
@@ -89,12 +91,24 @@ def forge_acts_for_4(peer: Peer, stop: threading.Event) -> None:
     peer.entities.append(peer.session.declare_subscriber(keys.clock(sim), on_clock))
 
 
-def attempts(run: LauncherProcess, sim: str, creds: Path | None) -> dict[str, bool]:
-    """What agent 3 (and a peer with no credentials) managed to do in a running run."""
+def attempts(run: LauncherProcess, sim: str, creds: Path | None,
+             who: str = "agent-3") -> dict[str, bool]:
+    """What agent 3 (``who``: its identity, or that of a host carrying it) and a peer with no
+    credentials managed to do in a running run."""
     endpoint = run.wait_run_state(sim, 120)["endpoint"]
-    operator = Peer(sim, endpoint, creds / "config/operator.json5" if creds else None)
-    agent3 = Peer(sim, endpoint, creds / "config/agent-3.json5" if creds else None)
-    stranger = Peer(sim, endpoint)  # no credentials in either run
+    return attempts_at(endpoint, sim, creds, who, lambda: run.proc.poll() is not None)
+
+
+def attempts_at(endpoint: str, sim: str, creds: Path | None, who: str, ended,
+                mode: str | None = None) -> dict[str, bool]:
+    """:func:`attempts` at ``endpoint`` (``mode``: the peers' Zenoh mode); ``ended()`` says
+    whether the world has stopped."""
+    operator = Peer(sim, endpoint, creds / "config/operator.json5" if creds else None, mode)
+    agent3 = Peer(sim, endpoint, creds / f"config/{who}.json5" if creds else None, mode)
+    try:  # no credentials in either run
+        stranger: Peer | None = Peer(sim, endpoint, None, mode)
+    except net.NetworkError:  # a client refused at once (a peer would retry in vain)
+        stranger = None
     stop = threading.Event()
     try:
         assert wait_until(lambda: (operator.ctl("status") or {}).get("status", {})
@@ -110,11 +124,11 @@ def attempts(run: LauncherProcess, sim: str, creds: Path | None) -> dict[str, bo
         done = {
             "actuate agent 4": any("clipped" in e.get("reason", "") for e in errors_4),
             "read sense/4": bool(theirs),
-            "reach the world without credentials": stranger.ctl("status") is not None,
+            "reach the world without credentials": stranger is not None
+            and stranger.ctl("status") is not None,
         }
         reply = agent3.ctl("stop")
-        done["stop the world"] = bool(reply and reply.get("ok")) and wait_until(
-            lambda: run.proc.poll() is not None, 30)
+        done["stop the world"] = bool(reply and reply.get("ok")) and wait_until(ended, 30)
         if not done["stop the world"]:
             status = operator.ctl("status")["status"]
             assert status["running"], status  # the world ran on: the stop never reached it
@@ -122,7 +136,8 @@ def attempts(run: LauncherProcess, sim: str, creds: Path | None) -> dict[str, bo
     finally:
         stop.set()
         for peer in (stranger, agent3, operator):
-            peer.close()
+            if peer is not None:
+                peer.close()
 
 
 def launch(tmp_path: Path, sim: str, *flags: str) -> LauncherProcess:
@@ -167,6 +182,66 @@ def test_secured_agent_3_cannot_act_for_4_read_4_or_stop_the_world(tmp_path, aut
         assert manifest["auth"] == auth and manifest["agents"] == 5
         state = run.run_state(sim)
         assert state["endpoint"].startswith("tls/" if auth == "mtls" else "tcp/")
+        finish(run, creds / "config/operator.json5", sim)
+    finally:
+        if run.proc.poll() is None:
+            run.proc.kill()
+            run.proc.wait()
+
+
+def test_a_host_of_agents_1_to_3_cannot_act_for_4_read_4_or_stop_the_world(tmp_path):
+    """``--per-process 3``: agents 1..3 share a process, whose identity ``agents-1-3`` may do
+    what those three may (agent 3's senses come), and nothing of agent 4's, in another process."""
+    sim = "secper"
+    creds = tmp_path / "creds"
+    run = launch(tmp_path, sim, "--secure", "--credentials", str(creds), "--per-process", "3")
+    try:
+        done = attempts(run, sim, creds, who="agents-1-3")
+        assert done == {"actuate agent 4": False, "read sense/4": False,
+                        "reach the world without credentials": False,
+                        "stop the world": False}
+        assert json.loads((creds / "manifest.json").read_text())["groups"] == [[1, 2, 3]]
+        finish(run, creds / "config/operator.json5", sim)
+    finally:
+        if run.proc.poll() is None:
+            run.proc.kill()
+            run.proc.wait()
+
+
+def test_a_rotated_certificate_is_revoked_without_a_new_ca(tmp_path):
+    """Agent 3's certificate re-issued (``shoal secure --mtls --rotate agent-3``): the run goes
+    on with the new one (all five join), and a peer holding the old one, which the same CA
+    signed, gets none of agent 3's senses, while the new one's holder does."""
+    pytest.importorskip("cryptography", reason="a venv made before shoal depended on it: "
+                        "make venv (or pip install cryptography)")
+    sim = "secrevoke"
+    creds, old = tmp_path / "creds", tmp_path / "old"
+    path = scenario(tmp_path, sim)
+    for args in (["--mtls"], ["--mtls", "--rotate", "agent-3"]):
+        if args[-1] == "agent-3":  # keep the first certificate and a config that uses it
+            old.mkdir()
+            config = (creds / "config/agent-3.json5").read_text()
+            for ext in ("pem", "key"):
+                first = creds / f"certs/agent-3.{ext}"
+                (old / first.name).write_bytes(first.read_bytes())
+                config = config.replace(str(first), str(old / first.name))
+            (old / "agent-3.json5").write_text(config)
+        made = subprocess.run([*SHOAL, "secure", str(path), "--out", str(creds), *args],
+                              capture_output=True, text=True, env=env_for(tmp_path), timeout=120)
+        assert made.returncode == 0, made.stderr
+    run = launch(tmp_path, sim, "--secure", "--credentials", str(creds))
+    try:
+        endpoint = run.wait_run_state(sim, 120)["endpoint"]
+        holders = {"new": Peer(sim, endpoint, creds / "config/agent-3.json5"),
+                   "old": Peer(sim, endpoint, old / "agent-3.json5")}
+        try:
+            senses = {name: peer.collect(keys.sense(sim, 3)) for name, peer in holders.items()}
+            assert wait_until(lambda: len(senses["new"]) >= 3, 180), "the new one got nothing"
+            time.sleep(QUIET)
+            assert senses["old"] == []
+        finally:
+            for peer in holders.values():
+                peer.close()
         finish(run, creds / "config/operator.json5", sim)
     finally:
         if run.proc.poll() is None:
