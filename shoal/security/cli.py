@@ -74,7 +74,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "secure", help="write per-process credentials and access control for a scenario",
         description="Write a credentials folder for a scenario: one identity per process "
-                    "(world, router, analyzer, operator, agent-0 ..) with a Zenoh user and "
+                    "(world, router, analyzer, hub, operator, agent-0 .., and with "
+                    "--per-process K agents-A-B per agent process) with a Zenoh user and "
                     "password, or with --mtls a certificate of a new private CA, and one Zenoh "
                     "config per process. The world, router and analyzer enforce access "
                     "control: agent N may put only act/N, tx/N, eval/N, declare only alive/N "

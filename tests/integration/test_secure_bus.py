@@ -263,18 +263,19 @@ def test_the_same_run_without_secure_lets_anyone_do_all_of_it(tmp_path):
             run.proc.wait()
 
 
-@pytest.mark.parametrize("auth", ["usrpwd", "mtls"])
-def test_rust_agents_join_a_secured_run_with_the_same_config_files(tmp_path, auth):
+@pytest.mark.parametrize(("auth", "per"), [("usrpwd", 1), ("mtls", 1), ("usrpwd", 2)])
+def test_rust_agents_join_a_secured_run_with_the_same_config_files(tmp_path, auth, per):
     """A Rust Explorer and two Rust Supporters beside two Python ones, every one with its own
-    identity: the run completes with all five alive (an agent whose credentials the world
-    refused would never join, and the start-up would fail naming it)."""
+    identity (with ``per`` 2, the Rust host of agents 1-2 and the Python one of 3-4 with theirs,
+    agents-1-2 and agents-3-4): the run completes with all five alive (an agent whose
+    credentials the world refused would never join, and the start-up would fail naming it)."""
     from rust_support import rust_binary
 
     rust_binary()
     if auth == "mtls":
         pytest.importorskip("cryptography", reason="a venv made before shoal depended on it: "
                             "make venv (or pip install cryptography)")
-    sim = f"secrust{auth}"
+    sim = f"secrust{auth}{per}"
     path = small_scenario(tmp_path / f"{sim}.toml", sim, supporters=2, supporter="RUST",
                           extra=CHANNEL + PYTHON_SUPPORTERS)
     text = path.read_text()
@@ -283,10 +284,12 @@ def test_rust_agents_join_a_secured_run_with_the_same_config_files(tmp_path, aut
     path.write_text(text)
     mtls = ["--mtls"] if auth == "mtls" else []
     run = LauncherProcess([str(path), "--secure", *mtls, "--credentials", str(tmp_path / "c"),
-                           "--ticks", "100", "--quiet"], tmp_path)
+                           "--ticks", "100", "--quiet", "--per-process", str(per)], tmp_path)
     assert run.wait(300) == 0, run.stderr
     out = "\n".join(run.lines)
     assert f"secured ({auth}" in out and "alive 5/5" in out, out
+    groups = json.loads((tmp_path / "c/manifest.json").read_text())["groups"]
+    assert groups == ([] if per == 1 else [[1, 2], [3, 4]])
     assert "stopped at tick 100" in out, out
 
 
