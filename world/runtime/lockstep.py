@@ -4,7 +4,8 @@ The act subscriber queues samples in Zenoh (a FIFO channel) instead of handing e
 callback thread, so no callback thread contends with the loop for the GIL (figures in
 bench/README.md); a realtime world drains it once the cycle's sleep is over.
 :class:`ActQueue` drains that channel: it polls for a short while (an act is
-usually a fraction of a millisecond away), then blocks in ``recv()``; the
+usually a fraction of a millisecond away; not after a wait of several), then blocks in
+``recv()``; the
 :class:`~shoal.world.runtime.clock.Waker` ends the block on a death, a stop or the deadline by a
 session-local put on :func:`shoal.protocol.keys.act_wake`, which the act wildcard also matches.
 """
@@ -28,7 +29,11 @@ SPIN_WAIT = 1e-3
 """Wall seconds the world polls the act channel (yielding the core between polls) before it
 blocks in ``recv()``: a small swarm's acts arrive within this budget, and the thread wake-up of
 a blocking receive is on the cycle's critical path (figures in bench/README.md). Beyond it the
-wait blocks, so a large swarm or a slow agent costs no more than 1 ms of polling per cycle."""
+wait blocks, so a slow agent costs no more than 1 ms of polling per cycle."""
+LONG_WAIT = 4 * SPIN_WAIT
+"""A drain that waited longer than this for the gate: the next one blocks at once. A large swarm's
+acts come in over several milliseconds, so the poll would only take the core from the hosts and
+Zenoh's threads that are producing them (a 1000-agent world polled 1 ms of every cycle)."""
 _yield_cpu = getattr(os, "sched_yield", lambda: wallclock.sleep(0))
 
 
@@ -44,6 +49,7 @@ class ActQueue:
         wake_key = self.wake_key
         self.waker = Waker(lambda: session.put(wake_key, b"",
                                                allowed_destination=zenoh.Locality.SESSION_LOCAL))
+        self.poll = True  # poll before blocking: the last wait was short (LONG_WAIT)
 
     def wake(self) -> None:
         """End a blocked drain now (a death or a stop)."""
@@ -58,7 +64,8 @@ class ActQueue:
         channel, inbox, gate, wake_key = self.subscriber, self.inbox, self.gate, self.wake_key
         waker, stop_event = self.waker, self.stop_event
         armed_until = -1.0
-        spin_until = wallclock.perf_counter() + SPIN_WAIT if deadline is not None else 0.0
+        began = wallclock.perf_counter()
+        spin_until = began + SPIN_WAIT if deadline is not None and self.poll else 0.0
         samples: list[zenoh.Sample] = []
         try:
             while True:
@@ -68,10 +75,13 @@ class ActQueue:
                         inbox.receive_samples(samples, wake_key)
                         samples = []
                         if deadline is not None and gate.done():
+                            self.poll = wallclock.perf_counter() - began <= LONG_WAIT
                             return
                         continue
                     now = wallclock.perf_counter()
                     if deadline is None or gate.done() or stop_event.is_set() or now >= deadline:
+                        if deadline is not None:
+                            self.poll = now - began <= LONG_WAIT
                         return
                     if now < spin_until:
                         # an act is usually a fraction of a millisecond away: polling (giving
