@@ -357,7 +357,8 @@ def print_rust(rows: list[dict], rust_rows: list[dict], loaded: bool) -> None:
           "processes' own CPU time per cycle from their joins to the world's last cycle, the "
           "part of wait_acts that was the host working; world CPU: the world's main thread "
           "(the cycle's serial path: 1000 / this is the most cycles/s any host can get; it "
-          "includes up to ~1 ms a cycle of polling the act channel before blocking) + its "
+          "includes up to ~1 ms a cycle of polling the act channel before blocking, after a "
+          "short wait only) + its "
           "other threads (Zenoh's I/O), on the same two cores as the hosts; sections as the "
           "world reports them in its stop line (wait_acts includes the world handling the acts "
           "as they arrive).")
