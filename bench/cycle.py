@@ -214,7 +214,7 @@ def run_cycle(path: Path, n: int, ticks: int, profile: bool, dispatch: str) -> d
     result = {"n": len(specs), "cycles": cycles, "agent_cycles": cycles * len(specs),
               "agent_share": meter.busy / (meter.t_last - meter.t_first), "world_ms": world_ms,
               "median_cycle": median, "stall_share": stalled / max(sum(periods), 1e-12),
-              "world_cycles": world_cycles, "split": split}
+              "world_cycles": world_cycles, "split": split, "world_out": out}
     if profile and meter.profiles:
         stats = io.StringIO()
         merged = pstats.Stats(*meter.profiles.values(), stream=stats)

@@ -89,7 +89,8 @@ def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int, *
     if not rate or start is None or end is None:
         raise SystemExit(f"bench/cycle.py: Rust N={n}: no complete run\n{out.text()}\n{err.text()}")
     per_cycle = {k: 1e3 * (end[k] - start[k]) / ticks for k in end}
-    return {"n": n, "world_cycles": rate, "split": split, "host_cpu_ms": per_cycle["hosts"],
+    return {"n": n, "world_cycles": rate, "split": split, "world_out": out.text(),
+            "host_cpu_ms": per_cycle["hosts"],
             "world_main_ms": per_cycle["world main"], "world_other_ms": per_cycle["world other"]}
 
 

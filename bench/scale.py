@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 import tempfile
 import threading
@@ -53,8 +54,9 @@ WAITING = ("wait_acts",)
 
 
 def ticks_for(n: int) -> int:
-    """Lockstep ticks of a row: a few seconds of cycles at every N."""
-    return max(30, min(1500, 15_000 // n))
+    """Lockstep ticks of a row: a few seconds of cycles at every N, and at least 60 (the
+    first ticks of a large swarm carry its warm-up: each key's first put computes its route)."""
+    return max(60, min(1500, 100_000 // n))
 
 
 def scenario_for(n: int, folder: Path) -> Path:
@@ -138,9 +140,16 @@ def run_row(n: int, host: str, path: Path, per_process: int) -> dict:
     finally:
         peaks = memory.stop()
     r.update(host=host, n=n, ticks=ticks, wall=time.perf_counter() - t0,
-             memory=memory_text(peaks, host == "python"), own_ms=own_ms(r["split"]))
+             memory=memory_text(peaks, host == "python"), own_ms=own_ms(r["split"]),
+             acting=acting(r.get("world_out", "")))
     r["agent_cycles"] = r["world_cycles"] * n
     return r
+
+
+def acting(world_out: str) -> float:
+    """Acts the world accepted per cycle, from its stop line (0 when it printed none)."""
+    match = re.search(r"after (\d+) cycles, .* (\d+) acts accepted", world_out)
+    return int(match.group(2)) / max(int(match.group(1)), 1) if match else 0.0
 
 
 def progress(r: dict) -> None:
@@ -220,6 +229,9 @@ def _try_row(n: int, host: str, path: Path, per_process: int) -> dict:
         print(f"  N={n:>6} {host:>6}: FAILED\n{text[-2000:]}", flush=True)
         return {"n": n, "host": host, "skipped": "FAILED: " + text.splitlines()[0][:120]}
     progress(row)
+    if row["acting"] < 0.99 * n:  # a host left: the rate is not that of n agents
+        return {"n": n, "host": host, "skipped": f"FAILED: only {row['acting']:.0f} of {n} "
+                "agents acted per cycle (a host left during the run)"}
     return row
 
 
