@@ -136,7 +136,7 @@ def run_row(n: int, host: str, path: Path, per_process: int) -> dict:
             r = run_cycle(path, n, ticks, False, "auto")
         else:
             r = run_rust_cycle(path, rust_groups(n, per_process), ticks,
-                               join_timeout=max(120.0, 0.05 * n))
+                               join_timeout=max(120.0, 0.02 * n))
     finally:
         peaks = memory.stop()
     r.update(host=host, n=n, ticks=ticks, wall=time.perf_counter() - t0,
