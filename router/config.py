@@ -32,7 +32,7 @@ from shoal.router.media import Medium
 from shoal.router.media import check as ck
 
 IDEAL = "ideal"
-_SHARED = ("los_step_m", "los_engine")
+_SHARED = ("los_step_m", "los_engine", "settle_ticks")
 
 
 @dataclass(frozen=True)
@@ -49,6 +49,7 @@ class ChannelConfig:
     los_step_m: float = 1.0
     max_frame_bytes: int = 65536  # the ideal channel's limit
     los_engine: str = "terrain"  # "terrain" (the world's kernel) or "router" (see los.py)
+    settle_ticks: int = 1  # ticks past a reception's last bit before it is decided (core.py)
 
     @property
     def media(self) -> tuple[str, ...]:
@@ -109,6 +110,7 @@ class ChannelConfig:
             raise ScenarioError(f"{where}.los_engine", f"expected 'terrain' or 'router', "
                                                        f"got {engine!r}")
         max_bytes = ck.integer(common, "max_frame_bytes", 65536, where, low=1)
+        settle = ck.integer(common, "settle_ticks", 1, where, low=0)
         configs, models = {}, {}
         for medium in media:
             sub = dict(subs.get(medium, {}))
@@ -119,7 +121,7 @@ class ChannelConfig:
             models[medium] = registry.resolve(medium, spec, where=f"{where}.{medium}" + (
                 ".use" if spec is not None else ""))
             configs[medium] = registry.parse(models[medium], sub, where=f"{where}.{medium}")
-        return cls(model, configs, models, los_step, max_bytes, engine)
+        return cls(model, configs, models, los_step, max_bytes, engine, settle)
 
 
 def _media(model: str, where: str) -> tuple[str, ...]:

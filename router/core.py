@@ -13,9 +13,9 @@ Timing. Every transmission is stamped with the simulated time of the tick it was
 ``tick`` field of the tx message when present (an extension of SPEC §4.11 the router accepts;
 frames waiting for that tick's ``world/state`` are held), else the latest tick the router has
 seen. Receptions are decided when the world's clock has passed their last bit by
-``settle_ticks`` ticks (default 1), so a frame of tick ``t`` that reaches the router just after
-``world/state`` of ``t + 1`` still counts as an interferer; ``rx.time`` is the exact arrival
-time of the last bit, not the tick at which it was published.
+``settle_ticks`` ticks (``[channel] settle_ticks``, default 1), so a frame of tick ``t`` that
+reaches the router just after ``world/state`` of ``t + 1`` still counts as an interferer;
+``rx.time`` is the exact arrival time of the last bit, not the tick at which it was published.
 """
 
 from __future__ import annotations
@@ -83,7 +83,7 @@ class RouterCore:
         seed: int,
         los: LineOfSight | None,
         sound: SoundSpeed | None = None,
-        settle_ticks: int = 1,
+        settle_ticks: int | None = None,
     ) -> None:
         if channel.model != "ideal" and los is None:
             raise ValueError("a non-ideal channel needs the terrain's line of sight")
@@ -92,7 +92,7 @@ class RouterCore:
         self.word = keyed.seed_word(self.seed)
         self.los = los
         self.sound = sound or SoundSpeed.fixed(1500.0)
-        self.settle_ticks = settle_ticks
+        self.settle_ticks = channel.settle_ticks if settle_ticks is None else settle_ticks
         self.tick: int | None = None
         self.time = 0.0
         self.dt: float | None = None

@@ -302,7 +302,7 @@ class RouterProcess:
 
 def main(
     scenario_name: str | None, *, sim: str | None, seed: int | None, config: zenoh.Config,
-    settle_ticks: int = 1, quiet: bool = False,
+    settle_ticks: int | None = None, quiet: bool = False,
 ) -> int:
     """Run the router until SIGINT/SIGTERM; returns the exit code."""
     from shoal.scenarios import load
@@ -360,8 +360,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         description="Carry tx/<id> frames to rx/<id> through the scenario's [channel] model "
                     "(ideal, acoustic, optical), with terrain line of sight from world/terrain.")
     add_scenario_arguments(p, seed=OVERRIDE_SEED)
-    p.add_argument("--settle-ticks", type=count(0), default=1, metavar="N",
-                   help="decide receptions N ticks after their last bit (default 1)")
+    p.add_argument("--settle-ticks", type=count(0), default=None, metavar="N",
+                   help="decide receptions N ticks after their last bit, so frames up to N "
+                        "ticks late still count (default: the scenario's [channel] "
+                        "settle_ticks, else 1)")
     p.add_argument("--quiet", action="store_true", help="no start/stop lines on stdout")
     flags.add_network_arguments(p)
     p.set_defaults(func=_run_cli)

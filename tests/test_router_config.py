@@ -61,9 +61,20 @@ def test_flat_keys_for_one_medium():
         ({"optical": {"water_type": "coastal", "attenuation_per_m": 1}}, "optical.water_type"),
         ({"los_step_m": 0}, "channel.los_step_m"),
         ({"model": "acoustic", "los_engine": "gpu"}, "channel.los_engine"),
+        ({"model": "acoustic", "settle_ticks": -1}, "channel.settle_ticks"),
+        ({"model": "acoustic", "settle_ticks": 2.5}, "channel.settle_ticks"),
     ],
 )
 def test_errors_name_the_key(table, key):
     with pytest.raises(ScenarioError) as err:
         ChannelConfig.from_config(table, where=W)
     assert key in err.value.where
+
+
+def test_settle_ticks_is_a_channel_key_the_router_core_takes():
+    from shoal.router.core import RouterCore
+
+    cfg = ChannelConfig.from_config({"model": "ideal", "settle_ticks": 20}, where=W)
+    assert cfg.settle_ticks == 20 and ChannelConfig.from_config({}, where=W).settle_ticks == 1
+    assert RouterCore(cfg, seed=1, los=None).settle_ticks == 20
+    assert RouterCore(cfg, seed=1, los=None, settle_ticks=2).settle_ticks == 2  # the CLI flag

@@ -173,3 +173,39 @@ def test_threads_and_the_worker_decide_as_one_thread(runs, on_threads):
     for a, b in zip(first, threaded, strict=True):
         assert all(np.array_equal(a[k], b[k]) for k in a)
     assert all(np.array_equal(x, y) for x, y in zip(tally, first_tally, strict=True))
+
+
+def _run_late(trace, los, settle: int, delay_seed: int | None):
+    """The rx of a core deciding ``settle`` ticks late, each on-time frame reaching it up to
+    ``settle`` ticks after its tick's state (``None``: every frame at once)."""
+    rng = np.random.default_rng(delay_seed)
+    core = RouterCore(ChannelConfig.from_config({"model": "acoustic", "settle_ticks": settle,
+                                                 "acoustic": {"rician_k": 4.0}}, where="test"),
+                      seed=5, los=los)
+    core.on_clock({"dt": DT})
+    rx, pending = [], []
+    for t, (pos, alive, sends) in enumerate(trace):
+        out = core.on_state({"tick": t, "time": t * DT, "n": N,
+                             "pos": protocol.pack_array(pos, "<f8"),
+                             "alive": protocol.pack_array(alive.astype(np.uint8), "u1")})
+        rx += [(r, m["src"], m["frame"], m["time"], m["corrupted"]) for r, m in out.rx]
+        for src, payload in sends:
+            on_time = msgpack.unpackb(payload)["tick"] == t
+            lag = int(rng.integers(0, settle + 1)) if on_time and delay_seed is not None else 0
+            pending.append((t + lag, src, payload))
+        for due, src, payload in sorted(pending, key=lambda p: p[0]):
+            if due <= t:
+                core.on_tx(f"t/tx/{src}", src, payload)
+        pending = [p for p in pending if p[0] > t]
+    return sorted(rx)
+
+
+def test_frames_up_to_settle_ticks_late_are_decided_as_if_on_time():
+    """Across hosts a frame may reach the router after later states: within ``[channel]
+    settle_ticks`` the decisions do not depend on that timing (docs/router.md, Determinism)."""
+    terrain = random_terrain(65, 1000.0, 1000.0, 0.6, stream(3, "terrain"), depth=30, relief=20)
+    los = LineOfSight.from_terrain(terrain)
+    trace = _trace(8)
+    on_time = _run_late(trace, los, 3, None)
+    assert len(on_time) > 300
+    assert _run_late(trace, los, 3, 1) == on_time

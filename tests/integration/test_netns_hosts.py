@@ -38,7 +38,9 @@ from shoal.scenarios import load
 pytestmark = pytest.mark.integration
 WHY_NOT = permitted()
 SECONDS = 3.0  # 300 ticks
-CHANNEL = '[channel]\nmodel = "acoustic"\n'
+# a fast lockstep run's frames may reach the router a few ticks after their world/state across
+# hosts: decided 20 ticks after their last bit, they count exactly (docs/router.md, Determinism)
+CHANNEL = '[channel]\nmodel = "acoustic"\nsettle_ticks = 20\n'
 PINGER = "inbox_probe:Staggered"
 HOSTS_OF = {1: 2, 2: 3, 3: 3}  # the Pingers' hosts
 
