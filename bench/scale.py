@@ -55,8 +55,9 @@ WAITING = ("wait_acts",)
 
 def ticks_for(n: int) -> int:
     """Lockstep ticks of a row: a few seconds of cycles at every N, and at least 60 (the
-    first ticks of a large swarm carry its warm-up: each key's first put computes its route)."""
-    return max(60, min(1500, 100_000 // n))
+    first ticks of a large swarm carry its warm-up: each key's first put computes its route);
+    20 at 10,000 agents, whose cycles take seconds (docs/runtime.md, Scale)."""
+    return max(60 if n < 10_000 else 20, min(1500, 100_000 // n))
 
 
 def scenario_for(n: int, folder: Path) -> Path:
