@@ -58,17 +58,22 @@ STALL = 3.0
 2-core VM this was measured on, both cores pause together for 5-100 ms a few times a second
 (a spinning probe sees the same gaps), which no code of ours causes or can avoid."""
 
-SUBSCRIBER = r"""
+COUNTING_PEER = r"""
 import sys, time, zenoh
 zenoh.init_log_from_env_or("error")
 c = zenoh.Config()
-c.insert_json5("listen/endpoints", '["%s"]')
+c.insert_json5("listen/endpoints", f'["{sys.argv[1]}"]')
 c.insert_json5("scouting/multicast/enabled", "false")
 s = zenoh.open(c)
 n = [0]; t = [0.0, 0.0]
 def on(sample):
     if n[0] == 0: t[0] = time.perf_counter()
     n[0] += 1; t[1] = time.perf_counter()
+"""
+"""The head of a receiving bench peer, listening on ``argv[1]``: ``on`` counts samples into
+``n[0]`` and keeps the first and last arrival times in ``t`` (also used by bench/zenoh_keys.py)."""
+
+SUBSCRIBER = COUNTING_PEER + r"""
 sub = s.declare_subscriber("bench/raw/**", on)
 done = []
 fin = s.declare_subscriber("bench/done", lambda smp: done.append(1))
@@ -82,7 +87,7 @@ print(n[0], t[1] - t[0], flush=True)
 def raw_rate(keys: int, count: int) -> float:
     """Puts per second received by another Python process, to ``keys`` keys round-robin."""
     endpoint = f"tcp/127.0.0.1:{net.free_port()}"
-    proc = subprocess.Popen([PY, "-c", SUBSCRIBER % endpoint], stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([PY, "-c", SUBSCRIBER, endpoint], stdout=subprocess.PIPE, text=True)
     try:
         assert proc.stdout is not None
         proc.stdout.readline()

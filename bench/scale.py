@@ -39,7 +39,7 @@ import time
 from pathlib import Path
 
 import psutil
-from cycle import CALM_LOAD, machine_pauses, raw_rate, run_cycle
+from cycle import CALM_LOAD, machine_pauses, raw_rate, run_cycle, rust_available
 from cycle_rust import run_rust_cycle, split_text
 
 from shoal.analyzer.study.store import scenario_toml
@@ -198,7 +198,7 @@ def main() -> int:
     start = time.perf_counter()
     load_before = os.getloadavg()[0]
     print(f"load average before: {load_before:.2f} (2 cores); {machine_pauses()}")
-    with_rust = not args.no_rust and _rust_built()
+    with_rust = not args.no_rust and rust_available()
     rows: list[dict] = []
     raw: dict[int, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -234,17 +234,6 @@ def _try_row(n: int, host: str, path: Path, per_process: int) -> dict:
         return {"n": n, "host": host, "skipped": f"FAILED: only {row['acting']:.0f} of {n} "
                 "agents acted per cycle (a host left during the run)"}
     return row
-
-
-def _rust_built() -> bool:
-    from shoal import rust
-
-    try:
-        rust.binary(rust.HOST)
-    except rust.RustBinaryMissing as exc:
-        print(f"no Rust-hosted rows: {exc}")
-        return False
-    return True
 
 
 if __name__ == "__main__":

@@ -29,6 +29,7 @@ import sys
 import time
 
 import zenoh
+from cycle import COUNTING_PEER
 
 from shoal.argtypes import count
 from shoal.bus import net
@@ -37,18 +38,8 @@ PY = sys.executable
 WAYS = ("declared", "wildcard", "exact")
 """How the receiver listens: wildcard + declared exact keys, bare wildcard, K subscribers."""
 
-RECEIVER = r"""
-import sys, time, zenoh
-endpoint, way, keys = sys.argv[1], sys.argv[2], int(sys.argv[3])
-zenoh.init_log_from_env_or("error")
-c = zenoh.Config()
-c.insert_json5("listen/endpoints", f'["{endpoint}"]')
-c.insert_json5("scouting/multicast/enabled", "false")
-s = zenoh.open(c)
-n = [0]; t = [0.0, 0.0]
-def on(sample):
-    if n[0] == 0: t[0] = time.perf_counter()
-    n[0] += 1; t[1] = time.perf_counter()
+RECEIVER = COUNTING_PEER + r"""
+way, keys = sys.argv[2], int(sys.argv[3])
 held = [] if way == "exact" else [s.declare_subscriber("bench/k/*", on)]
 t0 = time.perf_counter()
 if way == "exact":
