@@ -63,7 +63,9 @@ def test_two_runs_of_the_default_scenario_one_second_apart_both_finish_apart(tmp
     folders = [re.search(r"run folder (\S+)", out).group(1) for out in outs]
     assert folders[0] != folders[1]
     for run, out, other in ((first, outs[0], folders[1]), (second, outs[1], folders[0])):
-        assert other not in out  # neither's summary mentions the other's run
+        # neither's summary mentions the other's run (a whole path: two runs started in the
+        # same second are <stamp> and <stamp>-2, and the first is a prefix of the second)
+        assert not re.search(re.escape(other) + r"(?![\w-])", out), (other, out)
         stopped = world_line(run.lines)
         assert "stopped at tick 300 after 300 cycles" in stopped and "0 lockstep timeouts" in \
             stopped
