@@ -104,11 +104,16 @@ def raw_rate(keys: int, count: int) -> float:
         session.close()
         return int(received) / max(float(elapsed), 1e-9)
     finally:
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        reap(proc, 10)
+
+
+def reap(proc: subprocess.Popen, timeout: float) -> None:
+    """Wait up to ``timeout`` s for a bench peer to end, then kill it: never leave one behind."""
+    try:
+        proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
 
 
 def machine_pauses(seconds: float = 2.0, late: float = 0.002) -> str:

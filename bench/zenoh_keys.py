@@ -29,7 +29,7 @@ import sys
 import time
 
 import zenoh
-from cycle import COUNTING_PEER
+from cycle import COUNTING_PEER, reap
 
 from shoal.argtypes import count
 from shoal.bus import net
@@ -98,11 +98,7 @@ def measure(keys: int, way: str, puts: int) -> dict[str, float]:
             token.undeclare()
         session.close()
     finally:
-        try:
-            proc.wait(20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        reap(proc, 20)
     steady = received - 2 * keys
     return {"declare_pub": (t1 - t0) / keys,
             "declare_rx": declared_rx / keys if way != "wildcard" else float("nan"),
