@@ -45,7 +45,7 @@ import time
 from pathlib import Path
 
 import zenoh
-from cycle_rust import run_rust_cycle, split_text, world_figures
+from cycle_rust import reap, run_rust_cycle, split_text, world_figures
 
 from shoal.agents.cli import behaviour_for
 from shoal.agents.runner import DISPATCH, AgentHost, AgentSpec
@@ -105,15 +105,6 @@ def raw_rate(keys: int, count: int) -> float:
         return int(received) / max(float(elapsed), 1e-9)
     finally:
         reap(proc, 10)
-
-
-def reap(proc: subprocess.Popen, timeout: float) -> None:
-    """Wait up to ``timeout`` s for a bench peer to end, then kill it: never leave one behind."""
-    try:
-        proc.wait(timeout)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
 
 
 def machine_pauses(seconds: float = 2.0, late: float = 0.002) -> str:

@@ -83,7 +83,7 @@ def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int, *
         start, end = _cpu_while_running(world, hosts, joined, timeout=600.0 + join_timeout)
     finally:
         for proc in hosts:
-            _reap(proc, 20.0)
+            reap(proc, 20.0)
     world.wait()
     rate, split = world_figures(out.text())
     if not rate or start is None or end is None:
@@ -192,8 +192,8 @@ def _cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _reap(proc: subprocess.Popen, timeout: float) -> None:
-    """Wait for ``proc``; kill it after ``timeout`` s."""
+def reap(proc: subprocess.Popen, timeout: float) -> None:
+    """Wait up to ``timeout`` s for a bench process to end, then kill it: none is left behind."""
     try:
         proc.wait(timeout)
     except subprocess.TimeoutExpired:

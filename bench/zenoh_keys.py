@@ -29,7 +29,8 @@ import sys
 import time
 
 import zenoh
-from cycle import COUNTING_PEER, reap
+from cycle import COUNTING_PEER
+from cycle_rust import reap
 
 from shoal.argtypes import count
 from shoal.bus import net
