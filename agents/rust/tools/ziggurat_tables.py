@@ -2,7 +2,8 @@
 
 numpy's ``Generator.normal`` draws with a 256-layer ziggurat whose tables (``ki_double``,
 ``wi_double``, ``fi_double``) are constants in numpy's C sources; a Rust agent that must draw the
-same numbers as a Python one (the Supporter's sphere variant) needs those exact doubles.
+same numbers as a Python one (the Supporter's sphere variant) needs those exact doubles, written
+as one row per layer.
 They are read here from the static library numpy ships for Cython users
 (``numpy/random/lib/libnpyrandom.a``, symbols in ``.rodata`` of ``distributions.c.o``), so no
 value is retyped by hand. numpy is BSD-3-licensed; the tables are its work.
@@ -57,23 +58,30 @@ def main() -> int:
     ki = struct.unpack("<256Q", data[where["ki_double"]:where["ki_double"] + 2048])
     wi = struct.unpack("<256d", data[where["wi_double"]:where["wi_double"] + 2048])
     fi = struct.unpack("<256d", data[where["fi_double"]:where["fi_double"] + 2048])
+    def bits(x: float) -> int:
+        return struct.unpack("<Q", struct.pack("<d", x))[0]
+
     lines = [
         "//! numpy's ziggurat tables for `standard_normal` (numpy/random/src/distributions/",
         f"//! ziggurat_constants.h, BSD-3-Clause), read from numpy {numpy.__version__}'s",
         "//! libnpyrandom.a by agents/rust/tools/ziggurat_tables.py. Do not edit by hand.",
+        "//! One row per layer: the three numbers a draw that lands in the layer reads.",
         "",
-        "pub const KI: [u64; 256] = [",
-        *(f"    {x:#018x}," for x in ki),
-        "];",
+        "/// Layer i of the ziggurat: numpy's `ki_double[i]`, `wi_double[i]`, `fi_double[i]`.",
+        "pub struct Layer {",
+        "    pub k: u64,",
+        "    pub w: f64,",
+        "    pub f: f64,",
+        "}",
         "",
-        "pub const WI: [f64; 256] = [",
-        *(f"    f64::from_bits({struct.unpack('<Q', struct.pack('<d', x))[0]:#018x}),"
-          for x in wi),
-        "];",
+        "/// A layer from the bit patterns of its numbers (the doubles exactly as numpy has them).",
+        "const fn layer(k: u64, w: u64, f: u64) -> Layer {",
+        "    Layer { k, w: f64::from_bits(w), f: f64::from_bits(f) }",
+        "}",
         "",
-        "pub const FI: [f64; 256] = [",
-        *(f"    f64::from_bits({struct.unpack('<Q', struct.pack('<d', x))[0]:#018x}),"
-          for x in fi),
+        "pub const LAYERS: [Layer; 256] = [",
+        *(f"    layer({k:#018x}, {bits(w):#018x}, {bits(f):#018x}),"
+          for k, w, f in zip(ki, wi, fi, strict=True)),
         "];",
         "",
     ]

@@ -5,7 +5,6 @@
 //! charge (`battery`) and its temperature, pressure and conductance when it carries them.
 
 use crate::behaviour::{Action, AgentInfo, Behaviour, EvalValues, Params, Reading};
-use crate::protocol::Scalar;
 
 #[derive(Debug, Clone, Default)]
 pub struct Beacon {
@@ -25,9 +24,7 @@ impl Behaviour for Beacon {
         let reported = [("battery", s.battery), ("temperature", s.temperature),
                         ("pressure", s.pressure), ("conductance", s.conductance)];
         for (name, value) in reported {
-            if let Some(x) = value.flatten() {
-                self.last.insert(name, Scalar::Float(x));
-            }
+            self.last.insert_some(name, value.flatten());
         }
         Action { emit: Some(self.emit), ..Action::default() }
     }

@@ -113,17 +113,10 @@ impl Behaviour for Explorer {
     }
 
     fn evaluate(&mut self) -> Option<EvalValues> {
-        let mut values = EvalValues::new();
-        values.insert("state", self.state.into());
-        if let Some(depth) = self.depth {
-            values.insert("depth", depth.into());
-        }
-        if let Some(z) = self.seabed_z {
-            values.insert("seabed_z", z.into());
-        }
-        if let Some(slope) = self.slope {
-            values.insert("slope", slope.into());
-        }
+        let mut values = EvalValues::from_iter([("state", self.state.into())]);
+        values.insert_some("depth", self.depth);
+        values.insert_some("seabed_z", self.seabed_z);
+        values.insert_some("slope", self.slope);
         Some(values)
     }
 }

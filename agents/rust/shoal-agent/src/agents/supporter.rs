@@ -133,12 +133,9 @@ impl Behaviour for Supporter {
     }
 
     fn evaluate(&mut self) -> Option<EvalValues> {
-        let mut values = EvalValues::new();
-        values.insert("state", self.state.into());
-        values.insert("range", self.range.into());
-        if let Some(estimate) = self.estimate {
-            values.insert("range_estimate", estimate.into());
-        }
+        let mut values =
+            EvalValues::from_iter([("state", self.state.into()), ("range", self.range.into())]);
+        values.insert_some("range_estimate", self.estimate);
         Some(values)
     }
 }

@@ -96,15 +96,11 @@ impl Behaviour for Tender {
     }
 
     fn evaluate(&mut self) -> Option<EvalValues> {
-        let mut values = EvalValues::new();
-        values.insert("state", self.state.into());
-        values.insert("docks", self.docks.into());
-        if let Some(target) = self.target {
-            values.insert("target", target.into());
-            if let Some(d) = self.estimates.get(&target) {
-                values.insert("target_distance", (*d).into());
-            }
-        }
+        let mut values =
+            EvalValues::from_iter([("state", self.state.into()), ("docks", self.docks.into())]);
+        values.insert_some("target", self.target);
+        let distance = self.target.and_then(|t| self.estimates.get(&t).copied());
+        values.insert_some("target_distance", distance);
         Some(values)
     }
 }

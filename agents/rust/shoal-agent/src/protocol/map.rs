@@ -37,6 +37,14 @@ impl<V> Map<V> {
         }
     }
 
+    /// Set `key` when there is a value: an optional entry (an eval value this tick has not
+    /// measured yet) is left out rather than sent as nil.
+    pub fn insert_some<T: Into<V>>(&mut self, key: impl Into<String>, value: Option<T>) {
+        if let Some(value) = value {
+            self.insert(key, value.into());
+        }
+    }
+
     pub fn len(&self) -> usize {
         self.0.len()
     }

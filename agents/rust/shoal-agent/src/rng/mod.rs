@@ -159,11 +159,12 @@ impl Generator {
             r >>= 8;
             let sign = r & 1;
             let rabs = (r >> 1) & 0x000f_ffff_ffff_ffff;
-            let mut x = rabs as f64 * ziggurat::WI[idx];
+            let layer = &ziggurat::LAYERS[idx];
+            let mut x = rabs as f64 * layer.w;
             if sign == 1 {
                 x = -x;
             }
-            if rabs < ziggurat::KI[idx] {
+            if rabs < layer.k {
                 return x;
             }
             if idx == 0 {
@@ -175,7 +176,7 @@ impl Generator {
                     }
                 }
             }
-            let f = (ziggurat::FI[idx - 1] - ziggurat::FI[idx]) * self.random() + ziggurat::FI[idx];
+            let f = (ziggurat::LAYERS[idx - 1].f - layer.f) * self.random() + layer.f;
             if f < (-0.5 * x * x).exp() {
                 return x;
             }
