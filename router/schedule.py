@@ -25,7 +25,7 @@ depend on when or in what order the router handled the frames.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -161,32 +161,30 @@ class _OpenReceptions:
         return due
 
 
+@dataclass(eq=False)
 class MediumSchedule:
-    """Receptions in flight on one medium (see the module text)."""
+    """Receptions in flight on one medium (see the module text).
 
-    def __init__(
-        self,
-        bit_rate: float,
-        evaluate: Evaluate,
-        decide: Decide,
-        *,
-        interference: bool,
-        half_duplex: bool,
-        longest_s: float,
-    ) -> None:
-        self.bit_rate = bit_rate
-        self.evaluate = evaluate
-        self.decide = decide
-        self.interference = interference
-        self.half_duplex = half_duplex
-        self.longest_s = longest_s  # longest possible frame on the air
-        self.modem_free_s: dict[int, float] = {}
-        self.serial = 0
-        self.open = _OpenReceptions()
-        self.heard = Timeline()  # every reception at its receiver, weighted by its power
-        # every transmission on its sender's modem: a node's own frames never overlap (its
-        # modem queues them), so half-duplex is a pairwise look at one or two of them
-        self.sending = Columns(src=np.int64, start=np.float64, end=np.float64, serial=np.int64)
+    Built from the medium's modem constants and its ``evaluate``/``decide``; the rest is the
+    state of the frames in flight, empty at the start.
+    """
+
+    bit_rate: float
+    evaluate: Evaluate
+    decide: Decide
+    _: KW_ONLY
+    interference: bool
+    half_duplex: bool
+    longest_s: float  # longest possible frame on the air
+    modem_free_s: dict[int, float] = field(init=False, default_factory=dict)
+    serial: int = field(init=False, default=0)
+    open: _OpenReceptions = field(init=False, default_factory=_OpenReceptions)
+    # every reception at its receiver, weighted by its power
+    heard: Timeline = field(init=False, default_factory=Timeline)
+    # every transmission on its sender's modem: a node's own frames never overlap (its
+    # modem queues them), so half-duplex is a pairwise look at one or two of them
+    sending: Columns = field(init=False, default_factory=lambda: Columns(
+        src=np.int64, start=np.float64, end=np.float64, serial=np.int64))
 
     # -- sending -----------------------------------------------------------------------------
 

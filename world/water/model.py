@@ -29,7 +29,7 @@ viscosity function.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -75,6 +75,20 @@ class Profile:
             return np.interp(depth, self.cast[:, 0], self.cast[:, 1])
         s = layer_shape(depth, self.top, self.thickness, self.shape)
         return self.surface + (self.deep - self.surface) * s
+
+
+def _accessor(name: str, what: str) -> Callable[[WaterModel, Any], np.ndarray]:
+    """A ``WaterModel`` method that looks property ``name`` up at heights ``z (K,)``.
+
+    The six accessors differ only in the column they read, so they are made here from their
+    name and meaning rather than written out six times.
+    """
+
+    def at(self: WaterModel, z: Any) -> np.ndarray:
+        return self._lookup(name, z)
+
+    at.__doc__ = f"{what} at heights ``z (K,)`` metres."
+    return at
 
 
 @dataclass(frozen=True)
@@ -143,29 +157,14 @@ class WaterModel:
             out[deep] = self.column(depth[deep])[name]
         return out
 
-    def density_at(self, z: Any) -> np.ndarray:
-        """In-situ density (kg/m³) at heights ``z (K,)``."""
-        return self._lookup("density", z)
-
-    def pressure_dbar_at(self, z: Any) -> np.ndarray:
-        """Sea pressure (dbar, absolute minus 10.1325 dbar) at ``z (K,)``; 0 at the surface."""
-        return self._lookup("pressure", z)
-
-    def temperature_at(self, z: Any) -> np.ndarray:
-        """In-situ temperature (°C, ITS-90) at ``z (K,)``."""
-        return self._lookup("temperature", z)
-
-    def salinity_at(self, z: Any) -> np.ndarray:
-        """Practical Salinity (PSU) at ``z (K,)``."""
-        return self._lookup("salinity", z)
-
-    def conductivity_at(self, z: Any) -> np.ndarray:
-        """Electrical conductivity (mS/cm) at ``z (K,)``."""
-        return self._lookup("conductivity", z)
-
-    def sound_speed_at(self, z: Any) -> np.ndarray:
-        """Speed of sound (m/s) at ``z (K,)`` (``fixed_sound_speed`` if configured)."""
-        return self._lookup("sound_speed", z)
+    density_at = _accessor("density", "In-situ density (kg/m³)")
+    pressure_dbar_at = _accessor("pressure", "Sea pressure (dbar, absolute minus 10.1325 dbar; 0 "
+                                             "at the surface)")
+    temperature_at = _accessor("temperature", "In-situ temperature (°C, ITS-90)")
+    salinity_at = _accessor("salinity", "Practical Salinity (PSU)")
+    conductivity_at = _accessor("conductivity", "Electrical conductivity (mS/cm)")
+    sound_speed_at = _accessor("sound_speed", "Speed of sound (m/s; ``fixed_sound_speed`` if "
+                                              "configured)")
 
     def current_at(self, pos: Any, t: float) -> np.ndarray:
         """Water velocity ``(K, 3)`` m/s at ``pos (K, 3)`` and simulated time ``t`` s."""
