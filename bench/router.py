@@ -123,14 +123,14 @@ def main() -> None:
             out: dict[str, links.Receptions] = {}
 
             def run_acoustic(r: int, n=n, pos=pos, alive=alive, out=out, los=los) -> None:
-                around = Surroundings(los, sound, word, 1)
-                rec = ac.evaluate(acoustic, around, broadcast(n, r), pos, alive)
+                batch = links.Candidates.of(broadcast(n, r), pos, alive, word)
+                rec = ac.evaluate(acoustic, Surroundings(los, sound, word, 1), batch)
                 ac.decide(acoustic, rec)
                 out["acoustic"] = rec
 
             def run_optical(r: int, n=n, pos=pos, alive=alive, out=out, los=los) -> None:
-                rec = op.evaluate(optical, Surroundings(los, sound, word, 1), broadcast(n, r),
-                                  pos, alive)
+                batch = links.Candidates.of(broadcast(n, r), pos, alive, word)
+                rec = op.evaluate(optical, Surroundings(los, sound, word, 1), batch)
                 op.decide(optical, rec)
                 out["optical"] = rec
 

@@ -121,7 +121,8 @@ class RouterCore:
         model, cfg, around = self.channel.models[medium], self.channel.configs[medium], self.around
 
         def evaluate(tx, pos, alive):
-            return model.evaluate(cfg, around, tx, pos, alive)
+            batch = links.Candidates.of(tx, pos, alive, around.seed_word)
+            return model.evaluate(cfg, around, batch)
 
         def decide(rec, interference):
             return model.decide(cfg, rec, interference)

@@ -1,9 +1,9 @@
 """What every medium's link evaluation shares: transmissions, receptions, outcome codes.
 
 A medium (:mod:`shoal.router.media`) evaluates a batch of transmissions on it against the
-agents' positions at the time of sending. For every transmission it lists the candidate
+agents' positions at the time of sending. For every transmission the router lists the candidate
 receptions (every other alive agent: a modem's signal reaches everyone in range, addressed or
-not, so unicast frames still interfere; :func:`common_fields`), and computes per reception
+not, so unicast frames still interfere; :class:`Candidates`), and computes per reception
 (arrays of shape ``(R,)``):
 
 - ``distance_m``, ``clear`` (line of sight, :func:`line_of_sight_pairs`);
@@ -120,22 +120,49 @@ def line_of_sight_pairs(los: LineOfSight, pos: FloatArray, i: IntArray, j: IntAr
     return los.clear(pos[ui], pos[uj])[inverse]
 
 
-def common_fields(
-    tx: Transmissions, pos: FloatArray, alive: BoolArray, seed_word: np.uint64
-) -> tuple[IntArray, IntArray, FloatArray, dict]:
-    """What every medium's receptions share: candidates, distance, addressing and draw keys.
+@dataclass(frozen=True)
+class Candidates:
+    """Every candidate reception of a batch ``tx`` sent from ``pos``: what a medium evaluates.
 
-    Returns the transmission index and receiver of each candidate reception, its distance, and
-    the :class:`Receptions` fields that do not depend on the medium, as keyword arguments.
+    A medium computes its own figures per candidate (line of sight, level, SNR, travel time)
+    and hands them to :meth:`receptions`, which adds what every medium shares (addressing,
+    frame, bits, draw keys, arrival of the first and last bit), so no medium repeats it.
     """
-    f, r = candidates(tx, alive)
-    src = tx.src[f]
-    delta = pos[r] - pos[src]
-    distance = np.sqrt(np.einsum("ij,ij->i", delta, delta))
-    fw = keyed.frame_words(seed_word, tx.src, tx.frame)
-    key = keyed.reception_words(fw[f], keyed.receiver_words(r))
-    common = dict(
-        tx=f, src=src, dst=r, frame=tx.frame[f], bits=tx.bits[f],
-        addressed=(tx.dst[f] < 0) | (tx.dst[f] == r), distance_m=distance, key=key,
-    )  # fmt: skip
-    return f, r, distance, common
+
+    tx: Transmissions  # the batch
+    pos: FloatArray  # (N, 3) every agent at the time of sending
+    index: IntArray  # the transmission of each candidate (into ``tx``)
+    src: IntArray
+    dst: IntArray  # the receiver
+    distance_m: FloatArray
+    key: NDArray[np.uint64]  # keyed-stream word of (seed, src, dst, frame)
+
+    @classmethod
+    def of(cls, tx: Transmissions, pos: FloatArray, alive: BoolArray,
+           seed_word: np.uint64) -> Candidates:
+        """The batch's candidates (every other alive agent hears each frame), with distances."""
+        f, r = candidates(tx, alive)
+        src = tx.src[f]
+        delta = pos[r] - pos[src]
+        distance = np.sqrt(np.einsum("ij,ij->i", delta, delta))
+        fw = keyed.frame_words(seed_word, tx.src, tx.frame)
+        key = keyed.reception_words(fw[f], keyed.receiver_words(r))
+        return cls(tx, pos, f, src, r, distance, key)
+
+    def line_of_sight(self, los: LineOfSight, among: IntArray | None = None) -> BoolArray:
+        """Line of sight of every candidate, or of the candidates ``among`` (their indices)."""
+        if among is None:
+            return line_of_sight_pairs(los, self.pos, self.src, self.dst, self.tx.src)
+        return line_of_sight_pairs(los, self.pos, self.src[among], self.dst[among])
+
+    def receptions(self, *, clear: BoolArray, level_db: FloatArray, snr_db: FloatArray,
+                   delay_s: FloatArray, bit_rate: float) -> Receptions:
+        """The candidates as receptions, given the medium's figures and its modem's bit rate."""
+        f, tx = self.index, self.tx
+        start = tx.start_s[f] + delay_s
+        return Receptions(
+            tx=f, src=self.src, dst=self.dst, frame=tx.frame[f], bits=tx.bits[f],
+            addressed=(tx.dst[f] < 0) | (tx.dst[f] == self.dst), distance_m=self.distance_m,
+            clear=clear, level_db=level_db, snr_db=snr_db, start_s=start,
+            end_s=start + tx.bits[f] / bit_rate, key=self.key,
+        )  # fmt: skip

@@ -17,13 +17,11 @@ class LedConfig:
         self.overhead_bits, self.half_duplex = 16, True
 
 
-def evaluate(cfg, around, tx, pos, alive):
-    f, r, distance, common = links.common_fields(tx, pos, alive, around.seed_word)
-    clear = links.line_of_sight_pairs(around.los, pos, common["src"], r)
-    margin = np.where(distance <= cfg.range_m, 10.0, -10.0)  # dB over the receiver's need
-    start = tx.start_s[f] + distance / 2.25e8
-    return links.Receptions(clear=clear, level_db=margin, snr_db=margin, start_s=start,
-                            end_s=start + tx.bits[f] / cfg.bit_rate, **common)
+def evaluate(cfg, around, batch):
+    margin = np.where(batch.distance_m <= cfg.range_m, 10.0, -10.0)  # dB over the receiver's need
+    return batch.receptions(clear=batch.line_of_sight(around.los), level_db=margin,
+                            snr_db=margin, delay_s=batch.distance_m / 2.25e8,
+                            bit_rate=cfg.bit_rate)
 
 
 def decide(cfg, rec, interference):

@@ -22,6 +22,11 @@ def around(los, sound=None):
     return Surroundings(los, sound or SoundSpeed.fixed(1500.0), WORD, 11)
 
 
+def receptions(medium, cfg, los, tx, pos, alive):
+    """``medium.evaluate`` of the batch ``tx`` sent from ``pos``, as the router's core calls it."""
+    return medium.evaluate(cfg, around(los), links.Candidates.of(tx, pos, alive, WORD))
+
+
 def flat(size=8000.0, depth=-200.0):
     return LineOfSight.from_terrain(
         Terrain(heights=np.full((9, 9), depth), origin=(0.0, 0.0), spacing=(size / 8, size / 8))
@@ -62,7 +67,7 @@ def test_per_rises_with_distance_and_falls_with_source_level():
     pers = []
     for sl in (160.0, 170.0, 180.0):
         cfg = AcousticConfig(source_level_db=sl, threshold_db=-100.0)
-        rec = ac.evaluate(cfg, around(flat()), tx, pos, alive)
+        rec = receptions(ac, cfg, flat(), tx, pos, alive)
         per = per_at(cfg, rec)[np.argsort(rec.distance_m)]
         assert np.all(np.diff(per) >= 0) and per[0] < 1e-6 and per[-1] > 0.99
         pers.append(per)
@@ -75,11 +80,10 @@ def test_graded_loss_matches_per_statistically():
     cfg = AcousticConfig(threshold_db=-100.0)
     dist = np.linspace(4000, 9000, 200)
     pos, _ = one_to_many(dist)
-    rec0 = ac.evaluate(cfg, around(flat()), one_to_many(dist)[1], pos,
-                       np.ones(pos.shape[0], bool))
+    rec0 = receptions(ac, cfg, flat(), one_to_many(dist)[1], pos, np.ones(pos.shape[0], bool))
     target = np.argmin(np.abs(per_at(cfg, rec0) - 0.5))
     pos, tx = one_to_many([dist[target]], frames=4000)
-    rec = ac.evaluate(cfg, around(flat()), tx, pos, np.ones(2, bool))
+    rec = receptions(ac, cfg, flat(), tx, pos, np.ones(2, bool))
     outcome, _ = ac.decide(cfg, rec)
     per = per_at(cfg, rec)[0]
     lost = np.mean(outcome == links.BIT_ERRORS)
@@ -90,7 +94,7 @@ def test_graded_loss_matches_per_statistically():
 def test_fading_grades_threshold_losses():
     pos, tx = one_to_many([3000.0], frames=2000)
     base = AcousticConfig()
-    rec = ac.evaluate(base, around(flat()), tx, pos, np.ones(2, bool))
+    rec = receptions(ac, base, flat(), tx, pos, np.ones(2, bool))
     threshold = float(rec.snr_db[0])  # at the mean SNR: fading decides
     faded = AcousticConfig(rician_k=2.0, threshold_db=threshold)
     outcome, sinr = ac.decide(faded, rec)
@@ -102,7 +106,7 @@ def test_fading_grades_threshold_losses():
 def test_delay_and_duration():
     pos, tx = one_to_many([3000.0])
     cfg = AcousticConfig(bit_rate=1000.0)
-    rec = ac.evaluate(cfg, around(flat()), tx, pos, np.ones(2, bool))
+    rec = receptions(ac, cfg, flat(), tx, pos, np.ones(2, bool))
     assert rec.start_s[0] == pytest.approx(2.0)
     assert rec.end_s[0] - rec.start_s[0] == pytest.approx(288 / 1000.0)
 
@@ -123,12 +127,12 @@ def test_ridge_blocks_optical_and_shadows_acoustic():
     tx = links.Transmissions(np.array([0, 2]), np.array([0, 0]), np.array([1, 3]),
                              np.array([288, 288]), np.zeros(2))
     ocfg = OpticalConfig()
-    orec = op.evaluate(ocfg, around(los), tx, pos, alive)
+    orec = receptions(op, ocfg, los, tx, pos, alive)
     pick = orec.addressed
     oout, _ = op.decide(ocfg, orec.take(np.flatnonzero(pick)))
     assert list(oout) == [links.NO_LINE_OF_SIGHT, links.DELIVERED]
     acfg = AcousticConfig(shadowing_db=25.0)
-    arec = ac.evaluate(acfg, around(los), tx, pos, alive)
+    arec = receptions(ac, acfg, los, tx, pos, alive)
     arec = arec.take(np.flatnonzero(arec.addressed))
     assert list(arec.clear) == [False, True]
     assert arec.snr_db[1] - arec.snr_db[0] == pytest.approx(25.0)
@@ -138,7 +142,7 @@ def test_ridge_blocks_optical_and_shadows_acoustic():
 
 def schedule(cfg, los, **kw):
     def evaluate(tx, pos, alive):
-        return ac.evaluate(cfg, around(los), tx, pos, alive)
+        return receptions(ac, cfg, los, tx, pos, alive)
 
     def decide(rec, interference):
         return ac.decide(cfg, rec, interference)

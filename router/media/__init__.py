@@ -58,8 +58,9 @@ class Medium:
     - ``parse(table, where) -> cfg``: the medium's ``[channel.<medium>]`` table (without
       ``use``); ``cfg`` carries :data:`MODEM_FIELDS`; bad values raise ScenarioError naming
       ``where.key``;
-    - ``evaluate(cfg, around, tx, pos, alive) -> links.Receptions``: every candidate reception
-      of the batch ``tx`` sent from positions ``pos``, with ``around`` a :class:`Surroundings`;
+    - ``evaluate(cfg, around, batch) -> links.Receptions``: the receptions of the batch's
+      candidates (a :class:`~shoal.router.links.Candidates`: every transmission and every other
+      alive agent, with distances and draw keys), with ``around`` a :class:`Surroundings`;
     - ``decide(cfg, rec, interference) -> (outcome codes, snr_db)``: ``interference`` is the
       overlapping receptions' power relative to the noise (zeros when ``cfg.interference`` is
       false); outcome codes are :data:`shoal.router.links.OUTCOMES` indices;

@@ -215,27 +215,18 @@ def modem_noise_level_db(cfg: AcousticConfig) -> float:
     return float(noise_level_db(cfg.frequency_khz, cfg.bandwidth_hz, cfg.shipping, cfg.wind_m_s))
 
 
-def evaluate(
-    cfg: AcousticConfig,
-    around: Surroundings,
-    tx: links.Transmissions,
-    pos: FloatArray,
-    alive: NDArray[np.bool_],
-) -> links.Receptions:
-    """Receptions of acoustic transmissions ``tx`` sent from positions ``pos (N, 3)``."""
-    f, r, distance, common = links.common_fields(tx, pos, alive, around.seed_word)
-    src = common["src"]
-    clear = links.line_of_sight_pairs(around.los, pos, src, r, tx.src)
+def evaluate(cfg: AcousticConfig, around: Surroundings,
+             batch: links.Candidates) -> links.Receptions:
+    """Receptions of the acoustic transmissions ``batch``."""
+    pos, src, r, distance = batch.pos, batch.src, batch.dst, batch.distance_m
+    clear = batch.line_of_sight(around.los)
     loss = transmission_loss_db(distance, cfg.frequency_khz, cfg.spreading_k)
     loss = loss + np.where(clear, 0.0, cfg.shadowing_db)
     level = cfg.source_level_db - loss
     noise = modem_noise_level_db(cfg)
     delay = around.sound.travel_time_s(distance, pos[src, 2], pos[r, 2])
-    start = tx.start_s[f] + delay
-    end = start + tx.bits[f] / cfg.bit_rate
-    return links.Receptions(
-        clear=clear, level_db=level, snr_db=level - noise, start_s=start, end_s=end, **common
-    )
+    return batch.receptions(clear=clear, level_db=level, snr_db=level - noise, delay_s=delay,
+                            bit_rate=cfg.bit_rate)
 
 
 def decide(

@@ -132,31 +132,22 @@ def parse(value: Any, where: str) -> OpticalConfig:
     )
 
 
-def evaluate(
-    cfg: OpticalConfig,
-    around: Surroundings,
-    tx: links.Transmissions,
-    pos: FloatArray,
-    alive: NDArray[np.bool_],
-) -> links.Receptions:
-    """Receptions of optical transmissions; pairs beyond the optical range skip the LOS test."""
-    f, r, distance, common = links.common_fields(tx, pos, alive, around.seed_word)
+def evaluate(cfg: OpticalConfig, around: Surroundings,
+             batch: links.Candidates) -> links.Receptions:
+    """Receptions of the optical transmissions ``batch``; pairs beyond range skip the LOS test."""
     power = received_power_w(
-        distance, cfg.power_w, cfg.attenuation_per_m, cfg.divergence_rad, cfg.aperture_m2
+        batch.distance_m, cfg.power_w, cfg.attenuation_per_m, cfg.divergence_rad, cfg.aperture_m2
     )
     in_range = power >= cfg.threshold_w
-    clear = np.zeros(f.size, dtype=bool)
+    clear = np.zeros(batch.index.size, dtype=bool)
     idx = np.flatnonzero(in_range)
-    clear[idx] = links.line_of_sight_pairs(around.los, pos, common["src"][idx], r[idx])
-    start = tx.start_s[f] + optical_delay_s(distance)
-    end = start + tx.bits[f] / cfg.bit_rate
-    return links.Receptions(
+    clear[idx] = batch.line_of_sight(around.los, idx)
+    return batch.receptions(
         clear=clear,
         level_db=power_db_re_1w(power),
         snr_db=power_db_re_1w(power) - power_db_re_1w(cfg.threshold_w),
-        start_s=start,
-        end_s=end,
-        **common,
+        delay_s=optical_delay_s(batch.distance_m),
+        bit_rate=cfg.bit_rate,
     )
 
 
