@@ -14,7 +14,6 @@ import msgpack
 import numpy as np
 import pytest
 
-from shoal import protocol
 from shoal.world.runtime.ingress import ActInbox, Rejections
 
 N = 5
@@ -91,7 +90,7 @@ class Box:
         self.rej = Rejections(N, lambda i, m: self.replies.append((i, m)))
         live = np.ones(N, dtype=np.uint8)
         live[3] = 0
-        self.inbox = ActInbox(N, protocol.decode_act, self.rej, live,
+        self.inbox = ActInbox(N, self.rej, live,
                               lambda ids, t: self.arrivals.extend((i, t) for i in ids))
         self.inbox.open_tick(tick)
 

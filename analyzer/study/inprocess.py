@@ -187,7 +187,7 @@ class InProcessRun:
         n = self.engine.n_agents
         self.rejections = Rejections(n, lambda agent_id, message: None)
         self.live = np.ones(n, dtype=np.uint8)  # the inbox's live mask: every slot but the dead
-        return ActInbox(n, protocol.decode_act, self.rejections, self.live,
+        return ActInbox(n, self.rejections, self.live,
                         lambda agent_ids, tick: None)
 
     def _apply_faults(self, tick: int) -> None:

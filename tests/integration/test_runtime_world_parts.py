@@ -9,7 +9,6 @@ import msgpack
 import numpy as np
 import pytest
 
-from shoal import protocol
 from shoal.world.runtime.clock import LockstepGate, RealtimePacer
 from shoal.world.runtime.ctl import CtlDesk
 from shoal.world.runtime.ctlclient import build_request, format_status, parse_value
@@ -30,7 +29,7 @@ class Inbox:
         self.arrivals: list[tuple[int, int]] = []
         self.rej = Rejections(n, lambda i, m: self.replies.append((i, m)))
         mask = np.array([1 if live(i) else 0 for i in range(n)], dtype=np.uint8)
-        self.inbox = ActInbox(n, protocol.decode_act, self.rej, mask,
+        self.inbox = ActInbox(n, self.rej, mask,
                               lambda ids, t: self.arrivals.extend((i, t) for i in ids),
                               apply_late=apply_late)
         self.inbox.open_tick(7)

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from shoal.protocol import keys
+from shoal.protocol.codec import decode_act
 from shoal.protocol.schema import SPECS
 from shoal.world.actions import Actions, action_table, put_fields, validate_action
 from shoal.world.runtime import act_wire
@@ -167,14 +168,12 @@ class ActInbox:
     def __init__(
         self,
         n_agents: int,
-        decode: Callable[[bytes, int], dict[str, Any]],
         rejections: Rejections,
         live: np.ndarray,
         on_arrival: Callable[[list[int], int], None],
         apply_late: bool = False,
     ) -> None:
         self.n_agents = n_agents
-        self._decode = decode
         self._rejections = rejections
         self._live = live
         self._on_arrival = on_arrival
@@ -273,7 +272,7 @@ class ActInbox:
                        f"(ids are 0..{self.n_agents - 1})", None)
                 return
         try:
-            msg = self._decode(payload, agent_id)
+            msg = decode_act(payload, agent_id)
         except Exception as exc:  # noqa: BLE001 - ProtocolError, or anything a bad payload causes
             reject(key, str(exc) or type(exc).__name__, agent_id)
             return

@@ -69,7 +69,7 @@ class WorldProcess:
         self.ctl = CtlDesk(self._check_set)
         self.outbox = Outbox(session, settings.sim, n, protocol.encode)
         self.rejections = Rejections(n, self._send_error)
-        self.inbox = ActInbox(n, protocol.decode_act, self.rejections, self.roster.live,
+        self.inbox = ActInbox(n, self.rejections, self.roster.live,
                               self.gate.arrived, apply_late=not self.lockstep)
         self.events = EventLog()
         self.started = False
