@@ -99,10 +99,6 @@ class BodyModel:
         return bool(self.agent_tethered.any())
 
     @cached_property
-    def any_mobile(self) -> bool:
-        return bool(self.agent_mobile.any())
-
-    @cached_property
     def free_body(self) -> np.ndarray:
         """``(N,)`` bool: bodies that move (every kind except nodes held in place)."""
         return ~self.agent_held
