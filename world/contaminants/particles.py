@@ -43,6 +43,7 @@ from scipy.spatial import cKDTree
 from shoal.world.contaminants import droplets
 from shoal.world.contaminants.model import ContaminantModel, DropletSource
 from shoal.world.slots import ActiveSlots
+from shoal.world.substep import substep
 
 
 @dataclass(frozen=True)
@@ -196,20 +197,19 @@ def step_particles(
     cm: ContaminantModel = model.contaminants
     if not cm.active or not _feature(model, "contaminants") or state.particle_pos.shape[0] == 0:
         return state, SurfacedOil.empty()
-    lag = state.lag + float(model.dt)
-    if lag < cm.motion_dt * (1.0 - 1e-9):  # not due: time passes, the droplets wait
-        waiting = replace(state, time=state.time + float(model.dt), lag=lag)
+    clock = substep(state.time, state.lag, float(model.dt), cm.motion_dt)
+    if not clock.due:  # time passes, the droplets wait
+        waiting = replace(state, time=clock.time, lag=clock.lag)
         object.__setattr__(waiting, "_index", state._index)  # same droplets, same tree
         return waiting, SurfacedOil.empty()
-    dt = lag
-    t0 = state.time + float(model.dt) - lag  # when the droplets last moved
+    t0, dt = clock.start, clock.lag
     arrays, acc, placed, dropped, placed_volume = _release(model, state, t0, dt, rng)
     surfaced, lost = _move(model, arrays, t0, dt, rng)
     return replace(
         state,
         **arrays,
         release_accumulator=acc,
-        time=state.time + float(model.dt),
+        time=clock.time,
         lag=0.0,
         released=state.released + placed,
         released_volume=state.released_volume + placed_volume,

@@ -16,6 +16,7 @@ import numpy as np
 
 from shoal.world.dissolved.config import DissolvedModel, corner_weights
 from shoal.world.dissolved.transport import diffuse, remap
+from shoal.world.substep import substep
 
 Current = Callable[[np.ndarray, float], np.ndarray]
 """Water velocity ``(K, 3)`` m/s at positions ``(K, 3)`` and time t (``WaterModel.current_at``)."""
@@ -67,10 +68,10 @@ def concentration_at(model: DissolvedModel, state: DissolvedState, pos: np.ndarr
 def step_dissolved(model: DissolvedModel, state: DissolvedState, dt: float,
                    current: Current | None) -> DissolvedState:
     """Advance the field by one world step of ``dt`` s; ``current`` None means still water."""
-    lag = state.lag + dt
-    if lag < model.motion_dt * (1.0 - 1e-9):  # not due: time passes, the field waits
-        return replace(state, time=state.time + dt, lag=lag)
-    t0 = state.time + dt - lag  # when the field last moved
+    clock = substep(state.time, state.lag, dt, model.motion_dt)
+    if not clock.due:  # time passes, the field waits
+        return replace(state, time=clock.time, lag=clock.lag)
+    t0, lag = clock.start, clock.lag
     conc, added = _add_sources(model, state.concentration, t0, lag)
     outflow = 0.0
     if current is not None:
@@ -78,7 +79,7 @@ def step_dissolved(model: DissolvedModel, state: DissolvedState, dt: float,
         shift = (current(centres, t0) * lag / model.cell).reshape(*model.shape, 3)
         conc, outflow = remap(conc, shift, model.water)
     conc = diffuse(conc, model.water, lag, model.diffusivity, model.cell)
-    return DissolvedState(conc, state.time + dt, 0.0, state.released + added,
+    return DissolvedState(conc, clock.time, 0.0, state.released + added,
                           state.outflow + outflow * model.cell_volume)
 
 

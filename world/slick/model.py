@@ -46,6 +46,7 @@ import numpy as np
 
 from shoal.world import tables as cfg
 from shoal.world.slick.mesh import SlickState, initial_slick, join_oil, node_thickness
+from shoal.world.substep import substep
 
 __all__ = [
     "SlickModel", "SlickState", "initial_slick", "step_slick", "slick_thickness_at",
@@ -150,12 +151,10 @@ def step_slick(
     sm: SlickModel = model.slick
     if not sm.active or not _feature(model, "slick") or state.node_pos.shape[0] == 0:
         return state
-    dt = float(model.dt)
-    lag = state.lag + dt
-    due = lag >= sm.mesh_dt * (1.0 - 1e-9)
+    clock = substep(state.time, state.lag, float(model.dt), sm.mesh_dt)
     has_oil = surfaced is not None and len(surfaced) > 0
-    if not has_oil and (not due or not state.node_active.any()):
-        return replace(state, time=state.time + dt, lag=0.0 if due else lag)
+    if not has_oil and (not clock.due or not state.node_active.any()):
+        return replace(state, time=clock.time, lag=clock.next_lag)
     arrays = state.arrays_copy()
     joined = 0.0
     if has_oil:
@@ -163,13 +162,12 @@ def step_slick(
                           lambda xy: drift_velocity(model, xy, state.time))
     evaporated = 0.0
     idx = np.flatnonzero(arrays["node_active"])
-    if due and idx.size:
-        start = state.time + dt - lag  # the mesh last moved at this time
-        _spread(model, arrays, idx, lag)
-        _move(model, arrays, idx, lag, start)
-        evaporated = _evaporate(sm, arrays, idx, lag)
+    if clock.due and idx.size:
+        _spread(model, arrays, idx, clock.lag)
+        _move(model, arrays, idx, clock.lag, clock.start)
+        evaporated = _evaporate(sm, arrays, idx, clock.lag)
     return replace(
-        state, **arrays, time=state.time + dt, lag=0.0 if due else lag,
+        state, **arrays, time=clock.time, lag=clock.next_lag,
         joined_volume=state.joined_volume + joined,
         evaporated_volume=state.evaporated_volume + evaporated,
     )
