@@ -113,6 +113,7 @@ def plan(scenario: Any, scenario_arg: str, sim: str, opts: RunOptions, endpoint:
     eval_interval = eval_interval_of(scenario)
     join_timeout = max(30.0, float(scenario.clock.join_timeout) + 10.0)
     base = str(scenario.base_dir)
+    realtime = (opts.mode or scenario.clock.mode) == "realtime"
     for group in scenario.agents:
         ids = list(group.ids)
         chunks = [list(c) for c in host_chunks([(ids, opts.per_process)])]
@@ -121,7 +122,7 @@ def plan(scenario: Any, scenario_arg: str, sim: str, opts: RunOptions, endpoint:
                 net_argv = identity_net(child_net, opts, chunk).to_argv()
                 argv = rust.host_argv(group.kind, str(group.behaviour), chunk,
                                       join_timeout=join_timeout, eval_interval=eval_interval,
-                                      network_argv=net_argv)
+                                      network_argv=net_argv, realtime=realtime)
                 components.append(Component(host_name(chunk), "agent", argv, log_dir,
                                             ids=tuple(chunk)))
             continue

@@ -47,6 +47,11 @@ pub struct AgentArgs {
     #[arg(long, value_name = "HOW", default_value = "auto",
           value_parser = ["auto", "per-agent", "shared"])]
     pub subscriptions: String,
+    /// Zenoh's I/O threads: zenoh (its own pools: 2 receiving, 1 sending, 3 more) or one (a
+    /// single thread for all of them: less CPU per message, more latency; what `shoal run`
+    /// gives a realtime run's hosts). An explicit ZENOH_RUNTIME in the environment wins
+    #[arg(long, value_name = "HOW", default_value = "zenoh", value_parser = ["zenoh", "one"])]
+    pub io_threads: String,
     /// Zenoh session mode: peer, client or router (default peer)
     #[arg(long = "mode", visible_alias = "zenoh-mode", value_name = "MODE",
           value_parser = ["peer", "client", "router"], help_heading = "Networking (Zenoh)")]
@@ -185,6 +190,9 @@ fn try_run(kind: &str, behaviour: &str, args: &AgentArgs, make: Make) -> Result<
     }
     let network = args.network();
     let config = network.session_config().map_err(usage)?;
+    if args.io_threads == "one" {
+        crate::iothreads::one_runtime_thread();
+    }
     stop_on_signals();
     let session = zenoh::open(config)
         .wait()

@@ -9,9 +9,34 @@
 //! preempt the running one, so it runs on the other core or when the host waits, and a burst
 //! leaves in fewer writes. Linux only; elsewhere, and for a thread the kernel refuses, it does
 //! nothing (this is tuning, never a reason to fail).
+//!
+//! [`one_runtime_thread`] goes further for a host that must be cheap rather than quick (the
+//! `--io-threads one` of a realtime run): Zenoh's five runtimes handed over to one, so a
+//! message's read, routing and the act's write all run on one thread instead of waking three.
 
 const PREFIXES: [&str; 5] = ["app-", "acc-", "tx-", "rx-", "net-"];
 const SCHED_BATCH: i32 = 3;
+
+/// Zenoh's runtimes (`rx`, `tx`, `acc`, `net`) handed over to `app`, which gets one worker.
+pub const ONE_THREAD: &str =
+    "(rx: (handover: app), tx: (handover: app), acc: (handover: app), net: (handover: app), app: (worker_threads: 1))";
+
+/// Run all of Zenoh's I/O on one thread in this process, unless `ZENOH_RUNTIME` is set (the
+/// user's choice wins). Call it before the first Zenoh session opens: Zenoh reads the variable
+/// once, when it builds its runtimes.
+///
+/// Why: a one-agent host gets two or three messages a tick (its clock, its sense, now and
+/// then an event) and puts one or two. With Zenoh's own pools each crosses threads (a
+/// receiving worker wakes a second to steal work, the sending thread is woken per put), and
+/// those wake-ups, not the agent, were most of the host's CPU (docs/runtime.md). The price is
+/// latency: every hop waits for the one thread, which lowers a lockstep run's cycle rate, so
+/// `shoal run` asks for it only in realtime, where the CPU a tick costs is what counts.
+pub fn one_runtime_thread() {
+    if std::env::var_os("ZENOH_RUNTIME").is_none() {
+        // no other thread yet: the process has not opened a session
+        std::env::set_var("ZENOH_RUNTIME", ONE_THREAD);
+    }
+}
 
 #[repr(C)]
 struct SchedParam {
