@@ -140,6 +140,7 @@ class Outcome:
     folder: Path  # the run folder (logs, run log)
     out: str  # the launcher's output
     link_faults: list[tuple[float, str, str]] = field(default_factory=list)
+    world_sched: str = "not seen"  # the world's scheduling policy while it ticked
 
     def ticking(self) -> tuple[float, float, float, float, int]:
         """``(perf start, perf end, epoch start, epoch end, ticks)`` of the world's ticking."""
@@ -183,6 +184,7 @@ def run(n: int = 50, fraction: float = 0.5, seconds: float = 20.0, seed: int = 1
             session.declare_subscriber(keys.events(SIM), watch.on_events)
             clock = session.declare_subscriber(keys.clock(SIM), zenoh.handlers.RingChannel(1))
             pids = _RunState(run_dir)
+            world_sched = scheduling(pids.world())
             watch.follow(launcher, clock, pids.world, round(seconds / 0.01))
             code = launcher.wait(120)
         finally:
@@ -198,7 +200,21 @@ def run(n: int = 50, fraction: float = 0.5, seconds: float = 20.0, seed: int = 1
                if "ms per cycle:" in line), "")
     return kills, Outcome(code, cycles, misses, rate, ms, pids.agents, watch, run_dir,
                           (folder / "launcher.log").read_text(errors="replace"),
-                          link_faults(folder))
+                          link_faults(folder), world_sched)
+
+
+def scheduling(pid: int | None) -> str:
+    """The policy and nice value of ``pid``'s main thread (``shoal run --world-priority``)."""
+    if pid is None:
+        return "not seen"
+    try:
+        policy, nice = os.sched_getscheduler(pid), os.getpriority(os.PRIO_PROCESS, pid)
+        rr = os.sched_getparam(pid).sched_priority
+    except OSError as exc:
+        return f"unknown ({exc.strerror})"
+    name = {os.SCHED_RR: f"SCHED_RR {rr}", os.SCHED_FIFO: f"SCHED_FIFO {rr}"}.get(
+        policy, "normal (SCHED_OTHER)")
+    return f"{name}, nice {nice}"
 
 
 class _RunState:
@@ -368,6 +384,8 @@ def report(kills: list[tuple[float, int]], o: Outcome, n: int, load: tuple[float
           f"at 10 ms, {o.cycles} cycles ({o.rate:.1f} cycles/s); load average before "
           f"{load[0]:.2f}, after {load[1]:.2f} ({os.cpu_count()} cores, shared with whatever "
           "else runs)")
+    print(f"  world's scheduling while it ticked: {o.world_sched} (shoal run "
+          "--world-priority, default auto)")
     print(f"  world ms per cycle (wall, by section): {o.world_ms}")
     for line in usage_lines(o, {o.agent_pids.get(v) for _, v in kills}):
         print(f"  {line}")

@@ -14,6 +14,7 @@ from typing import Any
 
 from shoal.argtypes import OVERRIDE_SEED, PORT, add_scenario_arguments, count
 from shoal.launch.options import RunOptions
+from shoal.world.runtime.priority import add_priority_argument
 
 ANALYZER_FLAGS = (("--rerun", False), ("--save", True), ("--web", False), ("--viewer-url", True),
                   ("--grpc-port", True), ("--web-port", True), ("--no-log", False))
@@ -53,21 +54,13 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--no-analyzer", action="store_true", help="do not start the analyzer")
     p.add_argument("--quiet", action="store_true",
                    help="no progress display (start line and summary stay)")
+    add_priority_argument(p, "--world-priority")
     p.add_argument("--run-dir", metavar="DIR", default=None,
                    help="the run folder: logs, run-state and run log (default: a new "
                         "runs/<sim>-<UTC time>/)")
     p.add_argument("--runs", metavar="ROOT", default="runs",
                    help="folder for new run folders (default: runs)")
-    s = p.add_argument_group("security (docs/security.md)")
-    s.add_argument("--secure", action="store_true",
-                   help="give every process its own identity and enforce access control: agent N "
-                        "may act only for itself, only the operator may control the world, a "
-                        "peer without credentials cannot connect (credentials made by `shoal "
-                        "secure` when the folder has none)")
-    s.add_argument("--credentials", metavar="DIR", default=None,
-                   help="with --secure: the credentials folder (default: credentials/<sim>)")
-    s.add_argument("--mtls", action="store_true",
-                   help="with --secure: make certificates (TLS links) if the folder has none")
+    _add_security_flags(p)
     g = p.add_argument_group("analyzer (passed to shoal analyzer; see docs/analyzer.md)")
     g.add_argument("--rerun", action="store_true",
                    help="stream to a native rerun viewer (needs a display)")
@@ -80,6 +73,19 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     add_network_arguments(p)
     p.set_defaults(func=_run_cli)
     return p
+
+
+def _add_security_flags(p: argparse.ArgumentParser) -> None:
+    s = p.add_argument_group("security (docs/security.md)")
+    s.add_argument("--secure", action="store_true",
+                   help="give every process its own identity and enforce access control: agent N "
+                        "may act only for itself, only the operator may control the world, a "
+                        "peer without credentials cannot connect (credentials made by `shoal "
+                        "secure` when the folder has none)")
+    s.add_argument("--credentials", metavar="DIR", default=None,
+                   help="with --secure: the credentials folder (default: credentials/<sim>)")
+    s.add_argument("--mtls", action="store_true",
+                   help="with --secure: make certificates (TLS links) if the folder has none")
 
 
 def _run_cli(args: argparse.Namespace) -> int:
@@ -104,5 +110,6 @@ def _run_cli(args: argparse.Namespace) -> int:
                       language=args.language, router=not args.no_router,
                       analyzer=not args.no_analyzer, quiet=args.quiet, network=network,
                       analyzer_args=tuple(passed), run_dir=args.run_dir, runs=args.runs,
-                      secure=args.secure, mtls=args.mtls, credentials=args.credentials)
+                      secure=args.secure, mtls=args.mtls, credentials=args.credentials,
+                      world_priority=args.world_priority)
     return main(args.scenario, opts)

@@ -84,7 +84,8 @@ asks for each (None: always)."""
 def plan_world(scenario_arg: str, sim: str, opts: RunOptions, log_dir: Path) -> Component:
     """The world component (not started): it waits for the launcher's go."""
     world_net = world_network(opts.network or net.NetworkOptions(sim=sim), opts, sim)
-    argv = [*PYTHON_SHOAL, "world", scenario_arg, "--wait-go", *world_net.to_argv()]
+    argv = [*PYTHON_SHOAL, "world", scenario_arg, "--wait-go",
+            "--priority", opts.world_priority, *world_net.to_argv()]
     for flag, value in (("--ticks", opts.ticks), ("--mode", opts.mode), ("--seed", opts.seed)):
         if value is not None:
             argv += [flag, str(value)]
@@ -113,7 +114,6 @@ def plan(scenario: Any, scenario_arg: str, sim: str, opts: RunOptions, endpoint:
     eval_interval = eval_interval_of(scenario)
     join_timeout = max(30.0, float(scenario.clock.join_timeout) + 10.0)
     base = str(scenario.base_dir)
-    realtime = (opts.mode or scenario.clock.mode) == "realtime"
     for group in scenario.agents:
         ids = list(group.ids)
         chunks = [list(c) for c in host_chunks([(ids, opts.per_process)])]
@@ -122,7 +122,8 @@ def plan(scenario: Any, scenario_arg: str, sim: str, opts: RunOptions, endpoint:
                 net_argv = identity_net(child_net, opts, chunk).to_argv()
                 argv = rust.host_argv(group.kind, str(group.behaviour), chunk,
                                       join_timeout=join_timeout, eval_interval=eval_interval,
-                                      network_argv=net_argv, realtime=realtime)
+                                      network_argv=net_argv,
+                                      realtime=(opts.mode or scenario.clock.mode) == "realtime")
                 components.append(Component(host_name(chunk), "agent", argv, log_dir,
                                             ids=tuple(chunk)))
             continue
@@ -224,7 +225,8 @@ class Launcher:
         """
         stopped = self.stop_event.is_set
         self.world.start()
-        self.endpoint = wait_world_endpoint(self.world, stopped, self.progress.starting)
+        self.endpoint = wait_world_endpoint(self.world, stopped, self.progress.starting,
+                                            self.progress.say)
         self.components += plan(self.scenario, self.scenario_path, self.sim, self.opts,
                                 self.endpoint, self.log_dir, self.folder)
         self._by_id = {i: c for c in self.components for i in c.ids}

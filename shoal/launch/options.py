@@ -20,7 +20,7 @@ class RunOptions:
     from the credentials folder ``credentials`` (default ``credentials/<sim>``, made when
     missing; ``mtls`` makes certificates), docs/security.md. ``analyzer_args`` are passed to
     ``shoal analyzer`` as they are (a ``--run-dir``/``--runs`` among them is read as
-    ``run_dir``/``runs``).
+    ``run_dir``/``runs``). ``world_priority``: ``shoal world --priority`` (realtime only).
     """
 
     ticks: int | None = None
@@ -41,6 +41,7 @@ class RunOptions:
     mtls: bool = False
     credentials: str | None = None
     security: Any = None  # the loaded shoal.security.store.Credentials (set by the launcher)
+    world_priority: str = "auto"
 
     def folder_options(self) -> RunOptions:
         """These options with ``--run-dir``/``--runs`` moved out of ``analyzer_args``."""

@@ -55,8 +55,12 @@ def loopback_endpoint(locators: list[str]) -> str:
 
 
 def wait_world_endpoint(world: Component, stopped: Callable[[], bool],
-                        show: Callable[[str], None]) -> str:
-    """Wait for the world's ``listening on`` line; the endpoint to connect to."""
+                        show: Callable[[str], None],
+                        say: Callable[[str], None] | None = None) -> str:
+    """Wait for the world's ``listening on`` line; the endpoint to connect to.
+
+    ``say`` gets the world's notes that came with it (:func:`world_notes`).
+    """
     t0 = time.monotonic()
     while not stopped():
         try:
@@ -64,6 +68,8 @@ def wait_world_endpoint(world: Component, stopped: Callable[[], bool],
         except OSError:
             match = None
         if match:
+            for line in world_notes(world) if say is not None else ():
+                say(line)
             return loopback_endpoint(match.group(1).decode().split())
         if world.poll() is not None:
             raise StartupFailed(world, "the world exited during start-up")
@@ -73,6 +79,18 @@ def wait_world_endpoint(world: Component, stopped: Callable[[], bool],
         show(f"starting: {waited:3.0f} s, world building the model{hint}")
         time.sleep(0.05)
     raise StartupFailed(None, "interrupted during start-up")
+
+
+def world_notes(world: Component) -> list[str]:
+    """The world's line saying it could not raise its scheduling priority, if it printed one.
+
+    It comes with the listening line; the user should see it, not only the world's log.
+    """
+    try:
+        text = world.out_path.read_bytes().decode(errors="replace")
+    except OSError:
+        return []
+    return [line for line in text.splitlines() if "could not raise its scheduling" in line]
 
 
 def wait_ready(components: Sequence[Component], n_agents: int,

@@ -17,6 +17,7 @@ import zenoh
 
 from shoal.protocol import keys
 from shoal.world.runtime.engine import ClockSettings, ModelEngine
+from shoal.world.runtime.priority import add_priority_argument, raise_priority
 from shoal.world.runtime.process import WorldProcess, serve
 
 
@@ -58,13 +59,16 @@ def load_scenario(scenario: str | None, *, seed: int | None = None,
 def main(scenario: str | None = None, *, sim: str | None = None, mode: str | None = None,
          cycle: float | None = None, seed: int | None = None, ticks: int | None = None,
          lockstep_timeout: float | None = None, join_timeout: float | None = None,
-         config: zenoh.Config | None = None, quiet: bool = False, wait_go: bool = False) -> int:
+         config: zenoh.Config | None = None, quiet: bool = False, wait_go: bool = False,
+         priority: str = "auto") -> int:
     """Run the world for ``scenario`` (a path or packaged name; None: the default scenario).
 
     ``cycle`` overrides ``[clock] cycle`` (the simulated dt and the realtime period), ``seed``
     the scenario seed, ``ticks`` the run length (default: the scenario's duration);
-    ``wait_go`` holds the clock until ``ctl start``. The first line on stdout says where the
-    world listens (the port the kernel gave it when the endpoint asked for port 0).
+    ``wait_go`` holds the clock until ``ctl start``; ``priority`` is the realtime world's
+    scheduling priority (:mod:`shoal.world.runtime.priority`). The first line on stdout says
+    where the world listens (the port the kernel gave it when the endpoint asked for port 0),
+    the next what became of the priority when one was asked for.
     """
     from shoal.bus import net
     from shoal.errors import ShoalError
@@ -77,6 +81,7 @@ def main(scenario: str | None = None, *, sim: str | None = None, mode: str | Non
         settings = settings_for(parsed, sim=sim, mode=mode, ticks=ticks,
                                 lockstep_timeout=lockstep_timeout, join_timeout=join_timeout,
                                 dt=engine.dt)
+        said = raise_priority(priority, settings.mode)
     except ShoalError as exc:
         print(f"shoal world: {exc}", file=sys.stderr)
         return 2
@@ -87,8 +92,10 @@ def main(scenario: str | None = None, *, sim: str | None = None, mode: str | Non
     def ready(world: WorldProcess) -> None:
         world_box.append(world)
         endpoints = net.bound_endpoints(world.session, config)
-        print(f"world {settings.sim}: listening on {' '.join(endpoints) or '(nothing)'}",
-              flush=True)
+        lines = [f"world {settings.sim}: listening on {' '.join(endpoints) or '(nothing)'}"]
+        if said:
+            lines.append(f"world {settings.sim}: {said}")
+        print("\n".join(lines), flush=True)  # one write: the launcher reads both together
         if not quiet:
             waits = "the launcher's go, then " if wait_go else ""
             print(f"world {settings.sim}: {engine.n_agents} agents, {settings.mode}, "
@@ -138,6 +145,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                         "`shoal ctl start` (how `shoal run` starts the world)")
     p.add_argument("--quiet", action="store_true",
                    help="no start/stop lines on stdout (the listening line stays)")
+    add_priority_argument(p, "--priority")
     flags.add_network_arguments(p)
     p.set_defaults(func=_run_cli)
     return p
@@ -149,4 +157,4 @@ def _run_cli(args: argparse.Namespace) -> int:
     return main(args.scenario, sim=args.sim, mode=args.mode, cycle=args.cycle, seed=args.seed,
                 ticks=args.ticks, lockstep_timeout=args.lockstep_timeout,
                 join_timeout=args.join_timeout, config=net.config_from_args(args),
-                quiet=args.quiet, wait_go=args.wait_go)
+                quiet=args.quiet, wait_go=args.wait_go, priority=args.priority)
