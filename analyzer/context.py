@@ -98,7 +98,9 @@ class ParamColumn:
 
     ``time (N,)`` of the report (-inf: never), ``number (N,)`` (NaN unless numeric),
     ``is_float (N,)``, ``label (N,) object`` (the value as a string unless it is a float);
-    ``version`` counts the reports, so a metric can tell that nothing changed since it looked.
+    ``version`` counts the reports that changed a value, so a metric can tell that nothing
+    changed since it looked (a swarm's reports come every tick, most of them repeating the
+    agent's last value: counting every report made a metric's cache miss every tick).
     """
 
     def __init__(self, n: int) -> None:
@@ -109,12 +111,17 @@ class ParamColumn:
         self.label = np.full(n, None, dtype=object)
 
     def set(self, i: int, time: float, value: Any) -> None:
-        self.version += 1
         self.time[i] = time
         numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
-        self.number[i] = float(value) if numeric else np.nan
-        self.is_float[i] = isinstance(value, float)
-        self.label[i] = None if isinstance(value, float) else str(value)
+        number = float(value) if numeric else np.nan
+        is_float = isinstance(value, float)
+        label = None if is_float else str(value)
+        old = self.number[i]
+        same = (self.is_float[i] == is_float and self.label[i] == label
+                and (old == number or (old != old and number != number)))  # NaN == NaN here
+        if not same:
+            self.version += 1
+            self.number[i], self.is_float[i], self.label[i] = number, is_float, label
 
 
 class Context:

@@ -47,13 +47,6 @@ class TickResult:
     events: list[dict[str, Any]]
 
 
-def metrics_message(tick: int, time: float, values: Values) -> dict[str, Any]:
-    """The ``metrics`` payload (SPEC §4.14); non-finite values become ``None`` (nil)."""
-    clean = {k: (float(v) if v is not None and np.isfinite(v) else None)
-             for k, v in values.items()}
-    return {"v": 1, "tick": int(tick), "time": float(time), "values": clean}
-
-
 class AnalyzerCore:
     """Context, metrics and the bookkeeping of one analyzer (one thread calls it)."""
 
@@ -111,7 +104,7 @@ class AnalyzerCore:
             self._reject("state", exc)
             return None
         values = compute(self.metrics, frame, self.ctx)
-        payload = protocol.encode("metrics", metrics_message(frame.tick, frame.time, values))
+        payload = protocol.encode_metrics(frame.tick, frame.time, values)  # SPEC §4.14
         self.ticks += 1
         return TickResult(frame, values, payload, [])
 

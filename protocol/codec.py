@@ -6,7 +6,8 @@ Rust's ``rmp_serde::to_vec_named`` writes for the same struct), fills ``v`` when
 drops unknown keys and returns a new dict in canonical key order. Both raise
 :class:`~shoal.errors.ProtocolError` whose message names the field.
 
-Hot paths have unvalidated fast variants for the world's own clock and state, and a direct
+Hot paths have unvalidated fast variants for the world's own clock and state and the
+analyzer's own metrics, and a direct
 decoder for actions (``decode_act``), since the world handles one act per agent per cycle. The
 world packs its sense messages from its reading arrays (``shoal.world.runtime.sense_writer``),
 byte for byte what ``encode("sense", ...)`` writes.
@@ -14,6 +15,8 @@ byte for byte what ``encode("sense", ...)`` writes.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from math import isfinite as _isfinite
 from typing import Any, NoReturn
 
 import msgpack
@@ -125,6 +128,18 @@ def encode_state(msg: dict[str, Any]) -> bytes:
     The bytes of ``encode("state", msg)`` for such a map; see ``state_message``.
     """
     return _packb(msg, use_bin_type=True)
+
+
+def encode_metrics(tick: int, time: float, values: Mapping[str, Any]) -> bytes:
+    """Pack the analyzer's ``metrics`` message with no validation; non-finite values become nil.
+
+    The bytes of ``encode("metrics", ...)`` for the analyzer's own values (numbers or None under
+    its metric names): validating its few dozen values one call at a time was a third of the
+    analyzer's work per tick.
+    """
+    clean = {k: (float(v) if v is not None and _isfinite(v) else None) for k, v in values.items()}
+    return _packb({"v": VERSION, "tick": int(tick), "time": float(time), "values": clean},
+                  use_bin_type=True)
 
 
 _SENSE_MAX = SPECS["sense"].max_size

@@ -337,3 +337,14 @@ def test_every_builtin_name_resolves_to_the_metric_of_that_name():
     for name in BUILTIN:
         cls = resolve(name)
         assert issubclass(cls, Metric) and cls.name == name
+
+
+def test_a_param_column_counts_changes_not_reports():
+    from shoal.analyzer.context import ParamColumn
+
+    column = ParamColumn(3)
+    for time, value in ((0.1, 2.5), (0.2, 2.5), (0.3, float("nan")), (0.4, float("nan")),
+                        (0.5, "searching"), (0.6, "searching"), (0.7, 3), (0.8, 3.0)):
+        column.set(1, time, value)
+    assert column.version == 5  # 2.5, nan, "searching", 3, 3.0: each repeat left it alone
+    assert column.time[1] == 0.8 and column.number[1] == 3.0 and column.is_float[1]

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shoal.protocol import encode, encode_clock, encode_state
+from shoal.protocol import decode, encode, encode_clock, encode_metrics, encode_state
 from shoal.world.runtime.publish import state_message
 
 
@@ -31,6 +31,15 @@ def test_encode_state_bytes(extras):
         arrays[name] = rng.normal(size=(4, 3))
     msg = state_message(9, 0.09, ("explorer", "supporter"), arrays)
     assert encode_state(msg) == encode("state", msg)
+
+
+def test_encode_metrics_bytes_with_non_finite_values_as_nil():
+    values = {"alive": np.float64(49.0), "count": 3, "flag": True, "nan": float("nan"),
+              "inf": np.float64("inf"), "none": None, "small": np.float32(0.25)}
+    clean = {k: None if k in ("nan", "inf", "none") else float(v) for k, v in values.items()}
+    data = encode_metrics(np.int64(7), np.float64(0.07), values)
+    assert data == encode("metrics", {"v": 1, "tick": 7, "time": 0.07, "values": clean})
+    assert decode("metrics", data)["values"] == clean
 
 
 def test_waker_fires_for_an_earlier_deadline_after_a_later_one():
