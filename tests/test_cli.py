@@ -52,3 +52,18 @@ def test_the_help_names_the_scenario_load_picks() -> None:
     from shoal.scenarios import DEFAULT
 
     assert DEFAULT_SCENARIO == DEFAULT
+
+
+def test_ctl_says_in_one_line_when_closing_its_session_fails(capsys):
+    import zenoh
+
+    from shoal.world.runtime.ctlclient import close_quietly
+
+    class Stuck:  # a session whose close times out, as on a loaded machine
+        def close(self):
+            raise zenoh.ZError("close timed out")
+
+    close_quietly(Stuck())
+    err = capsys.readouterr().err
+    assert err.startswith("shoal ctl: closing the Zenoh session did not finish cleanly (close")
+    assert err.count("\n") == 1 and "Traceback" not in err

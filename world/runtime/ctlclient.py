@@ -83,6 +83,19 @@ def query(session: zenoh.Session, sim: str, request: dict[str, Any],
     return None
 
 
+def close_quietly(session: zenoh.Session) -> None:
+    """Close the session; a close that fails is one line on stderr, not a traceback.
+
+    It times out on a loaded machine or when the world goes away mid-close; the command's
+    outcome stands either way.
+    """
+    try:
+        session.close()
+    except zenoh.ZError as exc:
+        print(f"shoal ctl: closing the Zenoh session did not finish cleanly ({exc}); the "
+              "command's outcome is not affected", file=sys.stderr)
+
+
 def main(cmd: str, args: list[str], *, sim: str, config: zenoh.Config,
          timeout: float = 5.0) -> int:
     """Run one ``shoal ctl`` command; print the outcome; return the exit code."""
@@ -92,12 +105,17 @@ def main(cmd: str, args: list[str], *, sim: str, config: zenoh.Config,
     except (ValueError, protocol.ProtocolError) as exc:
         print(f"shoal ctl {cmd}: {exc}", file=sys.stderr)
         return 2
-    zenoh.init_log_from_env_or("error")
-    session = zenoh.open(config)
+    from shoal.bus.net import NetworkError, open_session
+
+    try:
+        session = open_session(config)
+    except NetworkError as exc:
+        print(f"shoal ctl: {exc}", file=sys.stderr)
+        return 2
     try:
         reply = query(session, sim, request, timeout)
     finally:
-        session.close()
+        close_quietly(session)
     if reply is None:
         print(f"shoal ctl: no world answered on {keys.ctl(sim)} within {timeout:g} s (a "
               "secured run answers only the operator: --config credentials/"
