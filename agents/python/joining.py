@@ -4,7 +4,10 @@
 :data:`JOIN_RETRY` seconds (a get with no queryable returns at once) until each has a reply or
 the timeout passes. Each get waits for its reply until then (:data:`JOIN_QUERY_TIMEOUT` at
 least): a world answering 1000 joins on a loaded machine takes seconds (a retry of a join the
-world did take, its reply lost, is answered again: the slot has no token yet). Any peer may
+world did take, its reply lost, is answered again: the slot has no token yet). While no world
+is reachable (every get of a round came back at once, empty) the next round's gets wait only
+:data:`JOIN_QUERY_TIMEOUT`: Zenoh keeps a timer task per get for its whole timeout, even after
+the get ended, so a host retrying for minutes grew by one per agent and retry. Any peer may
 answer a query, so a reply is believed only if it decodes and names the slot, kind and
 simulation asked for (:func:`check_join_reply`); any other is dropped and counted, and the
 world's own answer waited for; a join that only had such answers says so when it gives up. A
@@ -38,19 +41,24 @@ def join_all(session: zenoh.Session, sim: str, specs: Sequence[AgentSpec], *, ti
     replies: dict[int, dict[str, Any]] = {}
     deadline = wallclock.monotonic() + timeout
     refused = _Refusals(drop)
+    no_world = False  # the last round came back at once with nothing
     while pending:
         handlers = {}
-        wait = max(JOIN_QUERY_TIMEOUT, deadline - wallclock.monotonic())
+        start = wallclock.monotonic()
+        wait = JOIN_QUERY_TIMEOUT if no_world else max(JOIN_QUERY_TIMEOUT, deadline - start)
         for index, spec in pending.items():
             request: dict[str, Any] = {"v": 1, "kind": spec.kind, "lang": "python"}
             if spec.id is not None:
                 request["id"] = spec.id
             handlers[index] = session.get(key, payload=encode("join_request", request),
                                           timeout=wait)
+        heard = False
         for index, handler in handlers.items():
-            reply = _first_reply(handler, specs[index], sim, refused.drop)
+            reply, answered = _first_reply(handler, specs[index], sim, refused.drop)
+            heard |= answered
             if reply is not None:
                 replies[index] = reply
+        no_world = not heard and wallclock.monotonic() - start < JOIN_QUERY_TIMEOUT / 2
         pending = {i: s for i, s in pending.items() if i not in replies}
         if not pending:
             break
@@ -84,9 +92,14 @@ class _Refusals:
 
 
 def _first_reply(handler: Any, spec: AgentSpec, sim: str,
-                 drop: Callable[[str, str], None]) -> dict[str, Any] | None:
-    """The first believable reply to one join query (None: none came); a refusal raises."""
+                 drop: Callable[[str, str], None]) -> tuple[dict[str, Any] | None, bool]:
+    """The first believable reply to one join query (None: none came), and whether any came.
+
+    A timeout counts as an answer (a world was reached, or the wait was long); a refusal raises.
+    """
+    heard = False
     for reply in handler:
+        heard = True
         if reply.ok is None:
             continue
         try:
@@ -98,8 +111,8 @@ def _first_reply(handler: Any, spec: AgentSpec, sim: str,
             who = f"agent {spec.id}" if spec.id is not None else "an agent"
             raise AgentError(f"{who} of kind {spec.kind!r}: the world refused the "
                              f"join: {data.get('error', 'no reason given')}")
-        return data
-    return None
+        return data, True
+    return None, heard
 
 
 def check_join_reply(spec: AgentSpec, sim: str, data: bytes) -> dict[str, Any]:

@@ -8,7 +8,11 @@
 //!    0.2 s until a reply arrives or `join_timeout` passes; a refusal stops with its reason.
 //!    Each get waits for its reply until then ([`JOIN_QUERY_TIMEOUT`] at least): a world
 //!    answering 1000 joins on a loaded machine takes seconds (a retry of a join the world did
-//!    take, its reply lost, is answered again: the slot has no token yet);
+//!    take, its reply lost, is answered again: the slot has no token yet). While no world is
+//!    reachable (every get of a round came back at once, empty) the next round's gets wait only
+//!    [`JOIN_QUERY_TIMEOUT`]: Zenoh keeps a timer task per get for its whole timeout, even
+//!    after the get ended, so a host of many agents retrying for minutes grew by a timer per
+//!    agent per retry (hundreds of MB);
 //! 2. declare the `act/<id>` publishers (BLOCK; DROP in realtime), subscribe to the agents'
 //!    senses, errors and delivered frames — per agent for one agent, else one `sense/*`,
 //!    `error/*` and `rx/*` subscription for the whole host with each agent's own keys declared
@@ -276,9 +280,16 @@ impl Host {
         let deadline = Instant::now() + self.options.join_timeout;
         let mut replies: Vec<Option<JoinReply>> = vec![None; specs.len()];
         let mut refusal = String::new();
+        let mut no_world = false; // the last round came back at once with nothing
         loop {
             let mut handlers = Vec::new();
-            let wait = deadline.saturating_duration_since(Instant::now()).max(JOIN_QUERY_TIMEOUT);
+            let round = Instant::now();
+            let mut heard = false;
+            let wait = if no_world {
+                JOIN_QUERY_TIMEOUT
+            } else {
+                deadline.saturating_duration_since(round).max(JOIN_QUERY_TIMEOUT)
+            };
             for (i, (kind, id)) in specs.iter().enumerate().filter(|(i, _)| replies[*i].is_none()) {
                 let request = JoinRequest { v: 1, kind: kind.clone(), id: *id, lang: Some("rust".into()) };
                 let handler = self
@@ -293,6 +304,7 @@ impl Host {
             }
             for (i, handler) in handlers {
                 while let Ok(reply) = handler.recv() {
+                    heard = true;
                     let Ok(sample) = reply.result() else { continue };
                     let data = sample.payload().to_bytes();
                     let checked = decode::<JoinReply>(&data).map_err(|e| e.to_string()).and_then(|r| {
@@ -341,6 +353,7 @@ impl Host {
                     format!("no world answered {within}; is `shoal world` running with the same --sim and endpoints?")
                 });
             }
+            no_world = !heard && round.elapsed() < JOIN_QUERY_TIMEOUT / 2;
             std::thread::sleep(JOIN_RETRY);
         }
     }
