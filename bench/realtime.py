@@ -87,14 +87,20 @@ class PauseProbe:
     """A separate process noting the machine's pauses: ``(start, end)`` in perf_counter s."""
 
     def __init__(self) -> None:
-        self.proc = subprocess.Popen([PY, "-c", PAUSE_PROBE % PAUSE_LATE],
-                                     stdout=subprocess.PIPE, text=True)
+        # a file, not a pipe: on a loaded machine a long start-up fills a pipe's 64 KiB with
+        # pauses, the probe then blocks on its print and notes nothing while the run ticks
+        self.out = tempfile.TemporaryFile("w+")
+        self.proc = subprocess.Popen([PY, "-c", PAUSE_PROBE % PAUSE_LATE], stdout=self.out,
+                                     text=True)
 
     def stop(self) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
         """The pauses at their shortest and at their longest (the probe's 1 ms of sleep)."""
         self.proc.kill()
-        out, _ = self.proc.communicate(timeout=10)
-        gaps = [(float(a), float(b)) for a, b in (line.split() for line in out.splitlines())]
+        self.proc.wait(timeout=10)
+        self.out.seek(0)
+        lines = [line.split() for line in self.out.read().splitlines()]
+        self.out.close()
+        gaps = [(float(x[0]), float(x[1])) for x in lines if len(x) == 2]  # not a cut last one
         return [(a + 0.001, b) for a, b in gaps], gaps
 
 
