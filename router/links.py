@@ -20,6 +20,7 @@ Interference and half-duplex need the other frames in flight and live in
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -149,11 +150,18 @@ class Candidates:
         key = keyed.reception_words(fw[f], keyed.receiver_words(r))
         return cls(tx, pos, f, src, r, distance, key)
 
-    def line_of_sight(self, los: LineOfSight, among: IntArray | None = None) -> BoolArray:
-        """Line of sight of every candidate, or of the candidates ``among`` (their indices)."""
-        if among is None:
-            return line_of_sight_pairs(los, self.pos, self.src, self.dst, self.tx.src)
-        return line_of_sight_pairs(los, self.pos, self.src[among], self.dst[among])
+    def line_of_sight(self, los: LineOfSight, among: IntArray | None = None,
+                      sight: Any = None) -> BoolArray:
+        """Line of sight of every candidate, or of the candidates ``among`` (their indices).
+
+        ``sight``, a :class:`~shoal.router.sightlines.SightCache` (``Surroundings.sight``),
+        answers the pairs whose agents have not moved since it tested them: the same answers.
+        """
+        i, j = (self.src, self.dst) if among is None else (self.src[among], self.dst[among])
+        senders = self.tx.src if among is None else None
+        if sight is None:
+            return line_of_sight_pairs(los, self.pos, i, j, senders)
+        return sight.clear(los, self.pos, i, j, senders)
 
     def receptions(self, *, clear: BoolArray, level_db: FloatArray, snr_db: FloatArray,
                    delay_s: FloatArray, bit_rate: float) -> Receptions:

@@ -385,3 +385,32 @@ def test_corrupted_frames_are_delivered_flipped_or_dropped(deliver_corrupted):
         assert not bad and len(rx) < 200
     src, dst, counts = core.tally.table()
     assert counts.sum() == 200
+
+
+def test_kept_line_of_sight_answers_equal_a_fresh_test_as_agents_move_and_stop():
+    """router/sightlines.py: an answer is reused only while both agents keep every bit of
+    their coordinates; the smallest move (one ulp, or 0.0 to -0.0) forgets it."""
+    from shoal.rng import stream
+    from shoal.router.sightlines import SightCache
+    from shoal.world.terrain import random_terrain
+
+    los = LineOfSight.from_terrain(random_terrain(65, 500.0, 500.0, 0.6, stream(2, "terrain"),
+                                                 depth=30, relief=20))
+    rng = np.random.default_rng(4)
+    n = 40
+    xy = rng.uniform(0, 500, (n, 2))
+    pos = np.column_stack([xy, los.terrain.height_at(xy) + rng.uniform(0.5, 8, n)])
+    pos[0, 0] = 0.0
+    cache = SightCache()
+    for step in range(60):
+        moving = rng.random(n) < 0.3
+        pos[moving] += rng.normal(0, 3.0, (int(moving.sum()), 3))
+        pos[1, 2] = np.nextafter(pos[1, 2], 0.0)  # a move of one ulp
+        pos[0, 0] = -pos[0, 0]  # 0.0 and -0.0: other bits, so a move
+        src = rng.choice(n, 6, replace=False)
+        f, r = links.candidates(links.Transmissions(src, src, np.full(6, -1), src, src * 0.0),
+                                np.ones(n, bool))
+        want = links.line_of_sight_pairs(los, pos, src[f], r, src)
+        assert np.array_equal(cache.clear(los, pos, src[f], r, src), want), step
+    assert cache.reused > 2000 and cache.tested > 2000
+    assert SightCache(max_agents=n - 1).clear(los, pos, src[f], r).tolist() == want.tolist()

@@ -63,6 +63,7 @@ def _trace(seed: int):
     rng = np.random.default_rng(seed)
     pos = np.column_stack([rng.uniform(0, 1000, (N, 2)), rng.uniform(-28, -12, N)])
     vel = rng.normal(0, 1.0, (N, 3)) * [1, 1, 0]
+    vel[rng.random(N) < 0.5] = 0.0  # half keep still: their line of sight is kept, not retested
     alive = np.ones(N, bool)
     ticks = []
     for t in range(TICKS):
@@ -88,6 +89,7 @@ def _run(trace, los, pairwise: bool):
         "rician_k": 4.0, "threshold_db": 0.0}}, where="test"), seed=5, los=los)  # fmt: skip
     core.on_clock({"dt": DT})
     if pairwise:
+        core.around.sight.max_agents = 0  # every pair's line of sight tested afresh
         for medium, s in core.schedules.items():
             core.schedules[medium] = PairwiseSchedule(
                 s.bit_rate, s.evaluate, s.decide, interference=s.interference,
@@ -107,6 +109,8 @@ def _run(trace, los, pairwise: bool):
         if not pairwise:
             late = max(late, core.schedules["acoustic"].heard.late.size)
     assert pairwise or late > 0  # some frames came too late for the runs: summed pairwise
+    sight = core.around.sight  # the still agents' pairs were answered from the table
+    assert sight.tested > 0 and (sight.reused == 0 if pairwise else sight.reused > 1000)
     return decided, rx, core.tally.table()
 
 

@@ -44,6 +44,7 @@ class Surroundings:
     sound: Any  # shoal.router.sound.SoundSpeed (the water column's travel times)
     seed_word: np.uint64  # shoal.router.keyed.seed_word(seed)
     seed: int
+    sight: Any = None  # shoal.router.sightlines.SightCache: answers kept while agents keep still
 
 
 def _keep(cfg: Any, data: bytes, snr_db: float, seed: int, src: int, dst: int,

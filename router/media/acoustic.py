@@ -219,7 +219,7 @@ def evaluate(cfg: AcousticConfig, around: Surroundings,
              batch: links.Candidates) -> links.Receptions:
     """Receptions of the acoustic transmissions ``batch``."""
     pos, src, r, distance = batch.pos, batch.src, batch.dst, batch.distance_m
-    clear = batch.line_of_sight(around.los)
+    clear = batch.line_of_sight(around.los, sight=around.sight)
     loss = transmission_loss_db(distance, cfg.frequency_khz, cfg.spreading_k)
     loss = loss + np.where(clear, 0.0, cfg.shadowing_db)
     level = cfg.source_level_db - loss

@@ -141,7 +141,7 @@ def evaluate(cfg: OpticalConfig, around: Surroundings,
     in_range = power >= cfg.threshold_w
     clear = np.zeros(batch.index.size, dtype=bool)
     idx = np.flatnonzero(in_range)
-    clear[idx] = batch.line_of_sight(around.los, idx)
+    clear[idx] = batch.line_of_sight(around.los, idx, sight=around.sight)
     return batch.receptions(
         clear=clear,
         level_db=power_db_re_1w(power),
