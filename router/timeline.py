@@ -63,6 +63,19 @@ class Columns:
         """
         first = next(iter(arrays.values()))
         n = len(first[1] if isinstance(first, tuple) else first)
+        at = self.grow(n)
+        for k, v in arrays.items():
+            if isinstance(v, tuple):
+                np.take(v[0], v[1], out=self.cols[k][at : at + n])
+            else:
+                self.cols[k][at : at + n] = v
+        return at
+
+    def grow(self, n: int) -> int:
+        """Make room for ``n`` rows at the end, counted as filled; returns the first one's index.
+
+        The caller fills them (a compiled pass writes into ``cols`` in place).
+        """
         cap = next(iter(self.cols.values())).size
         if self.size + n > cap:
             cap = max(2 * cap, self.size + n)
@@ -71,11 +84,6 @@ class Columns:
                 grown[: self.size] = col[: self.size]
                 self.cols[k] = grown
         at = self.size
-        for k, v in arrays.items():
-            if isinstance(v, tuple):
-                np.take(v[0], v[1], out=self.cols[k][at : at + n])
-            else:
-                self.cols[k][at : at + n] = v
         self.size += n
         return at
 
@@ -96,6 +104,11 @@ class Columns:
 
 def _ascending(x: np.ndarray) -> bool:
     return bool(np.all(x[1:] >= x[:-1]))
+
+
+def _words(cols, *names: str) -> tuple[np.ndarray, ...]:
+    """Columns as 64-bit words (the bits of a float column), for the compiled commit."""
+    return tuple(cols[k].view(np.int64) for k in names)
 
 
 def _one(x) -> np.ndarray:
@@ -186,20 +199,23 @@ class Timeline:
         if live == b.size:  # nothing pending: the last run reaches the new frontier
             self._extend(now)
             return
-        s_idx = tk.take_before(p["start"], b["lo"][live:], b["hi"][live:], b["cs"][live:], now,
-                               True)
-        e_idx = tk.take_before(p["e_end"], b["lo"][live:], b["hi"][live:], b["ce"][live:], now,
-                               False)
-        if s_idx.size == 0 and e_idx.size == 0:
+        lo, hi = b["lo"][live:], b["hi"][live:]
+        s_new, e_new = np.empty_like(lo), np.empty_like(lo)
+        s_count = tk.cursors_before(p["start"], lo, hi, b["cs"][live:], now, True, s_new)
+        e_count = tk.cursors_before(p["e_end"], lo, hi, b["ce"][live:], now, False, e_new)
+        if s_count == 0 and e_count == 0:
             self._extend(now)
             return
-        s_idx = s_idx[tk.group_by_node(p["node"][s_idx], self.width)]
-        e_idx = e_idx[tk.group_by_node(p["e_node"][e_idx], self.width)]
-        self.s.append(node=(p["node"], s_idx), start=(p["start"], s_idx),
-                      end=(p["end"], s_idx), w=(p["w"], s_idx), ident=(p["ident"], s_idx))
-        self.e.append(node=(p["e_node"], e_idx), end=(p["e_end"], e_idx), w=(p["e_w"], e_idx))
+        at = self.s.grow(s_count)
+        tk.commit_grouped(p["node"], b["cs"][live:], s_new, self.width,
+                          _words(p, "start", "end", "w", "ident"), self.s.cols["node"],
+                          _words(self.s.cols, "start", "end", "w", "ident"), at)
+        at = self.e.grow(e_count)
+        tk.commit_grouped(p["e_node"], b["ce"][live:], e_new, self.width,
+                          _words(p, "e_end", "e_w"), self.e.cols["node"],
+                          _words(self.e.cols, "end", "w"), at)
         self.frontier = now
-        self.since_row += s_idx.size + e_idx.size
+        self.since_row += s_count + e_count
         run = self.runs.size
         row = self.row_run.size - 1
         if self.since_row >= self.width or run - self.row_run["run"][-1] >= RUNS_PER_ROW:

@@ -39,17 +39,17 @@ def _dd_sub(ah, al, bh, bl):
 
 
 @numba.njit(**_JIT)
-def take_before(key, lo, hi, cursor, now, strict):
-    """Indices of the batch entries newly before ``now`` (``key < now``, or ``≤`` if not strict).
+def cursors_before(key, lo, hi, cursor, now, strict, new):
+    """Move each batch's end mark ``new[b]`` past its entries before ``now``; returns how many.
 
-    Batch b's entries ``[lo[b], hi[b])`` are sorted by ``key``; ``cursor[b]`` is the first not
-    yet taken and moves past the ones returned.
+    ``new[b]`` is batch b's first entry with ``key ≥ now`` (or ``> now`` if not strict),
+    searched from ``cursor[b]``. Batch b's entries ``[lo[b], hi[b])`` are sorted by ``key``;
+    ``cursor[b]`` is the first not yet taken.
     """
     count = 0
-    new = np.empty(lo.size, np.int64)
     for b in range(lo.size):
         a, z = cursor[b], hi[b]
-        while a < z:  # first key >= now (strict) or > now
+        while a < z:
             mid = (a + z) // 2
             if key[mid] < now or (not strict and key[mid] == now):
                 a = mid + 1
@@ -57,29 +57,47 @@ def take_before(key, lo, hi, cursor, now, strict):
                 z = mid
         new[b] = a
         count += a - cursor[b]
-    out = np.empty(count, np.int64)
-    k = 0
-    for b in range(lo.size):
-        for i in range(cursor[b], new[b]):
-            out[k] = i
-            k += 1
-        cursor[b] = new[b]
-    return out
+    return count
 
 
 @numba.njit(**_JIT)
-def group_by_node(node, width):
-    """A stable order grouping ``node`` values (counting sort, nodes ``0 .. width − 1``)."""
+def commit_grouped(node, cursor, new, width, cols, out_node, outs, at):
+    """Copy the entries ``[cursor[b], new[b])`` of every batch b to the committed columns.
+
+    From index ``at``, grouped by node (stably: by batch, then in each batch's order); the
+    cursors move to ``new``. ``cols`` are the pending columns besides ``node`` and ``outs``
+    the committed ones, in the same order, all as 64-bit words (float columns viewed as int64:
+    a copy of the bits). The pending entries are read in order, batch by batch; only the
+    committed run (a tick's entries) is written out of order, so the pass streams through the
+    large pending columns instead of gathering from them.
+    """
     first = np.zeros(width + 1, np.int64)
-    for k in range(node.size):
-        first[node[k] + 1] += 1
+    count = 0
+    for b in range(cursor.size):
+        count += new[b] - cursor[b]
+        for i in range(cursor[b], new[b]):
+            first[node[i] + 1] += 1
+    first[0] = at
     for g in range(width):
         first[g + 1] += first[g]
-    order = np.empty(node.size, np.int64)
-    for k in range(node.size):
-        order[first[node[k]]] = k
-        first[node[k]] += 1
-    return order
+    dest = np.empty(count, np.int64)  # where each entry goes, in reading order
+    j = 0
+    for b in range(cursor.size):
+        for i in range(cursor[b], new[b]):
+            g = node[i]
+            dest[j] = first[g]
+            first[g] += 1
+            out_node[dest[j]] = g
+            j += 1
+    for c in range(len(cols)):  # column by column: one tuple look-up each
+        col, out = cols[c], outs[c]
+        j = 0
+        for b in range(cursor.size):
+            for i in range(cursor[b], new[b]):
+                out[dest[j]] = col[i]
+                j += 1
+    for b in range(cursor.size):
+        cursor[b] = new[b]
 
 
 @numba.njit(**_JIT)
