@@ -34,7 +34,6 @@ from shoal.router.config import ChannelConfig
 from shoal.router.los import LineOfSight
 from shoal.router.media import Surroundings
 from shoal.router.schedule import Decisions, MediumSchedule
-from shoal.router.sightlines import SightCache
 from shoal.router.sound import SoundSpeed
 from shoal.router.tally import LinkTally
 
@@ -112,7 +111,7 @@ class RouterCore:
         self._error_tick: dict[int, int] = {}
         self._tick_links: list[tuple[np.ndarray, ...]] = []
         self._tick_events: list[dict[str, Any]] = []
-        self.around = Surroundings(los, self.sound, self.word, self.seed, SightCache())
+        self.around = Surroundings(los, self.sound, self.word, self.seed)
         self.schedules = {m: self._schedule(m) for m in channel.configs}
 
     # -- set-up --------------------------------------------------------------------------------

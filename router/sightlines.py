@@ -35,7 +35,12 @@ MAX_AGENTS = 2048
 
 
 class SightCache:
-    """Line-of-sight answers of agent pairs at the positions they were computed at."""
+    """Line-of-sight answers of agent pairs at the positions they were computed at.
+
+    One per heightfield (each :class:`~shoal.router.media.Surroundings` has its own), used by
+    one thread at a time: a router evaluates one batch at a time, on its main thread or its
+    one worker.
+    """
 
     def __init__(self, max_agents: int = MAX_AGENTS) -> None:
         self.max_agents = max_agents  # 0: keep nothing (every pair is tested afresh)

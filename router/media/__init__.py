@@ -17,7 +17,7 @@ A medium's name is what agents put in ``tx.medium`` (SPEC §4.11); the wire carr
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -25,6 +25,7 @@ import numpy as np
 from shoal.errors import ScenarioError
 from shoal.plugins import load_attr
 from shoal.protocol.schema import MEDIA as WIRE_MEDIA
+from shoal.router.sightlines import SightCache
 
 REGISTRY: dict[str, str] = {
     "acoustic": "shoal.router.media.acoustic:MEDIUM",
@@ -44,7 +45,7 @@ class Surroundings:
     sound: Any  # shoal.router.sound.SoundSpeed (the water column's travel times)
     seed_word: np.uint64  # shoal.router.keyed.seed_word(seed)
     seed: int
-    sight: Any = None  # shoal.router.sightlines.SightCache: answers kept while agents keep still
+    sight: SightCache = field(default_factory=SightCache)  # LOS kept while agents keep still
 
 
 def _keep(cfg: Any, data: bytes, snr_db: float, seed: int, src: int, dst: int,
