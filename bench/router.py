@@ -147,7 +147,7 @@ def main() -> None:
     print("evaluate runs on a worker thread beside the decisions when a tick's frames are many "
           "(its time overlaps the other stages; 'other' is the rest of the main thread's)")
     print(f"{'agents':>7} {'path':>9} {'sim s/wall s':>12} {'links':>9} {'rx':>6} "
-          f"{'links/s':>9} {'ratio':>6} {'same':>5} {'cpu ms':>7}  wall ms per tick: "
+          f"{'links/s':>9} {'ratio':>6} {'same':>5} {'cpu ms':>7} {'main':>6}  wall ms per tick: "
           + " ".join(f"{s[:6]:>6}" for s in STAGES))
     warm = broadcast_trace(10, terrain, rng, 0.5)  # compile (or load) the kernels untimed
     pipeline(warm, terrain, pairwise=False)
@@ -164,12 +164,14 @@ def main() -> None:
                     "yes" if row["decided"] == slow["decided"] else "NO")
             print(f"{n:>7} {row['path']:>9} {row['rate']:>12.2f} {row['links']:>9} "
                   f"{row['rx']:>6} {row['links'] / row['wall']:>9.0f} {ratio} {same:>5} "
-                  f"{row['cpu_ms']:>7.2f}  {'':18}"
+                  f"{row['cpu_ms']:>7.2f} {row['main_ms']:>6.2f}  {'':11}"
                   + " ".join(f"{row['stages'][s]:>6.2f}" for s in STAGES), flush=True)
     print(f"load average at the end {os.getloadavg()[0]:.1f} (2 cores): figures under load are "
           "no speed claim; the ratio is to the pairwise path on the same trace, same run "
           "('same': every decision's link and outcome and every rx arrival equal to its); "
-          "cpu ms is the process's CPU time per tick (less disturbed by load than wall time)")
+          "cpu ms is the process's CPU time per tick and main its main thread's (less disturbed "
+          "by load than wall time: on 2 free cores a tick's wall time is at least main and at "
+          "least half of cpu ms)")
 
 
 STAGES = ("tx", "evaluate", "interference", "decide", "deliver", "other")
@@ -248,7 +250,7 @@ def pipeline(trace, terrain, *, pairwise: bool) -> dict:
     alive = protocol.pack_array(np.ones(n), "u1")
     rx = 0
     decided = hashlib.blake2b()  # every decision's link and outcome, every rx's arrival
-    start, cpu = time.perf_counter(), time.process_time()
+    start, cpu, main = time.perf_counter(), time.process_time(), time.thread_time()
     for t, sends in enumerate(payloads):
         out = core.on_state({"tick": t, "time": t * 0.01, "n": n, "pos": packed_pos,
                              "alive": alive})
@@ -260,13 +262,15 @@ def pipeline(trace, terrain, *, pairwise: bool) -> dict:
         for src, payload in sends:
             on_tx(f"b/tx/{src}", src, payload)
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    main = time.thread_time() - main
     ticks = len(payloads)
     stages = {k: 1e3 * v / ticks for k, v in clock.spent.items()}
     stages["other"] = 1e3 * (wall - sum(clock.spent.values()) + clock.aside) / ticks
     if pairwise:
         stages = dict.fromkeys(STAGES, float("nan")) | {"other": 1e3 * wall / ticks}
     return {"path": "pairwise" if pairwise else "timeline", "rate": ticks * 0.01 / wall,
-            "wall": wall, "cpu_ms": 1e3 * cpu / ticks, "rx": rx, "stages": stages,
+            "wall": wall, "cpu_ms": 1e3 * cpu / ticks,
+            "main_ms": 1e3 * main / ticks, "rx": rx, "stages": stages,
             "links": int(core.tally.table()[2].sum()), "decided": decided.hexdigest()}
 
 

@@ -344,10 +344,10 @@ class RouterCore:
                 "time": float(d.time[k]), "snr_db": float(d.snr_db[k]),
                 "level_db": float(d.level_db[k]), "corrupted": corrupted,
             }))  # fmt: skip
-        serials, counts = np.unique(d.serial, return_counts=True)
-        for serial, count in zip(serials.tolist(), counts.tolist(), strict=True):
-            key = (medium, serial)
-            left = self.remaining[key] - count
+        first = int(d.serial.min())  # the serials due span a few ticks' frames: count them
+        counts = np.bincount(d.serial - first)
+        for k in np.flatnonzero(counts).tolist():
+            key, left = (medium, first + k), self.remaining[(medium, first + k)] - counts[k]
             if left > 0:
                 self.remaining[key] = left
             else:  # every addressed reception decided: the payload is no longer needed
