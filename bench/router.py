@@ -96,6 +96,10 @@ def main() -> None:
                         help="skip the pairwise baseline rows of the whole core")
     parser.add_argument("--core-only", action="store_true",
                         help="only the whole-core rows (skip the link-evaluation table)")
+    parser.add_argument("--moving", action="store_true",
+                        help="every agent drifts 1 m/s in its own direction in the whole-core "
+                             "rows, so no line-of-sight answer can be kept between ticks "
+                             "(default: the agents keep still, as seabed nodes do)")
     parser.add_argument("--threads", type=int, default=None,
                         help="threads the router's passes may use (SHOAL_ROUTER_THREADS; "
                              "default: the cores this process may run on)")
@@ -142,7 +146,8 @@ def main() -> None:
                       f"{seconds:>8.4f} {rate:>11.0f} {1 / naive:>9.0f} {rate * naive:>6.0f}",
                       flush=True)  # fmt: skip
     print(f"\nwhole router core, every agent broadcasting 1 frame/s (16 bytes), dt = 10 ms, "
-          f"{args.seconds:g} simulated s, {parallel.threads()} thread(s); load average "
+          f"{args.seconds:g} simulated s, agents {'drifting 1 m/s' if args.moving else 'still'}, "
+          f"{parallel.threads()} thread(s); load average "
           f"{os.getloadavg()[0]:.1f}")
     print("evaluate runs on a worker thread beside the decisions when a tick's frames are many "
           "(its time overlaps the other stages; 'other' is the rest of the main thread's)")
@@ -153,7 +158,7 @@ def main() -> None:
     pipeline(warm, terrain, pairwise=False)
     pipeline(warm, terrain, pairwise=True)
     for n in args.agents:
-        trace = broadcast_trace(n, terrain, rng, args.seconds)
+        trace = broadcast_trace(n, terrain, rng, args.seconds, moving=args.moving)
         fast = pipeline(trace, terrain, pairwise=False)
         slow = pipeline(trace, terrain, pairwise=True) if args.pairwise else None
         for row in (fast, slow):
@@ -177,19 +182,28 @@ def main() -> None:
 STAGES = ("tx", "evaluate", "interference", "decide", "deliver", "other")
 
 
-def broadcast_trace(n: int, terrain, rng: np.random.Generator, seconds: float):
-    """Positions and the tx payloads per tick: every agent once a simulated second, spread."""
+def broadcast_trace(n: int, terrain, rng: np.random.Generator, seconds: float, *,
+                    moving: bool = False):
+    """Positions per tick and the tx payloads per tick: every agent once a simulated second.
+
+    ``moving``: every agent drifts 1 m/s horizontally in a direction of its own.
+    """
     import msgpack
 
     pos = scene(n, rng, terrain)
     ticks = int(seconds / 0.01)
+    positions = [pos] * ticks
+    if moving:
+        heading = rng.uniform(0.0, 2.0 * np.pi, n)
+        drift = np.column_stack([np.cos(heading), np.sin(heading), np.zeros(n)]) * 0.01
+        positions = [pos + t * drift for t in range(ticks)]
     payloads = [[] for _ in range(ticks)]
     for src in range(n):
         for t in range(src * 100 // n, ticks, 100):
             payloads[t].append((src, msgpack.packb({
                 "v": 1, "id": src, "frame": t // 100, "medium": "acoustic", "dst": -1,
                 "data": bytes(16), "tick": t})))  # fmt: skip
-    return pos, payloads
+    return positions, payloads
 
 
 class _Clock:
@@ -225,8 +239,8 @@ def pipeline(trace, terrain, *, pairwise: bool) -> dict:
     from shoal.router.config import ChannelConfig
     from shoal.router.core import RouterCore
 
-    pos, payloads = trace
-    n = pos.shape[0]
+    positions, payloads = trace
+    n = positions[0].shape[0]
     core = RouterCore(ChannelConfig.from_config({"model": "acoustic"}, where="bench"), seed=1,
                       los=LineOfSight.from_terrain(terrain))
     core.on_clock({"dt": 0.01})
@@ -246,13 +260,13 @@ def pipeline(trace, terrain, *, pairwise: bool) -> dict:
         sched.decide = clock.wrap("decide", sched.decide)
     core._deliver = clock.wrap("deliver", core._deliver)
     on_tx = clock.wrap("tx", core.on_tx)
-    packed_pos = protocol.pack_array(pos, "<f8")
+    packed = {id(p): protocol.pack_array(p, "<f8") for p in positions}  # untimed
     alive = protocol.pack_array(np.ones(n), "u1")
     rx = 0
     decided = hashlib.blake2b()  # every decision's link and outcome, every rx's arrival
     start, cpu, main = time.perf_counter(), time.process_time(), time.thread_time()
     for t, sends in enumerate(payloads):
-        out = core.on_state({"tick": t, "time": t * 0.01, "n": n, "pos": packed_pos,
+        out = core.on_state({"tick": t, "time": t * 0.01, "n": n, "pos": packed[id(positions[t])],
                              "alive": alive})
         rx += len(out.rx)
         if out.links is not None:
