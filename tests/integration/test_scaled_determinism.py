@@ -4,6 +4,11 @@ The default scenario grown by the generator (``--agents``, :mod:`shoal.scenarios
 agents in two Python host processes (``--per-process 100``) runs twice under one seed; the
 analyzer's run logs of both hold every agent at every tick and hash the same, column by column.
 The grown scenario file the launcher wrote into each run folder is the same file too.
+
+The default scenario's terrain is taken at 33 vertices a side instead of 129 (4 m spacing
+instead of 1 m): grown, it has 257 a side instead of the cap's 1025, and building the world's
+collision mesh (FCL's BVH over two million triangles) no longer takes most of each run. The
+states do not depend on it being fine: the swarm, its hosts and the generator are the same.
 """
 
 from __future__ import annotations
@@ -14,11 +19,22 @@ import pytest
 from launcher_support import LauncherProcess, free_port
 
 from shoal.analyzer.runlog import load_run
+from shoal.scenarios import default_path
 
 pytestmark = pytest.mark.integration
 
 AGENTS = 200
 TICKS = 30
+FINE, COARSE = "resolution = 129", "resolution = 33"
+
+
+def coarse_default(tmp_path):
+    """The default scenario with the coarser terrain (see the module text)."""
+    text = default_path().read_text()
+    assert FINE in text, "the default scenario's terrain resolution moved: update FINE"
+    path = tmp_path / "explorer_supporters.toml"
+    path.write_text(text.replace(FINE, COARSE))
+    return path
 
 
 def digest(table) -> str:
@@ -31,11 +47,12 @@ def digest(table) -> str:
 
 def run_scaled(tmp_path, name: str):
     run_dir = tmp_path / name
-    run = LauncherProcess(["--agents", str(AGENTS), "--per-process", "100", "--ticks",
-                           str(TICKS), "--seed", "11", "--no-router", "--quiet", "--listen",
-                           f"tcp/127.0.0.1:{free_port()}", "--run-dir", str(run_dir)],
+    run = LauncherProcess([str(coarse_default(tmp_path)), "--agents", str(AGENTS),
+                           "--per-process", "100", "--ticks", str(TICKS), "--seed", "11",
+                           "--no-router", "--quiet", "--listen", f"tcp/127.0.0.1:{free_port()}",
+                           "--run-dir", str(run_dir)],
                           tmp_path / f"state-{name}")
-    code = run.wait(600)  # minutes when the machine is loaded; ~30 s calm
+    code = run.wait(600)  # minutes when the machine is loaded
     assert code == 0, "\n".join(run.lines) + run.stderr
     assert f"{AGENTS} agents in 3 processes" in run.lines[0]
     state, _ = load_run(run_dir)
@@ -45,7 +62,7 @@ def run_scaled(tmp_path, name: str):
 def test_a_grown_swarm_runs_the_same_twice(tmp_path):
     first, first_file = run_scaled(tmp_path, "first")
     second, second_file = run_scaled(tmp_path, "second")
-    assert first_file == second_file
+    assert first_file == second_file and "resolution = 257" in first_file
     assert first.num_rows == second.num_rows == (TICKS + 1) * AGENTS
     assert sorted(set(first.column("id").to_pylist())) == list(range(AGENTS))
     assert digest(first) == digest(second)
