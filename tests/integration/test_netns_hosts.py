@@ -24,8 +24,10 @@ import json
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import inbox_probe
+import pyarrow as pa
 import pytest
 from launcher_support import small_scenario
 from netns_lab import Lab, permitted
@@ -43,6 +45,7 @@ SECONDS = 3.0  # 300 ticks
 CHANNEL = '[channel]\nmodel = "acoustic"\nsettle_ticks = 20\n'
 PINGER = "inbox_probe:Staggered"
 HOSTS_OF = {1: 2, 2: 3, 3: 3}  # the Pingers' hosts
+SIM = "hosts"
 
 
 def digest(table) -> str:
@@ -130,25 +133,30 @@ def run_on_four_hosts(tmp_path, scenario, sim: str, how: str) -> str:
     return logs["router"].read_text()
 
 
-def received_in_process(scenario) -> tuple[dict[int, list], float]:
-    """Each Pinger's deliveries in the one-host run, and the router's count of them."""
+def layout_scenario(folder: Path) -> Path:
+    """The scenario every layout runs (one sim name: each layout has its own namespaces)."""
+    return small_scenario(folder / "hosts.toml", SIM, duration=SECONDS, extra=CHANNEL,
+                          supporter=PINGER)
+
+
+@pytest.fixture(scope="module")
+def one_host(tmp_path_factory) -> tuple[dict[int, list], float, pa.Table]:
+    """Each Pinger's deliveries in the one-host run, the router's count of them, its states:
+    one in-process run of the scenario all three layouts must equal."""
+    scenario = layout_scenario(tmp_path_factory.mktemp("one-host"))
     inbox_probe._HOSTED.clear()
     InProcessRun(load(scenario), scenario.parent / "local").run()
-    _, metrics = load_run(scenario.parent / "local")
+    state, metrics = load_run(scenario.parent / "local")
     delivered = metrics.column("delivery.delivered").to_pylist()[-1]
-    return {agent.info.id: agent.received for agent in inbox_probe._HOSTED}, delivered
+    return {agent.info.id: agent.received for agent in inbox_probe._HOSTED}, delivered, state
 
 
 @pytest.mark.skipif(WHY_NOT is not None, reason=f"network namespaces: {WHY_NOT}")
 @pytest.mark.parametrize("how", ["endpoints", "multicast", "hub"])
-def test_a_lockstep_run_across_four_hosts_equals_one_host(tmp_path, how):
-    sim = f"hosts-{how}"
-    scenario = small_scenario(tmp_path / "hosts.toml", sim, duration=SECONDS, extra=CHANNEL,
-                              supporter=PINGER)
-    router_out = run_on_four_hosts(tmp_path, scenario, sim, how)
+def test_a_lockstep_run_across_four_hosts_equals_one_host(tmp_path, how, one_host):
+    router_out = run_on_four_hosts(tmp_path, layout_scenario(tmp_path), SIM, how)
     state_hosts, metrics_hosts = load_run(tmp_path / "run")
-    received_local, delivered_local = received_in_process(scenario)
-    state_local, _ = load_run(tmp_path / "local")
+    received_local, delivered_local, state_local = one_host
     assert state_hosts.num_rows == state_local.num_rows == (int(SECONDS / 0.01) + 1) * 4
     assert digest(state_hosts) == digest(state_local)
 
