@@ -18,7 +18,7 @@ from pathlib import Path
 import msgpack
 import numpy as np
 import pytest
-from launcher_support import REPO, LauncherProcess, free_port
+from launcher_support import REPO, LauncherProcess
 from rust_support import rust_binary
 
 from shoal.agents.beacon import Beacon
@@ -162,13 +162,15 @@ def _rust_copy(tmp_path: Path) -> Path:
     return path
 
 
-def _trajectories(tmp_path: Path, scenario: str, name: str, ticks: int) -> dict:
+def _start(tmp_path: Path, scenario: str, name: str, ticks: int) -> LauncherProcess:
+    (tmp_path / f"state-{name}").mkdir()
+    return LauncherProcess([scenario, "--ticks", str(ticks), "--seed", "3", "--no-router",
+                            "--run-dir", str(tmp_path / name)], tmp_path / f"state-{name}")
+
+
+def _trajectories(run: LauncherProcess, run_dir: Path) -> dict:
     from shoal.analyzer.runlog import load_run
 
-    run_dir = tmp_path / name
-    run = LauncherProcess([scenario, "--listen", f"tcp/127.0.0.1:{free_port()}", "--ticks",
-                           str(ticks), "--seed", "3", "--no-router", "--run-dir", str(run_dir)],
-                          tmp_path / f"state-{name}")
     code = run.wait(300)
     assert code == 0, "\n".join(run.lines) + run.stderr
     state, _ = load_run(run_dir)
@@ -180,10 +182,17 @@ def _trajectories(tmp_path: Path, scenario: str, name: str, ticks: int) -> dict:
 def test_all_rust_and_all_python_default_runs_give_the_same_trajectories(tmp_path):
     rust_binary()
     ticks = 1000
-    (tmp_path / "state-py").mkdir()
-    (tmp_path / "state-rs").mkdir()
-    py = _trajectories(tmp_path, "explorer_supporters", "py", ticks)
-    rs = _trajectories(tmp_path, str(_rust_copy(tmp_path)), "rs", ticks)
+    # side by side (their own processes, launcher-picked ports and folders): lockstep keeps
+    # the trajectories independent of the timing
+    runs = {"py": _start(tmp_path, "explorer_supporters", "py", ticks),
+            "rs": _start(tmp_path, str(_rust_copy(tmp_path)), "rs", ticks)}
+    try:
+        py, rs = (_trajectories(run, tmp_path / name) for name, run in runs.items())
+    finally:
+        for run in runs.values():
+            if run.proc.poll() is None:  # the other one failed
+                run.proc.kill()
+                run.proc.wait()
     common = sorted(set(py) & set(rs))
     assert len({t for t, _ in common}) >= 0.9 * ticks  # the run logs hold nearly every tick
     assert max(t for t, _ in common) >= ticks - 2
