@@ -116,6 +116,9 @@ def reference_run(ticks: int) -> dict[str, np.ndarray]:
 def test_lockstep_1000_ticks_one_sense_per_tick_and_exact_actions(run_factory):
     ticks = 1000
     run = run_factory(ticks, [[0], [1, 2, 3, 4], [5, 6, 7, 8, 9, 10]])
+    # the same seed again, its agents in other hosts, side by side on its own endpoint (the
+    # two never link: no multicast, nobody connects to both): checked below
+    again = run_factory(ticks, [[0], [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]])
     assert run.wait_world(90) == 0
     got = run.sense_ticks()
     assert sorted(got) == list(range(N))
@@ -143,7 +146,6 @@ def test_lockstep_1000_ticks_one_sense_per_tick_and_exact_actions(run_factory):
     digest = w.state_hash.hexdigest()
     count = len(w.states)
     assert count == ticks + 1
-    again = run_factory(ticks, [[0], [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]])
     assert again.wait_world(90) == 0
     again.watcher.wait_for(lambda w: len(w.states) == count, 5)
     assert [s["tick"] for s in again.watcher.states] == list(range(ticks + 1))
