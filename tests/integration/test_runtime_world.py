@@ -23,6 +23,7 @@ pytestmark = pytest.mark.integration
 
 SIM = "rtw"
 N = 11
+PATIENT = 10.0  # s: the lockstep timeout of runs that two go side by side
 
 
 def world_args(listen: str, ticks: int, mode: str = "lockstep", extra: list[str] = ()) -> list:
@@ -115,10 +116,13 @@ def reference_run(ticks: int) -> dict[str, np.ndarray]:
 
 def test_lockstep_1000_ticks_one_sense_per_tick_and_exact_actions(run_factory):
     ticks = 1000
-    run = run_factory(ticks, [[0], [1, 2, 3, 4], [5, 6, 7, 8, 9, 10]])
+    # a lockstep timeout only when an agent is starved of CPU for 10 s, not 1 s: this is about
+    # every act arriving (and is asserted below), not about how fast on a loaded machine
+    patient = ["--lockstep-timeout", str(PATIENT)]
+    run = run_factory(ticks, [[0], [1, 2, 3, 4], [5, 6, 7, 8, 9, 10]], extra=patient)
     # the same seed again, its agents in other hosts, side by side on its own endpoint (the
     # two never link: no multicast, nobody connects to both): checked below
-    again = run_factory(ticks, [[0], [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]])
+    again = run_factory(ticks, [[0], [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]], extra=patient)
     assert run.wait_world(90) == 0
     got = run.sense_ticks()
     assert sorted(got) == list(range(N))

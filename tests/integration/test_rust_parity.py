@@ -152,12 +152,18 @@ def _run_replay(name: str, join: dict, senses: list[dict]) -> bytes:
     return done.stdout
 
 
-def _rust_copy(tmp_path: Path) -> Path:
+def _default_copy(tmp_path: Path, language: str) -> Path:
+    """The default scenario with every agent in ``language``, and a lockstep timeout of 10 s
+    instead of 1 s: the two runs go side by side on a possibly loaded machine, and one agent
+    starved past the timeout would lose its act and move its body off the other run's."""
     text = (REPO / "scenarios" / "explorer_supporters.toml").read_text()
-    for cls in ("explorer:Explorer", "supporter:Supporter"):
-        text = text.replace(f'behaviour = "shoal.agents.{cls}"', 'language = "rust"')
-    assert text.count('language = "rust"') == 2
-    path = tmp_path / "rust_copy.toml"
+    assert "lockstep_timeout = 1.0" in text
+    text = text.replace("lockstep_timeout = 1.0", "lockstep_timeout = 10.0")
+    if language == "rust":
+        for cls in ("explorer:Explorer", "supporter:Supporter"):
+            text = text.replace(f'behaviour = "shoal.agents.{cls}"', 'language = "rust"')
+        assert text.count('language = "rust"') == 2
+    path = tmp_path / f"{language}_copy.toml"
     path.write_text(text)
     return path
 
@@ -184,8 +190,8 @@ def test_all_rust_and_all_python_default_runs_give_the_same_trajectories(tmp_pat
     ticks = 1000
     # side by side (their own processes, launcher-picked ports and folders): lockstep keeps
     # the trajectories independent of the timing
-    runs = {"py": _start(tmp_path, "explorer_supporters", "py", ticks),
-            "rs": _start(tmp_path, str(_rust_copy(tmp_path)), "rs", ticks)}
+    runs = {name: _start(tmp_path, str(_default_copy(tmp_path, language)), name, ticks)
+            for name, language in (("py", "python"), ("rs", "rust"))}
     try:
         py, rs = (_trajectories(run, tmp_path / name) for name, run in runs.items())
     finally:

@@ -26,15 +26,19 @@ pytestmark = pytest.mark.integration
 
 AGENTS = 200
 TICKS = 30
-FINE, COARSE = "resolution = 129", "resolution = 33"
+EDITS = {"resolution = 129": "resolution = 33", "lockstep_timeout = 1.0": "lockstep_timeout = 10.0"}
 
 
 def coarse_default(tmp_path):
-    """The default scenario with the coarser terrain (see the module text)."""
+    """The default scenario with the coarser terrain, and a lockstep timeout of 10 s instead
+    of 1 s (two runs go side by side on a possibly loaded machine: one starved agent would
+    end the determinism a timeout-free run shows; see the module text)."""
     text = default_path().read_text()
-    assert FINE in text, "the default scenario's terrain resolution moved: update FINE"
+    for old, new in EDITS.items():
+        assert old in text, f"the default scenario's {old!r} moved: update EDITS"
+        text = text.replace(old, new)
     path = tmp_path / "explorer_supporters.toml"
-    path.write_text(text.replace(FINE, COARSE))
+    path.write_text(text)
     return path
 
 
