@@ -13,6 +13,10 @@ folder), and ``python -m shoal.cli`` works from the repository root with no inst
 ``protocol/vectors`` and ``scenarios/studies`` hold only data (no ``__init__.py``); Python can
 still import them as namespace packages, so they are found as packages whose files are package
 data (setuptools warns about an importable folder left out of ``packages``).
+
+``world/runtime/_native.abi3.so`` is built by ``make rust`` (agents/rust/shoal-native), never
+by this file: an editable install finds it in the tree, and a plain install carries it when it
+was built first. Without it the world runs its message loop in Python.
 """
 
 from setuptools import find_namespace_packages, setup
@@ -28,6 +32,8 @@ setup(
         "shoal.protocol": ["*.md"],
         "shoal.protocol.vectors": ["*.json"],
         "shoal.scenarios.studies": ["*.toml"],
+        # the native message loop, when `make rust` built it before a non-editable install
+        "shoal.world.runtime": ["_native.abi3.so"],
     },
     include_package_data=True,
 )

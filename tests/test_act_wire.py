@@ -14,6 +14,7 @@ import msgpack
 import numpy as np
 import pytest
 
+from shoal.protocol import keys
 from shoal.world.runtime.ingress import ActInbox, Rejections
 
 N = 5
@@ -91,7 +92,8 @@ class Box:
         live = np.ones(N, dtype=np.uint8)
         live[3] = 0
         self.inbox = ActInbox(N, self.rej, live,
-                              lambda ids, t: self.arrivals.extend((i, t) for i in ids))
+                              lambda ids, t: self.arrivals.extend((i, t) for i in ids),
+                              act_prefix=KEY)
         self.inbox.open_tick(tick)
 
     def outcome(self):
@@ -114,6 +116,18 @@ def general(messages: list[tuple[str, bytes]]):
 def batched(messages: list[tuple[str, bytes]]):
     box = Box()
     box.inbox.receive_many([k for k, _ in messages], [d for _, d in messages])
+    return box.outcome()
+
+
+def packed(messages: list[tuple[str, bytes]]):
+    """The batch as the native intake hands it over (``_native.WorldLink.take_acts``)."""
+    box = Box()
+    ids = [keys.id_or_none(key, "act") for key, _ in messages]
+    ids = [-1 if i is None or i >= N else i for i in ids]
+    ends = np.cumsum([len(d) for _, d in messages]).astype(np.int64)
+    odd = [(k, key) for k, (key, _) in enumerate(messages) if ids[k] < 0]
+    box.inbox.receive_packed(b"".join(d for _, d in messages), ends.tobytes(),
+                             np.array(ids, np.int64).tobytes(), odd)
     return box.outcome()
 
 
@@ -156,6 +170,7 @@ def test_a_mixed_batch_as_the_general_path_one_by_one():
         messages += [(KEY + "9", sample[0]), (KEY + "01", sample[1])]  # no such agent keys
         rng.shuffle(messages)
         assert batched(messages) == general(messages)
+        assert packed(messages) == general(messages)
 
 
 def test_the_latest_act_of_a_tick_wins_across_both_paths():

@@ -44,12 +44,12 @@ class Run:
     """A world, a watcher and agent host processes; everything stopped on exit."""
 
     def __init__(self, tmp_path, ticks: int, groups: list[list[int]], mode: str = "lockstep",
-                 extra: list[str] = ()) -> None:
+                 extra: list[str] = (), world_env: dict[str, str] | None = None) -> None:
         port = free_port()
         self.endpoint = f"tcp/127.0.0.1:{port}"
         self.tmp = tmp_path
         self.world = start(world_args(self.endpoint, ticks, mode, list(extra)),
-                           tmp_path / "world.log")
+                           tmp_path / "world.log", world_env)
         time.sleep(0.3)
         self.watcher = Watcher(SIM, self.endpoint)
         # the world answers ctl once it is up and linked to the watcher: its subscriptions

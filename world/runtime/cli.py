@@ -93,8 +93,9 @@ def main(scenario: str | None = None, *, sim: str | None = None, mode: str | Non
         world_box.append(world)
         endpoints = net.bound_endpoints(world.session, config)
         lines = [f"world {settings.sim}: listening on {' '.join(endpoints) or '(nothing)'}"]
-        if said:
-            lines.append(f"world {settings.sim}: {said}")
+        for note in (said, world.loop_note):
+            if note:
+                lines.append(f"world {settings.sim}: {note}")
         print("\n".join(lines), flush=True)  # one write: the launcher reads both together
         if not quiet:
             waits = "the launcher's go, then " if wait_go else ""

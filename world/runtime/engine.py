@@ -56,6 +56,13 @@ class Engine(Protocol):
         of ``SensorReadings.for_agent``.
         """
 
+    def packed_senses(self, ids: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+        """The messages of :meth:`sense_messages` back to back: ``(buffer, bounds)``.
+
+        Message ``k`` is ``buffer[bounds[k]:bounds[k + 1]]``
+        (:func:`shoal.world.runtime.sense_writer.packed_senses`).
+        """
+
     def step(self, actions: Actions) -> None:
         """Advance one tick with ``actions``."""
 
@@ -139,6 +146,12 @@ class ModelEngine:
             return []
         readings = self._compute_sensors(self.model, self.state, self._rng_sense)
         return sense_writer.sense_messages(readings, ids, self.tick, self.time)
+
+    def packed_senses(self, ids: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+        if not len(ids):
+            return sense_writer.no_senses()
+        readings = self._compute_sensors(self.model, self.state, self._rng_sense)
+        return sense_writer.packed_senses(readings, ids, self.tick, self.time)
 
     def step(self, actions: Actions) -> None:
         self.state = self._step(self.model, self.state, actions, self._rng_step)

@@ -172,8 +172,10 @@ class ActInbox:
         live: np.ndarray,
         on_arrival: Callable[[list[int], int], None],
         apply_late: bool = False,
+        act_prefix: str = "",
     ) -> None:
         self.n_agents = n_agents
+        self._act_prefix = act_prefix  # ``shoal/<sim>/act/``: the keys of receive_packed
         self._rejections = rejections
         self._live = live
         self._on_arrival = on_arrival
@@ -228,7 +230,6 @@ class ActInbox:
         """Handle a batch of act messages, in order (``keys_[k]`` is the key of ``payloads[k]``)."""
         t0 = perf_counter()
         count = len(keys_)
-        self.received += count
         known = self._ids.get
         agent_ids = np.array([known(key, -1) for key in keys_], dtype=np.int64)
         if len(self._ids) < self.n_agents:  # keys not seen yet: learn the valid ones
@@ -237,6 +238,40 @@ class ActInbox:
         buffer = np.frombuffer(b"".join(payloads), dtype=np.uint8)
         bounds = np.zeros(count + 1, dtype=np.int64)
         np.cumsum(np.fromiter(map(len, payloads), dtype=np.int64, count=count), out=bounds[1:])
+        self._accept(buffer, bounds, agent_ids, keys_.__getitem__)
+        self.busy += perf_counter() - t0
+
+    def receive_packed(self, payloads: bytes, ends: bytes, ids: bytes,
+                       odd: list[tuple[int, str]]) -> None:
+        """Handle a batch as the native act intake hands it over (``_native.WorldLink``).
+
+        ``payloads`` back to back, message ``k`` ending at ``ends[k]`` (int64); ``ids[k]`` the
+        agent id of its key, -1 for a key that names no agent of this world, whose ``(k, key)``
+        is in ``odd``. The keys of the others are ``act/<id>`` by construction.
+        """
+        t0 = perf_counter()
+        agent_ids = np.frombuffer(ids, dtype=np.int64)
+        bounds = np.zeros(agent_ids.size + 1, dtype=np.int64)
+        bounds[1:] = np.frombuffer(ends, dtype=np.int64)
+        strays = dict(odd)
+        prefix = self._act_prefix
+
+        def key_of(k: int) -> str:
+            agent_id = int(agent_ids[k])
+            return prefix + str(agent_id) if agent_id >= 0 else strays[k]
+
+        self._accept(np.frombuffer(payloads, dtype=np.uint8), bounds, agent_ids, key_of)
+        self.busy += perf_counter() - t0
+
+    def _accept(self, buffer: np.ndarray, bounds: np.ndarray, agent_ids: np.ndarray,
+                key_of: Callable[[int], str]) -> None:
+        """The batch reader over message ``k`` = ``buffer[bounds[k]:bounds[k+1]]``, in order.
+
+        Runs of common acts go through :func:`.act_wire.accept_run`; each message it stops at
+        goes to the general path with its key (``key_of(k)``), which says what is wrong.
+        """
+        count = agent_ids.size
+        self.received += count
         arrived = np.empty(count, dtype=np.int64)
         k = 0
         while k < count:
@@ -249,9 +284,8 @@ class ActInbox:
             if taken:
                 self._on_arrival(arrived[:taken].tolist(), tick)
             if k < count:  # one the fast path cannot take as it is: the general path says why
-                self._receive_one(keys_[k], payloads[k])
+                self._receive_one(key_of(k), buffer[bounds[k]:bounds[k + 1]].tobytes())
                 k += 1
-        self.busy += perf_counter() - t0
 
     def _learn(self, key: str) -> int:
         """The agent id of an act key, remembered if it names an agent (-1: it does not)."""

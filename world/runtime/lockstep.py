@@ -51,6 +51,11 @@ class ActQueue:
                                                allowed_destination=zenoh.Locality.SESSION_LOCAL))
         self.poll = True  # poll before blocking: the last wait was short (LONG_WAIT)
 
+    @property
+    def declared(self) -> tuple[zenoh.Subscriber]:
+        """What the world undeclares with its own declarations (the act subscriber)."""
+        return (self.subscriber,)
+
     def wake(self) -> None:
         """End a blocked drain now (a death or a stop)."""
         self.waker.wake()

@@ -36,11 +36,13 @@ from shoal.bus.net import undeclare_all
 from shoal.heap import freeze_startup_heap
 from shoal.protocol import keys
 from shoal.signals import on_stop_signals
+from shoal.world.runtime import native
 from shoal.world.runtime.clock import LockstepGate, RealtimePacer, SectionTimes
 from shoal.world.runtime.ctl import CLOCK_PARAMS, CtlDesk, clock_param_problem
 from shoal.world.runtime.engine import ClockSettings, Engine
 from shoal.world.runtime.ingress import ActInbox, Rejections
 from shoal.world.runtime.lockstep import ActQueue
+from shoal.world.runtime.native import NativeActs
 from shoal.world.runtime.publish import EventLog, Outbox, state_message
 from shoal.world.runtime.queries import QueryDesk
 from shoal.world.runtime.roster import Roster
@@ -52,8 +54,10 @@ LINGER = 0.25  # seconds between the final publish and closing the session
 class WorldProcess:
     """The running world: session-side declarations plus the cycle loop."""
 
-    def __init__(self, engine: Engine, settings: ClockSettings, session: zenoh.Session) -> None:
+    def __init__(self, engine: Engine, settings: ClockSettings, session: zenoh.Session,
+                 link: Any = None) -> None:
         self.engine = engine
+        self.link = link  # the native message loop (shoal.world.runtime.native), or None
         self.settings = settings
         self.session = session
         self.mode = settings.mode
@@ -67,10 +71,11 @@ class WorldProcess:
         self.times = SectionTimes()
         self.roster = Roster(engine.slot_kinds, on_death=self._on_death)
         self.ctl = CtlDesk(self._check_set)
-        self.outbox = Outbox(session, settings.sim, n, protocol.encode)
+        self.outbox = Outbox(session, settings.sim, n, protocol.encode, link)
         self.rejections = Rejections(n, self._send_error)
         self.inbox = ActInbox(n, self.rejections, self.roster.live,
-                              self.gate.arrived, apply_late=not self.lockstep)
+                              self.gate.arrived, apply_late=not self.lockstep,
+                              act_prefix=keys.act(settings.sim, 0)[:-1])
         self.events = EventLog()
         self.started = False
         self.started_at = 0.0
@@ -84,8 +89,9 @@ class WorldProcess:
                                  rejections=self.rejections, ctl=self.ctl, outbox=self.outbox,
                                  status=self.status, request_stop=self.request_stop)
         self._declared: list[Any] = []
-        self.acts: ActQueue | None = None  # the act channel the loop drains (declare)
+        self.acts: ActQueue | NativeActs | None = None  # the act channel the loop drains
         self.wait_for_go = False  # --wait-go: see wait_go
+        self.loop_note = ""  # which message loop runs (native.open_link), printed at start
 
     # -- set-up ------------------------------------------------------------------------------
     def declare(self) -> None:
@@ -94,10 +100,12 @@ class WorldProcess:
         # acts queue in Zenoh and the world's own thread takes them in one batch: in lockstep
         # while it waits for them, in realtime once the cycle's sleep is over (a callback per
         # act on Zenoh's thread contended with the cycle for the GIL, at every act)
-        self.acts = ActQueue(s, sim, self.inbox, self.gate, self.stop_event)
-        acts = self.acts.subscriber
+        if self.link is not None and self.link.takes_acts:
+            self.acts = NativeActs(self.link, self.inbox, self.gate, self.stop_event)
+        else:
+            self.acts = ActQueue(s, sim, self.inbox, self.gate, self.stop_event)
         self._declared = [
-            acts,
+            *self.acts.declared,
             s.liveliness().declare_subscriber(keys.alive_wildcard(sim), self.roster.on_liveliness,
                                               history=True),
             s.declare_queryable(keys.join(sim), self.queries.on_join),
@@ -225,9 +233,9 @@ class WorldProcess:
             self.gate.arm(tick, live)
         mark = self.times.mark
         mark("roster")
-        messages = e.sense_messages(ids)
+        buffer, bounds = e.packed_senses(ids)
         mark("sensors")
-        self.outbox.sense(ids, messages)
+        self.outbox.sense_packed(np.asarray(ids, dtype=np.int64), buffer, bounds)
         mark("sense_put")
         self.last_state = self.outbox.state(state_message(tick, time, e.kind_names, arrays))
         self.outbox.clock(tick, time, e.dt, self.mode, True)
@@ -365,7 +373,13 @@ def serve(engine: Engine, settings: ClockSettings, config: zenoh.Config,
     zenoh.init_log_from_env_or("error")
     net.report_bound_ports(config)
     session = zenoh.open(config)
-    world = WorldProcess(engine, settings, session)
+    try:
+        link, loop_note = native.open_link(config, session, settings.sim, engine.n_agents)
+    except BaseException:
+        session.close()
+        raise
+    world = WorldProcess(engine, settings, session, link)
+    world.loop_note = loop_note
     world.wait_for_go = wait_go
     try:
         install_signal_handlers(world.request_stop)

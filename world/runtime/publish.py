@@ -9,10 +9,15 @@ cycle in realtime). ``error/<id>`` is a diagnostic and may be dropped.
 
 The latest encoded sense of every agent is kept, so the ``sense/*`` queryable can answer "on
 request" without recomputing anything.
+
+With the native message loop (:mod:`.native`, ``link``) the per-tick streams (senses, state,
+clock, events) go through the extension's session instead, the senses from one packed buffer;
+``error/<id>`` replies stay on the world's session either way.
 """
 
 from __future__ import annotations
 
+import logging
 import threading
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
@@ -24,6 +29,7 @@ from shoal.bus.net import undeclare_all
 from shoal.bus.routes import declare_keys
 from shoal.protocol import keys
 from shoal.protocol.codec import encode_clock, encode_state
+from shoal.world.runtime import native, sense_writer
 
 ENCODING = "application/msgpack"
 OIL_TOTALS = ("oil_surfaced", "oil_recovered", "oil_dispersed")  # SPEC §4.6, m³ since the start
@@ -67,14 +73,61 @@ def state_message(tick: int, time: float, kinds: Sequence[str],
     return message
 
 
+class LatestSenses:
+    """The latest sense put to each agent, whether put as ``bytes`` or from a packed buffer."""
+
+    def __init__(self, n_agents: int) -> None:
+        self._lock = threading.Lock()
+        self._bytes: list[bytes | None] = [None] * n_agents
+        self._buffer = np.full(n_agents, -1, np.int64)  # which packed buffer holds it (-1: none)
+        self._lo = np.zeros(n_agents, np.int64)
+        self._hi = np.zeros(n_agents, np.int64)
+        self._buffers: dict[int, np.ndarray] = {}
+        self._made = 0
+
+    def __len__(self) -> int:
+        return len(self._bytes)
+
+    def record(self, ids: Iterable[int], messages: Iterable[bytes]) -> None:
+        with self._lock:
+            for i, data in zip(ids, messages, strict=True):
+                self._bytes[i] = data
+                self._buffer[i] = -1
+
+    def record_packed(self, ids: np.ndarray, buffer: np.ndarray, bounds: np.ndarray) -> None:
+        """Message k of ``buffer`` (``bounds[k]:bounds[k+1]``) is agent ``ids[k]``'s latest."""
+        with self._lock:
+            tag = self._made
+            self._made += 1
+            self._buffers[tag] = buffer
+            self._buffer[ids] = tag
+            self._lo[ids] = bounds[:-1]
+            self._hi[ids] = bounds[1:]
+            if len(self._buffers) > 1:  # keep only the buffers some agent's latest is in
+                held = set(np.unique(self._buffer).tolist())
+                for old in [t for t in self._buffers if t not in held]:
+                    del self._buffers[old]
+
+    def __getitem__(self, agent_id: int) -> bytes | None:
+        with self._lock:
+            tag = int(self._buffer[agent_id])
+            if tag < 0:
+                return self._bytes[agent_id]
+            return self._buffers[tag][self._lo[agent_id]:self._hi[agent_id]].tobytes()
+
+    def __iter__(self):  # noqa: ANN204 - a plain iterator over the agents' latest senses
+        return (self[i] for i in range(len(self)))
+
+
 class Outbox:
-    """The world's declared publishers and the latest sense per agent."""
+    """The world's declared publishers (or native link) and the latest sense per agent."""
 
     def __init__(self, session: zenoh.Session, sim: str, n_agents: int,
-                 encode: Encode) -> None:
+                 encode: Encode, link: Any = None) -> None:
         self._session = session
         self._sim = sim
         self._encode = encode
+        self._link = link
         self.n = n_agents
         block = zenoh.CongestionControl.BLOCK
         reliable = zenoh.Reliability.RELIABLE
@@ -84,29 +137,60 @@ class Outbox:
                 key, encoding=ENCODING, congestion_control=cc, reliability=reliable
             )
 
-        self._sense = [declare(keys.sense(sim, i), block) for i in range(n_agents)]
+        self._sense = ([] if link is not None else
+                       [declare(keys.sense(sim, i), block) for i in range(n_agents)])
         # The act keys too, though the world only receives on them (under the act/* wildcard):
         # without them every act had its route recomputed by a walk over the N sense/<id> and
         # alive/<id> resources (O(N) per act; shoal.bus.routes.declare_keys)
         self._act_keys = declare_keys(session, (keys.act(sim, i) for i in range(n_agents)))
-        self._state = declare(keys.state(sim), block)
-        self._clock = declare(keys.clock(sim), block)
-        self._events = declare(keys.events(sim), block)
+        # with the native link, the sense keys too: the senses its client puts are routed by
+        # this session, which then finds their routes cached on its own resources
+        self._sense_keys = (declare_keys(session, (keys.sense(sim, i) for i in range(n_agents)))
+                            if link is not None else [])
+        if link is None:
+            self._state = declare(keys.state(sim), block)
+            self._clock = declare(keys.clock(sim), block)
+            self._events = declare(keys.events(sim), block)
+            self._put_state, self._put_clock = self._state.put, self._clock.put
+            self._put_events = self._events.put
+        else:
+            self._state = self._clock = self._events = None
+            self._put_state, self._put_clock, self._put_events = (
+                lambda data, index=index: link.put(index, data)
+                for index in (native.STATE, native.CLOCK, native.EVENTS))
         self._errors: dict[int, zenoh.Publisher] = {}
         self._errors_lock = threading.Lock()
-        self.latest_sense: list[bytes | None] = [None] * n_agents
+        self.latest_sense = LatestSenses(n_agents)
         self.senses_sent = 0
+
+    @property
+    def native(self) -> bool:
+        """Whether the per-tick streams go through the native link."""
+        return self._link is not None
 
     def sense(self, ids: Iterable[int], messages: Iterable[bytes]) -> None:
         """Put one packed ``sense/<id>`` message per agent in ``ids`` (``messages`` in order)."""
+        ids, messages = list(ids), list(messages)
+        if self._link is not None:
+            buffer, bounds = sense_writer.joined(messages)
+            self.sense_packed(np.asarray(ids, np.int64), buffer, bounds)
+            return
         pubs = self._sense
-        latest = self.latest_sense
-        count = 0
         for i, data in zip(ids, messages, strict=True):
-            latest[i] = data
             pubs[i].put(data)
-            count += 1
-        self.senses_sent += count
+        self.latest_sense.record(ids, messages)
+        self.senses_sent += len(ids)
+
+    def sense_packed(self, ids: np.ndarray, buffer: np.ndarray, bounds: np.ndarray) -> None:
+        """Put message k of ``buffer`` on ``sense/<ids[k]>`` (``bounds`` as from the writer)."""
+        if self._link is None:
+            edges = bounds.tolist()
+            data = buffer.tobytes()
+            self.sense(ids.tolist(), [data[edges[k]:edges[k + 1]] for k in range(ids.size)])
+            return
+        self._link.put_senses(buffer, bounds, ids)
+        self.latest_sense.record_packed(ids, buffer, bounds)
+        self.senses_sent += int(ids.size)
 
     def state(self, message: dict[str, Any]) -> bytes:
         """Put ``world/state`` and return its bytes.
@@ -115,15 +199,15 @@ class Outbox:
         packed without the schema walk.
         """
         data = encode_state(message)
-        self._state.put(data)
+        self._put_state(data)
         return data
 
     def clock(self, tick: int, time: float, dt: float, mode: str, running: bool) -> None:
-        self._clock.put(encode_clock(tick, time, dt, mode, running))
+        self._put_clock(encode_clock(tick, time, dt, mode, running))
 
     def events(self, tick: int, time: float, events: list[dict[str, Any]]) -> None:
         if events:
-            self._events.put(self._encode("events", {"v": 1, "tick": tick, "time": time,
+            self._put_events(self._encode("events", {"v": 1, "tick": tick, "time": time,
                                                      "events": events}))
 
     def error(self, agent_id: int, message: dict[str, Any]) -> None:
@@ -140,11 +224,16 @@ class Outbox:
 
     def close(self) -> None:
         """Undeclare every publisher and key."""
-        pubs = [*self._sense, self._state, self._clock, self._events]
+        pubs = [p for p in (*self._sense, self._state, self._clock, self._events) if p is not None]
         with self._errors_lock:
             pubs.extend(self._errors.values())
             self._errors.clear()
-        undeclare_all([*pubs, self._act_keys])
+        undeclare_all([*pubs, self._act_keys, self._sense_keys])
+        if self._link is not None:
+            try:
+                self._link.close()
+            except RuntimeError as exc:  # closing anyway
+                logging.getLogger("shoal.world").warning("native link close: %s", exc)
 
 
 class EventLog:

@@ -47,12 +47,26 @@ def _head(version: int) -> np.ndarray:
 def sense_messages(readings: SensorReadings, ids: Sequence[int], tick: int, time: float,
                    version: int = VERSION) -> list[bytes]:
     """The packed ``sense`` message of every agent in ``ids`` (in that order)."""
+    buffer, bounds = packed_senses(readings, ids, tick, time, version)
+    data = buffer.tobytes()
+    edges = bounds.tolist()
+    return [data[edges[k]:edges[k + 1]] for k in range(len(edges) - 1)]
+
+
+def packed_senses(readings: SensorReadings, ids: Sequence[int], tick: int, time: float,
+                  version: int = VERSION) -> tuple[np.ndarray, np.ndarray]:
+    """Every message of :func:`sense_messages` back to back in one ``uint8`` buffer.
+
+    Message ``k`` is ``buffer[bounds[k]:bounds[k + 1]]`` (``bounds`` int64, one longer than
+    ``ids``): the form the native message loop puts from in one call
+    (:mod:`shoal.world.runtime.native`), with no ``bytes`` object per message.
+    """
     ids = [int(i) for i in ids]
     if not ids:
-        return []
+        return no_senses()
     plan = _plan(readings)
     if plan is None or tick < 0 or min(ids) < 0 or not 0 <= version < 128:
-        return _fallback(readings, ids, tick, time, version)
+        return joined(_fallback(readings, ids, tick, time, version))
     keys, signal_at, programs, starts, float_keys, bool_keys, signal_of_kind, fixed = plan
     n = readings.num_agents
     fields = readings.fields
@@ -86,9 +100,19 @@ def sense_messages(readings: SensorReadings, ids: Sequence[int], tick: int, time
            float_matrix, bool_matrix, offsets, sid, sdir, sstr, buffer, bounds)
     if bounds[-1] > capacity:  # pragma: no cover - the bound above is exact
         raise RuntimeError("sense messages overran their buffer")
-    data = buffer.tobytes()
-    edges = bounds.tolist()
-    return [data[edges[k]:edges[k + 1]] for k in range(len(ids))]
+    return buffer[:bounds[-1]], bounds
+
+
+def no_senses() -> tuple[np.ndarray, np.ndarray]:
+    """:func:`packed_senses` of no agent."""
+    return np.zeros(0, np.uint8), np.zeros(1, np.int64)
+
+
+def joined(messages: list[bytes]) -> tuple[np.ndarray, np.ndarray]:
+    """``messages`` as :func:`packed_senses` returns them."""
+    bounds = np.zeros(len(messages) + 1, np.int64)
+    np.cumsum([len(m) for m in messages], out=bounds[1:])
+    return np.frombuffer(b"".join(messages), np.uint8), bounds
 
 
 def _fallback(readings: SensorReadings, ids: list[int], tick: int, time: float,

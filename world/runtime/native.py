@@ -1,0 +1,179 @@
+"""The world's message loop in Rust, when it is built: sense puts and act intake in one call each.
+
+At 1000 agents zenoh-python's per-call cost was most of the world's message loop: ~2.5 µs of
+the world's thread per ``Publisher.put`` (1000 senses a cycle) and ~1 µs per act taken off the
+channel, beside ~1 ms of packing whose slicing into ``bytes`` objects only served those puts
+(docs/runtime.md, Performance). The extension ``_native`` (``agents/rust/shoal-native``, PyO3,
+built by ``make rust``) puts a tick's senses from the packed buffer of
+:func:`~shoal.world.runtime.sense_writer.packed_senses` in one call with the GIL released, puts
+``world/state``, ``world/clock`` and ``world/events`` on the same path (so every per-tick stream
+leaves in the order the world puts it), and collects the acts into one buffer that
+:meth:`~shoal.world.runtime.ingress.ActInbox.receive_packed` reads in one pass. The model, the
+sensors, the packing and the step do not change, nor does a byte on the wire.
+
+The extension runs its own Zenoh session (it cannot share zenoh-python's): a *client* of the
+world's session, opened from the world's configuration (:func:`client_config`), connected to
+the world's own listening endpoint over loopback. The world's session routes what the client
+puts to the agents, the router and the analyzer on the links it already has, and the acts to
+the client, so the topology, the keys and the access control the peers see stay the world's.
+
+Which path runs is said once at start-up. ``SHOAL_WORLD_LOOP`` chooses: ``auto`` (the default:
+native when built, else Python), ``native`` (an error if it is not built) or ``python``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+import time as wallclock
+from typing import Any
+
+import zenoh
+
+from shoal.errors import ShoalError
+from shoal.protocol import keys
+from shoal.world.runtime.clock import LockstepGate
+from shoal.world.runtime.ingress import ActInbox
+
+CHOICES = ("auto", "native", "python")
+ENV = "SHOAL_WORLD_LOOP"
+NAMED = ("state", "clock", "events")
+"""The world's fixed per-tick keys the link puts by index (:data:`STATE`, ...)."""
+STATE, CLOCK, EVENTS = range(3)
+WAKE_PERIOD = 0.2  # s: the longest a blocked wait goes without returning to Python (signals)
+
+
+class NativeLoopError(ShoalError):
+    """The native message loop was asked for and cannot run; the message says why."""
+
+
+def load() -> tuple[Any | None, str]:
+    """The extension module, or None and why it cannot be imported."""
+    try:
+        from shoal.world.runtime import _native
+    except ImportError as exc:
+        return None, f"not built ({exc}; `make rust` builds it)"
+    return _native, ""
+
+
+def choice() -> str:
+    """The ``SHOAL_WORLD_LOOP`` setting, checked."""
+    value = os.environ.get(ENV, "auto").strip().lower() or "auto"
+    if value not in CHOICES:
+        raise NativeLoopError(f"{ENV}={value!r}: expected one of {', '.join(CHOICES)}")
+    return value
+
+
+def _loopback(endpoint: str) -> str:
+    """An endpoint the world listens on, as this process reaches it (a wildcard host: loopback)."""
+    scheme, _, address = endpoint.partition("/")
+    address, _, options = address.partition("#")
+    host, _, port = address.rpartition(":")
+    if host in ("0.0.0.0", "[::]", "::", ""):
+        host = "127.0.0.1"
+    return f"{scheme}/{host}:{port}"
+
+
+def client_config(config: zenoh.Config, endpoints: list[str]) -> str:
+    """The extension's session configuration (JSON): the world's, as a client of the world.
+
+    It keeps the world's credentials (its user name and password, or its TLS certificate), so
+    the world's session admits the link as the world's own identity, which its access-control
+    rules trust (``shoal.security.acl``: a service may do anything under ``shoal/<sim>/``).
+    It drops what belongs to the world's session alone: its pinned Zenoh id (two sessions
+    cannot share one), its listening endpoints (the client listens on none), scouting, and the
+    access-control section: its one link is to the world's own session in the same process,
+    which checks that link, and every link to another process is the world session's.
+    """
+    tree = json.loads(str(config))
+    tree.pop("id", None)
+    tree["mode"] = "client"
+    tree["listen"] = {"endpoints": []}
+    tree["connect"] = {"endpoints": [_loopback(e) for e in endpoints]}
+    tree.setdefault("scouting", {})
+    tree["scouting"]["multicast"] = {"enabled": False}
+    tree["scouting"]["gossip"] = {"enabled": False}
+    tree["access_control"] = {"enabled": False}
+    tree.pop("adminspace", None)
+    tree.pop("plugins", None)
+    return json.dumps(tree)
+
+
+def open_link(config: zenoh.Config, session: zenoh.Session, sim: str,
+              n_agents: int) -> tuple[Any | None, str]:
+    """The native link for this world (None: the Python path) and a line saying which it is.
+
+    The world prints that line once, after the one saying where it listens.
+    """
+    from shoal.bus import net
+
+    wanted = choice()
+    module, why = load() if wanted != "python" else (None, f"{ENV}=python")
+    if module is None:
+        if wanted.startswith("native"):
+            raise NativeLoopError(f"{ENV}={wanted}: the native message loop is {why}")
+        return None, f"message loop in Python (the native one is {why})"
+    mode = json.loads(config.get_json("mode")) or "peer"
+    endpoints = [] if mode == "client" else net.bound_endpoints(session, config)
+    if not endpoints:
+        # a world that is itself a client (the hub layout) listens on nothing to attach to
+        why = "a Zenoh client" if mode == "client" else "listening on no endpoint"
+        if wanted.startswith("native"):
+            raise NativeLoopError(f"{ENV}={wanted}: the native message loop attaches to the "
+                                  f"world's session as its client, and this world is {why}")
+        return None, f"message loop in Python (the world is {why}: nothing to attach to)"
+    root = keys.prefix(sim)
+    try:
+        link = module.WorldLink(client_config(config, endpoints), root, n_agents,
+                                [f"{root}/world/{name}" for name in NAMED], keys.act_wake(sim),
+                                acts=True)
+    except (RuntimeError, ValueError) as exc:
+        raise NativeLoopError(f"native message loop: {exc}") from exc
+    through = ", ".join(_loopback(e) for e in endpoints)
+    return link, f"message loop native (shoal.world.runtime._native, a client through {through})"
+
+
+class NativeActs:
+    """The act intake of the native link: the twin of :class:`~.lockstep.ActQueue`."""
+
+    declared: tuple[Any, ...] = ()  # the link owns its subscriber
+
+    def __init__(self, link: Any, inbox: ActInbox, gate: LockstepGate,
+                 stop_event: threading.Event) -> None:
+        from shoal.world.runtime.lockstep import LONG_WAIT, SPIN_WAIT
+
+        self.link, self.inbox, self.gate, self.stop_event = link, inbox, gate, stop_event
+        self._spin, self._long = SPIN_WAIT, LONG_WAIT
+        self.poll = True  # poll before blocking: the last wait was short (LONG_WAIT)
+
+    def wake(self) -> None:
+        """End a blocked drain now (a death or a stop)."""
+        self.link.wake()
+
+    def drain(self, deadline: float | None) -> None:
+        """Handle queued acts; with ``deadline``, block until the gate is done or it passes.
+
+        The same steps as :meth:`.lockstep.ActQueue.drain`: whatever is queued goes to the
+        inbox as one batch, then the gate is asked, and the wait goes on if need be.
+        """
+        link, inbox, gate, stop_event = self.link, self.inbox, self.gate, self.stop_event
+        began = wallclock.perf_counter()
+        spin = self._spin if deadline is not None and self.poll else 0.0
+        while True:
+            now = wallclock.perf_counter()
+            wait = 0.0 if deadline is None else min(max(deadline - now, 0.0), WAKE_PERIOD)
+            batch = link.take_acts(wait, max(began + spin - now, 0.0))
+            if batch is not None:
+                inbox.receive_packed(*batch)
+                if deadline is None:
+                    continue
+            if deadline is None or gate.done() or stop_event.is_set():
+                break
+            if wallclock.perf_counter() >= deadline:
+                break
+        if deadline is not None:
+            self.poll = wallclock.perf_counter() - began <= self._long
+
+    def close(self) -> None:
+        """Nothing of its own to stop (the link is closed with the outbox)."""
