@@ -15,8 +15,8 @@ still import them as namespace packages, so they are found as packages whose fil
 data (setuptools warns about an importable folder left out of ``packages``).
 
 ``world/runtime/_native.abi3.so`` is built by ``make rust`` (agents/rust/shoal-native), never
-by this file: an editable install finds it in the tree, and a plain install carries it when it
-was built first. Without it the world runs its message loop in Python.
+by this file, and not packaged (a wheel of this file is pure Python): the editable install finds
+it in the tree; without it the world runs its message loop in Python and says so.
 """
 
 from setuptools import find_namespace_packages, setup
@@ -32,8 +32,6 @@ setup(
         "shoal.protocol": ["*.md"],
         "shoal.protocol.vectors": ["*.json"],
         "shoal.scenarios.studies": ["*.toml"],
-        # the native message loop, when `make rust` built it before a non-editable install
-        "shoal.world.runtime": ["_native.abi3.so"],
     },
     include_package_data=True,
 )

@@ -250,7 +250,9 @@ class ActInbox:
         is in ``odd``. The keys of the others are ``act/<id>`` by construction.
         """
         t0 = perf_counter()
-        agent_ids = np.frombuffer(ids, dtype=np.int64)
+        # a writable copy: a read-only array is another type to numba, whose reader would then
+        # be compiled again at the first batch (warm_up and receive_many pass writable ids)
+        agent_ids = np.frombuffer(ids, dtype=np.int64).copy()
         bounds = np.zeros(agent_ids.size + 1, dtype=np.int64)
         bounds[1:] = np.frombuffer(ends, dtype=np.int64)
         strays = dict(odd)

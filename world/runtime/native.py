@@ -109,7 +109,7 @@ def open_link(config: zenoh.Config, session: zenoh.Session, sim: str,
     from shoal.bus import net
 
     wanted = choice()
-    module, why = load() if wanted != "python" else (None, f"{ENV}=python")
+    module, why = load() if wanted != "python" else (None, f"not used: {ENV}=python")
     if module is None:
         if wanted.startswith("native"):
             raise NativeLoopError(f"{ENV}={wanted}: the native message loop is {why}")
