@@ -42,10 +42,11 @@ pub struct AgentArgs {
     /// No start line on stdout
     #[arg(long)]
     pub quiet: bool,
-    /// Subscribe to sense/<id>, error/<id>, rx/<id> per agent, or to sense/*, error/*, rx/*
-    /// once for the whole host (shared); auto: shared from two agents on
-    #[arg(long, value_name = "HOW", default_value = "auto",
-          value_parser = ["auto", "per-agent", "shared"])]
+    /// Subscribe to each hosted agent's own sense/<id>, error/<id>, rx/<id> (per-agent), or
+    /// to sense/*, error/*, rx/* once for the whole host (shared: it then receives every
+    /// agent's senses, other hosts' too; refused under --secure)
+    #[arg(long, value_name = "HOW", default_value = "per-agent",
+          value_parser = ["per-agent", "shared"])]
     pub subscriptions: String,
     /// Zenoh's I/O threads: zenoh (its own pools: 2 receiving, 1 sending, 3 more) or one (a
     /// single thread for all of them: less CPU per message, more latency; what `shoal run`
@@ -202,11 +203,7 @@ fn try_run(kind: &str, behaviour: &str, args: &AgentArgs, make: Make) -> Result<
         join_timeout: Duration::from_secs_f64(args.join_timeout),
         eval_interval: args.eval_interval,
         quiet: args.quiet,
-        shared: match args.subscriptions.as_str() {
-            "shared" => Some(true),
-            "per-agent" => Some(false),
-            _ => None,
-        },
+        shared: args.subscriptions == "shared",
     };
 
     let mut host = Host::new(session, options).map_err(usage)?;

@@ -128,9 +128,11 @@ pub struct HostOptions {
     /// Simulated seconds between `eval/<id>` reports (0: none).
     pub eval_interval: f64,
     pub quiet: bool,
-    /// Subscribe per agent (`false`) or once per stream for the whole host (`true`);
-    /// None: shared from two agents on.
-    pub shared: Option<bool>,
+    /// Subscribe once per stream for the whole host (`sense/*`, ...: `true`) instead of to
+    /// each hosted agent's own keys (`false`, the default). A wildcard brings the host every
+    /// agent's samples, not only its own: with several hosts each one receives (and routes) all
+    /// N senses of a cycle, and `--secure` refuses it (an agent may subscribe only its own).
+    pub shared: bool,
 }
 
 /// What the Zenoh callbacks hand to the host's thread: the payload itself (reference-counted,
@@ -358,11 +360,11 @@ impl Host {
         }
     }
 
-    /// Subscriptions (per agent, or one wildcard each for a host of several), then the tokens.
+    /// Subscriptions (each agent's own keys, or one wildcard per stream), then the tokens.
     fn declare(&mut self) -> Result<(), String> {
         let (sender, receiver) = mpsc::channel::<Inbound>();
         let p = self.prefix.clone();
-        if !self.options.shared.unwrap_or(self.slots.len() > 1) {
+        if !self.options.shared {
             let ids: Vec<i64> = self.slots.iter().map(|s| s.info.id).collect();
             for (i, id) in ids.into_iter().enumerate() {
                 for (stream, make) in STREAMS {
