@@ -91,7 +91,8 @@ class _Stream:
                 arrays.append(chunks[0].cast(field.type))
                 continue
             if all(isinstance(c, np.ndarray) for c in chunks):
-                arrays.append(pa.array(np.concatenate(chunks), type=field.type))
+                column = chunks[0] if len(chunks) == 1 else np.concatenate(chunks)
+                arrays.append(pa.array(column, type=field.type))  # no copy when contiguous
                 continue
             flat = [x for c in chunks for x in (c.tolist() if isinstance(c, np.ndarray) else c)]
             if pa.types.is_dictionary(field.type):
@@ -156,19 +157,23 @@ class RunLog:
             return
         frames = [t[0] for t in ticks]
         ns = np.array([f.n for f in frames], dtype=np.int64)
-        pos = np.concatenate([f.pos for f in frames])
-        vel = np.concatenate([f.vel for f in frames])
+
+        def column(field: str, axis: int | None = None) -> np.ndarray:
+            # one contiguous copy of every kept tick's column (a strided pos/vel view included)
+            parts = [getattr(f, field) for f in frames]
+            return np.concatenate(parts if axis is None else [p[:, axis] for p in parts])
+
+        same_n = bool((ns == ns[0]).all())
         self.state.add({
             "tick": np.repeat(np.array([f.tick for f in frames], dtype=np.int64), ns),
             "time": np.repeat(np.array([f.time for f in frames], dtype=np.float64), ns),
-            "id": np.concatenate([np.arange(n, dtype=np.int32) for n in ns.tolist()]),
-            "kind": np.concatenate([f.kind for f in frames]),
-            "x": pos[:, 0].copy(), "y": pos[:, 1].copy(), "z": pos[:, 2].copy(),
-            "vx": vel[:, 0].copy(), "vy": vel[:, 1].copy(), "vz": vel[:, 2].copy(),
-            "heading": np.concatenate([f.heading for f in frames]),
-            "battery": np.concatenate([f.battery for f in frames]),
-            "alive": np.concatenate([f.alive for f in frames]),
-            "emitting": np.concatenate([f.emitting for f in frames]),
+            "id": (np.tile(np.arange(ns[0], dtype=np.int32), len(frames)) if same_n else
+                   np.concatenate([np.arange(n, dtype=np.int32) for n in ns.tolist()])),
+            "kind": column("kind"),
+            "x": column("pos", 0), "y": column("pos", 1), "z": column("pos", 2),
+            "vx": column("vel", 0), "vy": column("vel", 1), "vz": column("vel", 2),
+            "heading": column("heading"), "battery": column("battery"),
+            "alive": column("alive"), "emitting": column("emitting"),
         })
         ks = np.array([len(t[1]) for t in ticks], dtype=np.int64)
         first = ticks[0][1]
