@@ -53,7 +53,7 @@ def split_text(split: dict[str, float]) -> str:
 
 
 def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int, *,
-                   join_timeout: float = 120.0) -> dict:
+                   join_timeout: float = 120.0, net_args: tuple[str, ...] = ()) -> dict:
     """One lockstep run of ``path`` with every group in its own ``shoal-host`` process.
 
     ``groups`` holds ``(kind, first id, count)``; ``join_timeout`` is the world's and the
@@ -61,7 +61,9 @@ def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int, *
     the world's rate and split, and the CPU per cycle of the hosts and of the world (its main
     thread apart: the cycle's serial path), each from the last join to the world's last
     cycle, so neither the joins nor the
-    hosts' shutdown count.
+    hosts' shutdown count. ``net_args`` go to the world and every host (``--config FILE``: a
+    grown swarm's longer lease, as ``shoal run`` gives it). A run that does not complete names
+    the last lines each host wrote to stderr.
     """
     host = rust.binary(rust.HOST)
     endpoint = f"tcp/127.0.0.1:{net.free_port()}"
@@ -69,15 +71,16 @@ def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int, *
     sim = f"bench-rust-{n}"
     world = subprocess.Popen(
         [PY, "-m", "shoal.cli", "world", str(path), "--sim", sim, "--listen", endpoint,
-         "--ticks", str(ticks), "--join-timeout", f"{join_timeout:g}"],
+         "--ticks", str(ticks), "--join-timeout", f"{join_timeout:g}", *net_args],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     out, err = _Collect(world.stdout), _Collect(world.stderr)
     out.wait_for("listening on", join_timeout, world)
     hosts = [subprocess.Popen(
         [str(host), kind, "--id", str(first), "--count", str(count), "--eval-interval", "0",
-         "--join-timeout", f"{join_timeout:g}", "--connect", endpoint, "--sim", sim],
-        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+         "--join-timeout", f"{join_timeout:g}", "--connect", endpoint, "--sim", sim, *net_args],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         for kind, first, count in groups]
+    said = [_Collect(proc.stderr) for proc in hosts]
     joined = [_JoinWatch(proc) for proc in hosts]
     try:
         start, end = _cpu_while_running(world, hosts, joined, timeout=600.0 + join_timeout)
@@ -87,7 +90,11 @@ def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int, *
     world.wait()
     rate, split = world_figures(out.text())
     if not rate or start is None or end is None:
-        raise SystemExit(f"bench/cycle.py: Rust N={n}: no complete run\n{out.text()}\n{err.text()}")
+        hosts_said = "".join(f"host {g[1]}+{g[2]}: {line}"
+                             for g, c in zip(groups, said, strict=True)
+                             for line in c.text().splitlines(True)[-3:])
+        raise SystemExit(f"bench/cycle.py: Rust N={n}: no complete run\n{out.text()}\n{err.text()}"
+                         f"\n{hosts_said}")
     per_cycle = {k: 1e3 * (end[k] - start[k]) / ticks for k in end}
     return {"n": n, "world_cycles": rate, "split": split, "world_out": out.text(),
             "host_cpu_ms": per_cycle["hosts"],

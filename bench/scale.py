@@ -44,6 +44,8 @@ from cycle_rust import run_rust_cycle, split_text
 
 from shoal.analyzer.study.store import scenario_toml
 from shoal.argtypes import count
+from shoal.bus import net
+from shoal.launch.scaled import lease_network
 from shoal.scenarios import load
 from shoal.scenarios.scale import scale_document
 
@@ -136,8 +138,11 @@ def run_row(n: int, host: str, path: Path, per_process: int) -> dict:
         if host == "python":
             r = run_cycle(path, n, ticks, False, "auto")
         else:
+            # a grown swarm's Zenoh lease and queue wait, as `shoal run --agents` gives them
+            config = lease_network(net.NetworkOptions(sim="bench"), n, path.parent).config
             r = run_rust_cycle(path, rust_groups(n, per_process), ticks,
-                               join_timeout=max(120.0, 0.02 * n))
+                               join_timeout=max(120.0, 0.02 * n),
+                               net_args=("--config", config) if config else ())
     finally:
         peaks = memory.stop()
     r.update(host=host, n=n, ticks=ticks, wall=time.perf_counter() - t0,

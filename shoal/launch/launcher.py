@@ -59,7 +59,7 @@ from shoal.launch.options import RunOptions, check_options
 from shoal.launch.procs import Component, stop_all, wait_all
 from shoal.launch.progress import Progress
 from shoal.launch.report import report_exits
-from shoal.launch.scaled import scaled_scenario
+from shoal.launch.scaled import lease_network, scaled_scenario
 from shoal.launch.secured import identity_net, with_credentials, world_network
 from shoal.launch.start import (
     READY_MARKERS,
@@ -360,6 +360,8 @@ def main(scenario_arg: str | None = None, opts: RunOptions | None = None) -> int
         rust.require(scenario)  # never compile at run time: fail now, naming the cargo command
         if opts.secure:
             opts = with_credentials(opts, network, sim, scenario)
+        else:
+            network = lease_network(network, scenario.num_agents, folder)
     except (ShoalError, OSError) as exc:
         print(f"shoal run: {exc}", file=sys.stderr)
         return 2
