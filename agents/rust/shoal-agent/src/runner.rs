@@ -37,10 +37,10 @@
 //! reasons printed and the counts printed at exit; it never reaches the behaviour. The clock
 //! itself is followed by a [`TickFollower`] (a forged far tick is refused).
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use rmpv::Value;
@@ -169,6 +169,8 @@ pub struct Host {
     subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     /// The hosted agents' own inbound keys, declared ([`Host::declare_agent_keys`]).
     keys: Vec<KeyExpr<'static>>,
+    /// Shared subscriptions: other hosts' keys seen on the wildcards, and those not declared yet.
+    strays: Arc<Mutex<Strays>>,
     /// The ids the joins asked for (named in messages before the slots exist).
     asked: Vec<i64>,
     inbound: Option<Receiver<Inbound>>,
@@ -183,6 +185,22 @@ pub struct Host {
     /// Bad inbound messages dropped, per stream.
     pub dropped: Vec<(&'static str, u64)>,
     pub senses: u64,
+}
+
+/// The keys of agents other hosts hold, as a shared host's wildcards bring them.
+#[derive(Default)]
+struct Strays {
+    seen: HashSet<String>,
+    pending: Vec<String>,
+}
+
+impl Strays {
+    fn note(&mut self, key: &str) {
+        if !self.seen.contains(key) {
+            self.seen.insert(key.to_string());
+            self.pending.push(key.to_string());
+        }
+    }
 }
 
 fn zerr(what: &str) -> impl Fn(zenoh::Error) -> String + '_ {
@@ -201,6 +219,7 @@ impl Host {
             tokens: Vec::new(),
             subscribers: Vec::new(),
             keys: Vec::new(),
+            strays: Arc::default(),
             asked: Vec::new(),
             inbound: None,
             stop: Arc::new(AtomicBool::new(false)),
@@ -375,10 +394,14 @@ impl Host {
             let index: Arc<HashMap<String, usize>> =
                 Arc::new(self.slots.iter().enumerate().map(|(i, s)| (s.info.id.to_string(), i)).collect());
             for (stream, make) in STREAMS {
-                let index = index.clone();
+                let (index, strays) = (index.clone(), self.strays.clone());
                 self.subscribe(&format!("{p}/{stream}/*"), sender.clone(), move |key, data| {
                     let id = &key[key.rfind('/')? + 1..];
-                    index.get(id).map(|i| make(*i, data))
+                    let held = index.get(id).map(|i| make(*i, data));
+                    if held.is_none() {
+                        strays.lock().ok()?.note(key);
+                    }
+                    held
                 })?;
             }
             self.declare_agent_keys()?;
@@ -424,6 +447,21 @@ impl Host {
         Ok(())
     }
 
+    /// Declare the other hosts' keys a shared host's wildcards brought it, as its own are
+    /// ([`Host::declare_agent_keys`]): without, each of their samples (most of a cycle's when
+    /// the host holds a few of many agents) had its route walked afresh; with, only the first.
+    fn declare_strays(&mut self) -> Result<(), String> {
+        let pending = match self.strays.lock() {
+            Ok(mut strays) if !strays.pending.is_empty() => std::mem::take(&mut strays.pending),
+            _ => return Ok(()),
+        };
+        for key in pending {
+            let declared = self.session.declare_keyexpr(key).wait().map_err(zerr("declare key"))?;
+            self.keys.push(declared);
+        }
+        Ok(())
+    }
+
     fn subscribe(
         &mut self,
         key: &str,
@@ -465,6 +503,7 @@ impl Host {
                     batch.extend(inbound.try_iter().take(1 << 16));
                     let before = self.senses;
                     self.handle(&mut batch)?;
+                    self.declare_strays()?;
                     if self.senses > before {
                         last_sense = Instant::now();
                     }
