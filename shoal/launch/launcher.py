@@ -122,7 +122,7 @@ def plan(scenario: Any, scenario_arg: str, sim: str, opts: RunOptions, endpoint:
                 net_argv = identity_net(child_net, opts, chunk).to_argv()
                 argv = rust.host_argv(group.kind, str(group.behaviour), chunk,
                                       join_timeout=join_timeout, eval_interval=eval_interval,
-                                      network_argv=net_argv,
+                                      network_argv=net_argv, own_keys=opts.secure,
                                       realtime=(opts.mode or scenario.clock.mode) == "realtime")
                 components.append(Component(host_name(chunk), "agent", argv, log_dir,
                                             ids=tuple(chunk)))

@@ -44,9 +44,10 @@ pub struct AgentArgs {
     pub quiet: bool,
     /// Subscribe to each hosted agent's own sense/<id>, error/<id>, rx/<id> (per-agent), or
     /// to sense/*, error/*, rx/* once for the whole host (shared: it then receives every
-    /// agent's senses, other hosts' too; refused under --secure)
-    #[arg(long, value_name = "HOW", default_value = "per-agent",
-          value_parser = ["per-agent", "shared"])]
+    /// agent's senses, other hosts' too; refused under --secure); auto: per-agent up to 1000
+    /// agents in the host
+    #[arg(long, value_name = "HOW", default_value = "auto",
+          value_parser = ["auto", "per-agent", "shared"])]
     pub subscriptions: String,
     /// Zenoh's I/O threads: zenoh (its own pools: 2 receiving, 1 sending, 3 more) or one (a
     /// single thread for all of them: less CPU per message, more latency; what `shoal run`
@@ -203,7 +204,11 @@ fn try_run(kind: &str, behaviour: &str, args: &AgentArgs, make: Make) -> Result<
         join_timeout: Duration::from_secs_f64(args.join_timeout),
         eval_interval: args.eval_interval,
         quiet: args.quiet,
-        shared: args.subscriptions == "shared",
+        shared: match args.subscriptions.as_str() {
+            "shared" => Some(true),
+            "per-agent" => Some(false),
+            _ => None,
+        },
     };
 
     let mut host = Host::new(session, options).map_err(usage)?;

@@ -128,11 +128,11 @@ pub struct HostOptions {
     /// Simulated seconds between `eval/<id>` reports (0: none).
     pub eval_interval: f64,
     pub quiet: bool,
-    /// Subscribe once per stream for the whole host (`sense/*`, ...: `true`) instead of to
-    /// each hosted agent's own keys (`false`, the default). A wildcard brings the host every
-    /// agent's samples, not only its own: with several hosts each one receives (and routes) all
-    /// N senses of a cycle, and `--secure` refuses it (an agent may subscribe only its own).
-    pub shared: bool,
+    /// Subscribe once per stream for the whole host (`sense/*`, ...: `Some(true)`) or to each
+    /// hosted agent's own keys (`Some(false)`); None: own keys up to [`SHARED_ABOVE`] agents.
+    /// A wildcard brings the host every agent's samples, other hosts' too, and `--secure`
+    /// refuses it (an agent may subscribe only its own keys).
+    pub shared: Option<bool>,
 }
 
 /// What the Zenoh callbacks hand to the host's thread: the payload itself (reference-counted,
@@ -158,6 +158,16 @@ struct Slot {
     errors: u64,
     eval_due: bool,
 }
+
+/// Hosts of more agents subscribe through wildcards by default (`--subscriptions auto`).
+///
+/// Zenoh (1.10) propagates every declared subscription to every other process it routes for,
+/// checking it against their declarations: with the 30,000 per-agent subscriptions of four
+/// hosts of 2500, the world spent minutes at 90 % of its CPU in that work before the first
+/// tick (docs/runtime.md, Scale). A host that large belongs to a swarm of thousands, where
+/// three wildcards, with the other hosts' keys declared as they arrive
+/// ([`Host::declare_strays`]), cost less than receiving every sense.
+pub const SHARED_ABOVE: usize = 1000;
 
 /// K agents in one process: [`Host::join`], then [`Host::run`] until stopped.
 pub struct Host {
@@ -383,7 +393,7 @@ impl Host {
     fn declare(&mut self) -> Result<(), String> {
         let (sender, receiver) = mpsc::channel::<Inbound>();
         let p = self.prefix.clone();
-        if !self.options.shared {
+        if !self.options.shared.unwrap_or(self.slots.len() > SHARED_ABOVE) {
             let ids: Vec<i64> = self.slots.iter().map(|s| s.info.id).collect();
             for (i, id) in ids.into_iter().enumerate() {
                 for (stream, make) in STREAMS {
@@ -405,6 +415,7 @@ impl Host {
                 })?;
             }
             self.declare_agent_keys()?;
+            self.declare_other_senses()?;
         }
         let watch = WorldWatch::new(&self.session, &p)?;
         let hearing = watch.hearing();
@@ -445,6 +456,22 @@ impl Host {
             }
         }
         Ok(())
+    }
+
+    /// Declare every other agent's `sense/<id>` before the world's first tick (the number of
+    /// agents from its `world/ctl` status; none declared when it does not answer): a shared
+    /// host receives every agent's senses, and the first of each on an undeclared key had its
+    /// route walked while the world's queue to the host filled (at 10,000 agents, longer than
+    /// Zenoh waits before it closes the link). [`Host::declare_strays`] catches the rest.
+    fn declare_other_senses(&mut self) -> Result<(), String> {
+        let agents = self.world_status().and_then(|s| s.get("agents").and_then(Value::as_i64));
+        let own: HashSet<i64> = self.slots.iter().map(|s| s.info.id).collect();
+        let mut strays = self.strays.lock().map_err(|_| "the stray keys' lock".to_string())?;
+        for id in (0..agents.unwrap_or(0)).filter(|id| !own.contains(id)) {
+            strays.note(&format!("{}/sense/{id}", self.prefix));
+        }
+        drop(strays);
+        self.declare_strays()
     }
 
     /// Declare the other hosts' keys a shared host's wildcards brought it, as its own are
@@ -828,24 +855,28 @@ impl Host {
 
     /// True when `world/ctl` gives no status, or one saying the world has stopped.
     pub fn world_gone(&self) -> bool {
+        let Some(status) = self.world_status() else { return true };
+        let flag = |k: &str| status.get(k).and_then(Value::as_bool).unwrap_or(false);
+        flag("started") && !flag("running") && !flag("paused")
+    }
+
+    /// The world's `world/ctl` status: None when no world answered, empty for a reply that
+    /// does not decode (someone answered, saying nothing).
+    fn world_status(&self) -> Option<Map<Value>> {
         let request = CtlRequest { v: 1, cmd: "status".into(), n: None, param: None, value: None };
-        let Ok(replies) = self
+        let replies = self
             .session
             .get(format!("{}/world/ctl", self.prefix))
             .payload(encode(&request))
             .timeout(Duration::from_secs(1))
             .wait()
-        else {
-            return true;
-        };
+            .ok()?;
         while let Ok(reply) = replies.recv() {
             let Ok(sample) = reply.result() else { continue };
-            let Ok(reply) = decode::<CtlReply>(&sample.payload().to_bytes()) else { return false };
-            let status = reply.status.unwrap_or_default();
-            let flag = |k: &str| status.get(k).and_then(Value::as_bool).unwrap_or(false);
-            return flag("started") && !flag("running") && !flag("paused");
+            let reply = decode::<CtlReply>(&sample.payload().to_bytes()).ok();
+            return Some(reply.and_then(|r| r.status).unwrap_or_default());
         }
-        true
+        None
     }
 
     /// The hosted ids, `1..10` for a contiguous range.
