@@ -360,12 +360,10 @@ def main(scenario_arg: str | None = None, opts: RunOptions | None = None) -> int
         rust.require(scenario)  # never compile at run time: fail now, naming the cargo command
         if opts.secure:
             opts = with_credentials(opts, network, sim, scenario)
-        else:
-            network = lease_network(network, scenario.num_agents, folder)
     except (ShoalError, OSError) as exc:
         print(f"shoal run: {exc}", file=sys.stderr)
         return 2
-    opts = replace(opts, network=network)
+    opts = replace(opts, network=lease_network(network, scenario.num_agents, folder, opts.secure))
     path = str(scenario.path) if scenario.path is not None else scenario_arg
     total = opts.ticks if opts.ticks is not None else scenario.simulation.total_ticks(
         scenario.clock.cycle)

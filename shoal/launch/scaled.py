@@ -48,16 +48,17 @@ BLOCK_WAIT_MS = 5000
 """Zenoh's own wait on a full blocking queue before it closes the link (5 s)."""
 
 
-def lease_network(network: Any, agents: int, folder: Path) -> Any:
+def lease_network(network: Any, agents: int, folder: Path, secure: bool = False) -> Any:
     """``network`` with a Zenoh config file of a lease and a queue wait grown with ``agents``.
 
     The file, written to the run folder, sets the lease and the wait before a link whose
     blocking queue stays full is closed, for every process of the run. Below 500 agents, or
-    when the user gave ``--config`` (theirs wins), ``network`` as it is. A killed process is
-    still seen gone at once (its socket closes); only a hung one takes up to the lease.
+    when the user gave ``--config`` (theirs wins) or ``secure`` (each identity's own config
+    file), ``network`` as it is. A killed process is still seen gone at once (its socket
+    closes); only a hung one takes up to the lease.
     """
     lease = LEASE_PER_AGENT_MS * agents
-    if lease <= net.LEASE_MS or network.config:
+    if lease <= net.LEASE_MS or network.config or secure:
         return network
     path = folder / "zenoh-lease.json5"
     block = {"wait_before_close": 1000 * max(BLOCK_WAIT_MS, lease)}  # µs
