@@ -122,3 +122,11 @@ class Watcher:
         for sub in self._subs:
             sub.undeclare()
         self.session.close()
+
+
+def wait_world_answers(watcher: Watcher, world: subprocess.Popen, timeout: float) -> None:
+    """Until the world answers ``world/ctl`` (its subscriptions are then in place)."""
+    deadline = time.monotonic() + timeout
+    while not watcher.ctl({"cmd": "status"}, timeout=1.0).get("ok"):
+        assert time.monotonic() < deadline and world.poll() is None, "no world"
+        time.sleep(0.1)

@@ -15,7 +15,14 @@ import time
 
 import pytest
 import zenoh
-from runtime_world_support import Watcher, free_port, peer_config, start, stop
+from runtime_world_support import (
+    Watcher,
+    free_port,
+    peer_config,
+    start,
+    stop,
+    wait_world_answers,
+)
 from rust_support import rust_binary
 
 pytestmark = pytest.mark.integration
@@ -41,10 +48,7 @@ def test_multi_agent_hosts_subscribe_only_their_own_agents_keys(tmp_path):
     net = ["--connect", endpoint, "--sim", SIM, "--eval-interval", "0"]
     hosts = []
     try:
-        deadline = time.monotonic() + 180
-        while not watcher.ctl({"cmd": "status"}, timeout=1.0).get("ok"):
-            assert time.monotonic() < deadline and world.poll() is None, "no world"
-            time.sleep(0.1)
+        wait_world_answers(watcher, world, 180)
         hosts.append(start(["-m", "shoal.cli", "agent", "explorer", "--id", "0", *net],
                            tmp_path / "explorer.log"))
         hosts.append(start(["-m", "shoal.cli", "agent", "supporter", "--id", "6", "--count",

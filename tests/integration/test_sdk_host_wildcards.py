@@ -13,7 +13,7 @@ import json
 import time
 
 import pytest
-from runtime_world_support import HERE, Watcher, free_port, start, stop
+from runtime_world_support import HERE, Watcher, free_port, start, stop, wait_world_answers
 
 from shoal import protocol
 
@@ -36,10 +36,7 @@ def test_channel_host_routes_errors_and_messages_to_their_own_agents(tmp_path):
     watcher = Watcher(SIM, endpoint)
     hosts = []
     try:
-        deadline = time.monotonic() + 60
-        while not watcher.ctl({"cmd": "status"}, timeout=1.0).get("ok"):
-            assert time.monotonic() < deadline and world.poll() is None, "no world"
-            time.sleep(0.1)
+        wait_world_answers(watcher, world, 60)
         logs = tmp_path / "rx"
         logs.mkdir()
         env = {"PYTHONPATH": str(HERE), "SHOAL_TEST_SENSE_LOG": str(logs)}
