@@ -105,7 +105,7 @@ def measure(keys: int, way: str, puts: int, share: int = 1) -> dict[str, float]:
         for _ in range(3):  # the end mark (three: one lost under load must not hang the bench)
             session.put("bench/mark", b"", congestion_control=block)
             time.sleep(0.05)
-        line = proc.stdout.readline().split()
+        line = _result_line(proc.stdout)
         received, elapsed, alive, alive_at, rx_cpu = int(line[0]), float(line[1]), \
             int(line[2]), float(line[3]), float(line[4])
         for token in tokens:
@@ -124,6 +124,15 @@ def measure(keys: int, way: str, puts: int, share: int = 1) -> dict[str, float]:
             "first_put": first / keys, "again_put": again / keys, "send_put": (t4 - t3) / puts,
             "rate": steady / max(elapsed, 1e-9) if steady > 0 else float("nan"),
             "lost": expected - received}
+
+
+def _result_line(stdout) -> list[str]:
+    """The receiver's result line, past any line Zenoh logged to its stdout under load."""
+    for line in stdout:
+        fields = line.split()
+        if fields and fields[0].isdigit():
+            return fields
+    raise SystemExit("the receiver ended without its result line")
 
 
 def _pass(pubs: list, payload: bytes) -> float:
