@@ -6,6 +6,7 @@ with its own sim name, its own loopback port and its own run directory.
 
 from __future__ import annotations
 
+import contextlib
 import subprocess
 import sys
 import time
@@ -33,6 +34,19 @@ def launch(tmp_path, sim, *extra_args, **scenario):
     return run, endpoint
 
 
+@pytest.fixture
+def left_going():
+    """Register a 600 s run: if the test fails before ending it, it is interrupted (SIGINT:
+    the launcher stops its children) instead of loading the rest of the suite for 10 min."""
+    runs: list[LauncherProcess] = []
+    yield runs.append
+    for run in runs:
+        if run.proc.poll() is None:
+            run.interrupt()
+            with contextlib.suppress(subprocess.TimeoutExpired):  # wait() kills it then
+                run.wait(60)
+
+
 def all_pids(state: dict) -> set[int]:
     return {state["world"], *state["agents"].values()}
 
@@ -52,8 +66,9 @@ def test_run_finishes_with_progress_and_exit_zero(tmp_path):
     assert (folder / "logs" / "world.out").is_file()
 
 
-def test_sigint_stops_everything_with_no_orphans(tmp_path):
+def test_sigint_stops_everything_with_no_orphans(tmp_path, left_going):
     run, _ = launch(tmp_path, "lint", duration=600.0)
+    left_going(run)
     state = run.wait_run_state("lint")
     run.wait_for_line("alive 4/4", 90)
     pids = all_pids(state)
@@ -137,8 +152,9 @@ def test_run_records_an_rrd_through_the_analyzer(tmp_path):
     assert chunks and any(not c.is_static for c in chunks)
 
 
-def test_a_killed_launcher_leaves_no_orphans(tmp_path):
+def test_a_killed_launcher_leaves_no_orphans(tmp_path, left_going):
     run, _ = launch(tmp_path, "lorph", duration=600.0)
+    left_going(run)
     state = run.wait_run_state("lorph")
     run.wait_for_line("alive 4/4", 90)
     pids = all_pids(state)
