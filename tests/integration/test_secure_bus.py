@@ -291,6 +291,9 @@ def test_rust_agents_join_a_secured_run_with_the_same_config_files(tmp_path, aut
     groups = json.loads((tmp_path / "c/manifest.json").read_text())["groups"]
     assert groups == ([] if per == 1 else [[1, 2], [3, 4]])
     assert "stopped at tick 100" in out, out
+    # every agent acted on every tick: a host whose senses its identity may not read (a
+    # wildcard subscription under --secure) never acts, and each tick waited out the timeout
+    assert ", 0 lockstep timeouts" in out, out  # the world's summary
 
 
 PYTHON_SUPPORTERS = """
