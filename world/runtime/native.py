@@ -17,8 +17,12 @@ the world's own listening endpoint over loopback. The world's session routes wha
 puts to the agents, the router and the analyzer on the links it already has, and the acts to
 the client, so the topology, the keys and the access control the peers see stay the world's.
 
-Which path runs is said once at start-up. ``SHOAL_WORLD_LOOP`` chooses: ``auto`` (the default:
-native when built, else Python), ``native`` (an error if it is not built) or ``python``.
+Which path runs is said once at start-up. ``SHOAL_WORLD_LOOP`` chooses: ``python`` (the
+default), ``native`` (an error if it is not built) or ``auto`` (native when built, else
+Python). Python is the default because in the least loaded comparison so far the native loop,
+though it takes ~2 ms a cycle off the world's thread at 1000 agents, adds ~4 ms on Zenoh's
+threads (the extra hop through the world's session), which share the other core with the
+hosts, and the cycle rate fell (docs/runtime.md, Performance).
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ from shoal.world.runtime.clock import LockstepGate
 from shoal.world.runtime.ingress import ActInbox
 
 CHOICES = ("auto", "native", "python")
+DEFAULT = "python"
 ENV = "SHOAL_WORLD_LOOP"
 NAMED = ("state", "clock", "events")
 """The world's fixed per-tick keys the link puts by index (:data:`STATE`, ...)."""
@@ -59,7 +64,7 @@ def load() -> tuple[Any | None, str]:
 
 def choice() -> str:
     """The ``SHOAL_WORLD_LOOP`` setting, checked."""
-    value = os.environ.get(ENV, "auto").strip().lower() or "auto"
+    value = os.environ.get(ENV, DEFAULT).strip().lower() or DEFAULT
     if value not in CHOICES:
         raise NativeLoopError(f"{ENV}={value!r}: expected one of {', '.join(CHOICES)}")
     return value
@@ -109,7 +114,8 @@ def open_link(config: zenoh.Config, session: zenoh.Session, sim: str,
     from shoal.bus import net
 
     wanted = choice()
-    module, why = load() if wanted != "python" else (None, f"not used: {ENV}=python")
+    module, why = (load() if wanted != "python"
+                   else (None, f"off: {ENV}=native or auto turns it on"))
     if module is None:
         if wanted.startswith("native"):
             raise NativeLoopError(f"{ENV}={wanted}: the native message loop is {why}")
