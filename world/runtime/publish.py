@@ -172,25 +172,27 @@ class Outbox:
         """Put one packed ``sense/<id>`` message per agent in ``ids`` (``messages`` in order)."""
         ids, messages = list(ids), list(messages)
         if self._link is not None:
-            buffer, bounds = sense_writer.joined(messages)
-            self.sense_packed(np.asarray(ids, np.int64), buffer, bounds)
+            self.sense_packed(np.asarray(ids, np.int64), *sense_writer.joined(messages))
+        else:
+            self._put_senses(ids, messages)
+
+    def sense_packed(self, ids: np.ndarray, buffer: np.ndarray, bounds: np.ndarray) -> None:
+        """Put message k of ``buffer`` on ``sense/<ids[k]>`` (``bounds`` as from the writer)."""
+        if self._link is None:
+            edges, data = bounds.tolist(), buffer.tobytes()
+            self._put_senses(ids.tolist(), [data[edges[k]:edges[k + 1]] for k in range(ids.size)])
             return
+        self._link.put_senses(buffer, bounds, ids)
+        self.latest_sense.record_packed(ids, buffer, bounds)
+        self.senses_sent += int(ids.size)
+
+    def _put_senses(self, ids: list[int], messages: list[bytes]) -> None:
+        """The Python loop: each message on its declared publisher, then kept as the latest."""
         pubs = self._sense
         for i, data in zip(ids, messages, strict=True):
             pubs[i].put(data)
         self.latest_sense.record(ids, messages)
         self.senses_sent += len(ids)
-
-    def sense_packed(self, ids: np.ndarray, buffer: np.ndarray, bounds: np.ndarray) -> None:
-        """Put message k of ``buffer`` on ``sense/<ids[k]>`` (``bounds`` as from the writer)."""
-        if self._link is None:
-            edges = bounds.tolist()
-            data = buffer.tobytes()
-            self.sense(ids.tolist(), [data[edges[k]:edges[k + 1]] for k in range(ids.size)])
-            return
-        self._link.put_senses(buffer, bounds, ids)
-        self.latest_sense.record_packed(ids, buffer, bounds)
-        self.senses_sent += int(ids.size)
 
     def state(self, message: dict[str, Any]) -> bytes:
         """Put ``world/state`` and return its bytes.
