@@ -22,6 +22,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from shoal.launch.procs import Component
+from shoal.world.runtime.priority import REFUSED
 
 READY_MARKERS = {"router": b": channel ", "analyzer": b": ready", "agent": b") joined "}
 """What the router, the analyzer and a Python or Rust agent host print once they are up (an agent
@@ -90,7 +91,7 @@ def world_notes(world: Component) -> list[str]:
         text = world.out_path.read_bytes().decode(errors="replace")
     except OSError:
         return []
-    return [line for line in text.splitlines() if "could not raise its scheduling" in line]
+    return [line for line in text.splitlines() if REFUSED in line]
 
 
 def wait_ready(components: Sequence[Component], n_agents: int,

@@ -35,6 +35,8 @@ from shoal.errors import ShoalError
 CHOICES = ("auto", "rr", "nice", "none")
 RR_PRIORITY = 1
 NICE = -10
+REFUSED = "could not raise its scheduling priority"
+"""How the refusal line begins: the launcher finds it in the world's output by this."""
 HOW_TO_ALLOW = ("run it as root, give the Python interpreter CAP_SYS_NICE (sudo setcap "
                 "cap_sys_nice+ep <python>), or allow it with `ulimit -r 1` / `ulimit -e 30`")
 
@@ -76,7 +78,7 @@ def raise_priority(choice: str, mode: str) -> str:
     if choice != "auto":
         raise PriorityError(f"--priority {choice}: not permitted ({reasons}); {HOW_TO_ALLOW}, "
                             "or use auto to run on without it")
-    return (f"could not raise its scheduling priority ({reasons}): at normal priority it may "
+    return (f"{REFUSED} ({reasons}): at normal priority it may "
             f"miss deadlines on a busy machine; {HOW_TO_ALLOW}, or pass --priority none "
             "(shoal run: --world-priority none) to leave it as it is without this line")
 
