@@ -85,6 +85,23 @@ def _sorted_block(floats: np.ndarray, ints: np.ndarray, end_row: int) -> list:
     return [floats, ints, floats[end_row], 0]
 
 
+def _gathered_block(fields: dict[str, np.ndarray], order: IntArray) -> list:
+    """The block of :func:`_sorted_block` for the fields taken in ``order`` (sorted by end)."""
+    floats = [v for v in fields.values() if v.dtype.kind == "f"]
+    ints = [v for v in fields.values() if v.dtype.kind != "f"]
+    f_rows = np.empty((len(floats), order.size))
+    i_rows = np.empty((len(ints), order.size), np.int64)
+    for rows, cols in ((f_rows, floats), (i_rows, ints)):
+        for r, v in enumerate(cols):
+            v = v.view(np.int64) if v.dtype.kind == "u" else v
+            if v.dtype == rows.dtype:
+                np.take(v, order, out=rows[r])
+            else:
+                rows[r] = v[order]
+    end_row = [k for k, v in fields.items() if v.dtype.kind == "f"].index("end_s")
+    return [f_rows, i_rows, f_rows[end_row], 0]
+
+
 class _OpenReceptions:
     """Addressed receptions not decided yet, in blocks sorted by end.
 
@@ -118,14 +135,18 @@ class _OpenReceptions:
         self.blocks.append(_sorted_block(floats, ints, end_row))
 
     @classmethod
-    def block(cls, **fields: np.ndarray) -> tuple | None:
+    def block(cls, fields: dict[str, np.ndarray], by_end: IntArray | None = None) -> tuple | None:
         """What :meth:`push` of ``fields`` would keep, built beforehand (on another thread).
 
+        ``by_end``: an order of the fields by ``end_s``, when one is at hand (the timeline's
+        sort of the same receptions), so they are gathered into the block's rows in one pass.
         ``None`` for a push small enough to merge with the last block.
         """
         if len(fields["end_s"]) < cls.MERGE_BELOW:
             return None
-        return {k: v.dtype for k, v in fields.items()}, _sorted_block(*_rows(fields))
+        if by_end is None:
+            by_end = np.argsort(fields["end_s"])  # ties: any order (settle sorts its decisions)
+        return {k: v.dtype for k, v in fields.items()}, _gathered_block(fields, by_end)
 
     def push_block(self, ready: tuple) -> None:
         """:meth:`push` of the fields ``ready`` was built from (by :meth:`block`)."""
@@ -223,11 +244,15 @@ class MediumSchedule:
         rec = self.evaluate(tx, pos, alive)
         power = 10.0 ** (rec.snr_db / 10.0)
         ready: dict[str, Any] = {"power": power}
+        by_end = None
         if self.interference:
             cols = sort_batch(rec.dst, rec.start_s, rec.end_s, power, serial[rec.tx])
             ready["heard"] = {k: v[order] for k, (v, order) in cols.items()}
+            by_end = cols["e_end"][1]
         fields = _open_fields(rec, tx, serial, power, np.zeros(rec.size, dtype=bool))
-        ready["open"] = _OpenReceptions.block(**fields)
+        if fields["end_s"].size != rec.size:  # some receptions not addressed: another order
+            by_end = None
+        ready["open"] = _OpenReceptions.block(fields, by_end)
         return rec, ready
 
     def _queue(self, tx: links.Transmissions) -> tuple[links.Transmissions, IntArray]:

@@ -74,11 +74,13 @@ class Columns:
     def grow(self, n: int) -> int:
         """Make room for ``n`` rows at the end, counted as filled; returns the first one's index.
 
-        The caller fills them (a compiled pass writes into ``cols`` in place).
+        The caller fills them (a compiled pass writes into ``cols`` in place). Capacity grows
+        fourfold: a timeline filling up in a run's first seconds copies itself a third as
+        often as by doubling, and the capacity not yet written is address space, not memory.
         """
         cap = next(iter(self.cols.values())).size
         if self.size + n > cap:
-            cap = max(2 * cap, self.size + n)
+            cap = max(4 * cap, self.size + n)
             for k, col in self.cols.items():
                 grown = np.empty(cap, dtype=col.dtype)
                 grown[: self.size] = col[: self.size]
@@ -315,9 +317,11 @@ class Timeline:
                  s["node"], s["start"], s["end"], s["w"], s["ident"], r["e_off"], e["node"],
                  e["end"], e["w"], self.longest)
 
+        order = tk.by_node(q_node, self.width)  # a node's queries one after another
+
         def run(lo: int, hi: int) -> None:  # queries are independent: chunks on threads
-            tk.overlap_queries(*state, q_node[lo:hi], q_start[lo:hi], q_end[lo:hi],
-                               q_ident[lo:hi], q_own[lo:hi], EPSILON_S, out[lo:hi])
+            tk.overlap_queries(*state, q_node, q_start, q_end, q_ident, q_own, EPSILON_S,
+                               order[lo:hi], out)
 
         parallel.chunked(run, q_node.size)
         if self.late.size:

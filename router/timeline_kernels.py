@@ -200,12 +200,38 @@ def _pairwise(f, off, node, start, end, w, ident, longest, g, q0, q1, qid, eps):
 
 
 @numba.njit(**_JIT)
+def by_node(node, width):
+    """The indices of ``node`` grouped by node (stably), nodes outside ``[0, width)`` last.
+
+    A counting sort: queries taken in this order read one node's rows and entries one after
+    another while they are in cache, instead of jumping across the timeline per query.
+    """
+    first = np.zeros(width + 2, np.int64)
+    for k in range(node.size):
+        g = node[k] if 0 <= node[k] < width else width
+        first[g + 1] += 1
+    for g in range(width + 1):
+        first[g + 1] += first[g]
+    order = np.empty(node.size, np.int64)
+    for k in range(node.size):
+        g = node[k] if 0 <= node[k] < width else width
+        order[first[g]] = k
+        first[g] += 1
+    return order
+
+
+@numba.njit(**_JIT)
 def overlap_queries(f, s_off, run_row, row_run, rows, offs, s_node, s_start, s_end, s_w, s_ident,
                     e_off, e_node, e_end, e_w, longest, q_node, q_start, q_end, q_ident, q_own,
-                    eps, out):
-    """``out[q]``: committed weight at ``q_node`` overlapping the query, own left out."""
+                    eps, order, out):
+    """``out[q]`` for each ``q`` in ``order``: committed weight at ``q_node[q]`` overlapping.
+
+    The query's own weight is left out; each query is computed on its own, so any order (and
+    any split over threads) gives the same values.
+    """
     width = rows.shape[1]
-    for q in range(q_node.size):
+    for i in range(order.size):
+        q = order[i]
         g = q_node[q]
         if g < 0 or g >= width:
             out[q] = 0.0

@@ -31,7 +31,7 @@ def _kernels():
 WANTED = {"shoal.router.intervals._overlap_kernel", "shoal.router.keyed._mix64_kernel",
           "shoal.router.tally._count", "shoal.router.timeline_kernels.overlap_queries",
           "shoal.router.timeline_kernels.commit_grouped",
-          "shoal.router.timeline_kernels.add_by_node"}
+          "shoal.router.timeline_kernels.add_by_node", "shoal.router.timeline_kernels.by_node"}
 
 
 def test_warm_up_compiles_the_router_kernels():
