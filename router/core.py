@@ -33,6 +33,7 @@ from shoal.router import keyed, links, parallel
 from shoal.router.config import ChannelConfig
 from shoal.router.los import LineOfSight
 from shoal.router.media import Surroundings
+from shoal.router.payloads import Payloads
 from shoal.router.schedule import Decisions, MediumSchedule
 from shoal.router.sound import SoundSpeed
 from shoal.router.tally import LinkTally
@@ -102,8 +103,7 @@ class RouterCore:
         self.early: list[tuple[str, int | None, Any]] = []
         self.held_bytes = 0  # payload bytes in held and early
         self.suppressed = 0  # rejections not listed in this tick's events (beyond the bound)
-        self.payloads: dict[tuple[str, int], bytes] = {}
-        self.remaining: dict[tuple[str, int], int] = {}  # addressed receptions left to decide
+        self.payloads = Payloads()  # until their addressed receptions are decided
         self.outgoing: list[_Frame] = []
         self.tally = LinkTally(len(links.OUTCOMES))
         self.rejected = 0
@@ -306,10 +306,7 @@ class RouterCore:
     def _filed(self, medium: str, batch: list[_Frame], serials: np.ndarray,
                addressed: np.ndarray) -> None:
         """Keep the payloads of a transmitted batch until its receptions are decided."""
-        for f, serial, count in zip(batch, serials.tolist(), addressed.tolist(), strict=True):
-            if count:
-                self.payloads[(medium, serial)] = f.data
-                self.remaining[(medium, serial)] = count
+        self.payloads.file(medium, serials, addressed, [f.data for f in batch])
 
     def _send_ideal(self, f: _Frame, time_sent: float, alive: np.ndarray) -> Output:
         receivers = [f.dst] if f.dst >= 0 else [int(r) for r in np.flatnonzero(alive)]
@@ -333,7 +330,7 @@ class RouterCore:
         self._record(d.src, d.dst, d.outcome, d.snr_db)
         model, cfg = self.channel.models[medium], self.channel.configs[medium]
         for k in np.flatnonzero(d.delivered):
-            data = self.payloads[(medium, int(d.serial[k]))]
+            data = self.payloads.get(medium, int(d.serial[k]))
             corrupted = bool(d.outcome[k] == links.CORRUPTED)
             if corrupted:
                 data = model.corrupt(cfg, data, float(d.snr_db[k]), self.seed, int(d.src[k]),
@@ -344,14 +341,7 @@ class RouterCore:
                 "time": float(d.time[k]), "snr_db": float(d.snr_db[k]),
                 "level_db": float(d.level_db[k]), "corrupted": corrupted,
             }))  # fmt: skip
-        first = int(d.serial.min())  # the serials due span a few ticks' frames: count them
-        counts = np.bincount(d.serial - first)
-        for k in np.flatnonzero(counts).tolist():
-            key, left = (medium, first + k), self.remaining[(medium, first + k)] - counts[k]
-            if left > 0:
-                self.remaining[key] = left
-            else:  # every addressed reception decided: the payload is no longer needed
-                del self.remaining[key], self.payloads[key]
+        self.payloads.decided(medium, d.serial)
         return out
 
     # -- counting ------------------------------------------------------------------------------

@@ -125,8 +125,11 @@ class _OpenReceptions:
         if n == 0:
             return
         self.dtypes = {k: v.dtype for k, v in fields.items()}
-        floats, ints, end_row = _rows(fields)
         self.count += n
+        if n >= self.MERGE_BELOW:  # a block of its own: gathered in one pass
+            self.blocks.append(_gathered_block(fields, np.argsort(fields["end_s"])))
+            return
+        floats, ints, end_row = _rows(fields)
         while n < self.MERGE_BELOW and self.blocks and self._left(self.blocks[-1]) <= n:
             f, i, _, first = self.blocks.pop()
             floats = np.concatenate([f[:, first:], floats], axis=1)
