@@ -297,7 +297,7 @@ class RouterCore:
         if parallel.worth(len(frames) * self.n) and all(
                 tx.start_s[0] >= now and tx.bits.min() > 0
                 and hasattr(self.schedules[m], "begin_transmit") for m, _, tx, _, _ in batches):
-            return [(m, batch, self.schedules[m].begin_transmit(tx, pos, alive))
+            return [(m, batch, self.schedules[m].begin_transmit(tx, pos, alive, now))
                     for m, batch, tx, pos, alive in batches]
         for medium, batch, tx, pos, alive in batches:
             self._filed(medium, batch, *self.schedules[medium].transmit(tx, pos, alive))

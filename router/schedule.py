@@ -25,6 +25,7 @@ depend on when or in what order the router handled the frames.
 from __future__ import annotations
 
 from collections.abc import Callable
+from concurrent.futures import Future
 from dataclasses import KW_ONLY, dataclass, field
 from typing import Any
 
@@ -209,6 +210,7 @@ class MediumSchedule:
     # modem queues them), so half-duplex is a pairwise look at one or two of them
     sending: Columns = field(init=False, default_factory=lambda: Columns(
         src=np.int64, start=np.float64, end=np.float64, serial=np.int64))
+    _committing: Future | None = field(init=False, default=None, repr=False)  # on the worker
 
     # -- sending -----------------------------------------------------------------------------
 
@@ -224,7 +226,8 @@ class MediumSchedule:
         return self._file(queued, serial, self.evaluate(queued, pos, alive))
 
     def begin_transmit(
-        self, tx: links.Transmissions, pos: FloatArray, alive: NDArray[np.bool_]
+        self, tx: links.Transmissions, pos: FloatArray, alive: NDArray[np.bool_],
+        now_s: float | None = None,
     ) -> Callable[[], tuple[IntArray, IntArray]]:
         """:meth:`transmit` with the evaluation on a worker thread: call the result to finish.
 
@@ -232,8 +235,12 @@ class MediumSchedule:
         function waits for the receptions and files them. Meanwhile the caller may
         :meth:`settle` up to a time ``now`` if every frame starts at or after ``now`` and
         lasts some time: then no reception of the batch ends by ``now`` or overlaps one that
-        does, and filing it after the decisions changes none of them.
+        does, and filing it after the decisions changes none of them. ``now_s``, that settle
+        time: the worker first commits the timeline up to it (what :meth:`settle` does first),
+        while this thread takes the receptions due from the open queue.
         """
+        if now_s is not None and self.interference and self._committing is None:
+            self._committing = parallel.background(self.heard.advance, now_s)
         queued, serial = self._queue(tx)
         future = parallel.background(self._evaluate_ahead, queued, serial, pos, alive)
         return lambda: self._file(queued, serial, *future.result())
@@ -297,8 +304,11 @@ class MediumSchedule:
 
     def settle(self, now_s: float) -> Decisions:
         """Decide the addressed receptions complete by ``now_s``; forget what cannot matter."""
+        due = self.open.pop_due(now_s)  # the open queue and the timeline are independent
+        committing, self._committing = self._committing, None
+        if committing is not None:
+            committing.result()  # begun by begin_transmit; then advance finds nothing to do
         self.heard.advance(now_s)
-        due = self.open.pop_due(now_s)
         if due is None:
             self._forget(now_s)
             return empty_decisions()
