@@ -10,6 +10,10 @@ those of one call over all items (nothing is summed across items), so the decisi
 depend on the thread count. A lockstep world waits for its agents while the router works, so
 the router may use every core it is given; ``SHOAL_ROUTER_THREADS`` caps it (1: no threads).
 
+A chunked pass uses the cores the background thread leaves: while it has work queued (a
+tick's frames evaluated beside the decisions), one core fewer, since a third thread on two
+cores would only take turns with the other two.
+
 A thread pool of the standard library suffices: the chunks are few and coarse, and numba's own
 ``parallel=True`` would need another threading layer and a compile per kernel signature.
 """
@@ -17,6 +21,7 @@ A thread pool of the standard library suffices: the chunks are few and coarse, a
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 
@@ -27,6 +32,8 @@ MIN_CHUNK = 2048
 
 _pool: ThreadPoolExecutor | None = None
 _background: ThreadPoolExecutor | None = None
+_queued = 0  # jobs submitted to the background thread and not finished
+_queued_lock = threading.Lock()
 
 
 def threads() -> int:
@@ -56,7 +63,7 @@ def chunked(run: Callable[[int, int], None], n: int) -> None:
     are disjoint, so the result is that of ``run(0, n)``.
     """
     global _pool
-    parts = min(threads(), n // MIN_CHUNK)
+    parts = min(threads() - (_queued > 0), n // MIN_CHUNK)
     if parts <= 1:
         if n:
             run(0, n)
@@ -76,7 +83,17 @@ def background(fn: Callable, *args) -> Future:
     Not on the chunk pool: a chunked pass that ``fn`` starts waits for that pool, which must
     never be waiting for it.
     """
-    global _background
+    global _background, _queued
     if _background is None:
         _background = ThreadPoolExecutor(max_workers=1, thread_name_prefix="router-evaluate")
-    return _background.submit(fn, *args)
+    with _queued_lock:
+        _queued += 1
+    future = _background.submit(fn, *args)
+    future.add_done_callback(_done)
+    return future
+
+
+def _done(_: Future) -> None:
+    global _queued
+    with _queued_lock:
+        _queued -= 1
