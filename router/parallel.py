@@ -10,9 +10,11 @@ those of one call over all items (nothing is summed across items), so the decisi
 depend on the thread count. A lockstep world waits for its agents while the router works, so
 the router may use every core it is given; ``SHOAL_ROUTER_THREADS`` caps it (1: no threads).
 
-A chunked pass uses the cores the background thread leaves: while it has work queued (a
-tick's frames evaluated beside the decisions), one core fewer, since a third thread on two
-cores would only take turns with the other two.
+A chunked pass of the main thread uses the cores the background thread leaves: while that has
+work queued (a tick's frames evaluated beside the decisions), one core fewer, since a third
+thread on two cores would only take turns with the other two. The background thread's own
+passes (line of sight of moving agents) keep every core: the main thread is done deciding long
+before them and then waits for them.
 
 A thread pool of the standard library suffices: the chunks are few and coarse, and numba's own
 ``parallel=True`` would need another threading layer and a compile per kernel signature.
@@ -32,6 +34,7 @@ MIN_CHUNK = 2048
 
 _pool: ThreadPoolExecutor | None = None
 _background: ThreadPoolExecutor | None = None
+_BACKGROUND = "router-evaluate"  # the background thread's name
 _queued = 0  # jobs submitted to the background thread and not finished
 _queued_lock = threading.Lock()
 
@@ -63,7 +66,8 @@ def chunked(run: Callable[[int, int], None], n: int) -> None:
     are disjoint, so the result is that of ``run(0, n)``.
     """
     global _pool
-    parts = min(threads() - (_queued > 0), n // MIN_CHUNK)
+    beside = _queued > 0 and not threading.current_thread().name.startswith(_BACKGROUND)
+    parts = min(threads() - beside, n // MIN_CHUNK)
     if parts <= 1:
         if n:
             run(0, n)
@@ -85,7 +89,7 @@ def background(fn: Callable, *args) -> Future:
     """
     global _background, _queued
     if _background is None:
-        _background = ThreadPoolExecutor(max_workers=1, thread_name_prefix="router-evaluate")
+        _background = ThreadPoolExecutor(max_workers=1, thread_name_prefix=_BACKGROUND)
     with _queued_lock:
         _queued += 1
     future = _background.submit(fn, *args)
