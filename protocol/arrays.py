@@ -7,6 +7,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from shoal.errors import ProtocolError
@@ -31,7 +33,7 @@ def unpack_array(data: bytes, dtype: str, shape: tuple[int, ...] | None = None,
         raise ProtocolError(f"{field}: {len(data)} bytes is not a multiple of {dt.itemsize}")
     out = np.frombuffer(data, dtype=dt)
     if shape is not None:
-        want = int(np.prod([s for s in shape if s != -1]))
+        want = math.prod(int(s) for s in shape if s != -1)  # (np.prod costs µs: hot path)
         if -1 not in shape and out.size != want or (-1 in shape and want and out.size % want):
             raise ProtocolError(f"{field}: {out.size} elements do not fit shape {shape}")
         out = out.reshape(shape)

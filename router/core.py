@@ -146,8 +146,8 @@ class RouterCore:
             return Output()  # a repeat or an old state
         self.tick, self.time, self.n = tick, float(msg["time"]), n
         self.states[tick] = (self.time, pos, alive)
-        for old in [t for t in self.states if t < tick - _KEPT_TICKS]:
-            del self.states[old]
+        while (oldest := next(iter(self.states))) < tick - _KEPT_TICKS:  # kept in tick order
+            del self.states[oldest]
         out = Output()
         early, self.early = self.early, []
         self.held_bytes -= sum(len(item[2]) for item in early)

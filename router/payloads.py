@@ -37,6 +37,13 @@ class _Counts:
 
     def count_off(self, serials: IntArray) -> IntArray:
         """Take the decided ``serials`` (with repeats) off; returns the serials now done."""
+        if serials.size <= 32:  # a small swarm's tick: a few Python steps beat array passes
+            done = []
+            for serial in serials.tolist():
+                self.left[serial - self.base] -= 1
+                if self.left[serial - self.base] == 0:
+                    done.append(serial)
+            return np.array(done, np.int64)
         first = int(serials.min())
         counts = np.bincount(serials - first)
         seg = self.left[first - self.base : first - self.base + counts.size]
