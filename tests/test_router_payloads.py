@@ -19,14 +19,15 @@ def test_counts_survive_growth_and_compaction_over_many_serials():
     """Thousands of frames filed and decided out of order, as a long run does."""
     rng = np.random.default_rng(5)
     store, left, serial = Payloads(), {}, 0
-    for _ in range(400):
-        counts = rng.integers(0, 4, 10)
+    for step in range(400):
+        counts = rng.integers(0, 6, 10)
         serials = serial + np.arange(10)
         serial += 10
         store.file("optical", serials, counts, [bytes([s % 256]) for s in serials.tolist()])
         left.update({s: c for s, c in zip(serials.tolist(), counts.tolist(), strict=True) if c})
         open_ = [s for s, c in left.items() for _ in range(c)]
-        due = rng.choice(open_, size=min(len(open_), 12), replace=False)
+        size = 12 if step % 2 else 40  # a few in Python, more in array passes
+        due = rng.choice(open_, size=min(len(open_), size), replace=False)
         store.decided("optical", np.asarray(due, np.int64))
         for s in due.tolist():
             left[s] -= 1
