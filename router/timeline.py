@@ -71,6 +71,12 @@ class Columns:
                 self.cols[k][at : at + n] = v
         return at
 
+    def append_row(self, **values: float) -> None:
+        """Append one row of scalars (no arrays built: a run, a batch, a row each tick)."""
+        at = self.grow(1)
+        for k, v in values.items():
+            self.cols[k][at] = v
+
     def grow(self, n: int) -> int:
         """Make room for ``n`` rows at the end, counted as filled; returns the first one's index.
 
@@ -113,10 +119,6 @@ def _words(cols, *names: str) -> tuple[np.ndarray, ...]:
     return tuple(cols[k].view(np.int64) for k in names)
 
 
-def _one(x) -> np.ndarray:
-    return np.array([x])
-
-
 def sort_batch(node: IntArray, start: FloatArray, end: FloatArray, weight: FloatArray,
                ident: IntArray) -> dict[str, tuple[np.ndarray, IntArray]]:
     """A batch's pending columns as ``(values, order)``: by start, and (``e_*``) by end."""
@@ -145,12 +147,12 @@ class Timeline:
                           ident=np.int64)
         self.e = Columns(node=np.int64, end=np.float64, w=np.float64)
         self.runs = Columns(f=np.float64, s_off=np.int64, e_off=np.int64, row=np.int64)
-        self.runs.append(f=_one(-np.inf), s_off=_one(0), e_off=_one(0), row=_one(0))
+        self.runs.append_row(f=-np.inf, s_off=0, e_off=0, row=0)
         self.rows = np.zeros((4, 0, 4))  # (row, node, [start hi, lo, end hi, lo]): a query
         # reads its node's four sums from one cache line
         self.offs = np.zeros((4, 2, 1), np.int64)  # (row, [starts, ends], node): its run's groups
         self.row_run = Columns(run=np.int64, f=np.float64)  # the run each row was taken at
-        self.row_run.append(run=_one(0), f=_one(-np.inf))  # row 0: the base
+        self.row_run.append_row(run=0, f=-np.inf)  # row 0: the base
         self.since_row = 0  # entries committed since the last row
         self.late = Columns(node=np.int64, start=np.float64, end=np.float64, w=np.float64,
                              ident=np.int64)
@@ -178,7 +180,7 @@ class Timeline:
         self.longest = max(self.longest, float((end - start).max()))
         self._widen(int(node.max()) + 1)
         lo = self.pending.append(**(ready or sort_batch(node, start, end, weight, ident)))
-        self.batches.append(lo=_one(lo), hi=_one(lo + node.size), cs=_one(lo), ce=_one(lo))
+        self.batches.append_row(lo=lo, hi=lo + node.size, cs=lo, ce=lo)
         return late
 
     def _widen(self, width: int) -> None:
@@ -222,8 +224,7 @@ class Timeline:
         row = self.row_run.size - 1
         if self.since_row >= self.width or run - self.row_run["run"][-1] >= RUNS_PER_ROW:
             row = self._take_row(run)
-        self.runs.append(f=_one(now), s_off=_one(self.s.size), e_off=_one(self.e.size),
-                         row=_one(row))
+        self.runs.append_row(f=now, s_off=self.s.size, e_off=self.e.size, row=row)
         self._drop_committed_batches()
 
     def _extend(self, now: float) -> None:
@@ -251,7 +252,7 @@ class Timeline:
         for plane, (col, off) in enumerate(((self.s, "s_off"), (self.e, "e_off"))):
             first = int(self.runs[off][-1])  # the run's own entries, grouped by node
             self.offs[last + 1, plane] = tk.node_offsets(col["node"][first:], self.width, first)
-        self.row_run.append(run=_one(run), f=_one(self.frontier))
+        self.row_run.append_row(run=run, f=self.frontier)
         self.since_row = 0
         return last + 1
 
