@@ -1,4 +1,5 @@
-"""The pure parts of the native message loop: its session's configuration, the latest senses."""
+"""The pure parts of the native message loop: its front's and the Python session's configurations,
+the endpoints it reports, the latest senses."""
 
 from __future__ import annotations
 
@@ -24,23 +25,67 @@ def world_config() -> zenoh.Config:
     return config
 
 
-def test_the_link_is_a_client_of_the_world_with_the_world_credentials():
-    tree = json.loads(native.client_config(world_config(),
-                                           ["tcp/0.0.0.0:7447", "tcp/127.0.0.1:40001"]))
+def test_the_front_keeps_the_world_configuration_and_adds_a_private_listener():
+    tree = json.loads(native.front_config(world_config(), "tcp/127.0.0.1:40001"))
+    assert tree["id"] == "aa11bb22cc33dd44"  # peers (and their access rules) see the world's id
+    assert tree["listen"]["endpoints"] == ["tcp/0.0.0.0:7447", "tcp/127.0.0.1:0",
+                                           "tcp/127.0.0.1:40001"]
+    assert tree["access_control"]["enabled"] is True  # the front checks every peer's link
+    assert tree["transport"]["auth"]["usrpwd"]["user"] == "world"
+    zenoh.Config.from_json5(json.dumps(tree))
+
+
+def test_the_python_session_is_a_client_of_its_front_with_the_world_credentials():
+    tree = json.loads(str(native.session_config(world_config(), "tcp/127.0.0.1:40001")))
     assert tree["mode"] == "client"
-    assert "id" not in tree  # the world's pinned id is its own session's
-    assert tree["connect"]["endpoints"] == ["tcp/127.0.0.1:7447", "tcp/127.0.0.1:40001"]
+    assert tree.get("id") != "aa11bb22cc33dd44"  # the pinned id is the front's
+    assert tree["connect"]["endpoints"] == ["tcp/127.0.0.1:40001"]
     assert tree["listen"]["endpoints"] == []
     assert tree["scouting"]["multicast"]["enabled"] is False
-    assert tree["access_control"]["enabled"] is False  # its one link is the world's own
+    assert tree["scouting"]["gossip"]["enabled"] is False
+    assert tree["access_control"]["enabled"] is False  # its one link is to its own front
     usrpwd = tree["transport"]["auth"]["usrpwd"]
     assert (usrpwd["user"], usrpwd["password"]) == ("world", "s3cret")
-    zenoh.Config.from_json5(json.dumps(tree))  # and zenoh reads it
 
 
-def test_a_tls_endpoint_keeps_its_scheme():
-    assert native._loopback("tls/0.0.0.0:7447") == "tls/127.0.0.1:7447"
-    assert native._loopback("tcp/10.0.0.5:7447") == "tcp/10.0.0.5:7447"
+def test_a_world_that_is_a_client_has_two_clients_of_the_hub():
+    config = world_config()
+    config.insert_json5("mode", '"client"')
+    config.insert_json5("connect/endpoints", '["tls/10.0.0.1:7447"]')
+    tree = json.loads(str(native.session_config(config, None)))
+    assert tree["mode"] == "client" and tree.get("id") != "aa11bb22cc33dd44"
+    assert tree["connect"]["endpoints"] == ["tls/10.0.0.1:7447"]  # the hub, no hop
+    assert tree["access_control"]["enabled"] is True  # on a real link: the world's rules
+    front = json.loads(native.front_config(config, None))
+    assert front["mode"] == "client" and front["connect"]["endpoints"] == ["tls/10.0.0.1:7447"]
+
+
+def test_a_tls_world_gets_a_tls_private_listener():
+    config = world_config()
+    config.insert_json5("transport/link/tls/root_ca_certificate", '"/nonexistent/ca.pem"')
+    assert native.private_endpoint(config).startswith("tls/127.0.0.1:")
+    assert native.private_endpoint(world_config()).startswith("tcp/127.0.0.1:")
+
+
+class AdminLink:
+    """A stand-in for the extension's link: only its admin-space entry."""
+
+    def __init__(self, locators):
+        self.locators = locators
+
+    def admin(self):
+        return json.dumps({"zid": "aa11bb22cc33dd44", "locators": self.locators})
+
+
+def test_the_world_reports_the_front_endpoints_without_the_private_one():
+    config = world_config()
+    config.insert_json5("adminspace/enabled", "true")
+    private = "tcp/127.0.0.1:40001"
+    link = AdminLink(["tcp/10.0.0.5:7447", "tcp/127.0.0.1:39999", private])
+    front = native.Front(link, zenoh.Config(), private, "")
+    assert front.endpoints(config) == ["tcp/10.0.0.5:7447", "tcp/127.0.0.1:39999"]
+    plain = world_config()  # no admin space: the configured endpoints are the bound ones
+    assert front.endpoints(plain) == ["tcp/0.0.0.0:7447", "tcp/127.0.0.1:0"]
 
 
 def test_the_loop_choice_is_checked(monkeypatch):

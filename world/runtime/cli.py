@@ -91,7 +91,7 @@ def main(scenario: str | None = None, *, sim: str | None = None, mode: str | Non
 
     def ready(world: WorldProcess) -> None:
         world_box.append(world)
-        endpoints = net.bound_endpoints(world.session, config)
+        endpoints = world.listening
         lines = [f"world {settings.sim}: listening on {' '.join(endpoints) or '(nothing)'}"]
         for note in (said, world.loop_note):
             if note:

@@ -31,6 +31,7 @@ import json
 import os
 import threading
 import time as wallclock
+from dataclasses import dataclass
 from typing import Any
 
 import zenoh
@@ -46,6 +47,7 @@ ENV = "SHOAL_WORLD_LOOP"
 NAMED = ("state", "clock", "events")
 """The world's fixed per-tick keys the link puts by index (:data:`STATE`, ...)."""
 STATE, CLOCK, EVENTS = range(3)
+BIND_ATTEMPTS = 3  # tries at a free port for the private listener
 WAKE_PERIOD = 0.2  # s: the longest a blocked wait goes without returning to Python (signals)
 
 
@@ -70,74 +72,128 @@ def choice() -> str:
     return value
 
 
-def _loopback(endpoint: str) -> str:
-    """An endpoint the world listens on, as this process reaches it (a wildcard host: loopback)."""
-    scheme, _, address = endpoint.partition("/")
-    address, _, options = address.partition("#")
-    host, _, port = address.rpartition(":")
-    if host in ("0.0.0.0", "[::]", "::", ""):
-        host = "127.0.0.1"
-    return f"{scheme}/{host}:{port}"
+def _listen_list(tree: dict[str, Any], mode: str) -> list[str]:
+    """The listening endpoints of a configuration tree (either of Zenoh's two forms)."""
+    listen = (tree.get("listen") or {}).get("endpoints") or []
+    if isinstance(listen, dict):  # per-mode form {peer: [...], router: [...]}
+        listen = listen.get(mode) or []
+    return [str(e) for e in listen]
 
 
-def client_config(config: zenoh.Config, endpoints: list[str]) -> str:
-    """The extension's session configuration (JSON): the world's, as a client of the world.
+@dataclass
+class Front:
+    """The world's front session (the extension's) and how the world's Python session joins it.
 
-    It keeps the world's credentials (its user name and password, or its TLS certificate), so
-    the world's session admits the link as the world's own identity, which its access-control
-    rules trust (``shoal.security.acl``: a service may do anything under ``shoal/<sim>/``).
-    It drops what belongs to the world's session alone: its pinned Zenoh id (two sessions
-    cannot share one), its listening endpoints (the client listens on none), scouting, and the
-    access-control section: its one link is to the world's own session in the same process,
-    which checks that link, and every link to another process is the world session's.
+    ``private`` is the loopback endpoint the front listens on for the world's own Python session
+    only (None when the world is a Zenoh client: both sessions are then clients of the hub).
+    """
+
+    link: Any
+    session_config: zenoh.Config
+    private: str | None
+    note: str
+
+    def endpoints(self, config: zenoh.Config) -> list[str]:
+        """Where the world listens as peers see it: the front's bound endpoints, not ``private``.
+
+        Read from the front's admin space when :func:`shoal.bus.net.report_bound_ports` enabled
+        it (an endpoint with port 0), else the configured endpoints.
+        """
+        admin = None
+        if json.loads(config.get_json("adminspace/enabled") or "false"):
+            admin = self.link.admin()
+        if admin:
+            try:
+                found = [str(x) for x in json.loads(admin).get("locators") or []]
+            except (ValueError, AttributeError):
+                found = []
+        else:
+            tree = json.loads(str(config))
+            found = _listen_list(tree, tree.get("mode") or "peer")
+        return [e for e in found if e != self.private]
+
+
+def front_config(config: zenoh.Config, private: str | None) -> str:
+    """The front session's configuration (JSON): the world's own, plus the private listener.
+
+    Everything peers see of the world stays: its pinned Zenoh id, mode, listening and connect
+    endpoints, credentials, TLS certificates, access-control rules and scouting.
     """
     tree = json.loads(str(config))
-    tree.pop("id", None)
-    tree["mode"] = "client"
-    tree["listen"] = {"endpoints": []}
-    tree["connect"] = {"endpoints": [_loopback(e) for e in endpoints]}
-    tree.setdefault("scouting", {})
-    tree["scouting"]["multicast"] = {"enabled": False}
-    tree["scouting"]["gossip"] = {"enabled": False}
-    tree["access_control"] = {"enabled": False}
-    tree.pop("adminspace", None)
-    tree.pop("plugins", None)
+    if private is not None:
+        mode = tree.get("mode") or "peer"
+        listen = tree.setdefault("listen", {}).get("endpoints") or []
+        if isinstance(listen, dict):
+            listen = {**listen, mode: [*(listen.get(mode) or []), private]}
+        else:
+            listen = [*listen, private]
+        tree["listen"]["endpoints"] = listen
     return json.dumps(tree)
 
 
-def open_link(config: zenoh.Config, session: zenoh.Session, sim: str,
-              n_agents: int) -> tuple[Any | None, str]:
-    """The native link for this world (None: the Python path) and a line saying which it is.
+def session_config(config: zenoh.Config, private: str | None) -> zenoh.Config:
+    """The world's Python session's configuration: a Zenoh client of its own front.
+
+    It keeps the world's credentials (its user name and password, or its TLS certificate), so
+    the front's access control admits that link as the world's own identity, which its rules
+    trust (``shoal.security.acl``: a service may do anything under ``shoal/<sim>/``). It drops
+    the pinned Zenoh id (the front's: two sessions cannot share one) and the admin space. With
+    a ``private`` endpoint it connects only there and drops its listeners, scouting, gossip and
+    access control: its one link is to the front in the same process, which checks that link,
+    and every link to another process is the front's. Without one (the world is itself a Zenoh
+    client) it is a second client of the same hub, with the world's rules.
+    """
+    tree = json.loads(str(config))
+    tree.pop("id", None)
+    tree.pop("adminspace", None)
+    tree.pop("plugins", None)
+    tree["mode"] = "client"
+    if private is not None:
+        tree["listen"] = {"endpoints": []}
+        tree["connect"] = {**(tree.get("connect") or {}), "endpoints": [private]}
+        tree.setdefault("scouting", {})
+        tree["scouting"]["multicast"] = {"enabled": False}
+        tree["scouting"]["gossip"] = {"enabled": False}
+        tree["access_control"] = {"enabled": False}
+    return zenoh.Config.from_json5(json.dumps(tree))
+
+
+def private_endpoint(config: zenoh.Config) -> str:
+    """A loopback endpoint for the front's private listener, on a port free now."""
+    from shoal.bus import net
+
+    return f"{net.link_scheme(config)}/{net.LOOPBACK}:{net.free_port()}"
+
+
+def open_front(config: zenoh.Config, sim: str, n_agents: int) -> tuple[Front | None, str]:
+    """The world's native front (None: the Python path) and a line saying which path runs.
 
     The world prints that line once, after the one saying where it listens.
     """
-    from shoal.bus import net
-
     wanted = choice()
     module, why = (load() if wanted != "python"
                    else (None, f"off: {ENV}=native or auto turns it on"))
     if module is None:
-        if wanted.startswith("native"):
+        if wanted == "native":
             raise NativeLoopError(f"{ENV}={wanted}: the native message loop is {why}")
         return None, f"message loop in Python (the native one is {why})"
-    mode = json.loads(config.get_json("mode")) or "peer"
-    endpoints = [] if mode == "client" else net.bound_endpoints(session, config)
-    if not endpoints:
-        # a world that is itself a client (the hub layout) listens on nothing to attach to
-        why = "a Zenoh client" if mode == "client" else "listening on no endpoint"
-        if wanted.startswith("native"):
-            raise NativeLoopError(f"{ENV}={wanted}: the native message loop attaches to the "
-                                  f"world's session as its client, and this world is {why}")
-        return None, f"message loop in Python (the world is {why}: nothing to attach to)"
+    client = (json.loads(config.get_json("mode")) or "peer") == "client"
     root = keys.prefix(sim)
-    try:
-        link = module.WorldLink(client_config(config, endpoints), root, n_agents,
-                                [f"{root}/world/{name}" for name in NAMED], keys.act_wake(sim),
-                                acts=True)
-    except (RuntimeError, ValueError) as exc:
-        raise NativeLoopError(f"native message loop: {exc}") from exc
-    through = ", ".join(_loopback(e) for e in endpoints)
-    return link, f"message loop native (shoal.world.runtime._native, a client through {through})"
+    for attempt in range(BIND_ATTEMPTS):
+        private = None if client else private_endpoint(config)
+        try:
+            link = module.WorldLink(front_config(config, private), root, n_agents,
+                                    [f"{root}/world/{name}" for name in NAMED],
+                                    keys.act_wake(sim), acts=True)
+            break
+        except (RuntimeError, ValueError) as exc:
+            # the private port was free when picked; another process may have bound it since
+            if private is None or attempt + 1 == BIND_ATTEMPTS or "listener" not in str(exc):
+                raise NativeLoopError(f"native message loop: {exc}") from exc
+    where = ("a second Zenoh client of the hub beside the world's Python session" if client
+             else f"the world's Python session its client through {private}")
+    note = f"message loop native (shoal.world.runtime._native: the world's front session, {where})"
+    return Front(link, session_config(config, private), private, note), note
 
 
 class NativeActs:

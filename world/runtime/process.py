@@ -91,7 +91,8 @@ class WorldProcess:
         self._declared: list[Any] = []
         self.acts: ActQueue | NativeActs | None = None  # the act channel the loop drains
         self.wait_for_go = False  # --wait-go: see wait_go
-        self.loop_note = ""  # which message loop runs (native.open_link), printed at start
+        self.loop_note = ""  # which message loop runs (native.open_front), printed at start
+        self.listening: list[str] = []  # the endpoints peers reach the world at (serve sets them)
 
     # -- set-up ------------------------------------------------------------------------------
     def declare(self) -> None:
@@ -372,16 +373,20 @@ def serve(engine: Engine, settings: ClockSettings, config: zenoh.Config,
 
     zenoh.init_log_from_env_or("error")
     net.report_bound_ports(config)
-    session = zenoh.open(config)
+    front, loop_note = native.open_front(config, settings.sim, engine.n_agents)
+    link = front.link if front is not None else None
     try:
-        link, loop_note = native.open_link(config, session, settings.sim, engine.n_agents)
+        session = zenoh.open(front.session_config if front is not None else config)
     except BaseException:
-        session.close()
+        if link is not None:
+            link.close()
         raise
     world = WorldProcess(engine, settings, session, link)
     world.loop_note = loop_note
     world.wait_for_go = wait_go
     try:
+        world.listening = (front.endpoints(config) if front is not None
+                           else net.bound_endpoints(session, config))
         install_signal_handlers(world.request_stop)
         world.declare()
         freeze_startup_heap()
@@ -394,3 +399,8 @@ def serve(engine: Engine, settings: ClockSettings, config: zenoh.Config,
         wallclock.sleep(LINGER)
         world.close()
         session.close()
+        if link is not None:  # the front last: the Python session's last messages leave by it
+            try:
+                link.close()
+            except RuntimeError as exc:  # closing anyway
+                log.warning("native front close: %s", exc)

@@ -17,7 +17,6 @@ clock, events) go through the extension's session instead, the senses from one p
 
 from __future__ import annotations
 
-import logging
 import threading
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
@@ -141,12 +140,10 @@ class Outbox:
                        [declare(keys.sense(sim, i), block) for i in range(n_agents)])
         # The act keys too, though the world only receives on them (under the act/* wildcard):
         # without them every act had its route recomputed by a walk over the N sense/<id> and
-        # alive/<id> resources (O(N) per act; shoal.bus.routes.declare_keys)
-        self._act_keys = declare_keys(session, (keys.act(sim, i) for i in range(n_agents)))
-        # with the native link, the sense keys too: the senses its client puts are routed by
-        # this session, which then finds their routes cached on its own resources
-        self._sense_keys = (declare_keys(session, (keys.sense(sim, i) for i in range(n_agents)))
-                            if link is not None else [])
+        # alive/<id> resources (O(N) per act; shoal.bus.routes.declare_keys). The native front
+        # declares both kinds of key on its own session; this one then sees neither.
+        self._act_keys = (declare_keys(session, (keys.act(sim, i) for i in range(n_agents)))
+                          if link is None else None)
         if link is None:
             self._state = declare(keys.state(sim), block)
             self._clock = declare(keys.clock(sim), block)
@@ -230,12 +227,7 @@ class Outbox:
         with self._errors_lock:
             pubs.extend(self._errors.values())
             self._errors.clear()
-        undeclare_all([*pubs, self._act_keys, self._sense_keys])
-        if self._link is not None:
-            try:
-                self._link.close()
-            except RuntimeError as exc:  # closing anyway
-                logging.getLogger("shoal.world").warning("native link close: %s", exc)
+        undeclare_all([*pubs, *([self._act_keys] if self._act_keys is not None else [])])
 
 
 class EventLog:

@@ -283,6 +283,34 @@ impl WorldLink {
         Ok(Some(out.into_pyobject(py)?.into_any()))
     }
 
+    /// This session's own admin-space entry (`@/<zid>/<whatami>`, JSON: its Zenoh id, mode and
+    /// the locators it listens on, with the ports the kernel gave), or None when its admin space
+    /// is off. The world reads the ports its front session bound from it (`net.bound_endpoints`'
+    /// rule), as zenoh-python's session would from its own.
+    fn admin(&self, py: Python<'_>) -> PyResult<Option<String>> {
+        let session = self.session()?;
+        py.detach(|| {
+            let key = format!("@/{}/*", session.zid());
+            let replies = session.get(key).timeout(Duration::from_secs(2)).wait()
+                .map_err(zerr("admin query"))?;
+            while let Ok(reply) = replies.recv() {
+                if let Ok(sample) = reply.result() {
+                    let text = String::from_utf8_lossy(&sample.payload().to_bytes()).into_owned();
+                    if text.contains("\"locators\"") {
+                        return Ok(Some(text));
+                    }
+                }
+            }
+            Ok(None)
+        })
+    }
+
+    /// This session's Zenoh id (the one peers see: the world's).
+    #[getter]
+    fn zid(&self) -> String {
+        self.session.zid().to_string()
+    }
+
     /// Whether this link collects the acts (opened with `acts`).
     #[getter]
     fn takes_acts(&self) -> bool {
