@@ -144,3 +144,71 @@ def test_bad_acts_get_the_same_answers_through_both_loops(runs):
         assert key in keys, key
     assert ("late", "", "", 0) in events
     assert counters == {"rejected": len(BAD_ACTS) + len(NO_ID), "late_acts": 1}  # clip too
+
+
+def _tokens(session, key: str) -> set[str]:
+    return {str(reply.ok.key_expr) for reply in session.liveliness().get(key, timeout=2.0)
+            if reply.ok is not None}
+
+
+def test_the_front_listens_where_asked_and_carries_every_token(tmp_path):
+    """A native world on port 0: its listening line names the bound port, a peer that connects
+    there sees the world's token and every agent's, and SIGTERM ends it cleanly; SIGKILL of a
+    second one takes its token with it at once."""
+    from runtime_world_support import HERE, Watcher, start, stop
+    from test_runtime_world import SIM, agents_args, world_args
+
+    native_built()
+    env = {"SHOAL_WORLD_LOOP": "native"}
+    worlds = []
+    try:
+        for k in range(2):
+            log = tmp_path / f"world{k}.log"
+            args = world_args("tcp/127.0.0.1:0", 10**9,
+                              extra=["--sim", f"{SIM}{k}", "--join-timeout", "2"])
+            worlds.append((start(args, log, env), log))
+        endpoints = []
+        for proc, log in worlds:
+            deadline = time.monotonic() + 60
+            while "listening on" not in log.read_text():
+                assert proc.poll() is None and time.monotonic() < deadline, log.read_text()
+                time.sleep(0.1)
+            line = next(x for x in log.read_text().splitlines() if "listening on" in x)
+            (endpoint,) = line.split("listening on ")[1].split()
+            assert endpoint.startswith("tcp/127.0.0.1:") and not endpoint.endswith(":0"), line
+            assert "the world's front session" in log.read_text()
+            endpoints.append(endpoint)
+        watchers = [Watcher(f"{SIM}{k}", e) for k, e in enumerate(endpoints)]
+        hosts = [start([*agents_args(endpoints[0], [0]), "--sim", f"{SIM}0"],
+                       tmp_path / "agent0.log", {"PYTHONPATH": str(HERE)})]
+        try:
+            first, second = watchers
+            prefix = [first.prefix, second.prefix]
+            deadline = time.monotonic() + 60
+            while not (first.clocks and first.clocks[-1]["tick"] > 5):
+                assert time.monotonic() < deadline, (tmp_path / "world0.log").read_text()
+                time.sleep(0.1)
+            world_token = f"{prefix[0]}/world/alive"
+            assert _tokens(first.session, world_token) == {world_token}
+            assert _tokens(first.session, f"{prefix[0]}/alive/*") == {f"{prefix[0]}/alive/0"}
+            assert _tokens(second.session, f"{prefix[1]}/world/alive")
+            worlds[1][0].kill()  # SIGKILL: the front's socket closes, its peers see it go
+            deadline = time.monotonic() + 3
+            while _tokens(second.session, f"{prefix[1]}/world/alive"):
+                assert time.monotonic() < deadline, "a killed world's token stayed"
+                time.sleep(0.05)
+            began = time.monotonic()
+            assert stop(worlds[0][0], timeout=15) == 0, (tmp_path / "world0.log").read_text()
+            assert time.monotonic() - began < 10  # no hang, no thread left holding the exit
+            assert "stopped at tick" in (tmp_path / "world0.log").read_text()
+            assert not _tokens(first.session, f"{prefix[0]}/world/alive")
+            with first.lock:
+                assert first.clocks[-1]["running"] is False  # the final clock left by the front
+        finally:
+            for proc in hosts:
+                stop(proc)
+            for watcher in watchers:
+                watcher.close()
+    finally:
+        for proc, _ in worlds:
+            stop(proc)

@@ -1,28 +1,35 @@
-"""The world's message loop in Rust, when it is built: sense puts and act intake in one call each.
+"""The world's message loop in Rust, when it is built: the world's *front* Zenoh session.
 
-At 1000 agents zenoh-python's per-call cost was most of the world's message loop: ~2.5 µs of
-the world's thread per ``Publisher.put`` (1000 senses a cycle) and ~1 µs per act taken off the
-channel, beside ~1 ms of packing whose slicing into ``bytes`` objects only served those puts
-(docs/runtime.md, Performance). The extension ``_native`` (``agents/rust/shoal-native``, PyO3,
-built by ``make rust``) puts a tick's senses from the packed buffer of
-:func:`~shoal.world.runtime.sense_writer.packed_senses` in one call with the GIL released, puts
-``world/state``, ``world/clock`` and ``world/events`` on the same path (so every per-tick stream
-leaves in the order the world puts it), and collects the acts into one buffer that
-:meth:`~shoal.world.runtime.ingress.ActInbox.receive_packed` reads in one pass. The model, the
-sensors, the packing and the step do not change, nor does a byte on the wire.
+At 1000 agents zenoh-python's per-call cost was most of the world's message loop: a
+``Publisher.put`` per sense (1000 a cycle) and a channel take per act, beside packing whose
+slicing into ``bytes`` objects only served those puts (docs/runtime.md, Performance). The
+extension ``_native`` (``agents/rust/shoal-native``, PyO3, built by ``make rust``) puts a tick's
+senses from the packed buffer of :func:`~shoal.world.runtime.sense_writer.packed_senses` in one
+call with the GIL released, puts ``world/state``, ``world/clock`` and ``world/events`` on the
+same path (so every per-tick stream leaves in the order the world puts it), and collects the
+acts into one buffer that :meth:`~shoal.world.runtime.ingress.ActInbox.receive_packed` reads in
+one pass. The model, the sensors, the packing and the step do not change, nor does a byte on
+the wire.
 
-The extension runs its own Zenoh session (it cannot share zenoh-python's): a *client* of the
-world's session, opened from the world's configuration (:func:`client_config`), connected to
-the world's own listening endpoint over loopback. The world's session routes what the client
-puts to the agents, the router and the analyzer on the links it already has, and the acts to
-the client, so the topology, the keys and the access control the peers see stay the world's.
+The extension cannot share zenoh-python's session (it is a second compiled copy of Zenoh), so
+it opens its own, and that session is the world's **front**: it opens with the world's own
+configuration (:func:`front_config`: pinned id, mode, listen and connect endpoints, credentials,
+TLS certificates, access-control rules, scouting), so agents, router and analyzer connect to it
+and senses and acts go straight between it and them. The world's Python session, which carries
+the low-rate traffic (the join, ctl, terrain and sense queryables, the liveliness tokens and
+their subscriber, error replies), is an in-process Zenoh *client* of the front
+(:func:`session_config`) through a private loopback listener of the front that only this
+process uses; it keeps the world's credentials, so the front's access control admits it as the
+world. A Zenoh peer (or router) routes for its clients, so what the Python session declares or
+answers reaches every peer through the front, and the peers see one world, as before.
+
+A world that is itself a Zenoh client (the hub layout, everything through a router) has no
+front to attach to: both sessions are then clients of the hub with the world's configuration
+(the Python session without the pinned id), and neither hops through the other.
 
 Which path runs is said once at start-up. ``SHOAL_WORLD_LOOP`` chooses: ``python`` (the
 default), ``native`` (an error if it is not built) or ``auto`` (native when built, else
-Python). Python is the default because in the least loaded comparison so far the native loop,
-though it takes ~2 ms a cycle off the world's thread at 1000 agents, adds ~4 ms on Zenoh's
-threads (the extra hop through the world's session), which share the other core with the
-hosts, and the cycle rate fell (docs/runtime.md, Performance).
+Python). docs/runtime.md (Performance) has the same-run comparison behind the default.
 """
 
 from __future__ import annotations

@@ -17,15 +17,18 @@
 //!   path then take them exactly as the Python path's (so every rejection, reply and counter is
 //!   the same).
 //!
-//! It opens a Zenoh session of its own (a second copy of Zenoh cannot share zenoh-python's): a
-//! *client* of the world's session, over loopback, opened from the world's own configuration
-//! (credentials, TLS and access control included; `shoal.world.runtime.native` derives it). A
-//! client's messages are routed by the peer it is connected to, so the agents, the router and
-//! the analyzer see them arrive on the links they already have to the world, and nothing
-//! changes on the wire or in the topology. Keys are declared once and put with `session.put`,
-//! not with declared publishers: a publisher makes a client filter by the subscriptions its peer
-//! has told it about, and the announcement of a freshly joined agent's `sense/<id>` subscriber
-//! could then still be on its way when the world puts that agent's first sense.
+//! It opens a Zenoh session of its own (a second copy of Zenoh cannot share zenoh-python's), and
+//! that session is the world's *front*: opened from the world's own configuration (pinned id,
+//! endpoints, credentials, TLS, access control, scouting; `shoal.world.runtime.native` derives
+//! it), so the agents, the router and the analyzer connect to it and the senses and acts go
+//! straight between it and them. The world's Python session is its client over a private
+//! loopback listener (or, when the world is itself a Zenoh client, a second client of the same
+//! hub), carrying the low-rate traffic: joins, ctl, liveliness, error replies. Keys are
+//! declared once and put with `session.put`, not with declared publishers: in a client (the hub
+//! layout) a publisher filters by the subscriptions the router has announced, and a freshly
+//! joined agent's `sense/<id>` subscription could then still be on its way when the world puts
+//! that agent's first sense. [`WorldLink::admin`] reads the session's own admin space, where the
+//! ports the kernel gave its port-0 listeners show.
 
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
@@ -55,6 +58,10 @@ struct Batch {
     ids: Vec<i64>,
     odd: Vec<(usize, String)>,
     woken: bool,
+    /// The world's thread is blocked in [`Inbox::take`]: only then is an arrival signalled (a
+    /// condvar's notify is a futex call even with nobody waiting, once per act otherwise, and
+    /// each woke the world's thread for a batch of one)
+    waiting: bool,
 }
 
 struct Inbox {
@@ -103,8 +110,11 @@ impl Inbox {
             batch.odd.push((index, key.to_string()));
         }
         batch.ids.push(id);
+        let waiting = std::mem::replace(&mut batch.waiting, false);
         drop(batch);
-        self.arrived.notify_one();
+        if waiting {
+            self.arrived.notify_one();
+        }
     }
 }
 
@@ -378,7 +388,9 @@ impl Inbox {
                 std::thread::yield_now();
                 batch = self.batch.lock().unwrap();
             } else {
+                batch.waiting = true;
                 batch = self.arrived.wait_timeout(batch, deadline - now).unwrap().0;
+                batch.waiting = false;
             }
         }
     }
