@@ -17,6 +17,7 @@ import zenoh
 
 from shoal.protocol import keys
 from shoal.world.runtime.engine import ClockSettings, ModelEngine
+from shoal.world.runtime.native import NativeLoopError
 from shoal.world.runtime.priority import add_priority_argument, raise_priority
 from shoal.world.runtime.process import WorldProcess, serve
 
@@ -103,7 +104,11 @@ def main(scenario: str | None = None, *, sim: str | None = None, mode: str | Non
                   f"dt {engine.dt:g} s, {settings.max_ticks} ticks; waiting for {waits}joins "
                   f"(up to {settings.join_timeout:g} s)", flush=True)
 
-    code = serve(engine, settings, config, on_ready=ready, wait_go=wait_go)
+    try:
+        code = serve(engine, settings, config, on_ready=ready, wait_go=wait_go)
+    except (net.NetworkError, NativeLoopError) as exc:  # e.g. an endpoint already in use
+        print(f"shoal world: {exc}", file=sys.stderr)
+        return 2
     if world_box and not quiet:
         print_stopped(settings.sim, world_box[0].status())
     return code

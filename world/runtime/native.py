@@ -54,6 +54,8 @@ ENV = "SHOAL_WORLD_LOOP"
 NAMED = ("state", "clock", "events")
 """The world's fixed per-tick keys the link puts by index (:data:`STATE`, ...)."""
 STATE, CLOCK, EVENTS = range(3)
+ZENOH_DATA_QUEUE = 2  # batches: Zenoh's default transport/link/tx/queue/size/data
+FRONT_DATA_QUEUE = 16  # batches: the most Zenoh allows, ~1 MB a link; only the front's
 BIND_ATTEMPTS = 3  # tries at a free port for the private listener
 WAKE_PERIOD = 0.2  # s: the longest a blocked wait goes without returning to Python (signals)
 
@@ -135,6 +137,13 @@ def front_config(config: zenoh.Config, private: str | None) -> str:
         else:
             listen = [*listen, private]
         tree["listen"]["endpoints"] = listen
+    # its own queue only (nothing on the wire): a tick's 1000 senses are put faster than a
+    # link's tx thread writes them, and with Zenoh's default two batches of data queue the
+    # rest of the burst waited in CongestionControl.BLOCK for that thread to be scheduled
+    queue = (tree.setdefault("transport", {}).setdefault("link", {}).setdefault("tx", {})
+             .setdefault("queue", {}).setdefault("size", {}))
+    if queue.get("data", ZENOH_DATA_QUEUE) == ZENOH_DATA_QUEUE:
+        queue["data"] = FRONT_DATA_QUEUE
     return json.dumps(tree)
 
 
@@ -195,7 +204,8 @@ def open_front(config: zenoh.Config, sim: str, n_agents: int) -> tuple[Front | N
             break
         except (RuntimeError, ValueError) as exc:
             # the private port was free when picked; another process may have bound it since
-            if private is None or attempt + 1 == BIND_ATTEMPTS or "listener" not in str(exc):
+            taken = private is not None and f":{private.rpartition(':')[2]}:" in f"{exc}:"
+            if not taken or attempt + 1 == BIND_ATTEMPTS:
                 raise NativeLoopError(f"native message loop: {exc}") from exc
     where = ("a second Zenoh client of the hub beside the world's Python session" if client
              else f"the world's Python session its client through {private}")

@@ -377,9 +377,11 @@ def serve(engine: Engine, settings: ClockSettings, config: zenoh.Config,
     link = front.link if front is not None else None
     try:
         session = zenoh.open(front.session_config if front is not None else config)
-    except BaseException:
+    except BaseException as exc:
         if link is not None:
             link.close()
+        if isinstance(exc, zenoh.ZError):
+            raise net.NetworkError(f"cannot open the world's Zenoh session: {exc}") from exc
         raise
     world = WorldProcess(engine, settings, session, link)
     world.loop_note = loop_note
