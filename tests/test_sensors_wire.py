@@ -95,3 +95,12 @@ def test_a_sensor_from_outside_the_package_is_packed_like_the_reference():
     first = msgpack.unpackb(packed[ids.index(0)])["sensors"]
     assert list(first) == ["pressure", "turbidity", "signal_id", "signal_dir",
                            "signal_strength"]
+
+
+def test_an_id_beyond_the_readings_is_named():
+    model, state = make_world([[100.0, 100.0, -20.0], [110.0, 100.0, -20.0]])
+    readings = compute_sensors(model, state, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="agent id 2 is not one of the 2 agents"):
+        sense_messages(readings, [0, 2], 1, 0.01)
+    ids = np.array([1, 0])  # an id array needs no list
+    assert sense_messages(readings, ids, 1, 0.01) == reference(readings, [1, 0], 1, 0.01)

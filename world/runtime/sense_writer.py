@@ -61,14 +61,17 @@ def packed_senses(readings: SensorReadings, ids: Sequence[int], tick: int, time:
     ``ids``): the form the native message loop puts from in one call
     (:mod:`shoal.world.runtime.native`), with no ``bytes`` object per message.
     """
-    ids = [int(i) for i in ids]
-    if not ids:
+    agent_ids = np.asarray(ids, dtype=np.int64).reshape(-1)  # one conversion, not one per id
+    if not agent_ids.size:
         return no_senses()
     plan = _plan(readings)
-    if plan is None or tick < 0 or min(ids) < 0 or not 0 <= version < 128:
-        return joined(_fallback(readings, ids, tick, time, version))
+    if plan is None or tick < 0 or agent_ids.min() < 0 or not 0 <= version < 128:
+        return joined(_fallback(readings, agent_ids.tolist(), tick, time, version))
     keys, signal_at, programs, starts, float_keys, bool_keys, signal_of_kind, fixed = plan
     n = readings.num_agents
+    if agent_ids.max() >= n:
+        raise ValueError(f"sense messages: agent id {int(agent_ids.max())} is not one of the "
+                         f"{n} agents of these readings")
     fields = readings.fields
     floats = [fields[k].reshape(n, -1) for k in float_keys]
     bools = [fields[k].reshape(n, 1) for k in bool_keys]
@@ -88,7 +91,6 @@ def packed_senses(readings: SensorReadings, ids: Sequence[int], tick: int, time:
     head = _head(version)
     middle = np.frombuffer(b"".join((_TICK, _packb(int(tick)), _TIME, _packb(float(time)),
                                      _SENSORS)), dtype=np.uint8)
-    agent_ids = np.asarray(ids, dtype=np.int64)
     kinds = np.ascontiguousarray(readings.agent_kind, dtype=np.int64)
     # the most any message can take: envelope, map header, every key and value at its widest,
     # the signal's keys and headers; then 46 bytes per detection (id, direction, strength)
@@ -96,11 +98,15 @@ def packed_senses(readings: SensorReadings, ids: Sequence[int], tick: int, time:
     capacity = agent_ids.size * per_agent + 46 * int(sid.size)
     buffer = np.empty(capacity, np.uint8)
     bounds = np.empty(agent_ids.size + 1, np.int64)
-    _write(agent_ids, kinds, head, middle, keys, signal_at, programs, starts, signal_of_kind,
-           float_matrix, bool_matrix, offsets, sid, sdir, sstr, buffer, bounds)
-    if bounds[-1] > capacity:  # pragma: no cover - the bound above is exact
+    # one lane: split between two threads (shoal.world.lanes) this quick kernel lost more to
+    # the GIL than it gained
+    end = _write(agent_ids, kinds, head, middle, keys, signal_at, programs, starts,
+                 signal_of_kind, float_matrix, float_matrix.view(np.uint64), bool_matrix,
+                 offsets, sid, sdir.view(np.uint64), sstr.view(np.uint64), buffer, bounds)
+    if end > capacity:  # pragma: no cover - the bound above is exact
         raise RuntimeError("sense messages overran their buffer")
-    return buffer[:bounds[-1]], bounds
+    bounds[agent_ids.size] = end
+    return buffer[:end], bounds
 
 
 def no_senses() -> tuple[np.ndarray, np.ndarray]:
@@ -245,10 +251,8 @@ def _header(buffer, at, count, small, mid, large):
 
 
 @numba.njit(cache=True, nogil=True)
-def _float(buffer, at, bits, value):
-    """A float64 (0xcb and its eight big-endian bytes)."""
-    bits[0] = value
-    word = bits.view(np.uint64)[0]
+def _float(buffer, at, word):
+    """A float64 from its bits ``word`` (0xcb and its eight big-endian bytes)."""
     buffer[at] = 0xCB
     for b in range(8):
         buffer[at + 1 + b] = (word >> np.uint64(56 - 8 * b)) & np.uint64(0xFF)
@@ -264,9 +268,12 @@ def _copy(buffer, at, source, start, count):
 
 @numba.njit(cache=True, nogil=True)
 def _write(ids, kinds, head, middle, keys, signal_at, programs, starts, signal_of_kind,
-           floats, bools, offsets, sid, sdir, sstr, buffer, bounds):
-    """Every agent's message into ``buffer``; message k is ``buffer[bounds[k]:bounds[k+1]]``."""
-    bits = np.empty(1, np.float64)
+           floats, words, bools, offsets, sid, sdir, sstr, buffer, bounds):
+    """Every agent's message into ``buffer``; message k starts at ``bounds[k]``; returns the end.
+
+    ``words`` is ``floats`` seen as ``uint64`` (as are ``sdir`` and ``sstr``): the bits are
+    written from those views, read once per call instead of once per float.
+    """
     at = 0
     for k in range(ids.shape[0]):
         i = ids[k]
@@ -296,11 +303,11 @@ def _write(ids, kinds, head, middle, keys, signal_at, programs, starts, signal_o
                 buffer[at] = 0xC0
                 at += 1
             elif form == 0:
-                at = _float(buffer, at, bits, floats[i, col])
+                at = _float(buffer, at, words[i, col])
             else:
                 at = _header(buffer, at, width, 0x90, 0xDC, 0xDD)
                 for c in range(col, col + width):
-                    at = _float(buffer, at, bits, floats[i, c])
+                    at = _float(buffer, at, words[i, c])
         if with_signal:
             n = hi - lo
             at = _copy(buffer, at, keys, signal_at, 10)  # "signal_id" (a fixstr of 9)
@@ -313,12 +320,12 @@ def _write(ids, kinds, head, middle, keys, signal_at, programs, starts, signal_o
                 buffer[at] = 0x93
                 at += 1
                 for c in range(3):
-                    at = _float(buffer, at, bits, sdir[m, c])
+                    at = _float(buffer, at, sdir[m, c])
             at = _copy(buffer, at, keys, signal_at + 21, 16)  # "signal_strength"
             at = _header(buffer, at, n, 0x90, 0xDC, 0xDD)
             for m in range(lo, hi):
-                at = _float(buffer, at, bits, sstr[m])
-    bounds[ids.shape[0]] = at
+                at = _float(buffer, at, sstr[m])
+    return at
 
 
 def warm_up() -> None:

@@ -20,7 +20,11 @@ from shoal.world.physics.kernel import kernel_array
 
 
 @numba.njit(cache=True, nogil=True)
-def _nearest(pos, rows, k, reach, out):
+def _grid(pos, reach):
+    """The bodies' columns: ``(xmin, ymin, size)``, ``(ncx, ncy)`` and :func:`_bin`'s arrays.
+
+    ``ncx = 0`` when no body has a finite position.
+    """
     n = pos.shape[0]
     xmin = ymin = math.inf
     xmax = ymax = -math.inf
@@ -30,16 +34,29 @@ def _nearest(pos, rows, k, reach, out):
             xmin, xmax = min(xmin, x), max(xmax, x)
             ymin, ymax = min(ymin, y), max(ymax, y)
     if not xmin <= xmax:
-        return
+        return (0.0, 0.0, 1.0), (0, 0), _bin(pos, 0.0, 0.0, 1.0, 0, 0)
     area = max((xmax - xmin) * (ymax - ymin), 1.0)
     size = min(max(math.sqrt(area / n), reach / 32.0), reach)
     ncx = int((xmax - xmin) / size) + 1
     ncy = int((ymax - ymin) / size) + 1
-    cell, start, items, sorted_pos = _bin(pos, xmin, ymin, size, ncx, ncy)
+    return (xmin, ymin, size), (ncx, ncy), _bin(pos, xmin, ymin, size, ncx, ncy)
+
+
+@numba.njit(cache=True, nogil=True)
+def _nearest(frame, shape, cell, start, items, sorted_pos, pos, rows, k, reach, out):
+    """The ``k`` nearest of each of ``rows`` into ``out`` (rows of ``out`` follow ``rows``)."""
+    xmin, ymin, size = frame
+    ncx, ncy = shape
+    if ncx == 0:
+        return
     reach2 = reach * reach
     best = np.empty(k)
     found = np.empty(k, dtype=np.int64)
-    box = min(2, int(math.ceil(reach / size)))  # rings scanned at once, one run per row
+    # rings scanned at once, one run per row: enough columns to hold about 2k bodies (one
+    # ring where a crowd packs several bodies into each column), at most two
+    per_column = start[ncx * ncy] / (ncx * ncy)
+    box = 1 if 9.0 * per_column >= 2.0 * k else 2
+    box = min(box, int(math.ceil(reach / size)))
     for q in range(rows.shape[0]):
         i = rows[q]
         for m in range(k):
@@ -54,8 +71,9 @@ def _nearest(pos, rows, k, reach, out):
                 _scan(start[row + lo], start[row + hi + 1], sorted_pos, items, i, px, py, pz,
                       reach2, best, found)
             r = box
-            while best[k - 1] > (r * size) ** 2 and r * size < reach:
-                # every unscanned body is at least r * size away horizontally: one more ring
+            while best[k - 1] > _gap2(px - xmin, py - ymin, cx, cy, r, size, ncx, ncy) and (
+                    r * size < reach):
+                # an unscanned body is farther than the k-th best could be: one more ring
                 r += 1
                 lo, hi = max(cx - r, 0), min(cx + r, ncx - 1)
                 for gy in range(max(cy - r, 0), min(cy + r, ncy - 1) + 1):
@@ -75,11 +93,32 @@ def _nearest(pos, rows, k, reach, out):
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
+def _gap2(u, v, cx, cy, r, size, ncx, ncy):
+    """Squared distance from ``(u, v)`` (in column ``cx, cy``) to any column outside ring ``r``.
+
+    The nearest side that still has columns beyond it bounds every unscanned body: tighter
+    than ``r * size`` (a query is rarely on its column's edge), never less than it but for a
+    hair left for the rounding of ``u`` and ``v``, and ``inf`` once the ring covers the grid
+    (a small swarm then stops instead of scanning empty rings out to the reach).
+    """
+    gap = math.inf
+    if cx - r > 0:
+        gap = min(gap, u - (cx - r) * size)
+    if cx + r < ncx - 1:
+        gap = min(gap, (cx + r + 1) * size - u)
+    if cy - r > 0:
+        gap = min(gap, v - (cy - r) * size)
+    if cy + r < ncy - 1:
+        gap = min(gap, (cy + r + 1) * size - v)
+    gap = max(gap * (1.0 - 1e-12) - 1e-12 * size, r * size * (1.0 - 1e-12))
+    return gap * gap
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
 def _bin(pos, xmin, ymin, size, ncx, ncy):
     """Bodies sorted by column: each body's column (-1: not finite), column starts, the order.
 
-    Inlined into :func:`_nearest`: called as a function, the arrays it returns made the query
-    loop that reads them slower (bench/sensors.py).
+    Inlined into :func:`_grid`, which hands the arrays to the query kernel as arguments.
     """
     n = pos.shape[0]
     cell = np.full(n, -1, dtype=np.int64)
@@ -127,6 +166,27 @@ def _scan(a, b, sorted_pos, items, i, px, py, pz, reach2, best, found):
             worst = best[k - 1]
 
 
+class BodyGrid:
+    """The bodies binned once, queried for any rows (:func:`nearest_bodies` on pieces of them).
+
+    Rows are answered independently of each other, so a query over some rows returns exactly
+    their rows of a query over all: pieces can be answered on different threads.
+    """
+
+    def __init__(self, pos: NDArray[np.float64], reach: float) -> None:
+        self.pos = kernel_array(pos)
+        self.reach = float(reach)
+        self.frame, self.shape, self.arrays = _grid(self.pos, self.reach)
+
+    def nearest(self, rows: NDArray[np.int64], k: int) -> NDArray[np.int64]:
+        """``(R, k)`` ids of the ``k`` nearest other bodies within reach of each of ``rows``."""
+        rows = kernel_array(rows, np.int64)
+        out = np.full((rows.shape[0], max(k, 1)), -1, dtype=np.int64)
+        if k > 0 and rows.size and self.pos.shape[0] > 1:
+            _nearest(self.frame, self.shape, *self.arrays, self.pos, rows, k, self.reach, out)
+        return out[:, :k]
+
+
 def nearest_bodies(pos: NDArray[np.float64], rows: NDArray[np.int64], k: int,
                    reach: float) -> NDArray[np.int64]:
     """``(R, k)`` ids of the ``k`` nearest other bodies within ``reach`` of each of ``rows``.
@@ -134,9 +194,4 @@ def nearest_bodies(pos: NDArray[np.float64], rows: NDArray[np.int64], k: int,
     Nearest first; ``-1`` pads rows with fewer than ``k`` bodies within reach. Bodies with a
     non-finite position are neither found nor searched from.
     """
-    pos = kernel_array(pos)
-    rows = kernel_array(rows, np.int64)
-    out = np.full((rows.shape[0], max(k, 1)), -1, dtype=np.int64)
-    if k > 0 and rows.size and pos.shape[0] > 1:
-        _nearest(pos, rows, k, float(reach), out)
-    return out[:, :k]
+    return BodyGrid(pos, reach).nearest(rows, k)

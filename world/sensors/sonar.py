@@ -33,9 +33,10 @@ import numba
 import numpy as np
 
 from shoal.errors import ScenarioError
+from shoal.world import lanes
 from shoal.world.physics.kernel import kernel_array
 from shoal.world.sensors.frames import beam_vectors, body_trig
-from shoal.world.sensors.nearby import nearest_bodies
+from shoal.world.sensors.nearby import BodyGrid, nearest_bodies
 from shoal.world.sensors.noise import NoiseSpec, check_finite, read_bool, read_float
 from shoal.world.sensors.plan import plan_for
 from shoal.world.sensors.sensor import SenseKey, Sensor
@@ -113,11 +114,18 @@ def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndar
         step = spec.step if spec.step > 0 else 0.5 * min(terrain.spacing)
         pos = kernel_array(b.agent_pos)
         k = min(spec.neighbours, n - 1) if spec.bodies else 0
-        near = nearest_bodies(pos, rows, k, max_range + 2.0 * plan.radius_max)
+        grid = BodyGrid(pos, max_range + 2.0 * plan.radius_max) if k else None
         t = tables(terrain)
-        sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos,
-                     _fan_trig(b, command, rows), plan.radius, rows, plan.beams,
-                     max_range, float(step), near, true, echo)
+        trig = _fan_trig(b, command, rows)
+        no_bodies = np.full((rows.size, 0), -1, dtype=np.int64)
+
+        def piece(a: int, z: int) -> None:  # rows[a:z]: their rows of true and echo
+            mine = rows[a:z]
+            near = grid.nearest(mine, k) if grid is not None else no_bodies[a:z]
+            sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, trig, plan.radius, mine,
+                         plan.beams, max_range, float(step), near, true, echo)
+
+        lanes.share(piece, rows.size)
     # one reading per beam: a lost echo is one beam's
     measured = model.sensors.noise["sonar"].apply(true.reshape(-1), rng, low=0.0,
                                                   high=max_range).reshape(n, nb)
