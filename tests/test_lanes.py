@@ -1,11 +1,9 @@
-"""The world's two lanes (shoal.world.lanes): every item once, errors raised, the same readings."""
+"""The world's two lanes (shoal.world.lanes): every row once, the same readings on one or two."""
 
 from __future__ import annotations
 
-import threading
-
+import numba
 import numpy as np
-import pytest
 from test_sensors_world import make_world
 
 from shoal.world import lanes
@@ -13,39 +11,41 @@ from shoal.world.runtime.sense_writer import packed_senses
 from shoal.world.sensors import compute_sensors
 
 
-def test_share_covers_every_item_once_in_pieces() -> None:
-    seen = np.zeros(1000, np.int64)
-    threads = set()
-
-    def fn(a: int, b: int) -> None:
-        seen[a:b] += 1
-        threads.add(threading.current_thread().name)
-
-    for _ in range(20):
-        lanes.share(fn, 1000)
-    assert seen.tolist() == [20] * 1000
-    assert "MainThread" in threads  # the caller always works (the helper may not wake in time)
+@numba.njit(nogil=True)
+def _mark(progress, lane, seen, work):
+    q = lanes.first(progress, lane)
+    while lanes.claim(progress, lane, q):
+        s = 0.0
+        for j in range(work):  # some work per row, so the lanes overlap
+            s += np.sin(j * 1e-3 * q)
+        seen[q, lane] += 1
+        seen[q, 2] = s
+        q = lanes.finished(progress, lane, q)
 
 
-def test_share_runs_small_or_single_lane_jobs_in_one_call(monkeypatch) -> None:
-    calls = []
-    lanes.share(lambda a, b: calls.append((a, b)), lanes.MIN_ITEMS - 1)
-    monkeypatch.setenv("SHOAL_WORLD_LANES", "1")
-    assert not lanes.enabled()
-    lanes.share(lambda a, b: calls.append((a, b)), 1000)
-    lanes.share(lambda a, b: calls.append((a, b)), 0)
-    assert calls == [(0, lanes.MIN_ITEMS - 1), (0, 1000)]
+def test_both_lanes_do_every_row_and_meet_once() -> None:
+    rows = 2000
+    lanes_seen = set()
+    for _ in range(30):
+        seen = np.zeros((rows, 3))
+        progress = lanes.progress(rows)
+        lanes.both(lambda lane, seen=seen, progress=progress: _mark(progress, lane, seen, 300),
+                   rows)
+        done = seen[:, 0] + seen[:, 1]
+        assert (done >= 1).all()  # the caller returns only once every row is done
+        assert (done == 2).sum() <= 1  # where the lanes met, at most one row by both
+        lanes_seen.update(np.flatnonzero(seen[:, :2].sum(axis=0)).tolist())
+    assert 0 in lanes_seen  # the caller always works (the helper may not wake in time)
 
 
-def test_an_error_in_either_lane_reaches_the_caller() -> None:
-    def fn(a: int, b: int) -> None:
-        if b == 1000 or a == 0:  # the last piece (the helper's first) and the caller's first
-            raise ValueError(f"piece {a}..{b}")
-
-    for _ in range(5):
-        with pytest.raises(ValueError, match="piece"):
-            lanes.share(fn, 1000)
-    lanes.share(lambda a, b: None, 1000)  # the helper still serves later jobs
+def test_one_lane_when_switched_off_or_small(monkeypatch) -> None:
+    for rows, mode in ((lanes.MIN_ROWS - 1, ""), (1000, "1")):
+        monkeypatch.setenv("SHOAL_WORLD_LANES", mode)
+        assert not lanes.enabled(rows)
+        seen = np.zeros((rows, 3))
+        progress = lanes.progress(rows)
+        lanes.both(lambda lane, seen=seen, progress=progress: _mark(progress, lane, seen, 1), rows)
+        assert seen[:, 0].tolist() == [1.0] * rows and not seen[:, 1].any()
 
 
 def test_readings_and_messages_are_the_same_on_one_lane_or_two(monkeypatch) -> None:
@@ -56,7 +56,7 @@ def test_readings_and_messages_are_the_same_on_one_lane_or_two(monkeypatch) -> N
                               agent_emitting=(np.arange(n) % 50 == 0).tolist())
     ids = list(range(n))
     got = {}
-    for mode in ("", "1"):
+    for mode in ("", "1", ""):
         monkeypatch.setenv("SHOAL_WORLD_LANES", mode)
         readings = compute_sensors(model, state, np.random.default_rng(7))
         buffer, bounds = packed_senses(readings, ids, 3, 0.03)

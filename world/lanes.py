@@ -1,23 +1,30 @@
 """Two lanes for the world's per-agent kernels: the calling thread and one helper thread.
 
 While the world senses, the agent hosts wait for their senses, so the machine's second core is
-idle; the per-agent kernels (sonar beams, nearest bodies, sense packing) compile with
-``nogil=True`` and treat each agent on its own, so a helper thread can run one on some agents
-while the caller runs it on the others, with the same result bit for bit.
+idle; the per-agent kernels (the sonar's nearest bodies and beams) compile with ``nogil=True``
+and treat each row on its own, so a helper thread can run one on some rows while the caller
+runs it on the others, with the same result bit for bit.
 
-:func:`share` cuts ``count`` items into pieces; the caller takes pieces from the front, the
-helper from the back. A helper that has not woken gets no piece (the caller does them all, as
-it would alone); a helper caught mid-piece (the scheduler gave its core to another process) is
-waited for about as long as a piece takes the caller, then the caller does that piece itself.
-So a piece may run twice, at once: it must write only its own results, the same bytes each
-time, into arrays nobody changes in place afterwards.
+:func:`both` runs ``fn(0)`` on the caller and ``fn(1)`` on the helper. A kernel written for it
+takes a ``progress`` pair (:func:`progress`) and its lane: lane 0 works up from the first row,
+lane 1 down from the last, each publishing the rows it has finished (:func:`claim`,
+:func:`finished`, atomic loads and stores), and each stops where the other has been. The caller
+never waits for the helper: a helper that has not woken yet leaves every row to the caller; the
+one row both may be working on when they meet is done by both, writing the same bytes (so a
+kernel must write only its rows' results, into arrays the caller does not change in place
+while a late helper could still write them, and draw no random numbers).
 
-Numba's own ``parallel=True`` was tried first and not kept: its pool ends every kernel at a
-barrier that waits for every worker, and on a loaded machine a worker the scheduler had not
-run yet held the caller for whole time slices (docs/runtime.md, Performance).
+Two designs were measured first and not kept (docs/runtime.md, Performance): numba's
+``parallel=True``, whose pool ends every kernel at a barrier that waits for every worker (on a
+loaded machine a worker the scheduler had not run yet held the caller for whole 4 ms time
+slices), and pieces of a kernel handed out one numba call at a time, where each piece's
+dispatch needs the GIL and, on this VM, a thread waiting for the GIL woke up to ~1.5 ms late.
+Here each lane is one numba call per kernel: the helper takes the GIL once, while the caller
+runs its own lane without it.
 
 ``SHOAL_WORLD_LANES=1`` (or a process allowed on one CPU only) keeps everything on the caller.
-Random draws never happen inside a shared kernel, so a seed fixes every reading either way.
+The helpers below are inlined into kernels of other files: after changing them, clear numba's
+cache (its cache sees only changes in the file of the function it compiled).
 """
 
 from __future__ import annotations
@@ -25,113 +32,117 @@ from __future__ import annotations
 import os
 import queue
 import threading
-import time
 from collections.abc import Callable
 
-#: Pieces :func:`share` cuts a job into: enough that the two lanes end close together, few
-#: enough that the per-call overhead (a numba dispatch, a lock) stays small.
-PIECES = 6
-#: How many of the caller's own piece times it waits for the helper's piece in hand.
-PATIENCE = 1.5
-#: Fewer items than this run on the caller alone (a helper's wake-up would cost more).
-MIN_ITEMS = 128
+import numba
+import numpy as np
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+#: Fewer rows than this run on the caller alone (a helper's wake-up would cost more).
+MIN_ROWS = 128
 
 
-class _Job:
-    """One :func:`share` call: pieces taken from both ends under a lock."""
+@intrinsic
+def _load_acquire(typingctx, array, index):
+    """``array[index]`` (int64) read with acquire ordering: never hoisted out of a loop."""
+    if not (isinstance(array, types.Array) and array.dtype == types.int64):
+        return None
 
-    def __init__(self, fn: Callable[[int, int], None], pieces: list[tuple[int, int]]) -> None:
-        self.fn = fn
-        self.pieces = pieces
-        self.front, self.back = 0, len(pieces)
-        self.busy: tuple[int, int] | None = None  # the piece the helper is running
-        self.error: BaseException | None = None
-        self.lock = threading.Condition(threading.Lock())
+    def codegen(context, builder, signature, args):
+        arr = context.make_array(signature.args[0])(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(context, builder, signature.args[0], arr, [args[1]])
+        return builder.load_atomic(ptr, "acquire", 8)
 
-    def take(self, helper: bool) -> tuple[int, int] | None:
-        with self.lock:
-            if self.front >= self.back:
-                return None
-            if helper:
-                self.back -= 1
-                self.busy = self.pieces[self.back]
-                return self.busy
-            self.front += 1
-            return self.pieces[self.front - 1]
+    return types.int64(array, index), codegen
 
-    def helped(self, error: BaseException | None) -> None:
-        with self.lock:
-            self.busy = None
-            self.error = self.error or error
-            self.lock.notify_all()
 
-    def finish(self, patience: float) -> None:
-        """Wait up to ``patience`` s for the helper's piece in hand, then do it; raise errors."""
-        with self.lock:
-            if self.busy is not None:
-                self.lock.wait(patience)
-            stalled, error = self.busy, self.error
-        if error is not None:
-            raise error
-        if stalled is not None:
-            self.fn(*stalled)
+@intrinsic
+def _store_release(typingctx, array, index, value):
+    """``array[index] = value`` (int64) with release ordering: seen after the row's writes."""
+    if not (isinstance(array, types.Array) and array.dtype == types.int64):
+        return None
+
+    def codegen(context, builder, signature, args):
+        arr = context.make_array(signature.args[0])(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(context, builder, signature.args[0], arr, [args[1]])
+        number = context.cast(builder, args[2], signature.args[2], types.int64)
+        builder.store_atomic(number, ptr, "release", 8)
+        return context.get_dummy_value()
+
+    return types.void(array, index, value), codegen
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def first(progress, lane):
+    """The row a lane starts at: 0 for lane 0, the last row for lane 1."""
+    return progress[0] if lane == 0 else progress[1] - 1
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def claim(progress, lane, q):
+    """Whether row ``q`` is still to do (the other lane has not finished it, nor passed it)."""
+    if lane == 0:
+        return q < _load_acquire(progress, 1)
+    return q >= _load_acquire(progress, 0) and q >= 0
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def finished(progress, lane, q):
+    """Publish row ``q`` as done; the next row of this lane."""
+    if lane == 0:
+        _store_release(progress, 0, q + 1)
+        return q + 1
+    _store_release(progress, 1, q)
+    return q - 1
+
+
+def progress(rows: int) -> np.ndarray:
+    """A fresh progress pair for ``rows`` rows: lane 0 done below ``[0]``, lane 1 from ``[1]``."""
+    return np.array([0, rows], dtype=np.int64)
 
 
 class _Helper:
-    """The helper thread: takes pieces of each job it is handed, from the back."""
+    """The helper thread: runs ``fn(1)`` for each job it is handed, ignoring errors.
+
+    The caller's lane finishes every row the helper did not, and raises the same error there.
+    """
 
     def __init__(self) -> None:
-        self.jobs: queue.SimpleQueue[_Job] = queue.SimpleQueue()
+        self.jobs: queue.SimpleQueue[Callable[[int], None]] = queue.SimpleQueue()
         self.thread = threading.Thread(target=self._run, name="shoal-world-lane", daemon=True)
         self.thread.start()
 
     def _run(self) -> None:
         while True:
-            job = self.jobs.get()
-            while (piece := job.take(helper=True)) is not None:
-                try:
-                    job.fn(*piece)
-                except BaseException as error:  # handed to the caller, which raises it
-                    job.helped(error)
-                    break
-                job.helped(None)
+            fn = self.jobs.get()
+            try:
+                fn(1)
+            except Exception:  # noqa: S110 - the caller's lane redoes the rows and raises
+                pass
 
 
 _HELPER: _Helper | None = None
 _HELPER_PID = 0
 
 
-def enabled() -> bool:
-    """Whether :func:`share` uses the helper lane (two CPUs, not switched off)."""
-    if os.environ.get("SHOAL_WORLD_LANES", "") == "1":
+def enabled(rows: int) -> bool:
+    """Whether :func:`both` hands ``rows`` rows to two lanes (two CPUs, not switched off)."""
+    if rows < MIN_ROWS or os.environ.get("SHOAL_WORLD_LANES", "") == "1":
         return False
     return len(os.sched_getaffinity(0)) > 1
 
 
-def _helper() -> _Helper:
-    global _HELPER, _HELPER_PID
-    if _HELPER is None or _HELPER_PID != os.getpid():  # a forked child has no such thread
-        _HELPER, _HELPER_PID = _Helper(), os.getpid()
-    return _HELPER
+def both(fn: Callable[[int], None], rows: int) -> None:
+    """``fn(1)`` on the helper thread (when :func:`enabled`), then ``fn(0)`` here.
 
-
-def share(fn: Callable[[int, int], None], count: int) -> None:
-    """Run ``fn(a, b)`` over pieces ``[a, b)`` covering ``0..count``, on up to two threads.
-
-    ``fn`` must release the GIL for its work (as a ``nogil`` numba kernel does) and may run its
-    pieces in any order, one twice (see the module docstring). Each piece also costs a numba
-    dispatch under the GIL, which the two lanes take in turns: a kernel much quicker than
-    :data:`PIECES` dispatches gains nothing (the sense packing lost, so it stays on one lane).
+    Returns when the caller's lane has met the helper's, so every row is done; the helper may
+    still be finishing the row where they met, which the caller has done as well.
     """
-    if count < MIN_ITEMS or not enabled():
-        if count:
-            fn(0, count)
-        return
-    edges = [count * p // PIECES for p in range(PIECES + 1)]
-    job = _Job(fn, [(edges[p], edges[p + 1]) for p in range(PIECES)])
-    _helper().jobs.put(job)
-    mine, started = 0, time.perf_counter()
-    while (piece := job.take(helper=False)) is not None:
-        fn(*piece)
-        mine += 1
-    job.finish(PATIENCE * (time.perf_counter() - started) / max(mine, 1) + 50e-6)
+    global _HELPER, _HELPER_PID
+    if enabled(rows):
+        if _HELPER is None or _HELPER_PID != os.getpid():  # a forked child has no such thread
+            _HELPER, _HELPER_PID = _Helper(), os.getpid()
+        _HELPER.jobs.put(fn)
+    fn(0)

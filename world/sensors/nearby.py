@@ -11,11 +11,13 @@ the order of bodies at exactly equal distances; the cost is linear in N for a bo
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from shoal.world import lanes
 from shoal.world.physics.kernel import kernel_array
 
 
@@ -43,8 +45,12 @@ def _grid(pos, reach):
 
 
 @numba.njit(cache=True, nogil=True)
-def _nearest(frame, shape, cell, start, items, sorted_pos, pos, rows, k, reach, out):
-    """The ``k`` nearest of each of ``rows`` into ``out`` (rows of ``out`` follow ``rows``)."""
+def _nearest(frame, shape, cell, start, items, sorted_pos, pos, rows, k, reach, out, progress,
+             lane):
+    """The ``k`` nearest of each of ``rows`` into ``out`` (rows of ``out`` follow ``rows``).
+
+    Lane ``lane`` of :func:`shoal.world.lanes.both` (rows shared through ``progress``).
+    """
     xmin, ymin, size = frame
     ncx, ncy = shape
     if ncx == 0:
@@ -57,7 +63,8 @@ def _nearest(frame, shape, cell, start, items, sorted_pos, pos, rows, k, reach, 
     per_column = start[ncx * ncy] / (ncx * ncy)
     box = 1 if 9.0 * per_column >= 2.0 * k else 2
     box = min(box, int(math.ceil(reach / size)))
-    for q in range(rows.shape[0]):
+    q = lanes.first(progress, lane)
+    while lanes.claim(progress, lane, q):
         i = rows[q]
         for m in range(k):
             found[m] = -1
@@ -90,6 +97,7 @@ def _nearest(frame, shape, cell, start, items, sorted_pos, pos, rows, k, reach, 
                                   items, i, px, py, pz, reach2, best, found)
         for m in range(k):
             out[q, m] = found[m]
+        q = lanes.finished(progress, lane, q)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -169,8 +177,8 @@ def _scan(a, b, sorted_pos, items, i, px, py, pz, reach2, best, found):
 class BodyGrid:
     """The bodies binned once, queried for any rows (:func:`nearest_bodies` on pieces of them).
 
-    Rows are answered independently of each other, so a query over some rows returns exactly
-    their rows of a query over all: pieces can be answered on different threads.
+    Rows are answered independently of each other, so the query shares them between the two
+    lanes of :mod:`shoal.world.lanes` with the same result.
     """
 
     def __init__(self, pos: NDArray[np.float64], reach: float) -> None:
@@ -182,9 +190,17 @@ class BodyGrid:
         """``(R, k)`` ids of the ``k`` nearest other bodies within reach of each of ``rows``."""
         rows = kernel_array(rows, np.int64)
         out = np.full((rows.shape[0], max(k, 1)), -1, dtype=np.int64)
-        if k > 0 and rows.size and self.pos.shape[0] > 1:
-            _nearest(self.frame, self.shape, *self.arrays, self.pos, rows, k, self.reach, out)
+        lanes.both(self.lane(rows, k, out, lanes.progress(rows.size)), rows.size)
         return out[:, :k]
+
+    def lane(self, rows: NDArray[np.int64], k: int, out: NDArray[np.int64],
+             progress: NDArray[np.int64]) -> Callable[[int], None]:
+        """One lane of the query of ``rows`` into ``out`` (``(R, max(k, 1))``, ``-1`` filled)."""
+        def run(lane: int) -> None:
+            if k > 0 and rows.size and self.pos.shape[0] > 1:
+                _nearest(self.frame, self.shape, *self.arrays, self.pos, rows, k, self.reach,
+                         out, progress, lane)
+        return run
 
 
 def nearest_bodies(pos: NDArray[np.float64], rows: NDArray[np.int64], k: int,

@@ -114,18 +114,20 @@ def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndar
         step = spec.step if spec.step > 0 else 0.5 * min(terrain.spacing)
         pos = kernel_array(b.agent_pos)
         k = min(spec.neighbours, n - 1) if spec.bodies else 0
-        grid = BodyGrid(pos, max_range + 2.0 * plan.radius_max) if k else None
+        grid = BodyGrid(pos, max_range + 2.0 * plan.radius_max)
+        near = np.full((rows.size, max(k, 1)), -1, dtype=np.int64)
+        nearest = grid.lane(rows, k, near, lanes.progress(rows.size))
         t = tables(terrain)
         trig = _fan_trig(b, command, rows)
-        no_bodies = np.full((rows.size, 0), -1, dtype=np.int64)
+        beams = lanes.progress(rows.size)
 
-        def piece(a: int, z: int) -> None:  # rows[a:z]: their rows of true and echo
-            mine = rows[a:z]
-            near = grid.nearest(mine, k) if grid is not None else no_bodies[a:z]
-            sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, trig, plan.radius, mine,
-                         plan.beams, max_range, float(step), near, true, echo)
+        def lane(lane: int) -> None:  # both passes share the rows: first neighbours, then beams
+            nearest(lane)
+            sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, trig, plan.radius, rows,
+                         plan.beams, max_range, float(step), near[:, :k], true, echo, beams,
+                         lane)
 
-        lanes.share(piece, rows.size)
+        lanes.both(lane, rows.size)
     # one reading per beam: a lost echo is one beam's
     measured = model.sensors.noise["sonar"].apply(true.reshape(-1), rng, low=0.0,
                                                   high=max_range).reshape(n, nb)
@@ -207,7 +209,8 @@ def warm_up() -> None:
     echo = np.zeros((2, 2), dtype=np.bool_)
     trig = body_trig(np.zeros(2), np.zeros(2))
     sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, trig, np.full(2, 0.1), rows,
-                 np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), 5.0, 1.0, near, true, echo)
+                 np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), 5.0, 1.0, near, true, echo,
+                 lanes.progress(2), 0)
     _silence(true, echo, 5.0)
 
 

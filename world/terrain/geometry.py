@@ -29,6 +29,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from shoal.world import lanes
 from shoal.world.terrain.heightfield import Terrain
 
 #: Block sides (cells) of the two levels of height bounds.
@@ -324,12 +325,14 @@ def clear_hierarchical(a, b, cells, geometry, step, blocks, level_max, level_min
 
 @numba.njit(cache=True, nogil=True)
 def sonar_ranges(cells, coarse, fine, geometry, pos, trig, radius, rows, beams,
-                  max_range, step, near, out, echo):
+                  max_range, step, near, out, echo, progress, lane):
     """Range from the hull of agent ``rows[q] = i`` along beam ``b`` into ``out[i, b]``.
 
     ``echo[i, b]`` is set where something is within ``max_range`` (else ``out`` is left as is).
+    Lane ``lane`` of :func:`shoal.world.lanes.both` (rows shared through ``progress``).
     """
-    for q in range(rows.shape[0]):
+    q = lanes.first(progress, lane)
+    while lanes.claim(progress, lane, q):
         i = rows[q]
         ch, sh, cp, sp = trig[i, 0], trig[i, 1], trig[i, 2], trig[i, 3]
         px, py, pz, ri = pos[i, 0], pos[i, 1], pos[i, 2], radius[i]
@@ -355,6 +358,7 @@ def sonar_ranges(cells, coarse, fine, geometry, pos, trig, radius, rows, beams,
             if hit <= max_range:
                 out[i, b] = hit
                 echo[i, b] = True
+        q = lanes.finished(progress, lane, q)
 
 
 @numba.njit(cache=True, nogil=True)
