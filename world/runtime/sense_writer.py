@@ -98,8 +98,8 @@ def packed_senses(readings: SensorReadings, ids: Sequence[int], tick: int, time:
     capacity = agent_ids.size * per_agent + 46 * int(sid.size)
     buffer = np.empty(capacity, np.uint8)
     bounds = np.empty(agent_ids.size + 1, np.int64)
-    # one lane: split between two threads (shoal.world.lanes) this quick kernel lost more to
-    # the GIL than it gained
+    # one lane: in the two lanes of shoal.world.lanes each message needs a room of its own and
+    # a copy back to back after, and touching those fresh pages cost more than the lane saved
     end = _write(agent_ids, kinds, head, middle, keys, signal_at, programs, starts,
                  signal_of_kind, float_matrix, float_matrix.view(np.uint64), bool_matrix,
                  offsets, sid, sdir.view(np.uint64), sstr.view(np.uint64), buffer, bounds)
