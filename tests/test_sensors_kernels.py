@@ -145,7 +145,8 @@ def test_warmed_up_kernels_are_not_recompiled_mid_run() -> None:
     from shoal.world.water import model as water
 
     kernels = (geometry.sonar_ranges, sonar._silence, geometry.detect_pairs, signal._perceive,
-               noise._finish, frames._into_body, frames._same, nearby._nearest, nearby._grid,
+               noise._finish, frames._into_body, frames._same, nearby._nearest,
+               nearby._nearest_alone, nearby._grid,
                compass._wrap_compass, kernel.advance_bodies, kernel.wall_bodies,
                water._interpolate, sense_writer._write, mesh_kernel.triangle_heights,
                mesh_kernel.triangle_normals, narrowing._near_cells)

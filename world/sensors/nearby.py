@@ -23,6 +23,12 @@ from shoal.world.physics.kernel import kernel_array
 
 @numba.njit(cache=True, nogil=True)
 def _grid(pos, reach):
+    """:func:`_columns` as a kernel of its own (the grid the two lanes share)."""
+    return _columns(pos, reach)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _columns(pos, reach):
     """The bodies' columns: ``(xmin, ymin, size)``, ``(ncx, ncy)`` and :func:`_bin`'s arrays.
 
     ``ncx = 0`` when no body has a finite position.
@@ -45,8 +51,24 @@ def _grid(pos, reach):
 
 
 @numba.njit(cache=True, nogil=True)
+def _nearest_alone(pos, rows, k, reach, out):
+    """Bin and query in one kernel, one lane: a small swarm's grid is not boxed for Python."""
+    frame, shape, (cell, start, items, sorted_pos) = _columns(pos, reach)
+    progress = np.zeros(2, np.int64)
+    progress[1] = rows.shape[0]
+    _query(frame, shape, cell, start, items, sorted_pos, pos, rows, k, reach, out, progress, 0)
+
+
+@numba.njit(cache=True, nogil=True)
 def _nearest(frame, shape, cell, start, items, sorted_pos, pos, rows, k, reach, out, progress,
              lane):
+    """:func:`_query` as a kernel of its own: one lane over a shared grid."""
+    _query(frame, shape, cell, start, items, sorted_pos, pos, rows, k, reach, out, progress, lane)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _query(frame, shape, cell, start, items, sorted_pos, pos, rows, k, reach, out, progress,
+           lane):
     """The ``k`` nearest of each of ``rows`` into ``out`` (rows of ``out`` follow ``rows``).
 
     Lane ``lane`` of :func:`shoal.world.lanes.both` (rows shared through ``progress``).
@@ -126,7 +148,7 @@ def _gap2(u, v, cx, cy, r, size, ncx, ncy):
 def _bin(pos, xmin, ymin, size, ncx, ncy):
     """Bodies sorted by column: each body's column (-1: not finite), column starts, the order.
 
-    Inlined into :func:`_grid`, which hands the arrays to the query kernel as arguments.
+    Inlined into :func:`_columns`, whose caller hands the arrays to the query as arguments.
     """
     n = pos.shape[0]
     cell = np.full(n, -1, dtype=np.int64)
@@ -208,6 +230,14 @@ def nearest_bodies(pos: NDArray[np.float64], rows: NDArray[np.int64], k: int,
     """``(R, k)`` ids of the ``k`` nearest other bodies within ``reach`` of each of ``rows``.
 
     Nearest first; ``-1`` pads rows with fewer than ``k`` bodies within reach. Bodies with a
-    non-finite position are neither found nor searched from.
+    non-finite position are neither found nor searched from. Shared between the two lanes of
+    :mod:`shoal.world.lanes` when there are enough rows, else in one kernel call.
     """
-    return BodyGrid(pos, reach).nearest(rows, k)
+    rows = kernel_array(rows, np.int64)
+    if lanes.enabled(rows.size):
+        return BodyGrid(pos, reach).nearest(rows, k)
+    pos = kernel_array(pos)
+    out = np.full((rows.shape[0], max(k, 1)), -1, dtype=np.int64)
+    if k > 0 and rows.size and pos.shape[0] > 1:
+        _nearest_alone(pos, rows, k, float(reach), out)
+    return out[:, :k]

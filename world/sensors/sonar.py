@@ -114,20 +114,21 @@ def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndar
         step = spec.step if spec.step > 0 else 0.5 * min(terrain.spacing)
         pos = kernel_array(b.agent_pos)
         k = min(spec.neighbours, n - 1) if spec.bodies else 0
-        grid = BodyGrid(pos, max_range + 2.0 * plan.radius_max)
-        near = np.full((rows.size, max(k, 1)), -1, dtype=np.int64)
-        nearest = grid.lane(rows, k, near, lanes.progress(rows.size))
+        reach = max_range + 2.0 * plan.radius_max
         t = tables(terrain)
         trig = _fan_trig(b, command, rows)
-        beams = lanes.progress(rows.size)
+        beam_rows = lanes.progress(rows.size)
 
-        def lane(lane: int) -> None:  # both passes share the rows: first neighbours, then beams
-            nearest(lane)
+        def ranges(near: np.ndarray, lane: int) -> None:
             sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, trig, plan.radius, rows,
-                         plan.beams, max_range, float(step), near[:, :k], true, echo, beams,
-                         lane)
+                         plan.beams, max_range, float(step), near, true, echo, beam_rows, lane)
 
-        lanes.both(lane, rows.size)
+        if lanes.enabled(rows.size):  # both passes share the rows: neighbours, then beams
+            near = np.full((rows.size, max(k, 1)), -1, dtype=np.int64)
+            nearest = BodyGrid(pos, reach).lane(rows, k, near, lanes.progress(rows.size))
+            lanes.both(lambda lane: (nearest(lane), ranges(near[:, :k], lane)), rows.size)
+        else:
+            ranges(nearest_bodies(pos, rows, k, reach), 0)
     # one reading per beam: a lost echo is one beam's
     measured = model.sensors.noise["sonar"].apply(true.reshape(-1), rng, low=0.0,
                                                   high=max_range).reshape(n, nb)
@@ -204,7 +205,8 @@ def warm_up() -> None:
     t = tables(Terrain(np.full((3, 3), -10.0), spacing=(1.0, 1.0)))
     pos = np.array([[0.5, 0.5, -5.0], [1.5, 1.5, -5.0]])
     rows = np.arange(2, dtype=np.int64)
-    near = nearest_bodies(pos, rows, 1, 5.0)
+    near = nearest_bodies(pos, rows, 1, 5.0)  # one lane; then the two lanes' kernels
+    BodyGrid(pos, 5.0).nearest(rows, 1)
     true = np.full((2, 2), 5.0)
     echo = np.zeros((2, 2), dtype=np.bool_)
     trig = body_trig(np.zeros(2), np.zeros(2))
