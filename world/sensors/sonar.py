@@ -19,7 +19,10 @@ of the beam's segment (``shoal.world.terrain.geometry``, the definition of
 ``shoal.world.terrain.ray_terrain_distance``: samples every ``step`` metres, skipped where
 clearly above the seabed, then the crossing), and the body echo an exact ray–sphere test
 against the agent's ``neighbours`` nearest bodies within reach (``shoal.world.sensors.nearby``,
-a uniform grid), so the cost stays linear in the number of agents even in a crowd.
+a uniform grid), so the cost stays linear in the number of agents even in a crowd. From 128
+carriers on both kernels run in the two lanes of :mod:`shoal.world.lanes` (the world's thread
+and a helper, the same readings either way); the noise is drawn after them, on the world's
+thread, in the order it always was.
 """
 
 from __future__ import annotations
