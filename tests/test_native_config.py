@@ -94,6 +94,18 @@ def test_the_loop_choice_is_checked(monkeypatch):
         native.choice()
     monkeypatch.setenv(native.ENV, "Python")
     assert native.choice() == "python"
+    monkeypatch.delenv(native.ENV)
+    assert native.choice() == "auto"  # native when built
+
+
+def test_auto_keeps_a_tls_world_on_the_python_loop(monkeypatch, tmp_path):
+    """``auto`` does not put the native front on TLS links (docs/runtime.md says why)."""
+    monkeypatch.setattr(native, "load", lambda: (object(), ""))  # as if built
+    monkeypatch.delenv(native.ENV, raising=False)
+    config = world_config()
+    config.insert_json5("transport/link/tls/root_ca_certificate", json.dumps(str(tmp_path)))
+    front, note = native.open_front(config, "tlsworld", 3)
+    assert front is None and "message loop in Python" in note and "TLS" in note
 
 
 def test_latest_senses_from_bytes_and_from_packed_buffers():

@@ -27,9 +27,9 @@ A world that is itself a Zenoh client (the hub layout, everything through a rout
 front to attach to: both sessions are then clients of the hub with the world's configuration
 (the Python session without the pinned id), and neither hops through the other.
 
-Which path runs is said once at start-up. ``SHOAL_WORLD_LOOP`` chooses: ``python`` (the
-default), ``native`` (an error if it is not built) or ``auto`` (native when built, else
-Python). docs/runtime.md (Performance) has the same-run comparison behind the default.
+Which path runs is said once at start-up. ``SHOAL_WORLD_LOOP`` chooses: ``auto`` (the default:
+native when built, except on TLS links, else Python), ``native`` (an error if it is not built)
+or ``python``. docs/runtime.md (Performance) has the same-run comparison behind the default.
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ from shoal.world.runtime.clock import LockstepGate
 from shoal.world.runtime.ingress import ActInbox
 
 CHOICES = ("auto", "native", "python")
-DEFAULT = "python"
+DEFAULT = "auto"
 ENV = "SHOAL_WORLD_LOOP"
 NAMED = ("state", "clock", "events")
 """The world's fixed per-tick keys the link puts by index (:data:`STATE`, ...)."""
@@ -186,9 +186,14 @@ def open_front(config: zenoh.Config, sim: str, n_agents: int) -> tuple[Front | N
 
     The world prints that line once, after the one saying where it listens.
     """
+    from shoal.bus import net
+
     wanted = choice()
     module, why = (load() if wanted != "python"
                    else (None, f"off: {ENV}=native or auto turns it on"))
+    if module is not None and wanted == "auto" and net.link_scheme(config) == "tls":
+        module, why = None, (f"not chosen by {ENV}=auto on TLS links: its TLS stack crashed "
+                             f"once in the test suite, not understood yet; {ENV}=native forces it")
     if module is None:
         if wanted == "native":
             raise NativeLoopError(f"{ENV}={wanted}: the native message loop is {why}")
@@ -211,6 +216,23 @@ def open_front(config: zenoh.Config, sim: str, n_agents: int) -> tuple[Front | N
              else f"the world's Python session its client through {private}")
     note = f"message loop native (shoal.world.runtime._native: the world's front session, {where})"
     return Front(link, session_config(config, private), private, note), note
+
+
+def open_session(config: zenoh.Config, front: Front | None) -> zenoh.Session:
+    """The world's Python session: its front's client, or the world's own without a front.
+
+    A failure closes the front and says what could not open (an endpoint in use, say).
+    """
+    from shoal.bus import net
+
+    try:
+        return zenoh.open(front.session_config if front is not None else config)
+    except BaseException as exc:
+        if front is not None:
+            front.link.close()
+        if isinstance(exc, zenoh.ZError):
+            raise net.NetworkError(f"cannot open the world's Zenoh session: {exc}") from exc
+        raise
 
 
 class NativeActs:

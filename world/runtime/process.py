@@ -357,11 +357,6 @@ class WorldProcess:
         self.outbox.close()
 
 
-def install_signal_handlers(stop: Callable[[], None]) -> None:
-    """SIGINT and SIGTERM stop the world at its next cycle boundary (:mod:`shoal.signals`)."""
-    on_stop_signals(stop)
-
-
 def serve(engine: Engine, settings: ClockSettings, config: zenoh.Config,
           on_ready: Callable[[WorldProcess], None] | None = None, *,
           wait_go: bool = False) -> int:
@@ -375,21 +370,14 @@ def serve(engine: Engine, settings: ClockSettings, config: zenoh.Config,
     net.report_bound_ports(config)
     front, loop_note = native.open_front(config, settings.sim, engine.n_agents)
     link = front.link if front is not None else None
-    try:
-        session = zenoh.open(front.session_config if front is not None else config)
-    except BaseException as exc:
-        if link is not None:
-            link.close()
-        if isinstance(exc, zenoh.ZError):
-            raise net.NetworkError(f"cannot open the world's Zenoh session: {exc}") from exc
-        raise
+    session = native.open_session(config, front)
     world = WorldProcess(engine, settings, session, link)
     world.loop_note = loop_note
     world.wait_for_go = wait_go
     try:
         world.listening = (front.endpoints(config) if front is not None
                            else net.bound_endpoints(session, config))
-        install_signal_handlers(world.request_stop)
+        on_stop_signals(world.request_stop)  # SIGINT, SIGTERM: stop at the cycle's end
         world.declare()
         freeze_startup_heap()
         if on_ready is not None:
