@@ -9,10 +9,12 @@ from __future__ import annotations
 import os
 import socket
 import threading
+from pathlib import Path
 
 import pytest
 import zenoh
 
+from shoal.bus import iothreads
 from shoal.bus.iothreads import batch_zenoh_threads, zenoh_threads
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "SCHED_BATCH"), reason="Linux scheduling only")
@@ -62,3 +64,22 @@ def test_without_zenoh_threads_nothing_is_touched() -> None:
          "from shoal.bus.iothreads import batch_zenoh_threads as b; print(b())"],
         capture_output=True, text=True, check=True, timeout=60)
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="Linux /proc only")
+def test_new_threads_are_batched_again_only_when_the_count_moves(monkeypatch):
+    calls = []
+    monkeypatch.setattr(iothreads, "batch_zenoh_threads", lambda: calls.append(1) or [])
+    monkeypatch.setattr(iothreads, "_threads_seen", -1)
+    iothreads.batch_new_zenoh_threads()
+    iothreads.batch_new_zenoh_threads()
+    assert len(calls) == 1  # nothing new: one directory listing, no walk
+    release = threading.Event()
+    worker = threading.Thread(target=release.wait)
+    worker.start()
+    try:
+        iothreads.batch_new_zenoh_threads()
+        assert len(calls) == 2  # a thread more: walked again
+    finally:
+        release.set()
+        worker.join()

@@ -66,3 +66,24 @@ def batch_zenoh_threads() -> list[str]:
             continue
         done.append(name)
     return done
+
+
+_threads_seen = -1
+
+
+def batch_new_zenoh_threads() -> None:
+    """:func:`batch_zenoh_threads` again if this process's thread count changed since last time.
+
+    Zenoh starts threads after the first links too (a runtime first used later, a blocking
+    pool growing), and a world with the native front runs a second Zenoh beside
+    zenoh-python's. The world calls this once a second: counting ``/proc/self/task`` is one
+    directory listing, and the threads are only walked when the count moved.
+    """
+    global _threads_seen
+    try:
+        count = len(os.listdir(_TASKS))
+    except OSError:
+        return
+    if count != _threads_seen:
+        _threads_seen = count
+        batch_zenoh_threads()

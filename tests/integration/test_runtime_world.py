@@ -297,11 +297,18 @@ def test_world_and_hosts_run_zenohs_io_threads_as_batch(run_factory):
     run = run_factory(10**9, [[0], list(range(1, N))])
     w = run.watcher
     assert w.wait_for(lambda w: w.clocks and w.clocks[-1]["tick"] >= 50, 60)
-    for proc in (run.world, *run.hosts):
-        policies = _thread_policies(proc.pid)
-        zenoh = {k: v for k, v in policies.items() if k.startswith(ZENOH_THREAD_PREFIXES)}
+    for who, proc in (("world", run.world), *(("host", p) for p in run.hosts)):
+        # a thread Zenoh starts after the links are up is batched at the world's next
+        # once-a-second look (shoal.bus.iothreads.batch_new_zenoh_threads)
+        deadline = time.monotonic() + 5.0
+        while True:
+            policies = _thread_policies(proc.pid)
+            zenoh = {k: v for k, v in policies.items() if k.startswith(ZENOH_THREAD_PREFIXES)}
+            if set(zenoh.values()) == {os.SCHED_BATCH} or time.monotonic() > deadline:
+                break
+            time.sleep(0.2)
         assert any(k.startswith("tx-") for k in zenoh) and any(k.startswith("rx-") for k in zenoh)
-        assert set(zenoh.values()) == {os.SCHED_BATCH}, zenoh
+        assert set(zenoh.values()) == {os.SCHED_BATCH}, (who, zenoh)
         assert policies["main"] == os.SCHED_OTHER  # the simulation's own thread is untouched
     assert w.ctl({"cmd": "stop"})["ok"]
     assert run.wait_world(20) == 0

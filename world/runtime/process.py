@@ -31,7 +31,7 @@ import numpy as np
 import zenoh
 
 from shoal import protocol
-from shoal.bus.iothreads import batch_zenoh_threads
+from shoal.bus.iothreads import batch_new_zenoh_threads, batch_zenoh_threads
 from shoal.bus.net import undeclare_all
 from shoal.heap import freeze_startup_heap
 from shoal.protocol import keys
@@ -328,6 +328,7 @@ class WorldProcess:
                 if now - self._rate_t0 >= 1.0:
                     self.cycle_rate = self._rate_n / (now - self._rate_t0)
                     self._rate_t0, self._rate_n = now, 0
+                    batch_new_zenoh_threads()  # threads Zenoh started since (iothreads)
                 for event in self.engine.step_events():
                     self.events.add(event)
         finally:
