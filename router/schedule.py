@@ -77,7 +77,12 @@ def _rows(fields: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, int]:
     floats = np.stack([v for v in fields.values() if v.dtype.kind == "f"])
     ints = np.stack([v.view(np.int64) if v.dtype.kind == "u" else v
                      for v in fields.values() if v.dtype.kind != "f"], dtype=np.int64)
-    return floats, ints, [k for k, v in fields.items() if v.dtype.kind == "f"].index("end_s")
+    return floats, ints, _end_row(fields)
+
+
+def _end_row(fields: dict[str, np.ndarray]) -> int:
+    """Which of the float rows (in field order) holds ``end_s``."""
+    return [k for k, v in fields.items() if v.dtype.kind == "f"].index("end_s")
 
 
 def _sorted_block(floats: np.ndarray, ints: np.ndarray, end_row: int) -> list:
@@ -99,8 +104,7 @@ def _gathered_block(fields: dict[str, np.ndarray], order: IntArray) -> list:
                 np.take(v, order, out=rows[r])
             else:
                 rows[r] = v[order]
-    end_row = [k for k, v in fields.items() if v.dtype.kind == "f"].index("end_s")
-    return [f_rows, i_rows, f_rows[end_row], 0]
+    return [f_rows, i_rows, f_rows[_end_row(fields)], 0]
 
 
 class _OpenReceptions:

@@ -142,8 +142,8 @@ class Outbox:
         # without them every act had its route recomputed by a walk over the N sense/<id> and
         # alive/<id> resources (O(N) per act; shoal.bus.routes.declare_keys). The native front
         # declares both kinds of key on its own session; this one then sees neither.
-        self._act_keys = (declare_keys(session, (keys.act(sim, i) for i in range(n_agents)))
-                          if link is None else None)
+        self._act_keys = ([declare_keys(session, (keys.act(sim, i) for i in range(n_agents)))]
+                          if link is None else [])
         if link is None:
             self._state = declare(keys.state(sim), block)
             self._clock = declare(keys.clock(sim), block)
@@ -227,7 +227,7 @@ class Outbox:
         with self._errors_lock:
             pubs.extend(self._errors.values())
             self._errors.clear()
-        undeclare_all([*pubs, *([self._act_keys] if self._act_keys is not None else [])])
+        undeclare_all([*pubs, *self._act_keys])
 
 
 class EventLog:
