@@ -23,12 +23,12 @@ from shoal.world.physics.kernel import kernel_array
 
 @numba.njit(cache=True, nogil=True)
 def _grid(pos, reach):
-    """:func:`_columns` as a kernel of its own (the grid the two lanes share)."""
-    return _columns(pos, reach)
+    """:func:`bin_columns` as a kernel of its own (the grid the two lanes share)."""
+    return bin_columns(pos, reach)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _columns(pos, reach):
+def bin_columns(pos, reach):
     """The bodies' columns: ``(xmin, ymin, size)``, ``(ncx, ncy)`` and :func:`_bin`'s arrays.
 
     ``ncx = 0`` when no body has a finite position.
@@ -53,7 +53,7 @@ def _columns(pos, reach):
 @numba.njit(cache=True, nogil=True)
 def _nearest_alone(pos, rows, k, reach, out):
     """Bin and query in one kernel, one lane: a small swarm's grid is not boxed for Python."""
-    frame, shape, (cell, start, items, sorted_pos) = _columns(pos, reach)
+    frame, shape, (cell, start, items, sorted_pos) = bin_columns(pos, reach)
     progress = np.zeros(2, np.int64)
     progress[1] = rows.shape[0]
     _query(frame, shape, cell, start, items, sorted_pos, pos, rows, k, reach, out, progress, 0)
@@ -73,53 +73,73 @@ def _query(frame, shape, cell, start, items, sorted_pos, pos, rows, k, reach, ou
 
     Lane ``lane`` of :func:`shoal.world.lanes.both` (rows shared through ``progress``).
     """
-    xmin, ymin, size = frame
-    ncx, ncy = shape
-    if ncx == 0:
+    if shape[0] == 0:
         return
-    reach2 = reach * reach
+    box = first_rings(frame, shape, start, k, reach)
     best = np.empty(k)
     found = np.empty(k, dtype=np.int64)
-    # rings scanned at once, one run per row: enough columns to hold about 2k bodies (one
-    # ring where a crowd packs several bodies into each column), at most two
-    per_column = start[ncx * ncy] / (ncx * ncy)
-    box = 1 if 9.0 * per_column >= 2.0 * k else 2
-    box = min(box, int(math.ceil(reach / size)))
     q = lanes.first(progress, lane)
     while lanes.claim(progress, lane, q):
-        i = rows[q]
-        for m in range(k):
-            found[m] = -1
-            best[m] = math.inf
-        if cell[i] >= 0:
-            px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
-            cx, cy = cell[i] % ncx, cell[i] // ncx
-            lo, hi = max(cx - box, 0), min(cx + box, ncx - 1)
-            for gy in range(max(cy - box, 0), min(cy + box, ncy - 1) + 1):
-                row = gy * ncx
-                _scan(start[row + lo], start[row + hi + 1], sorted_pos, items, i, px, py, pz,
-                      reach2, best, found)
-            r = box
-            while best[k - 1] > _gap2(px - xmin, py - ymin, cx, cy, r, size, ncx, ncy) and (
-                    r * size < reach):
-                # an unscanned body is farther than the k-th best could be: one more ring
-                r += 1
-                lo, hi = max(cx - r, 0), min(cx + r, ncx - 1)
-                for gy in range(max(cy - r, 0), min(cy + r, ncy - 1) + 1):
-                    row = gy * ncx
-                    if gy == cy - r or gy == cy + r:
-                        _scan(start[row + lo], start[row + hi + 1], sorted_pos, items, i, px,
-                              py, pz, reach2, best, found)
-                    else:
-                        if cx - r >= 0:
-                            _scan(start[row + cx - r], start[row + cx - r + 1], sorted_pos,
-                                  items, i, px, py, pz, reach2, best, found)
-                        if cx + r < ncx:
-                            _scan(start[row + cx + r], start[row + cx + r + 1], sorted_pos,
-                                  items, i, px, py, pz, reach2, best, found)
+        nearest_row(frame, shape, cell, start, items, sorted_pos, pos, rows[q], reach, box,
+                    best, found)
         for m in range(k):
             out[q, m] = found[m]
         q = lanes.finished(progress, lane, q)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def first_rings(frame, shape, start, k, reach):
+    """Rings of columns a query scans at once: enough to hold about ``2k`` bodies, at most two.
+
+    One ring where a crowd packs several bodies into each column.
+    """
+    ncx, ncy = shape
+    per_column = start[ncx * ncy] / max(ncx * ncy, 1)
+    box = 1 if 9.0 * per_column >= 2.0 * k else 2
+    return min(box, int(math.ceil(reach / frame[2])))
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def nearest_row(frame, shape, cell, start, items, sorted_pos, pos, i, reach, box, best, found):
+    """The ``len(found)`` nearest other bodies of body ``i`` into ``found`` (``-1`` padded).
+
+    Nearest first, within ``reach``; ``best`` (as long as ``found``) is scratch for their
+    squared distances. ``box`` is :func:`first_rings`; the grid is :func:`bin_columns`'.
+    """
+    xmin, ymin, size = frame
+    ncx, ncy = shape
+    k = found.shape[0]
+    reach2 = reach * reach
+    for m in range(k):
+        found[m] = -1
+        best[m] = math.inf
+    if ncx == 0 or k == 0 or cell[i] < 0:
+        return
+    px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
+    cx, cy = cell[i] % ncx, cell[i] // ncx
+    lo, hi = max(cx - box, 0), min(cx + box, ncx - 1)
+    for gy in range(max(cy - box, 0), min(cy + box, ncy - 1) + 1):
+        row = gy * ncx
+        _scan(start[row + lo], start[row + hi + 1], sorted_pos, items, i, px, py, pz,
+              reach2, best, found)
+    r = box
+    while best[k - 1] > _gap2(px - xmin, py - ymin, cx, cy, r, size, ncx, ncy) and (
+            r * size < reach):
+        # an unscanned body is farther than the k-th best could be: one more ring
+        r += 1
+        lo, hi = max(cx - r, 0), min(cx + r, ncx - 1)
+        for gy in range(max(cy - r, 0), min(cy + r, ncy - 1) + 1):
+            row = gy * ncx
+            if gy == cy - r or gy == cy + r:
+                _scan(start[row + lo], start[row + hi + 1], sorted_pos, items, i, px, py, pz,
+                      reach2, best, found)
+            else:
+                if cx - r >= 0:
+                    _scan(start[row + cx - r], start[row + cx - r + 1], sorted_pos, items, i,
+                          px, py, pz, reach2, best, found)
+                if cx + r < ncx:
+                    _scan(start[row + cx + r], start[row + cx + r + 1], sorted_pos, items, i,
+                          px, py, pz, reach2, best, found)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -148,7 +168,7 @@ def _gap2(u, v, cx, cy, r, size, ncx, ncy):
 def _bin(pos, xmin, ymin, size, ncx, ncy):
     """Bodies sorted by column: each body's column (-1: not finite), column starts, the order.
 
-    Inlined into :func:`_columns`, whose caller hands the arrays to the query as arguments.
+    Inlined into :func:`bin_columns`, whose caller hands the arrays to the query as arguments.
     """
     n = pos.shape[0]
     cell = np.full(n, -1, dtype=np.int64)

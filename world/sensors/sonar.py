@@ -14,15 +14,18 @@ between, and pays ``ping_energy`` J per ping; ``sonar_steer`` turns the fan by u
 ``steer_max = [yaw, pitch]`` degrees. Only those agents' rows change: the noise is drawn for
 every row as before, so a run without pings draws and reads exactly what it did.
 
-One compiled kernel does every beam of every carrier: the terrain echo is the first seabed hit
-of the beam's segment (``shoal.world.terrain.geometry``, the definition of
-``shoal.world.terrain.ray_terrain_distance``: samples every ``step`` metres, skipped where
-clearly above the seabed, then the crossing), and the body echo an exact ray–sphere test
-against the agent's ``neighbours`` nearest bodies within reach (``shoal.world.sensors.nearby``,
-a uniform grid), so the cost stays linear in the number of agents even in a crowd. From 128
-carriers on both kernels run in the two lanes of :mod:`shoal.world.lanes` (the world's thread
-and a helper, the same readings either way); the noise is drawn after them, on the world's
-thread, in the order it always was.
+One compiled kernel does every carrier, row by row: its nearest bodies, then its beams. The
+terrain echo is the first seabed hit of the beam's segment (``shoal.world.terrain.geometry``,
+the definition of ``shoal.world.terrain.ray_terrain_distance``: samples every ``step``
+metres, skipped where clearly above the seabed, then the crossing), and the body echo an
+exact ray–sphere test against the agent's ``neighbours`` nearest bodies within reach
+(``shoal.world.sensors.nearby``, a uniform grid), so the cost stays linear in the number of
+agents even in a crowd. From 128 carriers on the kernel runs in the two lanes of
+:mod:`shoal.world.lanes` (the world's thread and a helper, one call each, the same readings
+either way); the noise is drawn after them, on the world's thread, in the order it always
+was. The kernel inlines the grid query (``nearby.nearest_row``) and the beams
+(``geometry.beam_row``) from their own files: numba's cache sees changes only in this file,
+so clear it after changing those.
 """
 
 from __future__ import annotations
@@ -39,12 +42,12 @@ from shoal.errors import ScenarioError
 from shoal.world import lanes
 from shoal.world.physics.kernel import kernel_array
 from shoal.world.sensors.frames import beam_vectors, body_trig
-from shoal.world.sensors.nearby import BodyGrid, nearest_bodies
+from shoal.world.sensors.nearby import BodyGrid, bin_columns, first_rings, nearest_row
 from shoal.world.sensors.noise import NoiseSpec, check_finite, read_bool, read_float
 from shoal.world.sensors.plan import plan_for
 from shoal.world.sensors.sensor import SenseKey, Sensor
 from shoal.world.sensors.sonar_command import SonarCommand
-from shoal.world.terrain.geometry import sonar_ranges, tables
+from shoal.world.terrain.geometry import beam_row, tables
 
 DEFAULT_BEAMS: tuple[tuple[float, float], ...] = ((0.0, 0.0), (0.0, -45.0), (0.0, -90.0))
 """Default sonar beams, (azimuth, elevation) degrees: ahead, ahead-down and down (altimeter)."""
@@ -99,6 +102,47 @@ def _silence(measured, echo, max_range):
                 measured[i, b] = max_range
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _rows(frame, shape, cell, start, items, sorted_pos, cells, coarse, fine, geometry, pos, trig,
+          radius, rows, beams, max_range, step, k, reach, out, echo, progress, lane):
+    """Lane ``lane`` of the sonar: each row's ``k`` nearest bodies, then its beams.
+
+    One pass per row (the bodies a row's beams test are found just before, in the same call),
+    so each lane is one numba call and a late helper joins both passes at once.
+    """
+    box = first_rings(frame, shape, start, k, reach) if shape[0] else 1
+    best = np.empty(k)
+    found = np.empty(k, dtype=np.int64)
+    q = lanes.first(progress, lane)
+    while lanes.claim(progress, lane, q):
+        i = rows[q]
+        nearest_row(frame, shape, cell, start, items, sorted_pos, pos, i, reach, box, best,
+                    found)
+        beam_row(cells, coarse, fine, geometry, pos, trig, radius, i, beams, max_range, step,
+                 found, out, echo)
+        q = lanes.finished(progress, lane, q)
+
+
+@numba.njit(cache=True, nogil=True)
+def _sonar_lane(frame, shape, cell, start, items, sorted_pos, cells, coarse, fine, geometry,
+                pos, trig, radius, rows, beams, max_range, step, k, reach, out, echo, progress,
+                lane):
+    """:func:`_rows` over a grid both lanes share (:class:`BodyGrid`)."""
+    _rows(frame, shape, cell, start, items, sorted_pos, cells, coarse, fine, geometry, pos,
+          trig, radius, rows, beams, max_range, step, k, reach, out, echo, progress, lane)
+
+
+@numba.njit(cache=True, nogil=True)
+def _sonar_alone(cells, coarse, fine, geometry, pos, trig, radius, rows, beams, max_range,
+                 step, k, reach, out, echo):
+    """Bin and sense in one call, one lane: a small swarm's grid is not boxed for Python."""
+    frame, shape, (cell, start, items, sorted_pos) = bin_columns(pos, reach)
+    progress = np.zeros(2, np.int64)
+    progress[1] = rows.shape[0]
+    _rows(frame, shape, cell, start, items, sorted_pos, cells, coarse, fine, geometry, pos,
+          trig, radius, rows, beams, max_range, step, k, reach, out, echo, progress, 0)
+
+
 def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
     spec = model.sensors.sonar
     b = state.bodies
@@ -114,24 +158,21 @@ def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndar
         rows = rows[command.listening()[rows]]
     if rows.size:
         terrain = model.terrain
-        step = spec.step if spec.step > 0 else 0.5 * min(terrain.spacing)
+        step = float(spec.step if spec.step > 0 else 0.5 * min(terrain.spacing))
         pos = kernel_array(b.agent_pos)
         k = min(spec.neighbours, n - 1) if spec.bodies else 0
         reach = max_range + 2.0 * plan.radius_max
         t = tables(terrain)
         trig = _fan_trig(b, command, rows)
-        beam_rows = lanes.progress(rows.size)
-
-        def ranges(near: np.ndarray, lane: int) -> None:
-            sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, trig, plan.radius, rows,
-                         plan.beams, max_range, float(step), near, true, echo, beam_rows, lane)
-
-        if lanes.enabled(rows.size):  # both passes share the rows: neighbours, then beams
-            near = np.full((rows.size, max(k, 1)), -1, dtype=np.int64)
-            nearest = BodyGrid(pos, reach).lane(rows, k, near, lanes.progress(rows.size))
-            lanes.both(lambda lane: (nearest(lane), ranges(near[:, :k], lane)), rows.size)
+        beams = (t.cells, t.coarse, t.fine, t.geometry, pos, trig, plan.radius, rows,
+                 plan.beams, max_range, step, k, reach, true, echo)
+        if lanes.enabled(rows.size):
+            grid = BodyGrid(pos, reach)
+            progress = lanes.progress(rows.size)
+            lanes.both(lambda lane: _sonar_lane(grid.frame, grid.shape, *grid.arrays, *beams,
+                                                progress, lane), rows.size)
         else:
-            ranges(nearest_bodies(pos, rows, k, reach), 0)
+            _sonar_alone(*beams)
     # one reading per beam: a lost echo is one beam's
     measured = model.sensors.noise["sonar"].apply(true.reshape(-1), rng, low=0.0,
                                                   high=max_range).reshape(n, nb)
@@ -202,20 +243,20 @@ def _count(sub: Mapping[str, Any], key: str, default: int, where: str) -> int:
 
 
 def warm_up() -> None:
-    """Compile the sonar's kernels: the beams against a tiny seabed, then the silencing."""
+    """Compile the sonar's kernels (two lanes' and one lane's, on a tiny seabed), the silencing."""
     from shoal.world.terrain import Terrain
 
     t = tables(Terrain(np.full((3, 3), -10.0), spacing=(1.0, 1.0)))
     pos = np.array([[0.5, 0.5, -5.0], [1.5, 1.5, -5.0]])
     rows = np.arange(2, dtype=np.int64)
-    near = nearest_bodies(pos, rows, 1, 5.0)  # one lane; then the two lanes' kernels
-    BodyGrid(pos, 5.0).nearest(rows, 1)
     true = np.full((2, 2), 5.0)
     echo = np.zeros((2, 2), dtype=np.bool_)
     trig = body_trig(np.zeros(2), np.zeros(2))
-    sonar_ranges(t.cells, t.coarse, t.fine, t.geometry, pos, trig, np.full(2, 0.1), rows,
-                 np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), 5.0, 1.0, near, true, echo,
-                 lanes.progress(2), 0)
+    beams = (t.cells, t.coarse, t.fine, t.geometry, pos, trig, np.full(2, 0.1), rows,
+             np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), 5.0, 1.0, 1, 5.0, true, echo)
+    _sonar_alone(*beams)
+    grid = BodyGrid(pos, 5.0)
+    _sonar_lane(grid.frame, grid.shape, *grid.arrays, *beams, lanes.progress(2), 0)
     _silence(true, echo, 5.0)
 
 

@@ -29,7 +29,6 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from shoal.world import lanes
 from shoal.world.terrain.heightfield import Terrain
 
 #: Block sides (cells) of the two levels of height bounds.
@@ -323,42 +322,39 @@ def clear_hierarchical(a, b, cells, geometry, step, blocks, level_max, level_min
 # together.
 
 
-@numba.njit(cache=True, nogil=True)
-def sonar_ranges(cells, coarse, fine, geometry, pos, trig, radius, rows, beams,
-                  max_range, step, near, out, echo, progress, lane):
-    """Range from the hull of agent ``rows[q] = i`` along beam ``b`` into ``out[i, b]``.
+@numba.njit(cache=True, nogil=True, inline="always")
+def beam_row(cells, coarse, fine, geometry, pos, trig, radius, i, beams, max_range, step,
+             near, out, echo):
+    """Range from agent ``i``'s hull along each beam ``b`` into ``out[i, b]`` (the sonar's row).
 
-    ``echo[i, b]`` is set where something is within ``max_range`` (else ``out`` is left as is).
-    Lane ``lane`` of :func:`shoal.world.lanes.both` (rows shared through ``progress``).
+    ``echo[i, b]`` is set where the seabed or one of the bodies ``near`` (ids, ``-1`` ends them)
+    is within ``max_range``; else ``out`` is left as it is. Inlined into the sonar's lane
+    kernel (``shoal.world.sensors.sonar``): after changing it, clear numba's cache.
     """
-    q = lanes.first(progress, lane)
-    while lanes.claim(progress, lane, q):
-        i = rows[q]
-        ch, sh, cp, sp = trig[i, 0], trig[i, 1], trig[i, 2], trig[i, 3]
-        px, py, pz, ri = pos[i, 0], pos[i, 1], pos[i, 2], radius[i]
-        for b in range(beams.shape[0]):
-            bx, by, bz = beams[b, 0], beams[b, 1], beams[b, 2]
-            xr = cp * bx - sp * bz
-            wx, wy, wz = ch * xr - sh * by, sh * xr + ch * by, sp * bx + cp * bz
-            ox, oy, oz = px + wx * ri, py + wy * ri, pz + wz * ri
-            scale = max_range / math.sqrt(wx * wx + wy * wy + wz * wz)
-            hit = segment_hit(cells, coarse, fine, geometry, ox, oy, oz, ox + wx * scale,
-                              oy + wy * scale, oz + wz * scale, step) * max_range
-            for m in range(near.shape[1]):
-                j = near[q, m]
-                if j < 0:
-                    break
-                ex, ey, ez = pos[j, 0] - px, pos[j, 1] - py, pos[j, 2] - pz
-                along = ex * wx + ey * wy + ez * wz
-                inside = radius[j] * radius[j] - (ex * ex + ey * ey + ez * ez - along * along)
-                if inside >= 0.0 and along > 0.0:
-                    t = max(along - math.sqrt(inside) - ri, 0.0)
-                    if t < hit:
-                        hit = t
-            if hit <= max_range:
-                out[i, b] = hit
-                echo[i, b] = True
-        q = lanes.finished(progress, lane, q)
+    ch, sh, cp, sp = trig[i, 0], trig[i, 1], trig[i, 2], trig[i, 3]
+    px, py, pz, ri = pos[i, 0], pos[i, 1], pos[i, 2], radius[i]
+    for b in range(beams.shape[0]):
+        bx, by, bz = beams[b, 0], beams[b, 1], beams[b, 2]
+        xr = cp * bx - sp * bz
+        wx, wy, wz = ch * xr - sh * by, sh * xr + ch * by, sp * bx + cp * bz
+        ox, oy, oz = px + wx * ri, py + wy * ri, pz + wz * ri
+        scale = max_range / math.sqrt(wx * wx + wy * wy + wz * wz)
+        hit = segment_hit(cells, coarse, fine, geometry, ox, oy, oz, ox + wx * scale,
+                          oy + wy * scale, oz + wz * scale, step) * max_range
+        for m in range(near.shape[0]):
+            j = near[m]
+            if j < 0:
+                break
+            ex, ey, ez = pos[j, 0] - px, pos[j, 1] - py, pos[j, 2] - pz
+            along = ex * wx + ey * wy + ez * wz
+            inside = radius[j] * radius[j] - (ex * ex + ey * ey + ez * ez - along * along)
+            if inside >= 0.0 and along > 0.0:
+                t = max(along - math.sqrt(inside) - ri, 0.0)
+                if t < hit:
+                    hit = t
+        if hit <= max_range:
+            out[i, b] = hit
+            echo[i, b] = True
 
 
 @numba.njit(cache=True, nogil=True)
