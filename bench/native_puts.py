@@ -1,17 +1,19 @@
-"""A tick's 1000 sense puts: zenoh-python's declared publishers against the native link.
+"""A tick's 1000 sense puts: zenoh-python's declared publishers against the native front.
 
-The world's process is reproduced in this one: a Python Zenoh peer (the world's session) that
-a subscriber process (the agents' side, counting every sample of ``sense/*``) is linked to, and
-the native extension's client session linked to it (``shoal.world.runtime._native``, built by
-``make rust``). Each round puts one tick's N messages of ``--size`` bytes, alternating between
+A subscriber process (the agents' side, counting every sample of ``sense/*``) listens; this
+process links two Zenoh peers to it, as the world links to its agents: a Python session (the
+world's session without the native loop) and the native extension's front session
+(``shoal.world.runtime._native``, built by ``make rust``, opened as ``open_front`` opens it,
+without the act intake). Each round puts one tick's N messages of ``--size`` bytes,
+alternating between
 
 - ``python``: ``Publisher.put`` of each message's ``bytes`` (the Python path of
   ``world/runtime/publish.py``, its slicing of the packed buffer included), and
 - ``native``: one ``WorldLink.put_senses`` call from the packed buffer and its offsets,
 
 and prints, per path, the world thread's wall and CPU time per round and the whole process's
-CPU time per round (Zenoh's own threads too: with the native path the world's session also
-routes what its client puts), median and best of ``--rounds``, and what the subscriber got.
+CPU time per round (Zenoh's own threads too), median and best of ``--rounds``, and what the
+subscriber got.
 
     .venv/bin/python bench/native_puts.py               # N = 1000, 200-byte messages
     .venv/bin/python bench/native_puts.py --n 10000 --rounds 20
@@ -82,16 +84,18 @@ def main() -> int:
     try:
         assert receiver.stdout is not None
         receiver.stdout.readline()
-        world_endpoint = f"tcp/127.0.0.1:{net.free_port()}"
-        config = net.session_config({"connect": [outside], "listen": [world_endpoint],
-                                     "sim": "bench"}, role="hub")
-        session = zenoh.open(config)
+        def world_config() -> zenoh.Config:
+            return net.session_config({"connect": [outside], "sim": "bench",
+                                       "listen": [f"tcp/127.0.0.1:{net.free_port()}"]},
+                                      role="hub")
+
+        session = zenoh.open(world_config())
         block = zenoh.CongestionControl.BLOCK
         pubs = [session.declare_publisher(f"{ROOT}/sense/{k}", congestion_control=block,
                                           encoding="application/msgpack")
                 for k in range(args.n)]
-        link = module.WorldLink(native.client_config(config, [world_endpoint]), ROOT, args.n,
-                                [], f"{ROOT}/act/wake")
+        link = module.WorldLink(native.front_config(world_config(), None), ROOT, args.n, [],
+                                f"{ROOT}/act/wake", acts=False)
         time.sleep(1.0)  # links and routes settle
         buffer, bounds, ids = packed(args.n, args.size)
         runs = {"python": lambda: python_round(pubs, buffer, bounds),

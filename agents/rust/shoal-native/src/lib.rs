@@ -41,7 +41,7 @@ use zenoh::bytes::Encoding;
 use zenoh::key_expr::KeyExpr;
 use zenoh::pubsub::Subscriber;
 use zenoh::qos::CongestionControl;
-use zenoh::sample::Sample;
+use zenoh::sample::{Locality, Sample};
 use zenoh::{Config, Session, Wait};
 
 const ENCODING: &str = "application/msgpack";
@@ -221,6 +221,10 @@ impl WorldLink {
 
     /// Put message k of `buffer` (bytes `bounds[k]..bounds[k+1]`) on `sense/<ids[k]>`, in order,
     /// with the GIL released; reliable, congestion control BLOCK (protocol/SPEC.md §3).
+    ///
+    /// The buffer is copied once and each message put as a slice of that copy. The puts go to
+    /// remote subscribers only: nothing in this session subscribes to `sense/*`, and a local
+    /// destination would match every put against the session's own subscribers first.
     fn put_senses(&self, py: Python<'_>, buffer: &Bound<'_, PyAny>, bounds: &Bound<'_, PyAny>,
                   ids: &Bound<'_, PyAny>) -> PyResult<usize> {
         let view = PyBuffer::<u8>::get(buffer)?;
@@ -245,12 +249,14 @@ impl WorldLink {
         }
         let session = self.session()?;
         py.detach(|| {
+            let whole = bytes::Bytes::copy_from_slice(data);
             for (k, &id) in ids.iter().enumerate() {
-                let message = data[bounds[k] as usize..bounds[k + 1] as usize].to_vec();
+                let message = whole.slice(bounds[k] as usize..bounds[k + 1] as usize);
                 session
                     .put(&self.senses[id as usize], message)
                     .encoding(self.encoding.clone())
                     .congestion_control(CongestionControl::Block)
+                    .allowed_destination(Locality::Remote)
                     .wait()
                     .map_err(zerr("put sense"))?;
             }
