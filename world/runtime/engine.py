@@ -56,7 +56,7 @@ class Engine(Protocol):
         of ``SensorReadings.for_agent``.
         """
 
-    def packed_senses(self, ids: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    def packed_senses(self, ids: Sequence[int] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The messages of :meth:`sense_messages` back to back: ``(buffer, bounds)``.
 
         Message ``k`` is ``buffer[bounds[k]:bounds[k + 1]]``
@@ -147,7 +147,7 @@ class ModelEngine:
         readings = self._compute_sensors(self.model, self.state, self._rng_sense)
         return sense_writer.sense_messages(readings, ids, self.tick, self.time)
 
-    def packed_senses(self, ids: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    def packed_senses(self, ids: Sequence[int] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if not len(ids):
             return sense_writer.no_senses()
         readings = self._compute_sensors(self.model, self.state, self._rng_sense)

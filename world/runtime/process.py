@@ -228,15 +228,15 @@ class WorldProcess:
         tick, time = e.tick, e.time
         arrays = e.state_arrays()
         alive = arrays["alive"]
-        live = self.roster.live_ids()
-        ids = np.asarray(live, dtype=np.int64)[np.asarray(alive, dtype=bool)[live]].tolist()
+        live = self.roster.live_array()
+        ids = live[np.asarray(alive, dtype=bool)[live]]
         if self.lockstep:
-            self.gate.arm(tick, live)
+            self.gate.arm(tick, live.tolist())
         mark = self.times.mark
         mark("roster")
         buffer, bounds = e.packed_senses(ids)
         mark("sensors")
-        self.outbox.sense_packed(np.asarray(ids, dtype=np.int64), buffer, bounds)
+        self.outbox.sense_packed(ids, buffer, bounds)
         mark("sense_put")
         self.last_state = self.outbox.state(state_message(tick, time, e.kind_names, arrays))
         self.outbox.clock(tick, time, e.dt, self.mode, True)

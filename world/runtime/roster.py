@@ -195,8 +195,12 @@ class Roster:
 
     def live_ids(self) -> list[int]:
         """Joined agents that hold a token and have not died (the lockstep gate waits for them)."""
+        return self.live_array().tolist()
+
+    def live_array(self) -> np.ndarray:
+        """:meth:`live_ids` as an int64 array (the cycle's form: one conversion, not per id)."""
         with self._lock:
-            return np.flatnonzero(self.live).tolist()
+            return np.flatnonzero(self.live)
 
     def counts(self) -> dict[str, int]:
         with self._lock:
