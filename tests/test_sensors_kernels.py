@@ -144,7 +144,7 @@ def test_warmed_up_kernels_are_not_recompiled_mid_run() -> None:
     from shoal.world.terrain import mesh_kernel
     from shoal.world.water import model as water
 
-    kernels = (sonar._sonar_lane, sonar._sonar_alone, sonar._silence, geometry.detect_rows,
+    kernels = (sonar._sonar_lane, sonar._sonar_alone, sonar._silence, geometry.detect_pairs,
                signal._perceive, noise._finish, frames._into_body, frames._same, nearby._nearest,
                nearby._nearest_alone, nearby._grid,
                compass._wrap_compass, kernel.advance_bodies, kernel.wall_bodies,

@@ -32,13 +32,12 @@ import numba
 import numpy as np
 
 from shoal.errors import ScenarioError
-from shoal.world import lanes
 from shoal.world.physics.kernel import kernel_array
 from shoal.world.sensors.frames import body_trig
 from shoal.world.sensors.noise import check_finite, quantise, read_float
 from shoal.world.sensors.plan import plan_for
 from shoal.world.sensors.sensor import SenseKey, Sensor
-from shoal.world.terrain.geometry import detect_rows, tables
+from shoal.world.terrain.geometry import detect_pairs, tables
 
 SIGNAL_KEYS: tuple[str, ...] = (
     "source_level", "spreading", "absorption", "detection", "range_scale", "width",
@@ -147,18 +146,16 @@ def signal(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.nda
     listen = kernel_array(plan_for(model.sensors, model.bodies).carriers("signal", b.agent_alive),
                           np.bool_)
     draw = rng.random((n, emitters.size))
-    heard = np.empty((n, emitters.size), dtype=np.bool_)
-    distance = np.empty((n, emitters.size))
+    size = n * emitters.size
+    recv = np.empty(size, dtype=np.int64)
+    emit = np.empty(size, dtype=np.int64)
+    dist = np.empty(size)
     step = spec.los_step if spec.los_step > 0 else min(model.terrain.spacing)
     t = tables(model.terrain)
-    progress = lanes.progress(n)
-    lanes.both(lambda lane: detect_rows(
-        t.cells, t.coarse, t.fine, t.geometry, pos, emitters, listen, draw,
-        spec.detection == "logistic", float(spec.range_scale), float(spec.width),
-        float(spec.max_range), float(step), heard, distance, progress, lane), n)
-    recv, emit = np.nonzero(heard)  # receiver then emitter order
-    dist = distance[recv, emit]
-    m = recv.size
+    m = detect_pairs(t.cells, t.coarse, t.fine, t.geometry, pos, emitters, listen, draw,
+                spec.detection == "logistic", float(spec.range_scale), float(spec.width),
+                float(spec.max_range), float(step), recv, emit, dist)
+    recv, emit, dist = recv[:m], emit[:m], dist[:m]
     noise = rng.normal(0.0, spec.strength_sigma, size=m) if spec.strength_sigma > 0.0 else None
     angled = m and (spec.angle_sigma > 0.0 or spec.angle_sigma_per_m > 0.0)
     jitter = rng.normal(size=(m, 3)) if angled else np.zeros((0, 3))
@@ -218,15 +215,13 @@ def warm_up() -> None:
     t = tables(Terrain(np.full((3, 3), -10.0), spacing=(1.0, 1.0)))
     pos = np.array([[0.5, 0.5, -5.0], [1.5, 1.5, -5.0]])
     rows = np.arange(2, dtype=np.int64)
-    heard, distance = np.empty((2, 2), dtype=np.bool_), np.empty((2, 2))
+    recv, emit, dist = np.empty(4, dtype=np.int64), np.empty(4, dtype=np.int64), np.empty(4)
     for logistic in (False, True):
-        detect_rows(t.cells, t.coarse, t.fine, t.geometry, pos, rows, np.ones(2, np.bool_),
-                    np.zeros((2, 2)), logistic, 1.0, 1.0, 10.0, 1.0, heard, distance,
-                    lanes.progress(2), 0)
-    recv, emit = np.zeros(1, np.int64), np.ones(1, np.int64)
+        detect_pairs(t.cells, t.coarse, t.fine, t.geometry, pos, rows, np.ones(2, np.bool_),
+                     np.zeros((2, 2)), logistic, 1.0, 1.0, 10.0, 1.0, recv, emit, dist)
     trig = body_trig(np.zeros(2), np.zeros(2))
     for jitter in (np.zeros((0, 3)), np.zeros((1, 3))):
-        _perceive(pos, trig, rows, recv, emit, np.ones(1), jitter, 0.1,
+        _perceive(pos, trig, rows, recv[:1].copy(), emit[:1].copy(), np.ones(1), jitter, 0.1,
                   0.0, 170.0, 20.0, 1.0, np.empty((1, 3)), np.empty(1))
 
 

@@ -29,7 +29,6 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from shoal.world import lanes
 from shoal.world.terrain.heightfield import Terrain
 
 #: Block sides (cells) of the two levels of height bounds.
@@ -359,30 +358,26 @@ def beam_row(cells, coarse, fine, geometry, pos, trig, radius, i, beams, max_ran
 
 
 @numba.njit(cache=True, nogil=True)
-def detect_rows(cells, coarse, fine, geometry, pos, emitters, listen, draw, logistic,
-                range_scale, width, max_range, step, heard, dist, progress, lane):
-    """Whether receiver ``i`` detects emitter ``e``: ``heard[i, e]``, at ``dist[i, e]`` metres.
-
-    Every entry is written (``heard`` False for an agent that does not listen). Lane ``lane``
-    of :func:`shoal.world.lanes.both` over the receivers (rows shared through ``progress``).
-    """
-    i = lanes.first(progress, lane)
-    while lanes.claim(progress, lane, i):
+def detect_pairs(cells, coarse, fine, geometry, pos, emitters, listen, draw, logistic,
+            range_scale, width, max_range, step, recv, emit, dist):
+    """Detected pairs in receiver-then-emitter order: fills ``recv, emit, dist``; their count."""
+    m = 0
+    for i in range(pos.shape[0]):
+        if not listen[i]:
+            continue
         for e in range(emitters.shape[0]):
             j = emitters[e]
             ex, ey, ez = pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2]
             d = math.sqrt(ex * ex + ey * ey + ez * ez)
-            found = False
-            if listen[i] and d <= max_range and d > 1e-9:
-                if logistic:
-                    p = 1.0 / (1.0 + math.exp(min(max((d - range_scale) / width, -60.0), 60.0)))
-                else:
-                    p = math.exp(-((d / range_scale) ** 2))
-                found = draw[i, e] < p and segment_clear(
-                    cells, coarse, fine, geometry, pos[i, 0], pos[i, 1], pos[i, 2], pos[j, 0],
-                    pos[j, 1], pos[j, 2], step, True)
-            # one write of the final value: a late helper redoing the row where the lanes met
-            # writes the same bytes, never a passing False over the caller's True
-            dist[i, e] = d
-            heard[i, e] = found
-        i = lanes.finished(progress, lane, i)
+            if not d <= max_range or d <= 1e-9:
+                continue
+            if logistic:
+                p = 1.0 / (1.0 + math.exp(min(max((d - range_scale) / width, -60.0), 60.0)))
+            else:
+                p = math.exp(-((d / range_scale) ** 2))
+            if draw[i, e] < p and segment_clear(cells, coarse, fine, geometry, pos[i, 0],
+                                                pos[i, 1], pos[i, 2], pos[j, 0], pos[j, 1],
+                                                pos[j, 2], step, True):
+                recv[m], emit[m], dist[m] = i, e, d
+                m += 1
+    return m
