@@ -65,8 +65,8 @@ class Columns:
         n = len(first[1] if isinstance(first, tuple) else first)
         at = self.grow(n)
         for k, v in arrays.items():
-            if isinstance(v, tuple):
-                np.take(v[0], v[1], out=self.cols[k][at : at + n])
+            if isinstance(v, tuple):  # "clip": the indices are valid; "raise" would buffer
+                np.take(v[0], v[1], out=self.cols[k][at : at + n], mode="clip")
             else:
                 self.cols[k][at : at + n] = v
         return at
@@ -163,8 +163,8 @@ class Timeline:
             ident: IntArray, ready: dict | None = None) -> np.ndarray:
         """Add intervals; returns which were late (before the frontier: summed pairwise).
 
-        ``ready``: :func:`sort_batch` of the same intervals, taken beforehand (on another
-        thread); used when none is late.
+        ``ready``: :func:`sort_batch` of the same intervals (or those columns gathered), taken
+        beforehand (on another thread); used when none is late.
         """
         node = np.asarray(node, np.int64)
         start, end = np.asarray(start, np.float64), np.asarray(end, np.float64)
@@ -182,6 +182,21 @@ class Timeline:
         lo = self.pending.append(**(ready or sort_batch(node, start, end, weight, ident)))
         self.batches.append_row(lo=lo, hi=lo + node.size, cs=lo, ce=lo)
         return late
+
+    def add_ahead(self, cols: dict[str, tuple[np.ndarray, IntArray]]) -> bool:
+        """:meth:`add` of :func:`sort_batch`'s ``cols`` on the thread that commits, if it may.
+
+        Only while another thread may query: the batch is added when none of it is late (its
+        columns go to the pending batches, which no query reads) and it needs no wider rows
+        (which a query may be reading); returns whether it was added.
+        """
+        node, start, end = cols["node"][0], cols["start"][0], cols["end"][0]
+        if node.size == 0 or node.dtype != np.int64 or int(node.max()) >= self.width:
+            return False
+        if not (start.min() >= self.frontier and end.min() > self.frontier):
+            return False
+        self.add(node, start, end, cols["w"][0], cols["ident"][0], cols)
+        return True
 
     def _widen(self, width: int) -> None:
         if width > self.width:

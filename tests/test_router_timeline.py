@@ -15,7 +15,7 @@ from reference.pairwise_schedule import PairwiseSchedule
 
 from shoal import protocol
 from shoal.rng import stream
-from shoal.router import links, parallel, schedule
+from shoal.router import links, openqueue, parallel
 from shoal.router.config import ChannelConfig
 from shoal.router.core import RouterCore
 from shoal.router.los import LineOfSight
@@ -128,7 +128,7 @@ def on_threads(monkeypatch):
     sorted) beside the decisions, as at 1000 agents."""
     monkeypatch.setenv("SHOAL_ROUTER_THREADS", "3")
     monkeypatch.setattr(parallel, "MIN_CHUNK", 8)
-    monkeypatch.setattr(schedule._OpenReceptions, "MERGE_BELOW", 1)
+    monkeypatch.setattr(openqueue.OpenReceptions, "MERGE_BELOW", 1)
 
 
 def test_prefix_sums_decide_every_reception_as_the_pairwise_sums(runs):
