@@ -129,6 +129,12 @@ def sort_batch(node: IntArray, start: FloatArray, end: FloatArray, weight: Float
                 e_end=(end, by_end), e_w=(weight, by_end))
 
 
+def _same_order(cols: dict) -> bool:
+    """Whether :func:`sort_batch`'s columns by end are its columns by start (the same order)."""
+    order = cols["e_node"]
+    return isinstance(order, tuple) and order[1] is cols["node"][1]
+
+
 class Timeline:
     """Intervals per node and the frontier up to which they are committed (see the module)."""
 
@@ -140,7 +146,8 @@ class Timeline:
         self.pending = Columns(node=np.int64, start=np.float64, end=np.float64, w=np.float64,
                                 ident=np.int64, e_node=np.int64, e_end=np.float64,
                                 e_w=np.float64)
-        self.batches = Columns(lo=np.int64, hi=np.int64, cs=np.int64, ce=np.int64)
+        # same: the batch's order by end is its order by start, so its e_* are not written
+        self.batches = Columns(lo=np.int64, hi=np.int64, cs=np.int64, ce=np.int64, same=np.int64)
         self.live = 0  # the first batch not wholly committed
         # committed: run i's entries at [s_off[i-1], s_off[i]) (starts) and e_off (ends), by node
         self.s = Columns(node=np.int64, start=np.float64, end=np.float64, w=np.float64,
@@ -179,8 +186,12 @@ class Timeline:
             return late
         self.longest = max(self.longest, float((end - start).max()))
         self._widen(int(node.max()) + 1)
-        lo = self.pending.append(**(ready or sort_batch(node, start, end, weight, ident)))
-        self.batches.append_row(lo=lo, hi=lo + node.size, cs=lo, ce=lo)
+        cols = ready or sort_batch(node, start, end, weight, ident)
+        same = _same_order(cols)
+        if same:  # the by-end columns would repeat the by-start ones: the commit reads those
+            cols = {k: v for k, v in cols.items() if not k.startswith("e_")}
+        lo = self.pending.append(**cols)
+        self.batches.append_row(lo=lo, hi=lo + node.size, cs=lo, ce=lo, same=int(same))
         return late
 
     def add_ahead(self, cols: dict[str, tuple[np.ndarray, IntArray]]) -> bool:
@@ -220,18 +231,22 @@ class Timeline:
             return
         lo, hi = b["lo"][live:], b["hi"][live:]
         s_new, e_new = np.empty_like(lo), np.empty_like(lo)
-        s_count = tk.cursors_before(p["start"], lo, hi, b["cs"][live:], now, True, s_new)
-        e_count = tk.cursors_before(p["e_end"], lo, hi, b["ce"][live:], now, False, e_new)
+        same = b["same"][live:]
+        s_count = tk.cursors_before(p["start"], p["start"], same, lo, hi, b["cs"][live:], now,
+                                    True, s_new)
+        e_count = tk.cursors_before(p["e_end"], p["end"], same, lo, hi, b["ce"][live:], now,
+                                    False, e_new)
         if s_count == 0 and e_count == 0:
             self._extend(now)
             return
         at = self.s.grow(s_count)
-        tk.commit_grouped(p["node"], b["cs"][live:], s_new, self.width,
-                          _words(p, "start", "end", "w", "ident"), self.s.cols["node"],
+        s_cols = _words(p, "start", "end", "w", "ident")
+        tk.commit_grouped(p["node"], p["node"], same, b["cs"][live:], s_new, self.width,
+                          s_cols, s_cols, self.s.cols["node"],
                           _words(self.s.cols, "start", "end", "w", "ident"), at)
         at = self.e.grow(e_count)
-        tk.commit_grouped(p["e_node"], b["ce"][live:], e_new, self.width,
-                          _words(p, "e_end", "e_w"), self.e.cols["node"],
+        tk.commit_grouped(p["e_node"], p["node"], same, b["ce"][live:], e_new, self.width,
+                          _words(p, "e_end", "e_w"), _words(p, "end", "w"), self.e.cols["node"],
                           _words(self.e.cols, "end", "w"), at)
         self.frontier = now
         self.since_row += s_count + e_count

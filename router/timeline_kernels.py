@@ -39,19 +39,21 @@ def _dd_sub(ah, al, bh, bl):
 
 
 @numba.njit(**_JIT)
-def cursors_before(key, lo, hi, cursor, now, strict, new):
+def cursors_before(key, alt, same, lo, hi, cursor, now, strict, new):
     """Move each batch's end mark ``new[b]`` past its entries before ``now``; returns how many.
 
     ``new[b]`` is batch b's first entry with ``key ≥ now`` (or ``> now`` if not strict),
-    searched from ``cursor[b]``. Batch b's entries ``[lo[b], hi[b])`` are sorted by ``key``;
-    ``cursor[b]`` is the first not yet taken.
+    searched from ``cursor[b]``; a batch with ``same[b]`` reads ``alt`` instead of ``key`` (its
+    order by end is its order by start: its by-end columns are not kept). Batch b's entries
+    ``[lo[b], hi[b])`` are sorted by that key; ``cursor[b]`` is the first not yet taken.
     """
     count = 0
     for b in range(lo.size):
+        values = alt if same[b] else key
         a, z = cursor[b], hi[b]
         while a < z:
             mid = (a + z) // 2
-            if key[mid] < now or (not strict and key[mid] == now):
+            if values[mid] < now or (not strict and values[mid] == now):
                 a = mid + 1
             else:
                 z = mid
@@ -61,13 +63,14 @@ def cursors_before(key, lo, hi, cursor, now, strict, new):
 
 
 @numba.njit(**_JIT)
-def commit_grouped(node, cursor, new, width, cols, out_node, outs, at):
+def commit_grouped(node, alt_node, same, cursor, new, width, cols, alts, out_node, outs, at):
     """Copy the entries ``[cursor[b], new[b])`` of every batch b to the committed columns.
 
     From index ``at``, grouped by node (stably: by batch, then in each batch's order); the
     cursors move to ``new``. ``cols`` are the pending columns besides ``node`` and ``outs``
     the committed ones, in the same order, all as 64-bit words (float columns viewed as int64:
-    a copy of the bits). The pending entries are read in order, batch by batch; only the
+    a copy of the bits); a batch with ``same[b]`` reads ``alt_node`` and ``alts`` instead (see
+    :func:`cursors_before`). The pending entries are read in order, batch by batch; only the
     committed run (a tick's entries) is written out of order, so the pass streams through the
     large pending columns instead of gathering from them.
     """
@@ -75,26 +78,29 @@ def commit_grouped(node, cursor, new, width, cols, out_node, outs, at):
     count = 0
     for b in range(cursor.size):
         count += new[b] - cursor[b]
+        nodes = alt_node if same[b] else node
         for i in range(cursor[b], new[b]):
-            first[node[i] + 1] += 1
+            first[nodes[i] + 1] += 1
     first[0] = at
     for g in range(width):
         first[g + 1] += first[g]
     dest = np.empty(count, np.int64)  # where each entry goes, in reading order
     j = 0
     for b in range(cursor.size):
+        nodes = alt_node if same[b] else node
         for i in range(cursor[b], new[b]):
-            g = node[i]
+            g = nodes[i]
             dest[j] = first[g]
             first[g] += 1
             out_node[dest[j]] = g
             j += 1
     for c in range(len(cols)):  # column by column: one tuple look-up each
-        col, out = cols[c], outs[c]
+        col, alt, out = cols[c], alts[c], outs[c]
         j = 0
         for b in range(cursor.size):
+            values = alt if same[b] else col
             for i in range(cursor[b], new[b]):
-                out[dest[j]] = col[i]
+                out[dest[j]] = values[i]
                 j += 1
     for b in range(cursor.size):
         cursor[b] = new[b]
