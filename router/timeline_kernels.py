@@ -156,11 +156,14 @@ def _node_range(node, a, b, g):
     return first, lo
 
 
-@numba.njit(**_JIT)
-def _prefix(f, off, run_row, row_run, rows, offs, plane, node, time, w, g, t, strict):
-    """``W_g[time < t]`` (strict) or ``W_g[time ≤ t]`` over the committed runs, as (hi, lo).
+@numba.njit(inline="always")
+def _locate(f, off, run_row, row_run, rows, offs, plane, node, w, g, t, strict):
+    """``W_g`` over the committed runs wholly before ``t``, and g's entries in the run holding it.
 
-    Run i holds times in ``[f[i−1], f[i])`` (strict: starts) or ``(f[i−1], f[i]]`` (ends).
+    Returns ``(hi, lo, s, e)``: the sum (a double-double) of node g's weights in the runs
+    before the run holding ``t``, and the range ``[s, e)`` of g's entries in that run, which
+    the caller adds where ``time < t`` (strict) or ``time ≤ t``. Run i holds times in
+    ``[f[i−1], f[i])`` (strict: starts) or ``(f[i−1], f[i]]`` (ends).
     """
     last = f.size - 1
     a, z = 0, f.size  # the run holding t: first f > t (strict) or f >= t
@@ -171,7 +174,7 @@ def _prefix(f, off, run_row, row_run, rows, offs, plane, node, time, w, g, t, st
         else:
             z = mid
     if a == 0:  # older than the oldest run kept: seen from there on
-        return rows[0, g, plane], rows[0, g, plane + 1]
+        return rows[0, g, plane], rows[0, g, plane + 1], 0, 0
     full = last if a > last else a - 1
     k = run_row[full]
     hi, lo = rows[k, g, plane], rows[k, g, plane + 1]
@@ -179,16 +182,14 @@ def _prefix(f, off, run_row, row_run, rows, offs, plane, node, time, w, g, t, st
         s, e = _node_range(node, off[i - 1], off[i], g)
         for j in range(s, e):
             hi, lo = _dd_add(hi, lo, w[j])
+    s = e = 0
     if a <= last:
         k = run_row[a]
         if row_run[k] == a:  # the run has a row: its node groups are indexed
             s, e = offs[k, plane // 2, g], offs[k, plane // 2, g + 1]
         else:
             s, e = _node_range(node, off[a - 1], off[a], g)
-        for j in range(s, e):
-            if time[j] < t or (not strict and time[j] == t):
-                hi, lo = _dd_add(hi, lo, w[j])
-    return hi, lo
+    return hi, lo, s, e
 
 
 @numba.njit(**_JIT)
@@ -247,10 +248,19 @@ def overlap_queries(f, s_off, run_row, row_run, rows, offs, s_node, s_start, s_e
             out[q] = _pairwise(f, s_off, s_node, s_start, s_end, s_w, s_ident, longest, g, q0,
                                q1, q_ident[q], eps)
             continue
-        ah, al = _prefix(f, s_off, run_row, row_run, rows, offs, 0, s_node, s_start, s_w, g,
-                         q1 - eps, True)
-        bh, bl = _prefix(f, e_off, run_row, row_run, rows, offs, 2, e_node, e_end, e_w, g,
-                         q0 + eps, False)
+        ta, tb = q1 - eps, q0 + eps  # W_g[start < ta] − W_g[end ≤ tb]
+        ah, al, sa, ea = _locate(f, s_off, run_row, row_run, rows, offs, 0, s_node, s_w, g, ta,
+                                 True)
+        bh, bl, sb, eb = _locate(f, e_off, run_row, row_run, rows, offs, 2, e_node, e_w, g, tb,
+                                 False)
+        # the two partial runs' sums in one loop: each is a chain of dependent double-double
+        # additions (the same additions in the same order as apart), so they overlap
+        na, nb = ea - sa, eb - sb
+        for j in range(max(na, nb)):
+            if j < na and s_start[sa + j] < ta:
+                ah, al = _dd_add(ah, al, s_w[sa + j])
+            if j < nb and e_end[sb + j] <= tb:
+                bh, bl = _dd_add(bh, bl, e_w[sb + j])
         hi, lo = _dd_sub(ah, al, bh, bl)
         hi, lo = _dd_add(hi, lo, -q_own[q])
         out[q] = max(hi + lo, 0.0)
