@@ -169,6 +169,7 @@ class MediumSchedule:
         if fields["end_s"].size != rec.size:  # some receptions not addressed: another order
             by_end = None
         ready["open"] = OpenReceptions.block(fields, by_end)
+        ready["addressed"] = _addressed(rec, tx.size)
         return rec, ready
 
     def _queue(self, tx: links.Transmissions) -> tuple[links.Transmissions, IntArray]:
@@ -190,7 +191,7 @@ class MediumSchedule:
         ``ready``: what :meth:`_evaluate_ahead` sorted beforehand.
         """
         ready = ready or {}
-        power = ready.get("power", 10.0 ** (rec.snr_db / 10.0))
+        power = ready["power"] if "power" in ready else 10.0 ** (rec.snr_db / 10.0)
         late = np.zeros(rec.size, dtype=bool)
         if self.interference and ready.get("filed"):
             pass  # on the timeline already, none late (added on the worker)
@@ -205,7 +206,7 @@ class MediumSchedule:
             self.open.push_block(ready["open"])
         else:
             self.open.push(**_open_fields(rec, tx, serial, power, late))
-        addressed = np.bincount(rec.tx[rec.addressed], minlength=tx.size).astype(np.int64)
+        addressed = ready["addressed"] if "addressed" in ready else _addressed(rec, tx.size)
         return serial, addressed
 
     # -- deciding ----------------------------------------------------------------------------
@@ -259,6 +260,11 @@ class MediumSchedule:
     def pending(self) -> int:
         """Addressed receptions not yet decided."""
         return self.open.count
+
+
+def _addressed(rec: links.Receptions, frames: int) -> IntArray:
+    """How many addressed receptions each of the batch's ``frames`` transmissions has."""
+    return np.bincount(rec.tx[rec.addressed], minlength=frames).astype(np.int64)
 
 
 def _open_fields(rec: links.Receptions, tx: links.Transmissions, serial: IntArray,

@@ -206,6 +206,36 @@ def _pairwise(f, off, node, start, end, w, ident, longest, g, q0, q1, qid, eps):
     return total
 
 
+_MATCH_CAP = 64  # a node's entries in one run (a tick's receptions): ~10 at 1000 agents
+
+
+@numba.njit(inline="always")
+def _matching(time, w, s, e, t, strict, buf):
+    """``w[j]`` of the entries ``j`` in ``[s, e)`` with ``time[j] < t`` (strict) or ``≤ t``.
+
+    Into ``buf``, in order; returns how many, or −1 if more than ``buf`` holds. Every entry
+    is stored and the count moves on only for those that count: no branch on them.
+    """
+    if e - s > buf.size:
+        return -1
+    m = 0
+    for j in range(s, e):
+        buf[m] = w[j]
+        m += (time[j] < t) | ((not strict) & (time[j] == t))
+    return m
+
+
+@numba.njit(inline="always")
+def _in_place(s_start, s_w, sa, ea, ta, e_end, e_w, sb, eb, tb, ah, al, bh, bl):
+    """The two partial sums read in place (more entries than :func:`_matching`'s buffers)."""
+    for j in range(max(ea - sa, eb - sb)):
+        if sa + j < ea and s_start[sa + j] < ta:
+            ah, al = _dd_add(ah, al, s_w[sa + j])
+        if sb + j < eb and e_end[sb + j] <= tb:
+            bh, bl = _dd_add(bh, bl, e_w[sb + j])
+    return ah, al, bh, bl
+
+
 @numba.njit(**_JIT)
 def by_node(node, width):
     """The indices of ``node`` grouped by node (stably), nodes outside ``[0, width)`` last.
@@ -237,6 +267,7 @@ def overlap_queries(f, s_off, run_row, row_run, rows, offs, s_node, s_start, s_e
     any split over threads) gives the same values.
     """
     width = rows.shape[1]
+    buf_a, buf_b = np.empty(_MATCH_CAP), np.empty(_MATCH_CAP)
     for i in range(order.size):
         q = order[i]
         g = q_node[q]
@@ -253,14 +284,21 @@ def overlap_queries(f, s_off, run_row, row_run, rows, offs, s_node, s_start, s_e
                                  True)
         bh, bl, sb, eb = _locate(f, e_off, run_row, row_run, rows, offs, 2, e_node, e_w, g, tb,
                                  False)
-        # the two partial runs' sums in one loop: each is a chain of dependent double-double
-        # additions (the same additions in the same order as apart), so they overlap
-        na, nb = ea - sa, eb - sb
-        for j in range(max(na, nb)):
-            if j < na and s_start[sa + j] < ta:
-                ah, al = _dd_add(ah, al, s_w[sa + j])
-            if j < nb and e_end[sb + j] <= tb:
-                bh, bl = _dd_add(bh, bl, e_w[sb + j])
+        # the partial runs' entries that count, gathered without branches (whether an entry
+        # counts is a coin toss to the branch predictor); their two chains of dependent
+        # double-double additions in one loop, so they overlap: each the same additions in the
+        # same order as one at a time, so the same bits
+        ma = _matching(s_start, s_w, sa, ea, ta, True, buf_a)
+        mb = _matching(e_end, e_w, sb, eb, tb, False, buf_b)
+        if ma < 0 or mb < 0:  # more entries than the buffers hold: read them in place
+            ah, al, bh, bl = _in_place(s_start, s_w, sa, ea, ta, e_end, e_w, sb, eb, tb, ah, al,
+                                       bh, bl)
+            ma = mb = 0
+        for j in range(max(ma, mb)):
+            if j < ma:
+                ah, al = _dd_add(ah, al, buf_a[j])
+            if j < mb:
+                bh, bl = _dd_add(bh, bl, buf_b[j])
         hi, lo = _dd_sub(ah, al, bh, bl)
         hi, lo = _dd_add(hi, lo, -q_own[q])
         out[q] = max(hi + lo, 0.0)

@@ -55,6 +55,35 @@ def test_timeline_sums_equal_the_pairwise_definition_as_intervals_arrive():
     assert tl.runs.size < 600  # runs before the horizon were dropped
 
 
+
+def test_timeline_sums_at_crowded_receivers():
+    """Hundreds of a receiver's intervals in one run: more than a query gathers in its buffers."""
+    rng = np.random.default_rng(12)
+    tl = Timeline()
+    seen = {k: [] for k in ("node", "start", "end", "w", "id")}
+    now, ident, checked = 0.0, 0, 0
+    for _ in range(60):
+        k = int(rng.integers(100, 400))
+        start = now + 0.01 + rng.uniform(0, 0.01, k)  # all in the next run, at 3 nodes
+        end = start + rng.uniform(0.02, 0.2, k)
+        node, w = rng.integers(0, 3, k), 10 ** rng.uniform(-5, 6, k)
+        ids = np.arange(ident, ident + k)
+        ident += k
+        assert not tl.add(node, start, end, w, ids).any()
+        for key, v in zip(seen, (node, start, end, w, ids), strict=True):
+            seen[key].append(v)
+        now += 0.01
+        tl.advance(now)
+        a = {key: np.concatenate(v) for key, v in seen.items()}
+        q = np.flatnonzero((a["end"] <= now) & (a["end"] > now - 0.01))
+        got = tl.overlap(a["node"][q], a["start"][q], a["end"][q], a["id"][q], a["w"][q])
+        want = overlap_sums_numpy(a["node"], a["start"], a["end"], a["w"], a["id"],
+                                  a["node"][q], a["start"][q], a["end"][q], a["id"][q])
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+        checked += q.size
+    assert checked > 3000
+
+
 N, DT, TICKS = 150, 0.01, 400
 
 
