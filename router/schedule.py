@@ -212,8 +212,17 @@ class MediumSchedule:
     # -- deciding ----------------------------------------------------------------------------
 
     def settle(self, now_s: float) -> Decisions:
-        """Decide the addressed receptions complete by ``now_s``; forget what cannot matter."""
+        """Decide the addressed receptions complete by ``now_s``; forget what cannot matter.
+
+        What needs no interference (half-duplex, the order of the decisions, their columns)
+        is done first, while the worker may still be committing the timeline up to ``now_s``.
+        """
         due = self.open.pop_due(now_s)  # the open queue and the timeline are independent
+        if due is not None:
+            d = links.Receptions(**{f: due[f] for f in _REC_FIELDS})
+            busy = self._busy(d)
+            order = _decision_order(d)
+            out = _ordered(d, due, order)
         committing, self._committing = self._committing, None
         if committing is not None:
             committing.result()  # begun by begin_transmit; then advance finds nothing to do
@@ -223,30 +232,25 @@ class MediumSchedule:
         if due is None:
             self._forget(now_s)
             return empty_decisions()
-        d = links.Receptions(**{f: due[f] for f in _REC_FIELDS})
-        serial_due = due["serial"]
         if self.interference:
             own = np.where(due["late"], 0.0, due["power"])
-            interference = self.heard.overlap(d.dst, d.start_s, d.end_s, serial_due, own)
+            interference = self.heard.overlap(d.dst, d.start_s, d.end_s, due["serial"], own)
         else:
             interference = np.zeros(d.size)
         outcome, snr = self.decide(d, interference)
-        if self.half_duplex and self.sending.size:
-            t = self.sending
-            busy = overlap_sums(
-                t["src"], t["start"], t["end"], np.ones(t.size), t["serial"],
-                d.dst, d.start_s, d.end_s, np.full(d.size, -1),
-            )  # fmt: skip
+        if busy is not None:
             outcome = np.where(busy > 0, links.HALF_DUPLEX, outcome).astype(np.int8)
-        order = _decision_order(d)
-        out = Decisions(
-            serial=serial_due[order], src=d.src[order], dst=d.dst[order],
-            frame=d.frame[order], time_sent=due["sent"][order], time=d.end_s[order],
-            outcome=outcome[order], snr_db=snr[order], level_db=d.level_db[order],
-            bits=d.bits[order], key=d.key[order],
-        )  # fmt: skip
+        out.outcome, out.snr_db = outcome[order], snr[order]
         self._forget(now_s)
         return out
+
+    def _busy(self, d: links.Receptions) -> FloatArray | None:
+        """Half-duplex: how busy each receiver's own modem was during its reception (> 0: lost)."""
+        if not (self.half_duplex and self.sending.size):
+            return None
+        t = self.sending
+        return overlap_sums(t["src"], t["start"], t["end"], np.ones(t.size), t["serial"],
+                            d.dst, d.start_s, d.end_s, np.full(d.size, -1))
 
     def _forget(self, now_s: float) -> None:
         """Forget the frames on the air that ended too long ago to overlap any still to come."""
@@ -260,6 +264,16 @@ class MediumSchedule:
     def pending(self) -> int:
         """Addressed receptions not yet decided."""
         return self.open.count
+
+
+def _ordered(d: links.Receptions, due: dict[str, np.ndarray], order: IntArray) -> Decisions:
+    """The decisions' columns in ``order``, their outcomes and SINRs still to come (empty)."""
+    empty = np.zeros(0)
+    return Decisions(
+        serial=due["serial"][order], src=d.src[order], dst=d.dst[order], frame=d.frame[order],
+        time_sent=due["sent"][order], time=d.end_s[order], outcome=np.zeros(0, np.int8),
+        snr_db=empty, level_db=d.level_db[order], bits=d.bits[order], key=d.key[order],
+    )  # fmt: skip
 
 
 def _addressed(rec: links.Receptions, frames: int) -> IntArray:
