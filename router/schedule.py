@@ -99,6 +99,7 @@ class MediumSchedule:
         src=np.int64, start=np.float64, end=np.float64, serial=np.int64))
     _committing: Future | None = field(init=False, default=None, repr=False)  # on the worker
     _ahead: list[Future] = field(init=False, default_factory=list, repr=False)  # evaluations
+    _declined: bool = field(init=False, default=False, repr=False)  # a batch left to _file
 
     # -- sending -----------------------------------------------------------------------------
 
@@ -131,12 +132,21 @@ class MediumSchedule:
         if now_s is not None and self.interference and self._committing is None:
             self._committing = parallel.background(self.heard.advance, now_s)
         queued, serial = self._queue(tx)
+        if not self._ahead:
+            self._declined = False  # no batch of an earlier settle is still on its way
         future = parallel.background(self._evaluate_ahead, queued, serial, pos, alive)
-        self._ahead.append(future)
+        filing = parallel.background(self._file_ahead, future) if self.interference else None
+        self._ahead += [future] if filing is None else [future, filing]
 
         def finish() -> tuple[IntArray, IntArray]:
-            done = self._file(queued, serial, *future.result())
-            self._ahead.remove(future)
+            rec, ready = future.result()
+            # the open block is gathered here while the worker files the batch on the timeline
+            ready["open"] = OpenReceptions.block(ready.pop("fields"), ready.pop("by_end"))
+            if filing is not None:
+                ready["filed"] = filing.result()
+                ready["heard"] = None if ready["filed"] else ready["heard"]
+            done = self._file(queued, serial, rec, ready)
+            self._ahead = [f for f in self._ahead if f is not future and f is not filing]
             return done
 
         return finish
@@ -148,29 +158,34 @@ class MediumSchedule:
 
     def _evaluate_ahead(self, tx: links.Transmissions, serial: IntArray, pos: FloatArray,
                         alive: NDArray[np.bool_]) -> tuple[links.Receptions, dict]:
-        """The receptions of ``tx``, with their timeline columns and open block sorted.
+        """The receptions of ``tx``, with their timeline columns sorted.
 
-        Sorted as if none were late, which :meth:`_file` checks. The timeline takes them here
-        when that changes nothing the caller's queries read meanwhile
-        (:meth:`~shoal.router.timeline.Timeline.add_ahead`): the worker committed it up to
-        ``now`` before, and filing the columns where they were sorted spares this thread a
-        copy of them and the caller's thread their filing.
+        Sorted as if none were late, which :meth:`_file` checks.
         """
         rec = self.evaluate(tx, pos, alive)
         power = 10.0 ** (rec.snr_db / 10.0)
-        ready: dict[str, Any] = {"power": power}
-        by_end = None
+        ready: dict[str, Any] = {"power": power, "by_end": None}
         if self.interference:
             cols = sort_batch(rec.dst, rec.start_s, rec.end_s, power, serial[rec.tx])
-            ready["filed"] = self.heard.add_ahead(cols)
-            ready["heard"] = None if ready["filed"] else cols
-            by_end = cols["e_end"][1]
-        fields = _open_fields(rec, tx, serial, power, np.zeros(rec.size, dtype=bool))
-        if fields["end_s"].size != rec.size:  # some receptions not addressed: another order
-            by_end = None
-        ready["open"] = OpenReceptions.block(fields, by_end)
+            ready["heard"], ready["by_end"] = cols, cols["e_end"][1]
+        ready["fields"] = _open_fields(rec, tx, serial, power, np.zeros(rec.size, dtype=bool))
+        if ready["fields"]["end_s"].size != rec.size:  # some not addressed: another order
+            ready["by_end"] = None
         ready["addressed"] = _addressed(rec, tx.size)
         return rec, ready
+
+    def _file_ahead(self, evaluated: Future) -> bool:
+        """Put an evaluated batch on the timeline on the worker, if it may; returns whether.
+
+        The timeline takes it when that changes nothing the caller's queries read meanwhile
+        (:meth:`~shoal.router.timeline.Timeline.add_ahead`; the worker committed it up to
+        ``now`` before): filing the columns where they were sorted spares the caller's thread
+        their filing, which gathers the batch's open block meanwhile. Once one batch is left
+        to the caller, so are the rest until it has filed them, to keep their order.
+        """
+        _, ready = evaluated.result()  # done: the worker ran it just before
+        self._declined = self._declined or not self.heard.add_ahead(ready["heard"])
+        return not self._declined
 
     def _queue(self, tx: links.Transmissions) -> tuple[links.Transmissions, IntArray]:
         """``tx`` as its senders' modems send it (one frame after another) and its serials."""
