@@ -40,15 +40,54 @@ DRAW_FADING_2 = 1
 DRAW_ERROR = 2
 
 
+@numba.njit(inline="always")
+def _mix(z):
+    """SplitMix64's finaliser of one 64-bit word (wrapping arithmetic)."""
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
 @numba.njit(cache=True, nogil=True)
 def _mix64_kernel(x: NDArray[np.uint64], add: np.uint64, out: NDArray[np.uint64]) -> None:
-    m1 = np.uint64(0xBF58476D1CE4E5B9)
-    m2 = np.uint64(0x94D049BB133111EB)
     for i in range(x.size):
-        z = x[i] + add
-        z = (z ^ (z >> np.uint64(30))) * m1
-        z = (z ^ (z >> np.uint64(27))) * m2
-        out[i] = z ^ (z >> np.uint64(31))
+        out[i] = _mix(x[i] + add)
+
+
+@numba.njit(cache=True, nogil=True)
+def _candidate_keys(senders, frame_word, receivers, receiver_word, f_out, r_out, key_out):
+    """Every (transmission, other receiver) pair of a batch and its key, in one pass.
+
+    Transmission-major, receivers in the order given, a sender never its own receiver: the
+    pairs and order of ``np.repeat`` / ``np.tile`` masked by ``r != src``, with the key
+    ``mix(frame_word ⊕ receiver_word)`` of :func:`reception_words`. Returns how many.
+    """
+    m = 0
+    for i in range(senders.size):
+        s, fw = senders[i], frame_word[i]
+        for j in range(receivers.size):
+            if receivers[j] != s:
+                f_out[m] = i
+                r_out[m] = receivers[j]
+                key_out[m] = _mix(fw ^ receiver_word[j])
+                m += 1
+    return m
+
+
+def candidate_keys(senders: NDArray[np.int64], frame_word: NDArray[np.uint64],
+                   receivers: NDArray[np.int64]) -> tuple[NDArray, NDArray, NDArray[np.uint64]]:
+    """``(transmission index, receiver, key)`` of every transmission and every other receiver.
+
+    The key of each pair is ``reception_words(frame_word[f], receiver_words(r))``; one compiled
+    pass instead of a dozen array passes over the batch's receptions.
+    """
+    senders = np.ascontiguousarray(senders, np.int64)
+    receivers = np.ascontiguousarray(receivers, np.int64)
+    n = senders.size * receivers.size
+    f, r, key = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, np.uint64)
+    m = _candidate_keys(senders, np.ascontiguousarray(frame_word, np.uint64), receivers,
+                        receiver_words(receivers), f, r, key)
+    return f[:m], r[:m], key[:m]
 
 
 def mix64(x: NDArray[np.uint64], add: int | np.uint64 = 0) -> NDArray[np.uint64]:

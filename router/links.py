@@ -142,12 +142,11 @@ class Candidates:
     def of(cls, tx: Transmissions, pos: FloatArray, alive: BoolArray,
            seed_word: np.uint64) -> Candidates:
         """The batch's candidates (every other alive agent hears each frame), with distances."""
-        f, r = candidates(tx, alive)
+        fw = keyed.frame_words(seed_word, tx.src, tx.frame)
+        f, r, key = keyed.candidate_keys(tx.src, fw, np.flatnonzero(alive))  # as candidates()
         src = tx.src[f]
         delta = pos[r] - pos[src]
         distance = np.sqrt(np.einsum("ij,ij->i", delta, delta))
-        fw = keyed.frame_words(seed_word, tx.src, tx.frame)
-        key = keyed.reception_words(fw[f], keyed.receiver_words(r))
         return cls(tx, pos, f, src, r, distance, key)
 
     def line_of_sight(self, los: LineOfSight, among: IntArray | None = None,

@@ -414,3 +414,22 @@ def test_kept_line_of_sight_answers_equal_a_fresh_test_as_agents_move_and_stop()
         assert np.array_equal(cache.clear(los, pos, src[f], r, src), want), step
     assert cache.reused > 2000 and cache.tested > 2000
     assert SightCache(max_agents=n - 1).clear(los, pos, src[f], r).tolist() == want.tolist()
+
+
+def test_candidates_and_keys_in_one_pass_equal_the_array_definition():
+    """``Candidates.of``'s compiled pass: the pairs of ``candidates`` and their keyed words."""
+    rng = np.random.default_rng(41)
+    word = keyed.seed_word(9)
+    for n, frames in ((1, 1), (2, 3), (30, 7), (200, 40)):
+        pos = rng.uniform(0, 100, (n, 3))
+        alive = rng.random(n) < 0.8
+        src = rng.choice(n, frames, replace=True)
+        tx = links.Transmissions(src, rng.integers(0, 2**40, frames), np.full(frames, -1),
+                                 np.full(frames, 64), np.zeros(frames))
+        got = links.Candidates.of(tx, pos, alive, word)
+        f, r = links.candidates(tx, alive)
+        fw = keyed.frame_words(word, tx.src, tx.frame)
+        assert np.array_equal(got.index, f) and np.array_equal(got.dst, r)
+        assert np.array_equal(got.src, tx.src[f])
+        assert np.array_equal(got.key, keyed.reception_words(fw[f], keyed.receiver_words(r)))
+        np.testing.assert_allclose(got.distance_m, np.linalg.norm(pos[r] - pos[tx.src[f]], axis=1))
