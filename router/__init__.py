@@ -9,7 +9,8 @@ noise, SNR) and :mod:`~shoal.router.media.optical` (Beer–Lambert, beam spreadi
 :mod:`shoal.world.terrain.geometry`), :mod:`~shoal.router.keyed` (counter-based draws keyed
 by seed, sender, receiver, frame), :mod:`~shoal.router.sound` (travel times, fixed or gsw profile),
 :mod:`~shoal.router.links` (what every medium's receptions share), :mod:`~shoal.router.intervals`
-(pairwise interval sums), :mod:`~shoal.router.timeline` (interference by prefix sums) and
+(pairwise interval sums), :mod:`~shoal.router.timeline` (interference by prefix sums),
+:mod:`~shoal.router.openqueue` (the receptions still to decide) and
 :mod:`~shoal.router.schedule` (frames in flight: modem queues, interference, half-duplex),
 :mod:`~shoal.router.parallel` (the heavy passes on threads),
 :mod:`~shoal.router.corrupt` (bit flips), :mod:`~shoal.router.tally` (counts per link),

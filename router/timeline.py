@@ -11,18 +11,19 @@ two prefix sums over the node's intervals, one by start and one by end::
 ε = 1 ns as in :func:`shoal.router.intervals.overlap_sums`, which defines the sum (and is the
 pairwise computation the tests compare with).
 
-Layout. Intervals are added as they are transmitted (:meth:`Timeline.add`), each batch sorted
-by start and by end. :meth:`Timeline.advance` moves the frontier to ``now``: the intervals that
-started (ended) before it are committed as one *run*, grouped by node. A *row* holds every
-node's cumulative weight up to a run's frontier; one is taken when a node has had one entry on
-average since the last, or every few runs, so rows cost memory in proportion to the entries.
-A prefix query finds the run holding its time (binary search over the frontiers), starts from
-the last row before it and adds node g's entries of the runs after (found by the offsets kept
-with a run's row, else by a binary search):
-O(log k) per query, O(k log k) per receiver for its k intervals. The passes are compiled
+Layout. Intervals are added as they are transmitted (:meth:`Timeline.add`), each batch sorted by
+start and by end (a batch whose order by end is its order by start, its intervals all as long,
+keeps only the first: the commit reads it for both). :meth:`Timeline.advance` moves the frontier
+to ``now``: the intervals that started (ended) before it are committed as one *run*, grouped by
+node. A *row* holds every node's cumulative weight up to a run's frontier; one is taken when a
+node has had one entry on average since the last, or every few runs, so rows cost memory in
+proportion to the entries. A prefix query finds the run holding its time (binary search over the
+frontiers), starts from the last row before it and adds node g's entries of the runs after
+(found by the offsets kept with a run's row, else by a binary search): O(log k) per query, O(k
+log k) per receiver for its k intervals. The passes are compiled
 (:mod:`shoal.router.timeline_kernels`); cumulative sums are double-double, since a prefix over
-an hour of receptions is large and the difference of two must be exact to the rounding of
-the result, as a pairwise sum is, or an SINR at a threshold could be decided differently.
+an hour of receptions is large and the difference of two must be exact to the rounding of the
+result, as a pairwise sum is, or an SINR at a threshold could be decided differently.
 
 Two cases are summed pairwise: an interval added with its start before the frontier (a frame
 that reached the router later than the settle delay allows) cannot enter the committed runs
