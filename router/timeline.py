@@ -11,18 +11,19 @@ two prefix sums over the node's intervals, one by start and one by end::
 ε = 1 ns as in :func:`shoal.router.intervals.overlap_sums`, which defines the sum (and is the
 pairwise computation the tests compare with).
 
-Layout. Intervals are added as they are transmitted (:meth:`Timeline.add`), each batch sorted
-by start and by end. :meth:`Timeline.advance` moves the frontier to ``now``: the intervals that
-started (ended) before it are committed as one *run*, grouped by node. A *row* holds every
-node's cumulative weight up to a run's frontier; one is taken when a node has had one entry on
-average since the last, or every few runs, so rows cost memory in proportion to the entries.
-A prefix query finds the run holding its time (binary search over the frontiers), starts from
-the last row before it and adds node g's entries of the runs after (found by the offsets kept
-with a run's row, else by a binary search):
-O(log k) per query, O(k log k) per receiver for its k intervals. The passes are compiled
+Layout. Intervals are added as they are transmitted (:meth:`Timeline.add`), each batch sorted by
+start and by end (a batch whose order by end is its order by start, its intervals all as long,
+keeps only the first: the commit reads it for both). :meth:`Timeline.advance` moves the frontier
+to ``now``: the intervals that started (ended) before it are committed as one *run*, grouped by
+node. A *row* holds every node's cumulative weight up to a run's frontier; one is taken when a
+node has had one entry on average since the last, or every few runs, so rows cost memory in
+proportion to the entries. A prefix query finds the run holding its time (binary search over the
+frontiers), starts from the last row before it and adds node g's entries of the runs after
+(found by the offsets kept with a run's row, else by a binary search): O(log k) per query, O(k
+log k) per receiver for its k intervals. The passes are compiled
 (:mod:`shoal.router.timeline_kernels`); cumulative sums are double-double, since a prefix over
-an hour of receptions is large and the difference of two must be exact to the rounding of
-the result, as a pairwise sum is, or an SINR at a threshold could be decided differently.
+an hour of receptions is large and the difference of two must be exact to the rounding of the
+result, as a pairwise sum is, or an SINR at a threshold could be decided differently.
 
 Two cases are summed pairwise: an interval added with its start before the frontier (a frame
 that reached the router later than the settle delay allows) cannot enter the committed runs
@@ -65,8 +66,8 @@ class Columns:
         n = len(first[1] if isinstance(first, tuple) else first)
         at = self.grow(n)
         for k, v in arrays.items():
-            if isinstance(v, tuple):
-                np.take(v[0], v[1], out=self.cols[k][at : at + n])
+            if isinstance(v, tuple):  # "clip": the indices are valid; "raise" would buffer
+                np.take(v[0], v[1], out=self.cols[k][at : at + n], mode="clip")
             else:
                 self.cols[k][at : at + n] = v
         return at
@@ -129,6 +130,12 @@ def sort_batch(node: IntArray, start: FloatArray, end: FloatArray, weight: Float
                 e_end=(end, by_end), e_w=(weight, by_end))
 
 
+def _same_order(cols: dict) -> bool:
+    """Whether :func:`sort_batch`'s columns by end are its columns by start (the same order)."""
+    order = cols["e_node"]
+    return isinstance(order, tuple) and order[1] is cols["node"][1]
+
+
 class Timeline:
     """Intervals per node and the frontier up to which they are committed (see the module)."""
 
@@ -140,7 +147,8 @@ class Timeline:
         self.pending = Columns(node=np.int64, start=np.float64, end=np.float64, w=np.float64,
                                 ident=np.int64, e_node=np.int64, e_end=np.float64,
                                 e_w=np.float64)
-        self.batches = Columns(lo=np.int64, hi=np.int64, cs=np.int64, ce=np.int64)
+        # same: the batch's order by end is its order by start, so its e_* are not written
+        self.batches = Columns(lo=np.int64, hi=np.int64, cs=np.int64, ce=np.int64, same=np.int64)
         self.live = 0  # the first batch not wholly committed
         # committed: run i's entries at [s_off[i-1], s_off[i]) (starts) and e_off (ends), by node
         self.s = Columns(node=np.int64, start=np.float64, end=np.float64, w=np.float64,
@@ -163,8 +171,8 @@ class Timeline:
             ident: IntArray, ready: dict | None = None) -> np.ndarray:
         """Add intervals; returns which were late (before the frontier: summed pairwise).
 
-        ``ready``: :func:`sort_batch` of the same intervals, taken beforehand (on another
-        thread); used when none is late.
+        ``ready``: :func:`sort_batch` of the same intervals (or those columns gathered), taken
+        beforehand (on another thread); used when none is late.
         """
         node = np.asarray(node, np.int64)
         start, end = np.asarray(start, np.float64), np.asarray(end, np.float64)
@@ -179,9 +187,28 @@ class Timeline:
             return late
         self.longest = max(self.longest, float((end - start).max()))
         self._widen(int(node.max()) + 1)
-        lo = self.pending.append(**(ready or sort_batch(node, start, end, weight, ident)))
-        self.batches.append_row(lo=lo, hi=lo + node.size, cs=lo, ce=lo)
+        cols = ready or sort_batch(node, start, end, weight, ident)
+        same = _same_order(cols)
+        if same:  # the by-end columns would repeat the by-start ones: the commit reads those
+            cols = {k: v for k, v in cols.items() if not k.startswith("e_")}
+        lo = self.pending.append(**cols)
+        self.batches.append_row(lo=lo, hi=lo + node.size, cs=lo, ce=lo, same=int(same))
         return late
+
+    def add_ahead(self, cols: dict[str, tuple[np.ndarray, IntArray]]) -> bool:
+        """:meth:`add` of :func:`sort_batch`'s ``cols`` on the thread that commits, if it may.
+
+        Only while another thread may query: the batch is added when none of it is late (its
+        columns go to the pending batches, which no query reads) and it needs no wider rows
+        (which a query may be reading); returns whether it was added.
+        """
+        node, start, end = cols["node"][0], cols["start"][0], cols["end"][0]
+        if node.size == 0 or node.dtype != np.int64 or int(node.max()) >= self.width:
+            return False
+        if not (start.min() >= self.frontier and end.min() > self.frontier):
+            return False
+        self.add(node, start, end, cols["w"][0], cols["ident"][0], cols)
+        return True
 
     def _widen(self, width: int) -> None:
         if width > self.width:
@@ -205,18 +232,22 @@ class Timeline:
             return
         lo, hi = b["lo"][live:], b["hi"][live:]
         s_new, e_new = np.empty_like(lo), np.empty_like(lo)
-        s_count = tk.cursors_before(p["start"], lo, hi, b["cs"][live:], now, True, s_new)
-        e_count = tk.cursors_before(p["e_end"], lo, hi, b["ce"][live:], now, False, e_new)
+        same = b["same"][live:]
+        s_count = tk.cursors_before(p["start"], p["start"], same, lo, hi, b["cs"][live:], now,
+                                    True, s_new)
+        e_count = tk.cursors_before(p["e_end"], p["end"], same, lo, hi, b["ce"][live:], now,
+                                    False, e_new)
         if s_count == 0 and e_count == 0:
             self._extend(now)
             return
         at = self.s.grow(s_count)
-        tk.commit_grouped(p["node"], b["cs"][live:], s_new, self.width,
-                          _words(p, "start", "end", "w", "ident"), self.s.cols["node"],
+        s_cols = _words(p, "start", "end", "w", "ident")
+        tk.commit_grouped(p["node"], p["node"], same, b["cs"][live:], s_new, self.width,
+                          s_cols, s_cols, self.s.cols["node"],
                           _words(self.s.cols, "start", "end", "w", "ident"), at)
         at = self.e.grow(e_count)
-        tk.commit_grouped(p["e_node"], b["ce"][live:], e_new, self.width,
-                          _words(p, "e_end", "e_w"), self.e.cols["node"],
+        tk.commit_grouped(p["e_node"], p["node"], same, b["ce"][live:], e_new, self.width,
+                          _words(p, "e_end", "e_w"), _words(p, "end", "w"), self.e.cols["node"],
                           _words(self.e.cols, "end", "w"), at)
         self.frontier = now
         self.since_row += s_count + e_count
