@@ -164,15 +164,15 @@ def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndar
         reach = max_range + 2.0 * plan.radius_max
         t = tables(terrain)
         trig = _fan_trig(b, command, rows)
-        beams = (t.cells, t.coarse, t.fine, t.geometry, pos, trig, plan.radius, rows,
-                 plan.beams, max_range, step, k, reach, true, echo)
+        cast = (t.cells, t.coarse, t.fine, t.geometry, pos, trig, plan.radius, rows,
+                plan.beams, max_range, step, k, reach, true, echo)  # the kernels' arguments
         if lanes.enabled(rows.size):
             grid = BodyGrid(pos, reach)
             progress = lanes.progress(rows.size)
-            lanes.both(lambda lane: _sonar_lane(grid.frame, grid.shape, *grid.arrays, *beams,
+            lanes.both(lambda lane: _sonar_lane(grid.frame, grid.shape, *grid.arrays, *cast,
                                                 progress, lane), rows.size)
         else:
-            _sonar_alone(*beams)
+            _sonar_alone(*cast)
     # one reading per beam: a lost echo is one beam's
     measured = model.sensors.noise["sonar"].apply(true.reshape(-1), rng, low=0.0,
                                                   high=max_range).reshape(n, nb)
@@ -252,11 +252,11 @@ def warm_up() -> None:
     true = np.full((2, 2), 5.0)
     echo = np.zeros((2, 2), dtype=np.bool_)
     trig = body_trig(np.zeros(2), np.zeros(2))
-    beams = (t.cells, t.coarse, t.fine, t.geometry, pos, trig, np.full(2, 0.1), rows,
-             np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), 5.0, 1.0, 1, 5.0, true, echo)
-    _sonar_alone(*beams)
+    cast = (t.cells, t.coarse, t.fine, t.geometry, pos, trig, np.full(2, 0.1), rows,
+            np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), 5.0, 1.0, 1, 5.0, true, echo)
+    _sonar_alone(*cast)
     grid = BodyGrid(pos, 5.0)
-    _sonar_lane(grid.frame, grid.shape, *grid.arrays, *beams, lanes.progress(2), 0)
+    _sonar_lane(grid.frame, grid.shape, *grid.arrays, *cast, lanes.progress(2), 0)
     _silence(true, echo, 5.0)
 
 
