@@ -53,7 +53,8 @@ def split_text(split: dict[str, float]) -> str:
 
 
 def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int, *,
-                   join_timeout: float = 120.0, net_args: tuple[str, ...] = ()) -> dict:
+                   join_timeout: float = 120.0, net_args: tuple[str, ...] = (),
+                   host_args: tuple[str, ...] = ()) -> dict:
     """One lockstep run of ``path`` with every group in its own ``shoal-host`` process.
 
     ``groups`` holds ``(kind, first id, count)``; ``join_timeout`` is the world's and the
@@ -63,7 +64,8 @@ def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int, *
     cycle, so neither the joins nor the
     hosts' shutdown count. ``net_args`` go to the world and every host (``--config FILE``: a
     grown swarm's longer lease, as ``shoal run`` gives it). A run that does not complete names
-    the last lines each host wrote to stderr.
+    the last lines each host wrote to stderr. ``host_args`` go to the hosts only (``--senses
+    per-agent``: each agent's senses on its own key instead of the host's bundle).
     """
     host = rust.binary(rust.HOST)
     endpoint = f"tcp/127.0.0.1:{net.free_port()}"
@@ -77,7 +79,8 @@ def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int, *
     out.wait_for("listening on", join_timeout, world)
     hosts = [subprocess.Popen(
         [str(host), kind, "--id", str(first), "--count", str(count), "--eval-interval", "0",
-         "--join-timeout", f"{join_timeout:g}", "--connect", endpoint, "--sim", sim, *net_args],
+         "--join-timeout", f"{join_timeout:g}", "--connect", endpoint, "--sim", sim, *net_args,
+         *host_args],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         for kind, first, count in groups]
     said = [_Collect(proc.stderr) for proc in hosts]

@@ -98,6 +98,29 @@ ctl = _fixed("world/ctl")
 metrics = _fixed("metrics")
 links = _fixed("router/links")
 router_events = _fixed("router/events")
+
+
+def senses(sim: str, bundle: str) -> str:
+    """``shoal/<sim>/senses/<bundle>``: a host's bundled senses (SPEC §4.16).
+
+    ``bundle`` is the name the host gave in its joins: 1-64 letters, digits, ``_``, ``-``, ``.``.
+    """
+    problem = bundle_problem(bundle)
+    if problem:
+        raise ProtocolError(problem)
+    return f"{prefix(sim)}/senses/{bundle}"
+
+
+def bundle_problem(bundle: object) -> str | None:
+    """Why ``bundle`` cannot name a host's sense bundle (None: it can).
+
+    The rule of simulation names: one key chunk, no wildcard, no separator.
+    """
+    if isinstance(bundle, str) and _SIM.match(bundle):
+        return None
+    shown = repr(bundle)[:80]
+    return (f"join_request.bundle: {shown} is not a bundle name (1-64 letters, digits, "
+            "'_', '-' or '.')")
 router_stats = _fixed("router/stats")
 
 

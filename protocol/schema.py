@@ -7,6 +7,8 @@ are generated from these tables and checked against the spec's examples.
 
 from __future__ import annotations
 
+import itertools
+import struct
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
@@ -182,6 +184,19 @@ def _post_links(msg: dict[str, Any], kind: str) -> None:
     _need_bin(msg, kind, "snr_db", 8 * n, "float64 per link, as many as delivered")
 
 
+def _post_senses(msg: dict[str, Any], kind: str) -> None:
+    _multiple(msg, kind, "ids", 4, "int32 per sense")
+    _need_bin(msg, kind, "ends", len(msg["ids"]), "int32 per sense, as many as ids")
+    ends = struct.unpack(f"<{len(msg['ends']) // 4}i", msg["ends"])
+    size = len(msg["data"])
+    if ends and (ends[0] < 0 or any(b < a for a, b in itertools.pairwise(ends))
+                 or ends[-1] != size):
+        raise ProtocolError(f"{kind}.ends: expected non-decreasing offsets ending at the "
+                            f"{size} bytes of data")
+    if not ends and size:
+        raise ProtocolError(f"{kind}.data: {size} bytes for no sense")
+
+
 def _post_ctl_request(msg: dict[str, Any], kind: str) -> None:
     if msg["cmd"] == "set":
         for name in ("param", "value"):
@@ -208,6 +223,7 @@ SPECS: dict[str, MessageSpec] = {
             _f("kind", _kind_name, "agent kind asked for, a [kinds.<name>] of the scenario"),
             _o("id", _id, "a specific slot; absent: the first free slot of that kind"),
             _o("lang", c.string(32), "implementation language, informative"),
+            _o("bundle", c.string(64), "the host's name: senses bundled on senses/<bundle>"),
         )),
         MessageSpec("join_reply", "world/join", 64 * KiB, (
             _v,
@@ -224,6 +240,7 @@ SPECS: dict[str, MessageSpec] = {
             _o("params", _params, "the agent group's behaviour parameters"),
             _o("kind_params", c.map_of(c.any_value(64), 64), "the kind's physical parameters"),
             _o("error", c.string(1024), "why the join was refused"),
+            _o("bundle", c.string(64), "the bundle granted: senses come on senses/<bundle>"),
         ), _post_join_reply),
         MessageSpec("sense", "sense/<id>", 256 * KiB, (
             _v, _f("id", _id), _f("tick", _tick), _f("time", _num, "simulated s"),
@@ -301,6 +318,12 @@ SPECS: dict[str, MessageSpec] = {
             _f("src", c.binary(64 * MiB)), _f("dst", c.binary(64 * MiB)),
             _f("snr_db", c.binary(64 * MiB)), _f("delivered", c.binary(64 * MiB)),
         ), _post_links),
+        MessageSpec("senses", "senses/<bundle>", 16 * MiB, (
+            _v, _f("tick", _tick, "the tick of every sense in it"),
+            _f("ids", c.binary(16 * MiB), "int32 agent id per sense"),
+            _f("ends", c.binary(16 * MiB), "int32 end offset in data per sense"),
+            _f("data", c.binary(16 * MiB), "the sense messages back to back"),
+        ), _post_senses),
     )
 }
 """Every message kind by name."""

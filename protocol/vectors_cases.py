@@ -57,6 +57,9 @@ _SENSE = {  # in the order of SPEC §4.3's sensor table, as the world writes the
     "sonar": [12.5, 50.0, 50.0, 3.25], "signal_id": [0], "signal_dir": [[0.6, 0.8, 0.0]],
     "signal_strength": [-42.5],
 }
+# two agents' senses as the world packs them, for the bundle vectors (SPEC §4.16)
+_SENSE_3 = _pack({"v": 1, "id": 3, "tick": 10, "time": 0.1, "sensors": {"pressure": 10.5}})
+_SENSE_4 = _pack({"v": 1, "id": 4, "tick": 10, "time": 0.1, "sensors": {"pressure": None}})
 _ACT = {"v": 1, "id": 3, "tick": 10, "thrust": [1.0, 0.0, -0.25], "fins": [0.5, 0.0],
         "emit": True, "dock": -1}
 
@@ -79,6 +82,16 @@ VALID: tuple[Valid, ...] = (
                         "battery_capacity": 360000.0, "dock_range": 1.0,
                         "sonar_beams": [[0.0, 0.0], [0.0, -45.0], [0.0, -90.0]],
                         "sonar_max_range": 50.0, "signal_max_range": 80.0}}),
+    Valid("join_request_bundled", "join_request", {"v": 1, "kind": "explorer", "id": 3,
+                                                   "lang": "rust", "bundle": "host-7f3a"}),
+    Valid("join_reply_bundled", "join_reply", {
+        "v": 1, "ok": True, "id": 3, "kind": "explorer", "sim": "explorer_supporters",
+        "pos": [1.0, 2.0, -3.0], "heading": 0.0, "dt": 0.01, "tick": 0, "mode": "lockstep",
+        "sensors": ["pressure"], "bundle": "host-7f3a"}),
+    Valid("senses_two", "senses", {"v": 1, "tick": 10, "ids": _i32(3, 4),
+                                   "ends": _i32(len(_SENSE_3), len(_SENSE_3) + len(_SENSE_4)),
+                                   "data": _SENSE_3 + _SENSE_4}),
+    Valid("senses_none", "senses", {"v": 1, "tick": 0, "ids": b"", "ends": b"", "data": b""}),
     Valid("join_reply_refused", "join_reply", {"v": 1, "ok": False,
                                                "error": "no free slot of kind 'supporter'"}),
     Valid("sense_full", "sense", {"v": 1, "id": 3, "tick": 10, "time": 0.1, "sensors": _SENSE}),
@@ -232,6 +245,12 @@ MUST_FAIL: tuple[MustFail, ...] = (
              "join_reply.id: required when ok is true"),
     MustFail("join_reply_refused_no_error", "join_reply", _pack({"v": 1, "ok": False}),
              "join_reply.error"),
+    MustFail("senses_ends_short", "senses", _pack({
+        "v": 1, "tick": 1, "ids": _i32(3, 4), "ends": _i32(5), "data": bytes(5)}),
+        "senses.ends"),
+    MustFail("senses_ends_past_data", "senses", _pack({
+        "v": 1, "tick": 1, "ids": _i32(3), "ends": _i32(9), "data": bytes(5)}),
+        "senses.ends"),
     MustFail("state_pos_bytes", "state", _pack({
         "v": 1, "tick": 0, "time": 0.0, "n": 2, "kinds": ["a"], "kind": _i16(0, 0),
         "pos": _f64(0.0, 0.0, 0.0), "vel": _f64(*[0.0] * 6), "heading": _f64(0.0, 0.0),

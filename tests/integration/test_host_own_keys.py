@@ -4,8 +4,10 @@ A host that subscribed ``sense/*`` would receive every agent's senses, other hos
 four hosts of 2500 agents each one received all 10,000 senses of a cycle, and routing the 7,500
 not its own took most of its CPU (docs/runtime.md, Scale). With a real world, a ``shoal-host``
 of five Supporters and a Python host of five, a publisher in a separate session sees a matching
-subscriber on every held agent's ``sense/<id>`` and ``error/<id>`` and on no key of an id that
-no agent holds: no host listens through a wildcard.
+subscriber on every held agent's ``error/<id>``, on the ``sense/<id>`` of every agent not in a
+bundle and on the Rust host's one ``senses/<bundle>`` (its five agents' senses come there,
+SPEC §4.16, so their ``sense/<id>`` has none), and on no key of an id that no agent holds: no
+host listens through a wildcard.
 """
 
 from __future__ import annotations
@@ -61,12 +63,17 @@ def test_multi_agent_hosts_subscribe_only_their_own_agents_keys(tmp_path):
                                 timeout=120), "the world never ticked with all 11 agents"
         prefix = f"shoal/{SIM}"
         deadline = time.monotonic() + 10
-        held = [f"{prefix}/{stream}/{i}" for stream in ("sense", "error") for i in range(11)]
+        (bundle,) = watcher.ctl({"cmd": "status"})["status"]["sense_bundles"]
+        held = [f"{prefix}/error/{i}" for i in range(11)]
+        held += [f"{prefix}/sense/{i}" for i in (0, 6, 7, 8, 9, 10)]
+        held.append(f"{prefix}/senses/{bundle}")
         while not all(matching(probe, key) for key in held):
             assert time.monotonic() < deadline, [k for k in held if not matching(probe, k)]
             time.sleep(0.2)
         # the held keys' subscriptions are known here, so a wildcard would be too
         strays = [f"{prefix}/{stream}/{i}" for stream in STREAMS for i in (11, 42, 9999)]
+        strays += [f"{prefix}/sense/{i}" for i in range(1, 6)]  # bundled
+        strays.append(f"{prefix}/senses/{bundle}x")
         assert [key for key in strays if matching(probe, key)] == []
     finally:
         for proc in hosts:

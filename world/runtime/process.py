@@ -36,7 +36,7 @@ from shoal.bus.net import undeclare_all
 from shoal.heap import freeze_startup_heap
 from shoal.protocol import keys
 from shoal.signals import on_stop_signals
-from shoal.world.runtime import native
+from shoal.world.runtime import bundles, native
 from shoal.world.runtime.clock import LockstepGate, RealtimePacer, SectionTimes
 from shoal.world.runtime.ctl import CLOCK_PARAMS, CtlDesk, clock_param_problem
 from shoal.world.runtime.engine import ClockSettings, Engine
@@ -55,7 +55,7 @@ class WorldProcess:
     """The running world: session-side declarations plus the cycle loop."""
 
     def __init__(self, engine: Engine, settings: ClockSettings, session: zenoh.Session,
-                 link: Any = None) -> None:
+                 link: Any = None, *, bundles: bool = True) -> None:
         self.engine = engine
         self.link = link  # the native message loop (shoal.world.runtime.native), or None
         self.settings = settings
@@ -71,7 +71,7 @@ class WorldProcess:
         self.times = SectionTimes()
         self.roster = Roster(engine.slot_kinds, on_death=self._on_death)
         self.ctl = CtlDesk(self._check_set)
-        self.outbox = Outbox(session, settings.sim, n, protocol.encode, link)
+        self.outbox = Outbox(session, settings.sim, n, protocol.encode, link, bundles=bundles)
         self.rejections = Rejections(n, self._send_error)
         self.inbox = ActInbox(n, self.rejections, self.roster.live,
                               self.gate.arrived, apply_late=not self.lockstep,
@@ -180,6 +180,8 @@ class WorldProcess:
             "rejected": self.rejections.total,
             "acts_accepted": self.inbox.accepted,
             "senses_sent": self.outbox.senses_sent,
+            "sense_bundles": self.outbox.bundles.held(),
+            "bundles_sent": self.outbox.bundles_sent,
             "late_acts": self.inbox.late,
             "params": {"cycle": self.cycle, "lockstep_timeout": self.lockstep_timeout,
                        **self.engine.params()},
@@ -236,7 +238,7 @@ class WorldProcess:
         mark("roster")
         buffer, bounds = e.packed_senses(ids)
         mark("sensors")
-        self.outbox.sense_packed(ids, buffer, bounds)
+        self.outbox.sense_packed(tick, ids, buffer, bounds)
         mark("sense_put")
         self.last_state = self.outbox.state(state_message(tick, time, e.kind_names, arrays))
         self.outbox.clock(tick, time, e.dt, self.mode, True)
@@ -372,7 +374,7 @@ def serve(engine: Engine, settings: ClockSettings, config: zenoh.Config,
     front, loop_note = native.open_front(config, settings.sim, engine.n_agents)
     link = front.link if front is not None else None
     session = native.open_session(config, front)
-    world = WorldProcess(engine, settings, session, link)
+    world = WorldProcess(engine, settings, session, link, bundles=bundles.allowed(config))
     world.loop_note = loop_note
     world.wait_for_go = wait_go
     try:

@@ -28,7 +28,8 @@ from shoal.bus.net import undeclare_all
 from shoal.bus.routes import declare_keys
 from shoal.protocol import keys
 from shoal.protocol.codec import encode_clock, encode_state
-from shoal.world.runtime import native, sense_writer
+from shoal.world.runtime import native
+from shoal.world.runtime.bundles import SenseBundles, bundle_messages
 
 ENCODING = "application/msgpack"
 OIL_TOTALS = ("oil_surfaced", "oil_recovered", "oil_dispersed")  # SPEC §4.6, m³ since the start
@@ -122,7 +123,7 @@ class Outbox:
     """The world's declared publishers (or native link) and the latest sense per agent."""
 
     def __init__(self, session: zenoh.Session, sim: str, n_agents: int,
-                 encode: Encode, link: Any = None) -> None:
+                 encode: Encode, link: Any = None, *, bundles: bool = True) -> None:
         self._session = session
         self._sim = sim
         self._encode = encode
@@ -158,38 +159,48 @@ class Outbox:
         self._errors: dict[int, zenoh.Publisher] = {}
         self._errors_lock = threading.Lock()
         self.latest_sense = LatestSenses(n_agents)
+        self.bundles = SenseBundles(sim, n_agents, allowed=bundles)
         self.senses_sent = 0
+        self.bundles_sent = 0
 
     @property
     def native(self) -> bool:
         """Whether the per-tick streams go through the native link."""
         return self._link is not None
 
-    def sense(self, ids: Iterable[int], messages: Iterable[bytes]) -> None:
-        """Put one packed ``sense/<id>`` message per agent in ``ids`` (``messages`` in order)."""
-        ids, messages = list(ids), list(messages)
-        if self._link is not None:
-            self.sense_packed(np.asarray(ids, np.int64), *sense_writer.joined(messages))
-        else:
-            self._put_senses(ids, messages)
+    def sense_packed(self, tick: int, ids: np.ndarray, buffer: np.ndarray,
+                     bounds: np.ndarray) -> None:
+        """Put tick ``tick``'s senses, on ``sense/<id>`` or in the host's bundle (:mod:`.bundles`).
 
-    def sense_packed(self, ids: np.ndarray, buffer: np.ndarray, bounds: np.ndarray) -> None:
-        """Put message k of ``buffer`` on ``sense/<ids[k]>`` (``bounds`` as from the writer)."""
+        Message k of ``buffer`` (``bounds`` as from the writer) is agent ``ids[k]``'s.
+        """
+        own, groups = self.bundles.route(ids)
         if self._link is None:
-            edges, data = bounds.tolist(), buffer.tobytes()
-            self._put_senses(ids.tolist(), [data[edges[k]:edges[k + 1]] for k in range(ids.size)])
-            return
-        self._link.put_senses(buffer, bounds, ids)
+            edges, data, pubs = bounds.tolist(), buffer.tobytes(), self._sense
+            for k, i in enumerate(own.tolist()):
+                if i >= 0:
+                    pubs[i].put(data[edges[k]:edges[k + 1]])
+        else:
+            self._link.put_senses(buffer, bounds, own)  # the ids < 0 are skipped
+        for key, positions in groups:
+            for payload in bundle_messages(tick, ids, buffer, bounds, positions):
+                self._put_bundle(key, payload)
+                self.bundles_sent += 1
         self.latest_sense.record_packed(ids, buffer, bounds)
         self.senses_sent += int(ids.size)
 
-    def _put_senses(self, ids: list[int], messages: list[bytes]) -> None:
-        """The Python loop: each message on its declared publisher, then kept as the latest."""
-        pubs = self._sense
-        for i, data in zip(ids, messages, strict=True):
-            pubs[i].put(data)
-        self.latest_sense.record(ids, messages)
-        self.senses_sent += len(ids)
+    def _put_bundle(self, key: str, payload: bytes) -> None:
+        """One ``senses/<bundle>`` put, reliable and BLOCK, through ``session.put``.
+
+        Not a declared publisher: in a client one filters by the subscriptions its router has
+        announced, and the host's may still be on its way at its first tick (as the native
+        link's note says).
+        """
+        if self._link is not None:
+            self._link.put_key(key, payload)
+        else:
+            self._session.put(key, payload, encoding=ENCODING,
+                              congestion_control=zenoh.CongestionControl.BLOCK)
 
     def state(self, message: dict[str, Any]) -> bytes:
         """Put ``world/state`` and return its bytes.

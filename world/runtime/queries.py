@@ -97,6 +97,10 @@ class QueryDesk:
         except protocol.ProtocolError as exc:
             self.rejections.reject(key, str(exc), None)
             return {"v": 1, "ok": False, "error": _join_error(payload.to_bytes(), str(exc))}
+        bundle = request.get("bundle")
+        if bundle is not None and (problem := keys.bundle_problem(bundle)):
+            self.rejections.reject(key, problem, None)
+            return {"v": 1, "ok": False, "error": problem}
         result = self.roster.join(request["kind"], request.get("id"))
         if result.id is None:
             self.rejections.reject(key, result.error or "join refused", None)
@@ -111,6 +115,9 @@ class QueryDesk:
         if info.get("params"):
             reply["params"] = info["params"]
         reply["kind_params"] = info["kind_params"]
+        granted = self.outbox.bundles.assign(result.id, bundle)  # None takes a bundle back
+        if granted is not None:
+            reply["bundle"] = granted
         return reply
 
     def on_ctl(self, query: zenoh.Query) -> None:

@@ -49,6 +49,13 @@ pub struct AgentArgs {
     #[arg(long, value_name = "HOW", default_value = "auto",
           value_parser = ["auto", "per-agent", "shared"])]
     pub subscriptions: String,
+    /// How the hosted agents' senses come: bundled (one senses/<bundle> message a tick for the
+    /// whole host, protocol/SPEC.md §4.16; a world that declines, a secured one, sends them one
+    /// by one instead), per-agent (one sense/<id> message each); auto: bundled when hosting
+    /// more than one agent
+    #[arg(long, value_name = "HOW", default_value = "auto",
+          value_parser = ["auto", "bundled", "per-agent"])]
+    pub senses: String,
     /// Zenoh's I/O threads: zenoh (its own pools: 2 receiving, 1 sending, 3 more) or one (a
     /// single thread for all of them: less CPU per message, more latency; what `shoal run`
     /// gives a realtime run's hosts). An explicit ZENOH_RUNTIME in the environment wins
@@ -206,6 +213,11 @@ fn try_run(kind: &str, behaviour: &str, args: &AgentArgs, make: Make) -> Result<
         quiet: args.quiet,
         shared: match args.subscriptions.as_str() {
             "shared" => Some(true),
+            "per-agent" => Some(false),
+            _ => None,
+        },
+        bundle: match args.senses.as_str() {
+            "bundled" => Some(true),
             "per-agent" => Some(false),
             _ => None,
         },

@@ -17,7 +17,10 @@
 //!    senses, errors and delivered frames — per agent for one agent, else one `sense/*`,
 //!    `error/*` and `rx/*` subscription for the whole host with each agent's own keys declared
 //!    beside them ([`Host::declare_agent_keys`]: without them every sample's route was
-//!    recomputed) — *then* declare the tokens, so that no sense after a token is missed;
+//!    recomputed) — *then* declare the tokens, so that no sense after a token is missed. A host
+//!    of several agents asks in its joins for their senses bundled (SPEC §4.16: `bundle`, its
+//!    Zenoh id); when the world grants it, the host subscribes to its one `senses/<bundle>`
+//!    instead of the senses' keys, and reads each sense of a bundle as if it had come alone;
 //! 3. every sense runs its agent's behaviour on the host's thread (Zenoh's callbacks only hand
 //!    the payload over); a burst of senses is handled in one go and its acts put together
 //!    after it (a put into an idle Zenoh pipeline wakes its sending thread each time);
@@ -55,7 +58,7 @@ use zenoh::{Session, Wait};
 use crate::behaviour::{Action, AgentInfo, Behaviour, Reading};
 use crate::protocol::{
     decode, decode_sense, encode, Clock, CtlReply, CtlRequest, ErrorMsg, Eval, Events, JoinReply,
-    JoinRequest, Map, RxMsg, TickFollower, TxMsg,
+    JoinRequest, Map, RxMsg, Senses, TickFollower, TxMsg,
 };
 use crate::watch::WorldWatch;
 
@@ -133,12 +136,18 @@ pub struct HostOptions {
     /// A wildcard brings the host every agent's samples, other hosts' too, and `--secure`
     /// refuses it (an agent may subscribe only its own keys).
     pub shared: Option<bool>,
+    /// Ask for the hosted agents' senses in one bundle a tick (SPEC §4.16: `Some(true)`) or
+    /// not; None: when hosting more than one agent. A world that declines (a secured one)
+    /// sends them on `sense/<id>` as usual.
+    pub bundle: Option<bool>,
 }
 
 /// What the Zenoh callbacks hand to the host's thread: the payload itself (reference-counted,
 /// not copied: a copy per sample was a malloc and a free per agent per tick).
 enum Inbound {
     Sense(usize, ZBytes),
+    /// A `senses/<bundle>` message: several agents' senses, unpacked on the host's thread.
+    Senses(ZBytes),
     Error(usize, ZBytes),
     Rx(usize, ZBytes),
     Clock(ZBytes),
@@ -183,6 +192,10 @@ pub struct Host {
     strays: Arc<Mutex<Strays>>,
     /// The ids the joins asked for (named in messages before the slots exist).
     asked: Vec<i64>,
+    /// The bundle name the joins asked for (None: no bundle asked), and whether the world
+    /// granted it to every agent, to some, to none.
+    bundle: Option<String>,
+    granted: Granted,
     inbound: Option<Receiver<Inbound>>,
     stop: Arc<AtomicBool>,
     launcher: Option<u32>,
@@ -195,6 +208,13 @@ pub struct Host {
     /// Bad inbound messages dropped, per stream.
     pub dropped: Vec<(&'static str, u64)>,
     pub senses: u64,
+}
+
+/// Whether the world granted the bundle the joins asked for: to some agent, to every one.
+#[derive(Default, Clone, Copy)]
+struct Granted {
+    some: bool,
+    all: bool,
 }
 
 /// The keys of agents other hosts hold, as a shared host's wildcards bring them.
@@ -231,6 +251,8 @@ impl Host {
             keys: Vec::new(),
             strays: Arc::default(),
             asked: Vec::new(),
+            bundle: None,
+            granted: Granted::default(),
             inbound: None,
             stop: Arc::new(AtomicBool::new(false)),
             launcher,
@@ -259,12 +281,17 @@ impl Host {
             return Err("no agents to host".into());
         }
         self.asked = specs.iter().filter_map(|s| s.id).collect();
+        if self.options.bundle.unwrap_or(specs.len() > 1) {
+            self.bundle = Some(self.session.zid().to_string());
+        }
         let asks: Vec<(String, Option<i64>)> = specs.iter().map(|s| (s.kind.clone(), s.id)).collect();
         let replies = self.join_replies(&asks)?;
         if replies.is_empty() {
             return Ok(Vec::new());
         }
         let start = replies.iter().filter_map(|r| r.tick).max();
+        let bundled = replies.iter().filter(|r| r.bundle.is_some() && r.bundle == self.bundle).count();
+        self.granted = Granted { some: bundled > 0, all: bundled == replies.len() };
         self.clock = Some(TickFollower::new(CLOCK_STEP, start));
         let mut infos = Vec::new();
         for (spec, reply) in specs.into_iter().zip(replies) {
@@ -322,7 +349,13 @@ impl Host {
                 deadline.saturating_duration_since(round).max(JOIN_QUERY_TIMEOUT)
             };
             for (i, (kind, id)) in specs.iter().enumerate().filter(|(i, _)| replies[*i].is_none()) {
-                let request = JoinRequest { v: 1, kind: kind.clone(), id: *id, lang: Some("rust".into()) };
+                let request = JoinRequest {
+                    v: 1,
+                    kind: kind.clone(),
+                    id: *id,
+                    lang: Some("rust".into()),
+                    bundle: self.bundle.clone(),
+                };
                 let handler = self
                     .session
                     .get(&key)
@@ -393,17 +426,21 @@ impl Host {
     fn declare(&mut self) -> Result<(), String> {
         let (sender, receiver) = mpsc::channel::<Inbound>();
         let p = self.prefix.clone();
+        let streams = self.streams();
+        if let Some(bundle) = self.bundle.clone().filter(|_| self.granted.some) {
+            self.subscribe(&format!("{p}/senses/{bundle}"), sender.clone(), |_, data| Some(Inbound::Senses(data)))?;
+        }
         if !self.options.shared.unwrap_or(self.slots.len() > SHARED_ABOVE) {
             let ids: Vec<i64> = self.slots.iter().map(|s| s.info.id).collect();
             for (i, id) in ids.into_iter().enumerate() {
-                for (stream, make) in STREAMS {
+                for &(stream, make) in &streams {
                     self.subscribe(&format!("{p}/{stream}/{id}"), sender.clone(), move |_, data| Some(make(i, data)))?;
                 }
             }
         } else {
             let index: Arc<HashMap<String, usize>> =
                 Arc::new(self.slots.iter().enumerate().map(|(i, s)| (s.info.id.to_string(), i)).collect());
-            for (stream, make) in STREAMS {
+            for &(stream, make) in &streams {
                 let (index, strays) = (index.clone(), self.strays.clone());
                 self.subscribe(&format!("{p}/{stream}/*"), sender.clone(), move |key, data| {
                     let id = &key[key.rfind('/')? + 1..];
@@ -415,7 +452,9 @@ impl Host {
                 })?;
             }
             self.declare_agent_keys()?;
-            self.declare_other_senses()?;
+            if !self.granted.all {
+                self.declare_other_senses()?;
+            }
         }
         let watch = WorldWatch::new(&self.session, &p)?;
         let hearing = watch.hearing();
@@ -448,8 +487,9 @@ impl Host {
     /// is computed once and the sample reaches the wildcard's callback by the declared id.
     /// Nothing goes on the wire: a key declaration is local to this session and its router.
     fn declare_agent_keys(&mut self) -> Result<(), String> {
+        let streams = self.streams();
         for slot in &self.slots {
-            for (stream, _) in STREAMS {
+            for (stream, _) in &streams {
                 let key = format!("{}/{stream}/{}", self.prefix, slot.info.id);
                 let declared = self.session.declare_keyexpr(key).wait().map_err(zerr("declare key"))?;
                 self.keys.push(declared);
@@ -487,6 +527,12 @@ impl Host {
             self.keys.push(declared);
         }
         Ok(())
+    }
+
+    /// The per-agent streams to subscribe to: all of [`STREAMS`], but the senses only while
+    /// some agent's do not come bundled.
+    fn streams(&self) -> Vec<(&'static str, Make)> {
+        STREAMS.into_iter().filter(|(stream, _)| *stream != "sense" || !self.granted.all).collect()
     }
 
     fn subscribe(
@@ -638,6 +684,9 @@ impl Host {
     /// Handle one burst of inbound messages, then put the acts it made.
     fn handle(&mut self, batch: &mut Vec<Inbound>) -> Result<(), String> {
         self.world_back();
+        if batch.iter().any(|e| matches!(e, Inbound::Senses(_))) {
+            self.unbundle(batch);
+        }
         let realtime = self.slots.first().is_some_and(|s| s.info.mode == "realtime");
         let mut latest: HashMap<usize, usize> = HashMap::new();
         if realtime {
@@ -668,7 +717,7 @@ impl Host {
                 }
                 Inbound::Error(slot, data) => self.error(slot, &data.to_bytes()),
                 Inbound::Rx(slot, data) => self.rx(slot, &data.to_bytes()),
-                Inbound::Clock(_) => {}
+                Inbound::Clock(_) | Inbound::Senses(_) => {}
                 Inbound::Events(data) => self.events(&data.to_bytes()),
             }
         }
@@ -683,6 +732,28 @@ impl Host {
             self.after_act(slot)?;
         }
         Ok(())
+    }
+
+    /// Replace each `senses` bundle of `batch` by its senses, in place, as if each had come on
+    /// its own `sense/<id>` (SPEC §4.16): a bundle that does not decode is dropped and counted
+    /// whole; a sense of an agent this host does not hold is skipped.
+    fn unbundle(&mut self, batch: &mut Vec<Inbound>) {
+        let index: HashMap<i64, usize> =
+            self.slots.iter().enumerate().map(|(i, s)| (s.info.id, i)).collect();
+        let mut out = Vec::with_capacity(batch.len() + self.slots.len());
+        for event in batch.drain(..) {
+            let Inbound::Senses(data) = event else {
+                out.push(event);
+                continue;
+            };
+            match decode::<Senses>(&data.to_bytes()) {
+                Ok(bundle) => out.extend(bundle.each().filter_map(|(id, sense)| {
+                    index.get(&id).map(|&i| Inbound::Sense(i, ZBytes::from(sense.to_vec())))
+                })),
+                Err(e) => self.drop("senses", &e.0),
+            }
+        }
+        *batch = out;
     }
 
     /// One sense: check it, run the behaviour; the act's bytes (None: the sense was dropped).

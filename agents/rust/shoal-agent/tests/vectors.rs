@@ -65,6 +65,7 @@ fn roundtrip(kind: &str, data: &[u8]) -> Result<Vec<u8>> {
         "eval" => go::<Eval>(data),
         "metrics" => go::<Metrics>(data),
         "links" => go::<Links>(data),
+        "senses" => go::<Senses>(data),
         other => panic!("a vector of unknown kind {other}"),
     }
 }

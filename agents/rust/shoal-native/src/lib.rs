@@ -220,7 +220,9 @@ impl WorldLink {
     }
 
     /// Put message k of `buffer` (bytes `bounds[k]..bounds[k+1]`) on `sense/<ids[k]>`, in order,
-    /// with the GIL released; reliable, congestion control BLOCK (protocol/SPEC.md §3).
+    /// with the GIL released; reliable, congestion control BLOCK (protocol/SPEC.md §3). A
+    /// negative `ids[k]` skips message k: that agent's sense goes in its host's bundle
+    /// ([`WorldLink::put_key`], SPEC §4.16).
     ///
     /// The buffer is copied once and each message put as a slice of that copy. The puts go to
     /// remote subscribers only: nothing in this session subscribes to `sense/*`, and a local
@@ -242,7 +244,7 @@ impl WorldLink {
                 return Err(PyValueError::new_err(format!(
                     "put_senses: message {k} spans {lo}..{hi} of a {}-byte buffer", data.len())));
             }
-            if ids[k] < 0 || ids[k] as usize >= self.senses.len() {
+            if ids[k] >= self.senses.len() as i64 {
                 return Err(PyValueError::new_err(format!(
                     "put_senses: no agent {} (ids are 0..{})", ids[k], self.senses.len())));
             }
@@ -250,7 +252,7 @@ impl WorldLink {
         let session = self.session()?;
         py.detach(|| {
             let whole = bytes::Bytes::copy_from_slice(data);
-            for (k, &id) in ids.iter().enumerate() {
+            for (k, &id) in ids.iter().enumerate().filter(|(_, &id)| id >= 0) {
                 let message = whole.slice(bounds[k] as usize..bounds[k + 1] as usize);
                 session
                     .put(&self.senses[id as usize], message)
@@ -278,6 +280,25 @@ impl WorldLink {
                 .congestion_control(CongestionControl::Block)
                 .wait()
                 .map_err(zerr("put"))
+        })
+    }
+
+    /// Put `data` on `key` (reliable, BLOCK): a host's `senses/<bundle>`, once a tick. Not a
+    /// declared key: the bundles come and go with the joins, and one put a tick per host is
+    /// not worth a declaration.
+    fn put_key(&self, py: Python<'_>, key: &str, data: &[u8]) -> PyResult<()> {
+        let key = KeyExpr::try_from(key.to_string())
+            .map_err(|e| PyValueError::new_err(format!("put_key: {key:?}: {e}")))?;
+        let session = self.session()?;
+        let message = bytes::Bytes::copy_from_slice(data);
+        py.detach(|| {
+            session
+                .put(key, message)
+                .encoding(self.encoding.clone())
+                .congestion_control(CongestionControl::Block)
+                .allowed_destination(Locality::Remote)
+                .wait()
+                .map_err(zerr("put bundle"))
         })
     }
 

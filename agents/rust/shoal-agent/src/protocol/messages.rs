@@ -77,6 +77,7 @@ message!(
         kind: String,
         #[serde(default, skip_serializing_if = "Option::is_none")] id: Option<i64>,
         #[serde(default, skip_serializing_if = "Option::is_none")] lang: Option<String>,
+        #[serde(default, skip_serializing_if = "Option::is_none")] bundle: Option<String>,
     }
 );
 
@@ -97,6 +98,7 @@ message!(
         #[serde(default, skip_serializing_if = "Option::is_none")] params: Option<Map<Scalar>>,
         #[serde(default, skip_serializing_if = "Option::is_none")] kind_params: Option<Map<Value>>,
         #[serde(default, skip_serializing_if = "Option::is_none")] error: Option<String>,
+        #[serde(default, skip_serializing_if = "Option::is_none")] bundle: Option<String>,
     }
 );
 
@@ -258,3 +260,26 @@ message!(
     /// §4.15 `links`, router to analyzer.
     Links { v: i64, tick: i64, time: f64, src: ByteBuf, dst: ByteBuf, snr_db: ByteBuf, delivered: ByteBuf }
 );
+
+message!(
+    /// §4.16 `senses`, world to one host: its agents' senses of a tick back to back in `data`,
+    /// sense k ending at `ends[k]` (int32) and being agent `ids[k]`'s (int32).
+    Senses { v: i64, tick: i64, ids: ByteBuf, ends: ByteBuf, data: ByteBuf }
+);
+
+impl Senses {
+    /// Each sense of the bundle: its agent id and its bytes. The offsets are those `decode`
+    /// checked (non-decreasing, ending at the end of `data`); a hand-made bundle that breaks
+    /// that yields no more senses than it can.
+    pub fn each(&self) -> impl Iterator<Item = (i64, &[u8])> {
+        let int = |c: &[u8]| i32::from_le_bytes([c[0], c[1], c[2], c[3]]) as i64;
+        let ends = self.ends.chunks_exact(4).map(int);
+        let mut start = 0usize;
+        self.ids.chunks_exact(4).map(int).zip(ends).map_while(move |(id, end)| {
+            let end = usize::try_from(end).ok().filter(|&e| e >= start && e <= self.data.len())?;
+            let sense = &self.data[start..end];
+            start = end;
+            Some((id, sense))
+        })
+    }
+}

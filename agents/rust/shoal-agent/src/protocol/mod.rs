@@ -38,6 +38,7 @@ kinds!(
     Clock => "clock", State => "state", Events => "events", Terrain => "terrain",
     CtlRequest => "ctl_request", CtlReply => "ctl_reply", ErrorMsg => "error", TxMsg => "tx",
     RxMsg => "rx", Eval => "eval", Metrics => "metrics", Links => "links",
+    Senses => "senses",
 );
 
 /// Unpack and check a payload of SPEC kind `kind`: its known fields, canonical, in spec order.

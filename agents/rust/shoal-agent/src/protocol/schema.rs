@@ -74,13 +74,14 @@ fn build() -> Vec<MessageSpec> {
     vec![
         spec("join_request", KIB, vec![
             req("kind", kind_name()), opt("id", id()), opt("lang", Str(32, &[])),
+            opt("bundle", Str(64, &[])),
         ], None),
         spec("join_reply", 64 * KIB, vec![
             req("ok", Bool), opt("id", id()), opt("kind", kind_name()), opt("sim", Str(128, &[])),
             opt("pos", Vector(3, false)), opt("heading", Num), opt("dt", Num), opt("tick", tick()),
             opt("mode", Str(16, MODES)), opt("sensors", ArrayOf(Box::new(Str(64, &[])), 64)),
             opt("params", params()), opt("kind_params", MapOf(Box::new(Any(64)), 64, 64)),
-            opt("error", Str(1024, &[])),
+            opt("error", Str(1024, &[])), opt("bundle", Str(64, &[])),
         ], Some(post_join_reply)),
         spec("sense", 256 * KIB, vec![
             req("id", id()), req("tick", tick()), req("time", Num), req("sensors", Any(0)),
@@ -143,6 +144,10 @@ fn build() -> Vec<MessageSpec> {
             req("dst", bin(64 * MIB)), req("snr_db", bin(64 * MIB)),
             req("delivered", bin(64 * MIB)),
         ], Some(post_links)),
+        spec("senses", 16 * MIB, vec![
+            req("tick", tick()), req("ids", bin(16 * MIB)), req("ends", bin(16 * MIB)),
+            req("data", bin(16 * MIB)),
+        ], Some(post_senses)),
     ]
 }
 
@@ -361,6 +366,33 @@ fn post_links(msg: &[(Value, Value)], kind: &str) -> Result<()> {
     need_bin(msg, kind, "src", 4 * n, "int32 per link, as many as delivered")?;
     need_bin(msg, kind, "dst", 4 * n, "int32 per link, as many as delivered")?;
     need_bin(msg, kind, "snr_db", 8 * n, "float64 per link, as many as delivered")
+}
+
+fn post_senses(msg: &[(Value, Value)], kind: &str) -> Result<()> {
+    let bin = |name| match field(msg, name) {
+        Some(Value::Binary(b)) => b.as_slice(),
+        _ => &[],
+    };
+    let (ids, ends, data) = (bin("ids"), bin("ends"), bin("data"));
+    if ids.len() % 4 != 0 {
+        return Err(ProtocolError(format!(
+            "{kind}.ids: {} bytes is not a multiple of 4 (int32 per sense)",
+            ids.len()
+        )));
+    }
+    need_bin(msg, kind, "ends", ids.len() as i64, "int32 per sense, as many as ids")?;
+    let ends: Vec<i64> = ends.chunks_exact(4).map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]]) as i64).collect();
+    let ordered = ends.first().is_none_or(|&e| e >= 0) && ends.windows(2).all(|w| w[0] <= w[1]);
+    if !ends.is_empty() && (!ordered || *ends.last().unwrap() != data.len() as i64) {
+        return Err(ProtocolError(format!(
+            "{kind}.ends: expected non-decreasing offsets ending at the {} bytes of data",
+            data.len()
+        )));
+    }
+    if ends.is_empty() && !data.is_empty() {
+        return Err(ProtocolError(format!("{kind}.data: {} bytes for no sense", data.len())));
+    }
+    Ok(())
 }
 
 fn post_ctl_request(msg: &[(Value, Value)], kind: &str) -> Result<()> {
