@@ -120,3 +120,6 @@ def test_latest_senses_from_bytes_and_from_packed_buffers():
     latest.record_packed(np.array([1]), np.frombuffer(b"d1", np.uint8), np.array([0, 2]))
     assert len(latest._buffers) == 2  # the first buffer is no one's latest any more
     assert list(latest) == [b"a0", b"d1", b"c2", None]
+    for data in (b"e1", b"f1"):  # the same agents tick after tick: each replaces the last
+        latest.record_packed(np.array([1]), np.frombuffer(data, np.uint8), np.array([0, 2]))
+    assert list(latest) == [b"a0", b"f1", b"c2", None]

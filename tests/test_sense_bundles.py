@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import msgpack
 import numpy as np
 import pytest
 
 from shoal.errors import ProtocolError
 from shoal.protocol import decode, keys
-from shoal.world.runtime.bundles import SenseBundles, bundle_messages
+from shoal.world.runtime.bundles import SenseBundles, _bin_header, bundle_messages
 
 
 def packed(messages: list[bytes]) -> tuple[np.ndarray, np.ndarray]:
@@ -15,10 +16,15 @@ def packed(messages: list[bytes]) -> tuple[np.ndarray, np.ndarray]:
     return np.frombuffer(b"".join(messages), np.uint8), bounds
 
 
-def senses_of(payloads: list[bytes]) -> list[tuple[int, bytes]]:
+def joined(parts: list[tuple[bytes, np.ndarray]]) -> list[bytes]:
+    """The payloads as they go on the wire: each header, then its senses."""
+    return [header + data.tobytes() for header, data in parts]
+
+
+def senses_of(parts: list[tuple[bytes, np.ndarray]]) -> list[tuple[int, bytes]]:
     """Every (id, sense bytes) of the payloads, each checked as a ``senses`` message."""
     out = []
-    for payload in payloads:
+    for payload in joined(parts):
         msg = decode("senses", payload)
         ids = np.frombuffer(msg["ids"], "<i4").tolist()
         ends = [0, *np.frombuffer(msg["ends"], "<i4").tolist()]
@@ -34,7 +40,7 @@ IDS = np.arange(10, 16, dtype=np.int64)
 def test_a_bundle_holds_exactly_its_agents_senses_in_order(positions):
     buffer, bounds = packed(MESSAGES)
     payloads = bundle_messages(7, IDS, buffer, bounds, np.array(positions))
-    assert len(payloads) == 1 and decode("senses", payloads[0])["tick"] == 7
+    assert len(payloads) == 1 and decode("senses", joined(payloads)[0])["tick"] == 7
     assert senses_of(payloads) == [(int(IDS[k]), MESSAGES[k]) for k in positions]
 
 
@@ -42,7 +48,7 @@ def test_a_large_bundle_is_cut_into_messages_of_whole_senses_under_the_limit():
     buffer, bounds = packed(MESSAGES)
     payloads = bundle_messages(7, IDS, buffer, bounds, np.arange(6), limit=60)
     assert len(payloads) > 1
-    assert all(len(decode("senses", p)["data"]) <= 60 for p in payloads)
+    assert all(len(decode("senses", p)["data"]) <= 60 for p in joined(payloads))
     assert senses_of(payloads) == list(zip(IDS.tolist(), MESSAGES, strict=True))
     # one sense larger than the limit still goes, alone
     alone = bundle_messages(7, IDS, buffer, bounds, np.arange(6), limit=5)
@@ -63,6 +69,20 @@ def test_joins_put_slots_in_bundles_and_a_join_without_one_takes_it_back():
     assert bundles.held() == {"host-a": 1, "host-b": 1}
     own, _ = bundles.route(np.array([2, 4], np.int64))  # only the sensing agents count
     assert own.tolist() == [2, -1]
+    own, groups = bundles.route(np.array([1, 4], np.int64))  # every one bundled: none alone
+    assert own is None and [pos.tolist() for _, pos in groups] == [[0], [1]]
+
+
+@pytest.mark.parametrize("size", [0, 255, 256, 65535, 65536, 300_000])
+def test_the_header_frames_data_of_any_size_as_one_msgpack_map(size):
+    sense = msgpack.packb({"v": 1, "id": 1, "tick": 3, "time": 0.0,
+                           "sensors": {"sonar": [1.0] * 8}}, use_bin_type=True)
+    buffer, bounds = packed([sense])
+    (header, data), = bundle_messages(3, np.array([1]), buffer, bounds, np.array([0]))
+    assert msgpack.unpackb(header + data.tobytes())["data"] == sense
+    # the bin header alone, at each msgpack size class
+    blob = bytes(size)
+    assert msgpack.unpackb(_bin_header(size) + blob) == blob
 
 
 def test_a_secured_world_grants_no_bundle():

@@ -14,6 +14,7 @@ it in place). :func:`bundle_messages` cuts one tick's packed buffer into the bun
 from __future__ import annotations
 
 import json
+import struct
 import threading
 
 import msgpack
@@ -53,6 +54,7 @@ class SenseBundles:
         self._of = np.full(n_agents, -1, np.int32)  # bundle index per slot, -1: none
         self._names: list[str] = []
         self._keys: list[str] = []
+        self._routed: tuple = (None, None, None)  # (the array of, the ids, their route)
 
     def assign(self, slot: int, bundle: str | None) -> str | None:
         """Put ``slot`` in ``bundle`` (None: in none); the bundle granted, or None."""
@@ -76,28 +78,49 @@ class SenseBundles:
         counts = np.bincount(of[of >= 0], minlength=len(names))
         return {name: int(count) for name, count in zip(names, counts, strict=True) if count}
 
-    def route(self, ids: np.ndarray) -> tuple[np.ndarray, list[tuple[str, np.ndarray]]]:
+    def route(self, ids: np.ndarray) -> tuple[np.ndarray | None,
+                                              list[tuple[str, np.ndarray]]]:
         """Split a tick's sensing ``ids`` into the senses put alone and each bundle's.
 
-        Returns ``ids`` with -1 where the agent is bundled, and each bundle's key with the
-        positions in ``ids`` of its senses, ascending.
+        Returns ``ids`` with -1 where the agent is bundled (None: every one is), and each
+        bundle's key with the positions in ``ids`` of its senses, ascending. The answer is kept
+        while neither the bundles nor the sensing agents change (most ticks).
         """
         of = self._of  # one read: a join may replace it meanwhile
+        last_of, last_ids, routed = self._routed
+        if of is last_of and np.array_equal(ids, last_ids):
+            return routed
         where = of[ids]
         if not where.size or where.max() < 0:
-            return ids, []
-        own = np.where(where < 0, ids, -1)
-        groups = [(self._keys[b], np.flatnonzero(where == b)) for b in np.unique(where[where >= 0])]
-        return own, groups
+            routed = ids, []
+        else:
+            own = np.where(where < 0, ids, -1)
+            groups = [(self._keys[b], np.flatnonzero(where == b))
+                      for b in np.unique(where[where >= 0])]
+            routed = (own if own.max() >= 0 else None), groups
+        self._routed = of, ids.copy(), routed
+        return routed
+
+
+Message = tuple[bytes, np.ndarray]
+"""One ``senses`` payload in two parts: the msgpack map up to and including the ``data`` bin's
+header, then the senses themselves (a view of the packed buffer where they lie together), so
+that the payload is put with one copy of the senses (``header + data``)."""
 
 
 def bundle_messages(tick: int, ids: np.ndarray, buffer: np.ndarray, bounds: np.ndarray,
-                    positions: np.ndarray, limit: int = DATA_LIMIT) -> list[bytes]:
+                    positions: np.ndarray, limit: int = DATA_LIMIT) -> list[Message]:
     """The ``senses`` payloads of the senses at ``positions``.
 
     Message k of ``buffer`` spans ``bounds[k]:bounds[k+1]`` and is agent ``ids[k]``'s. Each
     payload holds at most ``limit`` bytes of senses, unless one sense alone is more.
     """
+    first, last = int(positions[0]), int(positions[-1])
+    if last - first + 1 == positions.size and bounds[last + 1] - bounds[first] <= limit:
+        # the common case: one message of senses that lie together (one host's slots in a row)
+        data = buffer[bounds[first]:bounds[last + 1]]
+        return [(_header(tick, ids[first:last + 1], bounds[first + 1:last + 2] - bounds[first],
+                         data.size), data)]
     lo, hi = bounds[positions], bounds[positions + 1]
     sizes = hi - lo
     out, start = [], 0
@@ -111,15 +134,32 @@ def bundle_messages(tick: int, ids: np.ndarray, buffer: np.ndarray, bounds: np.n
 
 
 def _message(tick: int, ids: np.ndarray, buffer: np.ndarray, lo: np.ndarray,
-             hi: np.ndarray) -> bytes:
-    """One ``senses`` payload; its data is a slice of ``buffer`` when the senses lie together."""
+             hi: np.ndarray) -> Message:
+    """One ``senses`` payload; its data is a view of ``buffer`` when the senses lie together."""
     if np.array_equal(lo[1:], hi[:-1]):
-        data = buffer[lo[0]:hi[-1]].data
+        data = buffer[lo[0]:hi[-1]]
         ends = hi - lo[0]
     else:
         data = np.concatenate([buffer[a:b] for a, b in zip(lo.tolist(), hi.tolist(),
-                                                           strict=True)]).data
+                                                           strict=True)])
         ends = np.cumsum(hi - lo)
-    return msgpack.packb({"v": 1, "tick": tick, "ids": ids.astype("<i4").tobytes(),
-                          "ends": ends.astype("<i4").tobytes(), "data": data},
-                         use_bin_type=True)
+    return _header(tick, ids, ends, data.size), data
+
+
+def _header(tick: int, ids: np.ndarray, ends: np.ndarray, size: int) -> bytes:
+    """The map ``{v, tick, ids, ends, data}`` in SPEC order, up to the ``data`` bin's header."""
+    packer = msgpack.Packer(use_bin_type=True)
+    return b"".join((packer.pack_map_header(5), packer.pack("v"), packer.pack(1),
+                     packer.pack("tick"), packer.pack(tick),
+                     packer.pack("ids"), packer.pack(ids.astype("<i4").tobytes()),
+                     packer.pack("ends"), packer.pack(ends.astype("<i4").tobytes()),
+                     packer.pack("data"), _bin_header(size)))
+
+
+def _bin_header(size: int) -> bytes:
+    """A msgpack ``bin`` header (msgpack-python's Packer writes none on its own)."""
+    if size < 1 << 8:
+        return struct.pack(">BB", 0xC4, size)
+    if size < 1 << 16:
+        return struct.pack(">BH", 0xC5, size)
+    return struct.pack(">BI", 0xC6, size)

@@ -84,32 +84,50 @@ class LatestSenses:
         self._hi = np.zeros(n_agents, np.int64)
         self._buffers: dict[int, np.ndarray] = {}
         self._made = 0
+        self._pending: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def __len__(self) -> int:
         return len(self._bytes)
 
     def record(self, ids: Iterable[int], messages: Iterable[bytes]) -> None:
         with self._lock:
+            self._settle()
             for i, data in zip(ids, messages, strict=True):
                 self._bytes[i] = data
                 self._buffer[i] = -1
 
     def record_packed(self, ids: np.ndarray, buffer: np.ndarray, bounds: np.ndarray) -> None:
-        """Message k of ``buffer`` (``bounds[k]:bounds[k+1]``) is agent ``ids[k]``'s latest."""
+        """Message k of ``buffer`` (``bounds[k]:bounds[k+1]``) is agent ``ids[k]``'s latest.
+
+        Kept as it is until read: a tick whose agents are the last one's replaces it whole,
+        and only a change of agents (or a read) writes it into the per-agent arrays. Those
+        writes were ~60 µs a tick at 1000 agents; reads are a late joiner's query.
+        """
         with self._lock:
-            tag = self._made
-            self._made += 1
-            self._buffers[tag] = buffer
-            self._buffer[ids] = tag
-            self._lo[ids] = bounds[:-1]
-            self._hi[ids] = bounds[1:]
-            if len(self._buffers) > 1:  # keep only the buffers some agent's latest is in
-                held = set(np.unique(self._buffer).tolist())
-                for old in [t for t in self._buffers if t not in held]:
-                    del self._buffers[old]
+            if self._pending is not None and not np.array_equal(ids, self._pending[0]):
+                self._settle()
+            self._pending = (ids, buffer, bounds)
+
+    def _settle(self) -> None:
+        """Write the pending record into the per-agent arrays (lock held)."""
+        if self._pending is None:
+            return
+        ids, buffer, bounds = self._pending
+        self._pending = None
+        tag = self._made
+        self._made += 1
+        self._buffers[tag] = buffer
+        self._buffer[ids] = tag
+        self._lo[ids] = bounds[:-1]
+        self._hi[ids] = bounds[1:]
+        # keep only the buffers some agent's latest is in
+        for old in [t for t in self._buffers if t != tag]:
+            if not np.any(self._buffer == old):
+                del self._buffers[old]
 
     def __getitem__(self, agent_id: int) -> bytes | None:
         with self._lock:
+            self._settle()
             tag = int(self._buffer[agent_id])
             if tag < 0:
                 return self._bytes[agent_id]
@@ -175,7 +193,9 @@ class Outbox:
         Message k of ``buffer`` (``bounds`` as from the writer) is agent ``ids[k]``'s.
         """
         own, groups = self.bundles.route(ids)
-        if self._link is None:
+        if own is None:  # every sense goes in a bundle
+            pass
+        elif self._link is None:
             edges, data, pubs = bounds.tolist(), buffer.tobytes(), self._sense
             for k, i in enumerate(own.tolist()):
                 if i >= 0:
@@ -183,13 +203,13 @@ class Outbox:
         else:
             self._link.put_senses(buffer, bounds, own)  # the ids < 0 are skipped
         for key, positions in groups:
-            for payload in bundle_messages(tick, ids, buffer, bounds, positions):
-                self._put_bundle(key, payload)
+            for header, data in bundle_messages(tick, ids, buffer, bounds, positions):
+                self._put_bundle(key, header, data)
                 self.bundles_sent += 1
         self.latest_sense.record_packed(ids, buffer, bounds)
         self.senses_sent += int(ids.size)
 
-    def _put_bundle(self, key: str, payload: bytes) -> None:
+    def _put_bundle(self, key: str, header: bytes, data: np.ndarray) -> None:
         """One ``senses/<bundle>`` put, reliable and BLOCK, through ``session.put``.
 
         Not a declared publisher: in a client one filters by the subscriptions its router has
@@ -197,9 +217,9 @@ class Outbox:
         link's note says).
         """
         if self._link is not None:
-            self._link.put_key(key, payload)
+            self._link.put_parts(key, header, data)
         else:
-            self._session.put(key, payload, encoding=ENCODING,
+            self._session.put(key, header + data.tobytes(), encoding=ENCODING,
                               congestion_control=zenoh.CongestionControl.BLOCK)
 
     def state(self, message: dict[str, Any]) -> bytes:

@@ -222,9 +222,10 @@ impl WorldLink {
     /// Put message k of `buffer` (bytes `bounds[k]..bounds[k+1]`) on `sense/<ids[k]>`, in order,
     /// with the GIL released; reliable, congestion control BLOCK (protocol/SPEC.md §3). A
     /// negative `ids[k]` skips message k: that agent's sense goes in its host's bundle
-    /// ([`WorldLink::put_key`], SPEC §4.16).
+    /// ([`WorldLink::put_parts`], SPEC §4.16).
     ///
-    /// The buffer is copied once and each message put as a slice of that copy. The puts go to
+    /// The span of the messages put is copied once and each message put as a slice of that copy
+    /// (a host's agents whose senses went in its bundle are skipped, and not copied). The puts go to
     /// remote subscribers only: nothing in this session subscribes to `sense/*`, and a local
     /// destination would match every put against the session's own subscribers first.
     fn put_senses(&self, py: Python<'_>, buffer: &Bound<'_, PyAny>, bounds: &Bound<'_, PyAny>,
@@ -250,10 +251,14 @@ impl WorldLink {
             }
         }
         let session = self.session()?;
+        let put: Vec<usize> = (0..ids.len()).filter(|&k| ids[k] >= 0).collect();
+        let (Some(&first), Some(&last)) = (put.first(), put.last()) else { return Ok(0) };
+        let base = bounds[first] as usize;
         py.detach(|| {
-            let whole = bytes::Bytes::copy_from_slice(data);
-            for (k, &id) in ids.iter().enumerate().filter(|(_, &id)| id >= 0) {
-                let message = whole.slice(bounds[k] as usize..bounds[k + 1] as usize);
+            let span = bytes::Bytes::copy_from_slice(&data[base..bounds[last + 1] as usize]);
+            for &k in &put {
+                let id = ids[k];
+                let message = span.slice(bounds[k] as usize - base..bounds[k + 1] as usize - base);
                 session
                     .put(&self.senses[id as usize], message)
                     .encoding(self.encoding.clone())
@@ -262,7 +267,7 @@ impl WorldLink {
                     .wait()
                     .map_err(zerr("put sense"))?;
             }
-            Ok(ids.len())
+            Ok(put.len())
         })
     }
 
@@ -283,14 +288,21 @@ impl WorldLink {
         })
     }
 
-    /// Put `data` on `key` (reliable, BLOCK): a host's `senses/<bundle>`, once a tick. Not a
-    /// declared key: the bundles come and go with the joins, and one put a tick per host is
-    /// not worth a declaration.
-    fn put_key(&self, py: Python<'_>, key: &str, data: &[u8]) -> PyResult<()> {
+    /// Put `header` followed by the bytes of `data` (a contiguous uint8 array) on `key`,
+    /// reliable, BLOCK: a host's `senses/<bundle>` (SPEC §4.16), whose senses are copied once,
+    /// straight from the packed buffer. Not a declared key: the bundles come and go with the
+    /// joins, and one put a tick per host is not worth a declaration.
+    fn put_parts(&self, py: Python<'_>, key: &str, header: &[u8], data: &Bound<'_, PyAny>)
+                 -> PyResult<()> {
         let key = KeyExpr::try_from(key.to_string())
-            .map_err(|e| PyValueError::new_err(format!("put_key: {key:?}: {e}")))?;
+            .map_err(|e| PyValueError::new_err(format!("put_parts: {key:?}: {e}")))?;
+        let view = PyBuffer::<u8>::get(data)?;
+        let data = bytes_of(&view)?;
         let session = self.session()?;
-        let message = bytes::Bytes::copy_from_slice(data);
+        let mut whole = Vec::with_capacity(header.len() + data.len());
+        whole.extend_from_slice(header);
+        whole.extend_from_slice(data);
+        let message = bytes::Bytes::from(whole);
         py.detach(|| {
             session
                 .put(key, message)
