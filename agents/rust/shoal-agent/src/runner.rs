@@ -58,7 +58,7 @@ use zenoh::{Session, Wait};
 use crate::behaviour::{Action, AgentInfo, Behaviour, Reading};
 use crate::protocol::{
     decode, decode_sense, encode, Clock, CtlReply, CtlRequest, ErrorMsg, Eval, Events, JoinReply,
-    JoinRequest, Map, RxMsg, Senses, TickFollower, TxMsg,
+    bundle_parts, JoinRequest, Map, RxMsg, TickFollower, TxMsg,
 };
 use crate::watch::WorldWatch;
 
@@ -148,6 +148,8 @@ enum Inbound {
     Sense(usize, ZBytes),
     /// A `senses/<bundle>` message: several agents' senses, unpacked on the host's thread.
     Senses(ZBytes),
+    /// One sense of an unpacked bundle: the slot, which bundle of the burst, its byte range.
+    Part(usize, usize, usize, usize),
     Error(usize, ZBytes),
     Rx(usize, ZBytes),
     Clock(ZBytes),
@@ -196,6 +198,8 @@ pub struct Host {
     /// granted it to every agent, to some, to none.
     bundle: Option<String>,
     granted: Granted,
+    /// The slot of each hosted agent id.
+    by_id: HashMap<i64, usize>,
     inbound: Option<Receiver<Inbound>>,
     stop: Arc<AtomicBool>,
     launcher: Option<u32>,
@@ -253,6 +257,7 @@ impl Host {
             asked: Vec::new(),
             bundle: None,
             granted: Granted::default(),
+            by_id: HashMap::new(),
             inbound: None,
             stop: Arc::new(AtomicBool::new(false)),
             launcher,
@@ -328,6 +333,7 @@ impl Host {
                 eval_due: false,
             });
         }
+        self.by_id = self.slots.iter().enumerate().map(|(i, s)| (s.info.id, i)).collect();
         self.declare()?;
         Ok(infos)
     }
@@ -684,15 +690,16 @@ impl Host {
     /// Handle one burst of inbound messages, then put the acts it made.
     fn handle(&mut self, batch: &mut Vec<Inbound>) -> Result<(), String> {
         self.world_back();
+        let mut bundles: Vec<Vec<u8>> = Vec::new();
         if batch.iter().any(|e| matches!(e, Inbound::Senses(_))) {
-            self.unbundle(batch);
+            self.unbundle(batch, &mut bundles);
         }
         let realtime = self.slots.first().is_some_and(|s| s.info.mode == "realtime");
         let mut latest: HashMap<usize, usize> = HashMap::new();
         if realtime {
             // in realtime only the newest sense of each agent is worth answering (SPEC §5.3)
             for (k, event) in batch.iter().enumerate() {
-                if let Inbound::Sense(slot, _) = event {
+                if let Inbound::Sense(slot, _) | Inbound::Part(slot, ..) = event {
                     latest.insert(*slot, k);
                 }
             }
@@ -712,6 +719,14 @@ impl Host {
                         continue;
                     }
                     if let Some(act) = self.sense(slot, &data.to_bytes())? {
+                        acts.push((slot, act));
+                    }
+                }
+                Inbound::Part(slot, bundle, lo, hi) => {
+                    if realtime && latest.get(&slot) != Some(&k) {
+                        continue;
+                    }
+                    if let Some(act) = self.sense(slot, &bundles[bundle][lo..hi])? {
                         acts.push((slot, act));
                     }
                 }
@@ -735,21 +750,25 @@ impl Host {
     }
 
     /// Replace each `senses` bundle of `batch` by its senses, in place, as if each had come on
-    /// its own `sense/<id>` (SPEC §4.16): a bundle that does not decode is dropped and counted
-    /// whole; a sense of an agent this host does not hold is skipped.
-    fn unbundle(&mut self, batch: &mut Vec<Inbound>) {
-        let index: HashMap<i64, usize> =
-            self.slots.iter().enumerate().map(|(i, s)| (s.info.id, i)).collect();
+    /// its own `sense/<id>` (SPEC §4.16): each a [`Inbound::Part`] of the bundle's bytes, kept
+    /// in `bundles` (one copy of the payload, none per sense). A bundle that does not decode
+    /// is dropped and counted whole; a sense of an agent this host does not hold is skipped.
+    fn unbundle(&mut self, batch: &mut Vec<Inbound>, bundles: &mut Vec<Vec<u8>>) {
         let mut out = Vec::with_capacity(batch.len() + self.slots.len());
         for event in batch.drain(..) {
             let Inbound::Senses(data) = event else {
                 out.push(event);
                 continue;
             };
-            match decode::<Senses>(&data.to_bytes()) {
-                Ok(bundle) => out.extend(bundle.each().filter_map(|(id, sense)| {
-                    index.get(&id).map(|&i| Inbound::Sense(i, ZBytes::from(sense.to_vec())))
-                })),
+            let bytes = data.to_bytes().into_owned();
+            match bundle_parts(&bytes) {
+                Ok(parts) => {
+                    let b = bundles.len();
+                    out.extend(parts.senses.iter().filter_map(|&(id, lo, hi)| {
+                        self.by_id.get(&id).map(|&i| Inbound::Part(i, b, lo, hi))
+                    }));
+                    bundles.push(parts.owned.unwrap_or(bytes));
+                }
                 Err(e) => self.drop("senses", &e.0),
             }
         }

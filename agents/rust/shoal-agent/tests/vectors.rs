@@ -155,3 +155,28 @@ fn an_action_with_the_skimmer_on_is_the_act_skim_vector() {
     let off = shoal_agent::behaviour::Action::default().message(5, 900);
     assert_eq!((off.skim, off.disperse), (None, None));
 }
+
+/// The bundle hot path (`bundle_parts`, borrowed) answers every `senses` vector as the general
+/// decoder does: the same senses, or an error with the record's reason.
+#[test]
+fn the_borrowed_bundle_reader_agrees_with_the_general_decoder_on_every_senses_vector() {
+    let mut count = 0;
+    for record in records().iter().filter(|r| r["kind"] == "senses") {
+        let name = record["name"].as_str().unwrap();
+        let input = unhex(record["hex"].as_str().unwrap());
+        match (bundle_parts(&input), record["reason"].as_str()) {
+            (Ok(parts), None) => {
+                let general = decode::<Senses>(&input).unwrap();
+                assert_eq!(parts.tick, general.tick, "{name}");
+                assert_eq!(parts.senses.len() * 4, general.ids.len(), "{name}");
+                let data = parts.owned.as_deref().unwrap_or(&input);
+                let joined: Vec<u8> = parts.senses.iter().flat_map(|&(_, lo, hi)| data[lo..hi].to_vec()).collect();
+                assert_eq!(joined, general.data.to_vec(), "{name}");
+            }
+            (Err(e), Some(reason)) => assert!(e.reason().contains(reason), "{name}: {e:?}"),
+            (got, want) => panic!("{name}: got ok={}, want the reason {want:?}", got.is_ok()),
+        }
+        count += 1;
+    }
+    assert!(count >= 4, "only {count} senses vectors");
+}

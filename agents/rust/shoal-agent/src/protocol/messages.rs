@@ -267,19 +267,3 @@ message!(
     Senses { v: i64, tick: i64, ids: ByteBuf, ends: ByteBuf, data: ByteBuf }
 );
 
-impl Senses {
-    /// Each sense of the bundle: its agent id and its bytes. The offsets are those `decode`
-    /// checked (non-decreasing, ending at the end of `data`); a hand-made bundle that breaks
-    /// that yields no more senses than it can.
-    pub fn each(&self) -> impl Iterator<Item = (i64, &[u8])> {
-        let int = |c: &[u8]| i32::from_le_bytes([c[0], c[1], c[2], c[3]]) as i64;
-        let ends = self.ends.chunks_exact(4).map(int);
-        let mut start = 0usize;
-        self.ids.chunks_exact(4).map(int).zip(ends).map_while(move |(id, end)| {
-            let end = usize::try_from(end).ok().filter(|&e| e >= start && e <= self.data.len())?;
-            let sense = &self.data[start..end];
-            start = end;
-            Some((id, sense))
-        })
-    }
-}

@@ -5,6 +5,7 @@
 //! missing required keys), drops unknown keys and builds the struct with serde. `encode(&msg)`
 //! writes `rmp_serde::to_vec_named`, the canonical bytes of the test vectors.
 
+pub mod bundle;
 pub mod checks;
 pub mod error;
 pub mod map;
@@ -21,6 +22,7 @@ use serde::Serialize;
 pub use error::{ProtocolError, Result};
 pub use messages::*;
 pub use schema::VERSION;
+pub use bundle::bundle_parts;
 pub use sense::decode_sense;
 pub use ticks::TickFollower;
 
