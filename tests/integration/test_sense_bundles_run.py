@@ -1,8 +1,9 @@
 """A Rust host's bundled senses (SPEC §4.16) give the very run its per-agent senses give.
 
-The default scenario, lockstep, with the Explorer in one ``shoal-host`` and the ten Supporters in
-another: once with the Supporters' senses bundled (``--senses bundled``), once one by one
-(``--senses per-agent``), and once bundled while a stranger puts forged bundles on the host's
+The default scenario grown to 99 Supporters, lockstep, with the Explorer in one ``shoal-host``
+and the Supporters in another (enough for that host to run its agents in two threads, which it
+does only with bundled senses): once with their senses bundled (``--senses bundled``), once one
+by one (``--senses per-agent``), and once bundled while a stranger puts forged bundles on the host's
 key (one that does not decode, one whose sense names another agent than its entry). Every run's
 ``world/state`` stream hashes the same; the world's status shows the bundle it granted and the
 bundles it sent, and the host counts and drops what was forged.
@@ -10,8 +11,10 @@ bundles it sent, and the host counts and drops what was forged.
 
 from __future__ import annotations
 
+import re
 import subprocess
 import time
+from pathlib import Path
 
 import msgpack
 import numpy as np
@@ -20,9 +23,22 @@ import zenoh
 from runtime_world_support import Watcher, free_port, start, stop, wait_world_answers
 from rust_support import rust_binary
 
+from shoal.scenarios import default_path
+
 pytestmark = pytest.mark.integration
 
-TICKS = 1500
+TICKS = 600
+SUPPORTERS = 99
+
+
+def grown(folder: Path) -> Path:
+    """The default scenario with ``SUPPORTERS`` Supporters (as bench/cycle.py grows it)."""
+    text, count = re.subn(r"(kind = \"supporter\"\nbehaviour = [^\n]+\ncount = )\d+",
+                          rf"\g<1>{SUPPORTERS}", default_path().read_text())
+    assert count == 1, "the default scenario's Supporter group moved"
+    path = folder / "grown.toml"
+    path.write_text(text)
+    return path
 
 
 def forge(session: zenoh.Session, key: str, tick: int) -> None:
@@ -38,7 +54,8 @@ def run(tmp_path, name: str, senses: str, forged: bool = False) -> tuple[str, di
     """One run: the state stream's hash, the world's status mid-run, the Supporters' log."""
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     sim = f"bundles-{name}"
-    world = start(["-m", "shoal.cli", "world", "--listen", endpoint, "--sim", sim,
+    world = start(["-m", "shoal.cli", "world", str(grown(tmp_path)), "--listen", endpoint,
+                   "--sim", sim,
                    "--ticks", str(TICKS)], tmp_path / f"{name}-world.log")
     watcher = Watcher(sim, endpoint)
     net = ["--connect", endpoint, "--sim", sim, "--eval-interval", "0", "--quiet"]
@@ -51,10 +68,10 @@ def run(tmp_path, name: str, senses: str, forged: bool = False) -> tuple[str, di
                                           stdout=out, stderr=subprocess.STDOUT))
         with open(log, "wb") as out:
             hosts.append(subprocess.Popen([str(rust_binary()), "supporter", "--id", "1",
-                                           "--count", "10", "--senses", senses, *net],
+                                           "--count", str(SUPPORTERS), "--senses", senses, *net],
                                           stdout=out, stderr=subprocess.STDOUT))
         assert watcher.wait_for(lambda w: bool(w.clocks) and w.clocks[-1]["tick"] >= 20,
-                                timeout=120), "the world never ticked with all 11 agents"
+                                timeout=120), "the world never ticked with all its agents"
         status = watcher.ctl({"cmd": "status"})["status"]
         if forged:
             (bundle,) = status["sense_bundles"]
@@ -77,7 +94,7 @@ def test_bundled_senses_give_the_same_run_as_senses_one_by_one(tmp_path):
     bundled, status, _ = run(tmp_path, "bundled", "bundled")
     one_by_one, plain_status, _ = run(tmp_path, "plain", "per-agent")
     forged, _, said = run(tmp_path, "forged", "bundled", forged=True)
-    assert list(status["sense_bundles"].values()) == [10]  # the ten Supporters, one host
+    assert list(status["sense_bundles"].values()) == [SUPPORTERS]  # the Supporters' host
     assert status["bundles_sent"] >= 20 and status["lockstep_timeouts"] == 0
     assert plain_status["sense_bundles"] == {} and plain_status["bundles_sent"] == 0
     assert bundled == one_by_one == forged

@@ -56,6 +56,11 @@ pub struct AgentArgs {
     #[arg(long, value_name = "HOW", default_value = "auto",
           value_parser = ["auto", "bundled", "per-agent"])]
     pub senses: String,
+    /// Threads that run the hosted agents' behaviours: 2 splits a lockstep tick's bundled
+    /// senses (at least 64) between two threads, which use the core the world leaves idle
+    /// while it waits for the acts; 1 runs every agent on the host's thread
+    #[arg(long, value_name = "N", default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=2))]
+    pub threads: u8,
     /// Zenoh's I/O threads: zenoh (its own pools: 2 receiving, 1 sending, 3 more) or one (a
     /// single thread for all of them: less CPU per message, more latency; what `shoal run`
     /// gives a realtime run's hosts). An explicit ZENOH_RUNTIME in the environment wins
@@ -216,6 +221,7 @@ fn try_run(kind: &str, behaviour: &str, args: &AgentArgs, make: Make) -> Result<
             "per-agent" => Some(false),
             _ => None,
         },
+        threads: args.threads,
         bundle: match args.senses.as_str() {
             "bundled" => Some(true),
             "per-agent" => Some(false),

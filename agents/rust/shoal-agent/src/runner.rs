@@ -23,7 +23,10 @@
 //!    instead of the senses' keys, and reads each sense of a bundle as if it had come alone;
 //! 3. every sense runs its agent's behaviour on the host's thread (Zenoh's callbacks only hand
 //!    the payload over); a burst of senses is handled in one go and its acts put together
-//!    after it (a put into an idle Zenoh pipeline wakes its sending thread each time);
+//!    after it (a put into an idle Zenoh pipeline wakes its sending thread each time). A
+//!    lockstep tick's bundle of at least [`TWO_THREADS_FROM`] senses with nothing to order
+//!    them against runs in two threads, each putting its half's acts (`--threads 2`, the
+//!    default: the world leaves a core idle while it waits for them);
 //! 4. stop on SIGINT/SIGTERM, when the world's liveliness token `world/alive` is gone
 //!    ([`WorldWatch`]: the world stopped or was killed; a world that hangs or is cut off is
 //!    waited for, its next tick taken as it is when it returns, and a slot it does not bring
@@ -140,6 +143,9 @@ pub struct HostOptions {
     /// not; None: when hosting more than one agent. A world that declines (a secured one)
     /// sends them on `sense/<id>` as usual.
     pub bundle: Option<bool>,
+    /// Threads for the behaviours: 2 runs a lockstep tick's bundled senses in two
+    /// ([`Host::senses_in_two`]), 1 all on the host's thread.
+    pub threads: u8,
 }
 
 /// What the Zenoh callbacks hand to the host's thread: the payload itself (reference-counted,
@@ -711,6 +717,9 @@ impl Host {
                 self.on_clock(&data.to_bytes());
             }
         }
+        if !realtime && self.two_threads(batch, &bundles)? {
+            return Ok(());
+        }
         let mut acts: Vec<(usize, Vec<u8>)> = Vec::new();
         for (k, event) in batch.drain(..).enumerate() {
             match event {
@@ -749,6 +758,36 @@ impl Host {
         Ok(())
     }
 
+    /// Handle `batch` with [`Host::senses_in_two`] when it is a lockstep tick's bundled senses
+    /// and nothing that must be ordered against them (the clocks are read already, a `stop`
+    /// event only shortens a wait): true when it did.
+    fn two_threads(&mut self, batch: &mut Vec<Inbound>, bundles: &[Vec<u8>]) -> Result<bool, String> {
+        let alone = |e: &Inbound| matches!(e, Inbound::Part(..) | Inbound::Clock(_) | Inbound::Events(_));
+        if self.options.threads < 2 || !batch.iter().all(alone) {
+            return Ok(false);
+        }
+        let mut tasks: Vec<(usize, &[u8])> = batch
+            .iter()
+            .filter_map(|e| match *e {
+                Inbound::Part(slot, b, lo, hi) => Some((slot, &bundles[b][lo..hi])),
+                _ => None,
+            })
+            .collect();
+        tasks.sort_by_key(|t| t.0);
+        if tasks.len() < TWO_THREADS_FROM || tasks.windows(2).any(|w| w[0].0 == w[1].0) {
+            return Ok(false);
+        }
+        for event in batch.drain(..) {
+            if let Inbound::Events(data) = event {
+                self.events(&data.to_bytes());
+            }
+        }
+        for slot in self.senses_in_two(&tasks)? {
+            self.after_act(slot)?;
+        }
+        Ok(true)
+    }
+
     /// Replace each `senses` bundle of `batch` by its senses, in place, as if each had come on
     /// its own `sense/<id>` (SPEC §4.16): each a [`Inbound::Part`] of the bundle's bytes, kept
     /// in `bundles` (one copy of the payload, none per sense). A bundle that does not decode
@@ -777,40 +816,46 @@ impl Host {
 
     /// One sense: check it, run the behaviour; the act's bytes (None: the sense was dropped).
     fn sense(&mut self, index: usize, data: &[u8]) -> Result<Option<Vec<u8>>, String> {
-        let (msg, extra) = match decode_sense(data) {
-            Ok(decoded) => decoded,
-            Err(e) => {
-                self.drop("sense", &e.0);
-                return Ok(None);
-            }
-        };
-        let slot = &self.slots[index];
-        if msg.id != slot.info.id {
-            let reason = format!("sense.id: {} does not match the key's id {}", msg.id, slot.info.id);
-            self.drop("sense", &reason);
-            return Ok(None);
-        }
-        if msg.tick <= slot.last_tick {
-            return Ok(None); // a duplicate: already acted on
-        }
         let clock = self.clock.as_ref().and_then(|c| c.tick);
-        if let Some(problem) = tick_problem(msg.tick, slot.last_tick, clock) {
-            self.drop("sense", &problem);
-            return Ok(None);
+        let mut dropped = None;
+        let act = sense_on(&mut self.slots[index], data, clock, self.options.eval_interval, &mut dropped);
+        match dropped {
+            Some(reason) => self.drop("sense", &reason),
+            None if act.is_some() => self.senses += 1,
+            None => {}
         }
-        let slot = &mut self.slots[index];
-        slot.last_tick = msg.tick;
-        self.senses += 1;
-        for rx in std::mem::take(&mut slot.inbox) {
-            slot.behaviour.on_rx(&rx);
+        Ok(act)
+    }
+
+    /// The senses of a burst with nothing else to order them against (no frame or error
+    /// among them, each agent once), in two threads: each runs its half of the agents'
+    /// behaviours and puts their acts, while the world, which waits for those acts, leaves
+    /// its core idle. The slots acted for, in order.
+    fn senses_in_two(&mut self, tasks: &[(usize, &[u8])]) -> Result<Vec<usize>, String> {
+        let clock = self.clock.as_ref().and_then(|c| c.tick);
+        let eval = self.options.eval_interval;
+        let mid = tasks.len() / 2;
+        let split = tasks[mid].0;
+        let (low, high) = self.slots.split_at_mut(split);
+        let (first, second) = tasks.split_at(mid);
+        let (a, b) = std::thread::scope(|scope| {
+            let other = scope.spawn(move || run_half(high, split, second, clock, eval));
+            let mine = run_half(low, 0, first, clock, eval);
+            (mine, other.join())
+        });
+        let b = b.map_err(|_| "a behaviour panicked in the host's second thread".to_string())?;
+        let mut acted = Vec::with_capacity(tasks.len());
+        for half in [a, b] {
+            for reason in &half.dropped {
+                self.drop("sense", reason);
+            }
+            self.senses += half.acted.len() as u64;
+            acted.extend(half.acted);
+            if let Some(e) = half.failure {
+                return Err(e);
+            }
         }
-        let reading = Reading::from_sense(msg, extra);
-        let action: Action = slot.behaviour.act(&reading);
-        if self.options.eval_interval > 0.0 && reading.time >= slot.next_eval {
-            slot.next_eval = reading.time + self.options.eval_interval;
-            slot.eval_due = true;
-        }
-        Ok(Some(encode(&action.message(reading.id, reading.tick))))
+        Ok(acted)
     }
 
     /// Count one bad inbound message; print the first few reasons.
@@ -1009,6 +1054,73 @@ const STREAMS: [(&str, Make); 3] = [
     ("rx", Inbound::Rx),
     ("sense", Inbound::Sense),
 ];
+
+/// One sense of one agent: check it (a reason in `dropped` when refused), run the behaviour;
+/// the act's bytes, None when the sense was dropped or a duplicate.
+fn sense_on(slot: &mut Slot, data: &[u8], clock: Option<i64>, eval_interval: f64,
+            dropped: &mut Option<String>) -> Option<Vec<u8>> {
+    let (msg, extra) = match decode_sense(data) {
+        Ok(decoded) => decoded,
+        Err(e) => {
+            *dropped = Some(e.0);
+            return None;
+        }
+    };
+    if msg.id != slot.info.id {
+        *dropped = Some(format!("sense.id: {} does not match the key's id {}", msg.id, slot.info.id));
+        return None;
+    }
+    if msg.tick <= slot.last_tick {
+        return None; // a duplicate: already acted on
+    }
+    if let Some(problem) = tick_problem(msg.tick, slot.last_tick, clock) {
+        *dropped = Some(problem);
+        return None;
+    }
+    slot.last_tick = msg.tick;
+    for rx in std::mem::take(&mut slot.inbox) {
+        slot.behaviour.on_rx(&rx);
+    }
+    let reading = Reading::from_sense(msg, extra);
+    let action: Action = slot.behaviour.act(&reading);
+    if eval_interval > 0.0 && reading.time >= slot.next_eval {
+        slot.next_eval = reading.time + eval_interval;
+        slot.eval_due = true;
+    }
+    Some(encode(&action.message(reading.id, reading.tick)))
+}
+
+/// What one thread of [`Host::senses_in_two`] did.
+#[derive(Default)]
+struct Half {
+    acted: Vec<usize>,
+    dropped: Vec<String>,
+    failure: Option<String>,
+}
+
+/// The senses `tasks` (slot index, bytes) of the slots `slots` (the host's from `offset`):
+/// each agent's act is put as soon as it is made.
+fn run_half(slots: &mut [Slot], offset: usize, tasks: &[(usize, &[u8])], clock: Option<i64>,
+            eval_interval: f64) -> Half {
+    let mut half = Half::default();
+    for &(index, data) in tasks {
+        let slot = &mut slots[index - offset];
+        let mut dropped = None;
+        if let Some(act) = sense_on(slot, data, clock, eval_interval, &mut dropped) {
+            if let Err(e) = slot.act.put(act).wait() {
+                half.failure = Some(format!("agent {}: put act: {e}", slot.info.id));
+                break;
+            }
+            half.acted.push(index);
+        }
+        half.dropped.extend(dropped);
+    }
+    half
+}
+
+/// Bursts of at least this many senses and nothing to order them against are run in two
+/// threads ([`Host::senses_in_two`]); smaller ones are not worth a thread's start.
+const TWO_THREADS_FROM: usize = 64;
 
 /// Why a sense of `tick` is not believed after one of `last`, the world at `clock` (SPEC §6.1).
 ///
