@@ -66,11 +66,12 @@ def host_argv(kind: str, behaviour: str, ids: Sequence[int], *, join_timeout: fl
     ``realtime``: the host runs Zenoh's I/O on one thread (``--io-threads one``). In realtime
     the world does not wait for the hosts, so what matters is the CPU each tick costs them (it
     is taken from the world on a busy machine), not the latency a lockstep cycle waits for.
-    ``own_keys``: subscribe to each agent's own keys however many the host holds (under
-    ``--secure``, whose access rules refuse a host's wildcards: docs/security.md).
+    ``own_keys``: subscribe to each agent's own keys however many the host holds, and take
+    the senses one by one (under ``--secure``, whose access rules refuse a host's wildcards
+    and its sense bundle's key: docs/security.md; the world declines the bundle there anyway).
     """
     return [str(binary(HOST)), kind, "--behaviour", behaviour, "--id", str(ids[0]),
             "--count", str(len(ids)), "--join-timeout", f"{join_timeout:g}",
             "--eval-interval", f"{eval_interval:g}",
             *(["--io-threads", "one"] if realtime else []), *network_argv,
-            *(["--subscriptions", "per-agent"] if own_keys else [])]
+            *(["--subscriptions", "per-agent", "--senses", "per-agent"] if own_keys else [])]
