@@ -18,6 +18,9 @@ def test_a_malformed_eval_is_answered_on_error_with_the_field(tmp_path):
     session = None
     try:
         run.world(100000)
+        # on a fresh clone the world compiles its kernels first (minutes on a busy machine):
+        # the 30 s below are for the analyzer's answers, not for that
+        run.wait_line("world", "waiting for joins", timeout=600)
         run.analyzer("--no-log")
         session = open_session(NetworkOptions(sim=run.sim, connect=(run.endpoint,)))
         answers: list[dict] = []
