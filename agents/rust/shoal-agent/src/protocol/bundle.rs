@@ -38,7 +38,8 @@ pub struct BundleParts {
     pub owned: Option<Vec<u8>>,
 }
 
-fn ints(bytes: &[u8]) -> impl Iterator<Item = i64> + '_ {
+/// The little-endian int32 array of a `bin` (`ids`, `ends`), widened.
+pub(crate) fn ints(bytes: &[u8]) -> impl Iterator<Item = i64> + '_ {
     bytes.chunks_exact(4).map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]]) as i64)
 }
 

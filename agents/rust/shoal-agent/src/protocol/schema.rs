@@ -381,7 +381,7 @@ fn post_senses(msg: &[(Value, Value)], kind: &str) -> Result<()> {
         )));
     }
     need_bin(msg, kind, "ends", ids.len() as i64, "int32 per sense, as many as ids")?;
-    let ends: Vec<i64> = ends.chunks_exact(4).map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]]) as i64).collect();
+    let ends: Vec<i64> = super::bundle::ints(ends).collect();
     let ordered = ends.first().is_none_or(|&e| e >= 0) && ends.windows(2).all(|w| w[0] <= w[1]);
     if !ends.is_empty() && (!ordered || *ends.last().unwrap() != data.len() as i64) {
         return Err(ProtocolError(format!(
