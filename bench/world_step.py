@@ -48,6 +48,15 @@ def timed(name: str, fn):
     return wrapper
 
 
+def timed_launch(sensor):
+    """A launched sensor's start and finish, both charged to the sensor (None: no launch)."""
+    if sensor.launch is None:
+        return None
+    name = f"sensor:{sensor.name}"
+    start = timed(name, sensor.launch)
+    return lambda model, state: timed(name, start(model, state))
+
+
 def instrument() -> None:
     CollisionModel.resolve = timed("collision", CollisionModel.resolve)
     contaminants_module.step_particles = timed("contaminants", contaminants_module.step_particles)
@@ -68,7 +77,8 @@ def build(n: int, terrain, collision, sensors: tuple[str, ...], features: Featur
     slick = SlickModel.from_config({"capacity": 500}, where="bench: slick")
     sensor_model = SensorModel.from_config({}, {k.name: k for k in kinds}, where="bench: sensors")
     sensor_model = replace(sensor_model, catalog=tuple(
-        replace(s, compute=timed(f"sensor:{s.name}", s.compute)) for s in sensor_model.catalog))
+        replace(s, compute=timed(f"sensor:{s.name}", s.compute), launch=timed_launch(s))
+        for s in sensor_model.catalog))
     model = make_model(
         terrain,
         kinds,

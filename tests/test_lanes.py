@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numba
 import numpy as np
 from test_sensors_world import make_world
@@ -64,3 +66,29 @@ def test_readings_and_messages_are_the_same_on_one_lane_or_two(monkeypatch) -> N
     assert np.array_equal(got[""][0], got["1"][0], equal_nan=True)
     assert (got["1"][0] < model.sensors.sonar.max_range).any()  # echoes, not only silence
     assert got[""][1:] == got["1"][1:]
+
+
+def test_a_launched_sensor_reads_and_draws_as_its_compute() -> None:
+    """The sonar starts in the helper lane before the sensors ahead of it (``launch``); its
+    readings, every other sensor's and the generator's state after are those of the sensors
+    computed one after another."""
+    rng = np.random.default_rng(5)
+    n = 400
+    pos = np.c_[rng.uniform(60.0, 140.0, (n, 2)), rng.uniform(-30.0, -5.0, n)]
+    model, state = make_world(pos.tolist(), noise=True,
+                              agent_emitting=(np.arange(n) % 40 == 0).tolist())
+    plain = replace(model, sensors=replace(model.sensors, catalog=tuple(
+        replace(s, launch=None) for s in model.sensors.catalog)))
+    assert any(s.launch is not None for s in model.sensors.catalog)
+    got = []
+    for m in (model, plain):
+        draws = np.random.default_rng(11)
+        readings = compute_sensors(m, state, draws)
+        got.append((readings, draws.bit_generator.state))
+    (launched, after), (computed, after_plain) = got
+    assert after == after_plain
+    assert launched.fields.keys() == computed.fields.keys()
+    for key, values in launched.fields.items():
+        assert np.array_equal(values, computed.fields[key], equal_nan=True), key
+    for key, values in launched.signal.items():
+        assert np.array_equal(values, computed.signal[key]), key

@@ -140,9 +140,18 @@ def both(fn: Callable[[int], None], rows: int) -> None:
     Returns when the caller's lane has met the helper's, so every row is done; the helper may
     still be finishing the row where they met, which the caller has done as well.
     """
+    start(fn, rows)()
+
+
+def start(fn: Callable[[int], None], rows: int) -> Callable[[], None]:
+    """:func:`both` in two halves: ``fn(1)`` to the helper now, ``fn(0)`` in the call returned.
+
+    Work the caller does before the returned call overlaps the helper's lane, so the helper
+    has a head start. What ``fn`` reads must not change before the returned call has run.
+    """
     global _HELPER, _HELPER_PID
     if enabled(rows):
         if _HELPER is None or _HELPER_PID != os.getpid():  # a forked child has no such thread
             _HELPER, _HELPER_PID = _Helper(), os.getpid()
         _HELPER.jobs.put(fn)
-    fn(0)
+    return lambda: fn(0)

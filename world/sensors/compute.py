@@ -4,6 +4,8 @@ Only the sensors that some alive agent's kind carries are computed (a sensor nob
 costs nothing and draws no noise). Sensors run in the order of the model's catalog (the
 built-ins in :data:`~shoal.world.sensors.registry.SENSOR_NAMES` order, then the scenario's
 own), each drawing its noise from the one passed generator, so a seed fixes every reading.
+A sensor with a ``launch`` (the sonar) is started before all of them, its draw-free kernels
+running in the helper lane while the others compute, and finished at its place in the order.
 """
 
 from __future__ import annotations
@@ -34,10 +36,13 @@ def compute_sensors(model: Any, state: Any, rng: np.random.Generator) -> SensorR
     needed = plan.carried_now(state.bodies.agent_alive)
     fields: dict[str, np.ndarray] = {}
     signal_fields: dict[str, np.ndarray] = {}
+    launched = {s.name: s.launch(model, state) for s in plan.sensors
+                if s.launch is not None and s.name in needed}
     for sensor in plan.sensors:
         if sensor.name not in needed:
             continue
-        values = sensor.compute(model, state, rng)
+        finish = launched.get(sensor.name)
+        values = finish(rng) if finish is not None else sensor.compute(model, state, rng)
         if sensor.detections:
             signal_fields = values
         else:

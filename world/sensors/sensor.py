@@ -22,6 +22,7 @@ from shoal.protocol.schema import SENSE_WIRE_TYPES
 from shoal.world.sensors.noise import NOISE_KEYS, NoiseSpec, read_float
 
 Compute = Callable[[Any, Any, np.random.Generator], dict[str, np.ndarray]]
+Launch = Callable[[Any, Any], Callable[[np.random.Generator], dict[str, np.ndarray]]]
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,12 @@ class Sensor:
     sensor's options are ``SensorModel.options[name]``."""
     detections: bool = False
     """True for the signal: its keys are lists per detection, not one row per agent."""
+    launch: Launch | None = None
+    """``launch(model, state) -> finish``, ``finish(rng) -> compute's result``: a sensor whose
+    kernels draw nothing can start them before the sensors ahead of it run (the sonar's casts
+    begin in the helper lane of :mod:`shoal.world.lanes`); ``compute_sensors`` launches it first
+    and calls ``finish`` at its place in the order, where it draws its noise as ``compute``
+    would. ``compute`` must be ``launch(model, state)(rng)``."""
     summary: str = ""
 
     def __post_init__(self) -> None:

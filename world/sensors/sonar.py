@@ -30,7 +30,7 @@ so clear it after changing those.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -144,11 +144,22 @@ def _sonar_alone(cells, coarse, fine, geometry, pos, trig, radius, rows, beams, 
 
 
 def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    return launch(model, state)(rng)
+
+
+def launch(model: Any, state: Any) -> Callable[[np.random.Generator], dict[str, np.ndarray]]:
+    """Start the casts of ``state``; the call returned finishes them and draws the noise.
+
+    With two lanes the helper's lane starts now, while the caller computes the sensors ahead of
+    the sonar in the order (``compute_sensors``); the caller's lane runs in the finish, then
+    the noise, at the sonar's place in the draws. One lane casts in the finish.
+    """
     spec = model.sensors.sonar
     b = state.bodies
     beams = spec.beams
     n, nb = b.agent_pos.shape[0], beams.shape[0]
     max_range = float(spec.max_range)
+    noise = model.sensors.noise["sonar"]
     true = np.full((n, nb), max_range)
     echo = np.zeros((n, nb), dtype=np.bool_)
     plan = plan_for(model.sensors, model.bodies)
@@ -156,6 +167,7 @@ def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndar
     command: SonarCommand | None = getattr(state, "sonar", None)
     if command is not None:
         rows = rows[command.listening()[rows]]
+    cast_rest: Callable[[], None] = _nothing
     if rows.size:
         terrain = model.terrain
         step = float(spec.step if spec.step > 0 else 0.5 * min(terrain.spacing))
@@ -169,15 +181,23 @@ def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndar
         if lanes.enabled(rows.size):
             grid = BodyGrid(pos, reach)
             progress = lanes.progress(rows.size)
-            lanes.both(lambda lane: _sonar_lane(grid.frame, grid.shape, *grid.arrays, *cast,
-                                                progress, lane), rows.size)
+            cast_rest = lanes.start(lambda lane: _sonar_lane(
+                grid.frame, grid.shape, *grid.arrays, *cast, progress, lane), rows.size)
         else:
-            _sonar_alone(*cast)
-    # one reading per beam: a lost echo is one beam's
-    measured = model.sensors.noise["sonar"].apply(true.reshape(-1), rng, low=0.0,
-                                                  high=max_range).reshape(n, nb)
-    _silence(measured, echo, max_range)
-    return {"sonar": measured}
+            cast_rest = lambda: _sonar_alone(*cast)  # noqa: E731
+
+    def finish(rng: np.random.Generator) -> dict[str, np.ndarray]:
+        cast_rest()
+        # one reading per beam: a lost echo is one beam's
+        measured = noise.apply(true.reshape(-1), rng, low=0.0, high=max_range).reshape(n, nb)
+        _silence(measured, echo, max_range)
+        return {"sonar": measured}
+
+    return finish
+
+
+def _nothing() -> None:
+    return None
 
 
 def _fan_trig(b: Any, command: SonarCommand | None, rows: np.ndarray) -> np.ndarray:
@@ -267,6 +287,7 @@ SENSOR = Sensor(
                    "sphere); `max_range` when nothing echoes, or when an agent commanding its "
                    "sonar did not ping"),),
     compute=sonar,
+    launch=launch,
     noise=NoiseSpec(sigma=0.05, resolution=0.01, dropout=0.01),  # centimetres, a lost echo
     option_keys=("beams", "max_range", "bodies", "neighbours", "step", "ping_energy", "steer_max"),
     parse=parse,
