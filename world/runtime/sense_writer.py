@@ -25,6 +25,10 @@ from typing import Any
 import msgpack
 import numba
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from shoal.protocol.schema import VERSION
 from shoal.world.sensors.readings import SensorReadings, kind_layout
@@ -250,19 +254,60 @@ def _header(buffer, at, count, small, mid, large):
     return at + 5
 
 
+def _word_pointer(context, builder, signature, args):
+    """An ``i64*`` to ``array[index]`` of a uint8 array (unaligned)."""
+    array = context.make_array(signature.args[0])(context, builder, args[0])
+    ptr = cgutils.get_item_pointer(context, builder, signature.args[0], array, [args[1]])
+    return builder.bitcast(ptr, ir.IntType(64).as_pointer())
+
+
+@intrinsic
+def _store_word(typingctx, buffer, at, word, big_endian):
+    """``buffer[at:at + 8]`` = the uint64 ``word`` (big-endian if asked): one unaligned store."""
+    if not (isinstance(buffer, types.Array) and buffer.dtype == types.uint8
+            and isinstance(big_endian, types.BooleanLiteral)):
+        return None
+    swap = big_endian.literal_value
+
+    def codegen(context, builder, signature, args):
+        value = context.cast(builder, args[2], signature.args[2], types.uint64)
+        builder.store(builder.bswap(value) if swap else value,
+                      _word_pointer(context, builder, signature, args), align=1)
+        return context.get_dummy_value()
+
+    return types.void(buffer, at, word, big_endian), codegen
+
+
+@intrinsic
+def _load_word(typingctx, source, at):
+    """``source[at:at + 8]`` as one uint64, in memory order: one unaligned load."""
+    if not (isinstance(source, types.Array) and source.dtype == types.uint8):
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.load(_word_pointer(context, builder, signature, args), align=1)
+
+    return types.uint64(source, at), codegen
+
+
 @numba.njit(cache=True, nogil=True)
 def _float(buffer, at, word):
     """A float64 from its bits ``word`` (0xcb and its eight big-endian bytes)."""
     buffer[at] = 0xCB
-    for b in range(8):
-        buffer[at + 1 + b] = (word >> np.uint64(56 - 8 * b)) & np.uint64(0xFF)
+    _store_word(buffer, at + 1, word, True)
     return at + 9
 
 
 @numba.njit(cache=True, nogil=True)
 def _copy(buffer, at, source, start, count):
-    for k in range(count):
+    """``source[start:start + count]`` to ``buffer[at:]``, eight bytes at a time."""
+    k = 0
+    while k + 8 <= count:
+        _store_word(buffer, at + k, _load_word(source, start + k), False)
+        k += 8
+    while k < count:
         buffer[at + k] = source[start + k]
+        k += 1
     return at + count
 
 
