@@ -111,8 +111,14 @@ class _Helper:
 
     def __init__(self) -> None:
         self.jobs: queue.SimpleQueue[Callable[[int], None]] = queue.SimpleQueue()
+        self.handed = self.returned = 0
+        self.quiet = threading.Condition()
         self.thread = threading.Thread(target=self._run, name="shoal-world-lane", daemon=True)
         self.thread.start()
+
+    def hand(self, fn: Callable[[int], None]) -> None:
+        self.handed += 1
+        self.jobs.put(fn)
 
     def _run(self) -> None:
         while True:
@@ -121,6 +127,14 @@ class _Helper:
                 fn(1)
             except Exception:  # noqa: S110 - the caller's lane redoes the rows and raises
                 pass
+            with self.quiet:
+                self.returned += 1
+                self.quiet.notify_all()
+
+    def settle(self) -> None:
+        with self.quiet:
+            while self.returned < self.handed:
+                self.quiet.wait()
 
 
 _HELPER: _Helper | None = None
@@ -153,5 +167,15 @@ def start(fn: Callable[[int], None], rows: int) -> Callable[[], None]:
     if enabled(rows):
         if _HELPER is None or _HELPER_PID != os.getpid():  # a forked child has no such thread
             _HELPER, _HELPER_PID = _Helper(), os.getpid()
-        _HELPER.jobs.put(fn)
+        _HELPER.hand(fn)
     return lambda: fn(0)
+
+
+def settle() -> None:
+    """Wait until the helper has returned from every lane handed to it (at once, almost always).
+
+    A lane the caller has met may still be finishing its last row; a kernel that keeps
+    arrays from one call to the next calls this before writing them again.
+    """
+    if _HELPER is not None and _HELPER_PID == os.getpid():
+        _HELPER.settle()

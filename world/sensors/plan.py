@@ -44,6 +44,9 @@ class SensorPlan:
     """Per sensor, in computing order: its keys in an agent's reading."""
     foreign: frozenset[str] = frozenset()
     """The sensors a scenario named with ``use``: their arrays are checked every tick."""
+    scratch: dict[str, Any] = field(default_factory=dict)
+    """Working memory the sensors keep between ticks for speed alone, by sensor (the sonar's
+    kept neighbours): no reading depends on what it holds."""
 
     def carriers(self, name: str, alive: NDArray[np.bool_]) -> NDArray[np.bool_]:
         """``(N,)`` the alive agents whose kind carries ``name`` (do not modify the result)."""

@@ -20,12 +20,14 @@ the definition of ``shoal.world.terrain.ray_terrain_distance``: samples every ``
 metres, skipped where clearly above the seabed, then the crossing), and the body echo an
 exact ray–sphere test against the agent's ``neighbours`` nearest bodies within reach
 (``shoal.world.sensors.nearby``, a uniform grid), so the cost stays linear in the number of
-agents even in a crowd. From 128 carriers on the kernel runs in the two lanes of
-:mod:`shoal.world.lanes` (the world's thread and a helper, one call each, the same readings
-either way); the noise is drawn after them, on the world's thread, in the order it always
-was. The kernel inlines the grid query (``nearby.nearest_row``) and the beams
-(``geometry.beam_row``) from their own files: numba's cache sees changes only in this file,
-so clear it after changing those.
+agents even in a crowd. Each agent's nearest are taken from candidates kept from earlier
+ticks while they provably still are the nearest (``shoal.world.sensors.kept``), else from the
+grid. From 128 carriers on the kernel runs in the two lanes of :mod:`shoal.world.lanes` (the
+world's thread and a helper, one call each, the same readings either way); the noise is drawn
+after them, on the world's thread, in the order it always was. The kernel inlines the grid
+query (``nearby.nearest_row``), the kept candidates (``kept.kept_row``, ``kept.keep_row``) and
+the beams (``geometry.beam_row``) from their own files: numba's cache sees changes only in this
+file, so clear it after changing those.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ from shoal.errors import ScenarioError
 from shoal.world import lanes
 from shoal.world.physics.kernel import kernel_array
 from shoal.world.sensors.frames import beam_vectors, body_trig
+from shoal.world.sensors.kept import REACH_MARGIN, KeptNeighbours, keep_row, kept_row
 from shoal.world.sensors.nearby import BodyGrid, bin_columns, first_rings, nearest_row
 from shoal.world.sensors.noise import NoiseSpec, check_finite, read_bool, read_float
 from shoal.world.sensors.plan import plan_for
@@ -104,20 +107,39 @@ def _silence(measured, echo, max_range):
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def _rows(frame, shape, cell, start, items, sorted_pos, cells, coarse, fine, geometry, pos, trig,
-          radius, rows, beams, max_range, step, k, reach, out, echo, progress, lane):
+          radius, rows, beams, max_range, step, k, reach, out, echo, near, now, progress, lane):
     """Lane ``lane`` of the sonar: each row's ``k`` nearest bodies, then its beams.
 
     One pass per row (the bodies a row's beams test are found just before, in the same call),
-    so each lane is one numba call and a late helper joins both passes at once.
+    so each lane is one numba call and a late helper joins both passes at once. The nearest
+    come from the row's kept candidates when they provably are the nearest
+    (:mod:`shoal.world.sensors.kept`), else from the grid; a rebuilding tick asks the grid for
+    every row's candidates. ``near`` is ``(kept, bound, built, ref, missed)`` and ``now``
+    ``(epoch, slack, rebuild)`` of :class:`KeptNeighbours` (tuples: CPython passes a call of
+    more than 30 arguments as ``*args``, which numba cannot inline).
     """
+    kept, bound, built, ref, missed = near
+    epoch, slack, rebuild = now
     box = first_rings(frame, shape, start, k, reach) if shape[0] else 1
     best = np.empty(k)
     found = np.empty(k, dtype=np.int64)
+    m = kept.shape[1] if k else 0
+    best_m = np.empty(m)
+    found_m = np.empty(m, dtype=np.int64)
+    far = REACH_MARGIN * reach
     q = lanes.first(progress, lane)
     while lanes.claim(progress, lane, q):
         i = rows[q]
-        nearest_row(frame, shape, cell, start, items, sorted_pos, pos, i, reach, box, best,
-                    found)
+        if rebuild and m:
+            nearest_row(frame, shape, cell, start, items, sorted_pos, pos, i, far, box, best_m,
+                        found_m)
+            keep_row(kept, bound, built, epoch, i, reach, far, best_m, found_m, best, found)
+        elif not kept_row(kept, bound, built, ref, epoch, pos, i, slack, reach, best, found):
+            nearest_row(frame, shape, cell, start, items, sorted_pos, pos, i, reach, box, best,
+                        found)
+            missed[i] = True
+        else:
+            missed[i] = False
         beam_row(cells, coarse, fine, geometry, pos, trig, radius, i, beams, max_range, step,
                  found, out, echo)
         q = lanes.finished(progress, lane, q)
@@ -125,22 +147,24 @@ def _rows(frame, shape, cell, start, items, sorted_pos, cells, coarse, fine, geo
 
 @numba.njit(cache=True, nogil=True)
 def _sonar_lane(frame, shape, cell, start, items, sorted_pos, cells, coarse, fine, geometry,
-                pos, trig, radius, rows, beams, max_range, step, k, reach, out, echo, progress,
-                lane):
+                pos, trig, radius, rows, beams, max_range, step, k, reach, out, echo, near, now,
+                progress, lane):
     """:func:`_rows` over a grid both lanes share (:class:`BodyGrid`)."""
     _rows(frame, shape, cell, start, items, sorted_pos, cells, coarse, fine, geometry, pos,
-          trig, radius, rows, beams, max_range, step, k, reach, out, echo, progress, lane)
+          trig, radius, rows, beams, max_range, step, k, reach, out, echo, near, now, progress,
+          lane)
 
 
 @numba.njit(cache=True, nogil=True)
 def _sonar_alone(cells, coarse, fine, geometry, pos, trig, radius, rows, beams, max_range,
-                 step, k, reach, out, echo):
+                 step, k, reach, out, echo, near, now):
     """Bin and sense in one call, one lane: a small swarm's grid is not boxed for Python."""
     frame, shape, (cell, start, items, sorted_pos) = bin_columns(pos, reach)
     progress = np.zeros(2, np.int64)
     progress[1] = rows.shape[0]
     _rows(frame, shape, cell, start, items, sorted_pos, cells, coarse, fine, geometry, pos,
-          trig, radius, rows, beams, max_range, step, k, reach, out, echo, progress, 0)
+          trig, radius, rows, beams, max_range, step, k, reach, out, echo, near, now, progress,
+          0)
 
 
 def sonar(model: Any, state: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -176,8 +200,11 @@ def launch(model: Any, state: Any) -> Callable[[np.random.Generator], dict[str, 
         reach = max_range + 2.0 * plan.radius_max
         t = tables(terrain)
         trig = _fan_trig(b, command, rows)
+        near = _kept(plan, n, k)
+        rebuild, slack = near.begin(pos)
         cast = (t.cells, t.coarse, t.fine, t.geometry, pos, trig, plan.radius, rows,
-                plan.beams, max_range, step, k, reach, true, echo)  # the kernels' arguments
+                plan.beams, max_range, step, k, reach, true, echo, near.arrays,
+                (near.epoch, slack, rebuild))  # the kernels' arguments
         if lanes.enabled(rows.size):
             grid = BodyGrid(pos, reach)
             progress = lanes.progress(rows.size)
@@ -188,6 +215,9 @@ def launch(model: Any, state: Any) -> Callable[[np.random.Generator], dict[str, 
 
     def finish(rng: np.random.Generator) -> dict[str, np.ndarray]:
         cast_rest()
+        if rows.size:
+            near.end(rows, rebuild)
+            near.lock.release()
         # one reading per beam: a lost echo is one beam's
         measured = noise.apply(true.reshape(-1), rng, low=0.0, high=max_range).reshape(n, nb)
         _silence(measured, echo, max_range)
@@ -198,6 +228,23 @@ def launch(model: Any, state: Any) -> Callable[[np.random.Generator], dict[str, 
 
 def _nothing() -> None:
     return None
+
+
+def _kept(plan: Any, n: int, k: int) -> KeptNeighbours:
+    """The plan's kept candidates for ``k`` nearest of ``n`` bodies (new when ``k`` changed).
+
+    A helper lane still finishing the last tick's row is waited for first: this tick may
+    rewrite that row's candidates. The candidates are held (``lock``) until the finish; a
+    computation in another thread meanwhile gets fresh ones of its own.
+    """
+    lanes.settle()
+    near = plan.scratch.get("sonar")
+    if near is None or (near.n, near.k) != (n, k):
+        near = plan.scratch["sonar"] = KeptNeighbours(n, k)
+    if not near.lock.acquire(blocking=False):  # another thread's sensing (a ctl set's check)
+        near = KeptNeighbours(n, k)
+        near.lock.acquire()
+    return near
 
 
 def _fan_trig(b: Any, command: SonarCommand | None, rows: np.ndarray) -> np.ndarray:
@@ -272,8 +319,10 @@ def warm_up() -> None:
     true = np.full((2, 2), 5.0)
     echo = np.zeros((2, 2), dtype=np.bool_)
     trig = body_trig(np.zeros(2), np.zeros(2))
+    near = KeptNeighbours(2, 1)
     cast = (t.cells, t.coarse, t.fine, t.geometry, pos, trig, np.full(2, 0.1), rows,
-            np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), 5.0, 1.0, 1, 5.0, true, echo)
+            np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), 5.0, 1.0, 1, 5.0, true, echo,
+            near.arrays, (near.epoch, 0.0, True))
     _sonar_alone(*cast)
     grid = BodyGrid(pos, 5.0)
     _sonar_lane(grid.frame, grid.shape, *grid.arrays, *cast, lanes.progress(2), 0)
