@@ -26,7 +26,8 @@ the run (its own processes keep both cores busy, so the load after it is no meas
 target verdicts are marked ``?``: a loaded run shows ratios, not targets.
 
 Targets (2-core machine): default >= 1000 cycles/s; N = 1000 >= 20 cycles/s (Python host),
->= 60 cycles/s and >= 1.8x the Python host (Rust host).
+>= 60 cycles/s and >= 1.8x the Python host (Rust host), and with the Rust host >= 100 cycles/s
+with the world's own work (every section of its cycle but the wait for the acts) <= 3 ms.
 """
 
 from __future__ import annotations
@@ -337,20 +338,33 @@ def rust_row(path: Path, n: int, ticks: int, repeat: int, label: str) -> dict:
     return row
 
 
+OWN_SHARE_MS = 3.0
+"""The world's own work per cycle at N >= 1000 (Rust host, with >= 100 cycles/s): issue 16."""
+
+
+def own_share(split: dict[str, float]) -> float:
+    """The world's own ms per cycle: every section of its cycle but the wait for the acts."""
+    return sum(v for k, v in split.items() if k not in ("wait_acts", "acts handled"))
+
+
 def print_rust(rows: list[dict], rust_rows: list[dict], loaded: bool) -> None:
     """Python- and Rust-hosted rows side by side, by the world's own mean cycle rate."""
     print(f"\n{'N':>8} {'Python host':>12} {'Rust host':>10} {'runs':>13} {'Rust/Python':>12} "
-          f"{'target':>17} {'host CPU':>9} {'world CPU':>14}  where a Rust-hosted cycle goes "
-          "(world sections, ms per cycle)")
+          f"{'target':>17} {'world own':>10} {'own target':>11} {'host CPU':>9} "
+          f"{'world CPU':>14}  where a Rust-hosted cycle goes (world sections, ms per cycle)")
     for py, rs in zip(rows, rust_rows, strict=True):
         ratio = rs["world_cycles"] / max(py["world_cycles"], 1e-9)
-        tgt = ""
+        tgt = own_tgt = ""
+        own = own_share(rs["split"])
         if py["n"] >= 1000:
             ok = rs["world_cycles"] >= 60.0 and ratio >= 1.8
             tgt = f">=60, >=1.8x {_verdict(ok, loaded)}"
+            fast = rs["world_cycles"] >= 100.0 and own <= OWN_SHARE_MS
+            own_tgt = f"<={OWN_SHARE_MS:g} ms {_verdict(fast, loaded)}"
         spread = f"{rs['low']:.0f}-{rs['high']:.0f}"
         print(f"{py['label']:>8} {py['world_cycles']:12.1f} {rs['world_cycles']:10.1f} "
-              f"{spread:>13} {ratio:11.2f}x {tgt:>17} {rs['host_cpu_ms']:6.2f} ms "
+              f"{spread:>13} {ratio:11.2f}x {tgt:>17} {own:7.2f} ms {own_tgt:>11} "
+              f"{rs['host_cpu_ms']:6.2f} ms "
               f"{rs['world_main_ms']:6.2f}+{rs['world_other_ms']:.2f} ms  "
               f"{split_text(rs['split'])}")
     print("Python host / Rust host: the world's mean lockstep cycles/s with the agents in one "
@@ -362,7 +376,9 @@ def print_rust(rows: list[dict], rust_rows: list[dict], loaded: bool) -> None:
           "short wait only) + its "
           "other threads (Zenoh's I/O), on the same two cores as the hosts; sections as the "
           "world reports them in its stop line (wait_acts includes the world handling the acts "
-          "as they arrive).")
+          "as they arrive); world own: the sum of those sections but wait_acts, the world's "
+          "own work per cycle (sensors, packing, puts, taking the acts, the step), with its "
+          "target at N >= 1000 (and >= 100 cycles/s).")
 
 
 if __name__ == "__main__":
