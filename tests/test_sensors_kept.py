@@ -8,7 +8,13 @@ import numpy as np
 from test_sensors_world import make_world
 
 from shoal.world.sensors import compute_sensors
-from shoal.world.sensors.kept import REACH_MARGIN, KeptNeighbours, keep_row, kept_row
+from shoal.world.sensors.kept import (
+    KEEP_FROM,
+    REACH_MARGIN,
+    KeptNeighbours,
+    keep_row,
+    kept_row,
+)
 from shoal.world.sensors.nearby import nearest_bodies
 from shoal.world.sensors.plan import plan_for
 
@@ -62,10 +68,11 @@ def _moved(state, pos: np.ndarray):
     return replace(state, bodies=replace(state.bodies, agent_pos=pos))
 
 
-def test_the_sonar_reads_the_same_with_kept_neighbours_or_without() -> None:
+def test_the_sonar_reads_the_same_with_kept_neighbours_or_without(monkeypatch) -> None:
     """A moving crowd, 40 ticks: the same sonar bytes as a sonar asking the grid every tick
-    (a fresh plan each tick), on two lanes (400 carriers) and on one (60)."""
-    for n, side in ((400, 20.0), (60, 8.0)):
+    (a fresh plan each tick), on two lanes (400 carriers) and on one; 60 carriers keep none."""
+    for n, side, one_lane in ((400, 20.0, ""), (400, 20.0, "1"), (60, 8.0, "")):
+        monkeypatch.setenv("SHOAL_WORLD_LANES", one_lane)
         rng = np.random.default_rng(n)
         pos = np.c_[rng.uniform(100.0, 100.0 + side, (n, 2)), rng.uniform(-15.0, -5.0, n)]
         heading = rng.uniform(-np.pi, np.pi, n)
@@ -78,7 +85,10 @@ def test_the_sonar_reads_the_same_with_kept_neighbours_or_without() -> None:
             got = compute_sensors(model, state, np.random.default_rng(tick))["sonar"]
             fresh = replace(model, sensors=replace(model.sensors))
             want = compute_sensors(fresh, state, np.random.default_rng(tick))["sonar"]
-            assert np.array_equal(got, want, equal_nan=True), (n, tick)
-        near = plan_for(model.sensors, model.bodies).scratch["sonar"]
-        assert near.hits > 20 * n and near.rebuilds < 10
+            assert np.array_equal(got, want, equal_nan=True), (n, one_lane, tick)
+        near = plan_for(model.sensors, model.bodies).scratch.get("sonar")
+        if n < KEEP_FROM:
+            assert near is None
+        else:
+            assert near.hits > 20 * n and near.rebuilds < 10
         assert (got < model.sensors.sonar.max_range - 1.0).sum() > n // 2  # bodies echo

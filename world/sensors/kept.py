@@ -30,6 +30,9 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+KEEP_FROM = 128
+"""Fewer carriers than this ask the grid every tick: for a small swarm the keeping's own work
+costs more than the grid's answer (docs/runtime.md, Performance)."""
 REBUILD_SHARE = 16
 """Rebuild after a tick where more than ``rows // REBUILD_SHARE`` rows missed."""
 REACH_MARGIN = 1.1

@@ -44,7 +44,13 @@ from shoal.errors import ScenarioError
 from shoal.world import lanes
 from shoal.world.physics.kernel import kernel_array
 from shoal.world.sensors.frames import beam_vectors, body_trig
-from shoal.world.sensors.kept import REACH_MARGIN, KeptNeighbours, keep_row, kept_row
+from shoal.world.sensors.kept import (
+    KEEP_FROM,
+    REACH_MARGIN,
+    KeptNeighbours,
+    keep_row,
+    kept_row,
+)
 from shoal.world.sensors.nearby import BodyGrid, bin_columns, first_rings, nearest_row
 from shoal.world.sensors.noise import NoiseSpec, check_finite, read_bool, read_float
 from shoal.world.sensors.plan import plan_for
@@ -192,6 +198,7 @@ def launch(model: Any, state: Any) -> Callable[[np.random.Generator], dict[str, 
     if command is not None:
         rows = rows[command.listening()[rows]]
     cast_rest: Callable[[], None] = _nothing
+    near: KeptNeighbours | None = None
     if rows.size:
         terrain = model.terrain
         step = float(spec.step if spec.step > 0 else 0.5 * min(terrain.spacing))
@@ -200,11 +207,15 @@ def launch(model: Any, state: Any) -> Callable[[np.random.Generator], dict[str, 
         reach = max_range + 2.0 * plan.radius_max
         t = tables(terrain)
         trig = _fan_trig(b, command, rows)
-        near = _kept(plan, n, k)
-        rebuild, slack = near.begin(pos)
+        near = _kept(plan, n, k) if rows.size >= KEEP_FROM else None
+        if near is not None:
+            rebuild, slack = near.begin(pos)
+            arrays, now = near.arrays, (near.epoch, slack, rebuild)
+        else:
+            arrays, now = _unkept(plan, n), (0, 0.0, False)
         cast = (t.cells, t.coarse, t.fine, t.geometry, pos, trig, plan.radius, rows,
-                plan.beams, max_range, step, k, reach, true, echo, near.arrays,
-                (near.epoch, slack, rebuild))  # the kernels' arguments
+                plan.beams, max_range, step, k, reach, true, echo, arrays,
+                now)  # the kernels' arguments
         if lanes.enabled(rows.size):
             grid = BodyGrid(pos, reach)
             progress = lanes.progress(rows.size)
@@ -215,7 +226,7 @@ def launch(model: Any, state: Any) -> Callable[[np.random.Generator], dict[str, 
 
     def finish(rng: np.random.Generator) -> dict[str, np.ndarray]:
         cast_rest()
-        if rows.size:
+        if near is not None:
             near.end(rows, rebuild)
             near.lock.release()
         # one reading per beam: a lost echo is one beam's
@@ -245,6 +256,16 @@ def _kept(plan: Any, n: int, k: int) -> KeptNeighbours:
         near = KeptNeighbours(n, k)
         near.lock.acquire()
     return near
+
+
+def _unkept(plan: Any, n: int) -> tuple[np.ndarray, ...]:
+    """Kept candidates that hold none (every row asks the grid), for ``n`` bodies."""
+    arrays = plan.scratch.get("sonar_unkept")
+    if arrays is None or arrays[2].shape[0] != n:
+        arrays = plan.scratch["sonar_unkept"] = (
+            np.full((1, 1), -1, np.int64), np.zeros(1), np.full(n, -1, np.int64),
+            np.full((1, 3), np.nan), np.zeros(n, np.bool_))
+    return arrays
 
 
 def _fan_trig(b: Any, command: SonarCommand | None, rows: np.ndarray) -> np.ndarray:
