@@ -92,3 +92,24 @@ def test_the_sonar_reads_the_same_with_kept_neighbours_or_without(monkeypatch) -
         else:
             assert near.hits > 20 * n and near.rebuilds < 10
         assert (got < model.sensors.sonar.max_range - 1.0).sum() > n // 2  # bodies echo
+
+
+def test_a_second_thread_sensing_meanwhile_keeps_its_own_candidates() -> None:
+    """While one computation holds the kept candidates (a running world's tick), another (a
+    ctl set's check, on another thread) gets fresh ones: the same readings, and the held
+    candidates are not touched."""
+    rng = np.random.default_rng(2)
+    n = 300
+    pos = np.c_[rng.uniform(100.0, 120.0, (n, 2)), rng.uniform(-15.0, -5.0, n)]
+    model, state = make_world(pos.tolist())
+    first = compute_sensors(model, state, np.random.default_rng(0))["sonar"]
+    near = plan_for(model.sensors, model.bodies).scratch["sonar"]
+    seen = (near.hits, near.misses, near.rebuilds, near.kept.copy())
+    with near.lock:
+        again = compute_sensors(model, _moved(state, pos + 0.01), np.random.default_rng(0))
+    assert (near.hits, near.misses, near.rebuilds) == seen[:3]
+    assert np.array_equal(near.kept, seen[3])
+    fresh = replace(model, sensors=replace(model.sensors))
+    want = compute_sensors(fresh, _moved(state, pos + 0.01), np.random.default_rng(0))
+    assert np.array_equal(again["sonar"], want["sonar"], equal_nan=True)
+    assert first.shape == again["sonar"].shape
