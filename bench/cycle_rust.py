@@ -26,6 +26,7 @@ from shoal.bus import net
 
 PY = sys.executable
 _RATE = re.compile(r"after (\d+) cycles, ([\d.]+) cycles/s")
+_DIGEST = re.compile(r"world/state sha256 ([0-9a-f]{64})")
 
 
 def world_figures(out: str) -> tuple[float, dict[str, float]]:
@@ -54,7 +55,7 @@ def split_text(split: dict[str, float]) -> str:
 
 def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int, *,
                    join_timeout: float = 120.0, net_args: tuple[str, ...] = (),
-                   host_args: tuple[str, ...] = ()) -> dict:
+                   host_args: tuple[str, ...] = (), world_args: tuple[str, ...] = ()) -> dict:
     """One lockstep run of ``path`` with every group in its own ``shoal-host`` process.
 
     ``groups`` holds ``(kind, first id, count)``; ``join_timeout`` is the world's and the
@@ -65,7 +66,9 @@ def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int, *
     hosts' shutdown count. ``net_args`` go to the world and every host (``--config FILE``: a
     grown swarm's longer lease, as ``shoal run`` gives it). A run that does not complete names
     the last lines each host wrote to stderr. ``host_args`` go to the hosts only (``--senses
-    per-agent``: each agent's senses on its own key instead of the host's bundle).
+    per-agent``: each agent's senses on its own key instead of the host's bundle), and
+    ``world_args`` to the world only (``--state-digest``: the result's ``state_digest`` is then
+    the world's SHA-256 of every ``world/state`` it put).
     """
     host = rust.binary(rust.HOST)
     endpoint = f"tcp/127.0.0.1:{net.free_port()}"
@@ -73,7 +76,7 @@ def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int, *
     sim = f"bench-rust-{n}"
     world = subprocess.Popen(
         [PY, "-m", "shoal.cli", "world", str(path), "--sim", sim, "--listen", endpoint,
-         "--ticks", str(ticks), "--join-timeout", f"{join_timeout:g}", *net_args],
+         "--ticks", str(ticks), "--join-timeout", f"{join_timeout:g}", *net_args, *world_args],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     out, err = _Collect(world.stdout), _Collect(world.stderr)
     out.wait_for("listening on", join_timeout, world)
@@ -99,7 +102,9 @@ def run_rust_cycle(path: Path, groups: list[tuple[str, int, int]], ticks: int, *
         raise SystemExit(f"bench/cycle.py: Rust N={n}: no complete run\n{out.text()}\n{err.text()}"
                          f"\n{hosts_said}")
     per_cycle = {k: 1e3 * (end[k] - start[k]) / ticks for k in end}
+    digest = _DIGEST.search(out.text())
     return {"n": n, "world_cycles": rate, "split": split, "world_out": out.text(),
+            "state_digest": digest.group(1) if digest else None,
             "host_cpu_ms": per_cycle["hosts"],
             "world_main_ms": per_cycle["world main"], "world_other_ms": per_cycle["world other"]}
 

@@ -22,6 +22,7 @@ network) is printed as the line to cross.
     .venv/bin/python bench/scale.py                  # the whole table (see the end of its output)
     .venv/bin/python bench/scale.py --n 10 100 1000  # no 10,000 row
     .venv/bin/python bench/scale.py --n 10000 --python-max 0   # the 10,000-agent Rust run only
+    .venv/bin/python bench/scale.py --twice --python-max 0     # determinism: same states twice
 
 Figures from a loaded machine are marked so (load average before the run above 1.5): they
 show ratios, not speeds.
@@ -129,8 +130,13 @@ def own_ms(split: dict[str, float]) -> float:
     return sum(v for k, v in split.items() if k not in WAITING and k != "acts handled")
 
 
-def run_row(n: int, host: str, path: Path, per_process: int) -> dict:
-    """One lockstep run of ``path`` with ``n`` agents on ``host``; rate, split, memory."""
+def run_row(n: int, host: str, path: Path, per_process: int, twice: bool = False) -> dict:
+    """One lockstep run of ``path`` with ``n`` agents on ``host``; rate, split, memory.
+
+    ``twice`` (Rust rows): the run is made again with the same seed, both worlds digesting
+    every ``world/state`` they put (``shoal world --state-digest``), and ``same_states`` says
+    whether the two digests are one.
+    """
     ticks = ticks_for(n)
     memory = PeakMemory()
     t0 = time.perf_counter()
@@ -140,9 +146,15 @@ def run_row(n: int, host: str, path: Path, per_process: int) -> dict:
         else:
             # a grown swarm's Zenoh lease and queue wait, as `shoal run --agents` gives them
             config = lease_network(net.NetworkOptions(sim="bench"), n, path.parent).config
-            r = run_rust_cycle(path, rust_groups(n, per_process), ticks,
-                               join_timeout=max(120.0, 0.02 * n),
-                               net_args=("--config", config) if config else ())
+            runs = [run_rust_cycle(path, rust_groups(n, per_process), ticks,
+                                   join_timeout=max(120.0, 0.02 * n),
+                                   net_args=("--config", config) if config else (),
+                                   world_args=("--state-digest",) if twice else ())
+                    for _ in range(2 if twice else 1)]
+            r = runs[0]
+            if twice:
+                digests = {run["state_digest"] for run in runs}
+                r["same_states"] = len(digests) == 1 and None not in digests
     finally:
         peaks = memory.stop()
     r.update(host=host, n=n, ticks=ticks, wall=time.perf_counter() - t0,
@@ -176,7 +188,7 @@ def print_table(rows: list[dict], raw: dict[int, float], loaded: bool) -> None:
         print(f"{r['n']:>6} {r['host']:>6} {r['world_cycles']:9.1f} {r['agent_cycles']:15,.0f} "
               f"{r['agent_cycles'] / ARGOS:8.3f} {raw[r['n']]:11,.0f} "
               f"{r['agent_cycles'] / raw[r['n']]:6.3f} {r['own_ms']:13.2f} "
-              f"{1e3 * r['own_ms'] / r['n']:9.2f}  {r['memory']}")
+              f"{1e3 * r['own_ms'] / r['n']:9.2f}  {r['memory']}{_states_text(r)}")
     print(f"{'ARGoS':>6} {'C++':>6} {'':>9} {ARGOS:15,} {1.0:8.3f}  <- the line to cross "
           "(one process, no network)")
     print("cycles/s: the world's mean lockstep rate; x ARGoS: agent-cycles/s over 140,000; raw "
@@ -186,6 +198,12 @@ def print_table(rows: list[dict], raw: dict[int, float], loaded: bool) -> None:
     if loaded:
         print(f"LOADED: the load average before the run exceeded {CALM_LOAD:g} on 2 cores: these "
               "are ratios under load, not speeds.")
+
+
+def _states_text(r: dict) -> str:
+    if "same_states" not in r:
+        return ""
+    return "; two runs: " + ("same states" if r["same_states"] else "STATES DIFFER")
 
 
 def main() -> int:
@@ -199,6 +217,10 @@ def main() -> int:
     parser.add_argument("--no-rust", action="store_true", help="no Rust-hosted rows")
     parser.add_argument("--raw-count", type=count(1000), default=100_000, metavar="PUTS",
                         help="puts per raw Zenoh rate (default 100000)")
+    parser.add_argument("--twice", action="store_true",
+                        help="run each Rust row twice under one seed and say whether both "
+                             "worlds put the same world/state stream (SHA-256 of every "
+                             "message); the rows' figures are the first run's")
     args = parser.parse_args()
     start = time.perf_counter()
     load_before = os.getloadavg()[0]
@@ -219,22 +241,25 @@ def main() -> int:
                 elif host == "rust" and not with_rust:
                     rows.append({"n": n, "host": host, "skipped": "no Rust rows"})
                 else:
-                    rows.append(_try_row(n, host, path, args.per_process))
+                    rows.append(_try_row(n, host, path, args.per_process, args.twice))
     print_table(rows, raw, load_before > CALM_LOAD)
     print(f"total {time.perf_counter() - start:.0f} s wall; load average after "
           f"{os.getloadavg()[0]:.2f}; {machine_pauses()}")
     return 0
 
 
-def _try_row(n: int, host: str, path: Path, per_process: int) -> dict:
+def _try_row(n: int, host: str, path: Path, per_process: int, twice: bool) -> dict:
     """A row, or (the run did not complete) a row saying why: the table is printed anyway."""
     try:
-        row = run_row(n, host, path, per_process)
+        row = run_row(n, host, path, per_process, twice and host == "rust")
     except SystemExit as exc:  # bench/cycle.py's "no complete run", with the world's output
         text = str(exc)
         print(f"  N={n:>6} {host:>6}: FAILED\n{text[-2000:]}", flush=True)
         return {"n": n, "host": host, "skipped": "FAILED: " + text.splitlines()[0][:120]}
     progress(row)
+    if "same_states" in row:
+        print(f"  N={n:>6} {host:>6}: world/state digests of two runs "
+              f"{'the same' if row['same_states'] else 'DIFFERENT'}", flush=True)
     if row["acting"] < 0.99 * n:  # a host left: the rate is not that of n agents
         return {"n": n, "host": host, "skipped": f"FAILED: only {row['acting']:.0f} of {n} "
                 "agents acted per cycle (a host left during the run)"}

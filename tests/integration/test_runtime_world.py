@@ -118,7 +118,7 @@ def test_lockstep_1000_ticks_one_sense_per_tick_and_exact_actions(run_factory):
     ticks = 1000
     # a lockstep timeout only when an agent is starved of CPU for 10 s, not 1 s: this is about
     # every act arriving (and is asserted below), not about how fast on a loaded machine
-    patient = ["--lockstep-timeout", str(PATIENT)]
+    patient = ["--lockstep-timeout", str(PATIENT), "--state-digest"]
     run = run_factory(ticks, [[0], [1, 2, 3, 4], [5, 6, 7, 8, 9, 10]], extra=patient)
     # the same seed again, its agents in other hosts, side by side on its own endpoint (the
     # two never link: no multicast, nobody connects to both): checked below
@@ -154,6 +154,9 @@ def test_lockstep_1000_ticks_one_sense_per_tick_and_exact_actions(run_factory):
     again.watcher.wait_for(lambda w: len(w.states) == count, 5)
     assert [s["tick"] for s in again.watcher.states] == list(range(ticks + 1))
     assert again.watcher.state_hash.hexdigest() == digest
+    # and each world's own digest of what it put (--state-digest) is the one received
+    for each in (run, again):
+        assert f"world/state sha256 {digest}" in (each.tmp / "world.log").read_text()
 
 
 def test_kill_two_agents_mid_run_marks_them_dead_within_one_cycle(run_factory):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import math
 import sys
 from typing import Any
@@ -61,7 +62,7 @@ def main(scenario: str | None = None, *, sim: str | None = None, mode: str | Non
          cycle: float | None = None, seed: int | None = None, ticks: int | None = None,
          lockstep_timeout: float | None = None, join_timeout: float | None = None,
          config: zenoh.Config | None = None, quiet: bool = False, wait_go: bool = False,
-         priority: str = "auto") -> int:
+         priority: str = "auto", state_digest: bool = False) -> int:
     """Run the world for ``scenario`` (a path or packaged name; None: the default scenario).
 
     ``cycle`` overrides ``[clock] cycle`` (the simulated dt and the realtime period), ``seed``
@@ -69,7 +70,9 @@ def main(scenario: str | None = None, *, sim: str | None = None, mode: str | Non
     ``wait_go`` holds the clock until ``ctl start``; ``priority`` is the realtime world's
     scheduling priority (:mod:`shoal.world.runtime.priority`). The first line on stdout says
     where the world listens (the port the kernel gave it when the endpoint asked for port 0),
-    the next what became of the priority when one was asked for.
+    the next what became of the priority when one was asked for. With ``state_digest`` every
+    ``world/state`` message is folded into a SHA-256 digest, printed when the world stops: two
+    lockstep runs of one seed print the same one.
     """
     from shoal.bus import net
     from shoal.errors import ShoalError
@@ -92,6 +95,8 @@ def main(scenario: str | None = None, *, sim: str | None = None, mode: str | Non
 
     def ready(world: WorldProcess) -> None:
         world_box.append(world)
+        if state_digest:
+            world.outbox.state_digest = hashlib.sha256()
         endpoints = world.listening
         lines = [f"world {settings.sim}: listening on {' '.join(endpoints) or '(nothing)'}"]
         for note in (said, world.loop_note):
@@ -111,6 +116,9 @@ def main(scenario: str | None = None, *, sim: str | None = None, mode: str | Non
         return 2
     if world_box and not quiet:
         print_stopped(settings.sim, world_box[0].status())
+    if world_box and state_digest:
+        print(f"world {settings.sim}: world/state sha256 "
+              f"{world_box[0].outbox.state_digest.hexdigest()}", flush=True)
     return code
 
 
@@ -151,6 +159,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                         "`shoal ctl start` (how `shoal run` starts the world)")
     p.add_argument("--quiet", action="store_true",
                    help="no start/stop lines on stdout (the listening line stays)")
+    p.add_argument("--state-digest", action="store_true",
+                   help="fold every world/state message into a SHA-256 digest and print it "
+                        "when the world stops (two lockstep runs of one seed print the same)")
     add_priority_argument(p, "--priority")
     flags.add_network_arguments(p)
     p.set_defaults(func=_run_cli)
@@ -163,4 +174,5 @@ def _run_cli(args: argparse.Namespace) -> int:
     return main(args.scenario, sim=args.sim, mode=args.mode, cycle=args.cycle, seed=args.seed,
                 ticks=args.ticks, lockstep_timeout=args.lockstep_timeout,
                 join_timeout=args.join_timeout, config=net.config_from_args(args),
-                quiet=args.quiet, wait_go=args.wait_go, priority=args.priority)
+                quiet=args.quiet, wait_go=args.wait_go, priority=args.priority,
+                state_digest=args.state_digest)

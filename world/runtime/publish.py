@@ -147,6 +147,8 @@ class Outbox:
         self._encode = encode
         self._link = link
         self.n = n_agents
+        self.state_digest: Any = None
+        """A ``hashlib`` hash every ``world/state`` message put is folded into (None: none)."""
         block = zenoh.CongestionControl.BLOCK
         reliable = zenoh.Reliability.RELIABLE
 
@@ -230,6 +232,8 @@ class Outbox:
         """
         data = encode_state(message)
         self._put_state(data)
+        if self.state_digest is not None:
+            self.state_digest.update(data)
         return data
 
     def clock(self, tick: int, time: float, dt: float, mode: str, running: bool) -> None:
