@@ -17,7 +17,8 @@ The answer is therefore the grid's, up to the order of bodies at exactly equal d
 grid's own contract). When more than one row in :data:`REBUILD_SHARE` missed, the next tick
 asks the grid for every row's ``m`` nearest (within ``REACH_MARGIN`` times the reach) and makes
 that tick the reference. The kernels are inlined into the sonar's (``shoal.world.sensors
-.sonar``): after changing them, clear numba's cache.
+.sonar``), and inline :func:`.nearby.insert_nearest`: after changing either, clear numba's
+cache.
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ from typing import Any
 import numba
 import numpy as np
 from numpy.typing import NDArray
+
+from shoal.world.sensors.nearby import insert_nearest
 
 KEEP_FROM = 128
 """Fewer carriers than this ask the grid every tick: for a small swarm the keeping's own work
@@ -132,14 +135,7 @@ def kept_row(kept, bound, built, ref, epoch, pos, i, slack, reach, best, found):
         ex, ey, ez = pos[j, 0] - px, pos[j, 1] - py, pos[j, 2] - pz
         d2 = ex * ex + ey * ey + ez * ez
         if d2 < worst and d2 < reach2:
-            q = k - 1
-            while q > 0 and best[q - 1] > d2:
-                best[q] = best[q - 1]
-                found[q] = found[q - 1]
-                q -= 1
-            best[q] = d2
-            found[q] = j
-            worst = best[k - 1]
+            worst = insert_nearest(best, found, d2, j)
     last = math.sqrt(best[k - 1]) if found[k - 1] >= 0 else reach
     return last < limit
 

@@ -206,14 +206,24 @@ def _scan(a, b, sorted_pos, items, i, px, py, pz, reach2, best, found):
         ez = sorted_pos[s, 2] - pz
         d2 = ex * ex + ey * ey + ez * ez
         if d2 < worst and d2 < reach2 and items[s] != i:
-            m = k - 1
-            while m > 0 and best[m - 1] > d2:
-                best[m] = best[m - 1]
-                found[m] = found[m - 1]
-                m -= 1
-            best[m] = d2
-            found[m] = items[s]
-            worst = best[k - 1]
+            worst = insert_nearest(best, found, d2, items[s])
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def insert_nearest(best, found, d2, j):
+    """Body ``j`` at squared distance ``d2`` into the nearest-first ``best`` and ``found``.
+
+    Both keep their length (the farthest falls off); returns the new farthest squared distance.
+    """
+    k = best.shape[0]
+    m = k - 1
+    while m > 0 and best[m - 1] > d2:
+        best[m] = best[m - 1]
+        found[m] = found[m - 1]
+        m -= 1
+    best[m] = d2
+    found[m] = j
+    return best[k - 1]
 
 
 class BodyGrid:
