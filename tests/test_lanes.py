@@ -25,7 +25,7 @@ def _mark(progress, lane, seen, work):
         q = lanes.finished(progress, lane, q)
 
 
-def test_both_lanes_do_every_row_and_meet_once() -> None:
+def test_both_lanes_do_every_row_and_meet_once_at_most_two_rows_by_both() -> None:
     rows = 2000
     lanes_seen = set()
     for _ in range(30):
@@ -35,7 +35,11 @@ def test_both_lanes_do_every_row_and_meet_once() -> None:
                    rows)
         done = seen[:, 0] + seen[:, 1]
         assert (done >= 1).all()  # the caller returns only once every row is done
-        assert (done == 2).sum() <= 1  # where the lanes met, at most one row by both
+        # where the lanes met, at most two rows by both: when both finish a row at once,
+        # each may read the other's progress before the other's store and take its row too
+        assert (done == 2).sum() <= 2
+        doubled = np.flatnonzero(done == 2)
+        assert doubled.size < 2 or doubled[1] == doubled[0] + 1  # side by side
         lanes_seen.update(np.flatnonzero(seen[:, :2].sum(axis=0)).tolist())
     assert 0 in lanes_seen  # the caller always works (the helper may not wake in time)
 

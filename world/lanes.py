@@ -9,10 +9,12 @@ runs it on the others, with the same result bit for bit.
 takes a ``progress`` pair (:func:`progress`) and its lane: lane 0 works up from the first row,
 lane 1 down from the last, each publishing the rows it has finished (:func:`claim`,
 :func:`finished`, atomic loads and stores), and each stops where the other has been. The caller
-never waits for the helper: a helper that has not woken yet leaves every row to the caller; the
-one row both may be working on when they meet is done by both, writing the same bytes (so a
-kernel must write only its rows' results, into arrays the caller does not change in place
-while a late helper could still write them, and draw no random numbers).
+never waits for the helper: a helper that has not woken yet leaves every row to the caller.
+Where they meet, the last row or two may be done by both, writing the same bytes: when both
+finish a row at once, each may read the other's progress before the other's store lands (a
+store followed by a load of another address may be reordered, even on x86) and take the other's
+row too. So a kernel must write only its rows' results, into arrays the caller does not change
+in place while a late helper could still write them, and draw no random numbers.
 
 Two designs were measured first and not kept (docs/runtime.md, Performance): numba's
 ``parallel=True``, whose pool ends every kernel at a barrier that waits for every worker (on a
@@ -152,7 +154,7 @@ def both(fn: Callable[[int], None], rows: int) -> None:
     """``fn(1)`` on the helper thread (when :func:`enabled`), then ``fn(0)`` here.
 
     Returns when the caller's lane has met the helper's, so every row is done; the helper may
-    still be finishing the row where they met, which the caller has done as well.
+    still be finishing a row where they met, which the caller has done as well.
     """
     start(fn, rows)()
 

@@ -114,12 +114,18 @@ def main(scenario: str | None = None, *, sim: str | None = None, mode: str | Non
     except (net.NetworkError, NativeLoopError) as exc:  # e.g. an endpoint already in use
         print(f"shoal world: {exc}", file=sys.stderr)
         return 2
-    if world_box and not quiet:
-        print_stopped(settings.sim, world_box[0].status())
-    if world_box and state_digest:
-        print(f"world {settings.sim}: world/state sha256 "
-              f"{world_box[0].outbox.state_digest.hexdigest()}", flush=True)
+    if world_box:
+        print_end(world_box[0], settings.sim, quiet=quiet, state_digest=state_digest)
     return code
+
+
+def print_end(world: WorldProcess, sim: str, *, quiet: bool, state_digest: bool) -> None:
+    """What a world that ran prints when it stops: its stop lines, the digest if asked for."""
+    if not quiet:
+        print_stopped(sim, world.status())
+    if state_digest:
+        print(f"world {sim}: world/state sha256 {world.outbox.state_digest.hexdigest()}",
+              flush=True)
 
 
 def print_stopped(sim: str, st: dict[str, Any]) -> None:
