@@ -40,7 +40,7 @@ import time
 from pathlib import Path
 
 import psutil
-from cycle import CALM_LOAD, machine_pauses, raw_rate, run_cycle, rust_available
+from cycle import CALM_LOAD, machine_pauses, own_share, raw_rate, run_cycle, rust_available
 from cycle_rust import run_rust_cycle, split_text
 
 from shoal.analyzer.study.store import scenario_toml
@@ -52,8 +52,6 @@ from shoal.scenarios.scale import scale_document
 
 ARGOS = 140_000
 """ARGoS's agent-cycles per second (one C++ process, no network): the line to cross."""
-WAITING = ("wait_acts",)
-"""World sections that are waiting for the hosts, not the world's own work."""
 
 
 def ticks_for(n: int) -> int:
@@ -125,11 +123,6 @@ def memory_text(peaks: dict[int, tuple[str, int]], python: bool) -> str:
     return text
 
 
-def own_ms(split: dict[str, float]) -> float:
-    """The world's own ms per cycle: every section but the wait for the acts."""
-    return sum(v for k, v in split.items() if k not in WAITING and k != "acts handled")
-
-
 def run_row(n: int, host: str, path: Path, per_process: int, twice: bool = False) -> dict:
     """One lockstep run of ``path`` with ``n`` agents on ``host``; rate, split, memory.
 
@@ -158,7 +151,7 @@ def run_row(n: int, host: str, path: Path, per_process: int, twice: bool = False
     finally:
         peaks = memory.stop()
     r.update(host=host, n=n, ticks=ticks, wall=time.perf_counter() - t0,
-             memory=memory_text(peaks, host == "python"), own_ms=own_ms(r["split"]),
+             memory=memory_text(peaks, host == "python"), own_ms=own_share(r["split"]),
              acting=acting(r.get("world_out", "")))
     r["agent_cycles"] = r["world_cycles"] * n
     return r

@@ -5,9 +5,10 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 from test_sensors_world import make_world
 
-from shoal.world.sensors import compute_sensors
+from shoal.world.sensors import compute_sensors, sonar
 from shoal.world.sensors.kept import (
     KEEP_FROM,
     REACH_MARGIN,
@@ -113,3 +114,28 @@ def test_a_second_thread_sensing_meanwhile_keeps_its_own_candidates() -> None:
     want = compute_sensors(fresh, _moved(state, pos + 0.01), np.random.default_rng(0))
     assert np.array_equal(again["sonar"], want["sonar"], equal_nan=True)
     assert first.shape == again["sonar"].shape
+
+
+def test_a_sensor_failing_after_the_launch_leaves_the_candidates_free() -> None:
+    """The sonar is launched before the others; when one ahead of it in the order fails, the
+    tick raises and the sonar is finished all the same, so the next tick keeps using its
+    candidates."""
+    rng = np.random.default_rng(4)
+    n = 300
+    pos = np.c_[rng.uniform(100.0, 120.0, (n, 2)), rng.uniform(-15.0, -5.0, n)]
+    model, state = make_world(pos.tolist())
+
+    def broken(model, state, rng):
+        raise RuntimeError("a broken collision sensor")
+
+    failing = replace(model, sensors=replace(model.sensors, catalog=tuple(
+        replace(s, compute=broken) if s.name == "collision" else s
+        for s in model.sensors.catalog)))
+    assert [s.name for s in failing.sensors.catalog].index("collision") < [
+        s.name for s in failing.sensors.catalog].index("sonar")
+    with pytest.raises(RuntimeError, match="a broken collision sensor"):
+        compute_sensors(failing, state, np.random.default_rng(0))
+    near = plan_for(failing.sensors, failing.bodies).scratch["sonar"]
+    assert not near.lock.locked()
+    sonar.sonar(failing, _moved(state, pos + 0.01), np.random.default_rng(0))
+    assert near.hits == n  # the same candidates, kept for every row on the next tick

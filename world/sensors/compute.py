@@ -5,11 +5,14 @@ costs nothing and draws no noise). Sensors run in the order of the model's catal
 built-ins in :data:`~shoal.world.sensors.registry.SENSOR_NAMES` order, then the scenario's
 own), each drawing its noise from the one passed generator, so a seed fixes every reading.
 A sensor with a ``launch`` (the sonar) is started before all of them, its draw-free kernels
-running in the helper lane while the others compute, and finished at its place in the order.
+running in the helper lane while the others compute, and finished at its place in the order;
+when a sensor ahead of it fails, it is finished all the same (with a generator of its own), so
+it lets go of what it holds (the sonar's kept candidates).
 """
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Iterable
 from typing import Any
 
@@ -38,17 +41,22 @@ def compute_sensors(model: Any, state: Any, rng: np.random.Generator) -> SensorR
     signal_fields: dict[str, np.ndarray] = {}
     launched = {s.name: s.launch(model, state) for s in plan.sensors
                 if s.launch is not None and s.name in needed}
-    for sensor in plan.sensors:
-        if sensor.name not in needed:
-            continue
-        finish = launched.get(sensor.name)
-        values = finish(rng) if finish is not None else sensor.compute(model, state, rng)
-        if sensor.detections:
-            signal_fields = values
-        else:
-            if sensor.name in plan.foreign:
-                _check(sensor, values, model.num_agents)
-            fields.update(values)
+    try:
+        for sensor in plan.sensors:
+            if sensor.name not in needed:
+                continue
+            finish = launched.pop(sensor.name, None)
+            values = finish(rng) if finish is not None else sensor.compute(model, state, rng)
+            if sensor.detections:
+                signal_fields = values
+            else:
+                if sensor.name in plan.foreign:
+                    _check(sensor, values, model.num_agents)
+                fields.update(values)
+    finally:
+        for finish in launched.values():  # another sensor failed first: let these let go
+            with contextlib.suppress(Exception):
+                finish(np.random.default_rng(0))
     return SensorReadings(
         tick=int(state.tick),
         time=float(state.time),

@@ -93,7 +93,8 @@ class Sensor:
     kernels draw nothing can start them before the sensors ahead of it run (the sonar's casts
     begin in the helper lane of :mod:`shoal.world.lanes`); ``compute_sensors`` launches it first
     and calls ``finish`` at its place in the order, where it draws its noise as ``compute``
-    would. ``compute`` must be ``launch(model, state)(rng)``."""
+    would; ``finish`` is called once for every launch, also when another sensor failed first.
+    ``compute`` must be ``launch(model, state)(rng)``."""
     summary: str = ""
 
     def __post_init__(self) -> None:

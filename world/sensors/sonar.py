@@ -208,11 +208,7 @@ def launch(model: Any, state: Any) -> Callable[[np.random.Generator], dict[str, 
         t = tables(terrain)
         trig = _fan_trig(b, command, rows)
         near = _kept(plan, n, k) if rows.size >= KEEP_FROM else None
-        if near is not None:
-            rebuild, slack = near.begin(pos)
-            arrays, now = near.arrays, (near.epoch, slack, rebuild)
-        else:
-            arrays, now = _unkept(plan, n), (0, 0.0, False)
+        rebuild, arrays, now = _kept_arguments(near, plan, pos)
         cast = (t.cells, t.coarse, t.fine, t.geometry, pos, trig, plan.radius, rows,
                 plan.beams, max_range, step, k, reach, true, echo, arrays,
                 now)  # the kernels' arguments
@@ -225,10 +221,13 @@ def launch(model: Any, state: Any) -> Callable[[np.random.Generator], dict[str, 
             cast_rest = lambda: _sonar_alone(*cast)  # noqa: E731
 
     def finish(rng: np.random.Generator) -> dict[str, np.ndarray]:
-        cast_rest()
-        if near is not None:
-            near.end(rows, rebuild)
-            near.lock.release()
+        try:
+            cast_rest()
+            if near is not None:
+                near.end(rows, rebuild)
+        finally:
+            if near is not None:
+                near.lock.release()
         # one reading per beam: a lost echo is one beam's
         measured = noise.apply(true.reshape(-1), rng, low=0.0, high=max_range).reshape(n, nb)
         _silence(measured, echo, max_range)
@@ -256,6 +255,15 @@ def _kept(plan: Any, n: int, k: int) -> KeptNeighbours:
         near = KeptNeighbours(n, k)
         near.lock.acquire()
     return near
+
+
+def _kept_arguments(near: KeptNeighbours | None, plan: Any,
+                    pos: np.ndarray) -> tuple[bool, tuple[np.ndarray, ...], tuple[Any, ...]]:
+    """``(rebuild, arrays, now)`` of the kernels for this tick's ``pos`` (None: keep nothing)."""
+    if near is None:
+        return False, _unkept(plan, pos.shape[0]), (0, 0.0, False)
+    rebuild, slack = near.begin(pos)
+    return rebuild, near.arrays, (near.epoch, slack, rebuild)
 
 
 def _unkept(plan: Any, n: int) -> tuple[np.ndarray, ...]:
